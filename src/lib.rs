@@ -1,0 +1,24 @@
+//! beadscope: bead width, centerline and placement from passive-vision recordings of wire
+//! arc additive manufacturing.
+//!
+//! The library is the product; the `beadscope` binary is a thin shell over it.
+//! - [`pipeline`]: the vision pipeline of Figure 5.2, one stage per module;
+//! - [`camera`]: the pinhole model (section 4.2.1);
+//! - [`filter`]: the measurement filter (section 5.1.3);
+//! - [`source`]: where frames come from (a folder today);
+//! - [`sink`]: where rows go (CSV files written atomically, overlays);
+//! - [`measure`]: a whole recording, frames in parallel, filter in order;
+//! - [`synth`]: synthetic recordings with ground truth.
+#![deny(missing_docs)]
+
+pub mod camera;
+pub mod config;
+pub mod error;
+pub mod filter;
+pub mod geometry;
+pub mod grid;
+pub mod measure;
+pub mod pipeline;
+pub mod sink;
+pub mod source;
+pub mod synth;

@@ -1,0 +1,309 @@
+//! Step 1 of Figure 5.2: gray conversion of the ROI into a working plane.
+//!
+//! The working range is 0 to 255 in `f32`, whatever the sensor depth:
+//! - 8-bit gray is taken as is;
+//! - RGB is converted to luma, `Y = 0.299 R + 0.587 G + 0.114 B` (as OpenCV's `COLOR_RGB2GRAY`);
+//! - 16-bit gray (IR cameras: 12- or 14-bit counts in 16-bit words) goes through a declared
+//!   mapping: a per-frame percentile stretch of the ROI (`[p_low, p_high]` → `[0, 255]`), or a
+//!   fixed linear range. Never a bare `>> 8`, which turns 12-bit data black.
+//!
+//! The stage also counts saturated pixels (raw value ≥ `saturation_level`), so that
+//! short-circuit flashes (Figure 7.13) are rejected instead of measured.
+
+use image::DynamicImage;
+use serde::{Deserialize, Serialize};
+
+use crate::grid::Plane;
+use crate::pipeline::roi::RoiRect;
+
+/// How 16-bit samples map onto the 0 to 255 working range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GrayMapping {
+    /// 8-bit frames as they are; 16-bit frames by percentile stretch.
+    Auto,
+    /// `[percentile_low, percentile_high]` of the ROI, per frame, stretched to 0 to 255.
+    Percentile,
+    /// `[linear_range[0], linear_range[1]]` raw counts mapped to 0 to 255 (clamped).
+    Linear,
+}
+
+/// The `[gray]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GrayParams {
+    /// Mapping of raw samples to the working range.
+    pub mapping: GrayMapping,
+    /// Percentiles (0 to 100) for `percentile` mapping: `[low, high]`.
+    pub percentile: [f64; 2],
+    /// Raw counts for `linear` mapping: `[black, white]`.
+    pub linear_range: [f64; 2],
+    /// Raw value at and above which a pixel counts as saturated. Default: the largest value of
+    /// the sample type (255 or 65535); set it for 12- or 14-bit sensors (4095, 16383).
+    pub saturation_level: Option<u32>,
+}
+
+impl Default for GrayParams {
+    fn default() -> Self {
+        GrayParams {
+            mapping: GrayMapping::Auto,
+            percentile: [0.5, 99.5],
+            linear_range: [0.0, 65535.0],
+            saturation_level: None,
+        }
+    }
+}
+
+/// The ROI converted to the working range.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GrayRoi {
+    /// ROI intensities, 0 to 255.
+    pub plane: Plane,
+    /// Share of ROI pixels at or above the saturation level, 0 to 1.
+    pub saturated_fraction: f64,
+}
+
+/// Why a frame could not be converted.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum GrayError {
+    /// Float or otherwise unsupported pixel layouts.
+    #[error("unsupported pixel format {0}")]
+    UnsupportedFormat(String),
+}
+
+/// Converts the `roi` of `frame` to a working plane (Figure 5.2, step 1 and 2).
+///
+/// # Errors
+/// [`GrayError::UnsupportedFormat`] for floating-point frames.
+///
+/// # Panics
+/// If `roi` does not lie inside `frame` (check it with [`crate::pipeline::roi::resolve_roi`]).
+pub fn to_gray(frame: &DynamicImage, roi: &RoiRect, params: &GrayParams) -> Result<GrayRoi, GrayError> {
+    let (w, h) = (roi.width as usize, roi.height as usize);
+    assert!(roi.x + roi.width <= frame.width() && roi.y + roi.height <= frame.height());
+    match frame {
+        DynamicImage::ImageLuma8(img) => {
+            let stride = img.width() as usize;
+            let raw = img.as_raw();
+            Ok(from_8bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x]))
+        }
+        DynamicImage::ImageLumaA8(img) => {
+            let stride = img.width() as usize * 2;
+            let raw = img.as_raw();
+            Ok(from_8bit(w, h, params, |x, y| {
+                raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2]
+            }))
+        }
+        DynamicImage::ImageRgb8(img) => {
+            let stride = img.width() as usize * 3;
+            let raw = img.as_raw();
+            Ok(from_8bit(w, h, params, |x, y| {
+                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
+                luma_u8(raw[i], raw[i + 1], raw[i + 2])
+            }))
+        }
+        DynamicImage::ImageRgba8(img) => {
+            let stride = img.width() as usize * 4;
+            let raw = img.as_raw();
+            Ok(from_8bit(w, h, params, |x, y| {
+                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
+                luma_u8(raw[i], raw[i + 1], raw[i + 2])
+            }))
+        }
+        DynamicImage::ImageLuma16(img) => {
+            let stride = img.width() as usize;
+            let raw = img.as_raw();
+            Ok(from_16bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x]))
+        }
+        DynamicImage::ImageLumaA16(img) => {
+            let stride = img.width() as usize * 2;
+            let raw = img.as_raw();
+            Ok(from_16bit(w, h, params, |x, y| {
+                raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2]
+            }))
+        }
+        DynamicImage::ImageRgb16(img) => {
+            let stride = img.width() as usize * 3;
+            let raw = img.as_raw();
+            Ok(from_16bit(w, h, params, |x, y| {
+                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
+                luma_u16(raw[i], raw[i + 1], raw[i + 2])
+            }))
+        }
+        DynamicImage::ImageRgba16(img) => {
+            let stride = img.width() as usize * 4;
+            let raw = img.as_raw();
+            Ok(from_16bit(w, h, params, |x, y| {
+                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
+                luma_u16(raw[i], raw[i + 1], raw[i + 2])
+            }))
+        }
+        other => Err(GrayError::UnsupportedFormat(format!("{:?}", other.color()))),
+    }
+}
+
+fn luma_u8(r: u8, g: u8, b: u8) -> u8 {
+    // OpenCV's fixed-point RGB2GRAY: (R·4899 + G·9617 + B·1868 + 2^13) >> 14.
+    ((r as u32 * 4899 + g as u32 * 9617 + b as u32 * 1868 + (1 << 13)) >> 14) as u8
+}
+
+fn luma_u16(r: u16, g: u16, b: u16) -> u16 {
+    ((r as u64 * 4899 + g as u64 * 9617 + b as u64 * 1868 + (1 << 13)) >> 14) as u16
+}
+
+fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u8) -> GrayRoi {
+    let level = params.saturation_level.unwrap_or(255).min(256);
+    let mut data = Vec::with_capacity(w * h);
+    let mut saturated = 0usize;
+    for y in 0..h {
+        for x in 0..w {
+            let v = sample(x, y);
+            saturated += (v as u32 >= level) as usize;
+            data.push(v as f32);
+        }
+    }
+    match params.mapping {
+        GrayMapping::Auto => {}
+        GrayMapping::Linear => stretch(&mut data, params.linear_range[0], params.linear_range[1]),
+        GrayMapping::Percentile => {
+            let (lo, hi) = percentiles_u8(&data, params.percentile);
+            stretch(&mut data, lo, hi);
+        }
+    }
+    GrayRoi {
+        plane: Plane { width: w, height: h, data },
+        saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
+    }
+}
+
+fn from_16bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u16) -> GrayRoi {
+    let level = params.saturation_level.unwrap_or(65535);
+    let mut data = Vec::with_capacity(w * h);
+    let mut saturated = 0usize;
+    // Histogram in 16-count bins: percentiles to within 16 counts are plenty for a stretch.
+    let mut hist = vec![0u32; 4096];
+    for y in 0..h {
+        for x in 0..w {
+            let v = sample(x, y);
+            saturated += (v as u32 >= level) as usize;
+            hist[(v >> 4) as usize] += 1;
+            data.push(v as f32);
+        }
+    }
+    let (lo, hi) = match params.mapping {
+        GrayMapping::Linear => (params.linear_range[0], params.linear_range[1]),
+        GrayMapping::Auto | GrayMapping::Percentile => {
+            let n = (w * h) as f64;
+            (
+                hist_percentile(&hist, n, params.percentile[0]),
+                hist_percentile(&hist, n, params.percentile[1]),
+            )
+        }
+    };
+    stretch(&mut data, lo, hi);
+    GrayRoi {
+        plane: Plane { width: w, height: h, data },
+        saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
+    }
+}
+
+/// Raw value below which `pct` percent of the samples lie, interpolated inside its bin.
+fn hist_percentile(hist: &[u32], n: f64, pct: f64) -> f64 {
+    let target = (pct / 100.0).clamp(0.0, 1.0) * n;
+    let mut acc = 0.0;
+    for (bin, &count) in hist.iter().enumerate() {
+        let next = acc + count as f64;
+        if next >= target && count > 0 {
+            let frac = (target - acc) / count as f64;
+            return (bin as f64 + frac) * 16.0;
+        }
+        acc = next;
+    }
+    hist.len() as f64 * 16.0
+}
+
+fn percentiles_u8(data: &[f32], pct: [f64; 2]) -> (f64, f64) {
+    let mut hist = [0u32; 256];
+    for &v in data {
+        hist[v as usize] += 1;
+    }
+    let n = data.len() as f64;
+    let find = |p: f64| {
+        let target = (p / 100.0).clamp(0.0, 1.0) * n;
+        let mut acc = 0.0;
+        for (v, &c) in hist.iter().enumerate() {
+            acc += c as f64;
+            if acc >= target && c > 0 {
+                return v as f64;
+            }
+        }
+        255.0
+    };
+    (find(pct[0]), find(pct[1]))
+}
+
+fn stretch(data: &mut [f32], lo: f64, hi: f64) {
+    let span = (hi - lo).max(1e-6);
+    let scale = (255.0 / span) as f32;
+    let lo = lo as f32;
+    for v in data.iter_mut() {
+        *v = ((*v - lo) * scale).clamp(0.0, 255.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::{GrayImage, ImageBuffer, Luma, Rgb, RgbImage};
+
+    fn roi(w: u32, h: u32) -> RoiRect {
+        RoiRect { x: 1, y: 2, width: w, height: h }
+    }
+
+    #[test]
+    fn eight_bit_is_identity_inside_the_roi() {
+        let img = GrayImage::from_fn(10, 10, |x, y| Luma([(x * 10 + y) as u8]));
+        let g = to_gray(&DynamicImage::ImageLuma8(img), &roi(4, 3), &GrayParams::default()).unwrap();
+        assert_eq!(g.plane.at(0, 0), 12.0);
+        assert_eq!(g.plane.at(3, 2), 44.0);
+        assert_eq!(g.saturated_fraction, 0.0);
+    }
+
+    #[test]
+    fn rgb_uses_luma_weights() {
+        let img = RgbImage::from_pixel(10, 10, Rgb([255, 0, 0]));
+        let g = to_gray(&DynamicImage::ImageRgb8(img), &roi(2, 2), &GrayParams::default()).unwrap();
+        assert_eq!(g.plane.at(0, 0), 76.0); // round(0.299 × 255)
+    }
+
+    #[test]
+    fn twelve_bit_counts_are_stretched_not_blackened() {
+        // A 12-bit ramp: to_luma8 would give values 0 to 15.
+        let img: ImageBuffer<Luma<u16>, Vec<u16>> =
+            ImageBuffer::from_fn(64, 64, |x, y| Luma([((x + 64 * y) as u16) % 4096]));
+        let g = to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 64, height: 64 }, &GrayParams::default())
+            .unwrap();
+        let max = g.plane.data.iter().cloned().fold(0.0f32, f32::max);
+        let min = g.plane.data.iter().cloned().fold(255.0f32, f32::min);
+        assert!(max > 250.0 && min < 5.0, "{min} {max}");
+    }
+
+    #[test]
+    fn saturation_counts_raw_values() {
+        let img: ImageBuffer<Luma<u16>, Vec<u16>> =
+            ImageBuffer::from_fn(10, 10, |x, _| Luma([if x < 5 { 16383 } else { 1000 }]));
+        let params = GrayParams { saturation_level: Some(16383), ..GrayParams::default() };
+        let g = to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 10, height: 10 }, &params).unwrap();
+        assert!((g.saturated_fraction - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn linear_mapping_clamps() {
+        let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_fn(10, 10, |x, _| Luma([x as u16 * 1000]));
+        let params = GrayParams { mapping: GrayMapping::Linear, linear_range: [1000.0, 6000.0], ..GrayParams::default() };
+        let g = to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 10, height: 10 }, &params).unwrap();
+        assert_eq!(g.plane.at(0, 0), 0.0);
+        assert!((g.plane.at(2, 0) - 51.0).abs() < 1e-3);
+        assert_eq!(g.plane.at(9, 0), 255.0);
+    }
+}

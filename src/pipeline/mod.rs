@@ -1,0 +1,250 @@
+//! The vision pipeline of Figure 5.2, one stage per module, in order:
+//!
+//! | step | module | entry point |
+//! |---|---|---|
+//! | 1 gray conversion | [`gray`] | [`gray::to_gray`] |
+//! | 2 region of interest | [`roi`] | [`roi::resolve_roi`] |
+//! | 3 Gaussian smoothing | [`gaussian`] | [`gaussian::gaussian_blur`] |
+//! | 4 adaptive threshold (eq. 5.1) | [`threshold`] | [`threshold::adaptive_threshold`] |
+//! | 5 Canny edges | [`canny`] | [`canny::canny`] |
+//! | 6 Hough lines (eq. 5.3) | [`hough`] | [`hough::hough_lines`] |
+//! | 7 line filtering (Figure 5.3) | [`line_filter`] | [`line_filter::filter_lines`] |
+//! | 8 width and centerline (Figure 5.4) | [`width`] | [`width::measure_width`] |
+//! | 9 sub-pixel edges | [`subpixel`] | [`subpixel::refine_edge`] |
+//! | 10 pixel to millimetre (section 4.2.1) | [`crate::camera`] | [`crate::camera::PinholeCamera`] |
+//! | 11 measurement filter (Figure 5.7) | [`crate::filter`] | [`crate::filter::MeasurementFilter`] |
+//!
+//! [`Pipeline::measure`] runs steps 1 to 10 on one frame; frames are independent until
+//! step 11, which runs in frame order.
+
+pub mod canny;
+pub mod gaussian;
+pub mod gray;
+pub mod hough;
+pub mod line_filter;
+pub mod roi;
+pub mod subpixel;
+pub mod threshold;
+pub mod width;
+
+use image::DynamicImage;
+
+use crate::camera::PinholeCamera;
+use crate::config::Config;
+use crate::error::SetupError;
+use crate::geometry::{edge_normal_angle_rad, EdgeLine};
+use crate::grid::PointPx;
+use crate::pipeline::hough::HoughWindow;
+use crate::pipeline::line_filter::FilteredLines;
+use crate::pipeline::roi::RoiRect;
+use crate::pipeline::width::{EdgePair, WidthFailure};
+
+/// Why a frame has no measurement: the `reason` column of `width.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reason {
+    /// The file could not be decoded.
+    DecodeError(String),
+    /// The frame's size differs from the recording's.
+    SizeMismatch {
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+    },
+    /// A pixel layout the gray stage does not take.
+    UnsupportedFormat(String),
+    /// Too much of the ROI is saturated (short circuit, arc flash).
+    Saturated {
+        /// Share of saturated ROI pixels.
+        fraction: f64,
+    },
+    /// No edge on one or both sides of C0.
+    NoEdgePair,
+    /// The edge pair is narrower or wider than plausible.
+    ImplausibleWidth,
+    /// The measurement filter rejected the reading.
+    Outlier,
+}
+
+impl Reason {
+    /// The short code written to `width.csv`, e.g. `no_edge_pair`, `decode_error: …`.
+    pub fn code(&self) -> String {
+        match self {
+            Reason::DecodeError(msg) => format!("decode_error: {msg}"),
+            Reason::SizeMismatch { width, height } => format!("size_mismatch: {width}x{height}"),
+            Reason::UnsupportedFormat(f) => format!("unsupported_format: {f}"),
+            Reason::Saturated { fraction } => format!("saturated: {:.0}% of ROI", fraction * 100.0),
+            Reason::NoEdgePair => "no_edge_pair".into(),
+            Reason::ImplausibleWidth => "implausible_width".into(),
+            Reason::Outlier => "outlier".into(),
+        }
+    }
+}
+
+/// A measured frame, frame pixels and millimetres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    /// `|P1P2|`, px.
+    pub width_px: f64,
+    /// Width on the substrate, mm.
+    pub width_mm: f64,
+    /// P1, frame px.
+    pub p1: PointPx,
+    /// P2, frame px.
+    pub p2: PointPx,
+    /// Centerline point C, frame px.
+    pub center: PointPx,
+    /// Whether both edges were refined to sub-pixel.
+    pub refined: bool,
+}
+
+/// Everything one frame produced: the measurement or its reason, and what an overlay draws.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameAnalysis {
+    /// The measurement, or why there is none.
+    pub outcome: Result<Measurement, Reason>,
+    /// Hough lines after step 7, ROI px.
+    pub lines: FilteredLines,
+    /// The two edges used, after refinement, ROI px.
+    pub edges: Option<EdgePair>,
+}
+
+impl FrameAnalysis {
+    /// An analysis with no lines, for frames that never reached the pipeline.
+    pub fn failed(reason: Reason) -> Self {
+        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None }
+    }
+}
+
+/// Steps 1 to 10 set up for one recording: config checked against the frame size.
+#[derive(Clone, Debug)]
+pub struct Pipeline {
+    config: Config,
+    /// The ROI in the frame.
+    pub roi: RoiRect,
+    /// C0 in ROI px.
+    pub c0_roi: PointPx,
+    /// Travel direction φ in the image, rad.
+    pub travel_direction_rad: f64,
+    /// Edge normal angle θ_c, rad.
+    pub theta_c_rad: f64,
+    /// Hough accumulator for this ROI.
+    pub hough_window: HoughWindow,
+    /// The camera.
+    pub camera: PinholeCamera,
+    frame_width: u32,
+    frame_height: u32,
+}
+
+impl Pipeline {
+    /// Checks `config` against `frame_width × frame_height` frames.
+    ///
+    /// # Errors
+    /// [`SetupError`] if the ROI leaves the frame or C0 the ROI.
+    pub fn new(config: &Config, frame_width: u32, frame_height: u32) -> Result<Pipeline, SetupError> {
+        let roi = roi::resolve_roi(&config.roi, frame_width, frame_height)?;
+        let [u, v] = config.measure.c0_px;
+        let c0_roi = roi.to_roi(PointPx::new(u, v));
+        if !roi.contains_roi_point(c0_roi) {
+            return Err(SetupError::C0OutsideRoi { c0: config.measure.c0_px, roi: config.roi });
+        }
+        let travel = config.measure.travel_direction_deg.to_radians();
+        let theta_c = edge_normal_angle_rad(travel);
+        let h = &config.hough;
+        // The ROI's extent along travel: the length of a travel-direction chord.
+        let (dx, dy) = (travel.cos().abs(), travel.sin().abs());
+        let extent = (roi.width as f64 / dx.max(1e-9)).min(roi.height as f64 / dy.max(1e-9));
+        let vote_threshold = h.vote_threshold.unwrap_or((h.vote_fraction * extent).floor() as u32);
+        let window = h.theta_window_deg.to_radians();
+        let hough_window = HoughWindow {
+            rho_step_px: h.rho_resolution_px,
+            theta_step_rad: h.theta_resolution_deg.to_radians(),
+            theta_min_rad: theta_c - window,
+            // A hair past the end so that θ_c + window is voted for despite rounding.
+            theta_max_rad: theta_c + window + 1e-9,
+            vote_threshold,
+            max_lines: h.max_lines,
+        };
+        Ok(Pipeline {
+            camera: PinholeCamera::new(&config.camera, frame_width, frame_height),
+            config: config.clone(),
+            roi,
+            c0_roi,
+            travel_direction_rad: travel,
+            theta_c_rad: theta_c,
+            hough_window,
+            frame_width,
+            frame_height,
+        })
+    }
+
+    /// The config in effect.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Runs steps 1 to 10 on one decoded frame.
+    pub fn measure(&self, frame: &DynamicImage) -> FrameAnalysis {
+        let c = &self.config;
+        if frame.width() != self.frame_width || frame.height() != self.frame_height {
+            return FrameAnalysis::failed(Reason::SizeMismatch { width: frame.width(), height: frame.height() });
+        }
+        // 1–2. Gray ROI.
+        let gray = match gray::to_gray(frame, &self.roi, &c.gray) {
+            Ok(g) => g,
+            Err(gray::GrayError::UnsupportedFormat(f)) => return FrameAnalysis::failed(Reason::UnsupportedFormat(f)),
+        };
+        if gray.saturated_fraction > c.measure.max_saturated_fraction {
+            return FrameAnalysis::failed(Reason::Saturated { fraction: gray.saturated_fraction });
+        }
+        // 3. Smoothing.
+        let smoothed = gaussian::gaussian_blur(&gray.plane, &c.gaussian);
+        // 4. Adaptive threshold.
+        let mask = threshold::adaptive_threshold(&smoothed, self.c0_roi, self.travel_direction_rad, c.measure.polarity, &c.threshold).mask;
+        // 5. Edges.
+        let edges = canny::canny(&mask, &c.canny);
+        // 6. Lines.
+        let lines = hough::hough_lines(&edges, &self.hough_window);
+        // 7. Line filter.
+        let filtered = line_filter::filter_lines(&lines, self.theta_c_rad, &c.lines);
+        // 8. Nearest edge on each side of C0.
+        let pair = match width::nearest_edge_pair(&filtered.accepted, self.c0_roi, self.theta_c_rad) {
+            Ok(p) => p,
+            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None },
+        };
+        // 9. Sub-pixel refinement of the two edges.
+        let (pair, refined) = if c.subpixel.enabled {
+            let refine = |l: &EdgeLine| subpixel::refine_edge(&smoothed, l, self.c0_roi, c.measure.polarity, &c.subpixel);
+            match (refine(&pair.line1), refine(&pair.line2)) {
+                (Some(line1), Some(line2)) => (EdgePair { line1, line2 }, true),
+                (a, b) => (EdgePair { line1: a.unwrap_or(pair.line1), line2: b.unwrap_or(pair.line2) }, false),
+            }
+        } else {
+            (pair, false)
+        };
+        let diagonal = (self.roi.width as f64).hypot(self.roi.height as f64);
+        let sample = match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, diagonal, &c.width) {
+            Ok(s) => s,
+            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: Some(pair) },
+        };
+        // 10. Millimetres through the pinhole model.
+        let p1 = self.roi.to_frame(sample.p1);
+        let p2 = self.roi.to_frame(sample.p2);
+        let measurement = Measurement {
+            width_px: sample.width_px,
+            width_mm: self.camera.distance_between_mm(p1, p2),
+            p1,
+            p2,
+            center: self.roi.to_frame(sample.center),
+            refined,
+        };
+        FrameAnalysis { outcome: Ok(measurement), lines: filtered, edges: Some(pair) }
+    }
+}
+
+fn width_reason(f: WidthFailure) -> Reason {
+    match f {
+        WidthFailure::NoEdgePair => Reason::NoEdgePair,
+        WidthFailure::ImplausibleWidth => Reason::ImplausibleWidth,
+    }
+}

@@ -1,0 +1,164 @@
+//! Step 4 of Figure 5.2: adaptive threshold (eq. 5.1).
+//!
+//! `T = factor × mean(I over the reference band)`, recomputed every frame, so a brighter arc
+//! or a cooler bead moves the threshold with it. The reference band is the strip of the ROI
+//! within `band_half_width_px` of C0 along the travel direction, i.e. the pixels near the
+//! measuring line. Output is a binary mask, 255 where the pixel belongs to the bead:
+//! `I > T` for `polarity = "bright"` (a bead glowing behind the pool), `I < T` for `"dark"`
+//! (a bead lit by the arc from the side).
+
+use serde::{Deserialize, Serialize};
+
+use crate::grid::{Mask, Plane, PointPx};
+
+/// Whether the bead is brighter or darker than its surroundings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Polarity {
+    /// Bead brighter than the substrate.
+    #[default]
+    Bright,
+    /// Bead darker than the substrate.
+    Dark,
+}
+
+/// The `[threshold]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ThresholdParams {
+    /// `factor` in eq. 5.1. Default 1.3 for a bright bead, 0.7 for a dark one.
+    pub factor: Option<f64>,
+    /// Half width of the reference band along the travel direction, px.
+    pub band_half_width_px: f64,
+}
+
+impl Default for ThresholdParams {
+    fn default() -> Self {
+        ThresholdParams {
+            factor: None,
+            band_half_width_px: 20.0,
+        }
+    }
+}
+
+impl ThresholdParams {
+    /// The factor in effect for `polarity`.
+    pub fn factor_for(&self, polarity: Polarity) -> f64 {
+        self.factor.unwrap_or(match polarity {
+            Polarity::Bright => 1.3,
+            Polarity::Dark => 0.7,
+        })
+    }
+}
+
+/// The mask and the numbers behind it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ThresholdOutput {
+    /// 255 on bead pixels, 0 elsewhere.
+    pub mask: Mask,
+    /// `T` of eq. 5.1, working-range units.
+    pub threshold: f64,
+    /// Mean intensity of the reference band.
+    pub band_mean: f64,
+}
+
+/// Thresholds `plane` against `factor × mean` of the band through `c0_roi` (eq. 5.1).
+///
+/// `travel_direction_rad` is φ, the travel direction in the image; the band is
+/// `|(p − C0)·(cos φ, sin φ)| ≤ band_half_width_px`.
+pub fn adaptive_threshold(
+    plane: &Plane,
+    c0_roi: PointPx,
+    travel_direction_rad: f64,
+    polarity: Polarity,
+    params: &ThresholdParams,
+) -> ThresholdOutput {
+    let (w, h) = (plane.width, plane.height);
+    let (dx, dy) = (travel_direction_rad.cos(), travel_direction_rad.sin());
+    let half = params.band_half_width_px.max(0.5);
+
+    // 1. Mean over the band: per row, the band is one interval of columns.
+    let mut sum = 0f64;
+    let mut count = 0usize;
+    for y in 0..h {
+        let (x0, x1) = band_columns(y, w, c0_roi, dx, dy, half);
+        if x0 < x1 {
+            sum += plane.row(y)[x0..x1].iter().map(|&v| v as f64).sum::<f64>();
+            count += x1 - x0;
+        }
+    }
+    let band_mean = if count > 0 { sum / count as f64 } else { 0.0 };
+    let threshold = params.factor_for(polarity) * band_mean;
+
+    // 2. Binary mask.
+    let t = threshold as f32;
+    let data = match polarity {
+        Polarity::Bright => plane.data.iter().map(|&v| if v > t { 255 } else { 0 }).collect(),
+        Polarity::Dark => plane.data.iter().map(|&v| if v < t { 255 } else { 0 }).collect(),
+    };
+    ThresholdOutput {
+        mask: Mask { width: w, height: h, data },
+        threshold,
+        band_mean,
+    }
+}
+
+/// Columns `[x0, x1)` of row `y` with `|(x − cx)·dx + (y − cy)·dy| ≤ half`.
+fn band_columns(y: usize, w: usize, c0: PointPx, dx: f64, dy: f64, half: f64) -> (usize, usize) {
+    let along_y = (y as f64 - c0.y) * dy;
+    if dx.abs() < 1e-9 {
+        return if along_y.abs() <= half { (0, w) } else { (0, 0) };
+    }
+    let a = (-half - along_y) / dx + c0.x;
+    let b = (half - along_y) / dx + c0.x;
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    let x0 = lo.ceil().clamp(0.0, w as f64) as usize;
+    let x1 = (hi.floor() + 1.0).clamp(0.0, w as f64) as usize;
+    (x0, x1.max(x0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    fn band_image() -> Plane {
+        // 40 × 30, bead (200) in columns 15..25, substrate 50.
+        Plane::from_vec(40, 30, (0..1200).map(|i| if (15..25).contains(&(i % 40)) { 200.0 } else { 50.0 }).collect()).unwrap()
+    }
+
+    #[test]
+    fn threshold_follows_eq_5_1() {
+        let p = band_image();
+        let out = adaptive_threshold(&p, PointPx::new(20.0, 15.0), FRAC_PI_2, Polarity::Bright, &ThresholdParams::default());
+        let mean = (10.0 * 200.0 + 30.0 * 50.0) / 40.0;
+        assert!((out.band_mean - mean).abs() < 1e-9);
+        assert!((out.threshold - 1.3 * mean).abs() < 1e-9);
+        assert_eq!(out.mask.at(20, 3), 255);
+        assert_eq!(out.mask.at(14, 3), 0);
+    }
+
+    #[test]
+    fn dark_polarity_inverts() {
+        let p = band_image();
+        let params = ThresholdParams { factor: Some(1.0), ..Default::default() };
+        let out = adaptive_threshold(&p, PointPx::new(20.0, 15.0), FRAC_PI_2, Polarity::Dark, &params);
+        assert_eq!(out.mask.at(20, 3), 0);
+        assert_eq!(out.mask.at(5, 3), 255);
+    }
+
+    #[test]
+    fn band_columns_match_a_per_pixel_test() {
+        let c0 = PointPx::new(17.3, 11.8);
+        for deg in [0.0f64, 10.0, 45.0, 87.0, 90.0, 135.0, 200.0] {
+            let (dx, dy) = (deg.to_radians().cos(), deg.to_radians().sin());
+            for y in 0..30 {
+                let (x0, x1) = band_columns(y, 40, c0, dx, dy, 4.0);
+                for x in 0..40 {
+                    let inside = ((x as f64 - c0.x) * dx + (y as f64 - c0.y) * dy).abs() <= 4.0;
+                    assert_eq!(inside, (x0..x1).contains(&x), "deg {deg} x {x} y {y}");
+                }
+            }
+        }
+    }
+}

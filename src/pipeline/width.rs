@@ -1,0 +1,147 @@
+//! Step 8 of Figure 5.2: bead width and centerline (Figure 5.4).
+//!
+//! The measuring line passes through C0 orthogonal to the travel direction,
+//! `m(t) = C0 + t·n`, `n = (cos θ_c, sin θ_c)`. It meets an edge line `(ρ, θ)` at
+//! `t = (ρ − C0·n_θ) / (n·n_θ)`. P1 is the nearest edge with `t < 0`, P2 the nearest with
+//! `t > 0`; `w = |P1P2|` and `C = (P1 + P2) / 2`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::EdgeLine;
+use crate::grid::PointPx;
+
+/// The `[width]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WidthParams {
+    /// Narrowest plausible bead, px; narrower pairs are rejected as `implausible_width`.
+    pub min_width_px: f64,
+    /// Widest plausible bead, px; 0 means the ROI diagonal.
+    pub max_width_px: f64,
+}
+
+impl Default for WidthParams {
+    fn default() -> Self {
+        WidthParams {
+            min_width_px: 3.0,
+            max_width_px: 0.0,
+        }
+    }
+}
+
+/// The two edges found on the measuring line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgePair {
+    /// Edge on the −n side of C0.
+    pub line1: EdgeLine,
+    /// Edge on the +n side of C0.
+    pub line2: EdgeLine,
+}
+
+/// One width sample, ROI pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WidthSample {
+    /// Intersection with the −n edge.
+    pub p1: PointPx,
+    /// Intersection with the +n edge.
+    pub p2: PointPx,
+    /// `|P1P2|`, px.
+    pub width_px: f64,
+    /// Midpoint of P1 and P2.
+    pub center: PointPx,
+}
+
+/// Why no width came out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WidthFailure {
+    /// No edge on at least one side of C0.
+    NoEdgePair,
+    /// The pair is narrower or wider than the plausible range.
+    ImplausibleWidth,
+}
+
+/// Where the measuring line through `c0` along `n` meets `line`, as `t`; `None` if parallel.
+pub fn intersect(line: &EdgeLine, c0: PointPx, n: PointPx) -> Option<f64> {
+    let nt = line.normal();
+    let denom = n.x * nt.x + n.y * nt.y;
+    if denom.abs() < 1e-6 {
+        return None;
+    }
+    Some((line.rho_px - (c0.x * nt.x + c0.y * nt.y)) / denom)
+}
+
+/// Picks the nearest edge on each side of `c0` along the measuring direction (Figure 5.4).
+///
+/// # Errors
+/// [`WidthFailure::NoEdgePair`] without an edge on both sides.
+pub fn nearest_edge_pair(lines: &[EdgeLine], c0: PointPx, theta_c_rad: f64) -> Result<EdgePair, WidthFailure> {
+    let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+    let mut neg: Option<(f64, EdgeLine)> = None;
+    let mut pos: Option<(f64, EdgeLine)> = None;
+    for line in lines {
+        let Some(t) = intersect(line, c0, n) else { continue };
+        if t < 0.0 && neg.is_none_or(|(tn, _)| t > tn) {
+            neg = Some((t, *line));
+        } else if t > 0.0 && pos.is_none_or(|(tp, _)| t < tp) {
+            pos = Some((t, *line));
+        }
+    }
+    match (neg, pos) {
+        (Some((_, line1)), Some((_, line2))) => Ok(EdgePair { line1, line2 }),
+        _ => Err(WidthFailure::NoEdgePair),
+    }
+}
+
+/// Width and centerline where the measuring line through `c0` crosses `pair` (Figure 5.4).
+///
+/// # Errors
+/// [`WidthFailure::NoEdgePair`] if an edge is parallel to the measuring line,
+/// [`WidthFailure::ImplausibleWidth`] outside `[min_width_px, max_width_px]`.
+pub fn measure_width(pair: &EdgePair, c0: PointPx, theta_c_rad: f64, max_width_default_px: f64, params: &WidthParams) -> Result<WidthSample, WidthFailure> {
+    let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+    let t1 = intersect(&pair.line1, c0, n).ok_or(WidthFailure::NoEdgePair)?;
+    let t2 = intersect(&pair.line2, c0, n).ok_or(WidthFailure::NoEdgePair)?;
+    let p1 = PointPx::new(c0.x + t1 * n.x, c0.y + t1 * n.y);
+    let p2 = PointPx::new(c0.x + t2 * n.x, c0.y + t2 * n.y);
+    let width_px = p1.distance(p2);
+    let max = if params.max_width_px > 0.0 { params.max_width_px } else { max_width_default_px };
+    if width_px < params.min_width_px || width_px > max {
+        return Err(WidthFailure::ImplausibleWidth);
+    }
+    Ok(WidthSample {
+        p1,
+        p2,
+        width_px,
+        center: PointPx::new((p1.x + p2.x) / 2.0, (p1.y + p2.y) / 2.0),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn width_of_two_tilted_parallel_lines() {
+        // Travel at 100° (10° off +v): edge normal −10°. Two edges 30 px apart.
+        let theta_c = (-10f64).to_radians();
+        let c0 = PointPx::new(50.0, 40.0);
+        let nt = PointPx::new(theta_c.cos(), theta_c.sin());
+        let rho0 = c0.x * nt.x + c0.y * nt.y;
+        let lines = [
+            EdgeLine { rho_px: rho0 - 12.0, theta_rad: theta_c, votes: 10 },
+            EdgeLine { rho_px: rho0 + 18.0, theta_rad: theta_c, votes: 10 },
+            EdgeLine { rho_px: rho0 + 40.0, theta_rad: theta_c, votes: 10 },
+        ];
+        let pair = nearest_edge_pair(&lines, c0, theta_c).unwrap();
+        let s = measure_width(&pair, c0, theta_c, 1000.0, &WidthParams::default()).unwrap();
+        assert!((s.width_px - 30.0).abs() < 1e-9);
+        let off = (s.center.x - c0.x) * nt.x + (s.center.y - c0.y) * nt.y;
+        assert!((off - 3.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn one_sided_edges_are_no_pair() {
+        let lines = [EdgeLine { rho_px: 60.0, theta_rad: 0.0, votes: 10 }];
+        assert_eq!(nearest_edge_pair(&lines, PointPx::new(50.0, 40.0), 0.0), Err(WidthFailure::NoEdgePair));
+    }
+}

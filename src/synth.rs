@@ -1,0 +1,524 @@
+//! Synthetic deposition recordings with ground truth.
+//!
+//! A top view of the bead right behind the pool, as the dissertation's cameras see it
+//! (Figures 2.14, 5.1, 7.13): the Xiris XVC-1000 (1280×1024, 8-bit, 35 mm lens, 6.8 µm pixels)
+//! or the NIT Tachyon 16k (128×128, 14-bit counts in 16-bit words, 32 mm lens, 50 µm pixels),
+//! both 285 mm above the substrate.
+//!
+//! Scene, in substrate millimetres. The torch moves along the travel direction `d` at
+//! `travel_speed_mm_s`; the pool sits `pool_ahead_mm` ahead of C0. A bead point at image
+//! position `s` along `d` (px from C0, + towards the pool) lies at `ξ = v·t + (s − s_pool)·gsd`
+//! along the path and was deposited when the pool passed it, so a wire-feed step at time
+//! `t_step` widens the bead for `ξ > v·t_step` (over `step_ramp_mm`). Its edges are at
+//! `q = c(ξ) ± w(ξ)/2` across the path (`q` along `n = (sin φ, −cos φ)`, the pipeline's
+//! measuring direction), so the truth at C0 is `w(ξ₀)`, `C = C0 + c(ξ₀)·n`, `ξ₀ = v·t − s_pool·gsd`.
+//! Each edge is a step blurred by the optics (Gaussian, `edge_blur_px`): the true edge is its
+//! inflection point.
+//!
+//! Noises: the bead glows and cools with distance from the pool; arc glare around the pool
+//! with CMT flicker; short-circuit flashes that saturate most of the frame (truth
+//! `measurable = 0`); spatter streaks; drifting fumes that dim the scene; a slow light
+//! variation; sensor noise (read plus shot). An earlier, cooler bead lies beside the current one.
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+use image::{DynamicImage, GrayImage, ImageBuffer, Luma};
+use serde::Serialize;
+
+use crate::camera::{CameraParams, PinholeCamera};
+use crate::error::SinkError;
+use crate::grid::PointPx;
+
+/// Which camera the recording imitates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SynthCamera {
+    /// Xiris XVC-1000: 1280×1024 8-bit.
+    Xiris,
+    /// NIT Tachyon 16k: 128×128, 14-bit counts in 16-bit PNG.
+    Nit,
+}
+
+/// What to render.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SynthParams {
+    /// Camera imitated.
+    pub camera: SynthCamera,
+    /// Frames to render.
+    pub frames: usize,
+    /// Frame rate, frames/s.
+    pub fps: f64,
+    /// Seed of every random choice; the same seed renders the same recording.
+    pub seed: u64,
+    /// Torch speed, mm/s.
+    pub travel_speed_mm_s: f64,
+    /// Bead width before the wire-feed step, mm.
+    pub width_mm: f64,
+    /// Bead width after the step, mm (equal to `width_mm` for a constant bead).
+    pub step_width_mm: f64,
+    /// When the step happens, as a share of the recording (0 to 1).
+    pub step_at: f64,
+    /// Path length over which the width ramps to its new value, mm.
+    pub step_ramp_mm: f64,
+    /// Amplitude of the centerline wander, mm.
+    pub wander_mm: f64,
+    /// Wavelength of the wander along the path, mm.
+    pub wander_period_mm: f64,
+    /// Travel direction in the image, degrees (90 = +v).
+    pub travel_direction_deg: f64,
+    /// Draw an earlier bead beside the current one.
+    pub neighbour: bool,
+    /// Probability that a frame is a short-circuit flash.
+    pub saturation_rate: f64,
+    /// Noise sources on (glare, flicker, spatter, fumes, light, sensor noise).
+    pub noise: bool,
+}
+
+impl SynthParams {
+    /// The default scene for `camera`: 240 frames at 55 fps, 6.5 mm stepping to 7.5 mm at
+    /// half time, ±0.5 mm wander, travel tilted 3° off +v, a neighbour bead, 4 % flashes.
+    pub fn new(camera: SynthCamera) -> Self {
+        SynthParams {
+            camera,
+            frames: 240,
+            fps: 55.0,
+            seed: 1,
+            travel_speed_mm_s: 10.0,
+            width_mm: 6.5,
+            step_width_mm: 7.5,
+            step_at: 0.5,
+            step_ramp_mm: 3.0,
+            wander_mm: 0.5,
+            wander_period_mm: 30.0,
+            travel_direction_deg: 93.0,
+            neighbour: true,
+            saturation_rate: 0.04,
+            noise: true,
+        }
+    }
+}
+
+/// Ground truth of one frame: a row of `truth.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TruthRow {
+    /// 0-based index.
+    pub frame: usize,
+    /// Frame file name.
+    pub file: String,
+    /// Capture time, s.
+    pub time_s: f64,
+    /// 0 for short-circuit flashes, which no algorithm should measure.
+    pub measurable: u8,
+    /// Width on the measuring line, mm.
+    pub width_mm: f64,
+    /// Width on the measuring line, px.
+    pub width_px: f64,
+    /// Centerline point on the measuring line, frame px.
+    pub center_u: f64,
+    /// Centerline point on the measuring line, frame px.
+    pub center_v: f64,
+}
+
+/// The fixed geometry of one camera's recording.
+#[derive(Clone, Debug)]
+pub struct SynthScene {
+    /// Render settings.
+    pub params: SynthParams,
+    /// Frame size, px.
+    pub frame_width: u32,
+    /// Frame size, px.
+    pub frame_height: u32,
+    /// Camera model.
+    pub camera: CameraParams,
+    /// ROI `[x, y, width, height]`, px.
+    pub roi: [u32; 4],
+    /// C0, frame px.
+    pub c0: PointPx,
+    gsd_mm: f64,
+    edge_blur_px: f64,
+}
+
+impl SynthScene {
+    /// Lays out the scene of `params`.
+    pub fn new(params: SynthParams) -> Self {
+        let (frame_width, frame_height, camera, roi, c0, edge_blur_px) = match params.camera {
+            SynthCamera::Xiris => (
+                1280,
+                1024,
+                CameraParams { focal_length_mm: 35.0, pixel_size_um: 6.8, distance_mm: 285.0, principal_point_px: None },
+                [400, 380, 480, 360],
+                PointPx::new(640.0, 560.0),
+                0.7,
+            ),
+            SynthCamera::Nit => (
+                128,
+                128,
+                CameraParams { focal_length_mm: 32.0, pixel_size_um: 50.0, distance_mm: 285.0, principal_point_px: None },
+                [16, 24, 96, 72],
+                PointPx::new(64.0, 60.0),
+                0.6,
+            ),
+        };
+        let gsd_mm = PinholeCamera::new(&camera, frame_width, frame_height).mm_per_px();
+        SynthScene { params, frame_width, frame_height, camera, roi, c0, gsd_mm, edge_blur_px }
+    }
+
+    /// Substrate millimetres per pixel.
+    pub fn mm_per_px(&self) -> f64 {
+        self.gsd_mm
+    }
+
+    fn time_s(&self, index: usize) -> f64 {
+        let jitter = (unit(hash2(self.params.seed ^ 0x7453, index as u64)) - 0.5) * 0.001;
+        (index as f64 / self.params.fps + jitter).max(0.0)
+    }
+
+    /// Centre offset `c(ξ)`, mm.
+    fn center_mm(&self, xi_mm: f64) -> f64 {
+        let p = &self.params;
+        let l = p.wander_period_mm.max(1.0);
+        p.wander_mm * (0.8 * (2.0 * PI * xi_mm / l).sin() + 0.2 * (2.0 * PI * xi_mm / (0.37 * l) + 1.0).sin())
+    }
+
+    /// Width `w(ξ)`, mm.
+    fn width_at_mm(&self, xi_mm: f64) -> f64 {
+        let p = &self.params;
+        let t_step = p.step_at * p.frames as f64 / p.fps;
+        let xi_step = p.travel_speed_mm_s * t_step;
+        let ramp = p.step_ramp_mm.max(1e-6);
+        let u = ((xi_mm - xi_step) / ramp + 0.5).clamp(0.0, 1.0);
+        let smooth = u * u * (3.0 - 2.0 * u);
+        p.width_mm + (p.step_width_mm - p.width_mm) * smooth
+    }
+
+    fn is_flash(&self, index: usize) -> bool {
+        self.params.noise && unit(hash2(self.params.seed ^ 0xF1A5, index as u64)) < self.params.saturation_rate
+    }
+
+    /// The truth of frame `index`.
+    pub fn truth(&self, index: usize) -> TruthRow {
+        let t = self.time_s(index);
+        let (pool_px, _) = self.pool_and_cooling_px();
+        let xi0 = self.params.travel_speed_mm_s * t - pool_px * self.gsd_mm;
+        let w = self.width_at_mm(xi0);
+        let c = self.center_mm(xi0) / self.gsd_mm;
+        let phi = self.params.travel_direction_deg.to_radians();
+        let n = (phi.sin(), -phi.cos());
+        TruthRow {
+            frame: index,
+            file: self.file_name(index),
+            time_s: t,
+            measurable: u8::from(!self.is_flash(index)),
+            width_mm: w,
+            width_px: w / self.gsd_mm,
+            center_u: self.c0.x + c * n.0,
+            center_v: self.c0.y + c * n.1,
+        }
+    }
+
+    /// File name of frame `index`.
+    pub fn file_name(&self, index: usize) -> String {
+        format!("frame_{index:06}.png")
+    }
+
+    /// Pool distance ahead of C0 and cooling length, px.
+    fn pool_and_cooling_px(&self) -> (f64, f64) {
+        (16.6 / self.gsd_mm, 27.7 / self.gsd_mm)
+    }
+
+    /// Renders frame `index`.
+    pub fn render(&self, index: usize) -> DynamicImage {
+        let p = &self.params;
+        let noise = p.noise;
+        let mut rng = Rng::new(hash2(p.seed, index as u64));
+        let t = self.time_s(index);
+        let (w, h) = (self.frame_width as usize, self.frame_height as usize);
+        let phi = p.travel_direction_deg.to_radians();
+        let d = (phi.cos(), phi.sin());
+        let n = (phi.sin(), -phi.cos());
+        let (s_pool, cooling) = self.pool_and_cooling_px();
+        let pool = (self.c0.x + s_pool * d.0, self.c0.y + s_pool * d.1);
+        let gsd = self.gsd_mm;
+
+        // Per-frame values.
+        let flash = self.is_flash(index);
+        let light = if noise { 1.0 + 0.08 * (2.0 * PI * t / 3.0).sin() + 0.02 * rng.normal() } else { 1.0 };
+        let flicker = if noise { 0.6 + 0.4 * (2.0 * PI * 70.0 * t).sin().abs() + 0.1 * rng.normal() } else { 0.0 };
+        let glare_amp = if flash { 16000.0 } else { 400.0 * flicker.max(0.0) };
+        let glare_r0 = 2.8 / gsd;
+
+        // Bead profile tables along s, every 0.25 px over the frame diagonal.
+        let diag = (w as f64).hypot(h as f64);
+        let s_lo = -diag;
+        let steps = (2.0 * diag / 0.25) as usize + 2;
+        let mut tab_c = Vec::with_capacity(steps);
+        let mut tab_w = Vec::with_capacity(steps);
+        let mut tab_cn = Vec::with_capacity(steps);
+        for i in 0..steps {
+            let s = s_lo + i as f64 * 0.25;
+            let xi = p.travel_speed_mm_s * t + (s - s_pool) * gsd;
+            tab_c.push(self.center_mm(xi) / gsd);
+            tab_w.push(self.width_at_mm(xi) / gsd);
+            // The earlier bead, deposited on the +n side with the same nominal width.
+            tab_cn.push((self.center_mm(xi + 11.0) * 0.5 + 0.85 * p.width_mm) / gsd);
+        }
+        let lookup = |tab: &[f64], s: f64| {
+            let f = ((s - s_lo) / 0.25).clamp(0.0, (steps - 2) as f64);
+            let i = f as usize;
+            let a = f - i as f64;
+            tab[i] * (1.0 - a) + tab[i + 1] * a
+        };
+
+        // Fumes: three drifting Gaussian blobs, separable so each costs two table reads.
+        let fume_r = 8.0 / gsd;
+        let mut fume_rows: Vec<(f64, Vec<f64>, Vec<f64>)> = Vec::new();
+        if noise {
+            for k in 0..3u64 {
+                let mut r = Rng::new(hash2(p.seed ^ 0xF00, k));
+                let (u0, v0) = (r.uniform() * w as f64, r.uniform() * h as f64);
+                let (vu, vv) = ((r.uniform() - 0.5) * 0.3 * w as f64, (r.uniform() - 0.5) * 0.3 * h as f64);
+                let (mu, mv) = (u0 + vu * t, v0 + vv * t);
+                let strength = 0.12 + 0.1 * r.uniform();
+                let gx = (0..w).map(|x| (-((x as f64 - mu).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
+                let gy = (0..h).map(|y| (-((y as f64 - mv).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
+                fume_rows.push((strength, gx, gy));
+            }
+        }
+
+        let sigma_e = self.edge_blur_px;
+        let edge = |dist: f64| -> f64 {
+            // Φ(dist / σ) for a bead point `dist` px inside the edge; exact 0 or 1 far away.
+            let z = dist / sigma_e;
+            if z > 5.0 {
+                1.0
+            } else if z < -5.0 {
+                0.0
+            } else {
+                0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
+            }
+        };
+
+        let substrate = 35.0;
+        let mut out = vec![0f64; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let (rx, ry) = (x as f64 - self.c0.x, y as f64 - self.c0.y);
+                let s = rx * d.0 + ry * d.1;
+                let q = rx * n.0 + ry * n.1;
+                let mut v = substrate + 4.0 * ((x as f64 * 0.05).sin() * (y as f64 * 0.031).cos());
+                if s < s_pool {
+                    let back = s_pool - s;
+                    // Earlier bead: cool, barely above the substrate.
+                    if p.neighbour {
+                        let cn = lookup(&tab_cn, s);
+                        let half = 0.5 * p.width_mm / gsd;
+                        let e = edge(half - (q - cn).abs());
+                        v += 25.0 * e;
+                    }
+                    let c = lookup(&tab_c, s);
+                    let half = 0.5 * lookup(&tab_w, s);
+                    let e = edge(half - (q - c).abs());
+                    if e > 0.0 {
+                        let glow = 190.0 * (-back / cooling).exp();
+                        let r = (q - c) / half;
+                        let dome = 1.0 - 0.1 * (r * r).min(1.0);
+                        let bead = substrate + glow * dome;
+                        v = v * (1.0 - e) + bead * e;
+                    }
+                }
+                if noise {
+                    let (gx, gy) = (x as f64 - pool.0, y as f64 - pool.1);
+                    v += glare_amp / (1.0 + (gx * gx + gy * gy) / (glare_r0 * glare_r0));
+                    let mut fume = 1.0;
+                    for (strength, fx, fy) in &fume_rows {
+                        fume -= strength * fx[x] * fy[y];
+                    }
+                    v *= fume * light;
+                }
+                out[y * w + x] = v;
+            }
+        }
+
+        if noise {
+            // Spatter: short bright streaks flying out of the pool.
+            let count = (rng.uniform() * 7.0) as usize;
+            for _ in 0..count {
+                let (cx, cy) = (rng.uniform() * w as f64, rng.uniform() * h as f64);
+                let ang = rng.uniform() * PI;
+                let len = (0.2 + 0.6 * rng.uniform()) / gsd;
+                let bright = 180.0 + 80.0 * rng.uniform();
+                let steps = (len * 2.0).ceil() as usize + 1;
+                for k in 0..steps {
+                    let f = k as f64 / steps as f64 - 0.5;
+                    let (px, py) = (cx + f * len * ang.cos(), cy + f * len * ang.sin());
+                    for (ox, oy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        let (ix, iy) = (px as isize + ox, py as isize + oy);
+                        if ix >= 0 && iy >= 0 && (ix as usize) < w && (iy as usize) < h {
+                            let i = iy as usize * w + ix as usize;
+                            out[i] = out[i].max(bright);
+                        }
+                    }
+                }
+            }
+            // Sensor noise: read noise plus shot noise.
+            for v in out.iter_mut() {
+                *v += (1.5 + 0.12 * v.max(0.0).sqrt() * 2.0) * rng.normal();
+            }
+        }
+
+        match p.camera {
+            SynthCamera::Xiris => {
+                let data = out.iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect();
+                DynamicImage::ImageLuma8(GrayImage::from_raw(w as u32, h as u32, data).unwrap_or_default())
+            }
+            SynthCamera::Nit => {
+                let data: Vec<u16> = out.iter().map(|&v| (800.0 + 60.0 * v).round().clamp(0.0, 16383.0) as u16).collect();
+                DynamicImage::ImageLuma16(ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(w as u32, h as u32, data).unwrap_or_default())
+            }
+        }
+    }
+
+    /// The config that fits the recording: camera, ROI and measuring line; defaults elsewhere.
+    pub fn config_toml(&self) -> String {
+        let p = &self.params;
+        let [x, y, rw, rh] = self.roi;
+        let mut s = format!(
+            "# Written by `beadscope synth` for a {} recording; keys not given take their defaults\n\
+             # (`beadscope config` prints them all).\n\n\
+             [camera]\nfocal_length_mm = {:?}\npixel_size_um = {:?}\ndistance_mm = {:?}\n\n\
+             [roi]\nx = {x}\ny = {y}\nwidth = {rw}\nheight = {rh}\n\n\
+             [measure]\nc0_px = [{:?}, {:?}]\ntravel_direction_deg = {:?}\npolarity = \"bright\"\n",
+            match p.camera {
+                SynthCamera::Xiris => "Xiris XVC-1000 (1280×1024, 8-bit)",
+                SynthCamera::Nit => "NIT Tachyon 16k (128×128, 14-bit)",
+            },
+            self.camera.focal_length_mm,
+            self.camera.pixel_size_um,
+            self.camera.distance_mm,
+            self.c0.x,
+            self.c0.y,
+            p.travel_direction_deg,
+        );
+        if p.camera == SynthCamera::Nit {
+            s.push_str("\n[gray]\nsaturation_level = 16383   # 14-bit counts\n");
+        }
+        s
+    }
+}
+
+/// What [`write_recording`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SynthOutput {
+    /// The frames folder (with `timestamps.csv`).
+    pub frames_dir: PathBuf,
+    /// The config that fits the frames.
+    pub config_path: PathBuf,
+    /// The ground truth.
+    pub truth_path: PathBuf,
+    /// The truth rows.
+    pub truth: Vec<TruthRow>,
+}
+
+/// Renders a recording into `out_dir`: `frames/frame_NNNNNN.png`, `frames/timestamps.csv`,
+/// `config.toml` and `truth.csv`. Frames render in parallel.
+///
+/// # Errors
+/// [`SinkError`] if a file cannot be written.
+pub fn write_recording(scene: &SynthScene, out_dir: &Path) -> Result<SynthOutput, SinkError> {
+    use rayon::prelude::*;
+    let frames_dir = out_dir.join("frames");
+    std::fs::create_dir_all(&frames_dir).map_err(|source| SinkError::Io { path: frames_dir.clone(), source })?;
+    (0..scene.params.frames).into_par_iter().try_for_each(|i| {
+        let path = frames_dir.join(scene.file_name(i));
+        scene.render(i).save(&path).map_err(|source| SinkError::Image { path, source })
+    })?;
+    let truth: Vec<TruthRow> = (0..scene.params.frames).map(|i| scene.truth(i)).collect();
+    #[derive(Serialize)]
+    struct Stamp<'a> {
+        file: &'a str,
+        time_s: f64,
+    }
+    let stamps: Vec<Stamp> = truth.iter().map(|t| Stamp { file: &t.file, time_s: t.time_s }).collect();
+    crate::sink::csv::write_all(&frames_dir.join(crate::source::TIMESTAMPS_FILE), &stamps)?;
+    let truth_path = out_dir.join("truth.csv");
+    crate::sink::csv::write_all(&truth_path, &truth)?;
+    let config_path = out_dir.join("config.toml");
+    std::fs::write(&config_path, scene.config_toml()).map_err(|source| SinkError::Io { path: config_path.clone(), source })?;
+    Ok(SynthOutput { frames_dir, config_path, truth_path, truth })
+}
+
+/// `erf` (Abramowitz–Stegun 7.1.26, |error| < 1.5·10⁻⁷).
+pub fn erf(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.3275911 * x.abs());
+    let y = 1.0 - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592) * t * (-x * x).exp();
+    if x >= 0.0 {
+        y
+    } else {
+        -y
+    }
+}
+
+fn hash2(a: u64, b: u64) -> u64 {
+    splitmix(splitmix(a) ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn unit(h: u64) -> f64 {
+    (h >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// A small deterministic generator (xorshift*), one per frame.
+struct Rng(u64);
+
+impl Rng {
+    fn new(seed: u64) -> Self {
+        Rng(splitmix(seed) | 1)
+    }
+
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    fn uniform(&mut self) -> f64 {
+        unit(self.next())
+    }
+
+    /// Approximately standard normal: the sum of four uniforms, rescaled (Irwin–Hall).
+    fn normal(&mut self) -> f64 {
+        let s = self.uniform() + self.uniform() + self.uniform() + self.uniform();
+        (s - 2.0) * 3f64.sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truth_follows_the_step() {
+        let scene = SynthScene::new(SynthParams::new(SynthCamera::Xiris));
+        let first = scene.truth(0);
+        let last = scene.truth(scene.params.frames - 1);
+        assert!((first.width_mm - 6.5).abs() < 1e-9, "{}", first.width_mm);
+        assert!((last.width_mm - 7.5).abs() < 1e-9, "{}", last.width_mm);
+        assert!((first.width_px - 6.5 / scene.mm_per_px()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn rendering_is_deterministic() {
+        let mut p = SynthParams::new(SynthCamera::Nit);
+        p.frames = 3;
+        let scene = SynthScene::new(p);
+        assert_eq!(scene.render(1), scene.render(1));
+        assert_ne!(scene.render(1), scene.render(2));
+    }
+}
