@@ -14,6 +14,7 @@
 pub mod camera;
 pub mod config;
 pub mod error;
+pub mod evaluate;
 pub mod filter;
 pub mod geometry;
 pub mod grid;

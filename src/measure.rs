@@ -3,7 +3,7 @@
 //! holds one batch of results and the frames the workers are decoding, however long the
 //! recording.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{RunError, SinkError};
 use crate::filter::{MeasurementFilter, Verdict};
@@ -13,7 +13,7 @@ use crate::sink::RowSink;
 use crate::source::{FrameRef, FrameSource};
 
 /// One row of `width.csv`. Column names and order are a contract (`docs/csv.md`).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WidthRow {
     /// 0-based index in sorted order.
     pub frame: usize,
@@ -113,7 +113,6 @@ pub fn measure_recording(
     let total = source.len_hint();
     let mut halves = [Welford::default(); 2];
     let mut summary = RunSummary::default();
-    let mut done = 0usize;
     loop {
         let frames = source.next_batch(batch)?;
         if frames.is_empty() {
@@ -146,8 +145,7 @@ pub fn measure_recording(
             sink.write_row(&row)?;
         }
         sink.flush()?;
-        done += batch.min(summary.frames - done);
-        progress(done);
+        progress(summary.frames);
     }
     summary.halves = [halves[0].stats(), halves[1].stats()];
     Ok(summary)

@@ -56,7 +56,7 @@ pub struct SynthParams {
     pub width_mm: f64,
     /// Bead width after the step, mm (equal to `width_mm` for a constant bead).
     pub step_width_mm: f64,
-    /// When the step happens, as a share of the recording (0 to 1).
+    /// When the width change reaches the measuring line, as a share of the recording (0 to 1).
     pub step_at: f64,
     /// Path length over which the width ramps to its new value, mm.
     pub step_ramp_mm: f64,
@@ -76,7 +76,7 @@ pub struct SynthParams {
 
 impl SynthParams {
     /// The default scene for `camera`: 240 frames at 55 fps, 6.5 mm stepping to 7.5 mm at
-    /// half time, ±0.5 mm wander, travel tilted 3° off +v, a neighbour bead, 4 % flashes.
+    /// half time, ±0.4 mm wander, travel tilted 3° off +v, a neighbour bead, 4 % flashes.
     pub fn new(camera: SynthCamera) -> Self {
         SynthParams {
             camera,
@@ -87,9 +87,9 @@ impl SynthParams {
             width_mm: 6.5,
             step_width_mm: 7.5,
             step_at: 0.5,
-            step_ramp_mm: 3.0,
-            wander_mm: 0.5,
-            wander_period_mm: 30.0,
+            step_ramp_mm: 8.0,
+            wander_mm: 0.4,
+            wander_period_mm: 60.0,
             travel_direction_deg: 93.0,
             neighbour: true,
             saturation_rate: 0.04,
@@ -177,14 +177,15 @@ impl SynthScene {
     fn center_mm(&self, xi_mm: f64) -> f64 {
         let p = &self.params;
         let l = p.wander_period_mm.max(1.0);
-        p.wander_mm * (0.8 * (2.0 * PI * xi_mm / l).sin() + 0.2 * (2.0 * PI * xi_mm / (0.37 * l) + 1.0).sin())
+        p.wander_mm * (0.8 * (2.0 * PI * xi_mm / l).sin() + 0.2 * (2.0 * PI * xi_mm / (0.45 * l) + 1.0).sin())
     }
 
     /// Width `w(ξ)`, mm.
     fn width_at_mm(&self, xi_mm: f64) -> f64 {
         let p = &self.params;
+        // The change reaches C0 at `step_at` of the recording.
         let t_step = p.step_at * p.frames as f64 / p.fps;
-        let xi_step = p.travel_speed_mm_s * t_step;
+        let xi_step = p.travel_speed_mm_s * t_step - self.pool_and_cooling_px().0 * self.gsd_mm;
         let ramp = p.step_ramp_mm.max(1e-6);
         let u = ((xi_mm - xi_step) / ramp + 0.5).clamp(0.0, 1.0);
         let smooth = u * u * (3.0 - 2.0 * u);
@@ -306,15 +307,15 @@ impl SynthScene {
                 let s = rx * d.0 + ry * d.1;
                 let q = rx * n.0 + ry * n.1;
                 let mut v = substrate + 4.0 * ((x as f64 * 0.05).sin() * (y as f64 * 0.031).cos());
+                // Earlier bead: cool, barely above the substrate, all along the path.
+                if p.neighbour {
+                    let cn = lookup(&tab_cn, s);
+                    let half = 0.5 * p.width_mm / gsd;
+                    let e = edge(half - (q - cn).abs());
+                    v += 25.0 * e;
+                }
                 if s < s_pool {
                     let back = s_pool - s;
-                    // Earlier bead: cool, barely above the substrate.
-                    if p.neighbour {
-                        let cn = lookup(&tab_cn, s);
-                        let half = 0.5 * p.width_mm / gsd;
-                        let e = edge(half - (q - cn).abs());
-                        v += 25.0 * e;
-                    }
                     let c = lookup(&tab_c, s);
                     let half = 0.5 * lookup(&tab_w, s);
                     let e = edge(half - (q - c).abs());

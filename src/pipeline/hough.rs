@@ -37,7 +37,7 @@ impl Default for HoughParams {
             rho_resolution_px: 1.0,
             theta_resolution_deg: 0.5,
             vote_threshold: None,
-            vote_fraction: 0.3,
+            vote_fraction: 0.2,
             theta_window_deg: 10.0,
             max_lines: 32,
         }

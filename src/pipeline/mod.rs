@@ -207,8 +207,8 @@ impl Pipeline {
         let lines = hough::hough_lines(&edges, &self.hough_window);
         // 7. Line filter.
         let filtered = line_filter::filter_lines(&lines, self.theta_c_rad, &c.lines);
-        // 8. Nearest edge on each side of C0.
-        let pair = match width::nearest_edge_pair(&filtered.accepted, self.c0_roi, self.theta_c_rad) {
+        // 8. Nearest edge on each side of C0 that the edge map supports there.
+        let pair = match width::nearest_edge_pair(&filtered.accepted, &edges, self.c0_roi, self.theta_c_rad, &c.width) {
             Ok(p) => p,
             Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None },
         };

@@ -3,11 +3,13 @@
 //! The Hough transform quantises an edge to its ρ bin, and the edge of the thresholded mask
 //! sits where the intensity crosses `T`, not where the bead ends. This stage moves each of
 //! the two measured edge lines onto the intensity edge of the smoothed image:
-//! 1. sample the line every `step_px` within `half_length_px` of the measuring line;
+//! 1. sample the line every `step_px` within `half_length_px` of the measuring line, starting
+//!    on it and tracking outwards;
 //! 2. at each sample, read the profile across the line (bilinear) and take its derivative
 //!    towards the bead interior (the side C0 is on; rising for a bright bead);
-//! 3. the strongest derivative within `search_px` is the edge; a parabola through it and its
-//!    two neighbours places it to a fraction of a pixel;
+//! 3. the strongest derivative within `search_px` of where the previous sample found the edge
+//!    (of the Hough line, for the first) is the edge; a parabola through it and its two
+//!    neighbours places it to a fraction of a pixel;
 //! 4. fit a line to those points by total least squares, drop points more than
 //!    `max_residual_px` off it, fit again.
 //!
@@ -44,7 +46,7 @@ impl Default for SubpixelParams {
             enabled: true,
             half_length_px: 40.0,
             step_px: 2.0,
-            search_px: 4.0,
+            search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
         }
@@ -64,18 +66,16 @@ pub fn refine_edge(smoothed: &Plane, line: &EdgeLine, c0: PointPx, polarity: Pol
     let step = params.step_px.max(0.25);
     let n_steps = (params.half_length_px / step).floor() as i64;
 
-    // 1.–3. Edge points.
+    // 1.–3. Edge points, tracked outwards from the measuring line: each sample searches
+    // around the offset found at the previous one, so curved edges and gradual width
+    // changes are followed.
     let mut points: Vec<PointPx> = Vec::new();
     let mut profile = vec![0f64; (2 * radius + 3) as usize];
-    'samples: for k in -n_steps..=n_steps {
-        let s = k as f64 * step;
+    let mut locate = |s: f64, predicted: f64| -> Option<f64> {
         let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
         for (i, v) in profile.iter_mut().enumerate() {
-            let o = i as f64 - (radius + 1) as f64;
-            match smoothed.bilinear(base.x + o * normal.x, base.y + o * normal.y) {
-                Some(val) => *v = val,
-                None => continue 'samples,
-            }
+            let o = predicted + i as f64 - (radius + 1) as f64;
+            *v = smoothed.bilinear(base.x + o * normal.x, base.y + o * normal.y)?;
         }
         let deriv = |j: usize| sign * (profile[j + 1] - profile[j - 1]) * 0.5;
         let (mut best_j, mut best) = (0usize, 0.0f64);
@@ -88,13 +88,34 @@ pub fn refine_edge(smoothed: &Plane, line: &EdgeLine, c0: PointPx, polarity: Pol
         }
         // A maximum on the end of the search range is not a located edge.
         if best <= 0.0 || best_j <= 1 || best_j >= profile.len() - 2 {
-            continue;
+            return None;
         }
         let (a, b, c) = (deriv(best_j - 1), best, deriv(best_j + 1));
         let denom = a - 2.0 * b + c;
         let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
-        let o = best_j as f64 - (radius + 1) as f64 + delta;
-        points.push(PointPx::new(base.x + o * normal.x, base.y + o * normal.y));
+        Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
+    };
+    let start = locate(0.0, 0.0)?;
+    points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
+    for dir in [1.0, -1.0] {
+        let mut predicted = start;
+        let mut misses = 0;
+        for k in 1..=n_steps {
+            let s = dir * k as f64 * step;
+            match locate(s, predicted) {
+                Some(o) => {
+                    predicted = o;
+                    misses = 0;
+                    points.push(PointPx::new(foot.x + s * along.x + o * normal.x, foot.y + s * along.y + o * normal.y));
+                }
+                None => {
+                    misses += 1;
+                    if misses > 2 {
+                        break;
+                    }
+                }
+            }
+        }
     }
 
     // 4. Fit, trim, fit again.

@@ -4,11 +4,17 @@
 //! `m(t) = C0 + t·n`, `n = (cos θ_c, sin θ_c)`. It meets an edge line `(ρ, θ)` at
 //! `t = (ρ − C0·n_θ) / (n·n_θ)`. P1 is the nearest edge with `t < 0`, P2 the nearest with
 //! `t > 0`; `w = |P1P2|` and `C = (P1 + P2) / 2`.
+//!
+//! A Hough line is infinite, but a bead edge is not straight for ever: where the width steps
+//! or the centerline wanders, a line voted for by one stretch of the edge crosses the
+//! measuring line where there is no edge. So a line only counts as an edge on the measuring
+//! line if the edge map supports it there: edge pixels within 2 px of it on at least
+//! `min_support` of the samples within `support_half_length_px` of the crossing.
 
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::EdgeLine;
-use crate::grid::PointPx;
+use crate::grid::{Mask, PointPx};
 
 /// The `[width]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -18,6 +24,10 @@ pub struct WidthParams {
     pub min_width_px: f64,
     /// Widest plausible bead, px; 0 means the ROI diagonal.
     pub max_width_px: f64,
+    /// Edge support is checked this far along the line on each side of the crossing, px.
+    pub support_half_length_px: f64,
+    /// Share of samples near the crossing that must have an edge pixel near the line, 0 to 1.
+    pub min_support: f64,
 }
 
 impl Default for WidthParams {
@@ -25,6 +35,8 @@ impl Default for WidthParams {
         WidthParams {
             min_width_px: 3.0,
             max_width_px: 0.0,
+            support_half_length_px: 15.0,
+            min_support: 0.5,
         }
     }
 }
@@ -70,16 +82,48 @@ pub fn intersect(line: &EdgeLine, c0: PointPx, n: PointPx) -> Option<f64> {
     Some((line.rho_px - (c0.x * nt.x + c0.y * nt.y)) / denom)
 }
 
-/// Picks the nearest edge on each side of `c0` along the measuring direction (Figure 5.4).
+/// Share of the samples within `half_length_px` of `at` along `line` that have an edge pixel
+/// within 2 px of the line; 0 when no sample lies inside the map.
+pub fn edge_support(edges: &Mask, line: &EdgeLine, at: PointPx, half_length_px: f64) -> f64 {
+    let along = line.direction();
+    let normal = line.normal();
+    let k_max = half_length_px.max(0.0).round() as i64;
+    let (mut samples, mut hits) = (0usize, 0usize);
+    for k in -k_max..=k_max {
+        let q = PointPx::new(at.x + k as f64 * along.x, at.y + k as f64 * along.y);
+        if q.x < 0.0 || q.y < 0.0 || q.x > (edges.width - 1) as f64 || q.y > (edges.height - 1) as f64 {
+            continue;
+        }
+        samples += 1;
+        let hit = (-2..=2).any(|o| {
+            let x = (q.x + o as f64 * normal.x).round();
+            let y = (q.y + o as f64 * normal.y).round();
+            x >= 0.0 && y >= 0.0 && (x as usize) < edges.width && (y as usize) < edges.height && edges.at(x as usize, y as usize) != 0
+        });
+        hits += usize::from(hit);
+    }
+    if samples == 0 {
+        0.0
+    } else {
+        hits as f64 / samples as f64
+    }
+}
+
+/// Picks the nearest supported edge on each side of `c0` along the measuring direction
+/// (Figure 5.4).
 ///
 /// # Errors
-/// [`WidthFailure::NoEdgePair`] without an edge on both sides.
-pub fn nearest_edge_pair(lines: &[EdgeLine], c0: PointPx, theta_c_rad: f64) -> Result<EdgePair, WidthFailure> {
+/// [`WidthFailure::NoEdgePair`] without a supported edge on both sides.
+pub fn nearest_edge_pair(lines: &[EdgeLine], edges: &Mask, c0: PointPx, theta_c_rad: f64, params: &WidthParams) -> Result<EdgePair, WidthFailure> {
     let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
     let mut neg: Option<(f64, EdgeLine)> = None;
     let mut pos: Option<(f64, EdgeLine)> = None;
     for line in lines {
         let Some(t) = intersect(line, c0, n) else { continue };
+        let crossing = PointPx::new(c0.x + t * n.x, c0.y + t * n.y);
+        if edge_support(edges, line, crossing, params.support_half_length_px) < params.min_support {
+            continue;
+        }
         if t < 0.0 && neg.is_none_or(|(tn, _)| t > tn) {
             neg = Some((t, *line));
         } else if t > 0.0 && pos.is_none_or(|(tp, _)| t < tp) {
@@ -132,7 +176,17 @@ mod tests {
             EdgeLine { rho_px: rho0 + 18.0, theta_rad: theta_c, votes: 10 },
             EdgeLine { rho_px: rho0 + 40.0, theta_rad: theta_c, votes: 10 },
         ];
-        let pair = nearest_edge_pair(&lines, c0, theta_c).unwrap();
+        // An edge map with every line drawn in full.
+        let mut edges = Mask::new(100, 80);
+        for y in 0..80 {
+            for x in 0..100 {
+                let p = PointPx::new(x as f64, y as f64);
+                if lines.iter().any(|l| l.signed_distance(p).abs() < 0.5) {
+                    edges.data[y * 100 + x] = 255;
+                }
+            }
+        }
+        let pair = nearest_edge_pair(&lines, &edges, c0, theta_c, &WidthParams::default()).unwrap();
         let s = measure_width(&pair, c0, theta_c, 1000.0, &WidthParams::default()).unwrap();
         assert!((s.width_px - 30.0).abs() < 1e-9);
         let off = (s.center.x - c0.x) * nt.x + (s.center.y - c0.y) * nt.y;
@@ -141,7 +195,18 @@ mod tests {
 
     #[test]
     fn one_sided_edges_are_no_pair() {
-        let lines = [EdgeLine { rho_px: 60.0, theta_rad: 0.0, votes: 10 }];
-        assert_eq!(nearest_edge_pair(&lines, PointPx::new(50.0, 40.0), 0.0), Err(WidthFailure::NoEdgePair));
+        let lines = [EdgeLine { rho_px: 60.0, theta_rad: 0.0, votes: 10 }, EdgeLine { rho_px: 40.0, theta_rad: 0.0, votes: 10 }];
+        let mut edges = Mask::new(100, 80);
+        for y in 0..80 {
+            edges.data[y * 100 + 60] = 255;
+            // The x = 40 edge only exists in the top rows, far from the measuring line.
+            if y < 10 {
+                edges.data[y * 100 + 40] = 255;
+            }
+        }
+        let c0 = PointPx::new(50.0, 40.0);
+        assert_eq!(nearest_edge_pair(&lines, &edges, c0, 0.0, &WidthParams::default()), Err(WidthFailure::NoEdgePair));
+        assert!(edge_support(&edges, &lines[0], PointPx::new(60.0, 40.0), 15.0) > 0.99);
+        assert_eq!(edge_support(&edges, &lines[1], PointPx::new(40.0, 40.0), 15.0), 0.0);
     }
 }

@@ -1,0 +1,62 @@
+//! `beadscope demo`: render, measure, compare with the truth.
+
+use anyhow::Context;
+use beadscope::evaluate::compare;
+use beadscope::measure::WidthRow;
+use beadscope::synth::{write_recording, SynthScene};
+
+use super::{DemoArgs, MeasureArgs};
+
+/// Runs the demo.
+pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    let scene = SynthScene::new(args.scene.to_params()?);
+    let (dir, temporary) = match &args.out {
+        Some(d) => (d.clone(), false),
+        None => (std::env::temp_dir().join(format!("beadscope-demo-{}", std::process::id())), true),
+    };
+    println!("rendering {} synthetic frames into {}", scene.params.frames, dir.display());
+    let rec = write_recording(&scene, &dir)?;
+    let out = dir.join("measured");
+    let summary = super::measure::run(&MeasureArgs {
+        frames_dir: rec.frames_dir.clone(),
+        config: rec.config_path.clone(),
+        out: out.clone(),
+        fps: None,
+        overlay: Some(scene.params.frames.div_ceil(4).max(1)),
+        quiet: false,
+    })?;
+    let rows = read_rows(&out.join("width.csv"))?;
+    let report = compare(&rows, &rec.truth);
+
+    println!("\n frame   truth mm   measured mm   filtered mm   reason");
+    let step = (rows.len() / 12).max(1);
+    for (row, truth) in rows.iter().zip(&rec.truth).step_by(step) {
+        let fmt = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+        println!("{:>6}   {:>8.3}   {:>11}   {:>11}   {}", row.frame, truth.width_mm, fmt(row.width_mm), fmt(row.width_filtered_mm), row.reason);
+    }
+    println!(
+        "\naccuracy against the truth ({} measurable frames):\n  |width error| median {:.3} px, 95th percentile {:.3} px, max {:.3} px (1 px = {:.4} mm)\n  valid {:.1} % of measurable frames; {} of {} short-circuit flashes rejected",
+        report.measurable,
+        report.median_abs_error_px,
+        report.p95_abs_error_px,
+        report.max_abs_error_px,
+        scene.mm_per_px(),
+        100.0 * report.valid_share(),
+        report.rejected_unmeasurable,
+        report.unmeasurable,
+    );
+    if temporary {
+        std::fs::remove_dir_all(&dir).with_context(|| format!("cannot remove {}", dir.display()))?;
+        println!("(rerun with --out DIR to keep the frames, width.csv and overlays)");
+    } else {
+        println!("frames, width.csv and overlays are in {}", dir.display());
+    }
+    let _ = summary;
+    Ok(())
+}
+
+fn read_rows(path: &std::path::Path) -> anyhow::Result<Vec<WidthRow>> {
+    let mut reader = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let rows: Result<Vec<WidthRow>, csv::Error> = reader.deserialize().collect();
+    rows.with_context(|| format!("bad row in {}", path.display()))
+}

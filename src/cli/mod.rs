@@ -1,0 +1,158 @@
+//! Arguments (clap derive) and the commands they run. Nothing here is part of the library.
+
+mod demo;
+mod measure;
+mod synth;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// Bead width, centerline and placement from passive-vision recordings of wire arc
+/// additive manufacturing (WAAM).
+#[derive(Parser, Debug)]
+#[command(name = "beadscope", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Measure bead width and centerline in a folder of frames; writes OUT/width.csv.
+    Measure(MeasureArgs),
+    /// Print a complete default config with comments.
+    Config,
+    /// Render a synthetic recording with ground truth (frames, config.toml, truth.csv).
+    Synth(SynthArgs),
+    /// Render a recording, measure it and compare with the truth.
+    Demo(DemoArgs),
+}
+
+/// Arguments of `beadscope measure`.
+#[derive(clap::Args, Debug)]
+pub struct MeasureArgs {
+    /// Folder of .png/.tif frames, sorted by the number in their names.
+    pub frames_dir: PathBuf,
+    /// Config file (TOML); `beadscope config` prints a complete one.
+    #[arg(long, short)]
+    pub config: PathBuf,
+    /// Output folder; width.csv (and overlay/) go here.
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Frame rate, frames/s; without it, times come from timestamps.csv beside the frames, or 55.
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Write every Nth frame annotated into OUT/overlay/.
+    #[arg(long, value_name = "N")]
+    pub overlay: Option<usize>,
+    /// No progress bar and no summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Which camera `synth` imitates.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CameraArg {
+    /// Xiris XVC-1000: 1280×1024, 8-bit.
+    Xiris,
+    /// NIT Tachyon 16k: 128×128, 14-bit in 16-bit PNG.
+    Nit,
+}
+
+/// Arguments of `beadscope synth`.
+#[derive(clap::Args, Debug)]
+pub struct SynthArgs {
+    /// Output folder: frames/, config.toml, truth.csv.
+    pub out_dir: PathBuf,
+    #[command(flatten)]
+    pub scene: SceneArgs,
+}
+
+/// What to render.
+#[derive(clap::Args, Debug)]
+pub struct SceneArgs {
+    /// Camera to imitate.
+    #[arg(long, value_enum, default_value_t = CameraArg::Xiris)]
+    pub camera: CameraArg,
+    /// Number of frames.
+    #[arg(long, default_value_t = 240)]
+    pub frames: usize,
+    /// Seed; the same seed renders the same recording.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Frame rate, frames/s.
+    #[arg(long, default_value_t = 55.0)]
+    pub fps: f64,
+    /// Bead width before the wire-feed step, mm.
+    #[arg(long, default_value_t = 6.5)]
+    pub width_mm: f64,
+    /// Bead width after the step, mm (same as --width-mm for a constant bead).
+    #[arg(long, default_value_t = 7.5)]
+    pub step_width_mm: f64,
+    /// Centerline wander amplitude, mm.
+    #[arg(long, default_value_t = 0.4)]
+    pub wander_mm: f64,
+    /// Travel direction in the image, degrees (90 = +v; the default is tilted 3°).
+    #[arg(long, default_value_t = 93.0)]
+    pub travel_deg: f64,
+    /// Share of frames that are short-circuit flashes.
+    #[arg(long, default_value_t = 0.04)]
+    pub saturation_rate: f64,
+    /// Leave out the earlier bead beside the current one.
+    #[arg(long)]
+    pub no_neighbour: bool,
+    /// Leave out every noise source (a clean analytic recording).
+    #[arg(long)]
+    pub no_noise: bool,
+}
+
+/// Arguments of `beadscope demo`.
+#[derive(clap::Args, Debug)]
+pub struct DemoArgs {
+    /// Keep the recording and results here instead of a temporary folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub scene: SceneArgs,
+}
+
+impl SceneArgs {
+    /// The library's scene description.
+    pub fn to_params(&self) -> anyhow::Result<beadscope::synth::SynthParams> {
+        use beadscope::synth::{SynthCamera, SynthParams};
+        anyhow::ensure!(self.frames > 0, "--frames must be at least 1");
+        anyhow::ensure!(self.fps > 0.0, "--fps must be positive");
+        anyhow::ensure!(self.width_mm > 0.5 && self.step_width_mm > 0.5, "bead widths must be more than 0.5 mm");
+        anyhow::ensure!((0.0..=1.0).contains(&self.saturation_rate), "--saturation-rate must be 0 to 1");
+        let mut p = SynthParams::new(match self.camera {
+            CameraArg::Xiris => SynthCamera::Xiris,
+            CameraArg::Nit => SynthCamera::Nit,
+        });
+        p.frames = self.frames;
+        p.seed = self.seed;
+        p.fps = self.fps;
+        p.width_mm = self.width_mm;
+        p.step_width_mm = self.step_width_mm;
+        p.wander_mm = self.wander_mm;
+        p.travel_direction_deg = self.travel_deg;
+        p.saturation_rate = self.saturation_rate;
+        p.neighbour = !self.no_neighbour;
+        p.noise = !self.no_noise;
+        Ok(p)
+    }
+}
+
+/// Parses the command line and runs the command.
+pub fn run() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Measure(args) => measure::run(&args).map(|_| ()),
+        Command::Config => {
+            print!("{}", beadscope::config::DEFAULT_CONFIG_TOML);
+            Ok(())
+        }
+        Command::Synth(args) => synth::run(&args),
+        Command::Demo(args) => demo::run(&args),
+    }
+}
