@@ -300,6 +300,12 @@ impl SynthScene {
         };
 
         let substrate = 35.0;
+        // A cooled bead still reflects arc light (visible camera); in the infrared its
+        // emission, ∝ T⁴, has fallen almost to the substrate's.
+        let neighbour_glow = match p.camera {
+            SynthCamera::Xiris => 25.0,
+            SynthCamera::Nit => 8.0,
+        };
         let mut out = vec![0f64; w * h];
         for y in 0..h {
             for x in 0..w {
@@ -312,7 +318,7 @@ impl SynthScene {
                     let cn = lookup(&tab_cn, s);
                     let half = 0.5 * p.width_mm / gsd;
                     let e = edge(half - (q - cn).abs());
-                    v += 25.0 * e;
+                    v += neighbour_glow * e;
                 }
                 if s < s_pool {
                     let back = s_pool - s;

@@ -44,8 +44,8 @@ impl Default for SubpixelParams {
     fn default() -> Self {
         SubpixelParams {
             enabled: true,
-            half_length_px: 40.0,
-            step_px: 2.0,
+            half_length_px: 20.0,
+            step_px: 1.0,
             search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
