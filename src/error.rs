@@ -111,6 +111,16 @@ pub enum SourceError {
         /// What is wrong.
         reason: String,
     },
+    /// `timestamps.csv` has no time for a frame.
+    #[error(
+        "{path} has no time for frame {file}; add it, or remove the file and give a frame rate"
+    )]
+    MissingTimestamp {
+        /// The timestamps file.
+        path: PathBuf,
+        /// The frame without a time.
+        file: String,
+    },
     /// Any other I/O failure.
     #[error("{path}: {source}")]
     Io {

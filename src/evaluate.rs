@@ -49,7 +49,9 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let mut center_errors = Vec::new();
     let (mut measurable, mut valid_measurable, mut unmeasurable, mut rejected) = (0, 0, 0, 0);
     for t in truth {
-        let Some(row) = rows.get(t.frame).filter(|r| r.frame == t.frame) else { continue };
+        let Some(row) = rows.get(t.frame).filter(|r| r.frame == t.frame) else {
+            continue;
+        };
         if t.measurable == 1 {
             measurable += 1;
             if row.valid == 1 {

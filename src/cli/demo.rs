@@ -12,9 +12,16 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let scene = SynthScene::new(args.scene.to_params()?);
     let (dir, temporary) = match &args.out {
         Some(d) => (d.clone(), false),
-        None => (std::env::temp_dir().join(format!("beadscope-demo-{}", std::process::id())), true),
+        None => (
+            std::env::temp_dir().join(format!("beadscope-demo-{}", std::process::id())),
+            true,
+        ),
     };
-    println!("rendering {} synthetic frames into {}", scene.params.frames, dir.display());
+    println!(
+        "rendering {} synthetic frames into {}",
+        scene.params.frames,
+        dir.display()
+    );
     let rec = write_recording(&scene, &dir)?;
     let out = dir.join("measured");
     let summary = super::measure::run(&MeasureArgs {
@@ -32,7 +39,14 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let step = (rows.len() / 12).max(1);
     for (row, truth) in rows.iter().zip(&rec.truth).step_by(step) {
         let fmt = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
-        println!("{:>6}   {:>8.3}   {:>11}   {:>11}   {}", row.frame, truth.width_mm, fmt(row.width_mm), fmt(row.width_filtered_mm), row.reason);
+        println!(
+            "{:>6}   {:>8.3}   {:>11}   {:>11}   {}",
+            row.frame,
+            truth.width_mm,
+            fmt(row.width_mm),
+            fmt(row.width_filtered_mm),
+            row.reason
+        );
     }
     println!(
         "\naccuracy against the truth ({} measurable frames):\n  |width error| median {:.3} px, 95th percentile {:.3} px, max {:.3} px (1 px = {:.4} mm)\n  valid {:.1} % of measurable frames; {} of {} short-circuit flashes rejected",
@@ -46,7 +60,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         report.unmeasurable,
     );
     if temporary {
-        std::fs::remove_dir_all(&dir).with_context(|| format!("cannot remove {}", dir.display()))?;
+        std::fs::remove_dir_all(&dir)
+            .with_context(|| format!("cannot remove {}", dir.display()))?;
         println!("(rerun with --out DIR to keep the frames, width.csv and overlays)");
     } else {
         println!("frames, width.csv and overlays are in {}", dir.display());
@@ -56,7 +71,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 }
 
 fn read_rows(path: &std::path::Path) -> anyhow::Result<Vec<WidthRow>> {
-    let mut reader = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut reader =
+        csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
     let rows: Result<Vec<WidthRow>, csv::Error> = reader.deserialize().collect();
     rows.with_context(|| format!("bad row in {}", path.display()))
 }

@@ -17,6 +17,10 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         out.config_path.display(),
         out.truth_path.display()
     );
-    println!("measure it: beadscope measure {} --config {} --out OUT", out.frames_dir.display(), out.config_path.display());
+    println!(
+        "measure it: beadscope measure {} --config {} --out OUT",
+        out.frames_dir.display(),
+        out.config_path.display()
+    );
     Ok(())
 }

@@ -132,7 +132,8 @@ pub fn canny(src: &Mask, params: &CannyParams) -> Mask {
                     m > mag[i - mw] && m >= mag[i + mw]
                 } else {
                     let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
-                    m > mag[(i - mw).wrapping_add_signed(-s)] && m > mag[(i + mw).wrapping_add_signed(s)]
+                    m > mag[(i - mw).wrapping_add_signed(-s)]
+                        && m > mag[(i + mw).wrapping_add_signed(s)]
                 }
             };
             if !is_max {
@@ -186,21 +187,35 @@ pub(crate) mod tests {
     /// breadth-first flood from the strong pixels.
     pub(crate) fn naive_canny(src: &Mask, params: &CannyParams) -> Mask {
         let (w, h) = (src.width as i64, src.height as i64);
-        let px = |x: i64, y: i64| src.at(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize) as i64;
+        let px =
+            |x: i64, y: i64| src.at(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize) as i64;
         let gx = |x: i64, y: i64| {
-            px(x + 1, y - 1) + 2 * px(x + 1, y) + px(x + 1, y + 1) - px(x - 1, y - 1) - 2 * px(x - 1, y) - px(x - 1, y + 1)
+            px(x + 1, y - 1) + 2 * px(x + 1, y) + px(x + 1, y + 1)
+                - px(x - 1, y - 1)
+                - 2 * px(x - 1, y)
+                - px(x - 1, y + 1)
         };
         let gy = |x: i64, y: i64| {
-            px(x - 1, y + 1) + 2 * px(x, y + 1) + px(x + 1, y + 1) - px(x - 1, y - 1) - 2 * px(x, y - 1) - px(x + 1, y - 1)
+            px(x - 1, y + 1) + 2 * px(x, y + 1) + px(x + 1, y + 1)
+                - px(x - 1, y - 1)
+                - 2 * px(x, y - 1)
+                - px(x + 1, y - 1)
         };
         let mag = |x: i64, y: i64| {
             if x < 0 || y < 0 || x >= w || y >= h {
                 return 0;
             }
             let (a, b) = (gx(x, y), gy(x, y));
-            if params.l2_gradient { a * a + b * b } else { a.abs() + b.abs() }
+            if params.l2_gradient {
+                a * a + b * b
+            } else {
+                a.abs() + b.abs()
+            }
         };
-        let (mut lo, mut hi) = (params.low_threshold.min(params.high_threshold), params.low_threshold.max(params.high_threshold));
+        let (mut lo, mut hi) = (
+            params.low_threshold.min(params.high_threshold),
+            params.low_threshold.max(params.high_threshold),
+        );
         if params.l2_gradient {
             lo = lo.min(32767.0).powi(2);
             hi = hi.min(32767.0).powi(2);
@@ -249,12 +264,26 @@ pub(crate) mod tests {
                 }
             }
         }
-        Mask { width: w as usize, height: h as usize, data: state.iter().map(|&s| if s == 2 { 255 } else { 0 }).collect() }
+        Mask {
+            width: w as usize,
+            height: h as usize,
+            data: state
+                .iter()
+                .map(|&s| if s == 2 { 255 } else { 0 })
+                .collect(),
+        }
     }
 
     #[test]
     fn vertical_step_gives_one_column_of_edges() {
-        let src = Mask::from_vec(20, 12, (0..240).map(|i| if i % 20 >= 8 { 255 } else { 0 }).collect()).unwrap();
+        let src = Mask::from_vec(
+            20,
+            12,
+            (0..240)
+                .map(|i| if i % 20 >= 8 { 255 } else { 0 })
+                .collect(),
+        )
+        .unwrap();
         let e = canny(&src, &CannyParams::default());
         for y in 0..12 {
             let cols: Vec<usize> = (0..20).filter(|&x| e.at(x, y) == 255).collect();
@@ -272,8 +301,17 @@ pub(crate) mod tests {
             }
         }
         let src = Mask::from_vec(20, 20, data).unwrap();
-        let e = canny(&src, &CannyParams { low_threshold: 50.0, high_threshold: 300.0, l2_gradient: false });
-        let kept = (0..15).filter(|&y| e.at(9, y) == 255 || e.at(10, y) == 255).count();
+        let e = canny(
+            &src,
+            &CannyParams {
+                low_threshold: 50.0,
+                high_threshold: 300.0,
+                l2_gradient: false,
+            },
+        );
+        let kept = (0..15)
+            .filter(|&y| e.at(9, y) == 255 || e.at(10, y) == 255)
+            .count();
         assert!(kept >= 13, "weak part of the edge lost: {kept} of 15 rows");
     }
 

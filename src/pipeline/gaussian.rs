@@ -39,7 +39,11 @@ impl GaussianParams {
                 1 => return vec![1.0],
                 3 => return vec![0.25, 0.5, 0.25],
                 5 => return vec![0.0625, 0.25, 0.375, 0.25, 0.0625],
-                7 => return vec![0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125],
+                7 => {
+                    return vec![
+                        0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125,
+                    ]
+                }
                 _ => {}
             }
         }
@@ -147,7 +151,10 @@ mod tests {
 
     #[test]
     fn kernel_sums_to_one_and_matches_opencv_default_sigma() {
-        let p = GaussianParams { kernel_size: 5, sigma_px: 0.0 };
+        let p = GaussianParams {
+            kernel_size: 5,
+            sigma_px: 0.0,
+        };
         let k = p.kernel();
         assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
         // OpenCV getGaussianKernel(5, 0) = [0.0625, 0.25, 0.375, 0.25, 0.0625].
@@ -167,7 +174,14 @@ mod tests {
         // A step from 0 to 200 between columns 9 and 10: symmetric smoothing keeps the
         // 100 level exactly half-way between them, so edge positions are not biased.
         let w = 20;
-        let src = Plane::from_vec(w, 8, (0..w * 8).map(|i| if i % w >= 10 { 200.0 } else { 0.0 }).collect()).unwrap();
+        let src = Plane::from_vec(
+            w,
+            8,
+            (0..w * 8)
+                .map(|i| if i % w >= 10 { 200.0 } else { 0.0 })
+                .collect(),
+        )
+        .unwrap();
         let out = gaussian_blur(&src, &GaussianParams::default());
         let a = out.at(9, 4);
         let b = out.at(10, 4);

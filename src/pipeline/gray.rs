@@ -78,14 +78,20 @@ pub enum GrayError {
 ///
 /// # Panics
 /// If `roi` does not lie inside `frame` (check it with [`crate::pipeline::roi::resolve_roi`]).
-pub fn to_gray(frame: &DynamicImage, roi: &RoiRect, params: &GrayParams) -> Result<GrayRoi, GrayError> {
+pub fn to_gray(
+    frame: &DynamicImage,
+    roi: &RoiRect,
+    params: &GrayParams,
+) -> Result<GrayRoi, GrayError> {
     let (w, h) = (roi.width as usize, roi.height as usize);
     assert!(roi.x + roi.width <= frame.width() && roi.y + roi.height <= frame.height());
     match frame {
         DynamicImage::ImageLuma8(img) => {
             let stride = img.width() as usize;
             let raw = img.as_raw();
-            Ok(from_8bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x]))
+            Ok(from_8bit(w, h, params, |x, y| {
+                raw[(roi.y as usize + y) * stride + roi.x as usize + x]
+            }))
         }
         DynamicImage::ImageLumaA8(img) => {
             let stride = img.width() as usize * 2;
@@ -113,7 +119,9 @@ pub fn to_gray(frame: &DynamicImage, roi: &RoiRect, params: &GrayParams) -> Resu
         DynamicImage::ImageLuma16(img) => {
             let stride = img.width() as usize;
             let raw = img.as_raw();
-            Ok(from_16bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x]))
+            Ok(from_16bit(w, h, params, |x, y| {
+                raw[(roi.y as usize + y) * stride + roi.x as usize + x]
+            }))
         }
         DynamicImage::ImageLumaA16(img) => {
             let stride = img.width() as usize * 2;
@@ -151,7 +159,12 @@ fn luma_u16(r: u16, g: u16, b: u16) -> u16 {
     ((r as u64 * 4899 + g as u64 * 9617 + b as u64 * 1868 + (1 << 13)) >> 14) as u16
 }
 
-fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u8) -> GrayRoi {
+fn from_8bit(
+    w: usize,
+    h: usize,
+    params: &GrayParams,
+    sample: impl Fn(usize, usize) -> u8,
+) -> GrayRoi {
     let level = params.saturation_level.unwrap_or(255).min(256);
     let mut data = Vec::with_capacity(w * h);
     let mut saturated = 0usize;
@@ -171,12 +184,21 @@ fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usi
         }
     }
     GrayRoi {
-        plane: Plane { width: w, height: h, data },
+        plane: Plane {
+            width: w,
+            height: h,
+            data,
+        },
         saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
     }
 }
 
-fn from_16bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u16) -> GrayRoi {
+fn from_16bit(
+    w: usize,
+    h: usize,
+    params: &GrayParams,
+    sample: impl Fn(usize, usize) -> u16,
+) -> GrayRoi {
     let level = params.saturation_level.unwrap_or(65535);
     let mut data = Vec::with_capacity(w * h);
     let mut saturated = 0usize;
@@ -202,7 +224,11 @@ fn from_16bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, us
     };
     stretch(&mut data, lo, hi);
     GrayRoi {
-        plane: Plane { width: w, height: h, data },
+        plane: Plane {
+            width: w,
+            height: h,
+            data,
+        },
         saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
     }
 }
@@ -257,13 +283,23 @@ mod tests {
     use image::{GrayImage, ImageBuffer, Luma, Rgb, RgbImage};
 
     fn roi(w: u32, h: u32) -> RoiRect {
-        RoiRect { x: 1, y: 2, width: w, height: h }
+        RoiRect {
+            x: 1,
+            y: 2,
+            width: w,
+            height: h,
+        }
     }
 
     #[test]
     fn eight_bit_is_identity_inside_the_roi() {
         let img = GrayImage::from_fn(10, 10, |x, y| Luma([(x * 10 + y) as u8]));
-        let g = to_gray(&DynamicImage::ImageLuma8(img), &roi(4, 3), &GrayParams::default()).unwrap();
+        let g = to_gray(
+            &DynamicImage::ImageLuma8(img),
+            &roi(4, 3),
+            &GrayParams::default(),
+        )
+        .unwrap();
         assert_eq!(g.plane.at(0, 0), 12.0);
         assert_eq!(g.plane.at(3, 2), 44.0);
         assert_eq!(g.saturated_fraction, 0.0);
@@ -272,7 +308,12 @@ mod tests {
     #[test]
     fn rgb_uses_luma_weights() {
         let img = RgbImage::from_pixel(10, 10, Rgb([255, 0, 0]));
-        let g = to_gray(&DynamicImage::ImageRgb8(img), &roi(2, 2), &GrayParams::default()).unwrap();
+        let g = to_gray(
+            &DynamicImage::ImageRgb8(img),
+            &roi(2, 2),
+            &GrayParams::default(),
+        )
+        .unwrap();
         assert_eq!(g.plane.at(0, 0), 76.0); // round(0.299 × 255)
     }
 
@@ -281,8 +322,17 @@ mod tests {
         // A 12-bit ramp: to_luma8 would give values 0 to 15.
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
             ImageBuffer::from_fn(64, 64, |x, y| Luma([((x + 64 * y) as u16) % 4096]));
-        let g = to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 64, height: 64 }, &GrayParams::default())
-            .unwrap();
+        let g = to_gray(
+            &DynamicImage::ImageLuma16(img),
+            &RoiRect {
+                x: 0,
+                y: 0,
+                width: 64,
+                height: 64,
+            },
+            &GrayParams::default(),
+        )
+        .unwrap();
         let max = g.plane.data.iter().cloned().fold(0.0f32, f32::max);
         let min = g.plane.data.iter().cloned().fold(255.0f32, f32::min);
         assert!(max > 250.0 && min < 5.0, "{min} {max}");
@@ -292,16 +342,44 @@ mod tests {
     fn saturation_counts_raw_values() {
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
             ImageBuffer::from_fn(10, 10, |x, _| Luma([if x < 5 { 16383 } else { 1000 }]));
-        let params = GrayParams { saturation_level: Some(16383), ..GrayParams::default() };
-        let g = to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 10, height: 10 }, &params).unwrap();
+        let params = GrayParams {
+            saturation_level: Some(16383),
+            ..GrayParams::default()
+        };
+        let g = to_gray(
+            &DynamicImage::ImageLuma16(img),
+            &RoiRect {
+                x: 0,
+                y: 0,
+                width: 10,
+                height: 10,
+            },
+            &params,
+        )
+        .unwrap();
         assert!((g.saturated_fraction - 0.5).abs() < 1e-12);
     }
 
     #[test]
     fn linear_mapping_clamps() {
-        let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_fn(10, 10, |x, _| Luma([x as u16 * 1000]));
-        let params = GrayParams { mapping: GrayMapping::Linear, linear_range: [1000.0, 6000.0], ..GrayParams::default() };
-        let g = to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 10, height: 10 }, &params).unwrap();
+        let img: ImageBuffer<Luma<u16>, Vec<u16>> =
+            ImageBuffer::from_fn(10, 10, |x, _| Luma([x as u16 * 1000]));
+        let params = GrayParams {
+            mapping: GrayMapping::Linear,
+            linear_range: [1000.0, 6000.0],
+            ..GrayParams::default()
+        };
+        let g = to_gray(
+            &DynamicImage::ImageLuma16(img),
+            &RoiRect {
+                x: 0,
+                y: 0,
+                width: 10,
+                height: 10,
+            },
+            &params,
+        )
+        .unwrap();
         assert_eq!(g.plane.at(0, 0), 0.0);
         assert!((g.plane.at(2, 0) - 51.0).abs() < 1e-3);
         assert_eq!(g.plane.at(9, 0), 255.0);

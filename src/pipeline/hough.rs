@@ -67,13 +67,13 @@ pub fn hough_lines(edges: &Mask, window: &HoughWindow) -> Vec<EdgeLine> {
     let (w, h) = (edges.width, edges.height);
     let rho = window.rho_step_px;
     let theta = window.theta_step_rad;
-    if w == 0 || h == 0 || !(rho > 0.0) || !(theta > 0.0) {
+    if w == 0 || h == 0 || rho.is_nan() || theta.is_nan() || rho <= 0.0 || theta <= 0.0 {
         return Vec::new();
     }
     // OpenCV ≥ 4.5: both ends of the range are voted for, except a last angle a half turn
     // from the first, which would find every line twice.
     let span = window.theta_max_rad - window.theta_min_rad;
-    if !(span >= 0.0) {
+    if span.is_nan() || span < 0.0 {
         return Vec::new();
     }
     let mut numangle = (span / theta).floor() as usize + 1;
@@ -170,18 +170,27 @@ mod tests {
     /// Naive reference: for one (θ, ρ) cell, count the edge pixels on it directly. The cell's
     /// angle is found again the way OpenCV steps it (θ accumulated in f32).
     fn naive_votes(edges: &Mask, win: &HoughWindow, theta_rad: f32, rho_px: f32) -> u32 {
-        let numrho = round_half_even(((edges.width + edges.height) as f64 * 2.0 + 1.0) / win.rho_step_px) as i32;
+        let numrho =
+            round_half_even(((edges.width + edges.height) as f64 * 2.0 + 1.0) / win.rho_step_px)
+                as i32;
         let target = (rho_px / win.rho_step_px as f32 + ((numrho - 1) as f32) * 0.5).round() as i32;
-        let n = ((theta_rad - win.theta_min_rad as f32) / win.theta_step_rad as f32).round() as usize;
+        let n =
+            ((theta_rad - win.theta_min_rad as f32) / win.theta_step_rad as f32).round() as usize;
         let mut ang = win.theta_min_rad as f32;
         for _ in 0..n {
             ang += win.theta_step_rad as f32;
         }
-        let (s, c) = (((ang as f64).sin() / win.rho_step_px) as f32, ((ang as f64).cos() / win.rho_step_px) as f32);
+        let (s, c) = (
+            ((ang as f64).sin() / win.rho_step_px) as f32,
+            ((ang as f64).cos() / win.rho_step_px) as f32,
+        );
         let mut votes = 0;
         for y in 0..edges.height {
             for x in 0..edges.width {
-                if edges.at(x, y) != 0 && (x as f32 * c + y as f32 * s).round_ties_even() as i32 + (numrho - 1) / 2 == target {
+                if edges.at(x, y) != 0
+                    && (x as f32 * c + y as f32 * s).round_ties_even() as i32 + (numrho - 1) / 2
+                        == target
+                {
                     votes += 1;
                 }
             }
@@ -200,7 +209,10 @@ mod tests {
         // plateau peaks; step 7 merges them): all lie within 1° and 0.5 px.
         assert!(!lines.is_empty() && lines.len() <= 3, "{lines:?}");
         for l in &lines {
-            assert!((l.rho_px - 17.0).abs() <= 0.5 && l.theta_rad.abs() <= 1f64.to_radians() + 1e-6, "{l:?}");
+            assert!(
+                (l.rho_px - 17.0).abs() <= 0.5 && l.theta_rad.abs() <= 1f64.to_radians() + 1e-6,
+                "{l:?}"
+            );
             assert_eq!(l.votes, 40);
         }
     }
@@ -213,7 +225,9 @@ mod tests {
         }
         assert!(hough_lines(&e, &window(-10.0, 10.0, 20)).is_empty());
         let lines = hough_lines(&e, &window(80.0, 100.0, 20));
-        assert!((lines[0].theta_rad - std::f64::consts::FRAC_PI_2).abs() <= 1f64.to_radians() + 1e-6);
+        assert!(
+            (lines[0].theta_rad - std::f64::consts::FRAC_PI_2).abs() <= 1f64.to_radians() + 1e-6
+        );
         assert!((lines[0].rho_px - 20.0).abs() <= 0.5);
         assert_eq!(lines[0].votes, 50);
     }

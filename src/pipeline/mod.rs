@@ -112,7 +112,11 @@ pub struct FrameAnalysis {
 impl FrameAnalysis {
     /// An analysis with no lines, for frames that never reached the pipeline.
     pub fn failed(reason: Reason) -> Self {
-        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None }
+        FrameAnalysis {
+            outcome: Err(reason),
+            lines: FilteredLines::default(),
+            edges: None,
+        }
     }
 }
 
@@ -141,12 +145,19 @@ impl Pipeline {
     ///
     /// # Errors
     /// [`SetupError`] if the ROI leaves the frame or C0 the ROI.
-    pub fn new(config: &Config, frame_width: u32, frame_height: u32) -> Result<Pipeline, SetupError> {
+    pub fn new(
+        config: &Config,
+        frame_width: u32,
+        frame_height: u32,
+    ) -> Result<Pipeline, SetupError> {
         let roi = roi::resolve_roi(&config.roi, frame_width, frame_height)?;
         let [u, v] = config.measure.c0_px;
         let c0_roi = roi.to_roi(PointPx::new(u, v));
         if !roi.contains_roi_point(c0_roi) {
-            return Err(SetupError::C0OutsideRoi { c0: config.measure.c0_px, roi: config.roi });
+            return Err(SetupError::C0OutsideRoi {
+                c0: config.measure.c0_px,
+                roi: config.roi,
+            });
         }
         let travel = config.measure.travel_direction_deg.to_radians();
         let theta_c = edge_normal_angle_rad(travel);
@@ -154,7 +165,9 @@ impl Pipeline {
         // The ROI's extent along travel: the length of a travel-direction chord.
         let (dx, dy) = (travel.cos().abs(), travel.sin().abs());
         let extent = (roi.width as f64 / dx.max(1e-9)).min(roi.height as f64 / dy.max(1e-9));
-        let vote_threshold = h.vote_threshold.unwrap_or((h.vote_fraction * extent).floor() as u32);
+        let vote_threshold = h
+            .vote_threshold
+            .unwrap_or((h.vote_fraction * extent).floor() as u32);
         let window = h.theta_window_deg.to_radians();
         let hough_window = HoughWindow {
             rho_step_px: h.rho_resolution_px,
@@ -187,20 +200,34 @@ impl Pipeline {
     pub fn measure(&self, frame: &DynamicImage) -> FrameAnalysis {
         let c = &self.config;
         if frame.width() != self.frame_width || frame.height() != self.frame_height {
-            return FrameAnalysis::failed(Reason::SizeMismatch { width: frame.width(), height: frame.height() });
+            return FrameAnalysis::failed(Reason::SizeMismatch {
+                width: frame.width(),
+                height: frame.height(),
+            });
         }
         // 1–2. Gray ROI.
         let gray = match gray::to_gray(frame, &self.roi, &c.gray) {
             Ok(g) => g,
-            Err(gray::GrayError::UnsupportedFormat(f)) => return FrameAnalysis::failed(Reason::UnsupportedFormat(f)),
+            Err(gray::GrayError::UnsupportedFormat(f)) => {
+                return FrameAnalysis::failed(Reason::UnsupportedFormat(f))
+            }
         };
         if gray.saturated_fraction > c.measure.max_saturated_fraction {
-            return FrameAnalysis::failed(Reason::Saturated { fraction: gray.saturated_fraction });
+            return FrameAnalysis::failed(Reason::Saturated {
+                fraction: gray.saturated_fraction,
+            });
         }
         // 3. Smoothing.
         let smoothed = gaussian::gaussian_blur(&gray.plane, &c.gaussian);
         // 4. Adaptive threshold.
-        let mask = threshold::adaptive_threshold(&smoothed, self.c0_roi, self.travel_direction_rad, c.measure.polarity, &c.threshold).mask;
+        let mask = threshold::adaptive_threshold(
+            &smoothed,
+            self.c0_roi,
+            self.travel_direction_rad,
+            c.measure.polarity,
+            &c.threshold,
+        )
+        .mask;
         // 5. Edges.
         let edges = canny::canny(&mask, &c.canny);
         // 6. Lines.
@@ -208,25 +235,59 @@ impl Pipeline {
         // 7. Line filter.
         let filtered = line_filter::filter_lines(&lines, self.theta_c_rad, &c.lines);
         // 8. Nearest edge on each side of C0 that the edge map supports there.
-        let pair = match width::nearest_edge_pair(&filtered.accepted, &edges, self.c0_roi, self.theta_c_rad, &c.width) {
+        let pair = match width::nearest_edge_pair(
+            &filtered.accepted,
+            &edges,
+            self.c0_roi,
+            self.theta_c_rad,
+            &c.width,
+        ) {
             Ok(p) => p,
-            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None },
+            Err(f) => {
+                return FrameAnalysis {
+                    outcome: Err(width_reason(f)),
+                    lines: filtered,
+                    edges: None,
+                }
+            }
         };
         // 9. Sub-pixel refinement of the two edges.
         let (pair, refined) = if c.subpixel.enabled {
-            let refine = |l: &EdgeLine| subpixel::refine_edge(&smoothed, l, self.c0_roi, c.measure.polarity, &c.subpixel);
+            let refine = |l: &EdgeLine| {
+                subpixel::refine_edge(
+                    &smoothed,
+                    l,
+                    self.c0_roi,
+                    c.measure.polarity,
+                    self.camera.mm_per_px(),
+                    &c.subpixel,
+                )
+            };
             match (refine(&pair.line1), refine(&pair.line2)) {
                 (Some(line1), Some(line2)) => (EdgePair { line1, line2 }, true),
-                (a, b) => (EdgePair { line1: a.unwrap_or(pair.line1), line2: b.unwrap_or(pair.line2) }, false),
+                (a, b) => (
+                    EdgePair {
+                        line1: a.unwrap_or(pair.line1),
+                        line2: b.unwrap_or(pair.line2),
+                    },
+                    false,
+                ),
             }
         } else {
             (pair, false)
         };
         let diagonal = (self.roi.width as f64).hypot(self.roi.height as f64);
-        let sample = match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, diagonal, &c.width) {
-            Ok(s) => s,
-            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: Some(pair) },
-        };
+        let sample =
+            match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, diagonal, &c.width) {
+                Ok(s) => s,
+                Err(f) => {
+                    return FrameAnalysis {
+                        outcome: Err(width_reason(f)),
+                        lines: filtered,
+                        edges: Some(pair),
+                    }
+                }
+            };
         // 10. Millimetres through the pinhole model.
         let p1 = self.roi.to_frame(sample.p1);
         let p2 = self.roi.to_frame(sample.p2);
@@ -238,7 +299,11 @@ impl Pipeline {
             center: self.roi.to_frame(sample.center),
             refined,
         };
-        FrameAnalysis { outcome: Ok(measurement), lines: filtered, edges: Some(pair) }
+        FrameAnalysis {
+            outcome: Ok(measurement),
+            lines: filtered,
+            edges: Some(pair),
+        }
     }
 }
 

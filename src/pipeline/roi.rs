@@ -48,7 +48,10 @@ impl RoiRect {
 
     /// Whether the ROI pixel `p` lies within the ROI's pixel centres.
     pub fn contains_roi_point(&self, p: PointPx) -> bool {
-        p.x >= 0.0 && p.y >= 0.0 && p.x <= (self.width - 1) as f64 && p.y <= (self.height - 1) as f64
+        p.x >= 0.0
+            && p.y >= 0.0
+            && p.x <= (self.width - 1) as f64
+            && p.y <= (self.height - 1) as f64
     }
 }
 
@@ -95,7 +98,10 @@ mod tests {
             height: 360,
         };
         let r = resolve_roi(&p, 1280, 1024).unwrap();
-        assert_eq!(r.to_frame(r.to_roi(PointPx::new(640.0, 563.2))), PointPx::new(640.0, 563.2));
+        assert_eq!(
+            r.to_frame(r.to_roi(PointPx::new(640.0, 563.2))),
+            PointPx::new(640.0, 563.2)
+        );
         assert!(resolve_roi(&p, 640, 480).is_err());
         assert!(resolve_roi(&RoiParams { width: 4, ..p }, 1280, 1024).is_err());
     }

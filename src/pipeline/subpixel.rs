@@ -8,7 +8,7 @@
 //! 2. at each sample, read the profile across the line (bilinear) and take its derivative
 //!    towards the bead interior (the side C0 is on; rising for a bright bead);
 //! 3. the strongest derivative within `search_px` of where the previous sample found the edge
-//!    (of the Hough line, for the first) is the edge; a parabola through it and its two
+//!    (within 2 × `search_px` of the Hough line, for the first) is the edge; a parabola through it and its two
 //!    neighbours places it to a fraction of a pixel;
 //! 4. fit a line to those points by total least squares, drop points more than
 //!    `max_residual_px` off it, fit again.
@@ -28,8 +28,9 @@ use crate::pipeline::threshold::Polarity;
 pub struct SubpixelParams {
     /// Refine edges; `false` keeps the dissertation's pipeline (Hough lines as they are).
     pub enabled: bool,
-    /// Length of edge used on each side of the measuring line, px.
-    pub half_length_px: f64,
+    /// Length of edge used on each side of the measuring line, mm on the substrate (at least
+    /// 3 px). In millimetres because the bead changes over millimetres, whatever the camera.
+    pub half_length_mm: f64,
     /// Spacing of the samples along the edge, px.
     pub step_px: f64,
     /// How far across the line the edge is searched, px.
@@ -44,7 +45,7 @@ impl Default for SubpixelParams {
     fn default() -> Self {
         SubpixelParams {
             enabled: true,
-            half_length_px: 20.0,
+            half_length_mm: 1.0,
             step_px: 1.0,
             search_px: 3.0,
             max_residual_px: 1.0,
@@ -54,25 +55,44 @@ impl Default for SubpixelParams {
 }
 
 /// Refines `line` onto the intensity edge of `smoothed` (step 9). `c0` (ROI px) marks the bead
-/// interior side. Returns `None` when too few edge points were found.
-pub fn refine_edge(smoothed: &Plane, line: &EdgeLine, c0: PointPx, polarity: Polarity, params: &SubpixelParams) -> Option<EdgeLine> {
+/// interior side; `mm_per_px` converts `half_length_mm`. Returns `None` when too few edge
+/// points were found.
+pub fn refine_edge(
+    smoothed: &Plane,
+    line: &EdgeLine,
+    c0: PointPx,
+    polarity: Polarity,
+    mm_per_px: f64,
+    params: &SubpixelParams,
+) -> Option<EdgeLine> {
     let normal = line.normal();
     let along = line.direction();
     let foot = line.foot(c0);
     // Sign that turns "derivative along the normal" into "derivative into the bead".
-    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
-    let sign = inward * if polarity == Polarity::Bright { 1.0 } else { -1.0 };
+    let inward = if line.signed_distance(c0) >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    };
+    let sign = inward
+        * if polarity == Polarity::Bright {
+            1.0
+        } else {
+            -1.0
+        };
     let radius = params.search_px.max(1.0).ceil() as i64;
     let step = params.step_px.max(0.25);
-    let n_steps = (params.half_length_px / step).floor() as i64;
+    let half_length_px = (params.half_length_mm / mm_per_px).max(3.0);
+    let n_steps = (half_length_px / step).floor() as i64;
 
     // 1.–3. Edge points, tracked outwards from the measuring line: each sample searches
     // around the offset found at the previous one, so curved edges and gradual width
     // changes are followed.
     let mut points: Vec<PointPx> = Vec::new();
-    let mut profile = vec![0f64; (2 * radius + 3) as usize];
-    let mut locate = |s: f64, predicted: f64| -> Option<f64> {
+    let mut buffer = vec![0f64; (4 * radius + 3) as usize];
+    let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Option<f64> {
         let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
+        let profile = &mut buffer[..(2 * radius + 3) as usize];
         for (i, v) in profile.iter_mut().enumerate() {
             let o = predicted + i as f64 - (radius + 1) as f64;
             *v = smoothed.bilinear(base.x + o * normal.x, base.y + o * normal.y)?;
@@ -92,21 +112,32 @@ pub fn refine_edge(smoothed: &Plane, line: &EdgeLine, c0: PointPx, polarity: Pol
         }
         let (a, b, c) = (deriv(best_j - 1), best, deriv(best_j + 1));
         let denom = a - 2.0 * b + c;
-        let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+        let delta = if denom < 0.0 {
+            (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        };
         Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
     };
-    let start = locate(0.0, 0.0)?;
-    points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
+    // The Hough line can be a few px off where the edge bends: the first search is twice as wide.
+    let start = locate(&mut buffer, 0.0, 0.0, 2 * radius)?;
+    points.push(PointPx::new(
+        foot.x + start * normal.x,
+        foot.y + start * normal.y,
+    ));
     for dir in [1.0, -1.0] {
         let mut predicted = start;
         let mut misses = 0;
         for k in 1..=n_steps {
             let s = dir * k as f64 * step;
-            match locate(s, predicted) {
+            match locate(&mut buffer, s, predicted, radius) {
                 Some(o) => {
                     predicted = o;
                     misses = 0;
-                    points.push(PointPx::new(foot.x + s * along.x + o * normal.x, foot.y + s * along.y + o * normal.y));
+                    points.push(PointPx::new(
+                        foot.x + s * along.x + o * normal.x,
+                        foot.y + s * along.y + o * normal.y,
+                    ));
                 }
                 None => {
                     misses += 1;
@@ -120,11 +151,18 @@ pub fn refine_edge(smoothed: &Plane, line: &EdgeLine, c0: PointPx, polarity: Pol
 
     // 4. Fit, trim, fit again.
     let first = fit_line(&points, line.theta_rad)?;
-    let kept: Vec<PointPx> = points.iter().copied().filter(|p| first.signed_distance(*p).abs() <= params.max_residual_px).collect();
+    let kept: Vec<PointPx> = points
+        .iter()
+        .copied()
+        .filter(|p| first.signed_distance(*p).abs() <= params.max_residual_px)
+        .collect();
     if kept.len() < params.min_points.max(2) {
         return None;
     }
-    fit_line(&kept, line.theta_rad).map(|l| EdgeLine { votes: line.votes, ..l })
+    fit_line(&kept, line.theta_rad).map(|l| EdgeLine {
+        votes: line.votes,
+        ..l
+    })
 }
 
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.
@@ -148,7 +186,11 @@ pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
     if !theta.is_finite() {
         return None;
     }
-    let line = EdgeLine { rho_px: mx * theta.cos() + my * theta.sin(), theta_rad: theta, votes: 0 };
+    let line = EdgeLine {
+        rho_px: mx * theta.cos() + my * theta.sin(),
+        theta_rad: theta,
+        votes: 0,
+    };
     Some(line.aligned_to(theta_ref_rad))
 }
 
@@ -173,27 +215,57 @@ mod tests {
     /// Abramowitz–Stegun 7.1.26 (|error| < 1.5e-7), enough for test images.
     pub(crate) fn libm_erf(x: f64) -> f64 {
         let t = 1.0 / (1.0 + 0.3275911 * x.abs());
-        let y = 1.0 - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592) * t * (-x * x).exp();
-        if x >= 0.0 { y } else { -y }
+        let y = 1.0
+            - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t
+                + 0.254829592)
+                * t
+                * (-x * x).exp();
+        if x >= 0.0 {
+            y
+        } else {
+            -y
+        }
     }
 
     #[test]
     fn refined_edges_land_on_the_true_edges() {
         let tilt = 4f64.to_radians();
-        let plane = gaussian_blur(&analytic_band(120, 100, 40.3, 77.85, tilt), &GaussianParams::default());
+        let plane = gaussian_blur(
+            &analytic_band(120, 100, 40.3, 77.85, tilt),
+            &GaussianParams::default(),
+        );
         let c0 = PointPx::new(60.0, 50.0);
         for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
-            let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
-            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, &SubpixelParams::default()).unwrap();
+            let rough = EdgeLine {
+                rho_px: guess + (50.0) * tilt.sin(),
+                theta_rad: tilt,
+                votes: 1,
+            };
+            let fine = refine_edge(
+                &plane,
+                &rough,
+                c0,
+                Polarity::Bright,
+                0.05,
+                &SubpixelParams::default(),
+            )
+            .unwrap();
             let want = truth + 50.0 * tilt.sin();
-            assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
+            assert!(
+                (fine.rho_px - want).abs() < 0.05,
+                "{} vs {}",
+                fine.rho_px,
+                want
+            );
             assert!((fine.theta_rad - tilt).abs() < 0.002);
         }
     }
 
     #[test]
     fn fit_line_recovers_a_line() {
-        let pts: Vec<PointPx> = (0..20).map(|i| PointPx::new(10.0 + 0.1 * i as f64, i as f64)).collect();
+        let pts: Vec<PointPx> = (0..20)
+            .map(|i| PointPx::new(10.0 + 0.1 * i as f64, i as f64))
+            .collect();
         let l = fit_line(&pts, 0.0).unwrap();
         assert!(l.theta_rad.abs() < 0.2);
         for p in &pts {

@@ -91,14 +91,22 @@ pub fn edge_support(edges: &Mask, line: &EdgeLine, at: PointPx, half_length_px: 
     let (mut samples, mut hits) = (0usize, 0usize);
     for k in -k_max..=k_max {
         let q = PointPx::new(at.x + k as f64 * along.x, at.y + k as f64 * along.y);
-        if q.x < 0.0 || q.y < 0.0 || q.x > (edges.width - 1) as f64 || q.y > (edges.height - 1) as f64 {
+        if q.x < 0.0
+            || q.y < 0.0
+            || q.x > (edges.width - 1) as f64
+            || q.y > (edges.height - 1) as f64
+        {
             continue;
         }
         samples += 1;
         let hit = (-2..=2).any(|o| {
             let x = (q.x + o as f64 * normal.x).round();
             let y = (q.y + o as f64 * normal.y).round();
-            x >= 0.0 && y >= 0.0 && (x as usize) < edges.width && (y as usize) < edges.height && edges.at(x as usize, y as usize) != 0
+            x >= 0.0
+                && y >= 0.0
+                && (x as usize) < edges.width
+                && (y as usize) < edges.height
+                && edges.at(x as usize, y as usize) != 0
         });
         hits += usize::from(hit);
     }
@@ -114,12 +122,20 @@ pub fn edge_support(edges: &Mask, line: &EdgeLine, at: PointPx, half_length_px: 
 ///
 /// # Errors
 /// [`WidthFailure::NoEdgePair`] without a supported edge on both sides.
-pub fn nearest_edge_pair(lines: &[EdgeLine], edges: &Mask, c0: PointPx, theta_c_rad: f64, params: &WidthParams) -> Result<EdgePair, WidthFailure> {
+pub fn nearest_edge_pair(
+    lines: &[EdgeLine],
+    edges: &Mask,
+    c0: PointPx,
+    theta_c_rad: f64,
+    params: &WidthParams,
+) -> Result<EdgePair, WidthFailure> {
     let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
     let mut neg: Option<(f64, EdgeLine)> = None;
     let mut pos: Option<(f64, EdgeLine)> = None;
     for line in lines {
-        let Some(t) = intersect(line, c0, n) else { continue };
+        let Some(t) = intersect(line, c0, n) else {
+            continue;
+        };
         let crossing = PointPx::new(c0.x + t * n.x, c0.y + t * n.y);
         if edge_support(edges, line, crossing, params.support_half_length_px) < params.min_support {
             continue;
@@ -141,14 +157,24 @@ pub fn nearest_edge_pair(lines: &[EdgeLine], edges: &Mask, c0: PointPx, theta_c_
 /// # Errors
 /// [`WidthFailure::NoEdgePair`] if an edge is parallel to the measuring line,
 /// [`WidthFailure::ImplausibleWidth`] outside `[min_width_px, max_width_px]`.
-pub fn measure_width(pair: &EdgePair, c0: PointPx, theta_c_rad: f64, max_width_default_px: f64, params: &WidthParams) -> Result<WidthSample, WidthFailure> {
+pub fn measure_width(
+    pair: &EdgePair,
+    c0: PointPx,
+    theta_c_rad: f64,
+    max_width_default_px: f64,
+    params: &WidthParams,
+) -> Result<WidthSample, WidthFailure> {
     let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
     let t1 = intersect(&pair.line1, c0, n).ok_or(WidthFailure::NoEdgePair)?;
     let t2 = intersect(&pair.line2, c0, n).ok_or(WidthFailure::NoEdgePair)?;
     let p1 = PointPx::new(c0.x + t1 * n.x, c0.y + t1 * n.y);
     let p2 = PointPx::new(c0.x + t2 * n.x, c0.y + t2 * n.y);
     let width_px = p1.distance(p2);
-    let max = if params.max_width_px > 0.0 { params.max_width_px } else { max_width_default_px };
+    let max = if params.max_width_px > 0.0 {
+        params.max_width_px
+    } else {
+        max_width_default_px
+    };
     if width_px < params.min_width_px || width_px > max {
         return Err(WidthFailure::ImplausibleWidth);
     }
@@ -172,9 +198,21 @@ mod tests {
         let nt = PointPx::new(theta_c.cos(), theta_c.sin());
         let rho0 = c0.x * nt.x + c0.y * nt.y;
         let lines = [
-            EdgeLine { rho_px: rho0 - 12.0, theta_rad: theta_c, votes: 10 },
-            EdgeLine { rho_px: rho0 + 18.0, theta_rad: theta_c, votes: 10 },
-            EdgeLine { rho_px: rho0 + 40.0, theta_rad: theta_c, votes: 10 },
+            EdgeLine {
+                rho_px: rho0 - 12.0,
+                theta_rad: theta_c,
+                votes: 10,
+            },
+            EdgeLine {
+                rho_px: rho0 + 18.0,
+                theta_rad: theta_c,
+                votes: 10,
+            },
+            EdgeLine {
+                rho_px: rho0 + 40.0,
+                theta_rad: theta_c,
+                votes: 10,
+            },
         ];
         // An edge map with every line drawn in full.
         let mut edges = Mask::new(100, 80);
@@ -195,7 +233,18 @@ mod tests {
 
     #[test]
     fn one_sided_edges_are_no_pair() {
-        let lines = [EdgeLine { rho_px: 60.0, theta_rad: 0.0, votes: 10 }, EdgeLine { rho_px: 40.0, theta_rad: 0.0, votes: 10 }];
+        let lines = [
+            EdgeLine {
+                rho_px: 60.0,
+                theta_rad: 0.0,
+                votes: 10,
+            },
+            EdgeLine {
+                rho_px: 40.0,
+                theta_rad: 0.0,
+                votes: 10,
+            },
+        ];
         let mut edges = Mask::new(100, 80);
         for y in 0..80 {
             edges.data[y * 100 + 60] = 255;
@@ -205,8 +254,14 @@ mod tests {
             }
         }
         let c0 = PointPx::new(50.0, 40.0);
-        assert_eq!(nearest_edge_pair(&lines, &edges, c0, 0.0, &WidthParams::default()), Err(WidthFailure::NoEdgePair));
+        assert_eq!(
+            nearest_edge_pair(&lines, &edges, c0, 0.0, &WidthParams::default()),
+            Err(WidthFailure::NoEdgePair)
+        );
         assert!(edge_support(&edges, &lines[0], PointPx::new(60.0, 40.0), 15.0) > 0.99);
-        assert_eq!(edge_support(&edges, &lines[1], PointPx::new(40.0, 40.0), 15.0), 0.0);
+        assert_eq!(
+            edge_support(&edges, &lines[1], PointPx::new(40.0, 40.0), 15.0),
+            0.0
+        );
     }
 }

@@ -1,0 +1,65 @@
+//! Accuracy on synthetic recordings against the generator's truth, with the config `synth`
+//! writes (defaults everywhere else). Thresholds are the issue's: median |width error|
+//! ≤ 0.5 px, 95th percentile ≤ 1.5 px, valid on ≥ 98 % of measurable frames, ≥ 90 % of
+//! short-circuit flashes rejected.
+
+use beadscope::evaluate::compare;
+
+use super::util::{beadscope, read_truth, read_width, synth};
+
+fn check(camera: &str, frames: &str, seed: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    synth(
+        tmp.path(),
+        &[
+            "--camera",
+            camera,
+            "--frames",
+            frames,
+            "--seed",
+            seed,
+            "--saturation-rate",
+            "0.1",
+        ],
+    );
+    let out = tmp.path().join("out");
+    beadscope()
+        .args([
+            "measure",
+            tmp.path().join("frames").to_str().unwrap(),
+            "--config",
+            tmp.path().join("config.toml").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .assert()
+        .success();
+    let rows = read_width(&out.join("width.csv"));
+    let truth = read_truth(&tmp.path().join("truth.csv"));
+    let r = compare(&rows, &truth);
+    let label = format!("{camera} seed {seed}: {r:?}");
+    assert!(
+        r.unmeasurable > 0,
+        "{label}: no flashes rendered, the rejection check would be empty"
+    );
+    assert!(r.median_abs_error_px <= 0.5, "{label}");
+    assert!(r.p95_abs_error_px <= 1.5, "{label}");
+    assert!(r.valid_share() >= 0.98, "{label}");
+    assert!(r.rejected_share() >= 0.9, "{label}");
+}
+
+#[test]
+fn xiris_recording_meets_the_accuracy_targets() {
+    check("xiris", "160", "1");
+}
+
+#[test]
+fn xiris_second_seed_meets_the_accuracy_targets() {
+    check("xiris", "160", "2");
+}
+
+#[test]
+fn nit_recording_meets_the_accuracy_targets() {
+    check("nit", "400", "3");
+}

@@ -1,0 +1,7 @@
+//! Integration tests: the real binary (assert_cmd) and the library against references.
+
+mod accuracy;
+mod cli;
+mod golden;
+mod opencv;
+mod util;

@@ -1,0 +1,66 @@
+//! Helpers shared by the integration tests.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+use beadscope::measure::WidthRow;
+use beadscope::synth::TruthRow;
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The beadscope binary.
+pub fn beadscope() -> Command {
+    Command::cargo_bin("beadscope").expect("binary built")
+}
+
+/// Rows of a width.csv.
+pub fn read_width(path: &Path) -> Vec<WidthRow> {
+    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    r.deserialize()
+        .map(|row| row.expect("width.csv row"))
+        .collect()
+}
+
+/// Rows of a truth.csv.
+pub fn read_truth(path: &Path) -> Vec<TruthRow> {
+    #[derive(serde::Deserialize)]
+    struct T {
+        frame: usize,
+        file: String,
+        time_s: f64,
+        measurable: u8,
+        width_mm: f64,
+        width_px: f64,
+        center_u: f64,
+        center_v: f64,
+    }
+    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    r.deserialize::<T>()
+        .map(|t| {
+            let t = t.expect("truth row");
+            TruthRow {
+                frame: t.frame,
+                file: t.file,
+                time_s: t.time_s,
+                measurable: t.measurable,
+                width_mm: t.width_mm,
+                width_px: t.width_px,
+                center_u: t.center_u,
+                center_v: t.center_v,
+            }
+        })
+        .collect()
+}
+
+/// Renders a recording with the binary into `dir`.
+pub fn synth(dir: &Path, args: &[&str]) {
+    beadscope()
+        .arg("synth")
+        .arg(dir)
+        .args(args)
+        .assert()
+        .success();
+}
