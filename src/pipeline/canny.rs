@@ -41,11 +41,162 @@ const TG22: i64 = 13573;
 
 /// Edge map of `src`: 255 on edge pixels, 0 elsewhere (Figure 5.2, step 5).
 pub fn canny(src: &Mask, params: &CannyParams) -> Mask {
+    canny_reusing(src, params, Vec::new())
+}
+
+/// [`canny`] building its edge map in `buf`, the storage of an earlier map.
+pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
     let (w, h) = (src.width, src.height);
-    let mut edges = Mask::new(w, h);
+    // map: 0 = candidate, 1 = not an edge, 2 = edge; becomes the output in step 5.
+    let mut map = buf;
+    map.clear();
+    map.resize(w * h, 1);
     if w == 0 || h == 0 {
-        return edges;
+        return Mask {
+            width: w,
+            height: h,
+            data: map,
+        };
     }
+    let (low, high) = thresholds(params);
+
+    // 1.–2. Sobel and magnitude, three rows at a time (rows y − 1, y, y + 1 in a ring), each
+    // magnitude row padded with a zero on both ends; rows outside the image are all zero.
+    let mw = w + 2;
+    let mut mag = vec![0i32; 3 * mw];
+    let mut gx = vec![0i16; 3 * w];
+    let mut gy = vec![0i16; 3 * w];
+    // Source rows widened to i16 and padded by one replicated pixel, in a ring by row % 3.
+    let pw = w + 2;
+    let mut padded = vec![0i16; 3 * pw];
+    let load_row = |sy: usize, padded: &mut [i16]| {
+        let row = src.row(sy);
+        let buf = &mut padded[(sy % 3) * pw..(sy % 3 + 1) * pw];
+        buf[0] = row[0] as i16;
+        for (b, &v) in buf[1..=w].iter_mut().zip(row) {
+            *b = v as i16;
+        }
+        buf[w + 1] = row[w - 1] as i16;
+    };
+    let sobel_row = |y: usize, padded: &[i16], gx: &mut [i16], gy: &mut [i16], mag: &mut [i32]| {
+        let slot = |r: usize| &padded[(r % 3) * pw..(r % 3 + 1) * pw];
+        let (up, mid, down) = (slot(y.saturating_sub(1)), slot(y), slot((y + 1).min(h - 1)));
+        let (ul, uc, ur) = (&up[..w], &up[1..=w], &up[2..w + 2]);
+        let (ml, mr) = (&mid[..w], &mid[2..w + 2]);
+        let (dl, dc, dr) = (&down[..w], &down[1..=w], &down[2..w + 2]);
+        let (gx, gy, m) = (&mut gx[..w], &mut gy[..w], &mut mag[1..=w]);
+        for x in 0..w {
+            let a = (ur[x] - ul[x]) + 2 * (mr[x] - ml[x]) + (dr[x] - dl[x]);
+            let b = (dl[x] + 2 * dc[x] + dr[x]) - (ul[x] + 2 * uc[x] + ur[x]);
+            gx[x] = a;
+            gy[x] = b;
+            m[x] = if params.l2_gradient {
+                a as i32 * a as i32 + b as i32 * b as i32
+            } else {
+                (a as i32).abs() + (b as i32).abs()
+            };
+        }
+    };
+    let mut stack: Vec<usize> = Vec::new();
+    load_row(0, &mut padded);
+    if h > 1 {
+        load_row(1, &mut padded);
+    }
+    sobel_row(0, &padded, &mut gx[0..w], &mut gy[0..w], &mut mag[0..mw]);
+    for y in 0..h {
+        let (cur, next, prev) = (y % 3, (y + 1) % 3, (y + 2) % 3);
+        if y + 2 < h {
+            load_row(y + 2, &mut padded);
+        }
+        if y + 1 < h {
+            sobel_row(
+                y + 1,
+                &padded,
+                &mut gx[next * w..(next + 1) * w],
+                &mut gy[next * w..(next + 1) * w],
+                &mut mag[next * mw..(next + 1) * mw],
+            );
+        } else {
+            mag[next * mw..(next + 1) * mw].fill(0);
+        }
+        if y == 0 {
+            mag[prev * mw..(prev + 1) * mw].fill(0);
+        }
+        let m_prev = &mag[prev * mw..(prev + 1) * mw];
+        let m_cur = &mag[cur * mw..(cur + 1) * mw];
+        let m_next = &mag[next * mw..(next + 1) * mw];
+        let (row_gx, row_gy) = (&gx[cur * w..(cur + 1) * w], &gy[cur * w..(cur + 1) * w]);
+
+        // 3. Non-maximum suppression in the gradient's sector, skipping runs of 16 pixels
+        // below the low threshold (most of a thresholded image).
+        for x0 in (0..w).step_by(16) {
+            let x1 = (x0 + 16).min(w);
+            if m_cur[x0 + 1..x1 + 1].iter().all(|&m| m <= low) {
+                continue;
+            }
+            for x in x0..x1 {
+                let i = x + 1;
+                let m = m_cur[i];
+                if m <= low {
+                    continue;
+                }
+                let xs = row_gx[x] as i64;
+                let ys = row_gy[x] as i64;
+                let ax = xs.abs();
+                let ay = ys.abs() << CANNY_SHIFT;
+                let tg22x = ax * TG22;
+                let is_max = if ay < tg22x {
+                    m > m_cur[i - 1] && m >= m_cur[i + 1]
+                } else {
+                    let tg67x = tg22x + (ax << (CANNY_SHIFT + 1));
+                    if ay > tg67x {
+                        m > m_prev[i] && m >= m_next[i]
+                    } else if (xs ^ ys) < 0 {
+                        m > m_prev[i + 1] && m > m_next[i - 1]
+                    } else {
+                        m > m_prev[i - 1] && m > m_next[i + 1]
+                    }
+                };
+                if is_max {
+                    let j = y * w + x;
+                    if m > high {
+                        map[j] = 2;
+                        stack.push(j);
+                    } else {
+                        map[j] = 0;
+                    }
+                }
+            }
+        }
+    }
+
+    // 4. Hysteresis through the 8 neighbours.
+    while let Some(j) = stack.pop() {
+        let (x, y) = (j % w, j / w);
+        for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+            for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                let k = ny * w + nx;
+                if map[k] == 0 {
+                    map[k] = 2;
+                    stack.push(k);
+                }
+            }
+        }
+    }
+
+    // 5. The map becomes the edge image.
+    for v in map.iter_mut() {
+        *v = if *v == 2 { 255 } else { 0 };
+    }
+    Mask {
+        width: w,
+        height: h,
+        data: map,
+    }
+}
+
+/// Integer thresholds as OpenCV forms them (squared for the L2 magnitude).
+fn thresholds(params: &CannyParams) -> (i32, i32) {
     let (mut lo_t, mut hi_t) = (params.low_threshold, params.high_threshold);
     if lo_t > hi_t {
         std::mem::swap(&mut lo_t, &mut hi_t);
@@ -60,121 +211,7 @@ pub fn canny(src: &Mask, params: &CannyParams) -> Mask {
             hi_t *= hi_t;
         }
     }
-    let low = lo_t.floor() as i32;
-    let high = hi_t.floor() as i32;
-
-    // 1. Sobel with replicated border. Rows are padded by one column on each side.
-    let pw = w + 2;
-    let mut dx = vec![0i16; w * h];
-    let mut dy = vec![0i16; w * h];
-    let mut padded = vec![0i16; 3 * pw];
-    let fill_row = |buf: &mut [i16], y: usize| {
-        let row = src.row(y);
-        buf[0] = row[0] as i16;
-        for (b, &v) in buf[1..=w].iter_mut().zip(row) {
-            *b = v as i16;
-        }
-        buf[w + 1] = row[w - 1] as i16;
-    };
-    for y in 0..h {
-        let (up, rest) = padded.split_at_mut(pw);
-        let (mid, down) = rest.split_at_mut(pw);
-        fill_row(up, y.saturating_sub(1));
-        fill_row(mid, y);
-        fill_row(down, (y + 1).min(h - 1));
-        let gx = &mut dx[y * w..(y + 1) * w];
-        let gy = &mut dy[y * w..(y + 1) * w];
-        for x in 0..w {
-            let (l, c, r) = (x, x + 1, x + 2);
-            gx[x] = (up[r] - up[l]) + 2 * (mid[r] - mid[l]) + (down[r] - down[l]);
-            gy[x] = (down[l] + 2 * down[c] + down[r]) - (up[l] + 2 * up[c] + up[r]);
-        }
-    }
-
-    // 2. Magnitude, padded with a zero frame so neighbours outside the image count as 0.
-    let mw = w + 2;
-    let mut mag = vec![0i32; mw * (h + 2)];
-    for y in 0..h {
-        let out = &mut mag[(y + 1) * mw + 1..(y + 1) * mw + 1 + w];
-        let (gx, gy) = (&dx[y * w..(y + 1) * w], &dy[y * w..(y + 1) * w]);
-        if params.l2_gradient {
-            for ((m, &a), &b) in out.iter_mut().zip(gx).zip(gy) {
-                *m = a as i32 * a as i32 + b as i32 * b as i32;
-            }
-        } else {
-            for ((m, &a), &b) in out.iter_mut().zip(gx).zip(gy) {
-                *m = (a as i32).abs() + (b as i32).abs();
-            }
-        }
-    }
-
-    // 3. Non-maximum suppression. map: 0 = candidate, 1 = not an edge, 2 = edge.
-    let mut map = vec![1u8; mw * (h + 2)];
-    let mut stack: Vec<usize> = Vec::new();
-    for y in 0..h {
-        let base = (y + 1) * mw + 1;
-        for x in 0..w {
-            let i = base + x;
-            let m = mag[i];
-            if m <= low {
-                continue;
-            }
-            let xs = dx[y * w + x] as i64;
-            let ys = dy[y * w + x] as i64;
-            let ax = xs.abs();
-            let ay = ys.abs() << CANNY_SHIFT;
-            let tg22x = ax * TG22;
-            let is_max = if ay < tg22x {
-                m > mag[i - 1] && m >= mag[i + 1]
-            } else {
-                let tg67x = tg22x + (ax << (CANNY_SHIFT + 1));
-                if ay > tg67x {
-                    m > mag[i - mw] && m >= mag[i + mw]
-                } else {
-                    let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
-                    m > mag[(i - mw).wrapping_add_signed(-s)]
-                        && m > mag[(i + mw).wrapping_add_signed(s)]
-                }
-            };
-            if !is_max {
-                continue;
-            }
-            if m > high {
-                map[i] = 2;
-                stack.push(i);
-            } else {
-                map[i] = 0;
-            }
-        }
-    }
-
-    // 4. Hysteresis through the 8 neighbours; the padding frame stays 1 and stops it.
-    let neighbours = [
-        -(mw as isize) - 1,
-        -(mw as isize),
-        -(mw as isize) + 1,
-        -1,
-        1,
-        mw as isize - 1,
-        mw as isize,
-        mw as isize + 1,
-    ];
-    while let Some(i) = stack.pop() {
-        for &o in &neighbours {
-            let j = i.wrapping_add_signed(o);
-            if map[j] == 0 {
-                map[j] = 2;
-                stack.push(j);
-            }
-        }
-    }
-    for y in 0..h {
-        let src_row = &map[(y + 1) * mw + 1..(y + 1) * mw + 1 + w];
-        for (e, &m) in edges.data[y * w..(y + 1) * w].iter_mut().zip(src_row) {
-            *e = if m == 2 { 255 } else { 0 };
-        }
-    }
-    edges
+    (lo_t.floor() as i32, hi_t.floor() as i32)
 }
 
 #[cfg(test)]

@@ -79,42 +79,111 @@ pub(crate) fn reflect101(i: isize, n: usize) -> usize {
     j as usize
 }
 
+/// `out[x] = Σₜ kₜ · rows[t][x]`. The kernel is symmetric, so taps are paired
+/// (`k₀(r₀ + r₄) + k₁(r₁ + r₃) + k₂r₂`), and 3 and 5 taps are unrolled into one pass.
+fn vertical_pass(kernel: &[f32], rows: &[&[f32]], out: &mut [f32]) {
+    let w = out.len();
+    match *rows {
+        [r0, r1, r2] => {
+            let (k0, k1) = (kernel[0], kernel[1]);
+            for (x, o) in out.iter_mut().enumerate() {
+                *o = k0 * (r0[x] + r2[x]) + k1 * r1[x];
+            }
+        }
+        [r0, r1, r2, r3, r4] => {
+            let (r0, r1, r2, r3, r4) = (&r0[..w], &r1[..w], &r2[..w], &r3[..w], &r4[..w]);
+            let (k0, k1, k2) = (kernel[0], kernel[1], kernel[2]);
+            for x in 0..w {
+                out[x] = k0 * (r0[x] + r4[x]) + k1 * (r1[x] + r3[x]) + k2 * r2[x];
+            }
+        }
+        _ => {
+            out.fill(0.0);
+            for (&k, row) in kernel.iter().zip(rows) {
+                for (o, &p) in out.iter_mut().zip(row.iter()) {
+                    *o += k * p;
+                }
+            }
+        }
+    }
+}
+
+/// `out[x] = Σₜ kₜ · padded[x + t]`, unrolled like [`vertical_pass`].
+fn horizontal_pass(kernel: &[f32], padded: &[f32], out: &mut [f32]) {
+    let w = out.len();
+    match kernel.len() {
+        3 => {
+            let (k0, k1) = (kernel[0], kernel[1]);
+            let (a, b, c) = (&padded[..w], &padded[1..w + 1], &padded[2..w + 2]);
+            for x in 0..w {
+                out[x] = k0 * (a[x] + c[x]) + k1 * b[x];
+            }
+        }
+        5 => {
+            let (k0, k1, k2) = (kernel[0], kernel[1], kernel[2]);
+            let (a, b, c, d, e) = (
+                &padded[..w],
+                &padded[1..w + 1],
+                &padded[2..w + 2],
+                &padded[3..w + 3],
+                &padded[4..w + 4],
+            );
+            for x in 0..w {
+                out[x] = k0 * (a[x] + e[x]) + k1 * (b[x] + d[x]) + k2 * c[x];
+            }
+        }
+        _ => {
+            out.fill(0.0);
+            for (t, &k) in kernel.iter().enumerate() {
+                for (o, &p) in out.iter_mut().zip(&padded[t..t + w]) {
+                    *o += k * p;
+                }
+            }
+        }
+    }
+}
+
 /// Smooths `src` with the Gaussian of `params` (Figure 5.2, step 3).
 pub fn gaussian_blur(src: &Plane, params: &GaussianParams) -> Plane {
+    gaussian_blur_reusing(src, params, Vec::new())
+}
+
+/// [`gaussian_blur`] building its output in `buf`, the storage of an earlier plane.
+pub fn gaussian_blur_reusing(src: &Plane, params: &GaussianParams, buf: Vec<f32>) -> Plane {
     let kernel = params.kernel();
     let half = kernel.len() / 2;
     let (w, h) = (src.width, src.height);
+    let mut data = buf;
+    data.clear();
     if w == 0 || h == 0 || kernel.len() == 1 {
-        return src.clone();
+        data.extend_from_slice(&src.data);
+        return Plane {
+            width: w,
+            height: h,
+            data,
+        };
     }
+    data.resize(w * h, 0.0);
 
-    // 1. Horizontal pass into a row padded by `half` mirrored pixels on each side.
-    let mut horizontal = vec![0f32; w * h];
-    let mut padded = vec![0f32; w + 2 * half];
+    // One output row at a time, so the intermediate is a single row that stays in L1:
+    // 1. vertical pass of the source rows around `y` into `column_sums` (padded by `half`);
+    // 2. mirror its ends (the vertical pass is per column, so this equals mirroring first);
+    // 3. horizontal pass into the output row.
+    // The kernel is symmetric: g(i) = g(−i).
+    let mut column_sums = vec![0f32; w + 2 * half];
+    let mut rows: Vec<&[f32]> = Vec::with_capacity(kernel.len());
     for y in 0..h {
-        let row = src.row(y);
-        for (i, p) in padded.iter_mut().enumerate() {
-            *p = row[reflect101(i as isize - half as isize, w)];
+        rows.clear();
+        rows.extend(
+            (0..kernel.len())
+                .map(|t| src.row(reflect101(y as isize + t as isize - half as isize, h))),
+        );
+        vertical_pass(&kernel, &rows, &mut column_sums[half..half + w]);
+        for i in 0..half {
+            column_sums[i] = column_sums[half + reflect101(i as isize - half as isize, w)];
+            column_sums[half + w + i] = column_sums[half + reflect101((w + i) as isize, w)];
         }
-        let out = &mut horizontal[y * w..(y + 1) * w];
-        out.fill(0.0);
-        for (t, &k) in kernel.iter().enumerate() {
-            for (o, &p) in out.iter_mut().zip(&padded[t..t + w]) {
-                *o += k * p;
-            }
-        }
-    }
-
-    // 2. Vertical pass, a whole row at a time so the inner loop vectorises.
-    let mut data = vec![0f32; w * h];
-    for y in 0..h {
-        let out = &mut data[y * w..(y + 1) * w];
-        for (t, &k) in kernel.iter().enumerate() {
-            let sy = reflect101(y as isize + t as isize - half as isize, h);
-            for (o, &p) in out.iter_mut().zip(&horizontal[sy * w..(sy + 1) * w]) {
-                *o += k * p;
-            }
-        }
+        horizontal_pass(&kernel, &column_sums, &mut data[y * w..(y + 1) * w]);
     }
     Plane {
         width: w,

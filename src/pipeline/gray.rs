@@ -83,71 +83,133 @@ pub fn to_gray(
     roi: &RoiRect,
     params: &GrayParams,
 ) -> Result<GrayRoi, GrayError> {
+    to_gray_reusing(frame, roi, params, Vec::new())
+}
+
+/// [`to_gray`] building its plane in `buf`, the storage of an earlier plane (no allocation
+/// once it is large enough).
+///
+/// # Errors
+/// As [`to_gray`].
+///
+/// # Panics
+/// As [`to_gray`].
+pub fn to_gray_reusing(
+    frame: &DynamicImage,
+    roi: &RoiRect,
+    params: &GrayParams,
+    buf: Vec<f32>,
+) -> Result<GrayRoi, GrayError> {
     let (w, h) = (roi.width as usize, roi.height as usize);
     assert!(roi.x + roi.width <= frame.width() && roi.y + roi.height <= frame.height());
     match frame {
         DynamicImage::ImageLuma8(img) => {
             let stride = img.width() as usize;
             let raw = img.as_raw();
-            Ok(from_8bit(w, h, params, |x, y| {
-                raw[(roi.y as usize + y) * stride + roi.x as usize + x]
-            }))
+            let rows = (0..h).map(|y| {
+                let start = (roi.y as usize + y) * stride + roi.x as usize;
+                &raw[start..start + w]
+            });
+            Ok(from_8bit_rows(w, h, params, rows, buf))
         }
         DynamicImage::ImageLumaA8(img) => {
             let stride = img.width() as usize * 2;
             let raw = img.as_raw();
-            Ok(from_8bit(w, h, params, |x, y| {
-                raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2]
-            }))
+            Ok(from_8bit(
+                w,
+                h,
+                params,
+                |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2],
+                buf,
+            ))
         }
         DynamicImage::ImageRgb8(img) => {
             let stride = img.width() as usize * 3;
             let raw = img.as_raw();
-            Ok(from_8bit(w, h, params, |x, y| {
-                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
-                luma_u8(raw[i], raw[i + 1], raw[i + 2])
-            }))
+            Ok(from_8bit(
+                w,
+                h,
+                params,
+                |x, y| {
+                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
+                    luma_u8(raw[i], raw[i + 1], raw[i + 2])
+                },
+                buf,
+            ))
         }
         DynamicImage::ImageRgba8(img) => {
             let stride = img.width() as usize * 4;
             let raw = img.as_raw();
-            Ok(from_8bit(w, h, params, |x, y| {
-                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
-                luma_u8(raw[i], raw[i + 1], raw[i + 2])
-            }))
+            Ok(from_8bit(
+                w,
+                h,
+                params,
+                |x, y| {
+                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
+                    luma_u8(raw[i], raw[i + 1], raw[i + 2])
+                },
+                buf,
+            ))
         }
         DynamicImage::ImageLuma16(img) => {
             let stride = img.width() as usize;
             let raw = img.as_raw();
-            Ok(from_16bit(w, h, params, |x, y| {
-                raw[(roi.y as usize + y) * stride + roi.x as usize + x]
-            }))
+            Ok(from_16bit(
+                w,
+                h,
+                params,
+                |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x],
+                buf,
+            ))
         }
         DynamicImage::ImageLumaA16(img) => {
             let stride = img.width() as usize * 2;
             let raw = img.as_raw();
-            Ok(from_16bit(w, h, params, |x, y| {
-                raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2]
-            }))
+            Ok(from_16bit(
+                w,
+                h,
+                params,
+                |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2],
+                buf,
+            ))
         }
         DynamicImage::ImageRgb16(img) => {
             let stride = img.width() as usize * 3;
             let raw = img.as_raw();
-            Ok(from_16bit(w, h, params, |x, y| {
-                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
-                luma_u16(raw[i], raw[i + 1], raw[i + 2])
-            }))
+            Ok(from_16bit(
+                w,
+                h,
+                params,
+                |x, y| {
+                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
+                    luma_u16(raw[i], raw[i + 1], raw[i + 2])
+                },
+                buf,
+            ))
         }
         DynamicImage::ImageRgba16(img) => {
             let stride = img.width() as usize * 4;
             let raw = img.as_raw();
-            Ok(from_16bit(w, h, params, |x, y| {
-                let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
-                luma_u16(raw[i], raw[i + 1], raw[i + 2])
-            }))
+            Ok(from_16bit(
+                w,
+                h,
+                params,
+                |x, y| {
+                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
+                    luma_u16(raw[i], raw[i + 1], raw[i + 2])
+                },
+                buf,
+            ))
         }
         other => Err(GrayError::UnsupportedFormat(format!("{:?}", other.color()))),
     }
+}
+
+/// `buf` emptied, with room for `n` values.
+fn recycle<T>(mut buf: Vec<T>, n: usize) -> Vec<T> {
+    buf.clear();
+    buf.reserve(n);
+    buf
 }
 
 fn luma_u8(r: u8, g: u8, b: u8) -> u8 {
@@ -159,14 +221,39 @@ fn luma_u16(r: u16, g: u16, b: u16) -> u16 {
     ((r as u64 * 4899 + g as u64 * 9617 + b as u64 * 1868 + (1 << 13)) >> 14) as u16
 }
 
+/// The fast path for 8-bit gray: whole ROI rows at a time.
+fn from_8bit_rows<'a>(
+    w: usize,
+    h: usize,
+    params: &GrayParams,
+    rows: impl Iterator<Item = &'a [u8]>,
+    buf: Vec<f32>,
+) -> GrayRoi {
+    let level = params.saturation_level.unwrap_or(255).min(256);
+    let mut data = recycle(buf, w * h);
+    data.resize(w * h, 0.0);
+    let mut saturated = 0usize;
+    for (row, dst) in rows.zip(data.chunks_exact_mut(w.max(1))) {
+        if level <= 255 {
+            let level = level as u8;
+            saturated += row.iter().map(|&v| usize::from(v >= level)).sum::<usize>();
+        }
+        for (d, &v) in dst.iter_mut().zip(row) {
+            *d = v as f32;
+        }
+    }
+    finish_8bit(w, h, params, data, saturated)
+}
+
 fn from_8bit(
     w: usize,
     h: usize,
     params: &GrayParams,
     sample: impl Fn(usize, usize) -> u8,
+    buf: Vec<f32>,
 ) -> GrayRoi {
     let level = params.saturation_level.unwrap_or(255).min(256);
-    let mut data = Vec::with_capacity(w * h);
+    let mut data = recycle(buf, w * h);
     let mut saturated = 0usize;
     for y in 0..h {
         for x in 0..w {
@@ -175,6 +262,16 @@ fn from_8bit(
             data.push(v as f32);
         }
     }
+    finish_8bit(w, h, params, data, saturated)
+}
+
+fn finish_8bit(
+    w: usize,
+    h: usize,
+    params: &GrayParams,
+    mut data: Vec<f32>,
+    saturated: usize,
+) -> GrayRoi {
     match params.mapping {
         GrayMapping::Auto => {}
         GrayMapping::Linear => stretch(&mut data, params.linear_range[0], params.linear_range[1]),
@@ -198,9 +295,10 @@ fn from_16bit(
     h: usize,
     params: &GrayParams,
     sample: impl Fn(usize, usize) -> u16,
+    buf: Vec<f32>,
 ) -> GrayRoi {
     let level = params.saturation_level.unwrap_or(65535);
-    let mut data = Vec::with_capacity(w * h);
+    let mut data = recycle(buf, w * h);
     let mut saturated = 0usize;
     // Histogram in 16-count bins: percentiles to within 16 counts are plenty for a stretch.
     let mut hist = vec![0u32; 4096];

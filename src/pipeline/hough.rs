@@ -64,6 +64,15 @@ pub struct HoughWindow {
 /// Lines of `edges` (non-zero pixels) with more than `window.vote_threshold` votes, strongest
 /// first, ties in accumulator order (Figure 5.2, step 6).
 pub fn hough_lines(edges: &Mask, window: &HoughWindow) -> Vec<EdgeLine> {
+    hough_lines_reusing(edges, window, &mut Vec::new())
+}
+
+/// [`hough_lines`] with the accumulator kept in `accum` between calls.
+pub fn hough_lines_reusing(
+    edges: &Mask,
+    window: &HoughWindow,
+    accum: &mut Vec<i32>,
+) -> Vec<EdgeLine> {
     let (w, h) = (edges.width, edges.height);
     let rho = window.rho_step_px;
     let theta = window.theta_step_rad;
@@ -95,18 +104,46 @@ pub fn hough_lines(edges: &Mask, window: &HoughWindow) -> Vec<EdgeLine> {
 
     // 2. Votes, into an accumulator padded by one cell on every side.
     let stride = numrho + 2;
-    let mut accum = vec![0i32; (numangle + 2) * stride];
     let offset = ((numrho - 1) / 2) as i32;
+    // Only the ρ bins the ROI's corners can reach (with one cell of margin) are zeroed and
+    // scanned; OpenCV's accumulator is twice as wide as any ROI needs.
+    let (mut r_lo, mut r_hi) = (numrho as i32 - 1, 0i32);
+    for n in 0..numangle {
+        for (cx, cy) in [
+            (0.0, 0.0),
+            ((w - 1) as f32, 0.0),
+            (0.0, (h - 1) as f32),
+            ((w - 1) as f32, (h - 1) as f32),
+        ] {
+            let r = round_ties_even_f32(cx * tab_cos[n] + cy * tab_sin[n]) + offset;
+            r_lo = r_lo.min(r);
+            r_hi = r_hi.max(r);
+        }
+    }
+    let r_lo = r_lo.clamp(0, numrho as i32 - 1) as usize;
+    let r_hi = r_hi.clamp(0, numrho as i32 - 1) as usize;
+    accum.resize((numangle + 2) * stride, 0);
+    for n in 0..numangle + 2 {
+        // Cells r_lo − 1 ..= r_hi + 1 of row n (accumulator index r + 1).
+        accum[n * stride + r_lo..=n * stride + r_hi + 2].fill(0);
+    }
     for y in 0..h {
-        for (x, &e) in edges.row(y).iter().enumerate() {
-            if e == 0 {
+        let row = edges.row(y);
+        // Edge maps are mostly empty: skip eight zero pixels at a time.
+        for (c, chunk) in row.chunks(8).enumerate() {
+            if chunk.len() == 8 && u64::from_ne_bytes(chunk.try_into().unwrap_or([0; 8])) == 0 {
                 continue;
             }
-            let (xf, yf) = (x as f32, y as f32);
-            for n in 0..numangle {
-                let r = (xf * tab_cos[n] + yf * tab_sin[n]).round_ties_even() as i32 + offset;
-                if r >= 0 && (r as usize) < numrho {
-                    accum[(n + 1) * stride + r as usize + 1] += 1;
+            for (k, &e) in chunk.iter().enumerate() {
+                if e == 0 {
+                    continue;
+                }
+                let (xf, yf) = ((c * 8 + k) as f32, y as f32);
+                for n in 0..numangle {
+                    let r = round_ties_even_f32(xf * tab_cos[n] + yf * tab_sin[n]) + offset;
+                    if r >= 0 && (r as usize) < numrho {
+                        accum[(n + 1) * stride + r as usize + 1] += 1;
+                    }
                 }
             }
         }
@@ -116,7 +153,7 @@ pub fn hough_lines(edges: &Mask, window: &HoughWindow) -> Vec<EdgeLine> {
     let threshold = window.vote_threshold as i32;
     let mut peaks: Vec<usize> = Vec::new();
     for n in 0..numangle {
-        for r in 0..numrho {
+        for r in r_lo..=r_hi {
             let base = (n + 1) * stride + r + 1;
             let a = accum[base];
             if a > threshold
@@ -145,6 +182,17 @@ pub fn hough_lines(edges: &Mask, window: &HoughWindow) -> Vec<EdgeLine> {
             }
         })
         .collect()
+}
+
+/// `cvRound` for |v| < 2²²: adding and removing 1.5·2²³ leaves `v` rounded to the nearest
+/// integer, ties to even, in the default rounding mode; no libm call (`roundevenf` is one
+/// without SSE4.1).
+/// The sum's bit pattern holds the rounded integer in its low mantissa bits, so no float to
+/// int conversion (and its saturation checks) is needed.
+#[inline]
+fn round_ties_even_f32(v: f32) -> i32 {
+    const MAGIC: f32 = 12_582_912.0;
+    (v + MAGIC).to_bits() as i32 - MAGIC.to_bits() as i32
 }
 
 pub(crate) fn round_half_even(v: f64) -> i64 {

@@ -198,46 +198,79 @@ impl Pipeline {
 
     /// Runs steps 1 to 10 on one decoded frame.
     pub fn measure(&self, frame: &DynamicImage) -> FrameAnalysis {
-        let c = &self.config;
         if frame.width() != self.frame_width || frame.height() != self.frame_height {
             return FrameAnalysis::failed(Reason::SizeMismatch {
                 width: frame.width(),
                 height: frame.height(),
             });
         }
+        WORKSPACE.with(|ws| {
+            let mut buffers = ws.take();
+            let analysis = self.measure_in(frame, &mut buffers);
+            ws.set(buffers);
+            analysis
+        })
+    }
+
+    /// Steps 1 to 10, the working images built in `ws`'s buffers and handed back to it.
+    fn measure_in(&self, frame: &DynamicImage, ws: &mut Workspace) -> FrameAnalysis {
+        let c = &self.config;
         // 1–2. Gray ROI.
-        let gray = match gray::to_gray(frame, &self.roi, &c.gray) {
-            Ok(g) => g,
-            Err(gray::GrayError::UnsupportedFormat(f)) => {
-                return FrameAnalysis::failed(Reason::UnsupportedFormat(f))
-            }
-        };
+        let gray =
+            match gray::to_gray_reusing(frame, &self.roi, &c.gray, std::mem::take(&mut ws.gray)) {
+                Ok(g) => g,
+                Err(gray::GrayError::UnsupportedFormat(f)) => {
+                    return FrameAnalysis::failed(Reason::UnsupportedFormat(f))
+                }
+            };
         if gray.saturated_fraction > c.measure.max_saturated_fraction {
+            ws.gray = gray.plane.data;
             return FrameAnalysis::failed(Reason::Saturated {
                 fraction: gray.saturated_fraction,
             });
         }
         // 3. Smoothing.
-        let smoothed = gaussian::gaussian_blur(&gray.plane, &c.gaussian);
+        let smoothed = gaussian::gaussian_blur_reusing(
+            &gray.plane,
+            &c.gaussian,
+            std::mem::take(&mut ws.smoothed),
+        );
+        ws.gray = gray.plane.data;
         // 4. Adaptive threshold.
-        let mask = threshold::adaptive_threshold(
+        let mask = threshold::adaptive_threshold_reusing(
             &smoothed,
             self.c0_roi,
             self.travel_direction_rad,
             c.measure.polarity,
             &c.threshold,
+            std::mem::take(&mut ws.mask),
         )
         .mask;
         // 5. Edges.
-        let edges = canny::canny(&mask, &c.canny);
+        let edges = canny::canny_reusing(&mask, &c.canny, std::mem::take(&mut ws.edges));
+        ws.mask = mask.data;
         // 6. Lines.
-        let lines = hough::hough_lines(&edges, &self.hough_window);
+        let lines = hough::hough_lines_reusing(&edges, &self.hough_window, &mut ws.accumulator);
+        let analysis = self.lines_to_width(&lines, &edges, &smoothed);
+        ws.edges = edges.data;
+        ws.smoothed = smoothed.data;
+        analysis
+    }
+
+    /// Steps 7 to 10 on the lines of one frame.
+    fn lines_to_width(
+        &self,
+        lines: &[EdgeLine],
+        edges: &crate::grid::Mask,
+        smoothed: &crate::grid::Plane,
+    ) -> FrameAnalysis {
+        let c = &self.config;
         // 7. Line filter.
-        let filtered = line_filter::filter_lines(&lines, self.theta_c_rad, &c.lines);
+        let filtered = line_filter::filter_lines(lines, self.theta_c_rad, &c.lines);
         // 8. Nearest edge on each side of C0 that the edge map supports there.
         let pair = match width::nearest_edge_pair(
             &filtered.accepted,
-            &edges,
+            edges,
             self.c0_roi,
             self.theta_c_rad,
             &c.width,
@@ -307,9 +340,143 @@ impl Pipeline {
     }
 }
 
+/// Buffers reused from frame to frame on one thread: allocating and faulting in a few MB of
+/// fresh pages per frame cost as much as a pipeline stage.
+#[derive(Default)]
+struct Workspace {
+    gray: Vec<f32>,
+    smoothed: Vec<f32>,
+    mask: Vec<u8>,
+    edges: Vec<u8>,
+    accumulator: Vec<i32>,
+}
+
+thread_local! {
+    static WORKSPACE: std::cell::Cell<Workspace> = std::cell::Cell::new(Workspace::default());
+}
+
 fn width_reason(f: WidthFailure) -> Reason {
     match f {
         WidthFailure::NoEdgePair => Reason::NoEdgePair,
         WidthFailure::ImplausibleWidth => Reason::ImplausibleWidth,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::erf;
+    use image::{GrayImage, Luma};
+
+    /// A band of `width_px` along travel direction `travel_deg` through `(cx + offset, cy)`,
+    /// edges blurred by σ = 0.8 px, bead 200 on substrate 40 (or inverted for dark).
+    fn band_frame(width_px: f64, travel_deg: f64, offset_px: f64, dark: bool) -> DynamicImage {
+        let (w, h) = (240u32, 180u32);
+        let phi = travel_deg.to_radians();
+        let n = (phi.sin(), -phi.cos());
+        let (cx, cy) = (120.0 + offset_px, 90.0);
+        let step = |d: f64| 0.5 * (1.0 + erf(d / (0.8 * std::f64::consts::SQRT_2)));
+        DynamicImage::ImageLuma8(GrayImage::from_fn(w, h, |x, y| {
+            let q = (x as f64 - cx) * n.0 + (y as f64 - cy) * n.1;
+            let inside = step(width_px / 2.0 - q.abs());
+            let v = if dark {
+                200.0 - 160.0 * inside
+            } else {
+                40.0 + 160.0 * inside
+            };
+            Luma([v.round() as u8])
+        }))
+    }
+
+    fn config(travel_deg: f64, dark: bool, subpixel: bool) -> Config {
+        let mut c = Config::default();
+        c.roi = roi::RoiParams {
+            x: 10,
+            y: 10,
+            width: 220,
+            height: 160,
+        };
+        c.measure.c0_px = [120.0, 90.0];
+        c.measure.travel_direction_deg = travel_deg;
+        c.measure.polarity = if dark {
+            threshold::Polarity::Dark
+        } else {
+            threshold::Polarity::Bright
+        };
+        c.subpixel.enabled = subpixel;
+        c
+    }
+
+    #[test]
+    fn analytic_bands_measure_within_a_third_of_a_pixel() {
+        for &travel in &[82.0, 90.0, 93.5, 99.0] {
+            for &width in &[24.3, 57.75, 101.5] {
+                for &dark in &[false, true] {
+                    let frame = band_frame(width, travel, 3.3, dark);
+                    let p = Pipeline::new(&config(travel, dark, true), 240, 180).unwrap();
+                    let m = p.measure(&frame).outcome.unwrap_or_else(|r| {
+                        panic!("travel {travel} width {width} dark {dark}: {r:?}")
+                    });
+                    assert!(
+                        (m.width_px - width).abs() <= 0.3,
+                        "travel {travel} width {width} dark {dark}: measured {}",
+                        m.width_px
+                    );
+                    assert!(m.refined);
+                    // The centre lies 3.3 px off C0 along the measuring direction.
+                    let off = m.center.distance(PointPx::new(120.0, 90.0));
+                    assert!((off - 3.3).abs() <= 0.3, "centre offset {off}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dissertation_pipeline_without_subpixel_is_within_hough_quantisation() {
+        for &travel in &[86.0, 90.0, 95.0] {
+            let frame = band_frame(57.75, travel, 0.0, false);
+            let p = Pipeline::new(&config(travel, false, false), 240, 180).unwrap();
+            let m = p.measure(&frame).outcome.unwrap();
+            assert!(!m.refined);
+            assert!(
+                (m.width_px - 57.75).abs() <= 2.0,
+                "travel {travel}: {}",
+                m.width_px
+            );
+        }
+    }
+
+    #[test]
+    fn saturated_and_empty_frames_have_reasons() {
+        let p = Pipeline::new(&config(90.0, false, true), 240, 180).unwrap();
+        let white = DynamicImage::ImageLuma8(GrayImage::from_pixel(240, 180, Luma([255])));
+        assert!(matches!(
+            p.measure(&white).outcome,
+            Err(Reason::Saturated { .. })
+        ));
+        let flat = DynamicImage::ImageLuma8(GrayImage::from_pixel(240, 180, Luma([90])));
+        assert_eq!(p.measure(&flat).outcome, Err(Reason::NoEdgePair));
+        let small = DynamicImage::ImageLuma8(GrayImage::new(100, 100));
+        assert!(matches!(
+            p.measure(&small).outcome,
+            Err(Reason::SizeMismatch {
+                width: 100,
+                height: 100
+            })
+        ));
+    }
+
+    #[test]
+    fn setup_rejects_c0_outside_the_roi() {
+        let mut c = config(90.0, false, true);
+        c.measure.c0_px = [5.0, 5.0];
+        assert!(matches!(
+            Pipeline::new(&c, 240, 180),
+            Err(SetupError::C0OutsideRoi { .. })
+        ));
+        assert!(matches!(
+            Pipeline::new(&c, 100, 100),
+            Err(SetupError::RoiOutsideFrame { .. })
+        ));
     }
 }

@@ -73,6 +73,25 @@ pub fn adaptive_threshold(
     polarity: Polarity,
     params: &ThresholdParams,
 ) -> ThresholdOutput {
+    adaptive_threshold_reusing(
+        plane,
+        c0_roi,
+        travel_direction_rad,
+        polarity,
+        params,
+        Vec::new(),
+    )
+}
+
+/// [`adaptive_threshold`] building its mask in `buf`, the storage of an earlier mask.
+pub fn adaptive_threshold_reusing(
+    plane: &Plane,
+    c0_roi: PointPx,
+    travel_direction_rad: f64,
+    polarity: Polarity,
+    params: &ThresholdParams,
+    buf: Vec<u8>,
+) -> ThresholdOutput {
     let (w, h) = (plane.width, plane.height);
     let (dx, dy) = (travel_direction_rad.cos(), travel_direction_rad.sin());
     let half = params.band_half_width_px.max(0.5);
@@ -92,18 +111,12 @@ pub fn adaptive_threshold(
 
     // 2. Binary mask.
     let t = threshold as f32;
-    let data = match polarity {
-        Polarity::Bright => plane
-            .data
-            .iter()
-            .map(|&v| if v > t { 255 } else { 0 })
-            .collect(),
-        Polarity::Dark => plane
-            .data
-            .iter()
-            .map(|&v| if v < t { 255 } else { 0 })
-            .collect(),
-    };
+    let mut data = buf;
+    data.clear();
+    match polarity {
+        Polarity::Bright => data.extend(plane.data.iter().map(|&v| if v > t { 255 } else { 0 })),
+        Polarity::Dark => data.extend(plane.data.iter().map(|&v| if v < t { 255 } else { 0 })),
+    }
     ThresholdOutput {
         mask: Mask {
             width: w,

@@ -26,3 +26,19 @@ pub trait RowSink<R> {
     /// [`SinkError`] when the destination cannot be written or renamed.
     fn finish(self: Box<Self>) -> Result<(), SinkError>;
 }
+
+/// Rows kept in memory (tests, benchmarks, and callers that post-process).
+impl<R: Clone> RowSink<R> for Vec<R> {
+    fn write_row(&mut self, row: &R) -> Result<(), SinkError> {
+        self.push(row.clone());
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), SinkError> {
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), SinkError> {
+        Ok(())
+    }
+}
