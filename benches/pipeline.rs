@@ -13,9 +13,7 @@ use std::time::Duration;
 use beadscope::config::Config;
 use beadscope::filter::MeasurementFilter;
 use beadscope::measure::{measure_recording, MeasureOptions, WidthRow};
-use beadscope::pipeline::{
-    canny, gaussian, gray, hough, line_filter, subpixel, threshold, width, Pipeline,
-};
+use beadscope::pipeline::{canny, gaussian, gray, hough, line_filter, subpixel, threshold, width, Pipeline};
 use beadscope::source::{FolderSource, FrameTiming};
 use beadscope::synth::{write_recording, SynthCamera, SynthParams, SynthScene};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -35,8 +33,7 @@ fn stages(c: &mut Criterion) {
     let frame = image::open(dir.path().join("frames/frame_000000.png")).expect("frame");
     let p = Pipeline::new(&cfg, frame.width(), frame.height()).expect("pipeline");
     let mut g = c.benchmark_group("stage");
-    g.measurement_time(Duration::from_secs(3))
-        .warm_up_time(Duration::from_secs(1));
+    g.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
     let gray = gray::to_gray(&frame, &p.roi, &cfg.gray).expect("gray");
     let smoothed = gaussian::gaussian_blur(&gray.plane, &cfg.gaussian);
     let mask = threshold::adaptive_threshold(
@@ -50,20 +47,9 @@ fn stages(c: &mut Criterion) {
     let edges = canny::canny(&mask, &cfg.canny);
     let lines = hough::hough_lines(&edges, &p.hough_window);
     let filtered = line_filter::filter_lines(&lines, p.theta_c_rad, &cfg.lines);
-    let pair = width::nearest_edge_pair(
-        &filtered.accepted,
-        &edges,
-        p.c0_roi,
-        p.theta_c_rad,
-        &cfg.width,
-    )
-    .expect("pair");
-    g.bench_function("1_gray", |b| {
-        b.iter(|| gray::to_gray(black_box(&frame), &p.roi, &cfg.gray))
-    });
-    g.bench_function("3_gaussian", |b| {
-        b.iter(|| gaussian::gaussian_blur(black_box(&gray.plane), &cfg.gaussian))
-    });
+    let pair = width::nearest_edge_pair(&filtered.accepted, &edges, p.c0_roi, p.theta_c_rad, &cfg.width).expect("pair");
+    g.bench_function("1_gray", |b| b.iter(|| gray::to_gray(black_box(&frame), &p.roi, &cfg.gray)));
+    g.bench_function("3_gaussian", |b| b.iter(|| gaussian::gaussian_blur(black_box(&gray.plane), &cfg.gaussian)));
     g.bench_function("4_threshold", |b| {
         b.iter(|| {
             threshold::adaptive_threshold(
@@ -75,9 +61,7 @@ fn stages(c: &mut Criterion) {
             )
         })
     });
-    g.bench_function("5_canny", |b| {
-        b.iter(|| canny::canny(black_box(&mask), &cfg.canny))
-    });
+    g.bench_function("5_canny", |b| b.iter(|| canny::canny(black_box(&mask), &cfg.canny)));
     g.bench_function("5_canny_imageproc_on_gray", |b| {
         let img = image::GrayImage::from_raw(
             smoothed.width as u32,
@@ -87,22 +71,12 @@ fn stages(c: &mut Criterion) {
         .expect("gray");
         b.iter(|| imageproc::edges::canny(black_box(&img), 50.0, 150.0))
     });
-    g.bench_function("6_hough", |b| {
-        b.iter(|| hough::hough_lines(black_box(&edges), &p.hough_window))
-    });
+    g.bench_function("6_hough", |b| b.iter(|| hough::hough_lines(black_box(&edges), &p.hough_window)));
     g.bench_function("7_line_filter", |b| {
         b.iter(|| line_filter::filter_lines(black_box(&lines), p.theta_c_rad, &cfg.lines))
     });
     g.bench_function("8_edge_pair", |b| {
-        b.iter(|| {
-            width::nearest_edge_pair(
-                black_box(&filtered.accepted),
-                &edges,
-                p.c0_roi,
-                p.theta_c_rad,
-                &cfg.width,
-            )
-        })
+        b.iter(|| width::nearest_edge_pair(black_box(&filtered.accepted), &edges, p.c0_roi, p.theta_c_rad, &cfg.width))
     });
     g.bench_function("9_subpixel_both_edges", |b| {
         b.iter(|| {
@@ -131,57 +105,43 @@ fn stages(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("frame_480x360");
     g.measurement_time(Duration::from_secs(5));
-    g.bench_function("measure_decoded_one_core", |b| {
-        b.iter(|| p.measure(black_box(&frame)))
-    });
+    g.bench_function("measure_decoded_one_core", |b| b.iter(|| p.measure(black_box(&frame))));
     g.finish();
 }
 
 fn end_to_end(c: &mut Criterion) {
     let mut g = c.benchmark_group("end_to_end");
-    g.sample_size(10)
-        .measurement_time(Duration::from_secs(10))
-        .warm_up_time(Duration::from_secs(2));
-    for (name, camera, frames) in [
-        ("xiris_png_1280x1024", SynthCamera::Xiris, 64usize),
-        ("nit_png16_128x128", SynthCamera::Nit, 2000),
-    ] {
+    g.sample_size(10).measurement_time(Duration::from_secs(10)).warm_up_time(Duration::from_secs(2));
+    for (name, camera, frames) in
+        [("xiris_png_1280x1024", SynthCamera::Xiris, 64usize), ("nit_png16_128x128", SynthCamera::Nit, 2000)]
+    {
         let (dir, cfg) = recording(camera, frames);
         let frames_dir = dir.path().join("frames");
         g.throughput(Throughput::Elements(frames as u64));
         for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool");
-            g.bench_with_input(
-                BenchmarkId::new(name, format!("{threads}_threads")),
-                &threads,
-                |b, _| {
-                    b.iter(|| {
-                        pool.install(|| {
-                            let mut source =
-                                FolderSource::open(&frames_dir, FrameTiming::Fps(55.0))
-                                    .expect("source");
-                            let (w, h) = beadscope::source::FrameSource::frame_size(&source);
-                            let p = Pipeline::new(&cfg, w, h).expect("pipeline");
-                            let mut filter = MeasurementFilter::new(cfg.filter.clone());
-                            let mut rows: Vec<WidthRow> = Vec::with_capacity(frames);
-                            measure_recording(
-                                &mut source,
-                                &p,
-                                &mut filter,
-                                &mut rows,
-                                &MeasureOptions::default(),
-                                &mut |_| {},
-                            )
-                            .expect("run");
-                            assert_eq!(rows.len(), frames);
-                            rows
-                        })
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+            g.bench_with_input(BenchmarkId::new(name, format!("{threads}_threads")), &threads, |b, _| {
+                b.iter(|| {
+                    pool.install(|| {
+                        let mut source = FolderSource::open(&frames_dir, FrameTiming::Fps(55.0)).expect("source");
+                        let (w, h) = beadscope::source::FrameSource::frame_size(&source);
+                        let p = Pipeline::new(&cfg, w, h).expect("pipeline");
+                        let mut filter = MeasurementFilter::new(cfg.filter.clone());
+                        let mut rows: Vec<WidthRow> = Vec::with_capacity(frames);
+                        measure_recording(
+                            &mut source,
+                            &p,
+                            &mut filter,
+                            &mut rows,
+                            &MeasureOptions::default(),
+                            &mut |_| {},
+                        )
+                        .expect("run");
+                        assert_eq!(rows.len(), frames);
+                        rows
                     })
-                },
-            );
+                })
+            });
         }
     }
     g.finish();

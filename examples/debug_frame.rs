@@ -7,40 +7,22 @@ fn main() {
     let p = Pipeline::new(&cfg, img.width(), img.height()).unwrap();
     let g = gray::to_gray(&img, &p.roi, &cfg.gray).unwrap();
     let s = gaussian::gaussian_blur(&g.plane, &cfg.gaussian);
-    let t = threshold::adaptive_threshold(
-        &s,
-        p.c0_roi,
-        p.travel_direction_rad,
-        cfg.measure.polarity,
-        &cfg.threshold,
-    );
-    println!(
-        "sat {} band_mean {} T {}",
-        g.saturated_fraction, t.band_mean, t.threshold
-    );
+    let t = threshold::adaptive_threshold(&s, p.c0_roi, p.travel_direction_rad, cfg.measure.polarity, &cfg.threshold);
+    println!("sat {} band_mean {} T {}", g.saturated_fraction, t.band_mean, t.threshold);
     let e = canny::canny(&t.mask, &cfg.canny);
     println!("edge px {}", e.data.iter().filter(|&&v| v > 0).count());
     let lines = hough::hough_lines(&e, &p.hough_window);
     println!("window {:?}", p.hough_window);
     for l in &lines {
-        println!(
-            "  line rho {:.1} theta {:.2}deg votes {}",
-            l.rho_px,
-            l.theta_rad.to_degrees(),
-            l.votes
-        );
+        println!("  line rho {:.1} theta {:.2}deg votes {}", l.rho_px, l.theta_rad.to_degrees(), l.votes);
     }
     let f = line_filter::filter_lines(&lines, p.theta_c_rad, &cfg.lines);
     println!("accepted {:?}", f.accepted);
     println!("{:?}", p.measure(&img).outcome);
-    image::GrayImage::from_raw(
-        t.mask.width as u32,
-        t.mask.height as u32,
-        t.mask.data.clone(),
-    )
-    .unwrap()
-    .save("/tmp/mask.png")
-    .unwrap();
+    image::GrayImage::from_raw(t.mask.width as u32, t.mask.height as u32, t.mask.data.clone())
+        .unwrap()
+        .save("/tmp/mask.png")
+        .unwrap();
     image::GrayImage::from_raw(e.width as u32, e.height as u32, e.data.clone())
         .unwrap()
         .save("/tmp/edges.png")

@@ -42,26 +42,10 @@ impl PinholeCamera {
     /// The camera of `params` for `frame_width × frame_height` frames.
     pub fn new(params: &CameraParams, frame_width: u32, frame_height: u32) -> Self {
         let f_px = params.focal_length_mm / (params.pixel_size_um * 1e-3);
-        let [u0, v0] = params
-            .principal_point_px
-            .unwrap_or([frame_width as f64 / 2.0, frame_height as f64 / 2.0]);
+        let [u0, v0] = params.principal_point_px.unwrap_or([frame_width as f64 / 2.0, frame_height as f64 / 2.0]);
         let k = Matrix3::new(f_px, 0.0, u0, 0.0, f_px, v0, 0.0, 0.0, 1.0);
-        let k_inv = Matrix3::new(
-            1.0 / f_px,
-            0.0,
-            -u0 / f_px,
-            0.0,
-            1.0 / f_px,
-            -v0 / f_px,
-            0.0,
-            0.0,
-            1.0,
-        );
-        PinholeCamera {
-            k,
-            k_inv,
-            distance_mm: params.distance_mm,
-        }
+        let k_inv = Matrix3::new(1.0 / f_px, 0.0, -u0 / f_px, 0.0, 1.0 / f_px, -v0 / f_px, 0.0, 0.0, 1.0);
+        PinholeCamera { k, k_inv, distance_mm: params.distance_mm }
     }
 
     /// `P_C = z_c · K⁻¹ · [u, v, 1]ᵀ` (eq. 5.5): the substrate point seen at frame pixel `p`, mm in {C}.
@@ -88,12 +72,7 @@ mod tests {
     fn xiris_second_experiment_scale() {
         // 35 mm lens, 6.8 µm pixels, 285 mm: 6.8e-3 × 285 / 35 = 0.05537 mm/px.
         let cam = PinholeCamera::new(
-            &CameraParams {
-                focal_length_mm: 35.0,
-                pixel_size_um: 6.8,
-                distance_mm: 285.0,
-                principal_point_px: None,
-            },
+            &CameraParams { focal_length_mm: 35.0, pixel_size_um: 6.8, distance_mm: 285.0, principal_point_px: None },
             1280,
             1024,
         );

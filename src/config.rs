@@ -91,12 +91,7 @@ impl Default for Config {
                 distance_mm: 285.0,
                 principal_point_px: None,
             },
-            roi: RoiParams {
-                x: 400,
-                y: 380,
-                width: 480,
-                height: 360,
-            },
+            roi: RoiParams { x: 400, y: 380, width: 480, height: 360 },
             measure: MeasureParams {
                 c0_px: [640.0, 563.2],
                 travel_direction_deg: 90.0,
@@ -122,10 +117,8 @@ impl Config {
     /// # Errors
     /// [`ConfigError`] naming the file and the key.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
         Config::parse(&text, path)
     }
 
@@ -173,26 +166,14 @@ impl Config {
         positive("camera.distance_mm", self.camera.distance_mm)?;
         if let Some(pp) = self.camera.principal_point_px {
             if !pp.iter().all(|v| v.is_finite()) {
-                bad(
-                    "camera.principal_point_px",
-                    format!("{pp:?}"),
-                    "must be finite",
-                )?;
+                bad("camera.principal_point_px", format!("{pp:?}"), "must be finite")?;
             }
         }
         if !self.measure.c0_px.iter().all(|v| v.is_finite()) {
-            bad(
-                "measure.c0_px",
-                format!("{:?}", self.measure.c0_px),
-                "must be finite",
-            )?;
+            bad("measure.c0_px", format!("{:?}", self.measure.c0_px), "must be finite")?;
         }
         if !self.measure.travel_direction_deg.is_finite() {
-            bad(
-                "measure.travel_direction_deg",
-                self.measure.travel_direction_deg.to_string(),
-                "must be finite",
-            )?;
+            bad("measure.travel_direction_deg", self.measure.travel_direction_deg.to_string(), "must be finite")?;
         }
         if !(0.0..=1.0).contains(&self.measure.max_saturated_fraction) {
             bad(
@@ -203,100 +184,50 @@ impl Config {
         }
         let [lo, hi] = self.gray.percentile;
         if !(0.0 <= lo && lo < hi && hi <= 100.0) {
-            bad(
-                "gray.percentile",
-                format!("[{lo}, {hi}]"),
-                "must be [low, high] with 0 ≤ low < high ≤ 100",
-            )?;
+            bad("gray.percentile", format!("[{lo}, {hi}]"), "must be [low, high] with 0 ≤ low < high ≤ 100")?;
         }
         let [lo, hi] = self.gray.linear_range;
         if !(lo < hi && lo.is_finite() && hi.is_finite()) {
-            bad(
-                "gray.linear_range",
-                format!("[{lo}, {hi}]"),
-                "must be [black, white] with black < white",
-            )?;
+            bad("gray.linear_range", format!("[{lo}, {hi}]"), "must be [black, white] with black < white")?;
         }
         let k = self.gaussian.kernel_size;
         if k.is_multiple_of(2) || k > 31 {
-            bad(
-                "gaussian.kernel_size",
-                k.to_string(),
-                "must be odd, 1 to 31",
-            )?;
+            bad("gaussian.kernel_size", k.to_string(), "must be odd, 1 to 31")?;
         }
         if !(self.gaussian.sigma_px >= 0.0 && self.gaussian.sigma_px.is_finite()) {
-            bad(
-                "gaussian.sigma_px",
-                self.gaussian.sigma_px.to_string(),
-                "must be 0 or positive",
-            )?;
+            bad("gaussian.sigma_px", self.gaussian.sigma_px.to_string(), "must be 0 or positive")?;
         }
         if let Some(f) = self.threshold.factor {
             positive("threshold.factor", f)?;
         }
-        positive(
-            "threshold.band_half_width_px",
-            self.threshold.band_half_width_px,
-        )?;
+        positive("threshold.band_half_width_px", self.threshold.band_half_width_px)?;
         if !(self.canny.low_threshold >= 0.0 && self.canny.high_threshold >= 0.0) {
-            bad(
-                "canny.low_threshold",
-                self.canny.low_threshold.to_string(),
-                "thresholds must be 0 or positive",
-            )?;
+            bad("canny.low_threshold", self.canny.low_threshold.to_string(), "thresholds must be 0 or positive")?;
         }
         positive("hough.rho_resolution_px", self.hough.rho_resolution_px)?;
-        positive(
-            "hough.theta_resolution_deg",
-            self.hough.theta_resolution_deg,
-        )?;
+        positive("hough.theta_resolution_deg", self.hough.theta_resolution_deg)?;
         if !(self.hough.theta_window_deg > 0.0 && self.hough.theta_window_deg <= 90.0) {
-            bad(
-                "hough.theta_window_deg",
-                self.hough.theta_window_deg.to_string(),
-                "must be in (0, 90]",
-            )?;
+            bad("hough.theta_window_deg", self.hough.theta_window_deg.to_string(), "must be in (0, 90]")?;
         }
         if !(self.hough.vote_fraction > 0.0 && self.hough.vote_fraction <= 1.0) {
-            bad(
-                "hough.vote_fraction",
-                self.hough.vote_fraction.to_string(),
-                "must be in (0, 1]",
-            )?;
+            bad("hough.vote_fraction", self.hough.vote_fraction.to_string(), "must be in (0, 1]")?;
         }
         if self.hough.max_lines == 0 {
             bad("hough.max_lines", "0".into(), "must be at least 1")?;
         }
         if !(self.lines.angle_tolerance_deg > 0.0 && self.lines.angle_tolerance_deg <= 90.0) {
-            bad(
-                "lines.angle_tolerance_deg",
-                self.lines.angle_tolerance_deg.to_string(),
-                "must be in (0, 90]",
-            )?;
+            bad("lines.angle_tolerance_deg", self.lines.angle_tolerance_deg.to_string(), "must be in (0, 90]")?;
         }
         if !(self.lines.merge_rho_px >= 0.0 && self.lines.merge_theta_deg >= 0.0) {
-            bad(
-                "lines.merge_rho_px",
-                self.lines.merge_rho_px.to_string(),
-                "merge thresholds must be 0 or positive",
-            )?;
+            bad("lines.merge_rho_px", self.lines.merge_rho_px.to_string(), "merge thresholds must be 0 or positive")?;
         }
         if !(self.width.min_width_px >= 0.0 && self.width.max_width_px >= 0.0) {
-            bad(
-                "width.min_width_px",
-                self.width.min_width_px.to_string(),
-                "widths must be 0 or positive",
-            )?;
+            bad("width.min_width_px", self.width.min_width_px.to_string(), "widths must be 0 or positive")?;
         }
         positive("subpixel.half_length_mm", self.subpixel.half_length_mm)?;
         positive("subpixel.step_px", self.subpixel.step_px)?;
         if !(self.subpixel.search_px >= 1.0 && self.subpixel.search_px <= 50.0) {
-            bad(
-                "subpixel.search_px",
-                self.subpixel.search_px.to_string(),
-                "must be 1 to 50",
-            )?;
+            bad("subpixel.search_px", self.subpixel.search_px.to_string(), "must be 1 to 50")?;
         }
         positive("subpixel.max_residual_px", self.subpixel.max_residual_px)?;
         if self.filter.queue_size == 0 {
@@ -305,16 +236,9 @@ impl Config {
         if self.filter.sfilter_size == 0 {
             bad("filter.sfilter_size", "0".into(), "must be at least 1")?;
         }
-        positive(
-            "filter.outlier_tolerance_mm",
-            self.filter.outlier_tolerance_mm,
-        )?;
+        positive("filter.outlier_tolerance_mm", self.filter.outlier_tolerance_mm)?;
         if !(self.filter.low_pass_alpha > 0.0 && self.filter.low_pass_alpha <= 1.0) {
-            bad(
-                "filter.low_pass_alpha",
-                self.filter.low_pass_alpha.to_string(),
-                "must be in (0, 1]",
-            )?;
+            bad("filter.low_pass_alpha", self.filter.low_pass_alpha.to_string(), "must be in (0, 1]")?;
         }
         Ok(())
     }
@@ -341,27 +265,21 @@ mod tests {
     #[test]
     fn unknown_key_is_named() {
         let text = DEFAULT_CONFIG_TOML.replace("kernel_size = 5", "kernel_sise = 5");
-        let e = Config::parse(&text, Path::new("x.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Config::parse(&text, Path::new("x.toml")).unwrap_err().to_string();
         assert!(e.contains("kernel_sise") && e.contains("x.toml"), "{e}");
     }
 
     #[test]
     fn wrong_type_is_named() {
         let text = DEFAULT_CONFIG_TOML.replace("distance_mm = 285.0", "distance_mm = \"far\"");
-        let e = Config::parse(&text, Path::new("x.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Config::parse(&text, Path::new("x.toml")).unwrap_err().to_string();
         assert!(e.contains("distance_mm"), "{e}");
     }
 
     #[test]
     fn out_of_range_value_is_named() {
         let text = DEFAULT_CONFIG_TOML.replace("kernel_size = 5", "kernel_size = 4");
-        let e = Config::parse(&text, Path::new("x.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Config::parse(&text, Path::new("x.toml")).unwrap_err().to_string();
         assert!(e.contains("gaussian.kernel_size") && e.contains('4'), "{e}");
     }
 }

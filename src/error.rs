@@ -112,9 +112,7 @@ pub enum SourceError {
         reason: String,
     },
     /// `timestamps.csv` has no time for a frame.
-    #[error(
-        "{path} has no time for frame {file}; add it, or remove the file and give a frame rate"
-    )]
+    #[error("{path} has no time for frame {file}; add it, or remove the file and give a frame rate")]
     MissingTimestamp {
         /// The timestamps file.
         path: PathBuf,

@@ -80,12 +80,7 @@ pub struct MeasurementFilter {
 impl MeasurementFilter {
     /// An empty filter.
     pub fn new(params: FilterParams) -> Self {
-        MeasurementFilter {
-            params,
-            queue: VecDeque::new(),
-            sfilter: VecDeque::new(),
-            low_pass: None,
-        }
+        MeasurementFilter { params, queue: VecDeque::new(), sfilter: VecDeque::new(), low_pass: None }
     }
 
     /// Feeds one reading, mm; returns the verdict.
@@ -93,9 +88,7 @@ impl MeasurementFilter {
         let n1 = self.params.queue_size.max(1);
         let n2 = self.params.sfilter_size.max(1);
         let warming_up = self.queue.len() < self.params.warmup.min(n1);
-        let verdict = if warming_up
-            || (x_mm - median(&self.queue)).abs() <= self.params.outlier_tolerance_mm
-        {
+        let verdict = if warming_up || (x_mm - median(&self.queue)).abs() <= self.params.outlier_tolerance_mm {
             Verdict::Valid
         } else if self.sfilter.len() == n2 && self.sfilter.iter().all(|&v| !v) {
             Verdict::NewNormal
@@ -167,9 +160,7 @@ mod tests {
         }
         let verdicts: Vec<Verdict> = (0..20).map(|_| f.push(8.8)).collect();
         // n₂ outliers first, then stored as new normal until the median moves, then valid.
-        assert!(verdicts[..p.sfilter_size]
-            .iter()
-            .all(|&v| v == Verdict::Outlier));
+        assert!(verdicts[..p.sfilter_size].iter().all(|&v| v == Verdict::Outlier));
         assert_eq!(verdicts[p.sfilter_size], Verdict::NewNormal);
         assert_eq!(*verdicts.last().unwrap(), Verdict::Valid);
         assert!((f.output().unwrap() - 8.8).abs() < 1e-9);

@@ -107,11 +107,7 @@ mod tests {
 
     #[test]
     fn aligned_line_is_the_same_line() {
-        let line = EdgeLine {
-            rho_px: 12.0,
-            theta_rad: 0.1,
-            votes: 0,
-        };
+        let line = EdgeLine { rho_px: 12.0, theta_rad: 0.1, votes: 0 };
         let flipped = line.aligned_to(PI);
         assert!((flipped.theta_rad - (0.1 + PI)).abs() < 1e-12);
         let p = PointPx::new(3.0, 40.0);

@@ -23,22 +23,14 @@ pub type Mask = Grid<u8>;
 impl<T: Copy + Default> Grid<T> {
     /// A grid filled with `T::default()`.
     pub fn new(width: usize, height: usize) -> Self {
-        Grid {
-            width,
-            height,
-            data: vec![T::default(); width * height],
-        }
+        Grid { width, height, data: vec![T::default(); width * height] }
     }
 }
 
 impl<T: Copy> Grid<T> {
     /// Wraps `data`; `None` if its length is not `width × height`.
     pub fn from_vec(width: usize, height: usize, data: Vec<T>) -> Option<Self> {
-        (data.len() == width * height).then_some(Grid {
-            width,
-            height,
-            data,
-        })
+        (data.len() == width * height).then_some(Grid { width, height, data })
     }
 
     /// The value at column `x`, row `y`.

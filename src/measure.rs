@@ -109,11 +109,7 @@ pub fn measure_recording(
     progress: &mut dyn FnMut(usize),
 ) -> Result<RunSummary, RunError> {
     use rayon::prelude::*;
-    let batch = if options.batch_size > 0 {
-        options.batch_size
-    } else {
-        16 * rayon::current_num_threads()
-    };
+    let batch = if options.batch_size > 0 { options.batch_size } else { 16 * rayon::current_num_threads() };
     let total = source.len_hint();
     let mut halves = [Welford::default(); 2];
     let mut summary = RunSummary::default();
@@ -156,11 +152,7 @@ pub fn measure_recording(
 }
 
 /// Decode, measure and (maybe) draw one frame.
-fn analyse(
-    frame: &FrameRef,
-    pipeline: &Pipeline,
-    overlay: Option<&OverlayWriter>,
-) -> Result<FrameAnalysis, SinkError> {
+fn analyse(frame: &FrameRef, pipeline: &Pipeline, overlay: Option<&OverlayWriter>) -> Result<FrameAnalysis, SinkError> {
     let image = match frame.decode() {
         Ok(img) => img,
         Err(msg) => return Ok(FrameAnalysis::failed(Reason::DecodeError(msg))),
@@ -173,11 +165,7 @@ fn analyse(
 }
 
 /// Step 11 on one frame's outcome, and its row.
-pub fn filter_row(
-    frame: &FrameRef,
-    analysis: &FrameAnalysis,
-    filter: &mut MeasurementFilter,
-) -> WidthRow {
+pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut MeasurementFilter) -> WidthRow {
     let mut row = WidthRow {
         frame: frame.index,
         file: frame.name.clone(),

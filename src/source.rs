@@ -76,38 +76,20 @@ impl FolderSource {
     /// [`SourceError`] for a missing folder, a folder without frames, a bad
     /// `timestamps.csv`, frames of different sizes, or no readable frame at all.
     pub fn open(dir: &Path, timing: FrameTiming) -> Result<FolderSource, SourceError> {
-        let meta = std::fs::metadata(dir).map_err(|e| SourceError::Folder {
-            path: dir.to_path_buf(),
-            reason: e.to_string(),
-        })?;
+        let meta = std::fs::metadata(dir)
+            .map_err(|e| SourceError::Folder { path: dir.to_path_buf(), reason: e.to_string() })?;
         if !meta.is_dir() {
-            return Err(SourceError::Folder {
-                path: dir.to_path_buf(),
-                reason: "not a folder".into(),
-            });
+            return Err(SourceError::Folder { path: dir.to_path_buf(), reason: "not a folder".into() });
         }
-        let entries = std::fs::read_dir(dir).map_err(|source| SourceError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
+        let entries = std::fs::read_dir(dir).map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
         let mut files: Vec<(String, PathBuf)> = Vec::new();
         for entry in entries {
-            let entry = entry.map_err(|source| SourceError::Io {
-                path: dir.to_path_buf(),
-                source,
-            })?;
+            let entry = entry.map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
             let path = entry.path();
-            let Some(name) = path
-                .file_name()
-                .and_then(|n| n.to_str())
-                .map(str::to_string)
-            else {
+            let Some(name) = path.file_name().and_then(|n| n.to_str()).map(str::to_string) else {
                 continue;
             };
-            let ext = path
-                .extension()
-                .and_then(|e| e.to_str())
-                .map(str::to_ascii_lowercase);
+            let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
             if matches!(ext.as_deref(), Some("png" | "tif" | "tiff")) && path.is_file() {
                 files.push((name, path));
             }
@@ -126,10 +108,7 @@ impl FolderSource {
                     match map.get(name.as_str()) {
                         Some(&t) => times.push(t),
                         None => {
-                            return Err(SourceError::MissingTimestamp {
-                                path: ts_path.clone(),
-                                file: name.clone(),
-                            })
+                            return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.clone() })
                         }
                     }
                 }
@@ -144,19 +123,10 @@ impl FolderSource {
             .into_iter()
             .zip(times)
             .enumerate()
-            .map(|(index, ((name, path), time_s))| FrameRef {
-                index,
-                name,
-                time_s,
-                path,
-            })
+            .map(|(index, ((name, path), time_s))| FrameRef { index, name, time_s, path })
             .collect();
         let size = common_size(dir, &frames)?;
-        Ok(FolderSource {
-            frames,
-            next: 0,
-            size,
-        })
+        Ok(FolderSource { frames, next: 0, size })
     }
 }
 
@@ -174,15 +144,8 @@ fn common_size(dir: &Path, frames: &[FrameRef]) -> Result<(u32, u32), SourceErro
                 .map_err(|e| e.to_string())
         })
         .collect();
-    let Some((first_i, &first)) = sizes
-        .iter()
-        .enumerate()
-        .find_map(|(i, s)| s.as_ref().ok().map(|s| (i, s)))
-    else {
-        let first = sizes
-            .first()
-            .and_then(|s| s.as_ref().err().cloned())
-            .unwrap_or_default();
+    let Some((first_i, &first)) = sizes.iter().enumerate().find_map(|(i, s)| s.as_ref().ok().map(|s| (i, s))) else {
+        let first = sizes.first().and_then(|s| s.as_ref().err().cloned()).unwrap_or_default();
         return Err(SourceError::NoReadableFrame {
             path: dir.to_path_buf(),
             count: frames.len(),
@@ -235,11 +198,7 @@ fn natural_key(name: &str) -> Vec<NaturalPart> {
                 chars.next();
             }
             let trimmed = digits.trim_start_matches('0');
-            parts.push(NaturalPart::Number(
-                trimmed.len(),
-                trimmed.to_string(),
-                digits.len(),
-            ));
+            parts.push(NaturalPart::Number(trimmed.len(), trimmed.to_string(), digits.len()));
         } else {
             let mut text = String::new();
             while let Some(&d) = chars.peek().filter(|d| !d.is_ascii_digit()) {
@@ -261,24 +220,17 @@ enum NaturalPart {
 
 /// `timestamps.csv`: `file,time_s` rows, with or without a header row.
 fn read_timestamps(path: &Path) -> Result<std::collections::HashMap<String, f64>, SourceError> {
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| SourceError::Timestamps {
-            path: path.to_path_buf(),
-            row: 0,
-            reason: e.to_string(),
-        })?;
+    let mut reader =
+        csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| SourceError::Timestamps { path: path.to_path_buf(), row: 0, reason: e.to_string() })?;
     let mut map = std::collections::HashMap::new();
     for (i, rec) in reader.records().enumerate() {
         let row = i + 1;
-        let rec = rec.map_err(|e| SourceError::Timestamps {
-            path: path.to_path_buf(),
-            row,
-            reason: e.to_string(),
-        })?;
+        let rec = rec.map_err(|e| SourceError::Timestamps { path: path.to_path_buf(), row, reason: e.to_string() })?;
         if rec.len() < 2 {
             return Err(SourceError::Timestamps {
                 path: path.to_path_buf(),
@@ -318,9 +270,6 @@ mod tests {
     fn natural_order() {
         let mut names = vec!["f10.png", "f9.png", "f0100.png", "f011.png", "a.png"];
         names.sort_by_key(|n| natural_key(n));
-        assert_eq!(
-            names,
-            vec!["a.png", "f9.png", "f10.png", "f011.png", "f0100.png"]
-        );
+        assert_eq!(names, vec!["a.png", "f9.png", "f10.png", "f011.png", "f0100.png"]);
     }
 }

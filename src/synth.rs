@@ -170,16 +170,7 @@ impl SynthScene {
             ),
         };
         let gsd_mm = PinholeCamera::new(&camera, frame_width, frame_height).mm_per_px();
-        SynthScene {
-            params,
-            frame_width,
-            frame_height,
-            camera,
-            roi,
-            c0,
-            gsd_mm,
-            edge_blur_px,
-        }
+        SynthScene { params, frame_width, frame_height, camera, roi, c0, gsd_mm, edge_blur_px }
     }
 
     /// Substrate millimetres per pixel.
@@ -196,9 +187,7 @@ impl SynthScene {
     fn center_mm(&self, xi_mm: f64) -> f64 {
         let p = &self.params;
         let l = p.wander_period_mm.max(1.0);
-        p.wander_mm
-            * (0.8 * (2.0 * PI * xi_mm / l).sin()
-                + 0.2 * (2.0 * PI * xi_mm / (0.45 * l) + 1.0).sin())
+        p.wander_mm * (0.8 * (2.0 * PI * xi_mm / l).sin() + 0.2 * (2.0 * PI * xi_mm / (0.45 * l) + 1.0).sin())
     }
 
     /// Width `w(ξ)`, mm.
@@ -214,8 +203,7 @@ impl SynthScene {
     }
 
     fn is_flash(&self, index: usize) -> bool {
-        self.params.noise
-            && unit(hash2(self.params.seed ^ 0xF1A5, index as u64)) < self.params.saturation_rate
+        self.params.noise && unit(hash2(self.params.seed ^ 0xF1A5, index as u64)) < self.params.saturation_rate
     }
 
     /// The truth of frame `index`.
@@ -265,21 +253,9 @@ impl SynthScene {
 
         // Per-frame values.
         let flash = self.is_flash(index);
-        let light = if noise {
-            1.0 + 0.08 * (2.0 * PI * t / 3.0).sin() + 0.02 * rng.normal()
-        } else {
-            1.0
-        };
-        let flicker = if noise {
-            0.6 + 0.4 * (2.0 * PI * 70.0 * t).sin().abs() + 0.1 * rng.normal()
-        } else {
-            0.0
-        };
-        let glare_amp = if flash {
-            16000.0
-        } else {
-            400.0 * flicker.max(0.0)
-        };
+        let light = if noise { 1.0 + 0.08 * (2.0 * PI * t / 3.0).sin() + 0.02 * rng.normal() } else { 1.0 };
+        let flicker = if noise { 0.6 + 0.4 * (2.0 * PI * 70.0 * t).sin().abs() + 0.1 * rng.normal() } else { 0.0 };
+        let glare_amp = if flash { 16000.0 } else { 400.0 * flicker.max(0.0) };
         let glare_r0 = 2.8 / gsd;
 
         // Bead profile tables along s, every 0.25 px over the frame diagonal.
@@ -311,18 +287,11 @@ impl SynthScene {
             for k in 0..3u64 {
                 let mut r = Rng::new(hash2(p.seed ^ 0xF00, k));
                 let (u0, v0) = (r.uniform() * w as f64, r.uniform() * h as f64);
-                let (vu, vv) = (
-                    (r.uniform() - 0.5) * 0.3 * w as f64,
-                    (r.uniform() - 0.5) * 0.3 * h as f64,
-                );
+                let (vu, vv) = ((r.uniform() - 0.5) * 0.3 * w as f64, (r.uniform() - 0.5) * 0.3 * h as f64);
                 let (mu, mv) = (u0 + vu * t, v0 + vv * t);
                 let strength = 0.12 + 0.1 * r.uniform();
-                let gx = (0..w)
-                    .map(|x| (-((x as f64 - mu).powi(2)) / (2.0 * fume_r * fume_r)).exp())
-                    .collect();
-                let gy = (0..h)
-                    .map(|y| (-((y as f64 - mv).powi(2)) / (2.0 * fume_r * fume_r)).exp())
-                    .collect();
+                let gx = (0..w).map(|x| (-((x as f64 - mu).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
+                let gy = (0..h).map(|y| (-((y as f64 - mv).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
                 fume_rows.push((strength, gx, gy));
             }
         }
@@ -416,22 +385,14 @@ impl SynthScene {
 
         match p.camera {
             SynthCamera::Xiris => {
-                let data = out
-                    .iter()
-                    .map(|&v| v.round().clamp(0.0, 255.0) as u8)
-                    .collect();
-                DynamicImage::ImageLuma8(
-                    GrayImage::from_raw(w as u32, h as u32, data).unwrap_or_default(),
-                )
+                let data = out.iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect();
+                DynamicImage::ImageLuma8(GrayImage::from_raw(w as u32, h as u32, data).unwrap_or_default())
             }
             SynthCamera::Nit => {
-                let data: Vec<u16> = out
-                    .iter()
-                    .map(|&v| (800.0 + 60.0 * v).round().clamp(0.0, 16383.0) as u16)
-                    .collect();
+                let data: Vec<u16> =
+                    out.iter().map(|&v| (800.0 + 60.0 * v).round().clamp(0.0, 16383.0) as u16).collect();
                 DynamicImage::ImageLuma16(
-                    ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(w as u32, h as u32, data)
-                        .unwrap_or_default(),
+                    ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(w as u32, h as u32, data).unwrap_or_default(),
                 )
             }
         }
@@ -486,16 +447,10 @@ pub struct SynthOutput {
 pub fn write_recording(scene: &SynthScene, out_dir: &Path) -> Result<SynthOutput, SinkError> {
     use rayon::prelude::*;
     let frames_dir = out_dir.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|source| SinkError::Io {
-        path: frames_dir.clone(),
-        source,
-    })?;
+    std::fs::create_dir_all(&frames_dir).map_err(|source| SinkError::Io { path: frames_dir.clone(), source })?;
     (0..scene.params.frames).into_par_iter().try_for_each(|i| {
         let path = frames_dir.join(scene.file_name(i));
-        scene
-            .render(i)
-            .save(&path)
-            .map_err(|source| SinkError::Image { path, source })
+        scene.render(i).save(&path).map_err(|source| SinkError::Image { path, source })
     })?;
     let truth: Vec<TruthRow> = (0..scene.params.frames).map(|i| scene.truth(i)).collect();
     #[derive(Serialize)]
@@ -503,35 +458,21 @@ pub fn write_recording(scene: &SynthScene, out_dir: &Path) -> Result<SynthOutput
         file: &'a str,
         time_s: f64,
     }
-    let stamps: Vec<Stamp> = truth
-        .iter()
-        .map(|t| Stamp {
-            file: &t.file,
-            time_s: t.time_s,
-        })
-        .collect();
+    let stamps: Vec<Stamp> = truth.iter().map(|t| Stamp { file: &t.file, time_s: t.time_s }).collect();
     crate::sink::csv::write_all(&frames_dir.join(crate::source::TIMESTAMPS_FILE), &stamps)?;
     let truth_path = out_dir.join("truth.csv");
     crate::sink::csv::write_all(&truth_path, &truth)?;
     let config_path = out_dir.join("config.toml");
-    std::fs::write(&config_path, scene.config_toml()).map_err(|source| SinkError::Io {
-        path: config_path.clone(),
-        source,
-    })?;
-    Ok(SynthOutput {
-        frames_dir,
-        config_path,
-        truth_path,
-        truth,
-    })
+    std::fs::write(&config_path, scene.config_toml())
+        .map_err(|source| SinkError::Io { path: config_path.clone(), source })?;
+    Ok(SynthOutput { frames_dir, config_path, truth_path, truth })
 }
 
 /// `erf` (Abramowitz–Stegun 7.1.26, |error| < 1.5·10⁻⁷).
 pub fn erf(x: f64) -> f64 {
     let t = 1.0 / (1.0 + 0.3275911 * x.abs());
     let y = 1.0
-        - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t
-            + 0.254829592)
+        - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592)
             * t
             * (-x * x).exp();
     if x >= 0.0 {

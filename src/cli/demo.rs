@@ -12,16 +12,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let scene = SynthScene::new(args.scene.to_params()?);
     let (dir, temporary) = match &args.out {
         Some(d) => (d.clone(), false),
-        None => (
-            std::env::temp_dir().join(format!("beadscope-demo-{}", std::process::id())),
-            true,
-        ),
+        None => (std::env::temp_dir().join(format!("beadscope-demo-{}", std::process::id())), true),
     };
-    println!(
-        "rendering {} synthetic frames into {}",
-        scene.params.frames,
-        dir.display()
-    );
+    println!("rendering {} synthetic frames into {}", scene.params.frames, dir.display());
     let rec = write_recording(&scene, &dir)?;
     let out = dir.join("measured");
     let summary = super::measure::run(&MeasureArgs {
@@ -60,8 +53,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         report.unmeasurable,
     );
     if temporary {
-        std::fs::remove_dir_all(&dir)
-            .with_context(|| format!("cannot remove {}", dir.display()))?;
+        std::fs::remove_dir_all(&dir).with_context(|| format!("cannot remove {}", dir.display()))?;
         println!("(rerun with --out DIR to keep the frames, width.csv and overlays)");
     } else {
         println!("frames, width.csv and overlays are in {}", dir.display());
@@ -71,8 +63,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 }
 
 fn read_rows(path: &std::path::Path) -> anyhow::Result<Vec<WidthRow>> {
-    let mut reader =
-        csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut reader = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
     let rows: Result<Vec<WidthRow>, csv::Error> = reader.deserialize().collect();
     rows.with_context(|| format!("bad row in {}", path.display()))
 }

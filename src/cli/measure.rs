@@ -17,10 +17,7 @@ use super::MeasureArgs;
 /// Runs a measurement and prints its summary.
 pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     if let Some(fps) = args.fps {
-        anyhow::ensure!(
-            fps > 0.0 && fps.is_finite(),
-            "--fps {fps}: must be a positive number of frames per second"
-        );
+        anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps {fps}: must be a positive number of frames per second");
     }
     if args.overlay == Some(0) {
         anyhow::bail!("--overlay 0: N must be at least 1 (every Nth frame)");
@@ -33,11 +30,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     let mut source = FolderSource::open(&args.frames_dir, timing)?;
     let (w, h) = source.frame_size();
     let pipeline = Pipeline::new(&config, w, h).with_context(|| {
-        format!(
-            "config {} does not fit the frames in {}",
-            args.config.display(),
-            args.frames_dir.display()
-        )
+        format!("config {} does not fit the frames in {}", args.config.display(), args.frames_dir.display())
     })?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create output folder {}", args.out.display()))?;
@@ -53,28 +46,18 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     let bar = if !args.quiet && std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(total);
         bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} {pos}/{len} frames [{bar:40}] {per_sec} eta {eta}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} frames [{bar:40}] {per_sec} eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
         );
         bar
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let options = MeasureOptions {
-        batch_size: 0,
-        overlay: overlay.as_ref(),
-    };
-    let summary = measure_recording(
-        &mut source,
-        &pipeline,
-        &mut filter,
-        sink.as_mut(),
-        &options,
-        &mut |done| bar.set_position(done as u64),
-    )?;
+    let options = MeasureOptions { batch_size: 0, overlay: overlay.as_ref() };
+    let summary = measure_recording(&mut source, &pipeline, &mut filter, sink.as_mut(), &options, &mut |done| {
+        bar.set_position(done as u64)
+    })?;
     bar.finish_and_clear();
     RowSink::<WidthRow>::finish(sink)?;
     if !args.quiet {
@@ -88,14 +71,10 @@ fn print_summary(s: &RunSummary, csv_path: &std::path::Path) {
     println!("{} frames, {} valid ({share:.1} %)", s.frames, s.valid);
     for (name, half) in ["first half ", "second half"].iter().zip(&s.halves) {
         match (half.mean_mm, half.std_mm) {
-            (Some(m), Some(sd)) => println!(
-                "  {name}: filtered width {m:.3} ± {sd:.3} mm over {} valid frames",
-                half.valid
-            ),
-            (Some(m), None) => println!(
-                "  {name}: filtered width {m:.3} mm over {} valid frame",
-                half.valid
-            ),
+            (Some(m), Some(sd)) => {
+                println!("  {name}: filtered width {m:.3} ± {sd:.3} mm over {} valid frames", half.valid)
+            }
+            (Some(m), None) => println!("  {name}: filtered width {m:.3} mm over {} valid frame", half.valid),
             _ => println!("  {name}: no valid frames"),
         }
     }

@@ -123,14 +123,8 @@ impl SceneArgs {
         use beadscope::synth::{SynthCamera, SynthParams};
         anyhow::ensure!(self.frames > 0, "--frames must be at least 1");
         anyhow::ensure!(self.fps > 0.0, "--fps must be positive");
-        anyhow::ensure!(
-            self.width_mm > 0.5 && self.step_width_mm > 0.5,
-            "bead widths must be more than 0.5 mm"
-        );
-        anyhow::ensure!(
-            (0.0..=1.0).contains(&self.saturation_rate),
-            "--saturation-rate must be 0 to 1"
-        );
+        anyhow::ensure!(self.width_mm > 0.5 && self.step_width_mm > 0.5, "bead widths must be more than 0.5 mm");
+        anyhow::ensure!((0.0..=1.0).contains(&self.saturation_rate), "--saturation-rate must be 0 to 1");
         let mut p = SynthParams::new(match self.camera {
             CameraArg::Xiris => SynthCamera::Xiris,
             CameraArg::Nit => SynthCamera::Nit,

@@ -27,11 +27,7 @@ pub struct CannyParams {
 
 impl Default for CannyParams {
     fn default() -> Self {
-        CannyParams {
-            low_threshold: 50.0,
-            high_threshold: 150.0,
-            l2_gradient: false,
-        }
+        CannyParams { low_threshold: 50.0, high_threshold: 150.0, l2_gradient: false }
     }
 }
 
@@ -52,11 +48,7 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
     map.clear();
     map.resize(w * h, 1);
     if w == 0 || h == 0 {
-        return Mask {
-            width: w,
-            height: h,
-            data: map,
-        };
+        return Mask { width: w, height: h, data: map };
     }
     let (low, high) = thresholds(params);
 
@@ -86,15 +78,17 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
         let (dl, dc, dr) = (&down[..w], &down[1..=w], &down[2..w + 2]);
         let (gx, gy, m) = (&mut gx[..w], &mut gy[..w], &mut mag[1..=w]);
         for x in 0..w {
-            let a = (ur[x] - ul[x]) + 2 * (mr[x] - ml[x]) + (dr[x] - dl[x]);
-            let b = (dl[x] + 2 * dc[x] + dr[x]) - (ul[x] + 2 * uc[x] + ur[x]);
-            gx[x] = a;
-            gy[x] = b;
-            m[x] = if params.l2_gradient {
-                a as i32 * a as i32 + b as i32 * b as i32
-            } else {
-                (a as i32).abs() + (b as i32).abs()
-            };
+            gx[x] = (ur[x] - ul[x]) + 2 * (mr[x] - ml[x]) + (dr[x] - dl[x]);
+            gy[x] = (dl[x] + 2 * dc[x] + dr[x]) - (ul[x] + 2 * uc[x] + ur[x]);
+        }
+        if params.l2_gradient {
+            for ((m, &a), &b) in m.iter_mut().zip(gx.iter()).zip(gy.iter()) {
+                *m = a as i32 * a as i32 + b as i32 * b as i32;
+            }
+        } else {
+            for ((m, &a), &b) in m.iter_mut().zip(gx.iter()).zip(gy.iter()) {
+                *m = (a as i32).abs() + (b as i32).abs();
+            }
         }
     };
     let mut stack: Vec<usize> = Vec::new();
@@ -131,7 +125,7 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
         // below the low threshold (most of a thresholded image).
         for x0 in (0..w).step_by(16) {
             let x1 = (x0 + 16).min(w);
-            if m_cur[x0 + 1..x1 + 1].iter().all(|&m| m <= low) {
+            if m_cur[x0 + 1..x1 + 1].iter().fold(0u32, |any, &m| any | u32::from(m > low)) == 0 {
                 continue;
             }
             for x in x0..x1 {
@@ -188,11 +182,7 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
     for v in map.iter_mut() {
         *v = if *v == 2 { 255 } else { 0 };
     }
-    Mask {
-        width: w,
-        height: h,
-        data: map,
-    }
+    Mask { width: w, height: h, data: map }
 }
 
 /// Integer thresholds as OpenCV forms them (squared for the L2 magnitude).
@@ -224,8 +214,7 @@ pub(crate) mod tests {
     /// breadth-first flood from the strong pixels.
     pub(crate) fn naive_canny(src: &Mask, params: &CannyParams) -> Mask {
         let (w, h) = (src.width as i64, src.height as i64);
-        let px =
-            |x: i64, y: i64| src.at(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize) as i64;
+        let px = |x: i64, y: i64| src.at(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize) as i64;
         let gx = |x: i64, y: i64| {
             px(x + 1, y - 1) + 2 * px(x + 1, y) + px(x + 1, y + 1)
                 - px(x - 1, y - 1)
@@ -249,10 +238,8 @@ pub(crate) mod tests {
                 a.abs() + b.abs()
             }
         };
-        let (mut lo, mut hi) = (
-            params.low_threshold.min(params.high_threshold),
-            params.low_threshold.max(params.high_threshold),
-        );
+        let (mut lo, mut hi) =
+            (params.low_threshold.min(params.high_threshold), params.low_threshold.max(params.high_threshold));
         if params.l2_gradient {
             lo = lo.min(32767.0).powi(2);
             hi = hi.min(32767.0).powi(2);
@@ -304,23 +291,13 @@ pub(crate) mod tests {
         Mask {
             width: w as usize,
             height: h as usize,
-            data: state
-                .iter()
-                .map(|&s| if s == 2 { 255 } else { 0 })
-                .collect(),
+            data: state.iter().map(|&s| if s == 2 { 255 } else { 0 }).collect(),
         }
     }
 
     #[test]
     fn vertical_step_gives_one_column_of_edges() {
-        let src = Mask::from_vec(
-            20,
-            12,
-            (0..240)
-                .map(|i| if i % 20 >= 8 { 255 } else { 0 })
-                .collect(),
-        )
-        .unwrap();
+        let src = Mask::from_vec(20, 12, (0..240).map(|i| if i % 20 >= 8 { 255 } else { 0 }).collect()).unwrap();
         let e = canny(&src, &CannyParams::default());
         for y in 0..12 {
             let cols: Vec<usize> = (0..20).filter(|&x| e.at(x, y) == 255).collect();
@@ -338,17 +315,8 @@ pub(crate) mod tests {
             }
         }
         let src = Mask::from_vec(20, 20, data).unwrap();
-        let e = canny(
-            &src,
-            &CannyParams {
-                low_threshold: 50.0,
-                high_threshold: 300.0,
-                l2_gradient: false,
-            },
-        );
-        let kept = (0..15)
-            .filter(|&y| e.at(9, y) == 255 || e.at(10, y) == 255)
-            .count();
+        let e = canny(&src, &CannyParams { low_threshold: 50.0, high_threshold: 300.0, l2_gradient: false });
+        let kept = (0..15).filter(|&y| e.at(9, y) == 255 || e.at(10, y) == 255).count();
         assert!(kept >= 13, "weak part of the edge lost: {kept} of 15 rows");
     }
 

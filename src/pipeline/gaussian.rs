@@ -22,10 +22,7 @@ pub struct GaussianParams {
 
 impl Default for GaussianParams {
     fn default() -> Self {
-        GaussianParams {
-            kernel_size: 5,
-            sigma_px: 1.0,
-        }
+        GaussianParams { kernel_size: 5, sigma_px: 1.0 }
     }
 }
 
@@ -39,19 +36,11 @@ impl GaussianParams {
                 1 => return vec![1.0],
                 3 => return vec![0.25, 0.5, 0.25],
                 5 => return vec![0.0625, 0.25, 0.375, 0.25, 0.0625],
-                7 => {
-                    return vec![
-                        0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125,
-                    ]
-                }
+                7 => return vec![0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125],
                 _ => {}
             }
         }
-        let sigma = if self.sigma_px > 0.0 {
-            self.sigma_px
-        } else {
-            0.3 * ((k as f64 - 1.0) * 0.5 - 1.0) + 0.8
-        };
+        let sigma = if self.sigma_px > 0.0 { self.sigma_px } else { 0.3 * ((k as f64 - 1.0) * 0.5 - 1.0) + 0.8 };
         let half = (k / 2) as f64;
         let taps: Vec<f64> = (0..k)
             .map(|i| {
@@ -121,13 +110,8 @@ fn horizontal_pass(kernel: &[f32], padded: &[f32], out: &mut [f32]) {
         }
         5 => {
             let (k0, k1, k2) = (kernel[0], kernel[1], kernel[2]);
-            let (a, b, c, d, e) = (
-                &padded[..w],
-                &padded[1..w + 1],
-                &padded[2..w + 2],
-                &padded[3..w + 3],
-                &padded[4..w + 4],
-            );
+            let (a, b, c, d, e) =
+                (&padded[..w], &padded[1..w + 1], &padded[2..w + 2], &padded[3..w + 3], &padded[4..w + 4]);
             for x in 0..w {
                 out[x] = k0 * (a[x] + e[x]) + k1 * (b[x] + d[x]) + k2 * c[x];
             }
@@ -154,15 +138,12 @@ pub fn gaussian_blur_reusing(src: &Plane, params: &GaussianParams, buf: Vec<f32>
     let half = kernel.len() / 2;
     let (w, h) = (src.width, src.height);
     let mut data = buf;
-    data.clear();
     if w == 0 || h == 0 || kernel.len() == 1 {
+        data.clear();
         data.extend_from_slice(&src.data);
-        return Plane {
-            width: w,
-            height: h,
-            data,
-        };
+        return Plane { width: w, height: h, data };
     }
+    // Every value is overwritten below: a reused buffer of the right size is not cleared.
     data.resize(w * h, 0.0);
 
     // One output row at a time, so the intermediate is a single row that stays in L1:
@@ -174,10 +155,7 @@ pub fn gaussian_blur_reusing(src: &Plane, params: &GaussianParams, buf: Vec<f32>
     let mut rows: Vec<&[f32]> = Vec::with_capacity(kernel.len());
     for y in 0..h {
         rows.clear();
-        rows.extend(
-            (0..kernel.len())
-                .map(|t| src.row(reflect101(y as isize + t as isize - half as isize, h))),
-        );
+        rows.extend((0..kernel.len()).map(|t| src.row(reflect101(y as isize + t as isize - half as isize, h))));
         vertical_pass(&kernel, &rows, &mut column_sums[half..half + w]);
         for i in 0..half {
             column_sums[i] = column_sums[half + reflect101(i as isize - half as isize, w)];
@@ -185,11 +163,7 @@ pub fn gaussian_blur_reusing(src: &Plane, params: &GaussianParams, buf: Vec<f32>
         }
         horizontal_pass(&kernel, &column_sums, &mut data[y * w..(y + 1) * w]);
     }
-    Plane {
-        width: w,
-        height: h,
-        data,
-    }
+    Plane { width: w, height: h, data }
 }
 
 #[cfg(test)]
@@ -220,10 +194,7 @@ mod tests {
 
     #[test]
     fn kernel_sums_to_one_and_matches_opencv_default_sigma() {
-        let p = GaussianParams {
-            kernel_size: 5,
-            sigma_px: 0.0,
-        };
+        let p = GaussianParams { kernel_size: 5, sigma_px: 0.0 };
         let k = p.kernel();
         assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
         // OpenCV getGaussianKernel(5, 0) = [0.0625, 0.25, 0.375, 0.25, 0.0625].
@@ -243,14 +214,7 @@ mod tests {
         // A step from 0 to 200 between columns 9 and 10: symmetric smoothing keeps the
         // 100 level exactly half-way between them, so edge positions are not biased.
         let w = 20;
-        let src = Plane::from_vec(
-            w,
-            8,
-            (0..w * 8)
-                .map(|i| if i % w >= 10 { 200.0 } else { 0.0 })
-                .collect(),
-        )
-        .unwrap();
+        let src = Plane::from_vec(w, 8, (0..w * 8).map(|i| if i % w >= 10 { 200.0 } else { 0.0 }).collect()).unwrap();
         let out = gaussian_blur(&src, &GaussianParams::default());
         let a = out.at(9, 4);
         let b = out.at(10, 4);

@@ -78,11 +78,7 @@ pub enum GrayError {
 ///
 /// # Panics
 /// If `roi` does not lie inside `frame` (check it with [`crate::pipeline::roi::resolve_roi`]).
-pub fn to_gray(
-    frame: &DynamicImage,
-    roi: &RoiRect,
-    params: &GrayParams,
-) -> Result<GrayRoi, GrayError> {
+pub fn to_gray(frame: &DynamicImage, roi: &RoiRect, params: &GrayParams) -> Result<GrayRoi, GrayError> {
     to_gray_reusing(frame, roi, params, Vec::new())
 }
 
@@ -115,13 +111,7 @@ pub fn to_gray_reusing(
         DynamicImage::ImageLumaA8(img) => {
             let stride = img.width() as usize * 2;
             let raw = img.as_raw();
-            Ok(from_8bit(
-                w,
-                h,
-                params,
-                |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2],
-                buf,
-            ))
+            Ok(from_8bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2], buf))
         }
         DynamicImage::ImageRgb8(img) => {
             let stride = img.width() as usize * 3;
@@ -154,24 +144,12 @@ pub fn to_gray_reusing(
         DynamicImage::ImageLuma16(img) => {
             let stride = img.width() as usize;
             let raw = img.as_raw();
-            Ok(from_16bit(
-                w,
-                h,
-                params,
-                |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x],
-                buf,
-            ))
+            Ok(from_16bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x], buf))
         }
         DynamicImage::ImageLumaA16(img) => {
             let stride = img.width() as usize * 2;
             let raw = img.as_raw();
-            Ok(from_16bit(
-                w,
-                h,
-                params,
-                |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2],
-                buf,
-            ))
+            Ok(from_16bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2], buf))
         }
         DynamicImage::ImageRgb16(img) => {
             let stride = img.width() as usize * 3;
@@ -230,13 +208,14 @@ fn from_8bit_rows<'a>(
     buf: Vec<f32>,
 ) -> GrayRoi {
     let level = params.saturation_level.unwrap_or(255).min(256);
-    let mut data = recycle(buf, w * h);
+    // Every value is overwritten: a reused buffer of the right size is not cleared.
+    let mut data = buf;
     data.resize(w * h, 0.0);
     let mut saturated = 0usize;
     for (row, dst) in rows.zip(data.chunks_exact_mut(w.max(1))) {
         if level <= 255 {
             let level = level as u8;
-            saturated += row.iter().map(|&v| usize::from(v >= level)).sum::<usize>();
+            saturated += row.iter().fold(0u32, |n, &v| n + u32::from(v >= level)) as usize;
         }
         for (d, &v) in dst.iter_mut().zip(row) {
             *d = v as f32;
@@ -245,13 +224,7 @@ fn from_8bit_rows<'a>(
     finish_8bit(w, h, params, data, saturated)
 }
 
-fn from_8bit(
-    w: usize,
-    h: usize,
-    params: &GrayParams,
-    sample: impl Fn(usize, usize) -> u8,
-    buf: Vec<f32>,
-) -> GrayRoi {
+fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u8, buf: Vec<f32>) -> GrayRoi {
     let level = params.saturation_level.unwrap_or(255).min(256);
     let mut data = recycle(buf, w * h);
     let mut saturated = 0usize;
@@ -265,13 +238,7 @@ fn from_8bit(
     finish_8bit(w, h, params, data, saturated)
 }
 
-fn finish_8bit(
-    w: usize,
-    h: usize,
-    params: &GrayParams,
-    mut data: Vec<f32>,
-    saturated: usize,
-) -> GrayRoi {
+fn finish_8bit(w: usize, h: usize, params: &GrayParams, mut data: Vec<f32>, saturated: usize) -> GrayRoi {
     match params.mapping {
         GrayMapping::Auto => {}
         GrayMapping::Linear => stretch(&mut data, params.linear_range[0], params.linear_range[1]),
@@ -280,23 +247,10 @@ fn finish_8bit(
             stretch(&mut data, lo, hi);
         }
     }
-    GrayRoi {
-        plane: Plane {
-            width: w,
-            height: h,
-            data,
-        },
-        saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
-    }
+    GrayRoi { plane: Plane { width: w, height: h, data }, saturated_fraction: saturated as f64 / (w * h).max(1) as f64 }
 }
 
-fn from_16bit(
-    w: usize,
-    h: usize,
-    params: &GrayParams,
-    sample: impl Fn(usize, usize) -> u16,
-    buf: Vec<f32>,
-) -> GrayRoi {
+fn from_16bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u16, buf: Vec<f32>) -> GrayRoi {
     let level = params.saturation_level.unwrap_or(65535);
     let mut data = recycle(buf, w * h);
     let mut saturated = 0usize;
@@ -314,21 +268,11 @@ fn from_16bit(
         GrayMapping::Linear => (params.linear_range[0], params.linear_range[1]),
         GrayMapping::Auto | GrayMapping::Percentile => {
             let n = (w * h) as f64;
-            (
-                hist_percentile(&hist, n, params.percentile[0]),
-                hist_percentile(&hist, n, params.percentile[1]),
-            )
+            (hist_percentile(&hist, n, params.percentile[0]), hist_percentile(&hist, n, params.percentile[1]))
         }
     };
     stretch(&mut data, lo, hi);
-    GrayRoi {
-        plane: Plane {
-            width: w,
-            height: h,
-            data,
-        },
-        saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
-    }
+    GrayRoi { plane: Plane { width: w, height: h, data }, saturated_fraction: saturated as f64 / (w * h).max(1) as f64 }
 }
 
 /// Raw value below which `pct` percent of the samples lie, interpolated inside its bin.
@@ -381,23 +325,13 @@ mod tests {
     use image::{GrayImage, ImageBuffer, Luma, Rgb, RgbImage};
 
     fn roi(w: u32, h: u32) -> RoiRect {
-        RoiRect {
-            x: 1,
-            y: 2,
-            width: w,
-            height: h,
-        }
+        RoiRect { x: 1, y: 2, width: w, height: h }
     }
 
     #[test]
     fn eight_bit_is_identity_inside_the_roi() {
         let img = GrayImage::from_fn(10, 10, |x, y| Luma([(x * 10 + y) as u8]));
-        let g = to_gray(
-            &DynamicImage::ImageLuma8(img),
-            &roi(4, 3),
-            &GrayParams::default(),
-        )
-        .unwrap();
+        let g = to_gray(&DynamicImage::ImageLuma8(img), &roi(4, 3), &GrayParams::default()).unwrap();
         assert_eq!(g.plane.at(0, 0), 12.0);
         assert_eq!(g.plane.at(3, 2), 44.0);
         assert_eq!(g.saturated_fraction, 0.0);
@@ -406,12 +340,7 @@ mod tests {
     #[test]
     fn rgb_uses_luma_weights() {
         let img = RgbImage::from_pixel(10, 10, Rgb([255, 0, 0]));
-        let g = to_gray(
-            &DynamicImage::ImageRgb8(img),
-            &roi(2, 2),
-            &GrayParams::default(),
-        )
-        .unwrap();
+        let g = to_gray(&DynamicImage::ImageRgb8(img), &roi(2, 2), &GrayParams::default()).unwrap();
         assert_eq!(g.plane.at(0, 0), 76.0); // round(0.299 × 255)
     }
 
@@ -422,12 +351,7 @@ mod tests {
             ImageBuffer::from_fn(64, 64, |x, y| Luma([((x + 64 * y) as u16) % 4096]));
         let g = to_gray(
             &DynamicImage::ImageLuma16(img),
-            &RoiRect {
-                x: 0,
-                y: 0,
-                width: 64,
-                height: 64,
-            },
+            &RoiRect { x: 0, y: 0, width: 64, height: 64 },
             &GrayParams::default(),
         )
         .unwrap();
@@ -440,44 +364,19 @@ mod tests {
     fn saturation_counts_raw_values() {
         let img: ImageBuffer<Luma<u16>, Vec<u16>> =
             ImageBuffer::from_fn(10, 10, |x, _| Luma([if x < 5 { 16383 } else { 1000 }]));
-        let params = GrayParams {
-            saturation_level: Some(16383),
-            ..GrayParams::default()
-        };
-        let g = to_gray(
-            &DynamicImage::ImageLuma16(img),
-            &RoiRect {
-                x: 0,
-                y: 0,
-                width: 10,
-                height: 10,
-            },
-            &params,
-        )
-        .unwrap();
+        let params = GrayParams { saturation_level: Some(16383), ..GrayParams::default() };
+        let g =
+            to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 10, height: 10 }, &params).unwrap();
         assert!((g.saturated_fraction - 0.5).abs() < 1e-12);
     }
 
     #[test]
     fn linear_mapping_clamps() {
-        let img: ImageBuffer<Luma<u16>, Vec<u16>> =
-            ImageBuffer::from_fn(10, 10, |x, _| Luma([x as u16 * 1000]));
-        let params = GrayParams {
-            mapping: GrayMapping::Linear,
-            linear_range: [1000.0, 6000.0],
-            ..GrayParams::default()
-        };
-        let g = to_gray(
-            &DynamicImage::ImageLuma16(img),
-            &RoiRect {
-                x: 0,
-                y: 0,
-                width: 10,
-                height: 10,
-            },
-            &params,
-        )
-        .unwrap();
+        let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_fn(10, 10, |x, _| Luma([x as u16 * 1000]));
+        let params =
+            GrayParams { mapping: GrayMapping::Linear, linear_range: [1000.0, 6000.0], ..GrayParams::default() };
+        let g =
+            to_gray(&DynamicImage::ImageLuma16(img), &RoiRect { x: 0, y: 0, width: 10, height: 10 }, &params).unwrap();
         assert_eq!(g.plane.at(0, 0), 0.0);
         assert!((g.plane.at(2, 0) - 51.0).abs() < 1e-3);
         assert_eq!(g.plane.at(9, 0), 255.0);

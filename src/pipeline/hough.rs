@@ -68,11 +68,7 @@ pub fn hough_lines(edges: &Mask, window: &HoughWindow) -> Vec<EdgeLine> {
 }
 
 /// [`hough_lines`] with the accumulator kept in `accum` between calls.
-pub fn hough_lines_reusing(
-    edges: &Mask,
-    window: &HoughWindow,
-    accum: &mut Vec<i32>,
-) -> Vec<EdgeLine> {
+pub fn hough_lines_reusing(edges: &Mask, window: &HoughWindow, accum: &mut Vec<i32>) -> Vec<EdgeLine> {
     let (w, h) = (edges.width, edges.height);
     let rho = window.rho_step_px;
     let theta = window.theta_step_rad;
@@ -109,12 +105,7 @@ pub fn hough_lines_reusing(
     // scanned; OpenCV's accumulator is twice as wide as any ROI needs.
     let (mut r_lo, mut r_hi) = (numrho as i32 - 1, 0i32);
     for n in 0..numangle {
-        for (cx, cy) in [
-            (0.0, 0.0),
-            ((w - 1) as f32, 0.0),
-            (0.0, (h - 1) as f32),
-            ((w - 1) as f32, (h - 1) as f32),
-        ] {
+        for (cx, cy) in [(0.0, 0.0), ((w - 1) as f32, 0.0), (0.0, (h - 1) as f32), ((w - 1) as f32, (h - 1) as f32)] {
             let r = round_ties_even_f32(cx * tab_cos[n] + cy * tab_sin[n]) + offset;
             r_lo = r_lo.min(r);
             r_hi = r_hi.max(r);
@@ -127,6 +118,7 @@ pub fn hough_lines_reusing(
         // Cells r_lo − 1 ..= r_hi + 1 of row n (accumulator index r + 1).
         accum[n * stride + r_lo..=n * stride + r_hi + 2].fill(0);
     }
+    let mut bins = vec![0i32; numangle];
     for y in 0..h {
         let row = edges.row(y);
         // Edge maps are mostly empty: skip eight zero pixels at a time.
@@ -139,8 +131,11 @@ pub fn hough_lines_reusing(
                     continue;
                 }
                 let (xf, yf) = ((c * 8 + k) as f32, y as f32);
-                for n in 0..numangle {
-                    let r = round_ties_even_f32(xf * tab_cos[n] + yf * tab_sin[n]) + offset;
+                // ρ bins for every angle first (a loop that vectorises), then the votes.
+                for ((r, &cs), &sn) in bins.iter_mut().zip(&tab_cos).zip(&tab_sin) {
+                    *r = round_ties_even_f32(xf * cs + yf * sn) + offset;
+                }
+                for (n, &r) in bins.iter().enumerate() {
                     if r >= 0 && (r as usize) < numrho {
                         accum[(n + 1) * stride + r as usize + 1] += 1;
                     }
@@ -218,26 +213,19 @@ mod tests {
     /// Naive reference: for one (θ, ρ) cell, count the edge pixels on it directly. The cell's
     /// angle is found again the way OpenCV steps it (θ accumulated in f32).
     fn naive_votes(edges: &Mask, win: &HoughWindow, theta_rad: f32, rho_px: f32) -> u32 {
-        let numrho =
-            round_half_even(((edges.width + edges.height) as f64 * 2.0 + 1.0) / win.rho_step_px)
-                as i32;
+        let numrho = round_half_even(((edges.width + edges.height) as f64 * 2.0 + 1.0) / win.rho_step_px) as i32;
         let target = (rho_px / win.rho_step_px as f32 + ((numrho - 1) as f32) * 0.5).round() as i32;
-        let n =
-            ((theta_rad - win.theta_min_rad as f32) / win.theta_step_rad as f32).round() as usize;
+        let n = ((theta_rad - win.theta_min_rad as f32) / win.theta_step_rad as f32).round() as usize;
         let mut ang = win.theta_min_rad as f32;
         for _ in 0..n {
             ang += win.theta_step_rad as f32;
         }
-        let (s, c) = (
-            ((ang as f64).sin() / win.rho_step_px) as f32,
-            ((ang as f64).cos() / win.rho_step_px) as f32,
-        );
+        let (s, c) = (((ang as f64).sin() / win.rho_step_px) as f32, ((ang as f64).cos() / win.rho_step_px) as f32);
         let mut votes = 0;
         for y in 0..edges.height {
             for x in 0..edges.width {
                 if edges.at(x, y) != 0
-                    && (x as f32 * c + y as f32 * s).round_ties_even() as i32 + (numrho - 1) / 2
-                        == target
+                    && (x as f32 * c + y as f32 * s).round_ties_even() as i32 + (numrho - 1) / 2 == target
                 {
                     votes += 1;
                 }
@@ -257,10 +245,7 @@ mod tests {
         // plateau peaks; step 7 merges them): all lie within 1° and 0.5 px.
         assert!(!lines.is_empty() && lines.len() <= 3, "{lines:?}");
         for l in &lines {
-            assert!(
-                (l.rho_px - 17.0).abs() <= 0.5 && l.theta_rad.abs() <= 1f64.to_radians() + 1e-6,
-                "{l:?}"
-            );
+            assert!((l.rho_px - 17.0).abs() <= 0.5 && l.theta_rad.abs() <= 1f64.to_radians() + 1e-6, "{l:?}");
             assert_eq!(l.votes, 40);
         }
     }
@@ -273,9 +258,7 @@ mod tests {
         }
         assert!(hough_lines(&e, &window(-10.0, 10.0, 20)).is_empty());
         let lines = hough_lines(&e, &window(80.0, 100.0, 20));
-        assert!(
-            (lines[0].theta_rad - std::f64::consts::FRAC_PI_2).abs() <= 1f64.to_radians() + 1e-6
-        );
+        assert!((lines[0].theta_rad - std::f64::consts::FRAC_PI_2).abs() <= 1f64.to_radians() + 1e-6);
         assert!((lines[0].rho_px - 20.0).abs() <= 0.5);
         assert_eq!(lines[0].votes, 50);
     }

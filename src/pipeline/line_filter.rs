@@ -25,11 +25,7 @@ pub struct LineFilterParams {
 
 impl Default for LineFilterParams {
     fn default() -> Self {
-        LineFilterParams {
-            angle_tolerance_deg: 10.0,
-            merge_rho_px: 4.0,
-            merge_theta_deg: 3.0,
-        }
+        LineFilterParams { angle_tolerance_deg: 10.0, merge_rho_px: 4.0, merge_theta_deg: 3.0 }
     }
 }
 
@@ -43,11 +39,7 @@ pub struct FilteredLines {
 }
 
 /// Filters and merges Hough `lines` against the edge normal `theta_c_rad` (Figure 5.3).
-pub fn filter_lines(
-    lines: &[EdgeLine],
-    theta_c_rad: f64,
-    params: &LineFilterParams,
-) -> FilteredLines {
+pub fn filter_lines(lines: &[EdgeLine], theta_c_rad: f64, params: &LineFilterParams) -> FilteredLines {
     let tol = params.angle_tolerance_deg.to_radians();
     let merge_theta = params.merge_theta_deg.to_radians();
     let mut out = FilteredLines::default();
@@ -93,21 +85,12 @@ mod tests {
     use super::*;
 
     fn line(rho: f64, deg: f64, votes: u32) -> EdgeLine {
-        EdgeLine {
-            rho_px: rho,
-            theta_rad: deg.to_radians(),
-            votes,
-        }
+        EdgeLine { rho_px: rho, theta_rad: deg.to_radians(), votes }
     }
 
     #[test]
     fn rejects_by_angle_and_merges_close_lines() {
-        let lines = [
-            line(10.0, 0.0, 50),
-            line(11.0, 1.0, 40),
-            line(40.0, 0.5, 45),
-            line(25.0, 30.0, 90),
-        ];
+        let lines = [line(10.0, 0.0, 50), line(11.0, 1.0, 40), line(40.0, 0.5, 45), line(25.0, 30.0, 90)];
         let f = filter_lines(&lines, 0.0, &LineFilterParams::default());
         assert_eq!(f.rejected.len(), 1);
         assert_eq!(f.accepted.len(), 2);

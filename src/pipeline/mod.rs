@@ -112,11 +112,7 @@ pub struct FrameAnalysis {
 impl FrameAnalysis {
     /// An analysis with no lines, for frames that never reached the pipeline.
     pub fn failed(reason: Reason) -> Self {
-        FrameAnalysis {
-            outcome: Err(reason),
-            lines: FilteredLines::default(),
-            edges: None,
-        }
+        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None }
     }
 }
 
@@ -145,19 +141,12 @@ impl Pipeline {
     ///
     /// # Errors
     /// [`SetupError`] if the ROI leaves the frame or C0 the ROI.
-    pub fn new(
-        config: &Config,
-        frame_width: u32,
-        frame_height: u32,
-    ) -> Result<Pipeline, SetupError> {
+    pub fn new(config: &Config, frame_width: u32, frame_height: u32) -> Result<Pipeline, SetupError> {
         let roi = roi::resolve_roi(&config.roi, frame_width, frame_height)?;
         let [u, v] = config.measure.c0_px;
         let c0_roi = roi.to_roi(PointPx::new(u, v));
         if !roi.contains_roi_point(c0_roi) {
-            return Err(SetupError::C0OutsideRoi {
-                c0: config.measure.c0_px,
-                roi: config.roi,
-            });
+            return Err(SetupError::C0OutsideRoi { c0: config.measure.c0_px, roi: config.roi });
         }
         let travel = config.measure.travel_direction_deg.to_radians();
         let theta_c = edge_normal_angle_rad(travel);
@@ -165,9 +154,7 @@ impl Pipeline {
         // The ROI's extent along travel: the length of a travel-direction chord.
         let (dx, dy) = (travel.cos().abs(), travel.sin().abs());
         let extent = (roi.width as f64 / dx.max(1e-9)).min(roi.height as f64 / dy.max(1e-9));
-        let vote_threshold = h
-            .vote_threshold
-            .unwrap_or((h.vote_fraction * extent).floor() as u32);
+        let vote_threshold = h.vote_threshold.unwrap_or((h.vote_fraction * extent).floor() as u32);
         let window = h.theta_window_deg.to_radians();
         let hough_window = HoughWindow {
             rho_step_px: h.rho_resolution_px,
@@ -199,10 +186,7 @@ impl Pipeline {
     /// Runs steps 1 to 10 on one decoded frame.
     pub fn measure(&self, frame: &DynamicImage) -> FrameAnalysis {
         if frame.width() != self.frame_width || frame.height() != self.frame_height {
-            return FrameAnalysis::failed(Reason::SizeMismatch {
-                width: frame.width(),
-                height: frame.height(),
-            });
+            return FrameAnalysis::failed(Reason::SizeMismatch { width: frame.width(), height: frame.height() });
         }
         WORKSPACE.with(|ws| {
             let mut buffers = ws.take();
@@ -216,25 +200,16 @@ impl Pipeline {
     fn measure_in(&self, frame: &DynamicImage, ws: &mut Workspace) -> FrameAnalysis {
         let c = &self.config;
         // 1–2. Gray ROI.
-        let gray =
-            match gray::to_gray_reusing(frame, &self.roi, &c.gray, std::mem::take(&mut ws.gray)) {
-                Ok(g) => g,
-                Err(gray::GrayError::UnsupportedFormat(f)) => {
-                    return FrameAnalysis::failed(Reason::UnsupportedFormat(f))
-                }
-            };
+        let gray = match gray::to_gray_reusing(frame, &self.roi, &c.gray, std::mem::take(&mut ws.gray)) {
+            Ok(g) => g,
+            Err(gray::GrayError::UnsupportedFormat(f)) => return FrameAnalysis::failed(Reason::UnsupportedFormat(f)),
+        };
         if gray.saturated_fraction > c.measure.max_saturated_fraction {
             ws.gray = gray.plane.data;
-            return FrameAnalysis::failed(Reason::Saturated {
-                fraction: gray.saturated_fraction,
-            });
+            return FrameAnalysis::failed(Reason::Saturated { fraction: gray.saturated_fraction });
         }
         // 3. Smoothing.
-        let smoothed = gaussian::gaussian_blur_reusing(
-            &gray.plane,
-            &c.gaussian,
-            std::mem::take(&mut ws.smoothed),
-        );
+        let smoothed = gaussian::gaussian_blur_reusing(&gray.plane, &c.gaussian, std::mem::take(&mut ws.smoothed));
         ws.gray = gray.plane.data;
         // 4. Adaptive threshold.
         let mask = threshold::adaptive_threshold_reusing(
@@ -268,21 +243,9 @@ impl Pipeline {
         // 7. Line filter.
         let filtered = line_filter::filter_lines(lines, self.theta_c_rad, &c.lines);
         // 8. Nearest edge on each side of C0 that the edge map supports there.
-        let pair = match width::nearest_edge_pair(
-            &filtered.accepted,
-            edges,
-            self.c0_roi,
-            self.theta_c_rad,
-            &c.width,
-        ) {
+        let pair = match width::nearest_edge_pair(&filtered.accepted, edges, self.c0_roi, self.theta_c_rad, &c.width) {
             Ok(p) => p,
-            Err(f) => {
-                return FrameAnalysis {
-                    outcome: Err(width_reason(f)),
-                    lines: filtered,
-                    edges: None,
-                }
-            }
+            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None },
         };
         // 9. Sub-pixel refinement of the two edges.
         let (pair, refined) = if c.subpixel.enabled {
@@ -298,29 +261,16 @@ impl Pipeline {
             };
             match (refine(&pair.line1), refine(&pair.line2)) {
                 (Some(line1), Some(line2)) => (EdgePair { line1, line2 }, true),
-                (a, b) => (
-                    EdgePair {
-                        line1: a.unwrap_or(pair.line1),
-                        line2: b.unwrap_or(pair.line2),
-                    },
-                    false,
-                ),
+                (a, b) => (EdgePair { line1: a.unwrap_or(pair.line1), line2: b.unwrap_or(pair.line2) }, false),
             }
         } else {
             (pair, false)
         };
         let diagonal = (self.roi.width as f64).hypot(self.roi.height as f64);
-        let sample =
-            match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, diagonal, &c.width) {
-                Ok(s) => s,
-                Err(f) => {
-                    return FrameAnalysis {
-                        outcome: Err(width_reason(f)),
-                        lines: filtered,
-                        edges: Some(pair),
-                    }
-                }
-            };
+        let sample = match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, diagonal, &c.width) {
+            Ok(s) => s,
+            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: Some(pair) },
+        };
         // 10. Millimetres through the pinhole model.
         let p1 = self.roi.to_frame(sample.p1);
         let p2 = self.roi.to_frame(sample.p2);
@@ -332,11 +282,7 @@ impl Pipeline {
             center: self.roi.to_frame(sample.center),
             refined,
         };
-        FrameAnalysis {
-            outcome: Ok(measurement),
-            lines: filtered,
-            edges: Some(pair),
-        }
+        FrameAnalysis { outcome: Ok(measurement), lines: filtered, edges: Some(pair) }
     }
 }
 
@@ -379,30 +325,17 @@ mod tests {
         DynamicImage::ImageLuma8(GrayImage::from_fn(w, h, |x, y| {
             let q = (x as f64 - cx) * n.0 + (y as f64 - cy) * n.1;
             let inside = step(width_px / 2.0 - q.abs());
-            let v = if dark {
-                200.0 - 160.0 * inside
-            } else {
-                40.0 + 160.0 * inside
-            };
+            let v = if dark { 200.0 - 160.0 * inside } else { 40.0 + 160.0 * inside };
             Luma([v.round() as u8])
         }))
     }
 
     fn config(travel_deg: f64, dark: bool, subpixel: bool) -> Config {
         let mut c = Config::default();
-        c.roi = roi::RoiParams {
-            x: 10,
-            y: 10,
-            width: 220,
-            height: 160,
-        };
+        c.roi = roi::RoiParams { x: 10, y: 10, width: 220, height: 160 };
         c.measure.c0_px = [120.0, 90.0];
         c.measure.travel_direction_deg = travel_deg;
-        c.measure.polarity = if dark {
-            threshold::Polarity::Dark
-        } else {
-            threshold::Polarity::Bright
-        };
+        c.measure.polarity = if dark { threshold::Polarity::Dark } else { threshold::Polarity::Bright };
         c.subpixel.enabled = subpixel;
         c
     }
@@ -414,9 +347,10 @@ mod tests {
                 for &dark in &[false, true] {
                     let frame = band_frame(width, travel, 3.3, dark);
                     let p = Pipeline::new(&config(travel, dark, true), 240, 180).unwrap();
-                    let m = p.measure(&frame).outcome.unwrap_or_else(|r| {
-                        panic!("travel {travel} width {width} dark {dark}: {r:?}")
-                    });
+                    let m = p
+                        .measure(&frame)
+                        .outcome
+                        .unwrap_or_else(|r| panic!("travel {travel} width {width} dark {dark}: {r:?}"));
                     assert!(
                         (m.width_px - width).abs() <= 0.3,
                         "travel {travel} width {width} dark {dark}: measured {}",
@@ -438,11 +372,7 @@ mod tests {
             let p = Pipeline::new(&config(travel, false, false), 240, 180).unwrap();
             let m = p.measure(&frame).outcome.unwrap();
             assert!(!m.refined);
-            assert!(
-                (m.width_px - 57.75).abs() <= 2.0,
-                "travel {travel}: {}",
-                m.width_px
-            );
+            assert!((m.width_px - 57.75).abs() <= 2.0, "travel {travel}: {}", m.width_px);
         }
     }
 
@@ -450,33 +380,18 @@ mod tests {
     fn saturated_and_empty_frames_have_reasons() {
         let p = Pipeline::new(&config(90.0, false, true), 240, 180).unwrap();
         let white = DynamicImage::ImageLuma8(GrayImage::from_pixel(240, 180, Luma([255])));
-        assert!(matches!(
-            p.measure(&white).outcome,
-            Err(Reason::Saturated { .. })
-        ));
+        assert!(matches!(p.measure(&white).outcome, Err(Reason::Saturated { .. })));
         let flat = DynamicImage::ImageLuma8(GrayImage::from_pixel(240, 180, Luma([90])));
         assert_eq!(p.measure(&flat).outcome, Err(Reason::NoEdgePair));
         let small = DynamicImage::ImageLuma8(GrayImage::new(100, 100));
-        assert!(matches!(
-            p.measure(&small).outcome,
-            Err(Reason::SizeMismatch {
-                width: 100,
-                height: 100
-            })
-        ));
+        assert!(matches!(p.measure(&small).outcome, Err(Reason::SizeMismatch { width: 100, height: 100 })));
     }
 
     #[test]
     fn setup_rejects_c0_outside_the_roi() {
         let mut c = config(90.0, false, true);
         c.measure.c0_px = [5.0, 5.0];
-        assert!(matches!(
-            Pipeline::new(&c, 240, 180),
-            Err(SetupError::C0OutsideRoi { .. })
-        ));
-        assert!(matches!(
-            Pipeline::new(&c, 100, 100),
-            Err(SetupError::RoiOutsideFrame { .. })
-        ));
+        assert!(matches!(Pipeline::new(&c, 240, 180), Err(SetupError::C0OutsideRoi { .. })));
+        assert!(matches!(Pipeline::new(&c, 100, 100), Err(SetupError::RoiOutsideFrame { .. })));
     }
 }

@@ -48,10 +48,7 @@ impl RoiRect {
 
     /// Whether the ROI pixel `p` lies within the ROI's pixel centres.
     pub fn contains_roi_point(&self, p: PointPx) -> bool {
-        p.x >= 0.0
-            && p.y >= 0.0
-            && p.x <= (self.width - 1) as f64
-            && p.y <= (self.height - 1) as f64
+        p.x >= 0.0 && p.y >= 0.0 && p.x <= (self.width - 1) as f64 && p.y <= (self.height - 1) as f64
     }
 }
 
@@ -59,30 +56,13 @@ impl RoiRect {
 ///
 /// # Errors
 /// [`SetupError::RoiOutsideFrame`] if the rectangle is smaller than 8×8 or leaves the frame.
-pub fn resolve_roi(
-    params: &RoiParams,
-    frame_width: u32,
-    frame_height: u32,
-) -> Result<RoiRect, SetupError> {
+pub fn resolve_roi(params: &RoiParams, frame_width: u32, frame_height: u32) -> Result<RoiRect, SetupError> {
     let right = params.x as u64 + params.width as u64;
     let bottom = params.y as u64 + params.height as u64;
-    if params.width < 8
-        || params.height < 8
-        || right > frame_width as u64
-        || bottom > frame_height as u64
-    {
-        return Err(SetupError::RoiOutsideFrame {
-            roi: *params,
-            frame_width,
-            frame_height,
-        });
+    if params.width < 8 || params.height < 8 || right > frame_width as u64 || bottom > frame_height as u64 {
+        return Err(SetupError::RoiOutsideFrame { roi: *params, frame_width, frame_height });
     }
-    Ok(RoiRect {
-        x: params.x,
-        y: params.y,
-        width: params.width,
-        height: params.height,
-    })
+    Ok(RoiRect { x: params.x, y: params.y, width: params.width, height: params.height })
 }
 
 #[cfg(test)]
@@ -91,17 +71,9 @@ mod tests {
 
     #[test]
     fn roi_must_fit_in_frame() {
-        let p = RoiParams {
-            x: 400,
-            y: 380,
-            width: 480,
-            height: 360,
-        };
+        let p = RoiParams { x: 400, y: 380, width: 480, height: 360 };
         let r = resolve_roi(&p, 1280, 1024).unwrap();
-        assert_eq!(
-            r.to_frame(r.to_roi(PointPx::new(640.0, 563.2))),
-            PointPx::new(640.0, 563.2)
-        );
+        assert_eq!(r.to_frame(r.to_roi(PointPx::new(640.0, 563.2))), PointPx::new(640.0, 563.2));
         assert!(resolve_roi(&p, 640, 480).is_err());
         assert!(resolve_roi(&RoiParams { width: 4, ..p }, 1280, 1024).is_err());
     }

@@ -69,17 +69,8 @@ pub fn refine_edge(
     let along = line.direction();
     let foot = line.foot(c0);
     // Sign that turns "derivative along the normal" into "derivative into the bead".
-    let inward = if line.signed_distance(c0) >= 0.0 {
-        1.0
-    } else {
-        -1.0
-    };
-    let sign = inward
-        * if polarity == Polarity::Bright {
-            1.0
-        } else {
-            -1.0
-        };
+    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
+    let sign = inward * if polarity == Polarity::Bright { 1.0 } else { -1.0 };
     let radius = params.search_px.max(1.0).ceil() as i64;
     let step = params.step_px.max(0.25);
     let half_length_px = (params.half_length_mm / mm_per_px).max(3.0);
@@ -112,19 +103,12 @@ pub fn refine_edge(
         }
         let (a, b, c) = (deriv(best_j - 1), best, deriv(best_j + 1));
         let denom = a - 2.0 * b + c;
-        let delta = if denom < 0.0 {
-            (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
-        } else {
-            0.0
-        };
+        let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
         Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
     };
     // The Hough line can be a few px off where the edge bends: the first search is twice as wide.
     let start = locate(&mut buffer, 0.0, 0.0, 2 * radius)?;
-    points.push(PointPx::new(
-        foot.x + start * normal.x,
-        foot.y + start * normal.y,
-    ));
+    points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
     for dir in [1.0, -1.0] {
         let mut predicted = start;
         let mut misses = 0;
@@ -134,10 +118,7 @@ pub fn refine_edge(
                 Some(o) => {
                     predicted = o;
                     misses = 0;
-                    points.push(PointPx::new(
-                        foot.x + s * along.x + o * normal.x,
-                        foot.y + s * along.y + o * normal.y,
-                    ));
+                    points.push(PointPx::new(foot.x + s * along.x + o * normal.x, foot.y + s * along.y + o * normal.y));
                 }
                 None => {
                     misses += 1;
@@ -151,18 +132,12 @@ pub fn refine_edge(
 
     // 4. Fit, trim, fit again.
     let first = fit_line(&points, line.theta_rad)?;
-    let kept: Vec<PointPx> = points
-        .iter()
-        .copied()
-        .filter(|p| first.signed_distance(*p).abs() <= params.max_residual_px)
-        .collect();
+    let kept: Vec<PointPx> =
+        points.iter().copied().filter(|p| first.signed_distance(*p).abs() <= params.max_residual_px).collect();
     if kept.len() < params.min_points.max(2) {
         return None;
     }
-    fit_line(&kept, line.theta_rad).map(|l| EdgeLine {
-        votes: line.votes,
-        ..l
-    })
+    fit_line(&kept, line.theta_rad).map(|l| EdgeLine { votes: line.votes, ..l })
 }
 
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.
@@ -186,11 +161,7 @@ pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
     if !theta.is_finite() {
         return None;
     }
-    let line = EdgeLine {
-        rho_px: mx * theta.cos() + my * theta.sin(),
-        theta_rad: theta,
-        votes: 0,
-    };
+    let line = EdgeLine { rho_px: mx * theta.cos() + my * theta.sin(), theta_rad: theta, votes: 0 };
     Some(line.aligned_to(theta_ref_rad))
 }
 
@@ -216,8 +187,7 @@ mod tests {
     pub(crate) fn libm_erf(x: f64) -> f64 {
         let t = 1.0 / (1.0 + 0.3275911 * x.abs());
         let y = 1.0
-            - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t
-                + 0.254829592)
+            - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592)
                 * t
                 * (-x * x).exp();
         if x >= 0.0 {
@@ -230,42 +200,20 @@ mod tests {
     #[test]
     fn refined_edges_land_on_the_true_edges() {
         let tilt = 4f64.to_radians();
-        let plane = gaussian_blur(
-            &analytic_band(120, 100, 40.3, 77.85, tilt),
-            &GaussianParams::default(),
-        );
+        let plane = gaussian_blur(&analytic_band(120, 100, 40.3, 77.85, tilt), &GaussianParams::default());
         let c0 = PointPx::new(60.0, 50.0);
         for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
-            let rough = EdgeLine {
-                rho_px: guess + (50.0) * tilt.sin(),
-                theta_rad: tilt,
-                votes: 1,
-            };
-            let fine = refine_edge(
-                &plane,
-                &rough,
-                c0,
-                Polarity::Bright,
-                0.05,
-                &SubpixelParams::default(),
-            )
-            .unwrap();
+            let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
+            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap();
             let want = truth + 50.0 * tilt.sin();
-            assert!(
-                (fine.rho_px - want).abs() < 0.05,
-                "{} vs {}",
-                fine.rho_px,
-                want
-            );
+            assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
             assert!((fine.theta_rad - tilt).abs() < 0.002);
         }
     }
 
     #[test]
     fn fit_line_recovers_a_line() {
-        let pts: Vec<PointPx> = (0..20)
-            .map(|i| PointPx::new(10.0 + 0.1 * i as f64, i as f64))
-            .collect();
+        let pts: Vec<PointPx> = (0..20).map(|i| PointPx::new(10.0 + 0.1 * i as f64, i as f64)).collect();
         let l = fit_line(&pts, 0.0).unwrap();
         assert!(l.theta_rad.abs() < 0.2);
         for p in &pts {

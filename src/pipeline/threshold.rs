@@ -34,10 +34,7 @@ pub struct ThresholdParams {
 
 impl Default for ThresholdParams {
     fn default() -> Self {
-        ThresholdParams {
-            factor: None,
-            band_half_width_px: 20.0,
-        }
+        ThresholdParams { factor: None, band_half_width_px: 20.0 }
     }
 }
 
@@ -73,14 +70,7 @@ pub fn adaptive_threshold(
     polarity: Polarity,
     params: &ThresholdParams,
 ) -> ThresholdOutput {
-    adaptive_threshold_reusing(
-        plane,
-        c0_roi,
-        travel_direction_rad,
-        polarity,
-        params,
-        Vec::new(),
-    )
+    adaptive_threshold_reusing(plane, c0_roi, travel_direction_rad, polarity, params, Vec::new())
 }
 
 /// [`adaptive_threshold`] building its mask in `buf`, the storage of an earlier mask.
@@ -117,26 +107,14 @@ pub fn adaptive_threshold_reusing(
         Polarity::Bright => data.extend(plane.data.iter().map(|&v| if v > t { 255 } else { 0 })),
         Polarity::Dark => data.extend(plane.data.iter().map(|&v| if v < t { 255 } else { 0 })),
     }
-    ThresholdOutput {
-        mask: Mask {
-            width: w,
-            height: h,
-            data,
-        },
-        threshold,
-        band_mean,
-    }
+    ThresholdOutput { mask: Mask { width: w, height: h, data }, threshold, band_mean }
 }
 
 /// Columns `[x0, x1)` of row `y` with `|(x − cx)·dx + (y − cy)·dy| ≤ half`.
 fn band_columns(y: usize, w: usize, c0: PointPx, dx: f64, dy: f64, half: f64) -> (usize, usize) {
     let along_y = (y as f64 - c0.y) * dy;
     if dx.abs() < 1e-9 {
-        return if along_y.abs() <= half {
-            (0, w)
-        } else {
-            (0, 0)
-        };
+        return if along_y.abs() <= half { (0, w) } else { (0, 0) };
     }
     let a = (-half - along_y) / dx + c0.x;
     let b = (half - along_y) / dx + c0.x;
@@ -153,32 +131,15 @@ mod tests {
 
     fn band_image() -> Plane {
         // 40 × 30, bead (200) in columns 15..25, substrate 50.
-        Plane::from_vec(
-            40,
-            30,
-            (0..1200)
-                .map(|i| {
-                    if (15..25).contains(&(i % 40)) {
-                        200.0
-                    } else {
-                        50.0
-                    }
-                })
-                .collect(),
-        )
-        .unwrap()
+        Plane::from_vec(40, 30, (0..1200).map(|i| if (15..25).contains(&(i % 40)) { 200.0 } else { 50.0 }).collect())
+            .unwrap()
     }
 
     #[test]
     fn threshold_follows_eq_5_1() {
         let p = band_image();
-        let out = adaptive_threshold(
-            &p,
-            PointPx::new(20.0, 15.0),
-            FRAC_PI_2,
-            Polarity::Bright,
-            &ThresholdParams::default(),
-        );
+        let out =
+            adaptive_threshold(&p, PointPx::new(20.0, 15.0), FRAC_PI_2, Polarity::Bright, &ThresholdParams::default());
         let mean = (10.0 * 200.0 + 30.0 * 50.0) / 40.0;
         assert!((out.band_mean - mean).abs() < 1e-9);
         assert!((out.threshold - 1.3 * mean).abs() < 1e-9);
@@ -189,17 +150,8 @@ mod tests {
     #[test]
     fn dark_polarity_inverts() {
         let p = band_image();
-        let params = ThresholdParams {
-            factor: Some(1.0),
-            ..Default::default()
-        };
-        let out = adaptive_threshold(
-            &p,
-            PointPx::new(20.0, 15.0),
-            FRAC_PI_2,
-            Polarity::Dark,
-            &params,
-        );
+        let params = ThresholdParams { factor: Some(1.0), ..Default::default() };
+        let out = adaptive_threshold(&p, PointPx::new(20.0, 15.0), FRAC_PI_2, Polarity::Dark, &params);
         assert_eq!(out.mask.at(20, 3), 0);
         assert_eq!(out.mask.at(5, 3), 255);
     }

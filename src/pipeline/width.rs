@@ -32,12 +32,7 @@ pub struct WidthParams {
 
 impl Default for WidthParams {
     fn default() -> Self {
-        WidthParams {
-            min_width_px: 3.0,
-            max_width_px: 0.0,
-            support_half_length_px: 15.0,
-            min_support: 0.5,
-        }
+        WidthParams { min_width_px: 3.0, max_width_px: 0.0, support_half_length_px: 15.0, min_support: 0.5 }
     }
 }
 
@@ -91,11 +86,7 @@ pub fn edge_support(edges: &Mask, line: &EdgeLine, at: PointPx, half_length_px: 
     let (mut samples, mut hits) = (0usize, 0usize);
     for k in -k_max..=k_max {
         let q = PointPx::new(at.x + k as f64 * along.x, at.y + k as f64 * along.y);
-        if q.x < 0.0
-            || q.y < 0.0
-            || q.x > (edges.width - 1) as f64
-            || q.y > (edges.height - 1) as f64
-        {
+        if q.x < 0.0 || q.y < 0.0 || q.x > (edges.width - 1) as f64 || q.y > (edges.height - 1) as f64 {
             continue;
         }
         samples += 1;
@@ -170,20 +161,11 @@ pub fn measure_width(
     let p1 = PointPx::new(c0.x + t1 * n.x, c0.y + t1 * n.y);
     let p2 = PointPx::new(c0.x + t2 * n.x, c0.y + t2 * n.y);
     let width_px = p1.distance(p2);
-    let max = if params.max_width_px > 0.0 {
-        params.max_width_px
-    } else {
-        max_width_default_px
-    };
+    let max = if params.max_width_px > 0.0 { params.max_width_px } else { max_width_default_px };
     if width_px < params.min_width_px || width_px > max {
         return Err(WidthFailure::ImplausibleWidth);
     }
-    Ok(WidthSample {
-        p1,
-        p2,
-        width_px,
-        center: PointPx::new((p1.x + p2.x) / 2.0, (p1.y + p2.y) / 2.0),
-    })
+    Ok(WidthSample { p1, p2, width_px, center: PointPx::new((p1.x + p2.x) / 2.0, (p1.y + p2.y) / 2.0) })
 }
 
 #[cfg(test)]
@@ -198,21 +180,9 @@ mod tests {
         let nt = PointPx::new(theta_c.cos(), theta_c.sin());
         let rho0 = c0.x * nt.x + c0.y * nt.y;
         let lines = [
-            EdgeLine {
-                rho_px: rho0 - 12.0,
-                theta_rad: theta_c,
-                votes: 10,
-            },
-            EdgeLine {
-                rho_px: rho0 + 18.0,
-                theta_rad: theta_c,
-                votes: 10,
-            },
-            EdgeLine {
-                rho_px: rho0 + 40.0,
-                theta_rad: theta_c,
-                votes: 10,
-            },
+            EdgeLine { rho_px: rho0 - 12.0, theta_rad: theta_c, votes: 10 },
+            EdgeLine { rho_px: rho0 + 18.0, theta_rad: theta_c, votes: 10 },
+            EdgeLine { rho_px: rho0 + 40.0, theta_rad: theta_c, votes: 10 },
         ];
         // An edge map with every line drawn in full.
         let mut edges = Mask::new(100, 80);
@@ -234,16 +204,8 @@ mod tests {
     #[test]
     fn one_sided_edges_are_no_pair() {
         let lines = [
-            EdgeLine {
-                rho_px: 60.0,
-                theta_rad: 0.0,
-                votes: 10,
-            },
-            EdgeLine {
-                rho_px: 40.0,
-                theta_rad: 0.0,
-                votes: 10,
-            },
+            EdgeLine { rho_px: 60.0, theta_rad: 0.0, votes: 10 },
+            EdgeLine { rho_px: 40.0, theta_rad: 0.0, votes: 10 },
         ];
         let mut edges = Mask::new(100, 80);
         for y in 0..80 {
@@ -254,14 +216,8 @@ mod tests {
             }
         }
         let c0 = PointPx::new(50.0, 40.0);
-        assert_eq!(
-            nearest_edge_pair(&lines, &edges, c0, 0.0, &WidthParams::default()),
-            Err(WidthFailure::NoEdgePair)
-        );
+        assert_eq!(nearest_edge_pair(&lines, &edges, c0, 0.0, &WidthParams::default()), Err(WidthFailure::NoEdgePair));
         assert!(edge_support(&edges, &lines[0], PointPx::new(60.0, 40.0), 15.0) > 0.99);
-        assert_eq!(
-            edge_support(&edges, &lines[1], PointPx::new(40.0, 40.0), 15.0),
-            0.0
-        );
+        assert_eq!(edge_support(&edges, &lines[1], PointPx::new(40.0, 40.0), 15.0), 0.0);
     }
 }

@@ -27,10 +27,7 @@ impl AtomicCsvSink {
         let mut tmp = path.as_os_str().to_owned();
         tmp.push(".partial");
         let tmp_path = PathBuf::from(tmp);
-        let file = File::create(&tmp_path).map_err(|source| SinkError::Io {
-            path: tmp_path.clone(),
-            source,
-        })?;
+        let file = File::create(&tmp_path).map_err(|source| SinkError::Io { path: tmp_path.clone(), source })?;
         Ok(AtomicCsvSink {
             final_path: path.to_path_buf(),
             tmp_path,
@@ -46,44 +43,22 @@ impl AtomicCsvSink {
 
 impl<R: Serialize> RowSink<R> for AtomicCsvSink {
     fn write_row(&mut self, row: &R) -> Result<(), SinkError> {
-        self.writer.serialize(row).map_err(|source| SinkError::Csv {
-            path: self.tmp_path.clone(),
-            source,
-        })
+        self.writer.serialize(row).map_err(|source| SinkError::Csv { path: self.tmp_path.clone(), source })
     }
 
     fn flush(&mut self) -> Result<(), SinkError> {
-        self.writer.flush().map_err(|source| SinkError::Io {
-            path: self.tmp_path.clone(),
-            source,
-        })
+        self.writer.flush().map_err(|source| SinkError::Io { path: self.tmp_path.clone(), source })
     }
 
     fn finish(self: Box<Self>) -> Result<(), SinkError> {
-        let AtomicCsvSink {
-            final_path,
-            tmp_path,
-            writer,
-        } = *self;
+        let AtomicCsvSink { final_path, tmp_path, writer } = *self;
         let file = writer
             .into_inner()
-            .map_err(|e| SinkError::Io {
-                path: tmp_path.clone(),
-                source: std::io::Error::other(e.to_string()),
-            })?
+            .map_err(|e| SinkError::Io { path: tmp_path.clone(), source: std::io::Error::other(e.to_string()) })?
             .into_inner()
-            .map_err(|e| SinkError::Io {
-                path: tmp_path.clone(),
-                source: e.into_error(),
-            })?;
-        file.sync_all().map_err(|source| SinkError::Io {
-            path: tmp_path.clone(),
-            source,
-        })?;
-        std::fs::rename(&tmp_path, &final_path).map_err(|source| SinkError::Io {
-            path: final_path.clone(),
-            source,
-        })
+            .map_err(|e| SinkError::Io { path: tmp_path.clone(), source: e.into_error() })?;
+        file.sync_all().map_err(|source| SinkError::Io { path: tmp_path.clone(), source })?;
+        std::fs::rename(&tmp_path, &final_path).map_err(|source| SinkError::Io { path: final_path.clone(), source })
     }
 }
 

@@ -5,9 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, Rgb, RgbImage};
-use imageproc::drawing::{
-    draw_cross_mut, draw_filled_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut,
-};
+use imageproc::drawing::{draw_cross_mut, draw_filled_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut};
 use imageproc::rect::Rect;
 
 use crate::error::SinkError;
@@ -25,18 +23,10 @@ const MAGENTA: Rgb<u8> = Rgb([255, 0, 255]);
 const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
 
 /// Draws `analysis` over `frame`.
-pub fn draw_overlay(
-    frame: &DynamicImage,
-    pipeline: &Pipeline,
-    analysis: &FrameAnalysis,
-) -> RgbImage {
+pub fn draw_overlay(frame: &DynamicImage, pipeline: &Pipeline, analysis: &FrameAnalysis) -> RgbImage {
     let mut img = to_display_rgb(frame);
     let roi = pipeline.roi;
-    draw_hollow_rect_mut(
-        &mut img,
-        Rect::at(roi.x as i32, roi.y as i32).of_size(roi.width, roi.height),
-        BLUE,
-    );
+    draw_hollow_rect_mut(&mut img, Rect::at(roi.x as i32, roi.y as i32).of_size(roi.width, roi.height), BLUE);
     for line in &analysis.lines.rejected {
         draw_roi_line(&mut img, &roi, line, RED);
     }
@@ -50,26 +40,11 @@ pub fn draw_overlay(
     let c0 = roi.to_frame(pipeline.c0_roi);
     draw_cross_mut(&mut img, CYAN, c0.x.round() as i32, c0.y.round() as i32);
     if let Ok(m) = &analysis.outcome {
-        draw_line_segment_mut(
-            &mut img,
-            (m.p1.x as f32, m.p1.y as f32),
-            (m.p2.x as f32, m.p2.y as f32),
-            CYAN,
-        );
+        draw_line_segment_mut(&mut img, (m.p1.x as f32, m.p1.y as f32), (m.p2.x as f32, m.p2.y as f32), CYAN);
         for p in [m.p1, m.p2] {
-            draw_filled_circle_mut(
-                &mut img,
-                (p.x.round() as i32, p.y.round() as i32),
-                3,
-                MAGENTA,
-            );
+            draw_filled_circle_mut(&mut img, (p.x.round() as i32, p.y.round() as i32), 3, MAGENTA);
         }
-        draw_filled_circle_mut(
-            &mut img,
-            (m.center.x.round() as i32, m.center.y.round() as i32),
-            3,
-            WHITE,
-        );
+        draw_filled_circle_mut(&mut img, (m.center.x.round() as i32, m.center.y.round() as i32), 3, WHITE);
     }
     img
 }
@@ -98,12 +73,7 @@ fn draw_roi_line(img: &mut RgbImage, roi: &RoiRect, line: &EdgeLine, color: Rgb<
     let d = line.direction();
     // Liang–Barsky clip of centre + t·d to the ROI.
     let (mut t0, mut t1) = (-1e6f64, 1e6f64);
-    for (p, q) in [
-        (-d.x, centre.x),
-        (d.x, w - centre.x),
-        (-d.y, centre.y),
-        (d.y, h - centre.y),
-    ] {
+    for (p, q) in [(-d.x, centre.x), (d.x, w - centre.x), (-d.y, centre.y), (d.y, h - centre.y)] {
         if p.abs() < 1e-12 {
             if q < 0.0 {
                 return;
@@ -122,12 +92,7 @@ fn draw_roi_line(img: &mut RgbImage, roi: &RoiRect, line: &EdgeLine, color: Rgb<
     }
     let a = roi.to_frame(PointPx::new(centre.x + t0 * d.x, centre.y + t0 * d.y));
     let b = roi.to_frame(PointPx::new(centre.x + t1 * d.x, centre.y + t1 * d.y));
-    draw_line_segment_mut(
-        img,
-        (a.x as f32, a.y as f32),
-        (b.x as f32, b.y as f32),
-        color,
-    );
+    draw_line_segment_mut(img, (a.x as f32, a.y as f32), (b.x as f32, b.y as f32), color);
 }
 
 /// Writes overlays of every `every`-th frame into a folder.
@@ -143,14 +108,8 @@ impl OverlayWriter {
     /// # Errors
     /// [`SinkError::Io`] if the folder cannot be created.
     pub fn new(dir: &Path, every: usize) -> Result<OverlayWriter, SinkError> {
-        std::fs::create_dir_all(dir).map_err(|source| SinkError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-        Ok(OverlayWriter {
-            dir: dir.to_path_buf(),
-            every: every.max(1),
-        })
+        std::fs::create_dir_all(dir).map_err(|source| SinkError::Io { path: dir.to_path_buf(), source })?;
+        Ok(OverlayWriter { dir: dir.to_path_buf(), every: every.max(1) })
     }
 
     /// Whether frame `index` gets an overlay.
@@ -170,8 +129,6 @@ impl OverlayWriter {
         analysis: &FrameAnalysis,
     ) -> Result<(), SinkError> {
         let path = self.dir.join(format!("overlay_{index:06}.png"));
-        draw_overlay(frame, pipeline, analysis)
-            .save(&path)
-            .map_err(|source| SinkError::Image { path, source })
+        draw_overlay(frame, pipeline, analysis).save(&path).map_err(|source| SinkError::Image { path, source })
     }
 }

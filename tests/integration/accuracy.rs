@@ -9,19 +9,7 @@ use super::util::{beadscope, read_truth, read_width, synth};
 
 fn check(camera: &str, frames: &str, seed: &str) {
     let tmp = tempfile::tempdir().unwrap();
-    synth(
-        tmp.path(),
-        &[
-            "--camera",
-            camera,
-            "--frames",
-            frames,
-            "--seed",
-            seed,
-            "--saturation-rate",
-            "0.1",
-        ],
-    );
+    synth(tmp.path(), &["--camera", camera, "--frames", frames, "--seed", seed, "--saturation-rate", "0.1"]);
     let out = tmp.path().join("out");
     beadscope()
         .args([
@@ -39,10 +27,7 @@ fn check(camera: &str, frames: &str, seed: &str) {
     let truth = read_truth(&tmp.path().join("truth.csv"));
     let r = compare(&rows, &truth);
     let label = format!("{camera} seed {seed}: {r:?}");
-    assert!(
-        r.unmeasurable > 0,
-        "{label}: no flashes rendered, the rejection check would be empty"
-    );
+    assert!(r.unmeasurable > 0, "{label}: no flashes rendered, the rejection check would be empty");
     assert!(r.median_abs_error_px <= 0.5, "{label}");
     assert!(r.p95_abs_error_px <= 1.5, "{label}");
     assert!(r.valid_share() >= 0.98, "{label}");

@@ -6,8 +6,7 @@ use predicates::str::contains;
 
 use super::util::{beadscope, read_truth, read_width, synth};
 
-const HEADER: &str =
-    "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason";
+const HEADER: &str = "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason";
 
 fn nit(dir: &Path, frames: &str) {
     synth(dir, &["--camera", "nit", "--frames", frames, "--seed", "5"]);
@@ -109,12 +108,8 @@ fn missing_and_empty_folders_are_named() {
 fn frames_of_different_sizes_are_named() {
     let tmp = tempfile::tempdir().unwrap();
     nit(tmp.path(), "3");
-    image::GrayImage::new(64, 48)
-        .save(tmp.path().join("frames/frame_000003.png"))
-        .unwrap();
-    measure(tmp.path(), &[])
-        .code(2)
-        .stderr(contains("no time for frame frame_000003.png"));
+    image::GrayImage::new(64, 48).save(tmp.path().join("frames/frame_000003.png")).unwrap();
+    measure(tmp.path(), &[]).code(2).stderr(contains("no time for frame frame_000003.png"));
     measure(tmp.path(), &["--fps", "10"])
         .code(2)
         .stderr(contains("frame_000003.png is 64×48"))
@@ -128,19 +123,9 @@ fn roi_and_c0_outside_the_frame_are_named() {
     let cfg = tmp.path().join("config.toml");
     let text = std::fs::read_to_string(&cfg).unwrap();
     std::fs::write(&cfg, text.replace("x = 16", "x = 100")).unwrap();
-    measure(tmp.path(), &[])
-        .code(2)
-        .stderr(contains("[roi] x = 100"))
-        .stderr(contains("128×128"));
-    std::fs::write(
-        &cfg,
-        text.replace("c0_px = [64.0, 60.0]", "c0_px = [5.0, 60.0]"),
-    )
-    .unwrap();
-    measure(tmp.path(), &[])
-        .code(2)
-        .stderr(contains("c0_px = [5, 60]"))
-        .stderr(contains("outside the ROI"));
+    measure(tmp.path(), &[]).code(2).stderr(contains("[roi] x = 100")).stderr(contains("128×128"));
+    std::fs::write(&cfg, text.replace("c0_px = [64.0, 60.0]", "c0_px = [5.0, 60.0]")).unwrap();
+    measure(tmp.path(), &[]).code(2).stderr(contains("c0_px = [5, 60]")).stderr(contains("outside the ROI"));
 }
 
 #[test]
@@ -150,22 +135,11 @@ fn bad_config_keys_and_types_are_named() {
     let cfg = tmp.path().join("config.toml");
     let text = std::fs::read_to_string(&cfg).unwrap();
     std::fs::write(&cfg, format!("{text}\n[hough]\nvote_treshold = 5\n")).unwrap();
-    measure(tmp.path(), &[])
-        .code(2)
-        .stderr(contains("vote_treshold"))
-        .stderr(contains("config.toml"));
-    std::fs::write(
-        &cfg,
-        text.replace("distance_mm = 285.0", "distance_mm = \"far\""),
-    )
-    .unwrap();
-    measure(tmp.path(), &[])
-        .code(2)
-        .stderr(contains("distance_mm"));
+    measure(tmp.path(), &[]).code(2).stderr(contains("vote_treshold")).stderr(contains("config.toml"));
+    std::fs::write(&cfg, text.replace("distance_mm = 285.0", "distance_mm = \"far\"")).unwrap();
+    measure(tmp.path(), &[]).code(2).stderr(contains("distance_mm"));
     std::fs::write(&cfg, format!("{text}\n[gaussian]\nkernel_size = 4\n")).unwrap();
-    measure(tmp.path(), &[])
-        .code(2)
-        .stderr(contains("gaussian.kernel_size"));
+    measure(tmp.path(), &[]).code(2).stderr(contains("gaussian.kernel_size"));
 }
 
 #[test]
@@ -177,10 +151,7 @@ fn bad_timestamps_row_is_named() {
         "file,time_s\nframe_000000.png,0.0\nframe_000001.png,soon\nframe_000002.png,0.04\n",
     )
     .unwrap();
-    measure(tmp.path(), &[])
-        .code(2)
-        .stderr(contains("timestamps.csv, row 3"))
-        .stderr(contains("soon"));
+    measure(tmp.path(), &[]).code(2).stderr(contains("timestamps.csv, row 3")).stderr(contains("soon"));
 }
 
 #[test]
@@ -193,27 +164,14 @@ fn overlay_writes_every_nth_frame() {
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
     names.sort();
-    assert_eq!(
-        names,
-        [
-            "overlay_000000.png",
-            "overlay_000005.png",
-            "overlay_000010.png"
-        ]
-    );
+    assert_eq!(names, ["overlay_000000.png", "overlay_000005.png", "overlay_000010.png"]);
     let img = image::open(tmp.path().join("out/overlay/overlay_000005.png")).unwrap();
     assert_eq!((img.width(), img.height()), (128, 128));
 }
 
 #[test]
 fn config_command_prints_a_config_that_parses() {
-    let out = beadscope()
-        .arg("config")
-        .assert()
-        .success()
-        .get_output()
-        .stdout
-        .clone();
+    let out = beadscope().arg("config").assert().success().get_output().stdout.clone();
     let text = String::from_utf8(out).unwrap();
     let cfg = beadscope::config::Config::parse(&text, Path::new("printed")).unwrap();
     assert_eq!(cfg, beadscope::config::Config::default());

@@ -9,19 +9,7 @@ use super::util::{beadscope, read_width, root, synth};
 #[test]
 fn nit_recording_matches_golden_width_csv() {
     let tmp = tempfile::tempdir().unwrap();
-    synth(
-        tmp.path(),
-        &[
-            "--camera",
-            "nit",
-            "--frames",
-            "40",
-            "--seed",
-            "7",
-            "--saturation-rate",
-            "0.1",
-        ],
-    );
+    synth(tmp.path(), &["--camera", "nit", "--frames", "40", "--seed", "7", "--saturation-rate", "0.1"]);
     let out = tmp.path().join("out");
     beadscope()
         .args([
@@ -40,11 +28,7 @@ fn nit_recording_matches_golden_width_csv() {
         std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
         std::fs::copy(out.join("width.csv"), &golden).unwrap();
     }
-    assert!(
-        golden.exists(),
-        "missing golden file {}; create it with REGENERATE=1",
-        golden.display()
-    );
+    assert!(golden.exists(), "missing golden file {}; create it with REGENERATE=1", golden.display());
     let got = read_width(&out.join("width.csv"));
     let want = read_width(&golden);
     assert_eq!(got.len(), want.len());

@@ -33,8 +33,7 @@ fn dir() -> std::path::PathBuf {
 
 fn cases(kind: &str) -> Vec<Case> {
     let path = dir().join("cases.csv");
-    let mut r = csv::Reader::from_path(&path)
-        .unwrap_or_else(|e| panic!("missing fixture {}: {e}", path.display()));
+    let mut r = csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("missing fixture {}: {e}", path.display()));
     let all: Vec<Case> = r.deserialize().map(|c| c.expect("case row")).collect();
     let picked: Vec<Case> = all.into_iter().filter(|c| c.kind == kind).collect();
     assert!(!picked.is_empty(), "no {kind} cases in {}", path.display());
@@ -42,9 +41,7 @@ fn cases(kind: &str) -> Vec<Case> {
 }
 
 fn load(path: &Path) -> Mask {
-    let img = image::open(path)
-        .unwrap_or_else(|e| panic!("missing fixture {}: {e}", path.display()))
-        .to_luma8();
+    let img = image::open(path).unwrap_or_else(|e| panic!("missing fixture {}: {e}", path.display())).to_luma8();
     Mask::from_vec(img.width() as usize, img.height() as usize, img.into_raw()).expect("size")
 }
 
@@ -59,12 +56,7 @@ fn canny_matches_opencv_pixel_for_pixel() {
             l2_gradient: case.l2 == Some(1),
         };
         let got = canny(&src, &params);
-        let differ = got
-            .data
-            .iter()
-            .zip(&want.data)
-            .filter(|(a, b)| a != b)
-            .count();
+        let differ = got.data.iter().zip(&want.data).filter(|(a, b)| a != b).count();
         let edges = want.data.iter().filter(|&&v| v != 0).count();
         assert_eq!(
             differ,
@@ -73,11 +65,7 @@ fn canny_matches_opencv_pixel_for_pixel() {
             case.output,
             want.data.len()
         );
-        assert!(
-            edges > 0 || case.input == "random.png",
-            "{}: no edges at all: a weak fixture",
-            case.output
-        );
+        assert!(edges > 0 || case.input == "random.png", "{}: no edges at all: a weak fixture", case.output);
     }
 }
 
@@ -95,40 +83,15 @@ fn hough_matches_opencv_lines_and_votes() {
         };
         let got = hough_lines(&edges, &window);
         let path = dir().join(&case.output);
-        let mut r = csv::Reader::from_path(&path)
-            .unwrap_or_else(|e| panic!("missing fixture {}: {e}", path.display()));
-        let want: Vec<(f64, f64, u32)> =
-            r.deserialize().map(|row| row.expect("line row")).collect();
-        assert_eq!(
-            got.len(),
-            want.len(),
-            "{}: {} lines, OpenCV {}",
-            case.output,
-            got.len(),
-            want.len()
-        );
+        let mut r = csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("missing fixture {}: {e}", path.display()));
+        let want: Vec<(f64, f64, u32)> = r.deserialize().map(|row| row.expect("line row")).collect();
+        assert_eq!(got.len(), want.len(), "{}: {} lines, OpenCV {}", case.output, got.len(), want.len());
         let key = |rho: f64, theta: f64, votes: u32| {
-            (
-                std::cmp::Reverse(votes),
-                (theta * 1e4).round() as i64,
-                (rho * 1e3).round() as i64,
-            )
+            (std::cmp::Reverse(votes), (theta * 1e4).round() as i64, (rho * 1e3).round() as i64)
         };
-        let mut got: Vec<_> = got
-            .iter()
-            .map(|l| {
-                (
-                    key(l.rho_px, l.theta_rad, l.votes),
-                    l.rho_px,
-                    l.theta_rad,
-                    l.votes,
-                )
-            })
-            .collect();
-        let mut want: Vec<_> = want
-            .iter()
-            .map(|&(r, t, v)| (key(r, t, v), r, t, v))
-            .collect();
+        let mut got: Vec<_> =
+            got.iter().map(|l| (key(l.rho_px, l.theta_rad, l.votes), l.rho_px, l.theta_rad, l.votes)).collect();
+        let mut want: Vec<_> = want.iter().map(|&(r, t, v)| (key(r, t, v), r, t, v)).collect();
         got.sort_by_key(|a| a.0);
         want.sort_by_key(|a| a.0);
         for (g, w) in got.iter().zip(&want) {

@@ -19,9 +19,7 @@ pub fn beadscope() -> Command {
 /// Rows of a width.csv.
 pub fn read_width(path: &Path) -> Vec<WidthRow> {
     let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    r.deserialize()
-        .map(|row| row.expect("width.csv row"))
-        .collect()
+    r.deserialize().map(|row| row.expect("width.csv row")).collect()
 }
 
 /// Rows of a truth.csv.
@@ -57,10 +55,5 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
 
 /// Renders a recording with the binary into `dir`.
 pub fn synth(dir: &Path, args: &[&str]) {
-    beadscope()
-        .arg("synth")
-        .arg(dir)
-        .args(args)
-        .assert()
-        .success();
+    beadscope().arg("synth").arg(dir).args(args).assert().success();
 }
