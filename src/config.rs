@@ -255,6 +255,31 @@ mod tests {
     }
 
     #[test]
+    fn every_key_is_documented() {
+        let doc = include_str!("../docs/config.md");
+        let table: toml::Table = toml::from_str(DEFAULT_CONFIG_TOML).unwrap();
+        // Keys the default leaves commented out.
+        let mut keys: Vec<(String, String)> = vec![
+            ("camera".into(), "principal_point_px".into()),
+            ("gray".into(), "saturation_level".into()),
+            ("threshold".into(), "factor".into()),
+            ("hough".into(), "vote_threshold".into()),
+        ];
+        for (section, value) in &table {
+            for key in value.as_table().unwrap().keys() {
+                keys.push((section.clone(), key.clone()));
+            }
+        }
+        for (section, key) in keys {
+            let start =
+                doc.find(&format!("## `[{section}]`")).unwrap_or_else(|| panic!("docs/config.md has no [{section}]"));
+            let body = &doc[start..];
+            let end = body[3..].find("\n## ").map_or(body.len(), |e| e + 3);
+            assert!(body[..end].contains(&format!("| `{key}` |")), "docs/config.md does not document {section}.{key}");
+        }
+    }
+
+    #[test]
     fn minimal_config_has_defaults() {
         let text = "[camera]\nfocal_length_mm = 32.0\npixel_size_um = 50.0\ndistance_mm = 285.0\n[roi]\nx = 0\ny = 0\nwidth = 64\nheight = 64\n[measure]\nc0_px = [32.0, 32.0]\ntravel_direction_deg = 90.0\n";
         let c = Config::parse(text, Path::new("m.toml")).unwrap();

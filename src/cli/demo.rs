@@ -16,8 +16,15 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     };
     println!("rendering {} synthetic frames into {}", scene.params.frames, dir.display());
     let rec = write_recording(&scene, &dir)?;
+    if args.no_subpixel {
+        let mut text = std::fs::read_to_string(&rec.config_path)
+            .with_context(|| format!("cannot read {}", rec.config_path.display()))?;
+        text.push_str("\n[subpixel]\nenabled = false\n");
+        std::fs::write(&rec.config_path, text)
+            .with_context(|| format!("cannot write {}", rec.config_path.display()))?;
+    }
     let out = dir.join("measured");
-    let summary = super::measure::run(&MeasureArgs {
+    super::measure::run(&MeasureArgs {
         frames_dir: rec.frames_dir.clone(),
         config: rec.config_path.clone(),
         out: out.clone(),
@@ -58,7 +65,6 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     } else {
         println!("frames, width.csv and overlays are in {}", dir.display());
     }
-    let _ = summary;
     Ok(())
 }
 

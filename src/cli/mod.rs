@@ -113,6 +113,9 @@ pub struct DemoArgs {
     /// Keep the recording and results here instead of a temporary folder.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Measure without sub-pixel edges (the dissertation's pipeline), for comparison.
+    #[arg(long)]
+    pub no_subpixel: bool,
     #[command(flatten)]
     pub scene: SceneArgs,
 }

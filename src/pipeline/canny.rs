@@ -123,11 +123,12 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
 
         // 3. Non-maximum suppression in the gradient's sector, skipping runs of 16 pixels
         // below the low threshold (most of a thresholded image).
-        for x0 in (0..w).step_by(16) {
-            let x1 = (x0 + 16).min(w);
-            if m_cur[x0 + 1..x1 + 1].iter().fold(0u32, |any, &m| any | u32::from(m > low)) == 0 {
+        for (chunk, mags) in m_cur[1..=w].chunks(16).enumerate() {
+            if mags.iter().fold(i32::MIN, |a, &m| a.max(m)) <= low {
                 continue;
             }
+            let x0 = chunk * 16;
+            let x1 = x0 + mags.len();
             for x in x0..x1 {
                 let i = x + 1;
                 let m = m_cur[i];

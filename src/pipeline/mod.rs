@@ -251,7 +251,7 @@ impl Pipeline {
         let (pair, refined) = if c.subpixel.enabled {
             let refine = |l: &EdgeLine| {
                 subpixel::refine_edge(
-                    &smoothed,
+                    smoothed,
                     l,
                     self.c0_roi,
                     c.measure.polarity,
@@ -331,8 +331,7 @@ mod tests {
     }
 
     fn config(travel_deg: f64, dark: bool, subpixel: bool) -> Config {
-        let mut c = Config::default();
-        c.roi = roi::RoiParams { x: 10, y: 10, width: 220, height: 160 };
+        let mut c = Config { roi: roi::RoiParams { x: 10, y: 10, width: 220, height: 160 }, ..Config::default() };
         c.measure.c0_px = [120.0, 90.0];
         c.measure.travel_direction_deg = travel_deg;
         c.measure.polarity = if dark { threshold::Polarity::Dark } else { threshold::Polarity::Bright };
