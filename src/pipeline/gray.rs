@@ -370,6 +370,20 @@ mod tests {
         assert!((g.saturated_fraction - 0.5).abs() < 1e-12);
     }
 
+    proptest::proptest! {
+        /// The row-slice fast path for 8-bit frames against a per-pixel reference.
+        #[test]
+        fn eight_bit_fast_path_equals_per_pixel(w in 8u32..40, h in 8u32..40, x in 0u32..8, y in 0u32..8, level in 1u32..300, seed in proptest::prelude::any::<u64>(), percentile in proptest::prelude::any::<bool>()) {
+            let mut s = seed;
+            let img = GrayImage::from_fn(w, h, |_, _| { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); Luma([(s >> 56) as u8]) });
+            let roi = RoiRect { x, y, width: w - x, height: h - y };
+            let params = GrayParams { saturation_level: Some(level), mapping: if percentile { GrayMapping::Percentile } else { GrayMapping::Auto }, ..GrayParams::default() };
+            let fast = to_gray(&DynamicImage::ImageLuma8(img.clone()), &roi, &params).unwrap();
+            let slow = from_8bit(roi.width as usize, roi.height as usize, &params, |px, py| img.get_pixel(px as u32 + x, py as u32 + y)[0], Vec::new());
+            proptest::prop_assert_eq!(fast, slow);
+        }
+    }
+
     #[test]
     fn linear_mapping_clamps() {
         let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_fn(10, 10, |x, _| Luma([x as u16 * 1000]));

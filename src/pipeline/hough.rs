@@ -148,16 +148,24 @@ pub fn hough_lines_reusing(edges: &Mask, window: &HoughWindow, accum: &mut Vec<i
     let threshold = window.vote_threshold as i32;
     let mut peaks: Vec<usize> = Vec::new();
     for n in 0..numangle {
-        for r in r_lo..=r_hi {
-            let base = (n + 1) * stride + r + 1;
-            let a = accum[base];
-            if a > threshold
-                && a > accum[base - 1]
-                && a >= accum[base + 1]
-                && a > accum[base - stride]
-                && a >= accum[base + stride]
-            {
-                peaks.push(base);
+        let row_start = (n + 1) * stride + r_lo + 1;
+        let row = &accum[row_start..=(n + 1) * stride + r_hi + 1];
+        // Nearly every cell is below the threshold: test eight at a time first.
+        for (c, cells) in row.chunks(8).enumerate() {
+            if cells.iter().fold(i32::MIN, |m, &a| m.max(a)) <= threshold {
+                continue;
+            }
+            for k in 0..cells.len() {
+                let base = row_start + c * 8 + k;
+                let a = accum[base];
+                if a > threshold
+                    && a > accum[base - 1]
+                    && a >= accum[base + 1]
+                    && a > accum[base - stride]
+                    && a >= accum[base + stride]
+                {
+                    peaks.push(base);
+                }
             }
         }
     }

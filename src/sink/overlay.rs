@@ -128,7 +128,13 @@ impl OverlayWriter {
         pipeline: &Pipeline,
         analysis: &FrameAnalysis,
     ) -> Result<(), SinkError> {
+        // Written under a temporary name and renamed, like the CSVs: a killed run leaves no
+        // truncated PNG under an overlay's name.
         let path = self.dir.join(format!("overlay_{index:06}.png"));
-        draw_overlay(frame, pipeline, analysis).save(&path).map_err(|source| SinkError::Image { path, source })
+        let tmp = self.dir.join(format!("overlay_{index:06}.png.partial"));
+        draw_overlay(frame, pipeline, analysis)
+            .save_with_format(&tmp, image::ImageFormat::Png)
+            .map_err(|source| SinkError::Image { path: tmp.clone(), source })?;
+        std::fs::rename(&tmp, &path).map_err(|source| SinkError::Io { path, source })
     }
 }
