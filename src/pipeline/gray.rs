@@ -109,75 +109,32 @@ pub fn to_gray_reusing(
             Ok(from_8bit_rows(w, h, params, rows, buf))
         }
         DynamicImage::ImageLumaA8(img) => {
-            let stride = img.width() as usize * 2;
-            let raw = img.as_raw();
-            Ok(from_8bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2], buf))
+            let px = RoiPixels::new(img.as_raw(), img.width(), 2, roi);
+            Ok(from_8bit(w, h, params, |x, y| px.at(x, y)[0], buf))
         }
         DynamicImage::ImageRgb8(img) => {
-            let stride = img.width() as usize * 3;
-            let raw = img.as_raw();
-            Ok(from_8bit(
-                w,
-                h,
-                params,
-                |x, y| {
-                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
-                    luma_u8(raw[i], raw[i + 1], raw[i + 2])
-                },
-                buf,
-            ))
+            let px = RoiPixels::new(img.as_raw(), img.width(), 3, roi);
+            Ok(from_8bit(w, h, params, |x, y| luma_u8(px.at(x, y)), buf))
         }
         DynamicImage::ImageRgba8(img) => {
-            let stride = img.width() as usize * 4;
-            let raw = img.as_raw();
-            Ok(from_8bit(
-                w,
-                h,
-                params,
-                |x, y| {
-                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
-                    luma_u8(raw[i], raw[i + 1], raw[i + 2])
-                },
-                buf,
-            ))
+            let px = RoiPixels::new(img.as_raw(), img.width(), 4, roi);
+            Ok(from_8bit(w, h, params, |x, y| luma_u8(px.at(x, y)), buf))
         }
         DynamicImage::ImageLuma16(img) => {
-            let stride = img.width() as usize;
-            let raw = img.as_raw();
-            Ok(from_16bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + roi.x as usize + x], buf))
+            let px = RoiPixels::new(img.as_raw(), img.width(), 1, roi);
+            Ok(from_16bit(w, h, params, |x, y| px.at(x, y)[0], buf))
         }
         DynamicImage::ImageLumaA16(img) => {
-            let stride = img.width() as usize * 2;
-            let raw = img.as_raw();
-            Ok(from_16bit(w, h, params, |x, y| raw[(roi.y as usize + y) * stride + (roi.x as usize + x) * 2], buf))
+            let px = RoiPixels::new(img.as_raw(), img.width(), 2, roi);
+            Ok(from_16bit(w, h, params, |x, y| px.at(x, y)[0], buf))
         }
         DynamicImage::ImageRgb16(img) => {
-            let stride = img.width() as usize * 3;
-            let raw = img.as_raw();
-            Ok(from_16bit(
-                w,
-                h,
-                params,
-                |x, y| {
-                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 3;
-                    luma_u16(raw[i], raw[i + 1], raw[i + 2])
-                },
-                buf,
-            ))
+            let px = RoiPixels::new(img.as_raw(), img.width(), 3, roi);
+            Ok(from_16bit(w, h, params, |x, y| luma_u16(px.at(x, y)), buf))
         }
         DynamicImage::ImageRgba16(img) => {
-            let stride = img.width() as usize * 4;
-            let raw = img.as_raw();
-            Ok(from_16bit(
-                w,
-                h,
-                params,
-                |x, y| {
-                    let i = (roi.y as usize + y) * stride + (roi.x as usize + x) * 4;
-                    luma_u16(raw[i], raw[i + 1], raw[i + 2])
-                },
-                buf,
-            ))
+            let px = RoiPixels::new(img.as_raw(), img.width(), 4, roi);
+            Ok(from_16bit(w, h, params, |x, y| luma_u16(px.at(x, y)), buf))
         }
         other => Err(GrayError::UnsupportedFormat(format!("{:?}", other.color()))),
     }
@@ -190,13 +147,34 @@ fn recycle<T>(mut buf: Vec<T>, n: usize) -> Vec<T> {
     buf
 }
 
-fn luma_u8(r: u8, g: u8, b: u8) -> u8 {
-    // OpenCV's fixed-point RGB2GRAY: (R·4899 + G·9617 + B·1868 + 2^13) >> 14.
-    ((r as u32 * 4899 + g as u32 * 9617 + b as u32 * 1868 + (1 << 13)) >> 14) as u8
+/// The channels of ROI pixel `(x, y)` in an interleaved sample buffer.
+struct RoiPixels<'a, T> {
+    raw: &'a [T],
+    stride: usize,
+    channels: usize,
+    x0: usize,
+    y0: usize,
 }
 
-fn luma_u16(r: u16, g: u16, b: u16) -> u16 {
-    ((r as u64 * 4899 + g as u64 * 9617 + b as u64 * 1868 + (1 << 13)) >> 14) as u16
+impl<'a, T> RoiPixels<'a, T> {
+    fn new(raw: &'a [T], frame_width: u32, channels: usize, roi: &RoiRect) -> Self {
+        RoiPixels { raw, stride: frame_width as usize * channels, channels, x0: roi.x as usize, y0: roi.y as usize }
+    }
+
+    #[inline]
+    fn at(&self, x: usize, y: usize) -> &'a [T] {
+        let i = (self.y0 + y) * self.stride + (self.x0 + x) * self.channels;
+        &self.raw[i..i + self.channels]
+    }
+}
+
+/// OpenCV's fixed-point RGB2GRAY: `(R·4899 + G·9617 + B·1868 + 2¹³) >> 14`.
+fn luma_u8(rgb: &[u8]) -> u8 {
+    ((rgb[0] as u32 * 4899 + rgb[1] as u32 * 9617 + rgb[2] as u32 * 1868 + (1 << 13)) >> 14) as u8
+}
+
+fn luma_u16(rgb: &[u16]) -> u16 {
+    ((rgb[0] as u64 * 4899 + rgb[1] as u64 * 9617 + rgb[2] as u64 * 1868 + (1 << 13)) >> 14) as u16
 }
 
 /// The fast path for 8-bit gray: whole ROI rows at a time.

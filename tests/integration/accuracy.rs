@@ -5,24 +5,14 @@
 
 use beadscope::evaluate::compare;
 
-use super::util::{beadscope, read_truth, read_width, synth};
+use super::util::{read_truth, read_width, synth_and_measure};
 
 fn check(camera: &str, frames: &str, seed: &str) {
     let tmp = tempfile::tempdir().unwrap();
-    synth(tmp.path(), &["--camera", camera, "--frames", frames, "--seed", seed, "--saturation-rate", "0.1"]);
-    let out = tmp.path().join("out");
-    beadscope()
-        .args([
-            "measure",
-            tmp.path().join("frames").to_str().unwrap(),
-            "--config",
-            tmp.path().join("config.toml").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ])
-        .assert()
-        .success();
+    let out = synth_and_measure(
+        tmp.path(),
+        &["--camera", camera, "--frames", frames, "--seed", seed, "--saturation-rate", "0.1"],
+    );
     let rows = read_width(&out.join("width.csv"));
     let truth = read_truth(&tmp.path().join("truth.csv"));
     let r = compare(&rows, &truth);

@@ -4,24 +4,12 @@ use std::path::Path;
 
 use predicates::str::contains;
 
-use super::util::{beadscope, read_truth, read_width, synth};
+use super::util::{beadscope, measure, read_truth, read_width, synth};
 
 const HEADER: &str = "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason";
 
 fn nit(dir: &Path, frames: &str) {
     synth(dir, &["--camera", "nit", "--frames", frames, "--seed", "5"]);
-}
-
-fn measure(dir: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
-    beadscope()
-        .arg("measure")
-        .arg(dir.join("frames"))
-        .arg("--config")
-        .arg(dir.join("config.toml"))
-        .arg("--out")
-        .arg(dir.join("out"))
-        .args(extra)
-        .assert()
 }
 
 #[test]

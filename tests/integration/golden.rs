@@ -4,25 +4,15 @@
 //! Tolerance: every numeric column within 1e-6 of the golden value (platform float
 //! differences), every other column identical.
 
-use super::util::{beadscope, read_width, root, synth};
+use super::util::{read_width, root, synth_and_measure};
 
 #[test]
 fn nit_recording_matches_golden_width_csv() {
     let tmp = tempfile::tempdir().unwrap();
-    synth(tmp.path(), &["--camera", "nit", "--frames", "40", "--seed", "7", "--saturation-rate", "0.1"]);
-    let out = tmp.path().join("out");
-    beadscope()
-        .args([
-            "measure",
-            tmp.path().join("frames").to_str().unwrap(),
-            "--config",
-            tmp.path().join("config.toml").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ])
-        .assert()
-        .success();
+    let out = synth_and_measure(
+        tmp.path(),
+        &["--camera", "nit", "--frames", "40", "--seed", "7", "--saturation-rate", "0.1"],
+    );
     let golden = root().join("fixtures/golden/nit_seed7_width.csv");
     if std::env::var_os("REGENERATE").is_some() {
         std::fs::create_dir_all(golden.parent().unwrap()).unwrap();

@@ -57,3 +57,24 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
 pub fn synth(dir: &Path, args: &[&str]) {
     beadscope().arg("synth").arg(dir).args(args).assert().success();
 }
+
+/// Runs `beadscope measure` on the recording synth wrote into `dir`, output in `dir/out`.
+pub fn measure(dir: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
+    beadscope()
+        .arg("measure")
+        .arg(dir.join("frames"))
+        .arg("--config")
+        .arg(dir.join("config.toml"))
+        .arg("--out")
+        .arg(dir.join("out"))
+        .args(extra)
+        .assert()
+}
+
+/// Renders a recording with `synth_args` into `dir` and measures it with the config synth
+/// wrote; returns the output folder.
+pub fn synth_and_measure(dir: &Path, synth_args: &[&str]) -> PathBuf {
+    synth(dir, synth_args);
+    measure(dir, &["-q"]).success();
+    dir.join("out")
+}
