@@ -42,7 +42,51 @@ pub fn canny(src: &Mask, params: &CannyParams) -> Mask {
 
 /// [`canny`] building its edge map in `buf`, the storage of an earlier map.
 pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
+    let (low, high) = thresholds(params);
+    // |G_x| + |G_y| ≤ 2 × 1020 fits in i16, which doubles the lanes of every magnitude loop;
+    // the squared magnitude needs i32.
+    if params.l2_gradient {
+        canny_with::<i32>(src, buf, low, high)
+    } else {
+        canny_with::<i16>(src, buf, low, high)
+    }
+}
+
+/// A gradient magnitude type: `|G_x| + |G_y|` in i16 or `G_x² + G_y²` in i32.
+trait Magnitude: Copy + Ord + Default {
+    /// Magnitudes of a row of gradients.
+    fn of(gx: &[i16], gy: &[i16], out: &mut [Self]);
+    /// A threshold in this type (clamped: no magnitude exceeds the clamp).
+    fn threshold(v: i32) -> Self;
+}
+
+impl Magnitude for i16 {
+    fn of(gx: &[i16], gy: &[i16], out: &mut [i16]) {
+        for ((m, &a), &b) in out.iter_mut().zip(gx).zip(gy) {
+            *m = a.wrapping_abs().wrapping_add(b.wrapping_abs());
+        }
+    }
+
+    fn threshold(v: i32) -> i16 {
+        v.clamp(i16::MIN as i32, i16::MAX as i32) as i16
+    }
+}
+
+impl Magnitude for i32 {
+    fn of(gx: &[i16], gy: &[i16], out: &mut [i32]) {
+        for ((m, &a), &b) in out.iter_mut().zip(gx).zip(gy) {
+            *m = a as i32 * a as i32 + b as i32 * b as i32;
+        }
+    }
+
+    fn threshold(v: i32) -> i32 {
+        v
+    }
+}
+
+fn canny_with<M: Magnitude>(src: &Mask, buf: Vec<u8>, low: i32, high: i32) -> Mask {
     let (w, h) = (src.width, src.height);
+    let (low, high) = (M::threshold(low), M::threshold(high));
     // map: 0 = candidate, 1 = not an edge, 2 = edge; becomes the output in step 5.
     let mut map = buf;
     map.clear();
@@ -50,12 +94,10 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
     if w == 0 || h == 0 {
         return Mask { width: w, height: h, data: map };
     }
-    let (low, high) = thresholds(params);
-
     // 1.–2. Sobel and magnitude, three rows at a time (rows y − 1, y, y + 1 in a ring), each
     // magnitude row padded with a zero on both ends; rows outside the image are all zero.
     let mw = w + 2;
-    let mut mag = vec![0i32; 3 * mw];
+    let mut mag = vec![M::default(); 3 * mw];
     let mut gx = vec![0i16; 3 * w];
     let mut gy = vec![0i16; 3 * w];
     // Source rows widened to i16 and padded by one replicated pixel, in a ring by row % 3.
@@ -70,7 +112,7 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
         }
         buf[w + 1] = row[w - 1] as i16;
     };
-    let sobel_row = |y: usize, padded: &[i16], gx: &mut [i16], gy: &mut [i16], mag: &mut [i32]| {
+    let sobel_row = |y: usize, padded: &[i16], gx: &mut [i16], gy: &mut [i16], mag: &mut [M]| {
         let slot = |r: usize| &padded[(r % 3) * pw..(r % 3 + 1) * pw];
         let (up, mid, down) = (slot(y.saturating_sub(1)), slot(y), slot((y + 1).min(h - 1)));
         let (ul, uc, ur) = (&up[..w], &up[1..=w], &up[2..w + 2]);
@@ -81,15 +123,7 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
             gx[x] = (ur[x] - ul[x]) + 2 * (mr[x] - ml[x]) + (dr[x] - dl[x]);
             gy[x] = (dl[x] + 2 * dc[x] + dr[x]) - (ul[x] + 2 * uc[x] + ur[x]);
         }
-        if params.l2_gradient {
-            for ((m, &a), &b) in m.iter_mut().zip(gx.iter()).zip(gy.iter()) {
-                *m = a as i32 * a as i32 + b as i32 * b as i32;
-            }
-        } else {
-            for ((m, &a), &b) in m.iter_mut().zip(gx.iter()).zip(gy.iter()) {
-                *m = (a as i32).abs() + (b as i32).abs();
-            }
-        }
+        M::of(gx, gy, m);
     };
     let mut stack: Vec<usize> = Vec::new();
     load_row(0, &mut padded);
@@ -111,10 +145,10 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
                 &mut mag[next * mw..(next + 1) * mw],
             );
         } else {
-            mag[next * mw..(next + 1) * mw].fill(0);
+            mag[next * mw..(next + 1) * mw].fill(M::default());
         }
         if y == 0 {
-            mag[prev * mw..(prev + 1) * mw].fill(0);
+            mag[prev * mw..(prev + 1) * mw].fill(M::default());
         }
         let m_prev = &mag[prev * mw..(prev + 1) * mw];
         let m_cur = &mag[cur * mw..(cur + 1) * mw];
@@ -124,7 +158,7 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
         // 3. Non-maximum suppression in the gradient's sector, skipping runs of 16 pixels
         // below the low threshold (most of a thresholded image).
         for (chunk, mags) in m_cur[1..=w].chunks(16).enumerate() {
-            if mags.iter().fold(i32::MIN, |a, &m| a.max(m)) <= low {
+            if mags.iter().fold(M::default(), |a, &m| a.max(m)) <= low {
                 continue;
             }
             let x0 = chunk * 16;
