@@ -32,6 +32,9 @@ impl Default for CannyParams {
 }
 
 const CANNY_SHIFT: i64 = 15;
+const NOT_EDGE: u8 = 0;
+const CANDIDATE: u8 = 1;
+const EDGE: u8 = 255;
 /// `tan 22.5°` in Q15, rounded as OpenCV does.
 const TG22: i64 = 13573;
 
@@ -87,10 +90,12 @@ impl Magnitude for i32 {
 fn canny_with<M: Magnitude>(src: &Mask, buf: Vec<u8>, low: i32, high: i32) -> Mask {
     let (w, h) = (src.width, src.height);
     let (low, high) = (M::threshold(low), M::threshold(high));
-    // map: 0 = candidate, 1 = not an edge, 2 = edge; becomes the output in step 5.
+    // map: NOT_EDGE, CANDIDATE or EDGE; it is the output once step 5 clears the candidates
+    // hysteresis did not reach, which are listed, so no pass over the whole map is needed.
     let mut map = buf;
     map.clear();
-    map.resize(w * h, 1);
+    map.resize(w * h, NOT_EDGE);
+    let mut candidates: Vec<usize> = Vec::new();
     if w == 0 || h == 0 {
         return Mask { width: w, height: h, data: map };
     }
@@ -189,10 +194,11 @@ fn canny_with<M: Magnitude>(src: &Mask, buf: Vec<u8>, low: i32, high: i32) -> Ma
                 if is_max {
                     let j = y * w + x;
                     if m > high {
-                        map[j] = 2;
+                        map[j] = EDGE;
                         stack.push(j);
                     } else {
-                        map[j] = 0;
+                        map[j] = CANDIDATE;
+                        candidates.push(j);
                     }
                 }
             }
@@ -205,17 +211,19 @@ fn canny_with<M: Magnitude>(src: &Mask, buf: Vec<u8>, low: i32, high: i32) -> Ma
         for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
             for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
                 let k = ny * w + nx;
-                if map[k] == 0 {
-                    map[k] = 2;
+                if map[k] == CANDIDATE {
+                    map[k] = EDGE;
                     stack.push(k);
                 }
             }
         }
     }
 
-    // 5. The map becomes the edge image.
-    for v in map.iter_mut() {
-        *v = if *v == 2 { 255 } else { 0 };
+    // 5. Weak candidates no strong edge reached are not edges.
+    for j in candidates {
+        if map[j] == CANDIDATE {
+            map[j] = NOT_EDGE;
+        }
     }
     Mask { width: w, height: h, data: map }
 }

@@ -127,6 +127,47 @@ fn horizontal_pass(kernel: &[f32], padded: &[f32], out: &mut [f32]) {
     }
 }
 
+/// One output row of the blur at a time, so the intermediate is a single row that stays in L1
+/// (shared by [`gaussian_blur`] and [`crate::pipeline::threshold::smooth_and_threshold`]):
+/// 1. vertical pass of the source rows around `y` into `column_sums` (padded by `half`);
+/// 2. mirror its ends (the vertical pass is per column, so this equals mirroring first);
+/// 3. horizontal pass into the output row.
+pub(crate) struct RowBlur {
+    kernel: Vec<f32>,
+    column_sums: Vec<f32>,
+}
+
+impl RowBlur {
+    /// A blur of rows `width` wide.
+    pub(crate) fn new(params: &GaussianParams, width: usize) -> Self {
+        let kernel = params.kernel();
+        let half = kernel.len() / 2;
+        RowBlur { kernel, column_sums: vec![0f32; width + 2 * half] }
+    }
+
+    /// Whether the kernel is a single tap (no smoothing).
+    pub(crate) fn is_identity(&self) -> bool {
+        self.kernel.len() == 1
+    }
+
+    /// Row `y` of the blurred `src` into `out` (`src.width` values).
+    pub(crate) fn blur_row(&mut self, src: &Plane, y: usize, out: &mut [f32]) {
+        let (w, h) = (src.width, src.height);
+        let half = self.kernel.len() / 2;
+        let k = self.kernel.len();
+        let mut rows: [&[f32]; 31] = [&[]; 31];
+        for (t, r) in rows.iter_mut().take(k).enumerate() {
+            *r = src.row(reflect101(y as isize + t as isize - half as isize, h));
+        }
+        vertical_pass(&self.kernel, &rows[..k], &mut self.column_sums[half..half + w]);
+        for i in 0..half {
+            self.column_sums[i] = self.column_sums[half + reflect101(i as isize - half as isize, w)];
+            self.column_sums[half + w + i] = self.column_sums[half + reflect101((w + i) as isize, w)];
+        }
+        horizontal_pass(&self.kernel, &self.column_sums, out);
+    }
+}
+
 /// Smooths `src` with the Gaussian of `params` (Figure 5.2, step 3).
 pub fn gaussian_blur(src: &Plane, params: &GaussianParams) -> Plane {
     gaussian_blur_reusing(src, params, Vec::new())
@@ -134,11 +175,9 @@ pub fn gaussian_blur(src: &Plane, params: &GaussianParams) -> Plane {
 
 /// [`gaussian_blur`] building its output in `buf`, the storage of an earlier plane.
 pub fn gaussian_blur_reusing(src: &Plane, params: &GaussianParams, buf: Vec<f32>) -> Plane {
-    let kernel = params.kernel();
-    let half = kernel.len() / 2;
     let (w, h) = (src.width, src.height);
     let mut data = buf;
-    if w == 0 || h == 0 || kernel.len() == 1 {
+    if w == 0 || h == 0 || params.kernel().len() == 1 {
         data.clear();
         data.extend_from_slice(&src.data);
         return Plane { width: w, height: h, data };
@@ -146,22 +185,9 @@ pub fn gaussian_blur_reusing(src: &Plane, params: &GaussianParams, buf: Vec<f32>
     // Every value is overwritten below: a reused buffer of the right size is not cleared.
     data.resize(w * h, 0.0);
 
-    // One output row at a time, so the intermediate is a single row that stays in L1:
-    // 1. vertical pass of the source rows around `y` into `column_sums` (padded by `half`);
-    // 2. mirror its ends (the vertical pass is per column, so this equals mirroring first);
-    // 3. horizontal pass into the output row.
-    // The kernel is symmetric: g(i) = g(−i).
-    let mut column_sums = vec![0f32; w + 2 * half];
-    let mut rows: Vec<&[f32]> = Vec::with_capacity(kernel.len());
+    let mut blur = RowBlur::new(params, w);
     for y in 0..h {
-        rows.clear();
-        rows.extend((0..kernel.len()).map(|t| src.row(reflect101(y as isize + t as isize - half as isize, h))));
-        vertical_pass(&kernel, &rows, &mut column_sums[half..half + w]);
-        for i in 0..half {
-            column_sums[i] = column_sums[half + reflect101(i as isize - half as isize, w)];
-            column_sums[half + w + i] = column_sums[half + reflect101((w + i) as isize, w)];
-        }
-        horizontal_pass(&kernel, &column_sums, &mut data[y * w..(y + 1) * w]);
+        blur.blur_row(src, y, &mut data[y * w..(y + 1) * w]);
     }
     Plane { width: w, height: h, data }
 }

@@ -208,19 +208,19 @@ impl Pipeline {
             ws.gray = gray.plane.data;
             return FrameAnalysis::failed(Reason::Saturated { fraction: gray.saturated_fraction });
         }
-        // 3. Smoothing.
-        let smoothed = gaussian::gaussian_blur_reusing(&gray.plane, &c.gaussian, std::mem::take(&mut ws.smoothed));
-        ws.gray = gray.plane.data;
-        // 4. Adaptive threshold.
-        let mask = threshold::adaptive_threshold_reusing(
-            &smoothed,
+        // 3–4. Smoothing and adaptive threshold, fused row by row.
+        let (smoothed, thresholded) = threshold::smooth_and_threshold(
+            &gray.plane,
+            &c.gaussian,
             self.c0_roi,
             self.travel_direction_rad,
             c.measure.polarity,
             &c.threshold,
+            std::mem::take(&mut ws.smoothed),
             std::mem::take(&mut ws.mask),
-        )
-        .mask;
+        );
+        ws.gray = gray.plane.data;
+        let mask = thresholded.mask;
         // 5. Edges.
         let edges = canny::canny_reusing(&mask, &c.canny, std::mem::take(&mut ws.edges));
         ws.mask = mask.data;
