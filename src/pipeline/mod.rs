@@ -15,7 +15,9 @@
 //! | 11 measurement filter (Figure 5.7) | [`crate::filter`] | [`crate::filter::MeasurementFilter`] |
 //!
 //! [`Pipeline::measure`] runs steps 1 to 10 on one frame; frames are independent until
-//! step 11, which runs in frame order.
+//! step 11, which runs in frame order. It runs steps 3 and 4 fused row by row
+//! ([`threshold::smooth_and_threshold`], identical to the two entry points in turn) and keeps
+//! its working images in per-thread buffers from frame to frame.
 
 pub mod canny;
 pub mod gaussian;
