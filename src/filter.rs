@@ -124,15 +124,7 @@ impl MeasurementFilter {
 fn median(values: &VecDeque<f64>) -> f64 {
     let mut v: Vec<f64> = values.iter().copied().collect();
     v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    crate::evaluate::quantile(&v, 0.5)
 }
 
 #[cfg(test)]

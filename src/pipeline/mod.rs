@@ -132,6 +132,8 @@ pub struct Pipeline {
     pub theta_c_rad: f64,
     /// Hough accumulator for this ROI.
     pub hough_window: HoughWindow,
+    /// Widest plausible bead when `width.max_width_px` is 0: the ROI diagonal, px.
+    roi_diagonal_px: f64,
     /// The camera.
     pub camera: PinholeCamera,
     frame_width: u32,
@@ -175,6 +177,7 @@ impl Pipeline {
             travel_direction_rad: travel,
             theta_c_rad: theta_c,
             hough_window,
+            roi_diagonal_px: (roi.width as f64).hypot(roi.height as f64),
             frame_width,
             frame_height,
         })
@@ -268,8 +271,7 @@ impl Pipeline {
         } else {
             (pair, false)
         };
-        let diagonal = (self.roi.width as f64).hypot(self.roi.height as f64);
-        let sample = match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, diagonal, &c.width) {
+        let sample = match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, self.roi_diagonal_px, &c.width) {
             Ok(s) => s,
             Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: Some(pair) },
         };

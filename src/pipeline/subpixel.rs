@@ -169,10 +169,11 @@ pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
 mod tests {
     use super::*;
     use crate::pipeline::gaussian::{gaussian_blur, GaussianParams};
+    use crate::synth::erf;
 
     /// A bright band between two edges, each a blurred step (erf profile) at a sub-pixel place.
     pub(crate) fn analytic_band(w: usize, h: usize, left: f64, right: f64, tilt_rad: f64) -> Plane {
-        let erf_step = |d: f64| 0.5 * (1.0 + libm_erf(d / (0.8 * std::f64::consts::SQRT_2)));
+        let erf_step = |d: f64| 0.5 * (1.0 + erf(d / (0.8 * std::f64::consts::SQRT_2)));
         let data = (0..w * h)
             .map(|i| {
                 let (x, y) = ((i % w) as f64, (i / w) as f64);
@@ -181,20 +182,6 @@ mod tests {
             })
             .collect();
         Plane::from_vec(w, h, data).unwrap()
-    }
-
-    /// Abramowitz–Stegun 7.1.26 (|error| < 1.5e-7), enough for test images.
-    pub(crate) fn libm_erf(x: f64) -> f64 {
-        let t = 1.0 / (1.0 + 0.3275911 * x.abs());
-        let y = 1.0
-            - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592)
-                * t
-                * (-x * x).exp();
-        if x >= 0.0 {
-            y
-        } else {
-            -y
-        }
     }
 
     #[test]
