@@ -160,20 +160,16 @@ fn canny_with<M: Magnitude>(src: &Mask, buf: Vec<u8>, low: i32, high: i32) -> Ma
         let m_next = &mag[next * mw..(next + 1) * mw];
         let (row_gx, row_gy) = (&gx[cur * w..(cur + 1) * w], &gy[cur * w..(cur + 1) * w]);
 
-        // 3. Non-maximum suppression in the gradient's sector, skipping runs of 16 pixels
-        // below the low threshold (most of a thresholded image).
-        for (chunk, mags) in m_cur[1..=w].chunks(16).enumerate() {
-            if mags.iter().fold(M::default(), |a, &m| a.max(m)) <= low {
-                continue;
-            }
-            let x0 = chunk * 16;
-            let x1 = x0 + mags.len();
-            for x in x0..x1 {
+        // 3. Non-maximum suppression in the gradient's sector, visiting only the pixels above
+        // the low threshold (a few per row of a thresholded image): a bit per pixel of a run
+        // of 64 (a comparison that vectorises), then its set bits.
+        for (chunk, mags) in m_cur[1..=w].chunks(64).enumerate() {
+            let mut above = mags.iter().enumerate().fold(0u64, |b, (k, &m)| b | (u64::from(m > low) << k));
+            while above != 0 {
+                let x = chunk * 64 + above.trailing_zeros() as usize;
+                above &= above - 1;
                 let i = x + 1;
                 let m = m_cur[i];
-                if m <= low {
-                    continue;
-                }
                 let xs = row_gx[x] as i64;
                 let ys = row_gy[x] as i64;
                 let ax = xs.abs();

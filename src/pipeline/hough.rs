@@ -119,27 +119,39 @@ pub fn hough_lines_reusing(edges: &Mask, window: &HoughWindow, accum: &mut Vec<i
         accum[n * stride + r_lo..=n * stride + r_hi + 2].fill(0);
     }
     let mut bins = vec![0i32; numangle];
+    let acc = &mut accum[..];
+    let mut vote = |x: usize, y: usize| {
+        let (xf, yf) = (x as f32, y as f32);
+        // ρ bins for every angle first (a loop that vectorises), then the votes.
+        for ((r, &cs), &sn) in bins.iter_mut().zip(&tab_cos).zip(&tab_sin) {
+            *r = round_ties_even_f32(xf * cs + yf * sn) + offset;
+        }
+        for (n, &r) in bins.iter().enumerate() {
+            // A negative bin wraps to a huge index and fails the one comparison.
+            let r = r as usize;
+            if r < numrho {
+                acc[(n + 1) * stride + r + 1] += 1;
+            }
+        }
+    };
     for y in 0..h {
         let row = edges.row(y);
-        // Edge maps are mostly empty: skip eight zero pixels at a time.
-        for (c, chunk) in row.chunks(8).enumerate() {
-            if chunk.len() == 8 && u64::from_ne_bytes(chunk.try_into().unwrap_or([0; 8])) == 0 {
+        // Edge maps are mostly empty: skip 32 zero pixels at a time (an OR that vectorises).
+        let mut chunks = row.chunks_exact(32);
+        for (c, chunk) in chunks.by_ref().enumerate() {
+            if chunk.iter().fold(0u8, |a, &e| a | e) == 0 {
                 continue;
             }
             for (k, &e) in chunk.iter().enumerate() {
-                if e == 0 {
-                    continue;
+                if e != 0 {
+                    vote(c * 32 + k, y);
                 }
-                let (xf, yf) = ((c * 8 + k) as f32, y as f32);
-                // ρ bins for every angle first (a loop that vectorises), then the votes.
-                for ((r, &cs), &sn) in bins.iter_mut().zip(&tab_cos).zip(&tab_sin) {
-                    *r = round_ties_even_f32(xf * cs + yf * sn) + offset;
-                }
-                for (n, &r) in bins.iter().enumerate() {
-                    if r >= 0 && (r as usize) < numrho {
-                        accum[(n + 1) * stride + r as usize + 1] += 1;
-                    }
-                }
+            }
+        }
+        let tail = w - chunks.remainder().len();
+        for (k, &e) in chunks.remainder().iter().enumerate() {
+            if e != 0 {
+                vote(tail + k, y);
             }
         }
     }
