@@ -20,6 +20,7 @@ pub mod geometry;
 pub mod grid;
 pub mod measure;
 pub mod pipeline;
+pub mod robot;
 pub mod sink;
 pub mod source;
 pub mod synth;
