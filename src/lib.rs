@@ -18,6 +18,7 @@ pub mod evaluate;
 pub mod filter;
 pub mod geometry;
 pub mod grid;
+pub mod joints;
 pub mod measure;
 pub mod pipeline;
 pub mod robot;

@@ -118,6 +118,40 @@ impl FrameAnalysis {
     }
 }
 
+/// What the travel direction sets for one frame: the edge normal and the Hough window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameGeometry {
+    /// Travel direction φ in the image, rad.
+    pub travel_direction_rad: f64,
+    /// Edge normal angle θ_c, rad.
+    pub theta_c_rad: f64,
+    /// Hough accumulator for this ROI and direction.
+    pub hough_window: HoughWindow,
+}
+
+impl FrameGeometry {
+    /// The geometry of travel direction `travel` (rad, in the image) in `roi`.
+    pub fn new(config: &Config, roi: &RoiRect, travel: f64) -> FrameGeometry {
+        let theta_c = edge_normal_angle_rad(travel);
+        let h = &config.hough;
+        // The ROI's extent along travel: the length of a travel-direction chord.
+        let (dx, dy) = (travel.cos().abs(), travel.sin().abs());
+        let extent = (roi.width as f64 / dx.max(1e-9)).min(roi.height as f64 / dy.max(1e-9));
+        let vote_threshold = h.vote_threshold.unwrap_or((h.vote_fraction * extent).floor() as u32);
+        let window = h.theta_window_deg.to_radians();
+        let hough_window = HoughWindow {
+            rho_step_px: h.rho_resolution_px,
+            theta_step_rad: h.theta_resolution_deg.to_radians(),
+            theta_min_rad: theta_c - window,
+            // A hair past the end so that θ_c + window is voted for despite rounding.
+            theta_max_rad: theta_c + window + 1e-9,
+            vote_threshold,
+            max_lines: h.max_lines,
+        };
+        FrameGeometry { travel_direction_rad: travel, theta_c_rad: theta_c, hough_window }
+    }
+}
+
 /// Steps 1 to 10 set up for one recording: config checked against the frame size.
 #[derive(Clone, Debug)]
 pub struct Pipeline {
@@ -153,30 +187,15 @@ impl Pipeline {
             return Err(SetupError::C0OutsideRoi { c0: config.measure.c0_px, roi: config.roi });
         }
         let travel = config.measure.travel_direction_deg.to_radians();
-        let theta_c = edge_normal_angle_rad(travel);
-        let h = &config.hough;
-        // The ROI's extent along travel: the length of a travel-direction chord.
-        let (dx, dy) = (travel.cos().abs(), travel.sin().abs());
-        let extent = (roi.width as f64 / dx.max(1e-9)).min(roi.height as f64 / dy.max(1e-9));
-        let vote_threshold = h.vote_threshold.unwrap_or((h.vote_fraction * extent).floor() as u32);
-        let window = h.theta_window_deg.to_radians();
-        let hough_window = HoughWindow {
-            rho_step_px: h.rho_resolution_px,
-            theta_step_rad: h.theta_resolution_deg.to_radians(),
-            theta_min_rad: theta_c - window,
-            // A hair past the end so that θ_c + window is voted for despite rounding.
-            theta_max_rad: theta_c + window + 1e-9,
-            vote_threshold,
-            max_lines: h.max_lines,
-        };
+        let geometry = FrameGeometry::new(config, &roi, travel);
         Ok(Pipeline {
             camera: PinholeCamera::new(&config.camera, frame_width, frame_height),
             config: config.clone(),
             roi,
             c0_roi,
-            travel_direction_rad: travel,
-            theta_c_rad: theta_c,
-            hough_window,
+            travel_direction_rad: geometry.travel_direction_rad,
+            theta_c_rad: geometry.theta_c_rad,
+            hough_window: geometry.hough_window,
             roi_diagonal_px: (roi.width as f64).hypot(roi.height as f64),
             frame_width,
             frame_height,
@@ -188,21 +207,37 @@ impl Pipeline {
         &self.config
     }
 
-    /// Runs steps 1 to 10 on one decoded frame.
+    /// Runs steps 1 to 10 on one decoded frame, with the configured travel direction.
     pub fn measure(&self, frame: &DynamicImage) -> FrameAnalysis {
+        let geometry = FrameGeometry {
+            travel_direction_rad: self.travel_direction_rad,
+            theta_c_rad: self.theta_c_rad,
+            hough_window: self.hough_window,
+        };
+        self.measure_with(frame, &geometry)
+    }
+
+    /// Runs steps 1 to 10 with the travel direction of this frame, `travel_direction_rad` in
+    /// the image (e.g. from the robot's motion): it steers the threshold band, the Hough θ
+    /// window, the line filter and the measuring line.
+    pub fn measure_along(&self, frame: &DynamicImage, travel_direction_rad: f64) -> FrameAnalysis {
+        self.measure_with(frame, &FrameGeometry::new(&self.config, &self.roi, travel_direction_rad))
+    }
+
+    fn measure_with(&self, frame: &DynamicImage, geometry: &FrameGeometry) -> FrameAnalysis {
         if frame.width() != self.frame_width || frame.height() != self.frame_height {
             return FrameAnalysis::failed(Reason::SizeMismatch { width: frame.width(), height: frame.height() });
         }
         WORKSPACE.with(|ws| {
             let mut buffers = ws.take();
-            let analysis = self.measure_in(frame, &mut buffers);
+            let analysis = self.measure_in(frame, geometry, &mut buffers);
             ws.set(buffers);
             analysis
         })
     }
 
     /// Steps 1 to 10, the working images built in `ws`'s buffers and handed back to it.
-    fn measure_in(&self, frame: &DynamicImage, ws: &mut Workspace) -> FrameAnalysis {
+    fn measure_in(&self, frame: &DynamicImage, geometry: &FrameGeometry, ws: &mut Workspace) -> FrameAnalysis {
         let c = &self.config;
         // 1–2. Gray ROI.
         let gray = match gray::to_gray_reusing(frame, &self.roi, &c.gray, std::mem::take(&mut ws.gray)) {
@@ -218,7 +253,7 @@ impl Pipeline {
             &gray.plane,
             &c.gaussian,
             self.c0_roi,
-            self.travel_direction_rad,
+            geometry.travel_direction_rad,
             c.measure.polarity,
             &c.threshold,
             std::mem::take(&mut ws.smoothed),
@@ -230,8 +265,8 @@ impl Pipeline {
         let edges = canny::canny_reusing(&mask, &c.canny, std::mem::take(&mut ws.edges));
         ws.mask = mask.data;
         // 6. Lines.
-        let lines = hough::hough_lines_reusing(&edges, &self.hough_window, &mut ws.accumulator);
-        let analysis = self.lines_to_width(&lines, &edges, &smoothed);
+        let lines = hough::hough_lines_reusing(&edges, &geometry.hough_window, &mut ws.accumulator);
+        let analysis = self.lines_to_width(&lines, &edges, &smoothed, geometry.theta_c_rad);
         ws.edges = edges.data;
         ws.smoothed = smoothed.data;
         analysis
@@ -243,12 +278,13 @@ impl Pipeline {
         lines: &[EdgeLine],
         edges: &crate::grid::Mask,
         smoothed: &crate::grid::Plane,
+        theta_c_rad: f64,
     ) -> FrameAnalysis {
         let c = &self.config;
         // 7. Line filter.
-        let filtered = line_filter::filter_lines(lines, self.theta_c_rad, &c.lines);
+        let filtered = line_filter::filter_lines(lines, theta_c_rad, &c.lines);
         // 8. Nearest edge on each side of C0 that the edge map supports there.
-        let pair = match width::nearest_edge_pair(&filtered.accepted, edges, self.c0_roi, self.theta_c_rad, &c.width) {
+        let pair = match width::nearest_edge_pair(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width) {
             Ok(p) => p,
             Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None },
         };
@@ -271,7 +307,7 @@ impl Pipeline {
         } else {
             (pair, false)
         };
-        let sample = match width::measure_width(&pair, self.c0_roi, self.theta_c_rad, self.roi_diagonal_px, &c.width) {
+        let sample = match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &c.width) {
             Ok(s) => s,
             Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: Some(pair) },
         };
