@@ -134,6 +134,7 @@ fn end_to_end(c: &mut Criterion) {
                             &mut filter,
                             &mut rows,
                             &MeasureOptions::default(),
+                            None,
                             &mut |_| {},
                         )
                         .expect("run");

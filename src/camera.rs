@@ -53,6 +53,20 @@ impl PinholeCamera {
         Point3::from(self.k_inv * Vector3::new(p_px.x, p_px.y, 1.0) * self.distance_mm)
     }
 
+    /// The viewing ray of frame pixel `p`, `K⁻¹·[u, v, 1]ᵀ` in {C} (z component 1).
+    pub fn ray(&self, p_px: PointPx) -> Vector3<f64> {
+        self.k_inv * Vector3::new(p_px.x, p_px.y, 1.0)
+    }
+
+    /// The frame pixel of a point in {C}, mm; `None` behind the camera.
+    pub fn project(&self, p_c: &Point3<f64>) -> Option<PointPx> {
+        if !(p_c.z > 1e-9) {
+            return None;
+        }
+        let h = self.k * (p_c.coords / p_c.z);
+        Some(PointPx::new(h.x, h.y))
+    }
+
     /// Substrate distance between two frame pixels, mm.
     pub fn distance_between_mm(&self, a_px: PointPx, b_px: PointPx) -> f64 {
         (self.back_project(a_px) - self.back_project(b_px)).norm()
@@ -83,5 +97,9 @@ mod tests {
         assert!((w - 100.0 * 0.055371).abs() < 1e-3);
         // K · K⁻¹ = I
         assert!((cam.k * cam.k_inv - Matrix3::identity()).norm() < 1e-12);
+        // Projection inverts back-projection.
+        let q = cam.project(&cam.back_project(PointPx::new(123.4, 987.6))).unwrap();
+        assert!((q.x - 123.4).abs() < 1e-9 && (q.y - 987.6).abs() < 1e-9);
+        assert_eq!(cam.project(&Point3::new(1.0, 1.0, -5.0)), None);
     }
 }

@@ -9,6 +9,9 @@ use serde::{Deserialize, Serialize};
 use crate::camera::CameraParams;
 use crate::error::ConfigError;
 use crate::filter::FilterParams;
+use crate::joints::JointParams;
+use crate::placement::{PlacementParams, SubstrateParams};
+use crate::robot::{RobotParams, TransformParams};
 use crate::pipeline::canny::CannyParams;
 use crate::pipeline::gaussian::GaussianParams;
 use crate::pipeline::gray::GrayParams;
@@ -79,6 +82,24 @@ pub struct Config {
     /// Measurement filter.
     #[serde(default)]
     pub filter: FilterParams,
+    /// Joint log layout, unit and synchronisation.
+    #[serde(default)]
+    pub joints: JointParams,
+    /// The arm: preset, URDF or DH table.
+    #[serde(default)]
+    pub robot: RobotParams,
+    /// Flange (`tool0`) to camera transform `T_6C`.
+    #[serde(default)]
+    pub hand_eye: TransformParams,
+    /// Flange (`tool0`) to torch tip (TCP) transform.
+    #[serde(default)]
+    pub tcp: TransformParams,
+    /// The substrate plane.
+    #[serde(default)]
+    pub substrate: SubstrateParams,
+    /// Placement settings.
+    #[serde(default)]
+    pub placement: PlacementParams,
 }
 
 impl Default for Config {
@@ -107,6 +128,12 @@ impl Default for Config {
             width: WidthParams::default(),
             subpixel: SubpixelParams::default(),
             filter: FilterParams::default(),
+            joints: JointParams::default(),
+            robot: RobotParams::default(),
+            hand_eye: TransformParams::default(),
+            tcp: TransformParams::default(),
+            substrate: SubstrateParams::default(),
+            placement: PlacementParams::default(),
         }
     }
 }
@@ -230,6 +257,32 @@ impl Config {
             bad("subpixel.search_px", self.subpixel.search_px.to_string(), "must be 1 to 50")?;
         }
         positive("subpixel.max_residual_px", self.subpixel.max_residual_px)?;
+        if !(self.joints.clock_offset_s.is_finite()) {
+            bad("joints.clock_offset_s", self.joints.clock_offset_s.to_string(), "must be finite")?;
+        }
+        positive("joints.max_gap_s", self.joints.max_gap_s)?;
+        for (key, t) in [("hand_eye", &self.hand_eye), ("tcp", &self.tcp)] {
+            if !t.translation_mm.iter().chain(&t.rpy_deg).all(|v| v.is_finite()) {
+                bad(&format!("{key}.translation_mm"), format!("{:?} {:?}", t.translation_mm, t.rpy_deg), "must be finite")?;
+            }
+        }
+        let n = self.substrate.normal;
+        if !(n.iter().all(|v| v.is_finite()) && n.iter().map(|v| v * v).sum::<f64>() > 1e-18) {
+            bad("substrate.normal", format!("{n:?}"), "must be a finite, non-zero vector")?;
+        }
+        if let Some(p) = self.substrate.point_mm {
+            if !p.iter().all(|v| v.is_finite()) {
+                bad("substrate.point_mm", format!("{p:?}"), "must be finite")?;
+            }
+        }
+        positive("placement.velocity_window_s", self.placement.velocity_window_s)?;
+        positive("placement.path_window_s", self.placement.path_window_s)?;
+        positive("placement.max_path_distance_mm", self.placement.max_path_distance_mm)?;
+        for (i, r) in self.robot.dh.iter().enumerate() {
+            if ![r.a_mm, r.alpha_deg, r.d_mm, r.theta_offset_deg, r.theta_sign].iter().all(|v| v.is_finite()) {
+                bad(&format!("robot.dh[{i}]"), format!("{r:?}"), "must be finite")?;
+            }
+        }
         if self.filter.queue_size == 0 {
             bad("filter.queue_size", "0".into(), "must be at least 1")?;
         }

@@ -21,6 +21,7 @@ pub mod grid;
 pub mod joints;
 pub mod measure;
 pub mod pipeline;
+pub mod placement;
 pub mod robot;
 pub mod sink;
 pub mod source;

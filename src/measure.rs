@@ -10,6 +10,7 @@ use crate::filter::{MeasurementFilter, Verdict};
 use crate::pipeline::{FrameAnalysis, Pipeline, Reason};
 use crate::sink::overlay::OverlayWriter;
 use crate::sink::RowSink;
+use crate::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::source::{FrameRef, FrameSource};
 
 /// One row of `width.csv`. Column names and order are a contract (`docs/csv.md`).
@@ -93,6 +94,11 @@ pub struct MeasureOptions<'a> {
     pub batch_size: usize,
     /// Writes overlays of some frames.
     pub overlay: Option<&'a OverlayWriter>,
+    /// Places the frames in the robot's frame (joints given): the travel direction of each
+    /// frame comes from the robot, and a [`PlacementRow`] per frame goes to `placement_sink`.
+    pub placement: Option<&'a PlacementModel>,
+    /// The planned path for `deviation_mm`; without it, the TCP path.
+    pub planned_path: Option<&'a Polyline>,
 }
 
 /// Measures every frame of `source` and writes one row per frame to `sink`, in order.
@@ -106,6 +112,7 @@ pub fn measure_recording(
     filter: &mut MeasurementFilter,
     sink: &mut dyn RowSink<WidthRow>,
     options: &MeasureOptions<'_>,
+    mut placement_sink: Option<&mut dyn RowSink<PlacementRow>>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<RunSummary, RunError> {
     use rayon::prelude::*;
@@ -118,16 +125,22 @@ pub fn measure_recording(
         if frames.is_empty() {
             break;
         }
-        let results: Vec<(FrameRef, Result<FrameAnalysis, SinkError>)> = frames
+        type Kinematics = Option<Result<FrameKinematics, crate::joints::JointReason>>;
+        let results: Vec<(FrameRef, Kinematics, Result<FrameAnalysis, SinkError>)> = frames
             .into_par_iter()
             .map(|f| {
-                let analysis = analyse(&f, pipeline, options.overlay);
-                (f, analysis)
+                let kin = options.placement.map(|m| m.kinematics(f.time_s));
+                let travel = kin.as_ref().and_then(|k| k.as_ref().ok()).and_then(|k| k.travel_direction_rad);
+                let analysis = analyse(&f, pipeline, travel, options.overlay);
+                (f, kin, analysis)
             })
             .collect();
-        for (frame, analysis) in results {
+        for (frame, kin, analysis) in results {
             let analysis = analysis?;
             let row = filter_row(&frame, &analysis, filter);
+            if let (Some(model), Some(kin), Some(psink)) = (options.placement, kin, placement_sink.as_deref_mut()) {
+                psink.write_row(&placement_row(model, options.planned_path, &row, kin, pipeline))?;
+            }
             if row.valid == 1 {
                 let half = match total {
                     Some(n) if frame.index >= n / 2 => 1,
@@ -145,19 +158,30 @@ pub fn measure_recording(
             sink.write_row(&row)?;
         }
         sink.flush()?;
+        if let Some(psink) = placement_sink.as_deref_mut() {
+            psink.flush()?;
+        }
         progress(summary.frames);
     }
     summary.halves = [halves[0].stats(), halves[1].stats()];
     Ok(summary)
 }
 
-/// Decode, measure and (maybe) draw one frame.
-fn analyse(frame: &FrameRef, pipeline: &Pipeline, overlay: Option<&OverlayWriter>) -> Result<FrameAnalysis, SinkError> {
+/// Decode, measure (along `travel_rad` when the robot gives it) and (maybe) draw one frame.
+fn analyse(
+    frame: &FrameRef,
+    pipeline: &Pipeline,
+    travel_rad: Option<f64>,
+    overlay: Option<&OverlayWriter>,
+) -> Result<FrameAnalysis, SinkError> {
     let image = match frame.decode() {
         Ok(img) => img,
         Err(msg) => return Ok(FrameAnalysis::failed(Reason::DecodeError(msg))),
     };
-    let analysis = pipeline.measure(&image);
+    let analysis = match travel_rad {
+        Some(t) => pipeline.measure_along(&image, t),
+        None => pipeline.measure(&image),
+    };
     if let Some(ov) = overlay.filter(|o| o.wants(frame.index)) {
         ov.write(frame.index, &image, pipeline, &analysis)?;
     }
@@ -196,5 +220,69 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
         Err(reason) => row.reason = reason.code(),
     }
     row.width_filtered_mm = filter.output();
+    row
+}
+
+/// The `placement.csv` row of a frame: its width row placed through its kinematics.
+pub fn placement_row(
+    model: &PlacementModel,
+    planned_path: Option<&Polyline>,
+    width: &WidthRow,
+    kin: Result<FrameKinematics, crate::joints::JointReason>,
+    pipeline: &Pipeline,
+) -> PlacementRow {
+    let mut row = PlacementRow {
+        frame: width.frame,
+        time_s: width.time_s,
+        valid: 0,
+        x_mm: None,
+        y_mm: None,
+        z_mm: None,
+        tcp_x_mm: None,
+        tcp_y_mm: None,
+        tcp_z_mm: None,
+        travel_speed_mm_s: None,
+        manipulability: None,
+        reason: String::new(),
+        deviation_mm: None,
+        travel_direction_deg: None,
+    };
+    let kin = match kin {
+        Ok(k) => k,
+        Err(reason) => {
+            row.reason = reason.code();
+            return row;
+        }
+    };
+    row.tcp_x_mm = Some(kin.tcp_mm.x);
+    row.tcp_y_mm = Some(kin.tcp_mm.y);
+    row.tcp_z_mm = Some(kin.tcp_mm.z);
+    row.travel_speed_mm_s = kin.tcp_velocity_mm_s.map(|v| v.norm());
+    row.manipulability = Some(kin.manipulability);
+    row.travel_direction_deg =
+        Some(kin.travel_direction_rad.unwrap_or(pipeline.travel_direction_rad).to_degrees());
+    if width.valid != 1 {
+        row.reason = if width.reason.is_empty() { "not_valid".into() } else { width.reason.clone() };
+        return row;
+    }
+    let (Some(u), Some(v)) = (width.center_u, width.center_v) else {
+        row.reason = "no_center".into();
+        return row;
+    };
+    let Some(p) = model.locate(&kin, crate::grid::PointPx::new(u, v)) else {
+        row.reason = "ray_misses_substrate".into();
+        return row;
+    };
+    row.x_mm = Some(p.x);
+    row.y_mm = Some(p.y);
+    row.z_mm = Some(p.z);
+    row.deviation_mm = match planned_path {
+        Some(path) => path.deviation_mm(&p, &model.up(), None),
+        None => model.tcp_path().deviation_mm(&p, &model.up(), Some(model.path_window(width.time_s))),
+    };
+    row.valid = 1;
+    if width.reason == "new_normal" {
+        row.reason = width.reason.clone();
+    }
     row
 }

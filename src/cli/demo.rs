@@ -31,6 +31,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         fps: None,
         overlay: Some(scene.params.frames.div_ceil(4).max(1)),
         quiet: false,
+        joints: None,
+        robot: None,
+        joint_unit: None,
+        path: None,
     })?;
     let rows = read_rows(&out.join("width.csv"))?;
     let report = compare(&rows, &rec.truth);

@@ -6,13 +6,50 @@ use anyhow::Context;
 use beadscope::config::Config;
 use beadscope::filter::MeasurementFilter;
 use beadscope::measure::{measure_recording, MeasureOptions, RunSummary, WidthRow};
+use beadscope::joints::{JointLog, JointUnit};
 use beadscope::pipeline::Pipeline;
+use beadscope::placement::{PlacementModel, PlacementRow, Polyline};
+use beadscope::robot::RobotParams;
 use beadscope::sink::csv::AtomicCsvSink;
 use beadscope::sink::overlay::OverlayWriter;
 use beadscope::sink::RowSink;
 use beadscope::source::{FolderSource, FrameSource, FrameTiming};
 
-use super::MeasureArgs;
+use super::{JointUnitArg, MeasureArgs};
+
+/// The robot, joint log and camera mounting of a recording with joints.
+fn placement_model(
+    args: &MeasureArgs,
+    config: &Config,
+    joints_path: &std::path::Path,
+    pipeline: &Pipeline,
+) -> anyhow::Result<PlacementModel> {
+    let config_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
+    let robot = match &args.robot {
+        Some(r) => RobotParams::from_cli(r),
+        None => config.robot.clone(),
+    };
+    let chain = robot.chain(config_dir).context("--joints needs the arm: --robot or [robot] in the config")?;
+    let mut joint_params = config.joints.clone();
+    if let Some(u) = args.joint_unit {
+        joint_params.unit = Some(match u {
+            JointUnitArg::Deg => JointUnit::Deg,
+            JointUnitArg::Rad => JointUnit::Rad,
+        });
+    }
+    let log = JointLog::read(joints_path, &joint_params, chain.dof())?;
+    let [u, v] = config.measure.c0_px;
+    Ok(PlacementModel::new(
+        chain,
+        log,
+        pipeline.camera.clone(),
+        &config.hand_eye,
+        &config.tcp,
+        &config.substrate,
+        &config.placement,
+        beadscope::grid::PointPx::new(u, v),
+    )?)
+}
 
 /// Runs a measurement and prints its summary.
 pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
@@ -38,6 +75,25 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         Some(n) => Some(OverlayWriter::new(&args.out.join("overlay"), n)?),
         None => None,
     };
+    let placement = match &args.joints {
+        Some(joints_path) => Some(placement_model(args, &config, joints_path, &pipeline)?),
+        None => {
+            anyhow::ensure!(
+                args.robot.is_none() && args.path.is_none() && args.joint_unit.is_none(),
+                "--robot, --path and --joint-unit need --joints"
+            );
+            None
+        }
+    };
+    let planned_path = match &args.path {
+        Some(p) => Some(Polyline::read_csv(p).map_err(anyhow::Error::msg)?),
+        None => None,
+    };
+    let placement_path = args.out.join("placement.csv");
+    let mut placement_sink = match &placement {
+        Some(_) => Some(AtomicCsvSink::create(&placement_path)?),
+        None => None,
+    };
     let csv_path = args.out.join("width.csv");
     let mut sink = Box::new(AtomicCsvSink::create(&csv_path)?);
     let mut filter = MeasurementFilter::new(config.filter.clone());
@@ -54,14 +110,31 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let options = MeasureOptions { batch_size: 0, overlay: overlay.as_ref() };
-    let summary = measure_recording(&mut source, &pipeline, &mut filter, sink.as_mut(), &options, &mut |done| {
-        bar.set_position(done as u64)
-    })?;
+    let options = MeasureOptions {
+        batch_size: 0,
+        overlay: overlay.as_ref(),
+        placement: placement.as_ref(),
+        planned_path: planned_path.as_ref(),
+    };
+    let summary = measure_recording(
+        &mut source,
+        &pipeline,
+        &mut filter,
+        sink.as_mut(),
+        &options,
+        placement_sink.as_mut().map(|s| s as &mut dyn RowSink<PlacementRow>),
+        &mut |done| bar.set_position(done as u64),
+    )?;
     bar.finish_and_clear();
     RowSink::<WidthRow>::finish(sink)?;
+    if let Some(s) = placement_sink {
+        RowSink::<PlacementRow>::finish(Box::new(s))?;
+    }
     if !args.quiet {
         print_summary(&summary, &csv_path);
+        if placement.is_some() {
+            println!("wrote {}", placement_path.display());
+        }
     }
     Ok(summary)
 }

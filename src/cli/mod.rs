@@ -1,6 +1,7 @@
 //! Arguments (clap derive) and the commands they run. Nothing here is part of the library.
 
 mod demo;
+mod fk;
 mod measure;
 mod synth;
 
@@ -27,6 +28,8 @@ enum Command {
     Synth(SynthArgs),
     /// Render a recording, measure it and compare with the truth.
     Demo(DemoArgs),
+    /// Forward kinematics: print the tool0 pose and manipulability as JSON.
+    Fk(FkArgs),
 }
 
 /// Arguments of `beadscope measure`.
@@ -49,6 +52,45 @@ pub struct MeasureArgs {
     /// No progress bar and no summary.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Joint log (plain `time_s,j1..` or `rostopic echo -p /joint_states`): places every
+    /// frame in the robot's base frame, writes OUT/placement.csv.
+    #[arg(long, value_name = "J.csv")]
+    pub joints: Option<PathBuf>,
+    /// The arm: kr90_r2700, kr90_r2900, hp20d, or a .urdf file (default: the config's [robot]).
+    #[arg(long, value_name = "NAME|FILE.urdf")]
+    pub robot: Option<String>,
+    /// Unit of a plain joint log (overrides [joints] unit).
+    #[arg(long, value_enum)]
+    pub joint_unit: Option<JointUnitArg>,
+    /// Planned path (CSV x_mm,y_mm[,z_mm], base frame) for deviation_mm; default: the TCP path.
+    #[arg(long, value_name = "PATH.csv")]
+    pub path: Option<PathBuf>,
+}
+
+/// `--joint-unit`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointUnitArg {
+    /// Degrees.
+    Deg,
+    /// Radians.
+    Rad,
+}
+
+/// Arguments of `beadscope fk`.
+#[derive(clap::Args, Debug)]
+pub struct FkArgs {
+    /// The arm: kr90_r2700, kr90_r2900, hp20d, or a .urdf file.
+    #[arg(long, value_name = "NAME|FILE.urdf")]
+    pub robot: String,
+    /// Joint angles in degrees, controller values, comma-separated (A1..A6).
+    #[arg(long, value_name = "A1,A2,..", allow_hyphen_values = true, value_delimiter = ',', required = true)]
+    pub joints_deg: Vec<f64>,
+    /// URDF chain start.
+    #[arg(long, default_value = "base_link")]
+    pub base_link: String,
+    /// URDF chain end.
+    #[arg(long, default_value = "tool0")]
+    pub tip_link: String,
 }
 
 /// Which camera `synth` imitates.
@@ -157,5 +199,6 @@ pub fn run() -> anyhow::Result<()> {
         }
         Command::Synth(args) => synth::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Fk(args) => fk::run(&args),
     }
 }
