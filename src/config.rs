@@ -10,8 +10,6 @@ use crate::camera::CameraParams;
 use crate::error::ConfigError;
 use crate::filter::FilterParams;
 use crate::joints::JointParams;
-use crate::placement::{PlacementParams, SubstrateParams};
-use crate::robot::{RobotParams, TransformParams};
 use crate::pipeline::canny::CannyParams;
 use crate::pipeline::gaussian::GaussianParams;
 use crate::pipeline::gray::GrayParams;
@@ -21,6 +19,8 @@ use crate::pipeline::roi::RoiParams;
 use crate::pipeline::subpixel::SubpixelParams;
 use crate::pipeline::threshold::{Polarity, ThresholdParams};
 use crate::pipeline::width::WidthParams;
+use crate::placement::{PlacementParams, SubstrateParams};
+use crate::robot::{RobotParams, TransformParams};
 
 /// The commented default config that `beadscope config` prints.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("default_config.toml");
@@ -263,7 +263,11 @@ impl Config {
         positive("joints.max_gap_s", self.joints.max_gap_s)?;
         for (key, t) in [("hand_eye", &self.hand_eye), ("tcp", &self.tcp)] {
             if !t.translation_mm.iter().chain(&t.rpy_deg).all(|v| v.is_finite()) {
-                bad(&format!("{key}.translation_mm"), format!("{:?} {:?}", t.translation_mm, t.rpy_deg), "must be finite")?;
+                bad(
+                    &format!("{key}.translation_mm"),
+                    format!("{:?} {:?}", t.translation_mm, t.rpy_deg),
+                    "must be finite",
+                )?;
             }
         }
         let n = self.substrate.normal;

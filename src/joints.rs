@@ -58,7 +58,13 @@ pub struct JointParams {
 
 impl Default for JointParams {
     fn default() -> Self {
-        JointParams { unit: None, names: Vec::new(), clock_offset_s: 0.0, max_gap_s: 0.1, time_zero: TimeZero::FirstSample }
+        JointParams {
+            unit: None,
+            names: Vec::new(),
+            clock_offset_s: 0.0,
+            max_gap_s: 0.1,
+            time_zero: TimeZero::FirstSample,
+        }
     }
 }
 
@@ -141,7 +147,8 @@ impl JointLog {
     /// [`JointLogError`]: unreadable file, unknown layout or names, fewer joints than `dof`,
     /// a plain log without a unit, or no usable sample.
     pub fn read(path: &Path, params: &JointParams, dof: usize) -> Result<JointLog, JointLogError> {
-        let file = std::fs::File::open(path).map_err(|source| JointLogError::Read { path: path.to_path_buf(), source })?;
+        let file =
+            std::fs::File::open(path).map_err(|source| JointLogError::Read { path: path.to_path_buf(), source })?;
         Self::from_reader(std::io::BufReader::new(file), path, params, dof)
     }
 
@@ -155,14 +162,11 @@ impl JointLog {
         params: &JointParams,
         dof: usize,
     ) -> Result<JointLog, JointLogError> {
-        let parse_err = |place: String, message: String| JointLogError::Parse { path: path.to_path_buf(), place, message };
+        let parse_err =
+            |place: String, message: String| JointLogError::Parse { path: path.to_path_buf(), place, message };
         let mut rdr = csv::ReaderBuilder::new().flexible(true).trim(csv::Trim::All).from_reader(reader);
-        let header: Vec<String> = rdr
-            .headers()
-            .map_err(|e| parse_err("header".into(), e.to_string()))?
-            .iter()
-            .map(str::to_string)
-            .collect();
+        let header: Vec<String> =
+            rdr.headers().map_err(|e| parse_err("header".into(), e.to_string()))?.iter().map(str::to_string).collect();
         let layout = if header.first().map(String::as_str) == Some("%time") {
             JointLayout::Rostopic
         } else if header.iter().any(|h| h == "time_s") {
@@ -177,12 +181,12 @@ impl JointLog {
             JointLayout::Plain => {
                 let unit = params.unit.ok_or_else(|| JointLogError::UnitMissing { path: path.to_path_buf() })?;
                 let time_col = header.iter().position(|h| h == "time_s").unwrap_or(0);
-                let candidates: Vec<(usize, &String)> = header.iter().enumerate().filter(|(i, _)| *i != time_col).collect();
+                let candidates: Vec<(usize, &String)> =
+                    header.iter().enumerate().filter(|(i, _)| *i != time_col).collect();
                 let picked: Vec<(usize, String)> = if params.names.is_empty() {
                     candidates.iter().take(dof).map(|(i, n)| (*i, (*n).clone())).collect()
                 } else {
-                    let missing: Vec<String> =
-                        params.names.iter().filter(|n| !header.contains(n)).cloned().collect();
+                    let missing: Vec<String> = params.names.iter().filter(|n| !header.contains(n)).cloned().collect();
                     if !missing.is_empty() {
                         return Err(JointLogError::UnknownNames {
                             path: path.to_path_buf(),
@@ -193,7 +197,11 @@ impl JointLog {
                     params.names.iter().map(|n| (header.iter().position(|h| h == n).unwrap_or(0), n.clone())).collect()
                 };
                 if picked.len() < dof {
-                    return Err(JointLogError::TooFewJoints { path: path.to_path_buf(), found: picked.len(), needed: dof });
+                    return Err(JointLogError::TooFewJoints {
+                        path: path.to_path_buf(),
+                        found: picked.len(),
+                        needed: dof,
+                    });
                 }
                 let scale = match unit {
                     JointUnit::Deg => std::f64::consts::PI / 180.0,
@@ -216,7 +224,8 @@ impl JointLog {
                 if params.unit == Some(JointUnit::Deg) {
                     return Err(parse_err(
                         "header".into(),
-                        "a `rostopic echo -p` log holds radians (sensor_msgs/JointState), but the unit is set to deg".into(),
+                        "a `rostopic echo -p` log holds radians (sensor_msgs/JointState), but the unit is set to deg"
+                            .into(),
                     ));
                 }
                 let col = |prefix: &str| -> Vec<usize> {
@@ -224,12 +233,18 @@ impl JointLog {
                 };
                 let (name_cols, pos_cols) = (col("field.name"), col("field.position"));
                 if pos_cols.len() < dof {
-                    return Err(JointLogError::TooFewJoints { path: path.to_path_buf(), found: pos_cols.len(), needed: dof });
+                    return Err(JointLogError::TooFewJoints {
+                        path: path.to_path_buf(),
+                        found: pos_cols.len(),
+                        needed: dof,
+                    });
                 }
                 let mut records = rdr.records().enumerate().peekable();
                 // Names from the first row; every row is read by name when names are configured.
                 let first_names: Vec<String> = match records.peek() {
-                    Some((_, Ok(rec))) => name_cols.iter().map(|&c| rec.get(c).unwrap_or_default().to_string()).collect(),
+                    Some((_, Ok(rec))) => {
+                        name_cols.iter().map(|&c| rec.get(c).unwrap_or_default().to_string()).collect()
+                    }
                     _ => Vec::new(),
                 };
                 let names: Vec<String> = if params.names.is_empty() {
@@ -242,7 +257,11 @@ impl JointLog {
                     let missing: Vec<String> =
                         params.names.iter().filter(|n| !first_names.contains(n)).cloned().collect();
                     if !missing.is_empty() {
-                        return Err(JointLogError::UnknownNames { path: path.to_path_buf(), missing, present: first_names });
+                        return Err(JointLogError::UnknownNames {
+                            path: path.to_path_buf(),
+                            missing,
+                            present: first_names,
+                        });
                     }
                     if params.names.len() < dof {
                         return Err(JointLogError::TooFewJoints {
@@ -271,7 +290,9 @@ impl JointLog {
                     } else {
                         names
                             .iter()
-                            .map(|n| name_cols.iter().position(|&c| rec.get(c) == Some(n.as_str())).map(|k| pos_cols[k]))
+                            .map(|n| {
+                                name_cols.iter().position(|&c| rec.get(c) == Some(n.as_str())).map(|k| pos_cols[k])
+                            })
                             .collect()
                     };
                     if cols.iter().any(Option::is_none) {
@@ -325,7 +346,9 @@ impl JointLog {
                     q_rad.extend(q.iter().map(|v| v * scale));
                 }
                 RawSample::Nan(t) => pending.push((JointReason::Nan, t.map(|t| t - origin), times_s.len())),
-                RawSample::Bad(row, t) => pending.push((JointReason::BadRow { row }, t.map(|t| t - origin), times_s.len())),
+                RawSample::Bad(row, t) => {
+                    pending.push((JointReason::BadRow { row }, t.map(|t| t - origin), times_s.len()))
+                }
             }
         }
         if times_s.is_empty() {
@@ -387,7 +410,8 @@ impl JointLog {
             return Err(JointReason::Gap { gap_s: t1 - t0 });
         }
         let a = (t - t0) / (t1 - t0);
-        let (q0, q1) = (&self.q_rad[i * self.dof..(i + 1) * self.dof], &self.q_rad[(i + 1) * self.dof..(i + 2) * self.dof]);
+        let (q0, q1) =
+            (&self.q_rad[i * self.dof..(i + 1) * self.dof], &self.q_rad[(i + 1) * self.dof..(i + 2) * self.dof]);
         Ok(q0.iter().zip(q1).map(|(x, y)| x + (y - x) * a).collect())
     }
 }

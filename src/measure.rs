@@ -8,9 +8,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::{RunError, SinkError};
 use crate::filter::{MeasurementFilter, Verdict};
 use crate::pipeline::{FrameAnalysis, Pipeline, Reason};
+use crate::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::sink::overlay::OverlayWriter;
 use crate::sink::RowSink;
-use crate::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::source::{FrameRef, FrameSource};
 
 /// One row of `width.csv`. Column names and order are a contract (`docs/csv.md`).
@@ -259,8 +259,7 @@ pub fn placement_row(
     row.tcp_z_mm = Some(kin.tcp_mm.z);
     row.travel_speed_mm_s = kin.tcp_velocity_mm_s.map(|v| v.norm());
     row.manipulability = Some(kin.manipulability);
-    row.travel_direction_deg =
-        Some(kin.travel_direction_rad.unwrap_or(pipeline.travel_direction_rad).to_degrees());
+    row.travel_direction_deg = Some(kin.travel_direction_rad.unwrap_or(pipeline.travel_direction_rad).to_degrees());
     if width.valid != 1 {
         row.reason = if width.reason.is_empty() { "not_valid".into() } else { width.reason.clone() };
         return row;

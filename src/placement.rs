@@ -163,7 +163,12 @@ impl Polyline {
 
     /// Signed distance of `p` from the polyline across its direction, in the plane normal to
     /// `up`: positive to the left looking along the path from the `up` side, mm.
-    pub fn deviation_mm(&self, p: &Point3<f64>, up: &Unit<Vector3<f64>>, time_window: Option<(f64, f64)>) -> Option<f64> {
+    pub fn deviation_mm(
+        &self,
+        p: &Point3<f64>,
+        up: &Unit<Vector3<f64>>,
+        time_window: Option<(f64, f64)>,
+    ) -> Option<f64> {
         let near = self.nearest(p, time_window)?;
         let d = near.direction.into_inner();
         let r = p - near.point;

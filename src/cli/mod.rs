@@ -105,10 +105,26 @@ pub enum CameraArg {
 /// Arguments of `beadscope synth`.
 #[derive(clap::Args, Debug)]
 pub struct SynthArgs {
-    /// Output folder: frames/, config.toml, truth.csv.
+    /// Output folder: frames/, config.toml, truth.csv (and joints.csv, path.csv with --path).
     pub out_dir: PathBuf,
+    /// Render a whole deposition by a robot along this path, with its joint log (the
+    /// camera rides on the flange; --camera, --frames, widths and travel flags do not apply).
+    #[arg(long, value_enum)]
+    pub path: Option<PathArg>,
+    /// The arm for --path.
+    #[arg(long, default_value = "kr90_r2700", requires = "path")]
+    pub robot: String,
     #[command(flatten)]
     pub scene: SceneArgs,
+}
+
+/// `synth --path`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PathArg {
+    /// 80 mm straight, the torch turned 20° off the path.
+    Line,
+    /// A 105 mm arc of radius 60 mm, the torch turning with the path.
+    Circle,
 }
 
 /// What to render.

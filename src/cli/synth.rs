@@ -2,10 +2,47 @@
 
 use beadscope::synth::{write_recording, SynthScene};
 
-use super::SynthArgs;
+use super::{PathArg, SynthArgs};
+
+fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
+    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
+    let mut params = match path {
+        PathArg::Line => DepositionParams::line(),
+        PathArg::Circle => DepositionParams::circle(),
+    };
+    params.robot = args.robot.clone();
+    params.seed = args.scene.seed;
+    params.noise = !args.scene.no_noise;
+    let scene = DepositionScene::new(params).map_err(anyhow::Error::msg)?;
+    let out = write_deposition(&scene, &args.out_dir)?;
+    println!(
+        "{} frames in {}
+config {}
+joints {}
+path {}
+truth {}",
+        out.truth.len(),
+        out.frames_dir.display(),
+        out.config_path.display(),
+        out.joints_path.display(),
+        out.path_path.display(),
+        out.truth_path.display()
+    );
+    println!(
+        "measure it: beadscope measure {} --config {} --joints {} --path {} --out OUT",
+        out.frames_dir.display(),
+        out.config_path.display(),
+        out.joints_path.display(),
+        out.path_path.display()
+    );
+    Ok(())
+}
 
 /// Renders a recording and says where it went.
 pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
+    if let Some(path) = args.path {
+        return deposition(args, path);
+    }
     let scene = SynthScene::new(args.scene.to_params()?);
     let out = write_recording(&scene, &args.out_dir)?;
     let flashes = out.truth.iter().filter(|t| t.measurable == 0).count();

@@ -49,7 +49,12 @@ pub fn solve(
         let j = chain.jacobian(&q)?;
         let a: Matrix6<f64> = &j * j.transpose() + Matrix6::identity() * params.damping * params.damping;
         let Some(y) = a.lu().solve(&e) else { return Ok(None) };
-        let dq = j.transpose() * y;
+        let mut dq = j.transpose() * y;
+        // Long steps far from the solution overshoot: at most 0.2 rad per joint and step.
+        let largest = dq.amax();
+        if largest > 0.2 {
+            dq *= 0.2 / largest;
+        }
         for (qi, d) in q.iter_mut().zip(dq.iter()) {
             *qi += d;
         }
@@ -66,7 +71,8 @@ mod tests {
     fn recovers_poses_of_known_joints() {
         for name in PRESETS {
             let chain = preset(name).unwrap();
-            let q_true: Vec<f64> = [12.0, -75.0, 95.0, 15.0, 60.0, -20.0].iter().map(|d: &f64| d.to_radians()).collect();
+            let q_true: Vec<f64> =
+                [12.0, -75.0, 95.0, 15.0, 60.0, -20.0].iter().map(|d: &f64| d.to_radians()).collect();
             let target = chain.pose(&q_true).unwrap();
             let seed: Vec<f64> = q_true.iter().map(|q| q + 0.1).collect();
             let q = solve(&chain, &target, &seed, &IkParams::default()).unwrap().expect("converges");

@@ -201,7 +201,8 @@ impl RobotParams {
     /// [`RobotError`] if none or more than one of `preset`, `urdf`, `dh` is given, the preset
     /// is unknown, or the URDF cannot be used.
     pub fn chain(&self, base_dir: &std::path::Path) -> Result<SerialChain, RobotError> {
-        let given = usize::from(self.preset.is_some()) + usize::from(self.urdf.is_some()) + usize::from(!self.dh.is_empty());
+        let given =
+            usize::from(self.preset.is_some()) + usize::from(self.urdf.is_some()) + usize::from(!self.dh.is_empty());
         if given != 1 {
             return Err(RobotError::Ambiguous { given });
         }
@@ -284,7 +285,10 @@ mod tests {
     fn wrong_joint_counts_and_nan_are_errors() {
         let chain = presets::preset("hp20d").unwrap();
         assert!(matches!(chain.pose(&[0.0; 5]), Err(RobotError::JointCount { expected: 6, got: 5, .. })));
-        assert!(matches!(chain.pose(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]), Err(RobotError::NonFiniteJoint { index: 2, .. })));
+        assert!(matches!(
+            chain.pose(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]),
+            Err(RobotError::NonFiniteJoint { index: 2, .. })
+        ));
     }
 
     #[test]

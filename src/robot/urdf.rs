@@ -63,7 +63,9 @@ pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<Ser
     let mut link = tip_link;
     while link != base_link {
         let Some(j) = parent_joint.get(link) else {
-            return Err(format!("tip link `{tip_link}` is not below base link `{base_link}` (`{link}` has no parent joint)"));
+            return Err(format!(
+                "tip link `{tip_link}` is not below base link `{base_link}` (`{link}` has no parent joint)"
+            ));
         };
         path.push(j);
         link = j.parent.link.as_str();
@@ -88,7 +90,10 @@ pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<Ser
                 elements.push(ChainElement::Revolute { name: j.name.clone(), axis: Unit::new_normalize(axis) });
             }
             ref other => {
-                return Err(format!("joint `{}` is {other:?}: only fixed, revolute and continuous joints are supported", j.name));
+                return Err(format!(
+                    "joint `{}` is {other:?}: only fixed, revolute and continuous joints are supported",
+                    j.name
+                ));
             }
         }
     }

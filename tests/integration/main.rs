@@ -4,4 +4,5 @@ mod accuracy;
 mod cli;
 mod golden;
 mod opencv;
+mod placement;
 mod util;

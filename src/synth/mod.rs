@@ -20,6 +20,8 @@
 //! `measurable = 0`); spatter streaks; drifting fumes that dim the scene; a slow light
 //! variation; sensor noise (read plus shot). An earlier, cooler bead lies beside the current one.
 
+pub mod deposition;
+
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
