@@ -60,7 +60,7 @@ impl PinholeCamera {
 
     /// The frame pixel of a point in {C}, mm; `None` behind the camera.
     pub fn project(&self, p_c: &Point3<f64>) -> Option<PointPx> {
-        if !(p_c.z > 1e-9) {
+        if p_c.z.is_nan() || p_c.z <= 1e-9 {
             return None;
         }
         let h = self.k * (p_c.coords / p_c.z);

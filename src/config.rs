@@ -321,6 +321,13 @@ mod tests {
             ("gray".into(), "saturation_level".into()),
             ("threshold".into(), "factor".into()),
             ("hough".into(), "vote_threshold".into()),
+            ("joints".into(), "unit".into()),
+            ("robot".into(), "preset".into()),
+            ("robot".into(), "urdf".into()),
+            ("robot".into(), "base_link".into()),
+            ("robot".into(), "tip_link".into()),
+            ("robot".into(), "dh".into()),
+            ("substrate".into(), "point_mm".into()),
         ];
         for (section, value) in &table {
             for key in value.as_table().unwrap().keys() {

@@ -423,7 +423,7 @@ fn sample<'a>(row: usize, t: Option<f64>, cells: impl Iterator<Item = Option<&'a
     for c in cells {
         match c {
             None => return RawSample::Bad(row, t),
-            Some(s) if s.is_empty() => nan = true,
+            Some("") => nan = true,
             Some(s) => match s.parse::<f64>() {
                 Ok(v) if v.is_finite() => q.push(v),
                 Ok(_) => nan = true,

@@ -8,7 +8,10 @@
 //! - [`source`]: where frames come from (a folder today);
 //! - [`sink`]: where rows go (CSV files written atomically, overlays);
 //! - [`measure`]: a whole recording, frames in parallel, filter in order;
-//! - [`synth`]: synthetic recordings with ground truth.
+//! - [`joints`]: joint logs (plain and `rostopic echo -p`) synchronised with the frames;
+//! - [`robot`]: forward kinematics (presets, DH tables, URDF), Jacobian, manipulability, IK;
+//! - [`placement`]: camera pose, centerline points in the robot's frame, path deviation;
+//! - [`synth`]: synthetic recordings with ground truth, also whole robot depositions.
 #![deny(missing_docs)]
 
 pub mod camera;

@@ -84,7 +84,7 @@ pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<Ser
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
                 let [ax, ay, az] = *j.axis.xyz;
                 let axis = Vector3::new(ax, ay, az);
-                if !(axis.norm() > 1e-9) {
+                if axis.norm().is_nan() || axis.norm() <= 1e-9 {
                     return Err(format!("joint `{}` has a zero axis", j.name));
                 }
                 elements.push(ChainElement::Revolute { name: j.name.clone(), axis: Unit::new_normalize(axis) });
