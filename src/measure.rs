@@ -131,7 +131,15 @@ pub fn measure_recording(
             .map(|f| {
                 let kin = options.placement.map(|m| m.kinematics(f.time_s));
                 let travel = kin.as_ref().and_then(|k| k.as_ref().ok()).and_then(|k| k.travel_direction_rad);
-                let analysis = analyse(&f, pipeline, travel, options.overlay);
+                let mut analysis = analyse(&f, pipeline, travel, options.overlay);
+                // A tilted camera: the width is the distance of P1 and P2 on the substrate plane.
+                if let (Some(model), Some(Ok(k)), Ok(a)) = (options.placement, kin.as_ref(), analysis.as_mut()) {
+                    if let Ok(m) = a.outcome.as_mut() {
+                        if let Some(w) = model.distance_on_plane_mm(k, m.p1, m.p2) {
+                            m.width_mm = w;
+                        }
+                    }
+                }
                 (f, kin, analysis)
             })
             .collect();

@@ -322,6 +322,14 @@ impl PlacementModel {
         }
     }
 
+    /// The substrate distance between two frame pixels when a substrate plane is given (a
+    /// tilted camera, where one scale for the whole image does not hold), mm; `None` without
+    /// a plane, where the camera model's scale is exact.
+    pub fn distance_on_plane_mm(&self, kin: &FrameKinematics, a: PointPx, b: PointPx) -> Option<f64> {
+        self.plane?;
+        Some((self.locate(kin, a)? - self.locate(kin, b)?).norm())
+    }
+
     /// The frame pixel of a base-frame point.
     pub fn project(&self, kin: &FrameKinematics, p: &Point3<f64>) -> Option<PointPx> {
         self.camera.project(&kin.camera_pose.inverse_transform_point(p))
@@ -399,7 +407,9 @@ mod tests {
     fn thinning_and_windowed_search() {
         let pts = (0..1000).map(|i| (i as f64 * 0.01, Point3::new(i as f64 * 0.01, 0.0, 0.0)));
         let line = Polyline::thinned(pts, 0.1);
-        assert!(line.points.len() <= 101 && line.points.len() >= 99, "{}", line.points.len());
+        // Every kept vertex at least 0.1 mm from the last; rounding of the 0.01 steps drops a few more.
+        assert!(line.points.windows(2).all(|w| (w[1] - w[0]).norm() >= 0.1));
+        assert!((90..=101).contains(&line.points.len()), "{}", line.points.len());
         let near = line.nearest(&Point3::new(3.05, 1.0, 0.0), Some((2.0, 4.0))).unwrap();
         assert!((near.distance_mm - 1.0).abs() < 1e-9);
         // Outside the window the nearest is the window's end.

@@ -118,6 +118,10 @@ pub struct DepositionParams {
     pub camera_back_mm: f64,
     /// Camera lens above the substrate, mm.
     pub camera_height_mm: f64,
+    /// Camera tilted about its x axis (image rows), degrees; 0 looks straight down. A tilted
+    /// camera is placed so that its optical axis still meets the substrate `camera_back_mm`
+    /// behind the torch, and the config gets the substrate plane.
+    pub camera_tilt_deg: f64,
     /// Tool0 x against the path heading, degrees.
     pub yaw_offset_deg: f64,
     /// Bead width, mm.
@@ -146,6 +150,7 @@ impl DepositionParams {
             torch_length_mm: 400.0,
             camera_back_mm: 20.0,
             camera_height_mm: 285.0,
+            camera_tilt_deg: 0.0,
             yaw_offset_deg: 20.0,
             width_mm: 6.5,
             wander_mm: 0.5,
@@ -231,19 +236,28 @@ impl DepositionScene {
     /// A message if the preset is unknown or the arm cannot reach the path.
     pub fn new(params: DepositionParams) -> Result<DepositionScene, String> {
         let chain = preset(&params.robot).map_err(|e| e.to_string())?;
-        let camera_params = CameraParams {
-            focal_length_mm: 35.0,
-            pixel_size_um: 6.8,
-            distance_mm: params.camera_height_mm,
-            principal_point_px: None,
-        };
+        let tilt = params.camera_tilt_deg.to_radians();
+        // Along the optical axis to the substrate.
+        let distance_mm = params.camera_height_mm / tilt.cos();
+        let camera_params =
+            CameraParams { focal_length_mm: 35.0, pixel_size_um: 6.8, distance_mm, principal_point_px: None };
         let frame_size = (1280, 1024);
         let camera = PinholeCamera::new(&camera_params, frame_size.0, frame_size.1);
         let tcp = Isometry3::translation(0.0, 0.0, params.torch_length_mm);
-        // Camera axes in tool0: x = −y₀, y = x₀, z = z₀ (image +v along tool0 +x).
+        // Camera axes in tool0: x = −y₀, y = x₀, z = z₀ (image +v along tool0 +x), then tilted
+        // about the camera's own x axis.
+        let rot =
+            UnitQuaternion::from_euler_angles(0.0, 0.0, -PI / 2.0) * UnitQuaternion::from_euler_angles(tilt, 0.0, 0.0);
+        let axis = rot * Vector3::z();
+        // The optical axis meets the substrate (tool0 z = torch length) `camera_back_mm` behind the TCP.
+        let reach = params.camera_height_mm / axis.z;
         let hand_eye = Isometry3::from_parts(
-            Translation3::new(-params.camera_back_mm, 0.0, params.torch_length_mm - params.camera_height_mm),
-            UnitQuaternion::from_euler_angles(0.0, 0.0, -PI / 2.0),
+            Translation3::new(
+                -params.camera_back_mm - reach * axis.x,
+                -reach * axis.y,
+                params.torch_length_mm - params.camera_height_mm,
+            ),
+            rot,
         );
         let lead_s = 0.2;
         let duration = params.length_mm / params.travel_speed_mm_s;
@@ -445,6 +459,7 @@ impl DepositionScene {
     pub fn config_toml(&self) -> String {
         let [x, y, rw, rh] = self.roi;
         let he = self.hand_eye.translation.vector;
+        let rpy = self.hand_eye.rotation.euler_angles();
         format!(
             "# Written by `beadscope synth --path` for a {robot} deposition; keys not given take\n\
              # their defaults (`beadscope config` prints them all).\n\n\
@@ -455,7 +470,7 @@ impl DepositionScene {
              polarity = \"bright\"\n\n\
              [robot]\npreset = \"{robot}\"\n\n\
              [joints]\nunit = \"deg\"\nclock_offset_s = {lead:?}   # the log starts {lead} s before the first frame\n\n\
-             [hand_eye]                    # tool0 → camera\ntranslation_mm = [{hx:?}, {hy:?}, {hz:?}]\nrpy_deg = [0.0, 0.0, -90.0]\n\n\
+             [hand_eye]                    # tool0 → camera\ntranslation_mm = [{hx:?}, {hy:?}, {hz:?}]\nrpy_deg = [{rr:?}, {rp:?}, {ry:?}]\n\n\
              [tcp]                         # tool0 → torch tip\ntranslation_mm = [0.0, 0.0, {tl:?}]\nrpy_deg = [0.0, 0.0, 0.0]\n",
             robot = self.params.robot,
             f = self.camera_params.focal_length_mm,
@@ -468,7 +483,17 @@ impl DepositionScene {
             hy = he.y,
             hz = he.z,
             tl = self.params.torch_length_mm,
-        ) + match self.params.path {
+            rr = rpy.0.to_degrees(),
+            rp = rpy.1.to_degrees(),
+            ry = rpy.2.to_degrees(),
+        ) + &if self.params.camera_tilt_deg != 0.0 {
+            format!(
+                "\n[substrate]                   # the camera is tilted: pixels land on this plane\npoint_mm = [0.0, 0.0, {:?}]\nnormal = [0.0, 0.0, 1.0]\n",
+                self.params.substrate_z_mm
+            )
+        } else {
+            String::new()
+        } + match self.params.path {
             // The bead's edges curve across the ROI (19° over its height on a 60 mm radius), so
             // they are straight within a pixel over a shorter length than the ROI's.
             PathShape::Circle { .. } => "\n[hough]\nvote_fraction = 0.1   # curved bead: shorter straight edges\n",

@@ -224,3 +224,10 @@ fn fk_prints_the_tool0_pose_as_json() {
         .failure()
         .stderr(predicates::str::contains("unknown robot `kr16`"));
 }
+
+#[test]
+fn tilted_camera_places_through_the_substrate_plane() {
+    let mut params = DepositionParams::line();
+    params.camera_tilt_deg = 15.0;
+    check_deposition("tilted line", params);
+}
