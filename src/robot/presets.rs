@@ -134,3 +134,31 @@ mod urdf_route {
         assert!(worst < 1e-6, "largest position difference {worst} mm");
     }
 }
+
+#[cfg(test)]
+mod config_route {
+    use super::*;
+    use crate::robot::RobotParams;
+
+    /// A `[[robot.dh]]` table in a config, the KR90 R2700's, gives the preset's pose.
+    #[test]
+    fn a_dh_table_from_the_config_equals_the_preset() {
+        let mut toml_text = String::new();
+        for r in dh_table("kr90_r2700").unwrap() {
+            toml_text.push_str(&format!(
+                "[[dh]]\na_mm = {:?}\nalpha_deg = {:?}\nd_mm = {:?}\ntheta_offset_deg = {:?}\ntheta_sign = {:?}\n",
+                r.a_mm, r.alpha_deg, r.d_mm, r.theta_offset_deg, r.theta_sign
+            ));
+        }
+        let params: RobotParams = toml::from_str(&toml_text).unwrap();
+        let chain = params.chain(std::path::Path::new(".")).unwrap();
+        let q: Vec<f64> = [20.0, -60.0, 70.0, 30.0, -40.0, 90.0].iter().map(|d: &f64| d.to_radians()).collect();
+        let (a, b) = (chain.pose(&q).unwrap(), preset("kr90_r2700").unwrap().pose(&q).unwrap());
+        assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
+        assert!(a.rotation.angle_to(&b.rotation) < 1e-12);
+        // Neither or both of preset and dh is an error.
+        let both = RobotParams { preset: Some("hp20d".into()), ..params };
+        assert!(both.chain(std::path::Path::new(".")).is_err());
+        assert!(RobotParams::default().chain(std::path::Path::new(".")).is_err());
+    }
+}
