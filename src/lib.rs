@@ -17,6 +17,7 @@
 pub mod camera;
 pub mod config;
 pub mod error;
+pub mod estimation;
 pub mod evaluate;
 pub mod filter;
 pub mod geometry;

@@ -62,6 +62,44 @@ pub fn solve(
     Ok(None)
 }
 
+/// The flange poses along a path solved in turn, each from the last solution (the first from
+/// `seed_rad`).
+///
+/// # Errors
+/// A message naming the first target the arm does not reach.
+pub fn follow(
+    chain: &SerialChain,
+    targets: impl IntoIterator<Item = Isometry3<f64>>,
+    seed_rad: &[f64],
+    params: &IkParams,
+) -> Result<Vec<Vec<f64>>, String> {
+    let mut q = seed_rad.to_vec();
+    let mut out = Vec::new();
+    for (k, target) in targets.into_iter().enumerate() {
+        q = solve(chain, &target, &q, params).map_err(|e| e.to_string())?.ok_or_else(|| {
+            format!("{} cannot reach target {k} at {}", chain.name, target.translation.vector.transpose())
+        })?;
+        out.push(q.clone());
+    }
+    Ok(out)
+}
+
+/// The tool pose at `point_mm` with its z axis pointing down (−z of the base) and its x axis
+/// at `yaw_rad` in the base x–y plane: a torch orthogonal to a horizontal substrate.
+pub fn facing_down(point_mm: nalgebra::Point3<f64>, yaw_rad: f64) -> Isometry3<f64> {
+    use nalgebra::{Rotation3, Translation3, UnitQuaternion, Vector3};
+    let (s, c) = yaw_rad.sin_cos();
+    let rot = Rotation3::from_basis_unchecked(&[
+        Vector3::new(c, s, 0.0),
+        Vector3::new(s, -c, 0.0),
+        Vector3::new(0.0, 0.0, -1.0),
+    ]);
+    Isometry3::from_parts(Translation3::from(point_mm.coords), UnitQuaternion::from_rotation_matrix(&rot))
+}
+
+/// A seed with the flange pointing down in front of a KUKA KR90 or a similar arm.
+pub const SEED_FLANGE_DOWN_DEG: [f64; 6] = [0.0, -80.0, 100.0, 0.0, 70.0, 0.0];
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,14 +19,14 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, GrayImage};
-use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::{erf, hash2, Rng};
 use crate::camera::{CameraParams, PinholeCamera};
 use crate::error::SinkError;
 use crate::grid::PointPx;
-use crate::robot::ik::{solve, IkParams};
+use crate::robot::ik::{facing_down, follow, solve, IkParams, SEED_FLANGE_DOWN_DEG};
 use crate::robot::presets::preset;
 use crate::robot::SerialChain;
 
@@ -262,18 +262,11 @@ impl DepositionScene {
         let lead_s = 0.2;
         let duration = params.length_mm / params.travel_speed_mm_s;
         let n = ((duration + 2.0 * lead_s) * params.log_rate_hz).ceil() as usize + 1;
-        let mut log = Vec::with_capacity(n);
-        // A seed with the flange down in front of the robot, refined at the first pose.
-        let mut q: Vec<f64> = [0.0f64, -80.0, 100.0, 0.0, 70.0, 0.0].iter().map(|d| d.to_radians()).collect();
+        let seed: Vec<f64> = SEED_FLANGE_DOWN_DEG.iter().map(|d| d.to_radians()).collect();
         let ik = IkParams { max_iterations: 500, ..IkParams::default() };
-        for k in 0..n {
-            let t = -lead_s + k as f64 / params.log_rate_hz;
-            let target = Self::flange_target(&params, &tcp, t);
-            q = solve(&chain, &target, &q, &ik)
-                .map_err(|e| e.to_string())?
-                .ok_or_else(|| format!("{} cannot reach the path at t = {t:.3} s", params.robot))?;
-            log.push((t, q.clone()));
-        }
+        let times: Vec<f64> = (0..n).map(|k| -lead_s + k as f64 / params.log_rate_hz).collect();
+        let joints = follow(&chain, times.iter().map(|&t| Self::flange_target(&params, &tcp, t)), &seed, &ik)?;
+        let log: Vec<(f64, Vec<f64>)> = times.into_iter().zip(joints).collect();
         let mut scene = DepositionScene {
             params,
             chain,
@@ -307,18 +300,7 @@ impl DepositionScene {
         let xi = params.travel_speed_mm_s * t;
         let [x, y] = params.path.point(xi);
         let yaw = params.path.heading_rad(xi) + params.yaw_offset_deg.to_radians();
-        // tool0: x at `yaw` in the substrate plane, z down.
-        let (s, c) = yaw.sin_cos();
-        let rot = Rotation3::from_basis_unchecked(&[
-            Vector3::new(c, s, 0.0),
-            Vector3::new(s, -c, 0.0),
-            Vector3::new(0.0, 0.0, -1.0),
-        ]);
-        let tcp_pose = Isometry3::from_parts(
-            Translation3::new(x, y, params.substrate_z_mm),
-            UnitQuaternion::from_rotation_matrix(&rot),
-        );
-        tcp_pose * tcp.inverse()
+        facing_down(Point3::new(x, y, params.substrate_z_mm), yaw) * tcp.inverse()
     }
 
     /// Joints at time `t` (exact inverse kinematics of the nearest log sample's neighbourhood:

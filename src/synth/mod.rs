@@ -484,7 +484,7 @@ pub fn erf(x: f64) -> f64 {
     }
 }
 
-fn hash2(a: u64, b: u64) -> u64 {
+pub(crate) fn hash2(a: u64, b: u64) -> u64 {
     splitmix(splitmix(a) ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
@@ -500,10 +500,10 @@ fn unit(h: u64) -> f64 {
 }
 
 /// A small deterministic generator (xorshift*), one per frame.
-struct Rng(u64);
+pub(crate) struct Rng(u64);
 
 impl Rng {
-    fn new(seed: u64) -> Self {
+    pub(crate) fn new(seed: u64) -> Self {
         Rng(splitmix(seed) | 1)
     }
 
@@ -514,8 +514,15 @@ impl Rng {
         self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
     }
 
-    fn uniform(&mut self) -> f64 {
+    pub(crate) fn uniform(&mut self) -> f64 {
         unit(self.next())
+    }
+
+    /// Standard normal (Box–Muller).
+    pub(crate) fn gaussian(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
     }
 
     /// Approximately standard normal: the sum of four uniforms, rescaled (Irwin–Hall).

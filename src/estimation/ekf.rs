@@ -1,0 +1,204 @@
+//! The extended Kalman filter over the unicycle (eq. 4.35 to 4.48), asynchronous
+//! (section 4.3.1): a step without a measurement only predicts; a step with some components
+//! updates with the rows of `H = I` it has (e.g. the 2×3 `H` of an x–y measurement).
+//!
+//! - prediction: `x̂ = f(x, u)`, `P̂ = F·P·Fᵀ + V̂`;
+//! - update: `K = P̂Hᵀ(HP̂Hᵀ + Ŵ_H)⁻¹`, `x = x̂ + K(z − Hx̂)`, `P = P̂ − KHP̂`, with θ
+//!   innovations wrapped to (−π, π].
+//!
+//! `V̂` is the covariance added per prediction step; both in mm² and rad².
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::unicycle::{state_jacobian, step, Integrator};
+use super::wrap_pi;
+
+/// The `[ekf]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EkfParams {
+    /// `V̂`, the process covariance added per step (eq. 5.13), rows of a 3×3 matrix in mm², mm·rad, rad².
+    pub process_covariance: [[f64; 3]; 3],
+    /// `Ŵ`, the measurement covariance (eq. 5.14), same units.
+    pub measurement_covariance: [[f64; 3]; 3],
+    /// Discretisation of the unicycle.
+    pub integrator: Integrator,
+}
+
+impl Default for EkfParams {
+    fn default() -> Self {
+        EkfParams {
+            process_covariance: diag(0.087f64.powi(2), 0.087f64.powi(2), 0.0436f64.powi(2)),
+            measurement_covariance: diag(0.21f64.powi(2), 0.21f64.powi(2), 0.0436f64.powi(2)),
+            integrator: Integrator::Rk2,
+        }
+    }
+}
+
+fn diag(a: f64, b: f64, c: f64) -> [[f64; 3]; 3] {
+    [[a, 0.0, 0.0], [0.0, b, 0.0], [0.0, 0.0, c]]
+}
+
+/// Why a covariance cannot be used.
+pub fn check_covariance(m: &[[f64; 3]; 3]) -> Result<(), String> {
+    if !m.iter().flatten().all(|v| v.is_finite()) {
+        return Err("has a non-finite entry".into());
+    }
+    let mat = Matrix3::from_fn(|r, c| m[r][c]);
+    if (mat - mat.transpose()).abs().max() > 1e-12 * mat.abs().max().max(1.0) {
+        return Err("is not symmetric".into());
+    }
+    if mat.cholesky().is_none() {
+        return Err("is not positive definite".into());
+    }
+    Ok(())
+}
+
+/// A measurement: any of x (mm), y (mm), θ (rad).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measurement {
+    /// x, mm.
+    pub x_mm: Option<f64>,
+    /// y, mm.
+    pub y_mm: Option<f64>,
+    /// θ, rad.
+    pub theta_rad: Option<f64>,
+}
+
+impl Measurement {
+    fn components(&self) -> Vec<(usize, f64)> {
+        [self.x_mm, self.y_mm, self.theta_rad].iter().enumerate().filter_map(|(i, v)| v.map(|v| (i, v))).collect()
+    }
+}
+
+/// The filter's state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ekf {
+    /// State `[x, y, θ]`, mm, mm, rad.
+    pub x: Vector3<f64>,
+    /// Covariance `P`.
+    pub p: Matrix3<f64>,
+    v_hat: Matrix3<f64>,
+    w_hat: Matrix3<f64>,
+    integrator: Integrator,
+}
+
+impl Ekf {
+    /// Starts at `x0` with `P = Ŵ` (the first measurement's own uncertainty).
+    pub fn new(x0: Vector3<f64>, params: &EkfParams) -> Ekf {
+        let w_hat = Matrix3::from_fn(|r, c| params.measurement_covariance[r][c]);
+        Ekf {
+            x: Vector3::new(x0.x, x0.y, wrap_pi(x0.z)),
+            p: w_hat,
+            v_hat: Matrix3::from_fn(|r, c| params.process_covariance[r][c]),
+            w_hat,
+            integrator: params.integrator,
+        }
+    }
+
+    /// Prediction over `dt` s with input `u = [v, ω]` (mm/s, rad/s).
+    pub fn predict(&mut self, u: &Vector2<f64>, dt: f64) {
+        let f = state_jacobian(&self.x, u, dt, self.integrator);
+        let mut x = step(&self.x, u, dt, self.integrator);
+        x.z = wrap_pi(x.z);
+        self.x = x;
+        self.p = f * self.p * f.transpose() + self.v_hat;
+    }
+
+    /// Update with the components `z` has; none: nothing changes. Returns false (and leaves the
+    /// state alone) if the innovation covariance cannot be inverted.
+    pub fn update(&mut self, z: &Measurement) -> bool {
+        let comps = z.components();
+        if comps.is_empty() {
+            return true;
+        }
+        let m = comps.len();
+        let h = DMatrix::from_fn(m, 3, |r, c| if comps[r].0 == c { 1.0 } else { 0.0 });
+        let p = DMatrix::from_fn(3, 3, |r, c| self.p[(r, c)]);
+        let w = DMatrix::from_fn(m, m, |r, c| self.w_hat[(comps[r].0, comps[c].0)]);
+        let innovation = DVector::from_fn(m, |r, _| {
+            let (i, v) = comps[r];
+            let d = v - self.x[i];
+            if i == 2 {
+                wrap_pi(d)
+            } else {
+                d
+            }
+        });
+        let s = &h * &p * h.transpose() + w;
+        let Some(s_inv) = s.try_inverse() else { return false };
+        let k = &p * h.transpose() * s_inv;
+        let dx = &k * innovation;
+        self.x += Vector3::new(dx[0], dx[1], dx[2]);
+        self.x.z = wrap_pi(self.x.z);
+        let p_new = &p - &k * &h * &p;
+        self.p = Matrix3::from_fn(|r, c| p_new[(r, c)]);
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two steps worked by hand with diagonal covariances, no rotation coupling (θ = 0, the
+    /// Euler step along x): every number below follows from the formulas in the module docs.
+    #[test]
+    fn a_hand_computable_two_step_case() {
+        let params = EkfParams {
+            process_covariance: diag(0.5, 0.5, 0.1),
+            measurement_covariance: diag(1.0, 1.0, 0.2),
+            integrator: Integrator::Euler,
+        };
+        let mut f = Ekf::new(Vector3::new(0.0, 0.0, 0.0), &params);
+        // Step 1: v = 10 mm/s, ω = 0, dt = 1 s. x̂ = (10, 0, 0). F = [[1,0,0],[0,1,10],[0,0,1]].
+        f.predict(&Vector2::new(10.0, 0.0), 1.0);
+        assert!((f.x - Vector3::new(10.0, 0.0, 0.0)).norm() < 1e-12);
+        // P̂ = F·diag(1,1,0.2)·Fᵀ + diag(0.5,0.5,0.1): P̂yy = 1 + 100·0.2 + 0.5 = 21.5,
+        // P̂yθ = 10·0.2 = 2, P̂θθ = 0.3, P̂xx = 1.5.
+        assert!((f.p[(0, 0)] - 1.5).abs() < 1e-12 && (f.p[(1, 1)] - 21.5).abs() < 1e-12);
+        assert!((f.p[(1, 2)] - 2.0).abs() < 1e-12 && (f.p[(2, 2)] - 0.3).abs() < 1e-12);
+        // Update with x only (1×3 H): z = 11. K = P̂[:,0] / (1.5 + 1) = (0.6, 0, 0).
+        f.update(&Measurement { x_mm: Some(11.0), ..Default::default() });
+        assert!((f.x.x - 10.6).abs() < 1e-12 && f.x.y.abs() < 1e-12);
+        assert!((f.p[(0, 0)] - 0.6).abs() < 1e-12, "P_xx = 1.5 − 0.6·1.5");
+        // Step 2: only a prediction (no measurement), then y and θ together.
+        f.predict(&Vector2::new(0.0, 0.0), 1.0);
+        f.update(&Measurement::default());
+        // With v = 0: F = I, P̂ = P + V̂: P̂yy = 22, P̂yθ = 2, P̂θθ = 0.4.
+        assert!((f.p[(1, 1)] - 22.0).abs() < 1e-12 && (f.p[(2, 2)] - 0.4).abs() < 1e-12);
+        f.update(&Measurement { y_mm: Some(1.0), theta_rad: Some(0.1), ..Default::default() });
+        // S = [[23, 2], [2, 0.6]], det = 9.8; S⁻¹ = [[0.6, −2], [−2, 23]] / 9.8.
+        // K = [[P̂yy, P̂yθ], [P̂θy, P̂θθ]]·S⁻¹ for rows y, θ; innovation (1, 0.1).
+        let (a, b, d) = (22.0, 2.0, 0.4);
+        let si = [[0.6 / 9.8, -2.0 / 9.8], [-2.0 / 9.8, 23.0 / 9.8]];
+        let k = [
+            [a * si[0][0] + b * si[1][0], a * si[0][1] + b * si[1][1]],
+            [b * si[0][0] + d * si[1][0], b * si[0][1] + d * si[1][1]],
+        ];
+        let y = k[0][0] * 1.0 + k[0][1] * 0.1;
+        let t = k[1][0] * 1.0 + k[1][1] * 0.1;
+        assert!((f.x.y - y).abs() < 1e-12 && (f.x.z - t).abs() < 1e-12, "{} {}", f.x.y, f.x.z);
+        assert!((f.x.x - 10.6).abs() < 1e-12, "x is uncorrelated with y and θ");
+    }
+
+    #[test]
+    fn theta_innovations_wrap_across_pi() {
+        let params = EkfParams::default();
+        let mut f = Ekf::new(Vector3::new(0.0, 0.0, 3.1), &params);
+        // A measurement at −3.1 rad is 0.083 rad away, not 6.2.
+        f.update(&Measurement { theta_rad: Some(-3.1), ..Default::default() });
+        assert!(f.x.z.abs() > 3.1 - 1e-9, "{}", f.x.z);
+        assert!((f.x.z.abs() - std::f64::consts::PI).abs() < 0.05, "{}", f.x.z);
+    }
+
+    #[test]
+    fn covariances_are_checked() {
+        assert!(check_covariance(&EkfParams::default().process_covariance).is_ok());
+        assert!(check_covariance(&diag(1.0, -1.0, 1.0)).unwrap_err().contains("positive definite"));
+        assert!(check_covariance(&[[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+            .unwrap_err()
+            .contains("symmetric"));
+    }
+}
