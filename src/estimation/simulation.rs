@@ -175,6 +175,9 @@ pub struct SimulationSummary {
     pub steps: usize,
 }
 
+/// The arm at one step: flange pose, the travel frame's rotation (x forward, z up), the TCP.
+type StepFrame = (Isometry3<f64>, UnitQuaternion<f64>, Point3<f64>);
+
 /// A travel-aligned frame at a path point: heading `ψ`.
 fn path_point(trajectory: Trajectory, xi: f64) -> (Vector2<f64>, f64) {
     match trajectory {
@@ -241,7 +244,7 @@ pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationS
     let change_every = (p.wire_change_s / p.dt_s).round().max(1.0) as usize;
 
     // Geometry of one step, from the arm's pose: (flange, travel frame rotation, TCP).
-    let frame_at = |k: usize| -> Result<(Isometry3<f64>, UnitQuaternion<f64>, Point3<f64>), String> {
+    let frame_at = |k: usize| -> Result<StepFrame, String> {
         let flange = chain.pose(&joints[k]).map_err(|e| e.to_string())?;
         let tool = flange * tcp;
         // Travel frame: tool x forward, base z up.
