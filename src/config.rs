@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::CameraParams;
 use crate::error::ConfigError;
+use crate::estimation::ekf::{check_covariance, EkfParams};
 use crate::filter::FilterParams;
 use crate::joints::JointParams;
 use crate::pipeline::canny::CannyParams;
@@ -100,6 +101,9 @@ pub struct Config {
     /// Placement settings.
     #[serde(default)]
     pub placement: PlacementParams,
+    /// The placement EKF (`measure --ekf`, `ekf`).
+    #[serde(default)]
+    pub ekf: EkfParams,
 }
 
 impl Default for Config {
@@ -134,6 +138,7 @@ impl Default for Config {
             tcp: TransformParams::default(),
             substrate: SubstrateParams::default(),
             placement: PlacementParams::default(),
+            ekf: EkfParams::default(),
         }
     }
 }
@@ -287,6 +292,7 @@ impl Config {
                 bad(&format!("robot.dh[{i}]"), format!("{r:?}"), "must be finite")?;
             }
         }
+        check_ekf(&self.ekf, path)?;
         if self.filter.queue_size == 0 {
             bad("filter.queue_size", "0".into(), "must be at least 1")?;
         }
@@ -299,6 +305,51 @@ impl Config {
         }
         Ok(())
     }
+}
+
+/// Checks the `[ekf]` covariances, naming the key.
+///
+/// # Errors
+/// [`ConfigError::Invalid`] for a covariance that is not symmetric positive definite.
+pub fn check_ekf(ekf: &EkfParams, path: &Path) -> Result<(), ConfigError> {
+    for (key, m) in [
+        ("ekf.process_covariance", &ekf.process_covariance),
+        ("ekf.measurement_covariance", &ekf.measurement_covariance),
+    ] {
+        if let Err(reason) = check_covariance(m) {
+            return Err(ConfigError::Invalid {
+                path: path.to_path_buf(),
+                key: key.into(),
+                value: format!("{m:?}"),
+                reason,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The `[ekf]` table of a file that may hold only that table (`beadscope ekf --config`), or a
+/// whole config.
+///
+/// # Errors
+/// [`ConfigError`] naming the file and the key.
+pub fn load_ekf(path: &Path) -> Result<EkfParams, ConfigError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+    let parse_err = |e: toml::de::Error| ConfigError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string().trim_end().to_string(),
+    };
+    let table: toml::Table = toml::from_str(&text).map_err(parse_err)?;
+    let ekf: EkfParams = match table.get("ekf") {
+        Some(v) => v.clone().try_into().map_err(|e: toml::de::Error| ConfigError::Parse {
+            path: path.to_path_buf(),
+            message: format!("[ekf]: {}", e.to_string().trim_end()),
+        })?,
+        None => EkfParams::default(),
+    };
+    check_ekf(&ekf, path)?;
+    Ok(ekf)
 }
 
 #[cfg(test)]

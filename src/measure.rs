@@ -99,6 +99,8 @@ pub struct MeasureOptions<'a> {
     pub placement: Option<&'a PlacementModel>,
     /// The planned path for `deviation_mm`; without it, the TCP path.
     pub planned_path: Option<&'a Polyline>,
+    /// Runs the placement EKF over the placed centerline (`measure --ekf`).
+    pub ekf: Option<&'a crate::estimation::ekf::EkfParams>,
 }
 
 /// Measures every frame of `source` and writes one row per frame to `sink`, in order.
@@ -120,6 +122,7 @@ pub fn measure_recording(
     let total = source.len_hint();
     let mut halves = [Welford::default(); 2];
     let mut summary = RunSummary::default();
+    let mut tracker: Option<PlacementTracker> = None;
     loop {
         let frames = source.next_batch(batch)?;
         if frames.is_empty() {
@@ -147,7 +150,13 @@ pub fn measure_recording(
             let analysis = analysis?;
             let row = filter_row(&frame, &analysis, filter);
             if let (Some(model), Some(kin), Some(psink)) = (options.placement, kin, placement_sink.as_deref_mut()) {
-                psink.write_row(&placement_row(model, options.planned_path, &row, kin, pipeline))?;
+                let speed_heading =
+                    kin.as_ref().ok().and_then(|k| k.tcp_velocity_mm_s).map(|v| (v.xy().norm(), v.y.atan2(v.x)));
+                let mut prow = placement_row(model, options.planned_path, &row, kin, pipeline);
+                if let Some(params) = options.ekf {
+                    tracker.get_or_insert_with(|| PlacementTracker::new(params)).push(&mut prow, speed_heading);
+                }
+                psink.write_row(&prow)?;
             }
             if row.valid == 1 {
                 let half = match total {
@@ -254,6 +263,8 @@ pub fn placement_row(
         reason: String::new(),
         deviation_mm: None,
         travel_direction_deg: None,
+        est_x_mm: None,
+        est_y_mm: None,
     };
     let kin = match kin {
         Ok(k) => k,
@@ -292,4 +303,53 @@ pub fn placement_row(
         row.reason = width.reason.clone();
     }
     row
+}
+
+/// The placement EKF over a recording (`measure --ekf`): the TCP's speed and turn rate are the
+/// input `u = [v, ω]`, the placed centerline point the measurement (x and y; `H` is 2×3). It
+/// starts at the first placed frame, heading along the TCP; frames without a placement only
+/// predict; frames without joints are skipped.
+struct PlacementTracker {
+    params: crate::estimation::ekf::EkfParams,
+    ekf: Option<crate::estimation::ekf::Ekf>,
+    last: Option<(f64, f64)>,
+}
+
+impl PlacementTracker {
+    fn new(params: &crate::estimation::ekf::EkfParams) -> Self {
+        PlacementTracker { params: params.clone(), ekf: None, last: None }
+    }
+
+    /// Filters one frame (`speed_heading`: TCP speed in the substrate plane and heading) and
+    /// writes the estimate into its row.
+    fn push(&mut self, row: &mut PlacementRow, speed_heading: Option<(f64, f64)>) {
+        use crate::estimation::ekf::{Ekf, Measurement};
+        let Some((v, heading)) = speed_heading else { return };
+        let t = row.time_s;
+        let z = match (row.valid, row.x_mm, row.y_mm) {
+            (1, Some(x), Some(y)) => Some((x, y)),
+            _ => None,
+        };
+        match (self.ekf.as_mut(), self.last) {
+            (None, _) => {
+                if let Some((x, y)) = z {
+                    self.ekf = Some(Ekf::new(nalgebra::Vector3::new(x, y, heading), &self.params));
+                }
+            }
+            (Some(f), Some((t0, h0))) if t > t0 => {
+                let dt = t - t0;
+                let omega = crate::estimation::wrap_pi(heading - h0) / dt;
+                f.predict(&nalgebra::Vector2::new(v, omega), dt);
+                if let Some((x, y)) = z {
+                    f.update(&Measurement { x_mm: Some(x), y_mm: Some(y), theta_rad: None });
+                }
+            }
+            _ => {}
+        }
+        self.last = Some((t, heading));
+        if let Some(f) = &self.ekf {
+            row.est_x_mm = Some(f.x.x);
+            row.est_y_mm = Some(f.x.y);
+        }
+    }
 }

@@ -386,6 +386,10 @@ pub struct PlacementRow {
     pub deviation_mm: Option<f64>,
     /// Travel direction used in the image, degrees (0 = +u, 90 = +v).
     pub travel_direction_deg: Option<f64>,
+    /// EKF estimate of the placement (`measure --ekf`), base frame, mm; empty without it.
+    pub est_x_mm: Option<f64>,
+    /// See `est_x_mm`.
+    pub est_y_mm: Option<f64>,
 }
 
 #[cfg(test)]

@@ -35,6 +35,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         robot: None,
         joint_unit: None,
         path: None,
+        ekf: false,
     })?;
     let rows = read_rows(&out.join("width.csv"))?;
     let report = compare(&rows, &rec.truth);

@@ -115,6 +115,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         overlay: overlay.as_ref(),
         placement: placement.as_ref(),
         planned_path: planned_path.as_ref(),
+        ekf: args.ekf.then_some(&config.ekf),
     };
     let summary = measure_recording(
         &mut source,

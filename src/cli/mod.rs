@@ -1,6 +1,7 @@
 //! Arguments (clap derive) and the commands they run. Nothing here is part of the library.
 
 mod demo;
+mod estimate;
 mod fk;
 mod measure;
 mod synth;
@@ -30,6 +31,75 @@ enum Command {
     Demo(DemoArgs),
     /// Forward kinematics: print the tool0 pose and manipulability as JSON.
     Fk(FkArgs),
+    /// Run the placement EKF over observations: OBS.csv in, EST.csv out.
+    Ekf(EkfArgs),
+    /// Simulate a deposition with an independent wire feeder and two cameras (section 6.4).
+    Simulate(SimulateArgs),
+}
+
+/// `--integrator`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IntegratorArg {
+    /// Euler (eq. 5.9).
+    Euler,
+    /// Second-order Runge–Kutta (eq. 5.10).
+    Rk2,
+}
+
+impl IntegratorArg {
+    /// The library's integrator.
+    pub fn to_lib(self) -> beadscope::estimation::unicycle::Integrator {
+        match self {
+            IntegratorArg::Euler => beadscope::estimation::unicycle::Integrator::Euler,
+            IntegratorArg::Rk2 => beadscope::estimation::unicycle::Integrator::Rk2,
+        }
+    }
+}
+
+/// Arguments of `beadscope ekf`.
+#[derive(clap::Args, Debug)]
+pub struct EkfArgs {
+    /// Observations: t_s,v_mm_s,omega_rad_s,z_x_mm,z_y_mm,z_theta_rad (empty z: not measured).
+    #[arg(long, value_name = "OBS.csv")]
+    pub input: PathBuf,
+    /// Estimates: t_s,x_mm,y_mm,theta_rad,p_xx,p_yy,p_tt.
+    #[arg(long, value_name = "EST.csv")]
+    pub out: PathBuf,
+    /// Unicycle discretisation (default: the config's, else rk2).
+    #[arg(long, value_enum)]
+    pub integrator: Option<IntegratorArg>,
+    /// A config whose [ekf] table sets the covariances (a file with only [ekf] will do).
+    #[arg(long, short)]
+    pub config: Option<PathBuf>,
+}
+
+/// `--trajectory`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrajectoryArg {
+    /// 100 mm straight.
+    Linear,
+    /// A half circle of radius 50 mm.
+    Circular,
+}
+
+/// Arguments of `beadscope simulate`.
+#[derive(clap::Args, Debug)]
+pub struct SimulateArgs {
+    /// The planned path.
+    #[arg(long, value_enum, default_value_t = TrajectoryArg::Linear)]
+    pub trajectory: TrajectoryArg,
+    /// Unicycle discretisation.
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Rk2)]
+    pub integrator: IntegratorArg,
+    /// Seed of the wire deflection and the camera noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Travel speed, mm/s (1.66 to 16).
+    #[arg(long, default_value_t = 11.0)]
+    pub speed_mm_s: f64,
+    /// Output folder: simulation.csv, summary.json.
+    #[arg(long, short)]
+    pub out: PathBuf,
 }
 
 /// Arguments of `beadscope measure`.
@@ -65,6 +135,9 @@ pub struct MeasureArgs {
     /// Planned path (CSV x_mm,y_mm[,z_mm], base frame) for deviation_mm; default: the TCP path.
     #[arg(long, value_name = "PATH.csv")]
     pub path: Option<PathBuf>,
+    /// Run the placement EKF over the placed centerline: placement.csv gains est_x_mm, est_y_mm.
+    #[arg(long, requires = "joints")]
+    pub ekf: bool,
 }
 
 /// `--joint-unit`.
@@ -216,5 +289,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Synth(args) => synth::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Fk(args) => fk::run(&args),
+        Command::Ekf(args) => estimate::run_ekf(&args),
+        Command::Simulate(args) => estimate::run_simulate(&args),
     }
 }

@@ -29,8 +29,9 @@ pub struct EkfParams {
 impl Default for EkfParams {
     fn default() -> Self {
         EkfParams {
-            process_covariance: diag(0.087f64.powi(2), 0.087f64.powi(2), 0.0436f64.powi(2)),
-            measurement_covariance: diag(0.21f64.powi(2), 0.21f64.powi(2), 0.0436f64.powi(2)),
+            // 0.087², 0.087², 0.0436² and 0.21², 0.21², 0.0436², written out as the config does.
+            process_covariance: diag(0.007569, 0.007569, 0.00190096),
+            measurement_covariance: diag(0.0441, 0.0441, 0.00190096),
             integrator: Integrator::Rk2,
         }
     }

@@ -12,6 +12,7 @@
 //! Units: mm, rad, s throughout; the covariances `V̂` (per step) and `Ŵ` in mm² and rad².
 
 pub mod ekf;
+pub mod observations;
 pub mod pure_pursuit;
 pub mod simulation;
 pub mod unicycle;

@@ -2,6 +2,7 @@
 
 mod accuracy;
 mod cli;
+mod estimation;
 mod golden;
 mod opencv;
 mod placement;

@@ -1,0 +1,147 @@
+//! The `beadscope ekf` contract: `OBS.csv` in, `EST.csv` out.
+//!
+//! `OBS.csv`: `t_s,v_mm_s,omega_rad_s,z_x_mm,z_y_mm,z_theta_rad`; an empty z cell means no
+//! measurement of that component. Row 0 initialises `x = z₀`, `P = Ŵ` (all three z needed);
+//! each later row k predicts from row k−1 over `dt = t_k − t_{k−1}` with row k's `v, ω`, then
+//! updates with row k's z. `EST.csv`: `t_s,x_mm,y_mm,theta_rad,p_xx,p_yy,p_tt`.
+
+use std::path::Path;
+
+use nalgebra::{Vector2, Vector3};
+use serde::Serialize;
+
+use super::ekf::{Ekf, EkfParams, Measurement};
+
+/// One `OBS.csv` row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation {
+    /// Time, s.
+    pub t_s: f64,
+    /// Speed input, mm/s.
+    pub v_mm_s: f64,
+    /// Turn rate input, rad/s.
+    pub omega_rad_s: f64,
+    /// What was measured.
+    pub z: Measurement,
+}
+
+/// One `EST.csv` row.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Estimate {
+    /// Time, s.
+    pub t_s: f64,
+    /// x, mm.
+    pub x_mm: f64,
+    /// y, mm.
+    pub y_mm: f64,
+    /// θ, rad in (−π, π].
+    pub theta_rad: f64,
+    /// `P[0][0]`, mm².
+    pub p_xx: f64,
+    /// `P[1][1]`, mm².
+    pub p_yy: f64,
+    /// `P[2][2]`, rad².
+    pub p_tt: f64,
+}
+
+/// The columns of `OBS.csv`.
+pub const OBS_COLUMNS: [&str; 6] = ["t_s", "v_mm_s", "omega_rad_s", "z_x_mm", "z_y_mm", "z_theta_rad"];
+
+/// Reads `OBS.csv`.
+///
+/// # Errors
+/// A message naming the file, and the row (1-based, the header not counted) and column:
+/// missing columns, a cell that is not a number (NaN included), an empty time or input,
+/// a time that does not increase, a first row without all three measurements.
+pub fn read_observations(path: &Path) -> Result<Vec<Observation>, String> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let header = rdr.headers().map_err(|e| format!("{}: header: {e}", path.display()))?.clone();
+    let mut cols = [0usize; 6];
+    let missing: Vec<&str> = OBS_COLUMNS.iter().copied().filter(|c| !header.iter().any(|h| h == *c)).collect();
+    if !missing.is_empty() {
+        return Err(format!(
+            "{}: missing column(s) {} (needs {})",
+            path.display(),
+            missing.join(", "),
+            OBS_COLUMNS.join(",")
+        ));
+    }
+    for (i, c) in OBS_COLUMNS.iter().enumerate() {
+        cols[i] = header.iter().position(|h| h == *c).unwrap_or(0);
+    }
+    let mut out: Vec<Observation> = Vec::new();
+    for (k, rec) in rdr.records().enumerate() {
+        let row = k + 1;
+        let rec = rec.map_err(|e| format!("{}, row {row}: {e}", path.display()))?;
+        let cell = |i: usize| -> Result<Option<f64>, String> {
+            let text = rec.get(cols[i]).unwrap_or("");
+            if text.is_empty() {
+                return Ok(None);
+            }
+            match text.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(Some(v)),
+                _ => Err(format!(
+                    "{}, row {row}, column {}: `{text}` is not a finite number",
+                    path.display(),
+                    OBS_COLUMNS[i]
+                )),
+            }
+        };
+        let required = |i: usize| -> Result<f64, String> {
+            cell(i)?.ok_or_else(|| format!("{}, row {row}, column {}: empty", path.display(), OBS_COLUMNS[i]))
+        };
+        let t = required(0)?;
+        let (v, w) =
+            if row == 1 { (cell(1)?.unwrap_or(0.0), cell(2)?.unwrap_or(0.0)) } else { (required(1)?, required(2)?) };
+        let z = Measurement { x_mm: cell(3)?, y_mm: cell(4)?, theta_rad: cell(5)? };
+        if row == 1 && (z.x_mm.is_none() || z.y_mm.is_none() || z.theta_rad.is_none()) {
+            return Err(format!(
+                "{}, row 1: the first row initialises the filter and needs z_x_mm, z_y_mm and z_theta_rad",
+                path.display()
+            ));
+        }
+        if let Some(prev) = out.last() {
+            if t <= prev.t_s {
+                return Err(format!(
+                    "{}, row {row}: t_s = {t} does not increase (row {} has {})",
+                    path.display(),
+                    row - 1,
+                    prev.t_s
+                ));
+            }
+        }
+        out.push(Observation { t_s: t, v_mm_s: v, omega_rad_s: w, z });
+    }
+    if out.is_empty() {
+        return Err(format!("{}: no rows", path.display()));
+    }
+    Ok(out)
+}
+
+/// Runs the filter over `obs` (as the module docs say).
+pub fn filter_observations(obs: &[Observation], params: &EkfParams) -> Vec<Estimate> {
+    let mut out = Vec::with_capacity(obs.len());
+    let Some(first) = obs.first() else { return out };
+    let z0 = Vector3::new(first.z.x_mm.unwrap_or(0.0), first.z.y_mm.unwrap_or(0.0), first.z.theta_rad.unwrap_or(0.0));
+    let mut f = Ekf::new(z0, params);
+    let emit = |f: &Ekf, t: f64| Estimate {
+        t_s: t,
+        x_mm: f.x.x,
+        y_mm: f.x.y,
+        theta_rad: f.x.z,
+        p_xx: f.p[(0, 0)],
+        p_yy: f.p[(1, 1)],
+        p_tt: f.p[(2, 2)],
+    };
+    out.push(emit(&f, first.t_s));
+    for w in obs.windows(2) {
+        let (prev, cur) = (&w[0], &w[1]);
+        f.predict(&Vector2::new(cur.v_mm_s, cur.omega_rad_s), cur.t_s - prev.t_s);
+        f.update(&cur.z);
+        out.push(emit(&f, cur.t_s));
+    }
+    out
+}

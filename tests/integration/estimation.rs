@@ -1,0 +1,190 @@
+//! `beadscope ekf` and `beadscope simulate` through the binary, and `measure --ekf`.
+
+use std::path::Path;
+
+use crate::util::beadscope;
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn read_est(path: &Path) -> Vec<Vec<f64>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    assert_eq!(
+        r.headers().unwrap().iter().collect::<Vec<_>>(),
+        ["t_s", "x_mm", "y_mm", "theta_rad", "p_xx", "p_yy", "p_tt"]
+    );
+    r.records().map(|rec| rec.unwrap().iter().map(|v| v.parse::<f64>().unwrap()).collect()).collect()
+}
+
+const HEADER: &str = "t_s,v_mm_s,omega_rad_s,z_x_mm,z_y_mm,z_theta_rad\n";
+
+/// Two rows worked by hand with the default covariances (eq. 5.13, 5.14): V̂ = diag(0.007569,
+/// 0.007569, 0.00190096), Ŵ = diag(0.0441, 0.0441, 0.00190096), θ = 0 and ω = 0 (Euler and
+/// RK2 alike), a measurement of x only in row 1.
+#[test]
+fn ekf_contract_on_a_hand_computed_case() {
+    let dir = tempfile::tempdir().unwrap();
+    let obs = write(dir.path(), "obs.csv", &format!("{HEADER}0.0,,,0.0,0.0,0.0\n1.0,10.0,0.0,11.0,,\n"));
+    let est = dir.path().join("est.csv");
+    beadscope().args(["ekf", "--input"]).arg(&obs).arg("--out").arg(&est).assert().success();
+    let rows = read_est(&est);
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0], vec![0.0, 0.0, 0.0, 0.0, 0.0441, 0.0441, 0.00190096]);
+    // P̂xx = 0.0441 + 0.007569; K = P̂xx / (P̂xx + 0.0441); x = 10 + K·(11 − 10).
+    let pxx = 0.0441 + 0.007569;
+    let k = pxx / (pxx + 0.0441);
+    let r = &rows[1];
+    assert!((r[1] - (10.0 + k)).abs() < 1e-12, "{r:?}");
+    assert!(r[2].abs() < 1e-12 && r[3].abs() < 1e-12);
+    assert!((r[4] - pxx * (1.0 - k)).abs() < 1e-12);
+    // y and θ were not measured: P̂yy = 0.0441 + 10²·0.00190096 + 0.007569, P̂θθ = 2·0.00190096.
+    assert!((r[5] - (0.0441 + 100.0 * 0.00190096 + 0.007569)).abs() < 1e-12, "{}", r[5]);
+    assert!((r[6] - 2.0 * 0.00190096).abs() < 1e-15);
+}
+
+#[test]
+fn rows_without_measurements_predict_and_theta_wraps_across_pi() {
+    let dir = tempfile::tempdir().unwrap();
+    // A unicycle turning through θ = π at 0.5 rad/s, measured on every other row.
+    let mut text = String::from(HEADER);
+    let (v, w, dt) = (10.0, 0.5, 0.1);
+    let (mut x, mut y, mut th) = (0.0f64, 0.0f64, 2.8f64);
+    for k in 0..40 {
+        let t = k as f64 * dt;
+        if k > 0 {
+            x += v * dt * (th + w * dt / 2.0).cos();
+            y += v * dt * (th + w * dt / 2.0).sin();
+            th += w * dt;
+        }
+        let wrapped = (th + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+        if k % 2 == 0 {
+            text.push_str(&format!("{t},{v},{w},{x},{y},{wrapped}\n"));
+        } else {
+            text.push_str(&format!("{t},{v},{w},,,\n"));
+        }
+    }
+    let obs = write(dir.path(), "obs.csv", &text);
+    let est = dir.path().join("est.csv");
+    beadscope().args(["ekf", "--integrator", "rk2", "--input"]).arg(&obs).arg("--out").arg(&est).assert().success();
+    let rows = read_est(&est);
+    assert_eq!(rows.len(), 40);
+    for (k, r) in rows.iter().enumerate() {
+        assert!(r[3] > -std::f64::consts::PI && r[3] <= std::f64::consts::PI, "row {k}: θ {}", r[3]);
+        if k > 0 && k % 2 == 1 {
+            assert!(r[4] > rows[k - 1][4], "row {k}: a prediction only makes P grow");
+        }
+    }
+    // Exact data through the same model: the estimate stays on the path, across the wrap.
+    let last = &rows[39];
+    assert!((last[1] - x).abs() < 1e-6 && (last[2] - y).abs() < 1e-6, "{last:?} vs {x} {y}");
+    // θ ran from 2.8 to 4.75 rad: wrapped past π, and still on the truth.
+    let wrapped = (th + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    assert!(th > std::f64::consts::PI && (last[3] - wrapped).abs() < 1e-6, "θ {} vs {wrapped}", last[3]);
+}
+
+#[test]
+fn bad_observations_and_covariances_name_the_row_or_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let est = dir.path().join("est.csv");
+    let run = |name: &str, text: &str| {
+        let obs = write(dir.path(), name, text);
+        beadscope().args(["ekf", "--input"]).arg(&obs).arg("--out").arg(&est).assert().failure()
+    };
+    run("cols.csv", "t_s,v_mm_s,z_x_mm\n0,1,2\n").stderr(predicates::str::contains("missing column(s) omega_rad_s"));
+    run("time.csv", &format!("{HEADER}0,0,0,0,0,0\n1,1,0,,,\n1,1,0,,,\n"))
+        .stderr(predicates::str::contains("row 3: t_s = 1 does not increase"));
+    run("nan.csv", &format!("{HEADER}0,0,0,0,0,0\n1,NaN,0,,,\n"))
+        .stderr(predicates::str::contains("row 2, column v_mm_s"));
+    run("first.csv", &format!("{HEADER}0,0,0,0,0,\n")).stderr(predicates::str::contains("row 1: the first row"));
+    let obs = write(dir.path(), "ok.csv", &format!("{HEADER}0,0,0,0,0,0\n"));
+    let cfg = write(
+        dir.path(),
+        "ekf.toml",
+        "[ekf]\nprocess_covariance = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]\n",
+    );
+    beadscope()
+        .args(["ekf", "--input"])
+        .arg(&obs)
+        .arg("--out")
+        .arg(&est)
+        .arg("--config")
+        .arg(&cfg)
+        .assert()
+        .failure()
+        .stderr(
+            predicates::str::contains("ekf.process_covariance").and(predicates::str::contains("positive definite")),
+        );
+    assert!(!est.exists(), "nothing written on error");
+}
+
+use predicates::prelude::PredicateBooleanExt;
+
+#[test]
+fn simulate_writes_its_contract() {
+    let dir = tempfile::tempdir().unwrap();
+    beadscope()
+        .args(["simulate", "--trajectory", "circular", "--integrator", "euler", "--seed", "4", "--out"])
+        .arg(dir.path())
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("estimated (EKF)"));
+    let mut r = csv::Reader::from_path(dir.path().join("simulation.csv")).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
+    assert_eq!(
+        header.join(","),
+        "t_s,planned_x_mm,planned_y_mm,real_x_mm,real_y_mm,pred_x_mm,pred_y_mm,meas_x_mm,meas_y_mm,est_x_mm,est_y_mm,wire_angle_real_deg,wire_angle_meas_deg,wire_angle_est_deg,manipulability"
+    );
+    assert!(r.records().count() > 500);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap()).unwrap();
+    for key in ["rmse_mm", "variance_mm2"] {
+        for part in ["predicted", "measured", "estimated"] {
+            assert!(summary[key][part].as_f64().unwrap() > 0.0, "{key}.{part}");
+        }
+    }
+    let r = &summary["rmse_mm"];
+    assert!(r["estimated"].as_f64() < r["measured"].as_f64());
+    beadscope()
+        .args(["simulate", "--speed-mm-s", "30", "--out"])
+        .arg(dir.path())
+        .assert()
+        .failure()
+        .stderr(predicates::str::contains("1.66 to 16"));
+}
+
+#[test]
+fn measure_with_ekf_adds_estimates_to_placement() {
+    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
+    let dir = tempfile::tempdir().unwrap();
+    let mut params = DepositionParams::line();
+    params.length_mm = 50.0;
+    let rec = write_deposition(&DepositionScene::new(params).unwrap(), dir.path()).unwrap();
+    let out = dir.path().join("out");
+    beadscope()
+        .arg("measure")
+        .arg(&rec.frames_dir)
+        .arg("--config")
+        .arg(&rec.config_path)
+        .arg("--joints")
+        .arg(&rec.joints_path)
+        .arg("--ekf")
+        .arg("--out")
+        .arg(&out)
+        .arg("-q")
+        .assert()
+        .success();
+    let mut r = csv::Reader::from_path(out.join("placement.csv")).unwrap();
+    let rows: Vec<beadscope::placement::PlacementRow> = r.deserialize().map(|x| x.unwrap()).collect();
+    let first = rows.iter().position(|r| r.valid == 1).expect("a placed frame");
+    for (row, truth) in rows.iter().zip(&rec.truth).skip(first) {
+        let (ex, ey) = (row.est_x_mm.expect("estimate"), row.est_y_mm.expect("estimate"));
+        if truth.measurable == 1 {
+            let lateral = ((ex - truth.center_x_mm) * truth.normal_x + (ey - truth.center_y_mm) * truth.normal_y).abs();
+            assert!(lateral < 0.2, "frame {}: estimate {lateral} mm off the centerline", row.frame);
+        }
+    }
+    assert!(rows[..first].iter().all(|r| r.est_x_mm.is_none()), "no estimate before the first placement");
+}
