@@ -11,6 +11,7 @@
 //! - [`joints`]: joint logs (plain and `rostopic echo -p`) synchronised with the frames;
 //! - [`robot`]: forward kinematics (presets, DH tables, URDF), Jacobian, manipulability, IK;
 //! - [`placement`]: camera pose, centerline points in the robot's frame, path deviation;
+//! - [`estimation`]: the unicycle EKF, pure pursuit and the two-camera simulation;
 //! - [`synth`]: synthetic recordings with ground truth, also whole robot depositions.
 #![deny(missing_docs)]
 

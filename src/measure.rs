@@ -101,6 +101,8 @@ pub struct MeasureOptions<'a> {
     pub planned_path: Option<&'a Polyline>,
     /// Runs the placement EKF over the placed centerline (`measure --ekf`).
     pub ekf: Option<&'a crate::estimation::ekf::EkfParams>,
+    /// A wire-angle series: heading measurements for the EKF.
+    pub wire_angles: Option<&'a crate::estimation::wire::WireAngles>,
 }
 
 /// Measures every frame of `source` and writes one row per frame to `sink`, in order.
@@ -154,7 +156,9 @@ pub fn measure_recording(
                     kin.as_ref().ok().and_then(|k| k.tcp_velocity_mm_s).map(|v| (v.xy().norm(), v.y.atan2(v.x)));
                 let mut prow = placement_row(model, options.planned_path, &row, kin, pipeline);
                 if let Some(params) = options.ekf {
-                    tracker.get_or_insert_with(|| PlacementTracker::new(params)).push(&mut prow, speed_heading);
+                    tracker
+                        .get_or_insert_with(|| PlacementTracker::new(params, options.wire_angles))
+                        .push(&mut prow, speed_heading);
                 }
                 psink.write_row(&prow)?;
             }
@@ -306,18 +310,20 @@ pub fn placement_row(
 }
 
 /// The placement EKF over a recording (`measure --ekf`): the TCP's speed and turn rate are the
-/// input `u = [v, ω]`, the placed centerline point the measurement (x and y; `H` is 2×3). It
+/// input `u = [v, ω]`, the placed centerline point the measurement (x and y; `H` is 2×3), and
+/// with a wire-angle series also the bead heading it implies ([`crate::estimation::wire`]). It
 /// starts at the first placed frame, heading along the TCP; frames without a placement only
 /// predict; frames without joints are skipped.
-struct PlacementTracker {
+struct PlacementTracker<'a> {
     params: crate::estimation::ekf::EkfParams,
+    wire: Option<&'a crate::estimation::wire::WireAngles>,
     ekf: Option<crate::estimation::ekf::Ekf>,
     last: Option<(f64, f64)>,
 }
 
-impl PlacementTracker {
-    fn new(params: &crate::estimation::ekf::EkfParams) -> Self {
-        PlacementTracker { params: params.clone(), ekf: None, last: None }
+impl<'a> PlacementTracker<'a> {
+    fn new(params: &crate::estimation::ekf::EkfParams, wire: Option<&'a crate::estimation::wire::WireAngles>) -> Self {
+        PlacementTracker { params: params.clone(), wire, ekf: None, last: None }
     }
 
     /// Filters one frame (`speed_heading`: TCP speed in the substrate plane and heading) and
@@ -340,9 +346,13 @@ impl PlacementTracker {
                 let dt = t - t0;
                 let omega = crate::estimation::wrap_pi(heading - h0) / dt;
                 f.predict(&nalgebra::Vector2::new(v, omega), dt);
-                if let Some((x, y)) = z {
-                    f.update(&Measurement { x_mm: Some(x), y_mm: Some(y), theta_rad: None });
-                }
+                // The wire's heading, over the frame interval around this frame.
+                let theta =
+                    self.wire.and_then(|w| w.bead_heading(t, dt.max(1e-3), v, heading, self.params.stick_out_mm));
+                match z {
+                    Some((x, y)) => f.update(&Measurement { x_mm: Some(x), y_mm: Some(y), theta_rad: theta }),
+                    None => f.update(&Measurement { theta_rad: theta, ..Measurement::default() }),
+                };
             }
             _ => {}
         }

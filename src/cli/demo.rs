@@ -36,6 +36,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         joint_unit: None,
         path: None,
         ekf: false,
+        wire_angle: None,
     })?;
     let rows = read_rows(&out.join("width.csv"))?;
     let report = compare(&rows, &rec.truth);

@@ -89,6 +89,10 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         Some(p) => Some(Polyline::read_csv(p).map_err(anyhow::Error::msg)?),
         None => None,
     };
+    let wire_angles = match &args.wire_angle {
+        Some(p) => Some(beadscope::estimation::wire::WireAngles::read(p).map_err(anyhow::Error::msg)?),
+        None => None,
+    };
     let placement_path = args.out.join("placement.csv");
     let mut placement_sink = match &placement {
         Some(_) => Some(AtomicCsvSink::create(&placement_path)?),
@@ -116,6 +120,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         placement: placement.as_ref(),
         planned_path: planned_path.as_ref(),
         ekf: args.ekf.then_some(&config.ekf),
+        wire_angles: wire_angles.as_ref(),
     };
     let summary = measure_recording(
         &mut source,

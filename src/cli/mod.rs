@@ -138,6 +138,9 @@ pub struct MeasureArgs {
     /// Run the placement EKF over the placed centerline: placement.csv gains est_x_mm, est_y_mm.
     #[arg(long, requires = "joints")]
     pub ekf: bool,
+    /// Wire-angle series (CSV time_s,wire_angle_deg, the frames' clock): heading measurements for --ekf.
+    #[arg(long, value_name = "W.csv", requires = "ekf")]
+    pub wire_angle: Option<PathBuf>,
 }
 
 /// `--joint-unit`.

@@ -24,6 +24,8 @@ pub struct EkfParams {
     pub measurement_covariance: [[f64; 3]; 3],
     /// Discretisation of the unicycle.
     pub integrator: Integrator,
+    /// Wire stick-out, mm: turns a wire-angle series into heading measurements (`measure --ekf --wire-angle`).
+    pub stick_out_mm: f64,
 }
 
 impl Default for EkfParams {
@@ -33,6 +35,7 @@ impl Default for EkfParams {
             process_covariance: diag(0.007569, 0.007569, 0.00190096),
             measurement_covariance: diag(0.0441, 0.0441, 0.00190096),
             integrator: Integrator::Rk2,
+            stick_out_mm: 50.0,
         }
     }
 }
@@ -151,6 +154,7 @@ mod tests {
             process_covariance: diag(0.5, 0.5, 0.1),
             measurement_covariance: diag(1.0, 1.0, 0.2),
             integrator: Integrator::Euler,
+            ..EkfParams::default()
         };
         let mut f = Ekf::new(Vector3::new(0.0, 0.0, 0.0), &params);
         // Step 1: v = 10 mm/s, ω = 0, dt = 1 s. x̂ = (10, 0, 0). F = [[1,0,0],[0,1,10],[0,0,1]].

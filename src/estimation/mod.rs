@@ -16,6 +16,7 @@ pub mod observations;
 pub mod pure_pursuit;
 pub mod simulation;
 pub mod unicycle;
+pub mod wire;
 
 /// Wraps an angle to (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {

@@ -187,4 +187,41 @@ fn measure_with_ekf_adds_estimates_to_placement() {
         }
     }
     assert!(rows[..first].iter().all(|r| r.est_x_mm.is_none()), "no estimate before the first placement");
+
+    // A wire-angle series adds heading measurements: a straight wire says "along the TCP".
+    let mut series = String::from("time_s,wire_angle_deg\n");
+    for k in 0..=700 {
+        series.push_str(&format!("{},0.0\n", k as f64 * 0.01));
+    }
+    let wire = write(dir.path(), "wire.csv", &series);
+    let out2 = dir.path().join("out2");
+    let measure = |wire: &Path, out: &Path| {
+        let mut cmd = beadscope();
+        cmd.arg("measure")
+            .arg(&rec.frames_dir)
+            .arg("--config")
+            .arg(&rec.config_path)
+            .arg("--joints")
+            .arg(&rec.joints_path)
+            .arg("--ekf")
+            .arg("--wire-angle")
+            .arg(wire)
+            .arg("--out")
+            .arg(out)
+            .arg("-q");
+        cmd
+    };
+    measure(&wire, &out2).assert().success();
+    let mut r = csv::Reader::from_path(out2.join("placement.csv")).unwrap();
+    let rows2: Vec<beadscope::placement::PlacementRow> = r.deserialize().map(|x| x.unwrap()).collect();
+    for (row, truth) in rows2.iter().zip(&rec.truth).filter(|(_, t)| t.measurable == 1) {
+        let (ex, ey) = (row.est_x_mm.unwrap(), row.est_y_mm.unwrap());
+        let lateral = ((ex - truth.center_x_mm) * truth.normal_x + (ey - truth.center_y_mm) * truth.normal_y).abs();
+        assert!(lateral < 0.2, "frame {}: {lateral} mm", row.frame);
+    }
+    let bad = write(dir.path(), "bad_wire.csv", "time_s,wire_angle_deg\n0,0\n0,1\n");
+    measure(&bad, &dir.path().join("out3"))
+        .assert()
+        .failure()
+        .stderr(predicates::str::contains("row 2: time_s = 0 does not increase"));
 }

@@ -1,0 +1,107 @@
+//! A wire-angle series recorded beside the frames (camera 2 of Figure 5.9): `time_s,
+//! wire_angle_deg`, the deflection `θ_wd` of the wire in its feeding plane.
+//!
+//! It measures the bead's heading. The tip sits `q = L·sin θ_wd` across the path (`L` the
+//! stick-out, `[ekf] stick_out_mm`), so while the torch moves at `v` along heading `ψ`, the
+//! bead runs at `θ = ψ + atan2(L·cos θ_wd·θ̇_wd, v)`: with the angle's rate from the series
+//! (central difference over ±`half_window_s`) this is the θ measurement `measure --ekf`
+//! adds to camera 1's x and y.
+
+use std::path::Path;
+
+/// The series, strictly increasing in time; angles in radians.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WireAngles {
+    times_s: Vec<f64>,
+    angles_rad: Vec<f64>,
+}
+
+impl WireAngles {
+    /// Reads `time_s,wire_angle_deg`.
+    ///
+    /// # Errors
+    /// A message naming the file, the row and the column.
+    pub fn read(path: &Path) -> Result<WireAngles, String> {
+        let mut rdr = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| format!("cannot read wire angles {}: {e}", path.display()))?;
+        let header = rdr.headers().map_err(|e| format!("{}: header: {e}", path.display()))?.clone();
+        let (Some(ct), Some(ca)) =
+            (header.iter().position(|h| h == "time_s"), header.iter().position(|h| h == "wire_angle_deg"))
+        else {
+            return Err(format!("{}: needs columns time_s,wire_angle_deg, has {:?}", path.display(), header));
+        };
+        let mut out = WireAngles { times_s: Vec::new(), angles_rad: Vec::new() };
+        for (k, rec) in rdr.records().enumerate() {
+            let row = k + 1;
+            let rec = rec.map_err(|e| format!("{}, row {row}: {e}", path.display()))?;
+            let num = |c: usize, name: &str| {
+                rec.get(c)
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| format!("{}, row {row}, column {name}: not a finite number", path.display()))
+            };
+            let (t, a) = (num(ct, "time_s")?, num(ca, "wire_angle_deg")?);
+            if out.times_s.last().is_some_and(|&last| t <= last) {
+                return Err(format!("{}, row {row}: time_s = {t} does not increase", path.display()));
+            }
+            out.times_s.push(t);
+            out.angles_rad.push(a.to_radians());
+        }
+        if out.times_s.len() < 2 {
+            return Err(format!("{}: needs at least two rows", path.display()));
+        }
+        Ok(out)
+    }
+
+    /// A series from samples (times increasing).
+    pub fn from_samples(times_s: Vec<f64>, angles_rad: Vec<f64>) -> WireAngles {
+        WireAngles { times_s, angles_rad }
+    }
+
+    /// The angle at `t`, linearly interpolated; `None` outside the series.
+    pub fn angle_at(&self, t: f64) -> Option<f64> {
+        let (first, last) = (*self.times_s.first()?, *self.times_s.last()?);
+        if !(first..=last).contains(&t) {
+            return None;
+        }
+        let i = self.times_s.partition_point(|&s| s <= t).clamp(1, self.times_s.len() - 1);
+        let (t0, t1) = (self.times_s[i - 1], self.times_s[i]);
+        let a = (t - t0) / (t1 - t0);
+        Some(self.angles_rad[i - 1] + (self.angles_rad[i] - self.angles_rad[i - 1]) * a)
+    }
+
+    /// The bead heading the series implies at `t` for a torch at `speed_mm_s` along
+    /// `heading_rad`, with stick-out `stick_out_mm` (module docs).
+    pub fn bead_heading(
+        &self,
+        t: f64,
+        half_window_s: f64,
+        speed_mm_s: f64,
+        heading_rad: f64,
+        stick_out_mm: f64,
+    ) -> Option<f64> {
+        let theta = self.angle_at(t)?;
+        let (a, b) = (self.angle_at(t - half_window_s)?, self.angle_at(t + half_window_s)?);
+        let rate = (b - a) / (2.0 * half_window_s);
+        Some(super::wrap_pi(heading_rad + (stick_out_mm * theta.cos() * rate).atan2(speed_mm_s)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn heading_from_a_steadily_turning_wire() {
+        // θ_wd = 0.1 rad/s · t: the tip moves across at L·cos θ·0.1 mm/s.
+        let times: Vec<f64> = (0..=100).map(|k| k as f64 * 0.01).collect();
+        let angles: Vec<f64> = times.iter().map(|t| 0.1 * t).collect();
+        let w = WireAngles::from_samples(times, angles);
+        let h = w.bead_heading(0.5, 0.02, 10.0, 0.3, 50.0).unwrap();
+        let expected = 0.3 + (50.0 * 0.05f64.cos() * 0.1).atan2(10.0);
+        assert!((h - expected).abs() < 1e-9, "{h} vs {expected}");
+        assert_eq!(w.bead_heading(0.995, 0.02, 10.0, 0.3, 50.0), None, "window leaves the series");
+    }
+}
