@@ -12,10 +12,13 @@
 //! - [`robot`]: forward kinematics (presets, DH tables, URDF), Jacobian, manipulability, IK;
 //! - [`placement`]: camera pose, centerline points in the robot's frame, path deviation;
 //! - [`estimation`]: the unicycle EKF, pure pursuit and the two-camera simulation;
+//! - [`bead_geometry`]: the bead cross-section and overlapping models of chapter 3;
 //! - [`synth`]: synthetic recordings with ground truth, also whole robot depositions.
 #![deny(missing_docs)]
 
+pub mod bead_geometry;
 pub mod camera;
+pub mod compare;
 pub mod config;
 pub mod error;
 pub mod estimation;

@@ -1,8 +1,10 @@
 //! Arguments (clap derive) and the commands they run. Nothing here is part of the library.
 
+mod compare;
 mod demo;
 mod estimate;
 mod fk;
+mod geometry;
 mod measure;
 mod synth;
 
@@ -35,6 +37,51 @@ enum Command {
     Ekf(EkfArgs),
     /// Simulate a deposition with an independent wire feeder and two cameras (section 6.4).
     Simulate(SimulateArgs),
+    /// Bead cross-section models (chapter 3): area, model heights, step-over; JSON.
+    Geometry(GeometryArgs),
+    /// Compare vision widths with macrograph cuts; writes comparison.csv beside width.csv.
+    Compare(CompareArgs),
+}
+
+/// Arguments of `beadscope compare`.
+#[derive(clap::Args, Debug)]
+pub struct CompareArgs {
+    /// A width.csv from `beadscope measure` (placement.csv beside it gives the distances).
+    #[arg(long, value_name = "OUT_DIR/width.csv")]
+    pub width: PathBuf,
+    /// Macrograph cuts: section,width_mm and time_s or distance_mm.
+    #[arg(long = "macro", value_name = "MACRO.csv")]
+    pub macro_csv: PathBuf,
+    /// Frames within this length around a cut are averaged, mm.
+    #[arg(long, default_value_t = 2.0)]
+    pub window_mm: f64,
+    /// Travel speed for the distances when there is no placement.csv, mm/s.
+    #[arg(long)]
+    pub travel_speed_mm_s: Option<f64>,
+}
+
+/// Arguments of `beadscope geometry`.
+#[derive(clap::Args, Debug)]
+pub struct GeometryArgs {
+    /// Wire feed speed, m/min.
+    #[arg(long)]
+    pub wfs_m_min: f64,
+    /// Travel speed, mm/s.
+    #[arg(long)]
+    pub ts_mm_s: f64,
+    /// Wire diameter, mm.
+    #[arg(long)]
+    pub wire_mm: f64,
+    /// Bead width, mm: the model heights and the step-over distances need it.
+    #[arg(long)]
+    pub width_mm: Option<f64>,
+    /// Deposition efficiency, 0 to 1 (1: no material loss).
+    #[arg(long, default_value_t = 1.0)]
+    pub efficiency: f64,
+    /// A measured cross-section, CSV x_mm,y_mm (height above the substrate): its width,
+    /// height and area, and each model's error ER (eq. 3.12).
+    #[arg(long, value_name = "PROFILE.csv")]
+    pub profile: Option<PathBuf>,
 }
 
 /// `--integrator`.
@@ -294,5 +341,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Fk(args) => fk::run(&args),
         Command::Ekf(args) => estimate::run_ekf(&args),
         Command::Simulate(args) => estimate::run_simulate(&args),
+        Command::Geometry(args) => geometry::run(&args),
+        Command::Compare(args) => compare::run(&args),
     }
 }

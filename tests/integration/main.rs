@@ -4,6 +4,7 @@ mod accuracy;
 mod cli;
 mod estimation;
 mod golden;
+mod layers;
 mod opencv;
 mod placement;
 mod util;

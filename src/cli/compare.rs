@@ -1,0 +1,76 @@
+//! `beadscope compare`.
+
+use anyhow::Context;
+use beadscope::compare::{compare, frame_distances, read_macro};
+use beadscope::measure::WidthRow;
+use beadscope::placement::PlacementRow;
+
+use super::CompareArgs;
+
+fn read_rows<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> anyhow::Result<Vec<T>> {
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(k, row)| row.with_context(|| format!("{}, row {}", path.display(), k + 1)))
+        .collect()
+}
+
+/// Writes comparison.csv beside width.csv and prints a summary.
+pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.window_mm > 0.0 && args.window_mm.is_finite(),
+        "--window-mm {}: must be positive",
+        args.window_mm
+    );
+    if let Some(v) = args.travel_speed_mm_s {
+        anyhow::ensure!(v > 0.0 && v.is_finite(), "--travel-speed-mm-s {v}: must be positive");
+    }
+    let width: Vec<WidthRow> = read_rows(&args.width)?;
+    let out_dir = args.width.parent().unwrap_or(std::path::Path::new("."));
+    let placement_path = out_dir.join("placement.csv");
+    let placement: Option<Vec<PlacementRow>> =
+        if placement_path.is_file() { Some(read_rows(&placement_path)?) } else { None };
+    let cuts = read_macro(&args.macro_csv).map_err(anyhow::Error::msg)?;
+    // The window is a length along the bead, for cuts given by time as well.
+    anyhow::ensure!(
+        placement.is_some() || args.travel_speed_mm_s.is_some(),
+        "the {} mm window needs distances along the bead: {} (measure --joints) or --travel-speed-mm-s",
+        args.window_mm,
+        placement_path.display()
+    );
+    let distances = frame_distances(&width, placement.as_deref(), args.travel_speed_mm_s);
+    let (rows, summary) = compare(&width, &distances, &cuts, args.window_mm);
+    let out = out_dir.join("comparison.csv");
+    beadscope::sink::csv::write_all(&out, &rows)?;
+    println!(" section   macrograph mm   vision mm (± sd, frames)   error mm   error %");
+    for r in &rows {
+        match (r.vision_width_mm, r.error_mm, r.error_pct) {
+            (Some(v), Some(e), Some(p)) => println!(
+                " {:<9} {:>13.3}   {:>9.3} (± {:.3}, {:>3})     {:>+8.3}   {:>+7.2}",
+                r.section,
+                r.ref_width_mm,
+                v,
+                r.vision_std_mm.unwrap_or(0.0),
+                r.n_frames,
+                e,
+                p
+            ),
+            _ => println!(
+                " {:<9} {:>13.3}   no valid frame within {} mm",
+                r.section,
+                r.ref_width_mm,
+                args.window_mm / 2.0
+            ),
+        }
+    }
+    if let (Some(mae), Some((sec, big)), Some(pct)) =
+        (summary.mean_abs_error_mm, &summary.largest_error, summary.mean_abs_error_pct)
+    {
+        println!("mean |error| {mae:.3} mm ({pct:.2} %), largest {:.3} mm at section {sec}", big.abs());
+    }
+    if summary.without_frames > 0 {
+        println!("{} cut(s) without valid frames in their window", summary.without_frames);
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}

@@ -1,0 +1,129 @@
+//! `beadscope geometry` and `beadscope compare` through the binary.
+
+use crate::util::beadscope;
+
+#[test]
+fn geometry_prints_the_chapter_3_models() {
+    let out = beadscope()
+        .args(["geometry", "--wfs-m-min", "6", "--ts-mm-s", "6", "--wire-mm", "1.2", "--width-mm", "7.0"])
+        .assert()
+        .success();
+    let v: serde_json::Value = serde_json::from_slice(&out.get_output().stdout).unwrap();
+    let a = v["deposited_area_mm2"].as_f64().unwrap();
+    assert!((a - std::f64::consts::PI * 100.0 * 1.44 / 24.0).abs() < 1e-9, "eq. 3.11: {a}");
+    // Parabola h = 3A/2w, cosine πA/2w; every model's area is the deposited one.
+    assert!((v["models"]["parabola"]["height_mm"].as_f64().unwrap() - 1.5 * a / 7.0).abs() < 1e-9);
+    assert!((v["models"]["cosine"]["height_mm"].as_f64().unwrap() - std::f64::consts::PI * a / 14.0).abs() < 1e-9);
+    for m in ["parabola", "cosine", "arc"] {
+        assert!((v["models"][m]["area_mm2"].as_f64().unwrap() - a).abs() < 1e-6, "{m}");
+        let lambda = v["models"][m]["lambda"].as_f64().unwrap();
+        assert!((lambda - 7.0 / v["models"][m]["height_mm"].as_f64().unwrap()).abs() < 1e-12);
+    }
+    assert!((v["step_over_mm"]["flat_overlapping"].as_f64().unwrap() - 0.667 * 7.0).abs() < 1e-12);
+    assert!((v["step_over_mm"]["tangent_overlapping"].as_f64().unwrap() - 0.738 * 7.0).abs() < 1e-12);
+
+    // A measured cosine profile: the cosine model's error is near zero, the others' are not.
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("x_mm,y_mm\n");
+    for i in 0..=300 {
+        let x = -4.0 + 8.0 * i as f64 / 300.0;
+        let y = if x.abs() <= 3.5 { 2.0 * (std::f64::consts::PI * x / 7.0).cos() } else { 0.0 };
+        text.push_str(&format!("{x},{y}\n"));
+    }
+    let profile = dir.path().join("profile.csv");
+    std::fs::write(&profile, text).unwrap();
+    let out = beadscope()
+        .args(["geometry", "--wfs-m-min", "6", "--ts-mm-s", "6", "--wire-mm", "1.2", "--profile"])
+        .arg(&profile)
+        .assert()
+        .success();
+    let v: serde_json::Value = serde_json::from_slice(&out.get_output().stdout).unwrap();
+    let p = &v["profile"];
+    assert!((p["height_mm"].as_f64().unwrap() - 2.0).abs() < 1e-3);
+    assert!(p["models"]["cosine"]["error_pct"].as_f64().unwrap() < 1.0);
+    assert!(p["models"]["parabola"]["error_pct"].as_f64().unwrap() > 3.0);
+    beadscope()
+        .args(["geometry", "--wfs-m-min", "0", "--ts-mm-s", "6", "--wire-mm", "1.2"])
+        .assert()
+        .failure()
+        .stderr(predicates::str::contains("--wfs-m-min"));
+}
+
+#[test]
+fn compare_against_macrograph_cuts() {
+    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
+    let dir = tempfile::tempdir().unwrap();
+    let rec = write_deposition(&DepositionScene::new(DepositionParams::line()).unwrap(), dir.path()).unwrap();
+    let out = dir.path().join("out");
+    beadscope()
+        .arg("measure")
+        .arg(&rec.frames_dir)
+        .arg("--config")
+        .arg(&rec.config_path)
+        .arg("--joints")
+        .arg(&rec.joints_path)
+        .arg("--out")
+        .arg(&out)
+        .arg("-q")
+        .assert()
+        .success();
+    // Cuts by distance along the bead and one by time; the bead is 6.5 mm wide throughout.
+    let macro_csv = dir.path().join("macro.csv");
+    std::fs::write(
+        &macro_csv,
+        "section,width_mm,distance_mm,time_s\nA,6.40,5,\nB,6.55,20,\nC,6.50,,6.0\nD,6.50,900,\n",
+    )
+    .unwrap();
+    let width = out.join("width.csv");
+    beadscope()
+        .args(["compare", "--width"])
+        .arg(&width)
+        .arg("--macro")
+        .arg(&macro_csv)
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("largest").and(predicates::str::contains("without valid frames")));
+    let mut r = csv::Reader::from_path(out.join("comparison.csv")).unwrap();
+    assert_eq!(
+        r.headers().unwrap().iter().collect::<Vec<_>>().join(","),
+        "section,ref_width_mm,vision_width_mm,vision_std_mm,n_frames,error_mm,error_pct"
+    );
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    let f = |row: &csv::StringRecord, i: usize| row.get(i).unwrap().parse::<f64>().unwrap();
+    // A: vision ≈ 6.5 against 6.40 → +0.1 mm, +1.56 %.
+    assert!((f(&rows[0], 5) - 0.1).abs() < 0.02, "{:?}", rows[0]);
+    assert!((f(&rows[0], 6) - 100.0 * 0.1 / 6.4).abs() < 0.3);
+    // A 2 mm window at 10 mm/s and 12 fps holds two or three frames.
+    assert!((2.0..=3.0).contains(&f(&rows[0], 4)), "{:?}", rows[0]);
+    assert!((f(&rows[2], 2) - 6.5).abs() < 0.02, "cut by time: {:?}", rows[2]);
+    assert_eq!(rows[3].get(4), Some("0"), "beyond the bead");
+    // Without placement.csv a travel speed is needed.
+    std::fs::remove_file(out.join("placement.csv")).unwrap();
+    beadscope()
+        .args(["compare", "--width"])
+        .arg(&width)
+        .arg("--macro")
+        .arg(&macro_csv)
+        .assert()
+        .failure()
+        .stderr(predicates::str::contains("--travel-speed-mm-s"));
+    beadscope()
+        .args(["compare", "--travel-speed-mm-s", "10", "--width"])
+        .arg(&width)
+        .arg("--macro")
+        .arg(&macro_csv)
+        .assert()
+        .success();
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "section,width\nA,6.4\n").unwrap();
+    beadscope()
+        .args(["compare", "--travel-speed-mm-s", "10", "--width"])
+        .arg(&width)
+        .arg("--macro")
+        .arg(&bad)
+        .assert()
+        .failure()
+        .stderr(predicates::str::contains("needs columns section,width_mm"));
+}
+
+use predicates::prelude::PredicateBooleanExt;
