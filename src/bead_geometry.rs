@@ -156,7 +156,8 @@ mod tests {
     #[test]
     fn areas_are_the_integrals_of_the_profiles() {
         for prof in PROFILES {
-            for (w, h) in [(7.0, 2.0), (6.27, 3.5), (5.0, 4.0)] {
+            // Heights up to w/2: above it the arc's cap overhangs its base and is no function of x.
+            for (w, h) in [(7.0, 2.0), (6.27, 3.1), (5.0, 1.0)] {
                 let n = 20_000;
                 let dx = w / n as f64;
                 let numeric: f64 = (0..n).map(|i| prof.height_at(w, h, -w / 2.0 + (i as f64 + 0.5) * dx) * dx).sum();
@@ -167,6 +168,12 @@ mod tests {
                 assert!((back - h).abs() < 1e-9, "{prof:?}: {back} vs {h}");
             }
         }
+        // Above w/2 the cap and the rest of the circle on the same chord make the whole disc.
+        let (w, h) = (5.0f64, 4.0f64);
+        let r = (h * h + w * w / 4.0) / (2.0 * h);
+        let rest = Profile::Arc.area_mm2(w, 2.0 * r - h);
+        assert!((Profile::Arc.area_mm2(w, h) + rest - std::f64::consts::PI * r * r).abs() < 1e-9);
+        assert!((Profile::Arc.height_for_area(w, Profile::Arc.area_mm2(w, h)).unwrap() - h).abs() < 1e-9);
         // Eq. 3.10 as printed, for h ≤ w/2, agrees with the segment formula.
         let (w, h) = (7.0f64, 2.0f64);
         let r = (h * h + w * w / 4.0) / (2.0 * h);

@@ -231,6 +231,7 @@ mod tests {
             center_v: None,
             width_filtered_mm: Some(w),
             reason: String::new(),
+            bead: 1,
         }
     }
 

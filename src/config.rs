@@ -104,6 +104,9 @@ pub struct Config {
     /// The placement EKF (`measure --ekf`, `ekf`).
     #[serde(default)]
     pub ekf: EkfParams,
+    /// Beads of a layer recording.
+    #[serde(default)]
+    pub layer: crate::layer::LayerParams,
 }
 
 impl Default for Config {
@@ -139,6 +142,7 @@ impl Default for Config {
             substrate: SubstrateParams::default(),
             placement: PlacementParams::default(),
             ekf: EkfParams::default(),
+            layer: crate::layer::LayerParams::default(),
         }
     }
 }
@@ -293,6 +297,12 @@ impl Config {
             }
         }
         check_ekf(&self.ekf, path)?;
+        if !(self.layer.arc_on_level.is_finite() && self.layer.arc_on_level >= 0.0) {
+            bad("layer.arc_on_level", self.layer.arc_on_level.to_string(), "must be 0 or positive")?;
+        }
+        if !(self.layer.min_off_s >= 0.0 && self.layer.transient_s >= 0.0) {
+            bad("layer.min_off_s", self.layer.min_off_s.to_string(), "times must be 0 or positive")?;
+        }
         if self.filter.queue_size == 0 {
             bad("filter.queue_size", "0".into(), "must be at least 1")?;
         }

@@ -83,6 +83,13 @@ impl MeasurementFilter {
         MeasurementFilter { params, queue: VecDeque::new(), sfilter: VecDeque::new(), low_pass: None }
     }
 
+    /// Forgets every reading: a new bead starts a new series.
+    pub fn reset(&mut self) {
+        self.queue.clear();
+        self.sfilter.clear();
+        self.low_pass = None;
+    }
+
     /// Feeds one reading, mm; returns the verdict.
     pub fn push(&mut self, x_mm: f64) -> Verdict {
         let n1 = self.params.queue_size.max(1);

@@ -27,6 +27,7 @@ pub mod filter;
 pub mod geometry;
 pub mod grid;
 pub mod joints;
+pub mod layer;
 pub mod measure;
 pub mod pipeline;
 pub mod placement;

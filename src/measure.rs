@@ -37,6 +37,9 @@ pub struct WidthRow {
     /// Why the frame is not valid; empty when it is. `new_normal` marks a reading stored
     /// although an outlier, because the change was sustained.
     pub reason: String,
+    /// Bead number in a layer recording (1-based), 0 between beads with the arc off.
+    #[serde(default)]
+    pub bead: usize,
 }
 
 /// Mean and standard deviation of the filtered width over one half of the recording.
@@ -61,6 +64,8 @@ pub struct RunSummary {
     pub halves: [HalfStats; 2],
     /// Count of each reason code (its part before `:`).
     pub reasons: std::collections::BTreeMap<String, usize>,
+    /// One row per bead (`beads.csv`).
+    pub beads: Vec<crate::layer::BeadRow>,
 }
 
 #[derive(Default, Clone, Copy)]
@@ -103,6 +108,8 @@ pub struct MeasureOptions<'a> {
     pub ekf: Option<&'a crate::estimation::ekf::EkfParams>,
     /// A wire-angle series: heading measurements for the EKF.
     pub wire_angles: Option<&'a crate::estimation::wire::WireAngles>,
+    /// How beads are told apart (default: `[layer]` defaults).
+    pub layer: Option<&'a crate::layer::LayerParams>,
 }
 
 /// Measures every frame of `source` and writes one row per frame to `sink`, in order.
@@ -125,6 +132,8 @@ pub fn measure_recording(
     let mut halves = [Welford::default(); 2];
     let mut summary = RunSummary::default();
     let mut tracker: Option<PlacementTracker> = None;
+    let layer_defaults = crate::layer::LayerParams::default();
+    let mut splitter = crate::layer::BeadSplitter::new(options.layer.unwrap_or(&layer_defaults));
     loop {
         let frames = source.next_batch(batch)?;
         if frames.is_empty() {
@@ -150,7 +159,20 @@ pub fn measure_recording(
             .collect();
         for (frame, kin, analysis) in results {
             let analysis = analysis?;
-            let row = filter_row(&frame, &analysis, filter);
+            // Beads: a new one restarts the filter; frames with the arc off are not measured.
+            let bead = splitter.push(frame.time_s, analysis.raw_level);
+            if bead.starts {
+                filter.reset();
+            }
+            let mut row = if bead.arc_on {
+                filter_row(&frame, &analysis, filter)
+            } else {
+                filter_row(&frame, &FrameAnalysis::failed(Reason::ArcOff), filter)
+            };
+            row.bead = bead.bead;
+            if let (1, Some(w)) = (row.valid, row.width_filtered_mm) {
+                splitter.record(frame.time_s, w);
+            }
             if let (Some(model), Some(kin), Some(psink)) = (options.placement, kin, placement_sink.as_deref_mut()) {
                 let speed_heading =
                     kin.as_ref().ok().and_then(|k| k.tcp_velocity_mm_s).map(|v| (v.xy().norm(), v.y.atan2(v.x)));
@@ -185,6 +207,7 @@ pub fn measure_recording(
         progress(summary.frames);
     }
     summary.halves = [halves[0].stats(), halves[1].stats()];
+    summary.beads = splitter.rows();
     Ok(summary)
 }
 
@@ -222,6 +245,7 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
         center_v: None,
         width_filtered_mm: None,
         reason: String::new(),
+        bead: 0,
     };
     match &analysis.outcome {
         Ok(m) => {

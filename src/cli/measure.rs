@@ -121,6 +121,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         planned_path: planned_path.as_ref(),
         ekf: args.ekf.then_some(&config.ekf),
         wire_angles: wire_angles.as_ref(),
+        layer: Some(&config.layer),
     };
     let summary = measure_recording(
         &mut source,
@@ -136,11 +137,28 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     if let Some(s) = placement_sink {
         RowSink::<PlacementRow>::finish(Box::new(s))?;
     }
+    let beads_path = args.out.join("beads.csv");
+    beadscope::sink::csv::write_all(&beads_path, &summary.beads)?;
     if !args.quiet {
         print_summary(&summary, &csv_path);
         if placement.is_some() {
             println!("wrote {}", placement_path.display());
         }
+        if summary.beads.len() > 1 {
+            println!("{} beads:", summary.beads.len());
+            for b in &summary.beads {
+                let w = b.steady_mean_mm.or(b.mean_width_mm).map_or("-".to_string(), |w| format!("{w:.3} mm"));
+                println!(
+                    "  bead {}: {:.2}–{:.2} s, {} frames, {:.0} % valid, steady width {w}",
+                    b.bead,
+                    b.start_s,
+                    b.end_s,
+                    b.frames,
+                    100.0 * b.valid_frac
+                );
+            }
+        }
+        println!("wrote {}", beads_path.display());
     }
     Ok(summary)
 }

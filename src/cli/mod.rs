@@ -286,6 +286,12 @@ pub struct SceneArgs {
     /// Leave out every noise source (a clean analytic recording).
     #[arg(long)]
     pub no_noise: bool,
+    /// Beads of a layer, each --frames long (the first W1, the later ones W2 beside it).
+    #[arg(long, default_value_t = 1)]
+    pub beads: usize,
+    /// Arc-off frames between beads.
+    #[arg(long, default_value_t = 30)]
+    pub gap_frames: usize,
 }
 
 /// Arguments of `beadscope demo`.
@@ -323,6 +329,9 @@ impl SceneArgs {
         p.saturation_rate = self.saturation_rate;
         p.neighbour = !self.no_neighbour;
         p.noise = !self.no_noise;
+        anyhow::ensure!(self.beads >= 1, "--beads must be at least 1");
+        p.beads = self.beads;
+        p.gap_frames = if self.beads > 1 { self.gap_frames } else { 0 };
         Ok(p)
     }
 }

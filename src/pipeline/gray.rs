@@ -61,6 +61,10 @@ pub struct GrayRoi {
     pub plane: Plane,
     /// Share of ROI pixels at or above the saturation level, 0 to 1.
     pub saturated_fraction: f64,
+    /// Mean raw brightness of the ROI (every fourth row) on a 0–255 scale of the raw full
+    /// scale (255 for 8-bit; `saturation_level`, else 65535, for 16-bit), before any stretch:
+    /// how bright the arc makes the scene. Beads are told apart by it.
+    pub raw_level: f64,
 }
 
 /// Why a frame could not be converted.
@@ -216,7 +220,22 @@ fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usi
     finish_8bit(w, h, params, data, saturated)
 }
 
+/// Mean of every fourth row of `data` (`w` wide), scaled so that `full_scale` reads 255.
+fn raw_level(data: &[f32], w: usize, full_scale: f64) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for row in data.chunks_exact(w.max(1)).step_by(4) {
+        sum += row.iter().map(|&v| v as f64).sum::<f64>();
+        n += row.len();
+    }
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64 * 255.0 / full_scale
+    }
+}
+
 fn finish_8bit(w: usize, h: usize, params: &GrayParams, mut data: Vec<f32>, saturated: usize) -> GrayRoi {
+    let level = raw_level(&data, w, 255.0);
     match params.mapping {
         GrayMapping::Auto => {}
         GrayMapping::Linear => stretch(&mut data, params.linear_range[0], params.linear_range[1]),
@@ -225,7 +244,11 @@ fn finish_8bit(w: usize, h: usize, params: &GrayParams, mut data: Vec<f32>, satu
             stretch(&mut data, lo, hi);
         }
     }
-    GrayRoi { plane: Plane { width: w, height: h, data }, saturated_fraction: saturated as f64 / (w * h).max(1) as f64 }
+    GrayRoi {
+        plane: Plane { width: w, height: h, data },
+        saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
+        raw_level: level,
+    }
 }
 
 fn from_16bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u16, buf: Vec<f32>) -> GrayRoi {
@@ -249,8 +272,13 @@ fn from_16bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, us
             (hist_percentile(&hist, n, params.percentile[0]), hist_percentile(&hist, n, params.percentile[1]))
         }
     };
+    let raw = raw_level(&data, w, f64::from(params.saturation_level.unwrap_or(65535).max(1)));
     stretch(&mut data, lo, hi);
-    GrayRoi { plane: Plane { width: w, height: h, data }, saturated_fraction: saturated as f64 / (w * h).max(1) as f64 }
+    GrayRoi {
+        plane: Plane { width: w, height: h, data },
+        saturated_fraction: saturated as f64 / (w * h).max(1) as f64,
+        raw_level: raw,
+    }
 }
 
 /// Raw value below which `pct` percent of the samples lie, interpolated inside its bin.

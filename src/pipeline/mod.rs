@@ -66,6 +66,8 @@ pub enum Reason {
     ImplausibleWidth,
     /// The measurement filter rejected the reading.
     Outlier,
+    /// The arc is off (between the beads of a layer): nothing to measure.
+    ArcOff,
 }
 
 impl Reason {
@@ -79,6 +81,7 @@ impl Reason {
             Reason::NoEdgePair => "no_edge_pair".into(),
             Reason::ImplausibleWidth => "implausible_width".into(),
             Reason::Outlier => "outlier".into(),
+            Reason::ArcOff => "arc_off".into(),
         }
     }
 }
@@ -109,12 +112,15 @@ pub struct FrameAnalysis {
     pub lines: FilteredLines,
     /// The two edges used, after refinement, ROI px.
     pub edges: Option<EdgePair>,
+    /// The ROI's raw brightness, 0–255 of full scale ([`gray::GrayRoi::raw_level`]); `None`
+    /// for frames that were not converted.
+    pub raw_level: Option<f64>,
 }
 
 impl FrameAnalysis {
     /// An analysis with no lines, for frames that never reached the pipeline.
     pub fn failed(reason: Reason) -> Self {
-        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None }
+        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None, raw_level: None }
     }
 }
 
@@ -244,9 +250,13 @@ impl Pipeline {
             Ok(g) => g,
             Err(gray::GrayError::UnsupportedFormat(f)) => return FrameAnalysis::failed(Reason::UnsupportedFormat(f)),
         };
+        let raw_level = Some(gray.raw_level);
         if gray.saturated_fraction > c.measure.max_saturated_fraction {
             ws.gray = gray.plane.data;
-            return FrameAnalysis::failed(Reason::Saturated { fraction: gray.saturated_fraction });
+            return FrameAnalysis {
+                raw_level,
+                ..FrameAnalysis::failed(Reason::Saturated { fraction: gray.saturated_fraction })
+            };
         }
         // 3–4. Smoothing and adaptive threshold, fused row by row.
         let (smoothed, thresholded) = threshold::smooth_and_threshold(
@@ -269,7 +279,7 @@ impl Pipeline {
         let analysis = self.lines_to_width(&lines, &edges, &smoothed, geometry.theta_c_rad);
         ws.edges = edges.data;
         ws.smoothed = smoothed.data;
-        analysis
+        FrameAnalysis { raw_level, ..analysis }
     }
 
     /// Steps 7 to 10 on the lines of one frame.
@@ -286,7 +296,9 @@ impl Pipeline {
         // 8. Nearest edge on each side of C0 that the edge map supports there.
         let pair = match width::nearest_edge_pair(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width) {
             Ok(p) => p,
-            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None },
+            Err(f) => {
+                return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None, raw_level: None }
+            }
         };
         // 9. Sub-pixel refinement of the two edges.
         let (pair, refined) = if c.subpixel.enabled {
@@ -309,7 +321,14 @@ impl Pipeline {
         };
         let sample = match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &c.width) {
             Ok(s) => s,
-            Err(f) => return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: Some(pair) },
+            Err(f) => {
+                return FrameAnalysis {
+                    outcome: Err(width_reason(f)),
+                    lines: filtered,
+                    edges: Some(pair),
+                    raw_level: None,
+                }
+            }
         };
         // 10. Millimetres through the pinhole model.
         let p1 = self.roi.to_frame(sample.p1);
@@ -322,7 +341,7 @@ impl Pipeline {
             center: self.roi.to_frame(sample.center),
             refined,
         };
-        FrameAnalysis { outcome: Ok(measurement), lines: filtered, edges: Some(pair) }
+        FrameAnalysis { outcome: Ok(measurement), lines: filtered, edges: Some(pair), raw_level: None }
     }
 }
 

@@ -74,6 +74,12 @@ pub struct SynthParams {
     pub saturation_rate: f64,
     /// Noise sources on (glare, flicker, spatter, fumes, light, sensor noise).
     pub noise: bool,
+    /// Beads in the recording (a layer): each `frames` long, `gap_frames` of arc-off between.
+    /// The first bead meets the substrate on both edges (pattern W1); every later one lies
+    /// beside the earlier bead (W2, `neighbour`).
+    pub beads: usize,
+    /// Arc-off frames between beads.
+    pub gap_frames: usize,
 }
 
 impl SynthParams {
@@ -96,8 +102,34 @@ impl SynthParams {
             neighbour: true,
             saturation_rate: 0.04,
             noise: true,
+            beads: 1,
+            gap_frames: 0,
         }
     }
+
+    /// Frames in the whole recording: the beads and the gaps between them.
+    pub fn total_frames(&self) -> usize {
+        self.beads.max(1) * self.frames + (self.beads.max(1) - 1) * self.gap_frames
+    }
+}
+
+/// Where a frame falls in a layer recording.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayerPhase {
+    /// Bead `bead` (1-based), its `local`-th frame.
+    Bead {
+        /// 1-based bead number.
+        bead: usize,
+        /// Frame within the bead.
+        local: usize,
+    },
+    /// Arc off after bead `after`, `since` frames after it ended.
+    Gap {
+        /// The bead before the gap.
+        after: usize,
+        /// Frames since that bead's last frame (1 for the first gap frame).
+        since: usize,
+    },
 }
 
 /// Ground truth of one frame: a row of `truth.csv`.
@@ -119,6 +151,8 @@ pub struct TruthRow {
     pub center_u: f64,
     /// Centerline point on the measuring line, frame px.
     pub center_v: f64,
+    /// Bead number (1-based), 0 between beads with the arc off.
+    pub bead: usize,
 }
 
 /// The fixed geometry of one camera's recording.
@@ -205,12 +239,41 @@ impl SynthScene {
     }
 
     fn is_flash(&self, index: usize) -> bool {
-        self.params.noise && unit(hash2(self.params.seed ^ 0xF1A5, index as u64)) < self.params.saturation_rate
+        matches!(self.phase(index), LayerPhase::Bead { .. })
+            && self.params.noise
+            && unit(hash2(self.params.seed ^ 0xF1A5, index as u64)) < self.params.saturation_rate
+    }
+
+    /// Which bead frame `index` belongs to.
+    pub fn phase(&self, index: usize) -> LayerPhase {
+        let p = &self.params;
+        let period = p.frames + p.gap_frames;
+        let (b, local) = (index / period.max(1), index % period.max(1));
+        if local < p.frames {
+            LayerPhase::Bead { bead: b + 1, local }
+        } else {
+            LayerPhase::Gap { after: b + 1, since: local - p.frames + 1 }
+        }
+    }
+
+    /// The bead's own clock: time since its first frame, s.
+    fn bead_time_s(&self, index: usize) -> f64 {
+        let local = match self.phase(index) {
+            LayerPhase::Bead { local, .. } => local,
+            LayerPhase::Gap { .. } => self.params.frames.saturating_sub(1),
+        };
+        let first = index - local.min(index);
+        self.time_s(index) - self.time_s(first)
     }
 
     /// The truth of frame `index`.
     pub fn truth(&self, index: usize) -> TruthRow {
-        let t = self.time_s(index);
+        let (bead, measurable) = match self.phase(index) {
+            LayerPhase::Bead { bead, .. } => (bead, !self.is_flash(index)),
+            LayerPhase::Gap { .. } => (0, false),
+        };
+        let t_global = self.time_s(index);
+        let t = self.bead_time_s(index);
         let (pool_px, _) = self.pool_and_cooling_px();
         let xi0 = self.params.travel_speed_mm_s * t - pool_px * self.gsd_mm;
         let w = self.width_at_mm(xi0);
@@ -220,12 +283,13 @@ impl SynthScene {
         TruthRow {
             frame: index,
             file: self.file_name(index),
-            time_s: t,
-            measurable: u8::from(!self.is_flash(index)),
+            time_s: t_global,
+            measurable: u8::from(measurable),
             width_mm: w,
             width_px: w / self.gsd_mm,
             center_u: self.c0.x + c * n.0,
             center_v: self.c0.y + c * n.1,
+            bead,
         }
     }
 
@@ -242,9 +306,19 @@ impl SynthScene {
     /// Renders frame `index`.
     pub fn render(&self, index: usize) -> DynamicImage {
         let p = &self.params;
-        let noise = p.noise;
         let mut rng = Rng::new(hash2(p.seed, index as u64));
-        let t = self.time_s(index);
+        let (bead, arc_off_frames) = match self.phase(index) {
+            LayerPhase::Bead { bead, .. } => (bead, 0),
+            LayerPhase::Gap { after, since } => (after, since),
+        };
+        let arc_on = arc_off_frames == 0;
+        // Without the arc the scene is dark: no reflected arc light, only the cooling bead's
+        // own glow, fading over about a second.
+        let lit = if arc_on { 1.0 } else { 0.12 };
+        let afterglow = if arc_on { 1.0 } else { 0.3 * (-(arc_off_frames as f64) / p.fps).exp() };
+        let noise = p.noise;
+        let neighbour_on = p.neighbour && (p.beads <= 1 || bead >= 2);
+        let t = self.bead_time_s(index);
         let (w, h) = (self.frame_width as usize, self.frame_height as usize);
         let phi = p.travel_direction_deg.to_radians();
         let d = (phi.cos(), phi.sin());
@@ -257,7 +331,13 @@ impl SynthScene {
         let flash = self.is_flash(index);
         let light = if noise { 1.0 + 0.08 * (2.0 * PI * t / 3.0).sin() + 0.02 * rng.normal() } else { 1.0 };
         let flicker = if noise { 0.6 + 0.4 * (2.0 * PI * 70.0 * t).sin().abs() + 0.1 * rng.normal() } else { 0.0 };
-        let glare_amp = if flash { 16000.0 } else { 400.0 * flicker.max(0.0) };
+        let glare_amp = if !arc_on {
+            0.0
+        } else if flash {
+            16000.0
+        } else {
+            400.0 * flicker.max(0.0)
+        };
         let glare_r0 = 2.8 / gsd;
 
         // Bead profile tables along s, every 0.25 px over the frame diagonal.
@@ -324,13 +404,13 @@ impl SynthScene {
                 let (rx, ry) = (x as f64 - self.c0.x, y as f64 - self.c0.y);
                 let s = rx * d.0 + ry * d.1;
                 let q = rx * n.0 + ry * n.1;
-                let mut v = substrate + 4.0 * ((x as f64 * 0.05).sin() * (y as f64 * 0.031).cos());
+                let mut v = lit * (substrate + 4.0 * ((x as f64 * 0.05).sin() * (y as f64 * 0.031).cos()));
                 // Earlier bead: cool, barely above the substrate, all along the path.
-                if p.neighbour {
+                if neighbour_on {
                     let cn = lookup(&tab_cn, s);
                     let half = 0.5 * p.width_mm / gsd;
                     let e = edge(half - (q - cn).abs());
-                    v += neighbour_glow * e;
+                    v += lit * neighbour_glow * e;
                 }
                 if s < s_pool {
                     let back = s_pool - s;
@@ -338,10 +418,10 @@ impl SynthScene {
                     let half = 0.5 * lookup(&tab_w, s);
                     let e = edge(half - (q - c).abs());
                     if e > 0.0 {
-                        let glow = 190.0 * (-back / cooling).exp();
+                        let glow = 190.0 * afterglow * (-back / cooling).exp();
                         let r = (q - c) / half;
                         let dome = 1.0 - 0.1 * (r * r).min(1.0);
-                        let bead = substrate + glow * dome;
+                        let bead = lit * substrate + glow * dome;
                         v = v * (1.0 - e) + bead * e;
                     }
                 }
@@ -358,7 +438,7 @@ impl SynthScene {
             }
         }
 
-        if noise {
+        if noise && arc_on {
             // Spatter: short bright streaks flying out of the pool.
             let count = (rng.uniform() * 7.0) as usize;
             for _ in 0..count {
@@ -379,6 +459,8 @@ impl SynthScene {
                     }
                 }
             }
+        }
+        if noise {
             // Sensor noise: read noise plus shot noise.
             for v in out.iter_mut() {
                 *v += (1.5 + 0.12 * v.max(0.0).sqrt() * 2.0) * rng.normal();
@@ -450,11 +532,11 @@ pub fn write_recording(scene: &SynthScene, out_dir: &Path) -> Result<SynthOutput
     use rayon::prelude::*;
     let frames_dir = out_dir.join("frames");
     std::fs::create_dir_all(&frames_dir).map_err(|source| SinkError::Io { path: frames_dir.clone(), source })?;
-    (0..scene.params.frames).into_par_iter().try_for_each(|i| {
+    (0..scene.params.total_frames()).into_par_iter().try_for_each(|i| {
         let path = frames_dir.join(scene.file_name(i));
         scene.render(i).save(&path).map_err(|source| SinkError::Image { path, source })
     })?;
-    let truth: Vec<TruthRow> = (0..scene.params.frames).map(|i| scene.truth(i)).collect();
+    let truth: Vec<TruthRow> = (0..scene.params.total_frames()).map(|i| scene.truth(i)).collect();
     #[derive(Serialize)]
     struct Stamp<'a> {
         file: &'a str,

@@ -6,7 +6,8 @@ use predicates::str::contains;
 
 use super::util::{beadscope, measure, read_truth, read_width, synth};
 
-const HEADER: &str = "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason";
+/// Issue 2's columns, then the `bead` column issue 5 adds.
+const HEADER: &str = "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason,bead";
 
 fn nit(dir: &Path, frames: &str) {
     synth(dir, &["--camera", "nit", "--frames", frames, "--seed", "5"]);

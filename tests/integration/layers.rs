@@ -127,3 +127,50 @@ fn compare_against_macrograph_cuts() {
 }
 
 use predicates::prelude::PredicateBooleanExt;
+
+#[test]
+fn a_layer_recording_splits_into_beads() {
+    use crate::util::{read_truth, read_width};
+    let dir = tempfile::tempdir().unwrap();
+    crate::util::synth(dir.path(), &["--beads", "3", "--frames", "120", "--gap-frames", "30", "--seed", "2"]);
+    let out = dir.path().join("out");
+    beadscope()
+        .arg("measure")
+        .arg(dir.path().join("frames"))
+        .arg("--config")
+        .arg(dir.path().join("config.toml"))
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("3 beads"));
+    let truth = read_truth(&dir.path().join("truth.csv"));
+    let width = read_width(&out.join("width.csv"));
+    // Every frame with the arc on is in its bead; arc-off frames are never measured.
+    for (t, w) in truth.iter().zip(&width) {
+        if t.bead != 0 {
+            assert_eq!(w.bead, t.bead, "frame {}", t.frame);
+        } else {
+            assert_eq!(w.valid, 0, "frame {} has the arc off", t.frame);
+            assert!(w.reason == "arc_off", "frame {}: {}", t.frame, w.reason);
+        }
+    }
+    let mut r = csv::Reader::from_path(out.join("beads.csv")).unwrap();
+    assert_eq!(
+        r.headers().unwrap().iter().collect::<Vec<_>>().join(","),
+        "bead,start_s,end_s,frames,valid_frac,mean_width_mm,std_width_mm,first_half_mm,second_half_mm,steady_mean_mm"
+    );
+    let beads: Vec<beadscope::layer::BeadRow> = r.deserialize().map(|b| b.unwrap()).collect();
+    assert_eq!(beads.len(), 3);
+    for b in &beads {
+        let frames: Vec<_> = truth.iter().filter(|t| t.bead == b.bead).collect();
+        assert_eq!(b.frames, frames.len(), "bead {}", b.bead);
+        assert!(
+            (b.start_s - frames[0].time_s).abs() < 1e-9 && (b.end_s - frames[frames.len() - 1].time_s).abs() < 1e-9
+        );
+        assert!(b.valid_frac > 0.9, "bead {}: {}", b.bead, b.valid_frac);
+        // Each bead steps from 6.5 to 7.5 mm halfway (the generator's wire-feed step).
+        assert!((b.first_half_mm.unwrap() - 6.55).abs() < 0.15, "bead {}: {:?}", b.bead, b.first_half_mm);
+        assert!((b.second_half_mm.unwrap() - 7.4).abs() < 0.15, "bead {}: {:?}", b.bead, b.second_half_mm);
+    }
+}

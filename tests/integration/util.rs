@@ -34,6 +34,8 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
         width_px: f64,
         center_u: f64,
         center_v: f64,
+        #[serde(default)]
+        bead: usize,
     }
     let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     r.deserialize::<T>()
@@ -48,6 +50,7 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
                 width_px: t.width_px,
                 center_u: t.center_u,
                 center_v: t.center_v,
+                bead: t.bead,
             }
         })
         .collect()
