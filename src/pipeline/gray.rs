@@ -224,7 +224,15 @@ fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usi
 fn raw_level(data: &[f32], w: usize, full_scale: f64) -> f64 {
     let (mut sum, mut n) = (0.0f64, 0usize);
     for row in data.chunks_exact(w.max(1)).step_by(4) {
-        sum += row.iter().map(|&v| v as f64).sum::<f64>();
+        // Eight f32 lanes per row (vectorised), then f64 across rows.
+        let mut lanes = [0f32; 8];
+        let mut chunks = row.chunks_exact(8);
+        for c in chunks.by_ref() {
+            for (l, &v) in lanes.iter_mut().zip(c) {
+                *l += v;
+            }
+        }
+        sum += lanes.iter().map(|&v| v as f64).sum::<f64>() + chunks.remainder().iter().map(|&v| v as f64).sum::<f64>();
         n += row.len();
     }
     if n == 0 {
