@@ -439,6 +439,19 @@ mod tests {
     }
 
     #[test]
+    fn a_path_under_the_singularity_threshold_is_reported() {
+        // The KR90's manipulability on these paths is about 1.5 (m, rad): a threshold above it
+        // flags the path, the default (0.05) does not.
+        let mut p = SimulationParams::new(Trajectory::Linear, Integrator::Rk2, 1);
+        let (rows, s) = simulate(&p).unwrap();
+        assert!(!s.near_singularity);
+        let w_min = rows.iter().map(|r| r.manipulability).fold(f64::INFINITY, f64::min);
+        assert_eq!(s.manipulability_min, w_min);
+        p.singularity_threshold = w_min + 0.01;
+        assert!(simulate(&p).unwrap().1.near_singularity);
+    }
+
+    #[test]
     fn one_run_of_each_path() {
         for traj in [Trajectory::Linear, Trajectory::Circular] {
             let (rows, s) = simulate(&SimulationParams::new(traj, Integrator::Rk2, 1)).unwrap();
