@@ -23,7 +23,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Measure bead width and centerline in a folder of frames; writes OUT/width.csv.
+    /// Measure bead width and centerline in a folder of frames; writes OUT/width.csv, beads.csv
+    /// (and placement.csv with --joints).
     Measure(MeasureArgs),
     /// Print a complete default config with comments.
     Config,
