@@ -1,19 +1,10 @@
 //! `beadscope compare`.
 
-use anyhow::Context;
 use beadscope::compare::{compare, frame_distances, read_macro};
 use beadscope::measure::WidthRow;
 use beadscope::placement::PlacementRow;
 
-use super::CompareArgs;
-
-fn read_rows<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> anyhow::Result<Vec<T>> {
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    r.deserialize()
-        .enumerate()
-        .map(|(k, row)| row.with_context(|| format!("{}, row {}", path.display(), k + 1)))
-        .collect()
-}
+use super::{read_rows, CompareArgs};
 
 /// Writes comparison.csv beside width.csv and prints a summary.
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {

@@ -5,7 +5,7 @@ use beadscope::evaluate::compare;
 use beadscope::measure::WidthRow;
 use beadscope::synth::{write_recording, SynthScene};
 
-use super::{DemoArgs, MeasureArgs};
+use super::{read_rows, DemoArgs, MeasureArgs};
 
 /// Runs the demo.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
@@ -38,7 +38,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         ekf: false,
         wire_angle: None,
     })?;
-    let rows = read_rows(&out.join("width.csv"))?;
+    let rows: Vec<WidthRow> = read_rows(&out.join("width.csv"))?;
     let report = compare(&rows, &rec.truth);
 
     println!("\n frame   truth mm   measured mm   filtered mm   reason");
@@ -74,8 +74,3 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn read_rows(path: &std::path::Path) -> anyhow::Result<Vec<WidthRow>> {
-    let mut reader = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let rows: Result<Vec<WidthRow>, csv::Error> = reader.deserialize().collect();
-    rows.with_context(|| format!("bad row in {}", path.display()))
-}

@@ -337,6 +337,17 @@ impl SceneArgs {
     }
 }
 
+/// The rows of a CSV written by beadscope (width.csv, placement.csv), naming the file and the
+/// row on error.
+pub fn read_rows<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> anyhow::Result<Vec<T>> {
+    use anyhow::Context;
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(k, row)| row.with_context(|| format!("{}, row {}", path.display(), k + 1)))
+        .collect()
+}
+
 /// Parses the command line and runs the command.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
