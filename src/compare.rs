@@ -69,49 +69,31 @@ pub struct ComparisonSummary {
 /// # Errors
 /// A message naming the file, the row and the column.
 pub fn read_macro(path: &Path) -> Result<Vec<MacroCut>, String> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let header = rdr.headers().map_err(|e| format!("{}: header: {e}", path.display()))?.clone();
-    let col = |n: &str| header.iter().position(|h| h == n);
-    let (Some(cs), Some(cw)) = (col("section"), col("width_mm")) else {
+    let mut table = crate::table::Table::open(path, "macrograph cuts")?;
+    let (Some(cs), Some(cw)) = (table.column("section"), table.column("width_mm")) else {
         return Err(format!(
             "{}: needs columns section,width_mm and time_s or distance_mm, has {:?}",
             path.display(),
-            header
+            table.header()
         ));
     };
-    let (ct, cd) = (col("time_s"), col("distance_mm"));
+    let (ct, cd) = (table.column("time_s"), table.column("distance_mm"));
     if ct.is_none() && cd.is_none() {
         return Err(format!("{}: needs a time_s or a distance_mm column", path.display()));
     }
     let mut cuts = Vec::new();
-    for (k, rec) in rdr.records().enumerate() {
-        let row = k + 1;
-        let rec = rec.map_err(|e| format!("{}, row {row}: {e}", path.display()))?;
-        let num = |c: usize, name: &str| -> Result<Option<f64>, String> {
-            match rec.get(c).unwrap_or("") {
-                "" => Ok(None),
-                t => t
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .map(Some)
-                    .ok_or_else(|| format!("{}, row {row}, column {name}: `{t}` is not a number", path.display())),
-            }
-        };
-        let width = num(cw, "width_mm")?.ok_or_else(|| format!("{}, row {row}: width_mm is empty", path.display()))?;
-        let at = match (
-            cd.map(|c| num(c, "distance_mm")).transpose()?.flatten(),
-            ct.map(|c| num(c, "time_s")).transpose()?.flatten(),
-        ) {
+    table.for_each_row(|row| {
+        let width = row.required(cw, "width_mm")?;
+        let distance = cd.map(|c| row.number(c, "distance_mm")).transpose()?.flatten();
+        let time = ct.map(|c| row.number(c, "time_s")).transpose()?.flatten();
+        let at = match (distance, time) {
             (Some(d), _) => CutPosition::Distance(d),
             (None, Some(t)) => CutPosition::Time(t),
-            (None, None) => return Err(format!("{}, row {row}: neither time_s nor distance_mm given", path.display())),
+            (None, None) => return Err(row.error("neither time_s nor distance_mm given")),
         };
-        cuts.push(MacroCut { section: rec.get(cs).unwrap_or_default().to_string(), width_mm: width, at });
-    }
+        cuts.push(MacroCut { section: row.text(cs).to_string(), width_mm: width, at });
+        Ok(())
+    })?;
     Ok(cuts)
 }
 

@@ -35,3 +35,4 @@ pub mod robot;
 pub mod sink;
 pub mod source;
 pub mod synth;
+pub mod table;

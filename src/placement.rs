@@ -183,31 +183,20 @@ impl Polyline {
     /// # Errors
     /// A message naming the file and the row.
     pub fn read_csv(path: &std::path::Path) -> Result<Polyline, String> {
-        let mut rdr = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| format!("cannot read path {}: {e}", path.display()))?;
-        let header = rdr.headers().map_err(|e| format!("path {}: header: {e}", path.display()))?.clone();
-        let col = |name: &str| header.iter().position(|h| h == name);
-        let (Some(cx), Some(cy)) = (col("x_mm"), col("y_mm")) else {
-            return Err(format!("path {}: needs columns x_mm,y_mm[,z_mm], has {:?}", path.display(), header));
+        let mut table = crate::table::Table::open(path, "path")?;
+        let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
+            return Err(format!("path {}: needs columns x_mm,y_mm[,z_mm], has {:?}", path.display(), table.header()));
         };
-        let cz = col("z_mm");
+        let cz = table.column("z_mm");
         let mut points = Vec::new();
-        for (k, rec) in rdr.records().enumerate() {
-            let rec = rec.map_err(|e| format!("path {}, row {}: {e}", path.display(), k + 1))?;
-            let num = |c: usize, name: &str| -> Result<f64, String> {
-                rec.get(c)
-                    .and_then(|v| v.parse::<f64>().ok())
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| format!("path {}, row {}: `{name}` is not a number", path.display(), k + 1))
-            };
+        table.for_each_row(|row| {
             let z = match cz {
-                Some(c) => num(c, "z_mm")?,
+                Some(c) => row.required(c, "z_mm")?,
                 None => 0.0,
             };
-            points.push(Point3::new(num(cx, "x_mm")?, num(cy, "y_mm")?, z));
-        }
+            points.push(Point3::new(row.required(cx, "x_mm")?, row.required(cy, "y_mm")?, z));
+            Ok(())
+        })?;
         if points.len() < 2 {
             return Err(format!("path {}: needs at least two points", path.display()));
         }

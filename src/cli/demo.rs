@@ -73,4 +73,3 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
-

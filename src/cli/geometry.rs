@@ -8,25 +8,17 @@ use serde_json::{json, Map, Value};
 use super::GeometryArgs;
 
 fn read_profile(path: &std::path::Path) -> anyhow::Result<MeasuredProfile> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| anyhow::anyhow!("cannot read profile {}: {e}", path.display()))?;
-    let header = rdr.headers()?.clone();
-    let (Some(cx), Some(cy)) = (header.iter().position(|h| h == "x_mm"), header.iter().position(|h| h == "y_mm"))
-    else {
-        anyhow::bail!("profile {}: needs columns x_mm,y_mm, has {:?}", path.display(), header);
+    let mut table = beadscope::table::Table::open(path, "profile").map_err(anyhow::Error::msg)?;
+    let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
+        anyhow::bail!("profile {}: needs columns x_mm,y_mm, has {:?}", path.display(), table.header());
     };
     let mut pts = Vec::new();
-    for (k, rec) in rdr.records().enumerate() {
-        let rec = rec.map_err(|e| anyhow::anyhow!("profile {}, row {}: {e}", path.display(), k + 1))?;
-        let num = |c: usize, name: &str| {
-            rec.get(c).and_then(|v| v.parse::<f64>().ok()).filter(|v| v.is_finite()).ok_or_else(|| {
-                anyhow::anyhow!("profile {}, row {}, column {name}: not a finite number", path.display(), k + 1)
-            })
-        };
-        pts.push((num(cx, "x_mm")?, num(cy, "y_mm")?));
-    }
+    table
+        .for_each_row(|row| {
+            pts.push((row.required(cx, "x_mm")?, row.required(cy, "y_mm")?));
+            Ok(())
+        })
+        .map_err(anyhow::Error::msg)?;
     MeasuredProfile::from_points(&pts).map_err(|e| anyhow::anyhow!("profile {}: {e}", path.display()))
 }
 

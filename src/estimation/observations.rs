@@ -54,13 +54,8 @@ pub const OBS_COLUMNS: [&str; 6] = ["t_s", "v_mm_s", "omega_rad_s", "z_x_mm", "z
 /// missing columns, a cell that is not a number (NaN included), an empty time or input,
 /// a time that does not increase, a first row without all three measurements.
 pub fn read_observations(path: &Path) -> Result<Vec<Observation>, String> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let header = rdr.headers().map_err(|e| format!("{}: header: {e}", path.display()))?.clone();
-    let mut cols = [0usize; 6];
-    let missing: Vec<&str> = OBS_COLUMNS.iter().copied().filter(|c| !header.iter().any(|h| h == *c)).collect();
+    let mut table = crate::table::Table::open(path, "observations")?;
+    let missing: Vec<&str> = OBS_COLUMNS.iter().copied().filter(|c| table.column(c).is_none()).collect();
     if !missing.is_empty() {
         return Err(format!(
             "{}: missing column(s) {} (needs {})",
@@ -69,52 +64,27 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, String> {
             OBS_COLUMNS.join(",")
         ));
     }
-    for (i, c) in OBS_COLUMNS.iter().enumerate() {
-        cols[i] = header.iter().position(|h| h == *c).unwrap_or(0);
-    }
+    let cols: Vec<usize> = OBS_COLUMNS.iter().map(|c| table.column(c).unwrap_or(0)).collect();
     let mut out: Vec<Observation> = Vec::new();
-    for (k, rec) in rdr.records().enumerate() {
-        let row = k + 1;
-        let rec = rec.map_err(|e| format!("{}, row {row}: {e}", path.display()))?;
-        let cell = |i: usize| -> Result<Option<f64>, String> {
-            let text = rec.get(cols[i]).unwrap_or("");
-            if text.is_empty() {
-                return Ok(None);
-            }
-            match text.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(Some(v)),
-                _ => Err(format!(
-                    "{}, row {row}, column {}: `{text}` is not a finite number",
-                    path.display(),
-                    OBS_COLUMNS[i]
-                )),
-            }
-        };
-        let required = |i: usize| -> Result<f64, String> {
-            cell(i)?.ok_or_else(|| format!("{}, row {row}, column {}: empty", path.display(), OBS_COLUMNS[i]))
-        };
+    table.for_each_row(|row| {
+        let cell = |i: usize| row.number(cols[i], OBS_COLUMNS[i]);
+        let required = |i: usize| row.required(cols[i], OBS_COLUMNS[i]);
         let t = required(0)?;
+        let first = row.row == 1;
         let (v, w) =
-            if row == 1 { (cell(1)?.unwrap_or(0.0), cell(2)?.unwrap_or(0.0)) } else { (required(1)?, required(2)?) };
+            if first { (cell(1)?.unwrap_or(0.0), cell(2)?.unwrap_or(0.0)) } else { (required(1)?, required(2)?) };
         let z = Measurement { x_mm: cell(3)?, y_mm: cell(4)?, theta_rad: cell(5)? };
-        if row == 1 && (z.x_mm.is_none() || z.y_mm.is_none() || z.theta_rad.is_none()) {
-            return Err(format!(
-                "{}, row 1: the first row initialises the filter and needs z_x_mm, z_y_mm and z_theta_rad",
-                path.display()
-            ));
+        if first && (z.x_mm.is_none() || z.y_mm.is_none() || z.theta_rad.is_none()) {
+            return Err(row.error("the first row initialises the filter and needs z_x_mm, z_y_mm and z_theta_rad"));
         }
         if let Some(prev) = out.last() {
             if t <= prev.t_s {
-                return Err(format!(
-                    "{}, row {row}: t_s = {t} does not increase (row {} has {})",
-                    path.display(),
-                    row - 1,
-                    prev.t_s
-                ));
+                return Err(row.error(&format!("t_s = {t} does not increase (row {} has {})", row.row - 1, prev.t_s)));
             }
         }
         out.push(Observation { t_s: t, v_mm_s: v, omega_rad_s: w, z });
-    }
+        Ok(())
+    })?;
     if out.is_empty() {
         return Err(format!("{}: no rows", path.display()));
     }

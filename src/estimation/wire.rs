@@ -22,33 +22,20 @@ impl WireAngles {
     /// # Errors
     /// A message naming the file, the row and the column.
     pub fn read(path: &Path) -> Result<WireAngles, String> {
-        let mut rdr = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| format!("cannot read wire angles {}: {e}", path.display()))?;
-        let header = rdr.headers().map_err(|e| format!("{}: header: {e}", path.display()))?.clone();
-        let (Some(ct), Some(ca)) =
-            (header.iter().position(|h| h == "time_s"), header.iter().position(|h| h == "wire_angle_deg"))
-        else {
-            return Err(format!("{}: needs columns time_s,wire_angle_deg, has {:?}", path.display(), header));
+        let mut table = crate::table::Table::open(path, "wire angles")?;
+        let (Some(ct), Some(ca)) = (table.column("time_s"), table.column("wire_angle_deg")) else {
+            return Err(format!("{}: needs columns time_s,wire_angle_deg, has {:?}", path.display(), table.header()));
         };
         let mut out = WireAngles { times_s: Vec::new(), angles_rad: Vec::new() };
-        for (k, rec) in rdr.records().enumerate() {
-            let row = k + 1;
-            let rec = rec.map_err(|e| format!("{}, row {row}: {e}", path.display()))?;
-            let num = |c: usize, name: &str| {
-                rec.get(c)
-                    .and_then(|v| v.parse::<f64>().ok())
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| format!("{}, row {row}, column {name}: not a finite number", path.display()))
-            };
-            let (t, a) = (num(ct, "time_s")?, num(ca, "wire_angle_deg")?);
+        table.for_each_row(|row| {
+            let (t, a) = (row.required(ct, "time_s")?, row.required(ca, "wire_angle_deg")?);
             if out.times_s.last().is_some_and(|&last| t <= last) {
-                return Err(format!("{}, row {row}: time_s = {t} does not increase", path.display()));
+                return Err(row.error(&format!("time_s = {t} does not increase")));
             }
             out.times_s.push(t);
             out.angles_rad.push(a.to_radians());
-        }
+            Ok(())
+        })?;
         if out.times_s.len() < 2 {
             return Err(format!("{}: needs at least two rows", path.display()));
         }
