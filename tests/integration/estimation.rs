@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::util::beadscope;
+use crate::util::{beadscope, measure_with_joints, read_placement};
 
 fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     let p = dir.join(name);
@@ -163,21 +163,12 @@ fn measure_with_ekf_adds_estimates_to_placement() {
     params.length_mm = 50.0;
     let rec = write_deposition(&DepositionScene::new(params).unwrap(), dir.path()).unwrap();
     let out = dir.path().join("out");
-    beadscope()
-        .arg("measure")
-        .arg(&rec.frames_dir)
-        .arg("--config")
-        .arg(&rec.config_path)
-        .arg("--joints")
-        .arg(&rec.joints_path)
+    measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
         .arg("--ekf")
-        .arg("--out")
-        .arg(&out)
         .arg("-q")
         .assert()
         .success();
-    let mut r = csv::Reader::from_path(out.join("placement.csv")).unwrap();
-    let rows: Vec<beadscope::placement::PlacementRow> = r.deserialize().map(|x| x.unwrap()).collect();
+    let rows = read_placement(&out.join("placement.csv"));
     let first = rows.iter().position(|r| r.valid == 1).expect("a placed frame");
     for (row, truth) in rows.iter().zip(&rec.truth).skip(first) {
         let (ex, ey) = (row.est_x_mm.expect("estimate"), row.est_y_mm.expect("estimate"));
@@ -196,24 +187,12 @@ fn measure_with_ekf_adds_estimates_to_placement() {
     let wire = write(dir.path(), "wire.csv", &series);
     let out2 = dir.path().join("out2");
     let measure = |wire: &Path, out: &Path| {
-        let mut cmd = beadscope();
-        cmd.arg("measure")
-            .arg(&rec.frames_dir)
-            .arg("--config")
-            .arg(&rec.config_path)
-            .arg("--joints")
-            .arg(&rec.joints_path)
-            .arg("--ekf")
-            .arg("--wire-angle")
-            .arg(wire)
-            .arg("--out")
-            .arg(out)
-            .arg("-q");
+        let mut cmd = measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, out);
+        cmd.arg("--ekf").arg("--wire-angle").arg(wire).arg("-q");
         cmd
     };
     measure(&wire, &out2).assert().success();
-    let mut r = csv::Reader::from_path(out2.join("placement.csv")).unwrap();
-    let rows2: Vec<beadscope::placement::PlacementRow> = r.deserialize().map(|x| x.unwrap()).collect();
+    let rows2 = read_placement(&out2.join("placement.csv"));
     for (row, truth) in rows2.iter().zip(&rec.truth).filter(|(_, t)| t.measurable == 1) {
         let (ex, ey) = (row.est_x_mm.unwrap(), row.est_y_mm.unwrap());
         let lateral = ((ex - truth.center_x_mm) * truth.normal_x + (ey - truth.center_y_mm) * truth.normal_y).abs();

@@ -55,15 +55,7 @@ fn compare_against_macrograph_cuts() {
     let dir = tempfile::tempdir().unwrap();
     let rec = write_deposition(&DepositionScene::new(DepositionParams::line()).unwrap(), dir.path()).unwrap();
     let out = dir.path().join("out");
-    beadscope()
-        .arg("measure")
-        .arg(&rec.frames_dir)
-        .arg("--config")
-        .arg(&rec.config_path)
-        .arg("--joints")
-        .arg(&rec.joints_path)
-        .arg("--out")
-        .arg(&out)
+    crate::util::measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
         .arg("-q")
         .assert()
         .success();

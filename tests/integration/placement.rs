@@ -7,30 +7,17 @@ use std::path::Path;
 use beadscope::placement::PlacementRow;
 use beadscope::synth::deposition::{write_deposition, DepositionOutput, DepositionParams, DepositionScene};
 
-use crate::util::{beadscope, read_width, root};
-
-fn read_placement(path: &Path) -> Vec<PlacementRow> {
-    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    r.deserialize().map(|row| row.expect("placement.csv row")).collect()
-}
+use crate::util::{beadscope, measure_with_joints, read_placement, read_width, root};
 
 fn render(params: DepositionParams, dir: &Path) -> DepositionOutput {
     let scene = DepositionScene::new(params).expect("scene");
     write_deposition(&scene, dir).expect("written")
 }
 
-fn measure_with_joints(rec: &DepositionOutput, out: &Path) {
-    beadscope()
-        .arg("measure")
-        .arg(&rec.frames_dir)
-        .arg("--config")
-        .arg(&rec.config_path)
-        .args(["--joints"])
-        .arg(&rec.joints_path)
+fn measure_with_path(rec: &DepositionOutput, out: &Path) {
+    measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, out)
         .arg("--path")
         .arg(&rec.path_path)
-        .arg("--out")
-        .arg(out)
         .arg("-q")
         .assert()
         .success();
@@ -40,7 +27,7 @@ fn check_deposition(name: &str, params: DepositionParams) {
     let dir = tempfile::tempdir().unwrap();
     let rec = render(params, dir.path());
     let out = dir.path().join("out");
-    measure_with_joints(&rec, &out);
+    measure_with_path(&rec, &out);
     let rows = read_placement(&out.join("placement.csv"));
     let width = read_width(&out.join("width.csv"));
     assert_eq!(rows.len(), rec.truth.len(), "{name}: one placement row per frame");
@@ -103,18 +90,7 @@ fn frames_outside_the_joint_log_and_bad_joint_input() {
     let short_path = dir.path().join("short.csv");
     std::fs::write(&short_path, short.join("\n")).unwrap();
     let out = dir.path().join("out");
-    beadscope()
-        .arg("measure")
-        .arg(&rec.frames_dir)
-        .arg("--config")
-        .arg(&rec.config_path)
-        .arg("--joints")
-        .arg(&short_path)
-        .arg("--out")
-        .arg(&out)
-        .arg("-q")
-        .assert()
-        .success();
+    measure_with_joints(&rec.frames_dir, &rec.config_path, &short_path, &out).arg("-q").assert().success();
     let rows = read_placement(&out.join("placement.csv"));
     assert_eq!(rows.len(), rec.truth.len());
     let late: Vec<&PlacementRow> = rows.iter().filter(|r| r.time_s > 1.0).collect();
@@ -125,15 +101,7 @@ fn frames_outside_the_joint_log_and_bad_joint_input() {
     assert_eq!(read_width(&out.join("width.csv")).len(), rec.truth.len());
 
     let run = |extra: &[&str], joints: &Path| {
-        beadscope()
-            .arg("measure")
-            .arg(&rec.frames_dir)
-            .arg("--config")
-            .arg(&rec.config_path)
-            .arg("--joints")
-            .arg(joints)
-            .arg("--out")
-            .arg(dir.path().join("bad"))
+        measure_with_joints(&rec.frames_dir, &rec.config_path, joints, &dir.path().join("bad"))
             .args(extra)
             .assert()
             .failure()
@@ -157,15 +125,7 @@ fn frames_outside_the_joint_log_and_bad_joint_input() {
     cfg = cfg.replace("unit = \"deg\"", "unit = \"deg\"\nnames = [\"a1\", \"a2\", \"a3\", \"a4\", \"a5\", \"a9\"]");
     let cfg_path = dir.path().join("names.toml");
     std::fs::write(&cfg_path, cfg).unwrap();
-    beadscope()
-        .arg("measure")
-        .arg(&rec.frames_dir)
-        .arg("--config")
-        .arg(&cfg_path)
-        .arg("--joints")
-        .arg(&rec.joints_path)
-        .arg("--out")
-        .arg(dir.path().join("bad2"))
+    measure_with_joints(&rec.frames_dir, &cfg_path, &rec.joints_path, &dir.path().join("bad2"))
         .assert()
         .failure()
         .stderr(predicates::str::contains("a9"));

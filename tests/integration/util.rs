@@ -22,6 +22,12 @@ pub fn read_width(path: &Path) -> Vec<WidthRow> {
     r.deserialize().map(|row| row.expect("width.csv row")).collect()
 }
 
+/// Rows of a placement.csv.
+pub fn read_placement(path: &Path) -> Vec<beadscope::placement::PlacementRow> {
+    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    r.deserialize().map(|row| row.expect("placement.csv row")).collect()
+}
+
 /// Rows of a truth.csv.
 pub fn read_truth(path: &Path) -> Vec<TruthRow> {
     #[derive(serde::Deserialize)]
@@ -72,6 +78,14 @@ pub fn measure(dir: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
         .arg(dir.join("out"))
         .args(extra)
         .assert()
+}
+
+/// `beadscope measure FRAMES --config CONFIG --joints JOINTS --out OUT`, for more arguments
+/// and the assertion.
+pub fn measure_with_joints(frames: &Path, config: &Path, joints: &Path, out: &Path) -> Command {
+    let mut cmd = beadscope();
+    cmd.arg("measure").arg(frames).arg("--config").arg(config).arg("--joints").arg(joints).arg("--out").arg(out);
+    cmd
 }
 
 /// Renders a recording with `synth_args` into `dir` and measures it with the config synth
