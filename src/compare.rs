@@ -168,10 +168,7 @@ pub fn compare(
             None => Vec::new(),
         };
         let n = values.len();
-        let mean = (n > 0).then(|| values.iter().sum::<f64>() / n as f64);
-        let std = mean
-            .filter(|_| n > 1)
-            .map(|m| (values.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
+        let (mean, std) = crate::evaluate::mean_std(&values);
         let error = mean.map(|m| m - cut.width_mm);
         rows.push(ComparisonRow {
             section: cut.section.clone(),

@@ -87,6 +87,17 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     }
 }
 
+/// Mean (none when empty) and sample standard deviation (none below two values).
+pub fn mean_std(values: &[f64]) -> (Option<f64>, Option<f64>) {
+    let n = values.len();
+    if n == 0 {
+        return (None, None);
+    }
+    let m = values.iter().sum::<f64>() / n as f64;
+    let sd = (n > 1).then(|| (values.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
+    (Some(m), sd)
+}
+
 /// Linear-interpolated quantile of sorted values; NaN when empty.
 pub fn quantile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {

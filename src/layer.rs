@@ -125,15 +125,7 @@ impl BeadSplitter {
 
     /// The `beads.csv` rows.
     pub fn rows(&self) -> Vec<BeadRow> {
-        let mean_std = |v: &[f64]| -> (Option<f64>, Option<f64>) {
-            let n = v.len();
-            if n == 0 {
-                return (None, None);
-            }
-            let m = v.iter().sum::<f64>() / n as f64;
-            let sd = (n > 1).then(|| (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
-            (Some(m), sd)
-        };
+        use crate::evaluate::mean_std;
         self.beads
             .iter()
             .enumerate()
