@@ -7,7 +7,7 @@
 //! (eq. 4.14, 5.5). The camera frame has `x` along +u, `y` along +v and `z` along the optical
 //! axis, in millimetres. A width in pixels becomes millimetres as `|P_C(P2) − P_C(P1)|`.
 
-use nalgebra::{Matrix3, Point3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::grid::PointPx;
@@ -56,6 +56,26 @@ impl PinholeCamera {
     /// The viewing ray of frame pixel `p`, `K⁻¹·[u, v, 1]ᵀ` in {C} (z component 1).
     pub fn ray(&self, p_px: PointPx) -> Vector3<f64> {
         self.k_inv * Vector3::new(p_px.x, p_px.y, 1.0)
+    }
+
+    /// Where the ray of frame pixel `p` of this camera at `pose` (its frame {C} in the world)
+    /// meets the plane through `point` with normal `normal`, world mm; `None` when the ray is
+    /// parallel to the plane or meets it behind the camera.
+    pub fn onto_plane(
+        &self,
+        pose: &Isometry3<f64>,
+        p: PointPx,
+        point: &Point3<f64>,
+        normal: &Vector3<f64>,
+    ) -> Option<Point3<f64>> {
+        let origin = Point3::from(pose.translation.vector);
+        let dir = pose.rotation * self.ray(p);
+        let denom = dir.dot(normal);
+        if denom.abs() < 1e-12 {
+            return None;
+        }
+        let s = (point - origin).dot(normal) / denom;
+        (s > 0.0).then(|| origin + dir * s)
     }
 
     /// The frame pixel of a point in {C}, mm; `None` behind the camera.

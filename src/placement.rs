@@ -295,19 +295,9 @@ impl PlacementModel {
 
     /// The substrate point seen at frame pixel `p` (base frame, mm).
     pub fn locate(&self, kin: &FrameKinematics, p: PointPx) -> Option<Point3<f64>> {
-        let ray_c = self.camera.ray(p);
-        let origin = Point3::from(kin.camera_pose.translation.vector);
-        let dir = kin.camera_pose.rotation * ray_c;
         match self.plane {
-            None => Some(origin + dir * self.camera.distance_mm),
-            Some((p0, n)) => {
-                let denom = dir.dot(&n);
-                if denom.abs() < 1e-12 {
-                    return None;
-                }
-                let s = (p0 - origin).dot(&n) / denom;
-                (s > 0.0).then(|| origin + dir * s)
-            }
+            None => Some(kin.camera_pose * Point3::from(self.camera.ray(p) * self.camera.distance_mm)),
+            Some((p0, n)) => self.camera.onto_plane(&kin.camera_pose, p, &p0, &n),
         }
     }
 

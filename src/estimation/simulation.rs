@@ -260,10 +260,7 @@ pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationS
     let camera1_sees = |pose: &Isometry3<f64>, pt: &Point3<f64>, rng: &mut Rng| -> Option<Point3<f64>> {
         let px = camera.project(&pose.inverse_transform_point(pt))?;
         let noisy = PointPx::new(px.x + sigma1 * rng.gaussian(), px.y + sigma1 * rng.gaussian());
-        let ray = pose.rotation * camera.ray(noisy);
-        let o = pose.translation.vector;
-        let s = (substrate_z - o.z) / ray.z;
-        Some(Point3::new(o.x + s * ray.x, o.y + s * ray.y, substrate_z))
+        camera.onto_plane(pose, noisy, &Point3::new(0.0, 0.0, substrate_z), &Vector3::z())
     };
 
     let mut rows = Vec::with_capacity(steps + 1);

@@ -344,10 +344,9 @@ impl DepositionScene {
         let xi_tcp = p.travel_speed_mm_s * t;
         let [tx, ty] = p.path.point(xi_tcp);
         // C0's substrate point, then the nearest centerline point (ξ fixed by C0, q by the wander).
-        let ray = pose.rotation * self.camera.ray(self.c0);
-        let o = pose.translation.vector;
-        let s = (p.substrate_z_mm - o.z) / ray.z;
-        let (x0, y0) = (o.x + s * ray.x, o.y + s * ray.y);
+        let substrate = Point3::new(0.0, 0.0, p.substrate_z_mm);
+        let at_c0 = self.camera.onto_plane(&pose, self.c0, &substrate, &Vector3::z()).unwrap_or(substrate);
+        let (x0, y0) = (at_c0.x, at_c0.y);
         let (xi, _) = p.path.coords(x0, y0);
         let c = self.wander_mm(xi);
         let [px, py] = p.path.point(xi);
@@ -397,15 +396,14 @@ impl DepositionScene {
         let gsd = self.camera.mm_per_px();
         let sigma_mm = 0.7 * gsd;
         let o = pose.translation.vector;
-        let r = pose.rotation;
+        let (substrate, up) = (Point3::new(0.0, 0.0, p.substrate_z_mm), Vector3::z());
         let [tx, ty] = p.path.point(xi_tcp);
         let cooling_mm = 27.7;
         let mut out = vec![0u8; w * h];
         for (y, row) in out.chunks_mut(w).enumerate() {
             for (x, px) in row.iter_mut().enumerate() {
-                let ray = r * self.camera.ray(PointPx::new(x as f64, y as f64));
-                let s = (p.substrate_z_mm - o.z) / ray.z;
-                let (sx, sy) = (o.x + s * ray.x, o.y + s * ray.y);
+                let hit = self.camera.onto_plane(&pose, PointPx::new(x as f64, y as f64), &substrate, &up);
+                let (sx, sy) = hit.map_or((o.x, o.y), |h| (h.x, h.y));
                 let mut v = 35.0 + 4.0 * ((sx * 0.9).sin() * (sy * 0.55).cos());
                 let (xi, q) = p.path.coords(sx, sy);
                 if xi >= 0.0 && xi <= xi_tcp {
