@@ -251,6 +251,11 @@ impl Pipeline {
             Err(gray::GrayError::UnsupportedFormat(f)) => return FrameAnalysis::failed(Reason::UnsupportedFormat(f)),
         };
         let raw_level = Some(gray.raw_level);
+        // The arc is off (between beads): nothing to measure, steps 3–10 are skipped.
+        if gray.raw_level < c.layer.arc_on_level {
+            ws.gray = gray.plane.data;
+            return FrameAnalysis { raw_level, ..FrameAnalysis::failed(Reason::ArcOff) };
+        }
         if gray.saturated_fraction > c.measure.max_saturated_fraction {
             ws.gray = gray.plane.data;
             return FrameAnalysis {
