@@ -18,7 +18,14 @@ fn main() {
     }
     let f = line_filter::filter_lines(&lines, p.theta_c_rad, &cfg.lines);
     println!("accepted {:?}", f.accepted);
-    println!("{:?}", p.measure(&img).outcome);
+    let a = p.measure(&img);
+    println!("{:?}", a.outcome);
+    if let Some(w) = &a.w2 {
+        println!("evidence {:?}", w.evidence);
+    }
+    let prof = previous_bead::cross_profile(&s, p.c0_roi, p.theta_c_rad, cfg.measure.polarity, 15.0);
+    let v: Vec<String> = (-240..240).step_by(4).filter_map(|t| prof.at(t).map(|x| format!("{t}:{x:.0}"))).collect();
+    println!("{}", v.join(" "));
     image::GrayImage::from_raw(t.mask.width as u32, t.mask.height as u32, t.mask.data.clone())
         .unwrap()
         .save("/tmp/mask.png")
@@ -28,3 +35,5 @@ fn main() {
         .save("/tmp/edges.png")
         .unwrap();
 }
+#[allow(dead_code)]
+fn unused() {}

@@ -303,6 +303,13 @@ impl Config {
         if !(self.layer.min_off_s >= 0.0 && self.layer.transient_s >= 0.0) {
             bad("layer.min_off_s", self.layer.min_off_s.to_string(), "times must be 0 or positive")?;
         }
+        for (key, v) in
+            [("layer.neighbour_contrast", self.layer.neighbour_contrast), ("layer.w2_min_step", self.layer.w2_min_step)]
+        {
+            if !(v > 0.0 && v < 1.0) {
+                bad(key, v.to_string(), "must be between 0 and 1")?;
+            }
+        }
         if self.filter.queue_size == 0 {
             bad("filter.queue_size", "0".into(), "must be at least 1")?;
         }

@@ -10,6 +10,52 @@
 
 use serde::{Deserialize, Serialize};
 
+/// A side of the bead as seen moving along the travel direction in the image as displayed
+/// (u right, v down): travel 90° (down the screen) with the earlier bead at smaller u (screen
+/// left) is [`BeadSide::Right`]. In the pipeline's terms left is `+n`, right is `−n`, with
+/// `n = (sin φ, −cos φ)` the measuring direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BeadSide {
+    /// On the `+n` side of the measuring line.
+    Left,
+    /// On the `−n` side.
+    Right,
+}
+
+impl BeadSide {
+    /// `left` or `right`.
+    pub fn code(self) -> &'static str {
+        match self {
+            BeadSide::Left => "left",
+            BeadSide::Right => "right",
+        }
+    }
+
+    /// The sign of this side along the measuring direction `n`.
+    pub fn sign_along_n(self) -> f64 {
+        match self {
+            BeadSide::Left => 1.0,
+            BeadSide::Right => -1.0,
+        }
+    }
+}
+
+/// `[layer] previous_bead_side`: where the earlier bead of a layer lies (pattern W2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PreviousBeadSide {
+    /// Decided from the image, per bead, for beads 2 and later.
+    #[default]
+    Auto,
+    /// Every bead is W1: both edges against the substrate.
+    None,
+    /// The earlier bead is on the left, for every bead.
+    Left,
+    /// The earlier bead is on the right, for every bead.
+    Right,
+}
+
 /// The `[layer]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -20,11 +66,26 @@ pub struct LayerParams {
     pub min_off_s: f64,
     /// Start and end left out of `steady_mean_mm`, s.
     pub transient_s: f64,
+    /// Where the earlier bead lies: `auto`, `none`, `left` or `right` ([`PreviousBeadSide`]).
+    pub previous_bead_side: PreviousBeadSide,
+    /// Auto: a side holds an earlier bead when the brightness just beyond the bead's edge
+    /// there stays above the substrate by at least this share of the bead's own contrast.
+    pub neighbour_contrast: f64,
+    /// W2: the current bead's edge on the earlier bead's side is the first falling step,
+    /// outwards from C0, of at least this share of the free edge's step.
+    pub w2_min_step: f64,
 }
 
 impl Default for LayerParams {
     fn default() -> Self {
-        LayerParams { arc_on_level: 25.0, min_off_s: 0.2, transient_s: 1.0 }
+        LayerParams {
+            arc_on_level: 25.0,
+            min_off_s: 0.2,
+            transient_s: 1.0,
+            previous_bead_side: PreviousBeadSide::Auto,
+            neighbour_contrast: 0.3,
+            w2_min_step: 0.2,
+        }
     }
 }
 
@@ -51,6 +112,9 @@ pub struct BeadRow {
     pub second_half_mm: Option<f64>,
     /// Mean without `transient_s` at the start and the end, mm.
     pub steady_mean_mm: Option<f64>,
+    /// Where the bead's earlier neighbour was taken to lie: `none` (W1), `left` or `right`
+    /// (W2); for `auto` the side most of its measured frames showed.
+    pub previous_bead_side: String,
 }
 
 /// The arc state machine of a recording, in frame order.
@@ -70,6 +134,21 @@ struct BeadStats {
     frames: usize,
     /// (time, filtered width) of the valid frames.
     widths: Vec<(f64, f64)>,
+    /// Frames whose cross profile showed no earlier bead, one on the left, one on the right.
+    votes: [usize; 3],
+    /// The side in effect for the bead's last frame.
+    side: Option<BeadSide>,
+}
+
+/// What `auto` decided for one bead, for the run's summary.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SideDecision {
+    /// The side taken (`None`: W1).
+    pub side: Option<BeadSide>,
+    /// Frames that showed that side (or none).
+    pub agreeing: usize,
+    /// Frames that voted.
+    pub voting: usize,
 }
 
 /// What the splitter says of one frame.
@@ -114,6 +193,46 @@ impl BeadSplitter {
         FrameBead { bead: self.current, arc_on, starts }
     }
 
+    /// The earlier bead's side for the current frame, under `[layer] previous_bead_side`:
+    /// explicit sides hold for every bead; `auto` keeps bead 1 (and frames between beads) W1
+    /// and, from bead 2 on, takes the side most of the bead's frames so far showed, this
+    /// frame's `evidence` included (`Some(None)`: the profile showed no earlier bead; `None`:
+    /// the frame was not measured and does not vote).
+    pub fn previous_side(&mut self, evidence: Option<Option<BeadSide>>) -> Option<BeadSide> {
+        let side = match self.params.previous_bead_side {
+            PreviousBeadSide::None => None,
+            PreviousBeadSide::Left => Some(BeadSide::Left),
+            PreviousBeadSide::Right => Some(BeadSide::Right),
+            PreviousBeadSide::Auto => {
+                let (current, Some(b)) = (self.current, self.beads.last_mut()) else {
+                    return None;
+                };
+                if current < 2 {
+                    return None;
+                }
+                if let Some(e) = evidence {
+                    b.votes[slot(e)] += 1;
+                }
+                let best = (0..3).max_by_key(|&i| (b.votes[i], evidence.is_some_and(|e| slot(e) == i))).unwrap_or(0);
+                let side = [None, Some(BeadSide::Left), Some(BeadSide::Right)][best];
+                b.side = side;
+                return side;
+            }
+        };
+        if let Some(b) = self.beads.last_mut().filter(|_| self.current != 0) {
+            b.side = side;
+        }
+        side
+    }
+
+    /// What `auto` decided for each bead so far (explicit settings: the side, no votes).
+    pub fn side_decisions(&self) -> Vec<SideDecision> {
+        self.beads
+            .iter()
+            .map(|b| SideDecision { side: b.side, agreeing: b.votes[slot(b.side)], voting: b.votes.iter().sum() })
+            .collect()
+    }
+
     /// Records a valid frame's filtered width for the current bead.
     pub fn record(&mut self, time_s: f64, width_filtered_mm: f64) {
         if self.current != 0 {
@@ -149,9 +268,19 @@ impl BeadSplitter {
                     first_half_mm: mean_std(&first).0,
                     second_half_mm: mean_std(&second).0,
                     steady_mean_mm: mean_std(&steady).0,
+                    previous_bead_side: b.side.map_or("none", BeadSide::code).into(),
                 }
             })
             .collect()
+    }
+}
+
+/// The vote slot of a side: none, left, right.
+fn slot(side: Option<BeadSide>) -> usize {
+    match side {
+        None => 0,
+        Some(BeadSide::Left) => 1,
+        Some(BeadSide::Right) => 2,
     }
 }
 

@@ -66,6 +66,8 @@ pub struct RunSummary {
     pub reasons: std::collections::BTreeMap<String, usize>,
     /// One row per bead (`beads.csv`).
     pub beads: Vec<crate::layer::BeadRow>,
+    /// What `[layer] previous_bead_side` decided for each bead.
+    pub sides: Vec<crate::layer::SideDecision>,
 }
 
 #[derive(Default, Clone, Copy)]
@@ -140,29 +142,41 @@ pub fn measure_recording(
             break;
         }
         type Kinematics = Option<Result<FrameKinematics, crate::joints::JointReason>>;
-        let results: Vec<(FrameRef, Kinematics, Result<FrameAnalysis, SinkError>)> = frames
+        type Analysed = Result<(FrameAnalysis, Option<image::DynamicImage>), SinkError>;
+        let results: Vec<(FrameRef, Kinematics, Analysed)> = frames
             .into_par_iter()
             .map(|f| {
                 let kin = options.placement.map(|m| m.kinematics(f.time_s));
                 let travel = kin.as_ref().and_then(|k| k.as_ref().ok()).and_then(|k| k.travel_direction_rad);
                 let mut analysis = analyse(&f, pipeline, travel, options.overlay);
                 // A tilted camera: the width is the distance of P1 and P2 on the substrate plane.
-                if let (Some(model), Some(Ok(k)), Ok(a)) = (options.placement, kin.as_ref(), analysis.as_mut()) {
-                    if let Ok(m) = a.outcome.as_mut() {
-                        if let Some(w) = model.distance_on_plane_mm(k, m.p1, m.p2) {
-                            m.width_mm = w;
+                if let (Some(model), Some(Ok(k)), Ok((a, _))) = (options.placement, kin.as_ref(), analysis.as_mut()) {
+                    let w2 = a.w2.as_deref_mut();
+                    let alternatives = w2.into_iter().flat_map(|w| [w.left.as_mut(), w.right.as_mut()]).flatten();
+                    for outcome in std::iter::once(&mut a.outcome).chain(alternatives.map(|p| &mut p.outcome)) {
+                        if let Ok(m) = outcome.as_mut() {
+                            if let Some(w) = model.distance_on_plane_mm(k, m.p1, m.p2) {
+                                m.width_mm = w;
+                            }
                         }
                     }
                 }
                 (f, kin, analysis)
             })
             .collect();
+        let mut overlays: Vec<(usize, image::DynamicImage, FrameAnalysis)> = Vec::new();
         for (frame, kin, analysis) in results {
-            let analysis = analysis?;
+            let (analysis, image) = analysis?;
             // Beads: a new one restarts the filter; frames with the arc off are not measured.
             let bead = splitter.push(frame.time_s, analysis.raw_level);
             if bead.starts {
                 filter.reset();
+            }
+            // W1 or W2: the earlier bead's side, once the bead is known.
+            let evidence = analysis.w2.as_ref().map(|w| w.evidence.side);
+            let analysis = analysis.with_previous_bead(splitter.previous_side(evidence));
+            if let Some(image) = image {
+                overlays.push((frame.index, image, analysis.clone()));
             }
             let mut row = if bead.arc_on {
                 filter_row(&frame, &analysis, filter)
@@ -200,6 +214,9 @@ pub fn measure_recording(
             summary.frames += 1;
             sink.write_row(&row)?;
         }
+        if let Some(ov) = options.overlay {
+            overlays.par_iter().try_for_each(|(index, image, analysis)| ov.write(*index, image, pipeline, analysis))?;
+        }
         sink.flush()?;
         if let Some(psink) = placement_sink.as_deref_mut() {
             psink.flush()?;
@@ -208,28 +225,28 @@ pub fn measure_recording(
     }
     summary.halves = [halves[0].stats(), halves[1].stats()];
     summary.beads = splitter.rows();
+    summary.sides = splitter.side_decisions();
     Ok(summary)
 }
 
-/// Decode, measure (along `travel_rad` when the robot gives it) and (maybe) draw one frame.
+/// Decode and measure one frame (along `travel_rad` when the robot gives it); the image is
+/// kept for the frames `overlay` draws, which are drawn once the bead's pattern is known.
 fn analyse(
     frame: &FrameRef,
     pipeline: &Pipeline,
     travel_rad: Option<f64>,
     overlay: Option<&OverlayWriter>,
-) -> Result<FrameAnalysis, SinkError> {
+) -> Result<(FrameAnalysis, Option<image::DynamicImage>), SinkError> {
     let image = match frame.decode() {
         Ok(img) => img,
-        Err(msg) => return Ok(FrameAnalysis::failed(Reason::DecodeError(msg))),
+        Err(msg) => return Ok((FrameAnalysis::failed(Reason::DecodeError(msg)), None)),
     };
     let analysis = match travel_rad {
         Some(t) => pipeline.measure_along(&image, t),
         None => pipeline.measure(&image),
     };
-    if let Some(ov) = overlay.filter(|o| o.wants(frame.index)) {
-        ov.write(frame.index, &image, pipeline, &analysis)?;
-    }
-    Ok(analysis)
+    let keep = overlay.is_some_and(|o| o.wants(frame.index));
+    Ok((analysis, keep.then_some(image)))
 }
 
 /// Step 11 on one frame's outcome, and its row.

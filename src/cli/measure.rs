@@ -146,10 +146,24 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         }
         if summary.beads.len() > 1 {
             println!("{} beads:", summary.beads.len());
-            for b in &summary.beads {
+            let auto = config.layer.previous_bead_side == beadscope::layer::PreviousBeadSide::Auto;
+            for (b, side) in summary.beads.iter().zip(&summary.sides) {
                 let w = b.steady_mean_mm.or(b.mean_width_mm).map_or("-".to_string(), |w| format!("{w:.3} mm"));
+                let pattern = match (side.side, auto && b.bead >= 2) {
+                    (None, false) => "W1".to_string(),
+                    (Some(s), false) => format!("W2, earlier bead on the {}", s.code()),
+                    (None, true) => {
+                        format!("W1 (auto: no earlier bead in {} of {} frames)", side.agreeing, side.voting)
+                    }
+                    (Some(s), true) => format!(
+                        "W2, earlier bead on the {} (auto: {} of {} frames)",
+                        s.code(),
+                        side.agreeing,
+                        side.voting
+                    ),
+                };
                 println!(
-                    "  bead {}: {:.2}–{:.2} s, {} frames, {:.0} % valid, steady width {w}",
+                    "  bead {}: {:.2}–{:.2} s, {} frames, {:.0} % valid, steady width {w}, {pattern}",
                     b.bead,
                     b.start_s,
                     b.end_s,

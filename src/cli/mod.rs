@@ -293,6 +293,24 @@ pub struct SceneArgs {
     /// Arc-off frames between beads.
     #[arg(long, default_value_t = 30)]
     pub gap_frames: usize,
+    /// Layers of --beads beads each (a pad: every later layer lies on the earlier one).
+    #[arg(long, default_value_t = 1)]
+    pub layers: usize,
+    /// Distance between adjacent beads' centerlines, share of --width-mm (layers: 0.667).
+    #[arg(long)]
+    pub step_over: Option<f64>,
+    /// Where a layer's earlier beads lie, as seen moving along the travel direction.
+    #[arg(long, value_enum, default_value_t = SideArg::Right)]
+    pub previous_side: SideArg,
+}
+
+/// A side of the bead, as seen moving along the travel direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SideArg {
+    /// The `+n` side.
+    Left,
+    /// The `−n` side.
+    Right,
 }
 
 /// Arguments of `beadscope demo`.
@@ -331,8 +349,21 @@ impl SceneArgs {
         p.neighbour = !self.no_neighbour;
         p.noise = !self.no_noise;
         anyhow::ensure!(self.beads >= 1, "--beads must be at least 1");
-        p.beads = self.beads;
-        p.gap_frames = if self.beads > 1 { self.gap_frames } else { 0 };
+        anyhow::ensure!(self.layers >= 1, "--layers must be at least 1");
+        let camera = p.camera;
+        if self.beads * self.layers > 1 {
+            // A layer: the earlier bead warm beside the current one (W2), arc off between beads.
+            p = beadscope::synth::SynthParams::layer(camera, self.beads, self.layers).with_scene_of(&p);
+            p.gap_frames = self.gap_frames;
+            p.previous_side = match self.previous_side {
+                SideArg::Left => beadscope::layer::BeadSide::Left,
+                SideArg::Right => beadscope::layer::BeadSide::Right,
+            };
+        }
+        if let Some(so) = self.step_over {
+            anyhow::ensure!(so > 0.0 && so <= 2.0, "--step-over must be in (0, 2] (a share of the width)");
+            p.step_over = so;
+        }
         Ok(p)
     }
 }

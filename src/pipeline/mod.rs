@@ -10,6 +10,7 @@
 //! | 6 Hough lines (eq. 5.3) | [`hough`] | [`hough::hough_lines`] |
 //! | 7 line filtering (Figure 5.3) | [`line_filter`] | [`line_filter::filter_lines`] |
 //! | 8 width and centerline (Figure 5.4) | [`width`] | [`width::measure_width`] |
+//! | 8b earlier bead beside (W2, Figure 5.5) | [`previous_bead`] | [`previous_bead::cross_profile`] |
 //! | 9 sub-pixel edges | [`subpixel`] | [`subpixel::refine_edge`] |
 //! | 10 pixel to millimetre (section 4.2.1) | [`crate::camera`] | [`crate::camera::PinholeCamera`] |
 //! | 11 measurement filter (Figure 5.7) | [`crate::filter`] | [`crate::filter::MeasurementFilter`] |
@@ -24,6 +25,7 @@ pub mod gaussian;
 pub mod gray;
 pub mod hough;
 pub mod line_filter;
+pub mod previous_bead;
 pub mod roi;
 pub mod subpixel;
 pub mod threshold;
@@ -115,12 +117,57 @@ pub struct FrameAnalysis {
     /// The ROI's raw brightness, 0–255 of full scale ([`gray::GrayRoi::raw_level`]); `None`
     /// for frames that were not converted.
     pub raw_level: Option<f64>,
+    /// The W2 alternatives (`[layer] previous_bead_side` other than `none`): what the frame
+    /// measures with the earlier bead on either side, and which side the image suggests.
+    /// [`FrameAnalysis::with_previous_bead`] picks one once the bead is known.
+    pub w2: Option<Box<W2Analysis>>,
+}
+
+/// One way of measuring a frame: the outcome and the edges it used.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PatternOutcome {
+    /// The measurement, or why there is none.
+    pub outcome: Result<Measurement, Reason>,
+    /// The two edges used, after refinement, ROI px.
+    pub edges: Option<EdgePair>,
+}
+
+/// A frame measured as a W2 bead (step 8b).
+#[derive(Clone, Debug, PartialEq)]
+pub struct W2Analysis {
+    /// What the cross profile says about the sides.
+    pub evidence: previous_bead::SideEvidence,
+    /// With the earlier bead on the left (`None`: not computed).
+    pub left: Option<PatternOutcome>,
+    /// With the earlier bead on the right.
+    pub right: Option<PatternOutcome>,
 }
 
 impl FrameAnalysis {
     /// An analysis with no lines, for frames that never reached the pipeline.
     pub fn failed(reason: Reason) -> Self {
-        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None, raw_level: None }
+        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None, raw_level: None, w2: None }
+    }
+
+    /// The side the image suggests for an earlier bead, if the W2 stage ran and found one.
+    pub fn neighbour_evidence(&self) -> Option<crate::layer::BeadSide> {
+        self.w2.as_ref().and_then(|w| w.evidence.side)
+    }
+
+    /// This frame measured with the earlier bead on `side` (W2), or as it is (W1, `None`). A
+    /// frame whose W2 alternative for `side` was not computed stays as it is.
+    pub fn with_previous_bead(mut self, side: Option<crate::layer::BeadSide>) -> FrameAnalysis {
+        use crate::layer::BeadSide;
+        let chosen = match (side, self.w2.as_mut()) {
+            (Some(BeadSide::Left), Some(w)) => w.left.take(),
+            (Some(BeadSide::Right), Some(w)) => w.right.take(),
+            _ => None,
+        };
+        if let Some(p) = chosen {
+            self.outcome = p.outcome;
+            self.edges = p.edges;
+        }
+        self
     }
 }
 
@@ -287,24 +334,9 @@ impl Pipeline {
         FrameAnalysis { raw_level, ..analysis }
     }
 
-    /// Steps 7 to 10 on the lines of one frame.
-    fn lines_to_width(
-        &self,
-        lines: &[EdgeLine],
-        edges: &crate::grid::Mask,
-        smoothed: &crate::grid::Plane,
-        theta_c_rad: f64,
-    ) -> FrameAnalysis {
+    /// Steps 9 and 10 on an edge pair.
+    fn pair_outcome(&self, pair: EdgePair, smoothed: &crate::grid::Plane, theta_c_rad: f64) -> PatternOutcome {
         let c = &self.config;
-        // 7. Line filter.
-        let filtered = line_filter::filter_lines(lines, theta_c_rad, &c.lines);
-        // 8. Nearest edge on each side of C0 that the edge map supports there.
-        let pair = match width::nearest_edge_pair(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width) {
-            Ok(p) => p,
-            Err(f) => {
-                return FrameAnalysis { outcome: Err(width_reason(f)), lines: filtered, edges: None, raw_level: None }
-            }
-        };
         // 9. Sub-pixel refinement of the two edges.
         let (pair, refined) = if c.subpixel.enabled {
             let refine = |l: &EdgeLine| {
@@ -326,14 +358,7 @@ impl Pipeline {
         };
         let sample = match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &c.width) {
             Ok(s) => s,
-            Err(f) => {
-                return FrameAnalysis {
-                    outcome: Err(width_reason(f)),
-                    lines: filtered,
-                    edges: Some(pair),
-                    raw_level: None,
-                }
-            }
+            Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },
         };
         // 10. Millimetres through the pinhole model.
         let p1 = self.roi.to_frame(sample.p1);
@@ -346,7 +371,78 @@ impl Pipeline {
             center: self.roi.to_frame(sample.center),
             refined,
         };
-        FrameAnalysis { outcome: Ok(measurement), lines: filtered, edges: Some(pair), raw_level: None }
+        PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
+    }
+
+    /// Step 8b: the frame as a W2 bead with the earlier bead on each possible side; the edge
+    /// on the other side is the nearest supported line there (`nearest`: on the `−n` side, on
+    /// the `+n` side), the edge on the earlier bead's side the cross profile's first step.
+    fn w2_analysis(
+        &self,
+        nearest: (Option<EdgeLine>, Option<EdgeLine>),
+        smoothed: &crate::grid::Plane,
+        theta_c_rad: f64,
+    ) -> Option<Box<W2Analysis>> {
+        use crate::layer::{BeadSide, PreviousBeadSide};
+        let c = &self.config;
+        let sides: &[BeadSide] = match c.layer.previous_bead_side {
+            PreviousBeadSide::None => return None,
+            PreviousBeadSide::Auto => &[BeadSide::Left, BeadSide::Right],
+            PreviousBeadSide::Left => &[BeadSide::Left],
+            PreviousBeadSide::Right => &[BeadSide::Right],
+        };
+        let profile = previous_bead::cross_profile(
+            smoothed,
+            self.c0_roi,
+            theta_c_rad,
+            c.measure.polarity,
+            c.width.support_half_length_px,
+        );
+        let mut out = W2Analysis { evidence: profile.neighbour_side(&c.layer), left: None, right: None };
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        for &side in sides {
+            let own = profile.w2_edge_t(side, &c.layer).map(|t| {
+                let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
+                EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 }
+            });
+            // line1 is on the −n side (right), line2 on the +n side (left).
+            let pair = match (side, own, nearest) {
+                (BeadSide::Left, Some(own), (Some(line1), _)) => Some(EdgePair { line1, line2: own }),
+                (BeadSide::Right, Some(own), (_, Some(line2))) => Some(EdgePair { line1: own, line2 }),
+                _ => None,
+            };
+            let result = match pair {
+                Some(pair) => self.pair_outcome(pair, smoothed, theta_c_rad),
+                None => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
+            };
+            match side {
+                BeadSide::Left => out.left = Some(result),
+                BeadSide::Right => out.right = Some(result),
+            }
+        }
+        Some(Box::new(out))
+    }
+
+    /// Steps 7 to 10 on the lines of one frame.
+    fn lines_to_width(
+        &self,
+        lines: &[EdgeLine],
+        edges: &crate::grid::Mask,
+        smoothed: &crate::grid::Plane,
+        theta_c_rad: f64,
+    ) -> FrameAnalysis {
+        let c = &self.config;
+        // 7. Line filter.
+        let filtered = line_filter::filter_lines(lines, theta_c_rad, &c.lines);
+        // 8. Nearest edge on each side of C0 that the edge map supports there.
+        let nearest = width::nearest_edges(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width);
+        // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
+        let w2 = self.w2_analysis(nearest, smoothed, theta_c_rad);
+        let w1 = match nearest {
+            (Some(line1), Some(line2)) => self.pair_outcome(EdgePair { line1, line2 }, smoothed, theta_c_rad),
+            _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
+        };
+        FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2 }
     }
 }
 

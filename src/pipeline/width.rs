@@ -120,6 +120,20 @@ pub fn nearest_edge_pair(
     theta_c_rad: f64,
     params: &WidthParams,
 ) -> Result<EdgePair, WidthFailure> {
+    match nearest_edges(lines, edges, c0, theta_c_rad, params) {
+        (Some(line1), Some(line2)) => Ok(EdgePair { line1, line2 }),
+        _ => Err(WidthFailure::NoEdgePair),
+    }
+}
+
+/// The nearest supported edge on the `−n` side of `c0` and on the `+n` side, each if any.
+pub fn nearest_edges(
+    lines: &[EdgeLine],
+    edges: &Mask,
+    c0: PointPx,
+    theta_c_rad: f64,
+    params: &WidthParams,
+) -> (Option<EdgeLine>, Option<EdgeLine>) {
     let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
     let mut neg: Option<(f64, EdgeLine)> = None;
     let mut pos: Option<(f64, EdgeLine)> = None;
@@ -137,10 +151,7 @@ pub fn nearest_edge_pair(
             pos = Some((t, *line));
         }
     }
-    match (neg, pos) {
-        (Some((_, line1)), Some((_, line2))) => Ok(EdgePair { line1, line2 }),
-        _ => Err(WidthFailure::NoEdgePair),
-    }
+    (neg.map(|x| x.1), pos.map(|x| x.1))
 }
 
 /// Width and centerline where the measuring line through `c0` crosses `pair` (Figure 5.4).

@@ -80,6 +80,18 @@ pub struct SynthParams {
     pub beads: usize,
     /// Arc-off frames between beads.
     pub gap_frames: usize,
+    /// Layers of `beads` beads each (a pad): every layer after the first is deposited on the
+    /// earlier one, whose bead crests and valleys then lie underneath and beside the bead.
+    pub layers: usize,
+    /// Distance between adjacent beads' centerlines, as a share of `width_mm` (0.667 is the
+    /// flat overlapping model's optimum).
+    pub step_over: f64,
+    /// Where the earlier beads of a layer lie, as seen moving along the travel direction.
+    pub previous_side: crate::layer::BeadSide,
+    /// Brightness of the earlier bead over the substrate, working units; `None` is the cool
+    /// bead of a single-bead recording (25 visible, 8 infrared). A warm earlier bead (the W2
+    /// contrast) reads above the adaptive threshold and merges with the current bead in the mask.
+    pub neighbour_glow: Option<f64>,
 }
 
 impl SynthParams {
@@ -104,12 +116,65 @@ impl SynthParams {
             noise: true,
             beads: 1,
             gap_frames: 0,
+            layers: 1,
+            step_over: 0.85,
+            previous_side: crate::layer::BeadSide::Left,
+            neighbour_glow: None,
         }
+    }
+
+    /// A layer recording: `beads` beads per layer, `layers` layers, at step-over 0.667 w with
+    /// the earlier bead warm (the W2 contrast), `gap_frames` of arc-off between beads.
+    pub fn layer(camera: SynthCamera, beads: usize, layers: usize) -> Self {
+        SynthParams {
+            beads,
+            layers,
+            gap_frames: 30,
+            step_over: 0.667,
+            previous_side: crate::layer::BeadSide::Right,
+            neighbour_glow: Some(match camera {
+                SynthCamera::Xiris => 70.0,
+                SynthCamera::Nit => 45.0,
+            }),
+            ..SynthParams::new(camera)
+        }
+    }
+
+    /// These layer settings (beads, layers, gaps, step-over, side, glow) on `scene`'s
+    /// recording settings (camera, frames, speed, widths, noise).
+    pub fn with_scene_of(self, scene: &SynthParams) -> SynthParams {
+        SynthParams {
+            beads: self.beads,
+            layers: self.layers,
+            gap_frames: self.gap_frames,
+            step_over: self.step_over,
+            previous_side: self.previous_side,
+            neighbour_glow: self.neighbour_glow,
+            ..scene.clone()
+        }
+    }
+
+    /// Beads in the recording, all layers.
+    pub fn bead_count(&self) -> usize {
+        self.beads.max(1) * self.layers.max(1)
     }
 
     /// Frames in the whole recording: the beads and the gaps between them.
     pub fn total_frames(&self) -> usize {
-        self.beads.max(1) * self.frames + (self.beads.max(1) - 1) * self.gap_frames
+        self.bead_count() * self.frames + (self.bead_count() - 1) * self.gap_frames
+    }
+
+    /// Bead `bead` (1-based, all layers): its layer and its place in the layer, both 0-based.
+    pub fn layer_position(&self, bead: usize) -> (usize, usize) {
+        let per = self.beads.max(1);
+        (bead.saturating_sub(1) / per, bead.saturating_sub(1) % per)
+    }
+
+    /// The side of bead `bead`'s earlier neighbour in its layer; `None` for a layer's first bead.
+    pub fn neighbour_side(&self, bead: usize) -> Option<crate::layer::BeadSide> {
+        let single = self.bead_count() == 1;
+        let (_, j) = self.layer_position(bead);
+        (self.neighbour && (single || j >= 1)).then_some(self.previous_side)
     }
 }
 
@@ -153,6 +218,8 @@ pub struct TruthRow {
     pub center_v: f64,
     /// Bead number (1-based), 0 between beads with the arc off.
     pub bead: usize,
+    /// Where the bead's earlier neighbour lies (`left`, `right`), `none` for a W1 bead or a gap.
+    pub previous_side: String,
 }
 
 /// The fixed geometry of one camera's recording.
@@ -290,6 +357,10 @@ impl SynthScene {
             center_u: self.c0.x + c * n.0,
             center_v: self.c0.y + c * n.1,
             bead,
+            previous_side: match (bead, self.params.neighbour_side(bead)) {
+                (0, _) | (_, None) => "none".into(),
+                (_, Some(side)) => side.code().into(),
+            },
         }
     }
 
@@ -317,7 +388,13 @@ impl SynthScene {
         let lit = if arc_on { 1.0 } else { 0.12 };
         let afterglow = if arc_on { 1.0 } else { 0.3 * (-(arc_off_frames as f64) / p.fps).exp() };
         let noise = p.noise;
-        let neighbour_on = p.neighbour && (p.beads <= 1 || bead >= 2);
+        let neighbour = p.neighbour_side(bead);
+        let (layer, place) = p.layer_position(bead);
+        // The earlier beads' side along n: left is +n.
+        let side_n = match p.previous_side {
+            crate::layer::BeadSide::Left => 1.0,
+            crate::layer::BeadSide::Right => -1.0,
+        };
         let t = self.bead_time_s(index);
         let (w, h) = (self.frame_width as usize, self.frame_height as usize);
         let phi = p.travel_direction_deg.to_radians();
@@ -352,8 +429,8 @@ impl SynthScene {
             let xi = p.travel_speed_mm_s * t + (s - s_pool) * gsd;
             tab_c.push(self.center_mm(xi) / gsd);
             tab_w.push(self.width_at_mm(xi) / gsd);
-            // The earlier bead, deposited on the +n side with the same nominal width.
-            tab_cn.push((self.center_mm(xi + 11.0) * 0.5 + 0.85 * p.width_mm) / gsd);
+            // The earlier bead, deposited `step_over` away with the same nominal width.
+            tab_cn.push(side_n * (self.center_mm(xi + 11.0) * 0.5 + p.step_over * p.width_mm) / gsd);
         }
         let lookup = |tab: &[f64], s: f64| {
             let f = ((s - s_lo) / 0.25).clamp(0.0, (steps - 2) as f64);
@@ -394,9 +471,20 @@ impl SynthScene {
         let substrate = 35.0;
         // A cooled bead still reflects arc light (visible camera); in the infrared its
         // emission, ∝ T⁴, has fallen almost to the substrate's.
-        let neighbour_glow = match p.camera {
+        let cool_glow = match p.camera {
             SynthCamera::Xiris => 25.0,
             SynthCamera::Nit => 8.0,
+        };
+        let neighbour_glow = p.neighbour_glow.unwrap_or(cool_glow);
+        let step_px = p.step_over * p.width_mm / gsd;
+        let half_nominal = 0.5 * p.width_mm / gsd;
+        // Older beads of the layer beside the earlier one (cooler with age), and the earlier
+        // layer underneath: crests staggered half a step, valleys where they meet.
+        let older: Vec<f64> = (2..=place).map(|k| side_n * k as f64 * step_px).collect();
+        let under: Vec<f64> = if layer >= 1 {
+            (0..p.beads.max(1)).map(|i| side_n * (place as f64 - i as f64 - 0.5) * step_px).collect()
+        } else {
+            Vec::new()
         };
         let mut out = vec![0f64; w * h];
         for y in 0..h {
@@ -405,13 +493,25 @@ impl SynthScene {
                 let s = rx * d.0 + ry * d.1;
                 let q = rx * n.0 + ry * n.1;
                 let mut v = lit * (substrate + 4.0 * ((x as f64 * 0.05).sin() * (y as f64 * 0.031).cos()));
-                // Earlier bead: cool, barely above the substrate, all along the path.
-                if neighbour_on {
-                    let cn = lookup(&tab_cn, s);
-                    let half = 0.5 * p.width_mm / gsd;
-                    let e = edge(half - (q - cn).abs());
-                    v += lit * neighbour_glow * e;
+                // Earlier bead: cool and barely above the substrate in a single-bead recording;
+                // warm in a layer (W2). It hides what lies beside it.
+                let e_n = match neighbour {
+                    Some(_) => edge(half_nominal - (q - lookup(&tab_cn, s)).abs()),
+                    None => 0.0,
+                };
+                // The earlier layer: bead crests (a dome each), the highest one shows.
+                let mut crest = 0.0f64;
+                for &qi in &under {
+                    let r = (q - qi) / half_nominal;
+                    crest = crest.max(edge(half_nominal - (q - qi).abs()) * (1.0 - 0.6 * (r * r).min(1.0)));
                 }
+                v += lit * cool_glow * crest * (1.0 - e_n);
+                // Older beads of the layer, cool.
+                for &qo in &older {
+                    let e = edge(half_nominal - (q - qo).abs()) * (1.0 - e_n);
+                    v = v * (1.0 - e) + (lit * (substrate + cool_glow)) * e;
+                }
+                v += lit * neighbour_glow * e_n;
                 if s < s_pool {
                     let back = s_pool - s;
                     let c = lookup(&tab_c, s);

@@ -150,7 +150,9 @@ fn a_layer_recording_splits_into_beads() {
     let mut r = csv::Reader::from_path(out.join("beads.csv")).unwrap();
     assert_eq!(
         r.headers().unwrap().iter().collect::<Vec<_>>().join(","),
-        "bead,start_s,end_s,frames,valid_frac,mean_width_mm,std_width_mm,first_half_mm,second_half_mm,steady_mean_mm"
+        "bead,start_s,end_s,frames,valid_frac,mean_width_mm,std_width_mm,first_half_mm,second_half_mm,steady_mean_mm,\
+         previous_bead_side",
+        "the issue's columns, then the side taken"
     );
     let beads: Vec<beadscope::layer::BeadRow> = r.deserialize().map(|b| b.unwrap()).collect();
     assert_eq!(beads.len(), 3);
@@ -164,5 +166,89 @@ fn a_layer_recording_splits_into_beads() {
         // Each bead steps from 6.5 to 7.5 mm halfway (the generator's wire-feed step).
         assert!((b.first_half_mm.unwrap() - 6.55).abs() < 0.15, "bead {}: {:?}", b.bead, b.first_half_mm);
         assert!((b.second_half_mm.unwrap() - 7.4).abs() < 0.15, "bead {}: {:?}", b.bead, b.second_half_mm);
+    }
+}
+
+/// Per bead of a synth layer recording measured in `out`: (bead, median |width − truth| px over
+/// its measurable frames, first frame, last frame), and the beads.csv rows.
+fn bead_accuracy(dir: &std::path::Path, out: &std::path::Path) -> (Vec<(usize, f64)>, Vec<beadscope::layer::BeadRow>) {
+    use crate::util::{read_truth, read_width};
+    let truth = read_truth(&dir.join("truth.csv"));
+    let width = read_width(&out.join("width.csv"));
+    assert_eq!(truth.len(), width.len());
+    let beads: Vec<beadscope::layer::BeadRow> =
+        csv::Reader::from_path(out.join("beads.csv")).unwrap().deserialize().map(|b| b.unwrap()).collect();
+    let count = truth.iter().map(|t| t.bead).max().unwrap();
+    assert_eq!(beads.len(), count, "one beads.csv row per bead");
+    let mut medians = Vec::new();
+    for b in 1..=count {
+        let frames: Vec<usize> = truth.iter().filter(|t| t.bead == b).map(|t| t.frame).collect();
+        // Split at the right frames: ±3 frames of the truth's first and last arc-on frame.
+        let row = &beads[b - 1];
+        let first = width.iter().position(|w| (w.time_s - row.start_s).abs() < 1e-9).unwrap();
+        let last = width.iter().position(|w| (w.time_s - row.end_s).abs() < 1e-9).unwrap();
+        assert!(first.abs_diff(frames[0]) <= 3, "bead {b} starts at frame {first}, truth {}", frames[0]);
+        assert!(last.abs_diff(*frames.last().unwrap()) <= 3, "bead {b} ends at frame {last}");
+        let mut errors: Vec<f64> = frames
+            .iter()
+            .filter(|&&f| truth[f].measurable == 1)
+            .filter_map(|&f| width[f].width_px.map(|w| (w - truth[f].width_px).abs()))
+            .collect();
+        assert!(
+            errors.len() * 10 >= frames.len() * 8,
+            "bead {b}: {} of {} frames measured",
+            errors.len(),
+            frames.len()
+        );
+        errors.sort_by(f64::total_cmp);
+        medians.push((b, errors[errors.len() / 2]));
+        // `auto` decides the earlier bead's side as the truth has it, on every bead after the first.
+        if b >= 2 {
+            assert_eq!(row.previous_bead_side, truth[frames[0]].previous_side, "bead {b}");
+        }
+    }
+    (medians, beads)
+}
+
+/// Done-means of issue 5 on synth layers: each bead's width within 0.5 px (median |error|) of
+/// the truth, beads split within ±3 frames, `auto` right on every bead after the first. A pad
+/// of two layers of five beads (NIT, earlier beads on the left) and a layer of four (Xiris,
+/// on the right), at step-over 0.667 w with the W2 contrast.
+#[test]
+fn layers_and_a_pad_measure_each_beads_own_width() {
+    for (camera, beads, layers, frames, side) in [("nit", "5", "2", "60", "left"), ("xiris", "4", "1", "40", "right")] {
+        let dir = tempfile::tempdir().unwrap();
+        let args = ["--camera", camera, "--beads", beads, "--layers", layers, "--frames", frames, "--gap-frames", "20"];
+        crate::util::synth(dir.path(), &[&args[..], &["--previous-side", side, "--seed", "11"]].concat());
+        let out = crate::util::synth_measured(dir.path());
+        let (medians, _) = bead_accuracy(dir.path(), &out);
+        for (b, m) in &medians {
+            assert!(*m <= 0.5, "{camera} bead {b}: median |error| {m:.3} px (tolerance 0.5 px)");
+        }
+        // The dissertation's pipeline alone (every bead W1) reads the earlier bead's far edge.
+        let none = dir.path().join("none.toml");
+        let config = std::fs::read_to_string(dir.path().join("config.toml")).unwrap();
+        std::fs::write(&none, format!("{config}\n[layer]\nprevious_bead_side = \"none\"\n")).unwrap();
+        let out_none = dir.path().join("out_none");
+        beadscope()
+            .arg("measure")
+            .arg(dir.path().join("frames"))
+            .arg("--config")
+            .arg(&none)
+            .arg("--out")
+            .arg(&out_none)
+            .arg("-q")
+            .assert()
+            .success();
+        let truth = crate::util::read_truth(&dir.path().join("truth.csv"));
+        let width = crate::util::read_width(&out_none.join("width.csv"));
+        let wide = truth
+            .iter()
+            .zip(&width)
+            .filter(|(t, w)| t.previous_side != "none" && t.measurable == 1 && w.width_px.is_some())
+            .filter(|(t, w)| w.width_px.unwrap() > 1.3 * t.width_px)
+            .count();
+        let w2_frames = truth.iter().filter(|t| t.previous_side != "none").count();
+        assert!(wide * 2 > w2_frames, "{camera}: W1 alone read {wide} of {w2_frames} W2 frames wide");
     }
 }

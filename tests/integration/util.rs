@@ -42,6 +42,8 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
         center_v: f64,
         #[serde(default)]
         bead: usize,
+        #[serde(default)]
+        previous_side: String,
     }
     let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     r.deserialize::<T>()
@@ -57,6 +59,7 @@ pub fn read_truth(path: &Path) -> Vec<TruthRow> {
                 center_u: t.center_u,
                 center_v: t.center_v,
                 bead: t.bead,
+                previous_side: t.previous_side,
             }
         })
         .collect()
@@ -92,6 +95,11 @@ pub fn measure_with_joints(frames: &Path, config: &Path, joints: &Path, out: &Pa
 /// wrote; returns the output folder.
 pub fn synth_and_measure(dir: &Path, synth_args: &[&str]) -> PathBuf {
     synth(dir, synth_args);
+    synth_measured(dir)
+}
+
+/// Measures the recording synth wrote into `dir` (quietly); returns the output folder.
+pub fn synth_measured(dir: &Path) -> PathBuf {
     measure(dir, &["-q"]).success();
     dir.join("out")
 }
