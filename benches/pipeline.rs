@@ -3,7 +3,8 @@
 //! - `stage/*` and `frame_480x360/measure`: one Xiris frame's 480×360 ROI, one core;
 //! - `end_to_end/xiris_png_*`: 1280×1024 8-bit PNG frames from disk, decode included,
 //!   through `measure_recording` (rayon on every core), throughput in frames/s;
-//! - `end_to_end/nit_png16_*`: 128×128 16-bit PNG frames, the same way.
+//! - `end_to_end/nit_png16_*`: 128×128 16-bit PNG frames, the same way;
+//! - `*_w1_only`: the same with `[layer] previous_bead_side = "none"` (no step 8b).
 //!
 //! Frames come from the synthetic generator, rendered into a temporary folder first.
 
@@ -106,6 +107,11 @@ fn stages(c: &mut Criterion) {
     let mut g = c.benchmark_group("frame_480x360");
     g.measurement_time(Duration::from_secs(5));
     g.bench_function("measure_decoded_one_core", |b| b.iter(|| p.measure(black_box(&frame))));
+    // Without step 8b (`previous_bead_side = "none"`): what the W2 alternatives cost.
+    let mut w1_cfg = p.config().clone();
+    w1_cfg.layer.previous_bead_side = beadscope::layer::PreviousBeadSide::None;
+    let p_w1 = Pipeline::new(&w1_cfg, frame.width(), frame.height()).expect("pipeline");
+    g.bench_function("measure_decoded_one_core_w1_only", |b| b.iter(|| p_w1.measure(black_box(&frame))));
     g.finish();
 }
 
@@ -115,17 +121,20 @@ fn end_to_end(c: &mut Criterion) {
     for (name, camera, frames) in
         [("xiris_png_1280x1024", SynthCamera::Xiris, 64usize), ("nit_png16_128x128", SynthCamera::Nit, 2000)]
     {
-        let (dir, cfg) = recording(camera, frames);
+        let (dir, cfg_auto) = recording(camera, frames);
+        let mut cfg_w1 = cfg_auto.clone();
+        cfg_w1.layer.previous_bead_side = beadscope::layer::PreviousBeadSide::None;
         let frames_dir = dir.path().join("frames");
         g.throughput(Throughput::Elements(frames as u64));
-        for threads in [1usize, 2] {
+        for (threads, cfg, suffix) in [(1usize, &cfg_auto, ""), (2, &cfg_auto, ""), (2, &cfg_w1, "_w1_only")] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
-            g.bench_with_input(BenchmarkId::new(name, format!("{threads}_threads")), &threads, |b, _| {
+            let id = BenchmarkId::new(name, format!("{threads}_threads{suffix}"));
+            g.bench_with_input(id, &threads, |b, _| {
                 b.iter(|| {
                     pool.install(|| {
                         let mut source = FolderSource::open(&frames_dir, FrameTiming::Fps(55.0)).expect("source");
                         let (w, h) = beadscope::source::FrameSource::frame_size(&source);
-                        let p = Pipeline::new(&cfg, w, h).expect("pipeline");
+                        let p = Pipeline::new(cfg, w, h).expect("pipeline");
                         let mut filter = MeasurementFilter::new(cfg.filter.clone());
                         let mut rows: Vec<WidthRow> = Vec::with_capacity(frames);
                         measure_recording(

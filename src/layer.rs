@@ -74,6 +74,11 @@ pub struct LayerParams {
     /// W2: the current bead's edge on the earlier bead's side is the first falling step,
     /// outwards from C0, of at least this share of the free edge's step.
     pub w2_min_step: f64,
+    /// With joints: the torch deposits only while the TCP moves at least this fast, mm/s.
+    pub min_speed_mm_s: f64,
+    /// With joints: ... and within this angle of `measure.travel_direction_deg` in the image
+    /// (a return move between beads goes the other way), degrees.
+    pub max_heading_off_deg: f64,
 }
 
 impl Default for LayerParams {
@@ -85,6 +90,8 @@ impl Default for LayerParams {
             previous_bead_side: PreviousBeadSide::Auto,
             neighbour_contrast: 0.3,
             w2_min_step: 0.2,
+            min_speed_mm_s: 1.0,
+            max_heading_off_deg: 60.0,
         }
     }
 }
@@ -168,9 +175,11 @@ impl BeadSplitter {
         BeadSplitter { params: params.clone(), count: 0, current: 0, off_since: None, beads: Vec::new() }
     }
 
-    /// The frame at `time_s` with raw brightness `level` (`None`: not decoded).
-    pub fn push(&mut self, time_s: f64, level: Option<f64>) -> FrameBead {
-        let arc_on = level.is_none_or(|l| l >= self.params.arc_on_level);
+    /// The frame at `time_s` with raw brightness `level` (`None`: not decoded) and, with
+    /// joints, whether the TCP moves as it does while depositing (`moving`, see
+    /// [`LayerParams::min_speed_mm_s`]; `None`: unknown). Both must say on.
+    pub fn push(&mut self, time_s: f64, level: Option<f64>, moving: Option<bool>) -> FrameBead {
+        let arc_on = level.is_none_or(|l| l >= self.params.arc_on_level) && moving.unwrap_or(true);
         let mut starts = false;
         if arc_on {
             self.off_since = None;
@@ -191,6 +200,11 @@ impl BeadSplitter {
             }
         }
         FrameBead { bead: self.current, arc_on, starts }
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &LayerParams {
+        &self.params
     }
 
     /// The earlier bead's side for the current frame, under `[layer] previous_bead_side`:
@@ -275,6 +289,80 @@ impl BeadSplitter {
     }
 }
 
+/// One row of `layer.csv`: the measured step-over between a bead and the one before it,
+/// against the overlapping models' optima (section 3.2.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LayerRow {
+    /// The bead (1-based).
+    pub bead: usize,
+    /// The bead before it.
+    pub previous_bead: usize,
+    /// Mean distance of the bead's placed centerline points from the previous bead's
+    /// centerline, mm (points beyond either end of it left out).
+    pub step_over_mm: Option<f64>,
+    /// Their sample standard deviation, mm.
+    pub step_over_std_mm: Option<f64>,
+    /// Points that counted.
+    pub n_frames: usize,
+    /// Mean width of the two beads (steady means where there are), mm.
+    pub width_mm: Option<f64>,
+    /// `step_over_mm / width_mm`.
+    pub step_over_ratio: Option<f64>,
+    /// Flat overlapping model's optimum `0.667 w` (Xiong), mm.
+    pub flat_optimum_mm: Option<f64>,
+    /// Tangent overlapping model's optimum `0.738 w` (Ding), mm.
+    pub tangent_optimum_mm: Option<f64>,
+    /// `step_over_mm − flat_optimum_mm`.
+    pub flat_error_mm: Option<f64>,
+    /// `step_over_mm − tangent_optimum_mm`.
+    pub tangent_error_mm: Option<f64>,
+}
+
+/// `layer.csv` from the beads and each bead's placed centerline points (base frame, mm, in
+/// frame order; `centerlines[i]` is bead `i + 1`'s).
+pub fn step_overs(beads: &[BeadRow], centerlines: &[Vec<nalgebra::Point3<f64>>]) -> Vec<LayerRow> {
+    use crate::bead_geometry::{FLAT_STEP_OVER, TANGENT_STEP_OVER};
+    use crate::evaluate::mean_std;
+    let width = |b: &BeadRow| b.steady_mean_mm.or(b.mean_width_mm);
+    (1..beads.len().min(centerlines.len()))
+        .map(|i| {
+            let previous = crate::placement::Polyline { points: centerlines[i - 1].clone(), times_s: Vec::new() };
+            let distances: Vec<f64> = centerlines[i]
+                .iter()
+                .filter_map(|p| {
+                    let near = previous.nearest(p, None)?;
+                    // A foot on either end vertex is beyond the previous bead: not beside it.
+                    let last = previous.points.len() - 1;
+                    let at_end = (near.point - previous.points[0]).norm() < 1e-9
+                        || (near.point - previous.points[last]).norm() < 1e-9;
+                    (!at_end).then_some(near.distance_mm)
+                })
+                .collect();
+            let (step, std) = mean_std(&distances);
+            let w = match (width(&beads[i - 1]), width(&beads[i])) {
+                (Some(a), Some(b)) => Some((a + b) / 2.0),
+                (a, b) => a.or(b),
+            };
+            let flat = w.map(|w| FLAT_STEP_OVER * w);
+            let tangent = w.map(|w| TANGENT_STEP_OVER * w);
+            let minus = |a: Option<f64>, b: Option<f64>| Some(a? - b?);
+            LayerRow {
+                bead: beads[i].bead,
+                previous_bead: beads[i - 1].bead,
+                step_over_mm: step,
+                step_over_std_mm: std,
+                n_frames: distances.len(),
+                width_mm: w,
+                step_over_ratio: step.zip(w).map(|(s, w)| s / w),
+                flat_optimum_mm: flat,
+                tangent_optimum_mm: tangent,
+                flat_error_mm: minus(step, flat),
+                tangent_error_mm: minus(step, tangent),
+            }
+        })
+        .collect()
+}
+
 /// The vote slot of a side: none, left, right.
 fn slot(side: Option<BeadSide>) -> usize {
     match side {
@@ -289,6 +377,36 @@ mod tests {
     use super::*;
 
     #[test]
+    fn step_over_of_two_parallel_centerlines() {
+        use nalgebra::Point3;
+        let bead = |n: usize, w: f64| BeadRow {
+            bead: n,
+            start_s: 0.0,
+            end_s: 1.0,
+            frames: 10,
+            valid_frac: 1.0,
+            mean_width_mm: Some(w),
+            std_width_mm: None,
+            first_half_mm: None,
+            second_half_mm: None,
+            steady_mean_mm: None,
+            previous_bead_side: "none".into(),
+        };
+        // Bead 2 runs 4.5 mm beside bead 1 and 10 mm past its end (those points do not count).
+        let one: Vec<Point3<f64>> = (0..=40).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        let two: Vec<Point3<f64>> = (0..=50).map(|i| Point3::new(i as f64 + 0.5, 4.5, 0.0)).collect();
+        let rows = step_overs(&[bead(1, 6.6), bead(2, 6.8)], &[one, two]);
+        assert_eq!(rows.len(), 1);
+        let r = &rows[0];
+        assert!((r.step_over_mm.unwrap() - 4.5).abs() < 1e-12 && r.step_over_std_mm.unwrap() < 1e-12);
+        assert_eq!(r.n_frames, 40, "points beyond the previous bead's end are left out");
+        assert!((r.width_mm.unwrap() - 6.7).abs() < 1e-12);
+        assert!((r.flat_optimum_mm.unwrap() - 0.667 * 6.7).abs() < 1e-12);
+        assert!((r.tangent_error_mm.unwrap() - (4.5 - 0.738 * 6.7)).abs() < 1e-12);
+        assert!((r.step_over_ratio.unwrap() - 4.5 / 6.7).abs() < 1e-12);
+    }
+
+    #[test]
     fn beads_split_at_long_dark_runs_only() {
         let mut s = BeadSplitter::new(&LayerParams { min_off_s: 0.2, transient_s: 0.5, ..LayerParams::default() });
         let mut beads = Vec::new();
@@ -296,7 +414,7 @@ mod tests {
         let mut t = 0.0;
         for (on, dur) in [(true, 1.0), (false, 0.05), (true, 1.0), (false, 0.5), (true, 1.0)] {
             for _ in 0..(dur * 100.0f64).round() as usize {
-                let f = s.push(t, Some(if on { 80.0 } else { 5.0 }));
+                let f = s.push(t, Some(if on { 80.0 } else { 5.0 }), None);
                 if f.arc_on {
                     s.record(t, 6.5);
                 }
@@ -312,6 +430,6 @@ mod tests {
         assert!(beads[226..255].iter().all(|&b| b == 0) && beads[255..].iter().all(|&b| b == 2));
         assert!((rows[0].steady_mean_mm.unwrap() - 6.5).abs() < 1e-12);
         assert!((rows[1].valid_frac - 1.0).abs() < 1e-12);
-        assert!(s.push(t, None).arc_on, "an undecoded frame is not taken for arc off");
+        assert!(s.push(t, None, None).arc_on, "an undecoded frame is not taken for arc off");
     }
 }

@@ -68,6 +68,8 @@ pub struct RunSummary {
     pub beads: Vec<crate::layer::BeadRow>,
     /// What `[layer] previous_bead_side` decided for each bead.
     pub sides: Vec<crate::layer::SideDecision>,
+    /// With placement: the step-over between adjacent beads (`layer.csv`).
+    pub layer: Vec<crate::layer::LayerRow>,
 }
 
 #[derive(Default, Clone, Copy)]
@@ -136,6 +138,8 @@ pub fn measure_recording(
     let mut tracker: Option<PlacementTracker> = None;
     let layer_defaults = crate::layer::LayerParams::default();
     let mut splitter = crate::layer::BeadSplitter::new(options.layer.unwrap_or(&layer_defaults));
+    // Each bead's placed centerline points, for the step-over.
+    let mut centerlines: Vec<Vec<nalgebra::Point3<f64>>> = Vec::new();
     loop {
         let frames = source.next_batch(batch)?;
         if frames.is_empty() {
@@ -168,12 +172,18 @@ pub fn measure_recording(
         for (frame, kin, analysis) in results {
             let (analysis, image) = analysis?;
             // Beads: a new one restarts the filter; frames with the arc off are not measured.
-            let bead = splitter.push(frame.time_s, analysis.raw_level);
+            let moving = match (options.placement, kin.as_ref()) {
+                (Some(model), Some(Ok(k))) => Some(depositing_motion(model, k, pipeline, splitter.params())),
+                _ => None,
+            };
+            let bead = splitter.push(frame.time_s, analysis.raw_level, moving);
             if bead.starts {
                 filter.reset();
             }
             // W1 or W2: the earlier bead's side, once the bead is known.
-            let evidence = analysis.w2.as_ref().map(|w| w.evidence.side);
+            // Only frames that measured one way or the other vote (a bead's first frames,
+            // before the bead reaches C0, show no bead at all).
+            let evidence = analysis.w2.as_ref().filter(|_| analysis.measured_any()).map(|w| w.evidence.side);
             let analysis = analysis.with_previous_bead(splitter.previous_side(evidence));
             if let Some(image) = image {
                 overlays.push((frame.index, image, analysis.clone()));
@@ -195,6 +205,12 @@ pub fn measure_recording(
                     tracker
                         .get_or_insert_with(|| PlacementTracker::new(params, options.wire_angles))
                         .push(&mut prow, speed_heading);
+                }
+                if let (1, Some(x), Some(y), Some(z), 1..) = (prow.valid, prow.x_mm, prow.y_mm, prow.z_mm, row.bead) {
+                    if centerlines.len() < row.bead {
+                        centerlines.resize(row.bead, Vec::new());
+                    }
+                    centerlines[row.bead - 1].push(nalgebra::Point3::new(x, y, z));
                 }
                 psink.write_row(&prow)?;
             }
@@ -226,7 +242,36 @@ pub fn measure_recording(
     summary.halves = [halves[0].stats(), halves[1].stats()];
     summary.beads = splitter.rows();
     summary.sides = splitter.side_decisions();
+    if options.placement.is_some() {
+        summary.layer = crate::layer::step_overs(&summary.beads, &centerlines);
+    }
     Ok(summary)
+}
+
+/// Whether the TCP moves as it does while depositing: at least `min_speed_mm_s`, and in the
+/// image within `max_heading_off_deg` of the configured travel direction (the camera rides
+/// behind the torch; a return move between beads goes the other way).
+fn depositing_motion(
+    model: &PlacementModel,
+    kin: &FrameKinematics,
+    pipeline: &Pipeline,
+    params: &crate::layer::LayerParams,
+) -> bool {
+    let Some(v) = kin.tcp_velocity_mm_s else {
+        return true;
+    };
+    let speed = v.norm();
+    if speed < params.min_speed_mm_s {
+        return false;
+    }
+    let ahead = kin.tcp_mm + v / speed;
+    let (Some(a), Some(b)) = (model.project(kin, &kin.tcp_mm), model.project(kin, &ahead)) else {
+        return true;
+    };
+    let heading = (b.y - a.y).atan2(b.x - a.x);
+    let off = (heading - pipeline.travel_direction_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+        - std::f64::consts::PI;
+    off.abs() <= params.max_heading_off_deg.to_radians()
 }
 
 /// Decode and measure one frame (along `travel_rad` when the robot gives it); the image is

@@ -139,6 +139,10 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     }
     let beads_path = args.out.join("beads.csv");
     beadscope::sink::csv::write_all(&beads_path, &summary.beads)?;
+    let layer_path = args.out.join("layer.csv");
+    if placement.is_some() {
+        beadscope::sink::csv::write_all(&layer_path, &summary.layer)?;
+    }
     if !args.quiet {
         print_summary(&summary, &csv_path);
         if placement.is_some() {
@@ -173,6 +177,22 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
             }
         }
         println!("wrote {}", beads_path.display());
+        for r in &summary.layer {
+            let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+            println!(
+                "  step-over bead {} → {}: {} mm over {} frames ({} w; flat optimum {} mm, tangent {} mm)",
+                r.previous_bead,
+                r.bead,
+                f(r.step_over_mm),
+                r.n_frames,
+                f(r.step_over_ratio),
+                f(r.flat_optimum_mm),
+                f(r.tangent_optimum_mm)
+            );
+        }
+        if placement.is_some() {
+            println!("wrote {}", layer_path.display());
+        }
     }
     Ok(summary)
 }

@@ -6,10 +6,23 @@ use super::{PathArg, SynthArgs};
 
 fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
     use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
-    let mut params = match path {
-        PathArg::Line => DepositionParams::line(),
-        PathArg::Circle => DepositionParams::circle(),
+    let scene_args = &args.scene;
+    let mut params = match (path, scene_args.beads) {
+        (PathArg::Line, 1) => DepositionParams::line(),
+        (PathArg::Line, n) => DepositionParams::layer(n),
+        (PathArg::Circle, 1) => DepositionParams::circle(),
+        (PathArg::Circle, _) => anyhow::bail!("--beads with --path needs --path line (parallel straight passes)"),
     };
+    if scene_args.beads > 1 {
+        // Each pass to the left of the one before puts the earlier bead on the right.
+        let share = scene_args.step_over.unwrap_or(beadscope::bead_geometry::FLAT_STEP_OVER);
+        anyhow::ensure!(share > 0.0 && share <= 2.0, "--step-over must be in (0, 2] (a share of the width)");
+        let sign = match scene_args.previous_side {
+            super::SideArg::Right => 1.0,
+            super::SideArg::Left => -1.0,
+        };
+        params.step_over_mm = sign * share * params.width_mm;
+    }
     params.robot = args.robot.clone();
     params.seed = args.scene.seed;
     params.noise = !args.scene.no_noise;

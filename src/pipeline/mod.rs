@@ -149,6 +149,12 @@ impl FrameAnalysis {
         FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None, raw_level: None, w2: None }
     }
 
+    /// Whether the frame measured as W1 or as either W2 alternative.
+    pub fn measured_any(&self) -> bool {
+        let alternative = |p: &Option<PatternOutcome>| p.as_ref().is_some_and(|p| p.outcome.is_ok());
+        self.outcome.is_ok() || self.w2.as_ref().is_some_and(|w| alternative(&w.left) || alternative(&w.right))
+    }
+
     /// The side the image suggests for an earlier bead, if the W2 stage ran and found one.
     pub fn neighbour_evidence(&self) -> Option<crate::layer::BeadSide> {
         self.w2.as_ref().and_then(|w| w.evidence.side)
@@ -334,32 +340,34 @@ impl Pipeline {
         FrameAnalysis { raw_level, ..analysis }
     }
 
-    /// Steps 9 and 10 on an edge pair.
-    fn pair_outcome(&self, pair: EdgePair, smoothed: &crate::grid::Plane, theta_c_rad: f64) -> PatternOutcome {
+    /// Step 9 on one edge line: the line moved onto the intensity edge, and whether that
+    /// worked (without, the line as it is).
+    fn refine(&self, line: EdgeLine, smoothed: &crate::grid::Plane) -> RefinedEdge {
         let c = &self.config;
-        // 9. Sub-pixel refinement of the two edges.
-        let (pair, refined) = if c.subpixel.enabled {
-            let refine = |l: &EdgeLine| {
-                subpixel::refine_edge(
-                    smoothed,
-                    l,
-                    self.c0_roi,
-                    c.measure.polarity,
-                    self.camera.mm_per_px(),
-                    &c.subpixel,
-                )
+        if !c.subpixel.enabled {
+            return (line, false);
+        }
+        match subpixel::refine_edge(
+            smoothed,
+            &line,
+            self.c0_roi,
+            c.measure.polarity,
+            self.camera.mm_per_px(),
+            &c.subpixel,
+        ) {
+            Some(refined) => (refined, true),
+            None => (line, false),
+        }
+    }
+
+    /// Steps 8 (width) and 10 on two refined edges, `line1` on the `−n` side.
+    fn pair_outcome(&self, line1: RefinedEdge, line2: RefinedEdge, theta_c_rad: f64) -> PatternOutcome {
+        let pair = EdgePair { line1: line1.0, line2: line2.0 };
+        let sample =
+            match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &self.config.width) {
+                Ok(s) => s,
+                Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },
             };
-            match (refine(&pair.line1), refine(&pair.line2)) {
-                (Some(line1), Some(line2)) => (EdgePair { line1, line2 }, true),
-                (a, b) => (EdgePair { line1: a.unwrap_or(pair.line1), line2: b.unwrap_or(pair.line2) }, false),
-            }
-        } else {
-            (pair, false)
-        };
-        let sample = match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &c.width) {
-            Ok(s) => s,
-            Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },
-        };
         // 10. Millimetres through the pinhole model.
         let p1 = self.roi.to_frame(sample.p1);
         let p2 = self.roi.to_frame(sample.p2);
@@ -369,17 +377,18 @@ impl Pipeline {
             p1,
             p2,
             center: self.roi.to_frame(sample.center),
-            refined,
+            refined: line1.1 && line2.1,
         };
         PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
     }
 
     /// Step 8b: the frame as a W2 bead with the earlier bead on each possible side; the edge
-    /// on the other side is the nearest supported line there (`nearest`: on the `−n` side, on
-    /// the `+n` side), the edge on the earlier bead's side the cross profile's first step.
+    /// on the other side is the nearest supported line there (`nearest`, refined: on the `−n`
+    /// side, on the `+n` side), the edge on the earlier bead's side the cross profile's first
+    /// step.
     fn w2_analysis(
         &self,
-        nearest: (Option<EdgeLine>, Option<EdgeLine>),
+        nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
         smoothed: &crate::grid::Plane,
         theta_c_rad: f64,
     ) -> Option<Box<W2Analysis>> {
@@ -403,16 +412,16 @@ impl Pipeline {
         for &side in sides {
             let own = profile.w2_edge_t(side, &c.layer).map(|t| {
                 let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
-                EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 }
+                self.refine(EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 }, smoothed)
             });
             // line1 is on the −n side (right), line2 on the +n side (left).
             let pair = match (side, own, nearest) {
-                (BeadSide::Left, Some(own), (Some(line1), _)) => Some(EdgePair { line1, line2: own }),
-                (BeadSide::Right, Some(own), (_, Some(line2))) => Some(EdgePair { line1: own, line2 }),
+                (BeadSide::Left, Some(own), (Some(line1), _)) => Some((line1, own)),
+                (BeadSide::Right, Some(own), (_, Some(line2))) => Some((own, line2)),
                 _ => None,
             };
             let result = match pair {
-                Some(pair) => self.pair_outcome(pair, smoothed, theta_c_rad),
+                Some((line1, line2)) => self.pair_outcome(line1, line2, theta_c_rad),
                 None => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
             };
             match side {
@@ -435,16 +444,21 @@ impl Pipeline {
         // 7. Line filter.
         let filtered = line_filter::filter_lines(lines, theta_c_rad, &c.lines);
         // 8. Nearest edge on each side of C0 that the edge map supports there.
-        let nearest = width::nearest_edges(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width);
+        let (neg, pos) = width::nearest_edges(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width);
+        // 9. Sub-pixel refinement of each edge, once (both patterns share the free edge).
+        let nearest = (neg.map(|l| self.refine(l, smoothed)), pos.map(|l| self.refine(l, smoothed)));
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
         let w2 = self.w2_analysis(nearest, smoothed, theta_c_rad);
         let w1 = match nearest {
-            (Some(line1), Some(line2)) => self.pair_outcome(EdgePair { line1, line2 }, smoothed, theta_c_rad),
+            (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
         FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2 }
     }
 }
+
+/// An edge line after step 9, and whether it was refined (else it is the line as found).
+type RefinedEdge = (EdgeLine, bool);
 
 /// Buffers reused from frame to frame on one thread: allocating and faulting in a few MB of
 /// fresh pages per frame cost as much as a pipeline stage.

@@ -36,11 +36,12 @@ pub struct CrossProfile {
 }
 
 /// Along-travel samples are taken this far apart, px.
-const ALONG_STEP_PX: f64 = 2.0;
+const ALONG_STEP_PX: f64 = 5.0;
 
 /// The cross profile of `smoothed` through `c0` (ROI px) along `n = (cos θ_c, sin θ_c)`, each
-/// point the mean of samples within `half_length_px` along travel; it ends where the measuring
-/// line leaves the ROI.
+/// point the mean of samples within `half_length_px` along travel (nearest pixel: the profile
+/// only places the edge to a pixel, step 9 refines it); it ends where the measuring line
+/// leaves the ROI.
 pub fn cross_profile(
     smoothed: &Plane,
     c0: PointPx,
@@ -53,18 +54,28 @@ pub fn cross_profile(
     let d = PointPx::new(-n.y, n.x);
     let sign = if polarity == Polarity::Bright { 1.0 } else { -1.0 };
     let k_max = (half_length_px.max(0.0) / ALONG_STEP_PX).floor() as i64;
+    // Offsets along travel, with the half pixel that turns truncation into rounding.
+    let offsets: Vec<(f64, f64)> = (-k_max..=k_max)
+        .map(|k| (k as f64 * ALONG_STEP_PX * d.x + 0.5, k as f64 * ALONG_STEP_PX * d.y + 0.5))
+        .collect();
+    let (w, h) = (smoothed.width, smoothed.height);
     let at = |t: i64| -> Option<f64> {
-        let base = PointPx::new(c0.x + t as f64 * n.x, c0.y + t as f64 * n.y);
-        smoothed.bilinear(base.x, base.y)?;
-        let (mut sum, mut count) = (0.0, 0usize);
-        for k in -k_max..=k_max {
-            let s = k as f64 * ALONG_STEP_PX;
-            if let Some(v) = smoothed.bilinear(base.x + s * d.x, base.y + s * d.y) {
-                sum += v;
-                count += 1;
+        let (bx, by) = (c0.x + t as f64 * n.x, c0.y + t as f64 * n.y);
+        if !(bx >= 0.0 && by >= 0.0 && bx <= (w - 1) as f64 && by <= (h - 1) as f64) {
+            return None;
+        }
+        let (mut sum, mut count) = (0.0f32, 0u32);
+        for &(ox, oy) in &offsets {
+            let (x, y) = (bx + ox, by + oy);
+            if x >= 0.0 && y >= 0.0 {
+                let (xi, yi) = (x as usize, y as usize);
+                if xi < w && yi < h {
+                    sum += smoothed.data[yi * w + xi];
+                    count += 1;
+                }
             }
         }
-        Some(sign * sum / count.max(1) as f64)
+        Some(sign * f64::from(sum) / f64::from(count.max(1)))
     };
     let mut negative = Vec::new();
     let mut t = -1;

@@ -134,6 +134,12 @@ pub struct DepositionParams {
     pub seed: u64,
     /// Sensor noise and glare on.
     pub noise: bool,
+    /// Beads of a layer (parallel passes of a straight path), each `length_mm` long.
+    pub passes: usize,
+    /// Each pass lies this far to the left of the one before (negative: to the right), mm.
+    pub step_over_mm: f64,
+    /// Arc off between passes, s: the TCP goes back to the next pass's start in a straight line.
+    pub gap_s: f64,
 }
 
 impl DepositionParams {
@@ -157,7 +163,64 @@ impl DepositionParams {
             wander_period_mm: 50.0,
             seed: 1,
             noise: true,
+            passes: 1,
+            step_over_mm: 0.0,
+            gap_s: 0.0,
         }
+    }
+
+    /// A layer of `passes` straight beads at the flat model's step-over (0.667 w), each to
+    /// the left of the one before, 1 s of arc-off return between them.
+    pub fn layer(passes: usize) -> Self {
+        let line = DepositionParams::line();
+        DepositionParams {
+            passes,
+            step_over_mm: crate::bead_geometry::FLAT_STEP_OVER * line.width_mm,
+            gap_s: 1.0,
+            length_mm: 50.0,
+            ..line
+        }
+    }
+
+    /// Time of one pass, s.
+    pub fn pass_s(&self) -> f64 {
+        self.length_mm / self.travel_speed_mm_s
+    }
+
+    /// The planned path of pass `k` (0-based): the path moved `k × step_over_mm` to its left.
+    pub fn pass_path(&self, k: usize) -> PathShape {
+        match self.path {
+            PathShape::Line { start_mm, heading_deg } => {
+                let (s, c) = heading_deg.to_radians().sin_cos();
+                let off = k as f64 * self.step_over_mm;
+                PathShape::Line { start_mm: [start_mm[0] - off * s, start_mm[1] + off * c], heading_deg }
+            }
+            circle => circle,
+        }
+    }
+
+    /// Where time `t` falls: `(pass, t − pass start)`; `in_pass` false in the gap after it.
+    pub fn phase(&self, t: f64) -> (usize, f64, bool) {
+        let period = self.pass_s() + self.gap_s;
+        let k = if t <= 0.0 { 0 } else { ((t / period).floor() as usize).min(self.passes.max(1) - 1) };
+        let local = t - k as f64 * period;
+        (k, local, local <= self.pass_s() || k + 1 == self.passes.max(1))
+    }
+
+    /// The TCP on the substrate at `t`, base x y mm, and the tool's heading, rad: along pass
+    /// `k` at the travel speed, then straight back to the next pass's start with the torch
+    /// keeping its orientation.
+    pub fn tcp_at(&self, t: f64) -> ([f64; 2], f64) {
+        let (k, local, in_pass) = self.phase(t);
+        let path = self.pass_path(k);
+        if in_pass {
+            let xi = self.travel_speed_mm_s * local;
+            return (path.point(xi), path.heading_rad(xi) + self.yaw_offset_deg.to_radians());
+        }
+        let (a, b) = (path.point(self.length_mm), self.pass_path(k + 1).point(0.0));
+        let f = ((local - self.pass_s()) / self.gap_s.max(1e-9)).clamp(0.0, 1.0);
+        let yaw = path.heading_rad(self.length_mm) + self.yaw_offset_deg.to_radians();
+        ([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])], yaw)
     }
 
     /// A 105 mm arc of radius 60 mm at 10 mm/s, the torch turning with the path.
@@ -202,6 +265,8 @@ pub struct DepositionTruth {
     pub width_mm: f64,
     /// Image direction of the bead at C0, degrees.
     pub travel_direction_deg: f64,
+    /// Bead (pass) number, 1-based; 0 with the arc off between passes.
+    pub bead: usize,
 }
 
 /// The laid-out scene: camera, mounting, joints along the path.
@@ -260,7 +325,11 @@ impl DepositionScene {
             rot,
         );
         let lead_s = 0.2;
-        let duration = params.length_mm / params.travel_speed_mm_s;
+        if params.passes > 1 && !matches!(params.path, PathShape::Line { .. }) {
+            return Err("a layer of several passes needs a straight path".into());
+        }
+        let passes = params.passes.max(1) as f64;
+        let duration = passes * params.pass_s() + (passes - 1.0) * params.gap_s;
         let n = ((duration + 2.0 * lead_s) * params.log_rate_hz).ceil() as usize + 1;
         let seed: Vec<f64> = SEED_FLANGE_DOWN_DEG.iter().map(|d| d.to_radians()).collect();
         let ik = IkParams { max_iterations: 500, ..IkParams::default() };
@@ -281,8 +350,8 @@ impl DepositionScene {
             lead_s,
         };
         // C0: the image of the bead centre `camera_back_mm` of path behind the TCP, at a frame
-        // in the middle (the geometry repeats along a line or a circle).
-        let t_mid = duration / 2.0;
+        // in the middle of the first pass (the geometry repeats along a line or a circle).
+        let t_mid = scene.params.pass_s() / 2.0;
         let pose = scene.camera_pose(t_mid);
         let xi = scene.params.travel_speed_mm_s * t_mid - scene.params.camera_back_mm;
         let [x, y] = scene.params.path.point(xi);
@@ -297,9 +366,7 @@ impl DepositionScene {
     }
 
     fn flange_target(params: &DepositionParams, tcp: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
-        let xi = params.travel_speed_mm_s * t;
-        let [x, y] = params.path.point(xi);
-        let yaw = params.path.heading_rad(xi) + params.yaw_offset_deg.to_radians();
+        let ([x, y], yaw) = params.tcp_at(t);
         facing_down(Point3::new(x, y, params.substrate_z_mm), yaw) * tcp.inverse()
     }
 
@@ -322,7 +389,9 @@ impl DepositionScene {
 
     /// Number of frames.
     pub fn frames(&self) -> usize {
-        (self.params.length_mm / self.params.travel_speed_mm_s * self.params.fps).floor() as usize
+        let p = &self.params;
+        let passes = p.passes.max(1) as f64;
+        ((passes * p.pass_s() + (passes - 1.0) * p.gap_s) * p.fps).floor() as usize
     }
 
     /// Time of frame `index`, s.
@@ -341,16 +410,18 @@ impl DepositionScene {
         let p = &self.params;
         let t = self.time_s(index);
         let pose = self.camera_pose(t);
-        let xi_tcp = p.travel_speed_mm_s * t;
-        let [tx, ty] = p.path.point(xi_tcp);
+        let (pass, local, in_pass) = p.phase(t);
+        let path = p.pass_path(pass);
+        let xi_tcp = p.travel_speed_mm_s * local;
+        let ([tx, ty], _) = p.tcp_at(t);
         // C0's substrate point, then the nearest centerline point (ξ fixed by C0, q by the wander).
         let substrate = Point3::new(0.0, 0.0, p.substrate_z_mm);
         let at_c0 = self.camera.onto_plane(&pose, self.c0, &substrate, &Vector3::z()).unwrap_or(substrate);
         let (x0, y0) = (at_c0.x, at_c0.y);
-        let (xi, _) = p.path.coords(x0, y0);
+        let (xi, _) = path.coords(x0, y0);
         let c = self.wander_mm(xi);
-        let [px, py] = p.path.point(xi);
-        let h = p.path.heading_rad(xi);
+        let [px, py] = path.point(xi);
+        let h = path.heading_rad(xi);
         let left = (-h.sin(), h.cos());
         // The bead's direction in the image at C0 (the wander's slope included).
         let slope = self.params.wander_mm * 2.0 * PI / p.wander_period_mm.max(1.0)
@@ -366,7 +437,7 @@ impl DepositionScene {
             _ => f64::NAN,
         };
         // The ROI must see bead on both sides of the measuring line: 8 mm behind C0 at least.
-        let measurable = u8::from(xi > 8.0 && xi < xi_tcp);
+        let measurable = u8::from(in_pass && xi > 8.0 && xi < xi_tcp);
         DepositionTruth {
             frame: index,
             time_s: t,
@@ -382,41 +453,60 @@ impl DepositionScene {
             deviation_mm: c,
             width_mm: p.width_mm,
             travel_direction_deg,
+            bead: if in_pass { pass + 1 } else { 0 },
         }
     }
 
-    /// Renders frame `index` by casting every pixel's ray onto the substrate.
+    /// Renders frame `index` by casting every pixel's ray onto the substrate. Earlier passes of
+    /// a layer lie beside the current one: the last one warm (the W2 contrast), older ones
+    /// cool; between passes the arc is off and the scene dark.
     pub fn render(&self, index: usize) -> DynamicImage {
         let p = &self.params;
         let t = self.time_s(index);
         let pose = self.camera_pose(t);
         let (w, h) = (self.frame_size.0 as usize, self.frame_size.1 as usize);
         let mut rng = Rng::new(hash2(p.seed ^ 0xDE90, index as u64));
-        let xi_tcp = p.travel_speed_mm_s * t;
+        let (pass, local, in_pass) = p.phase(t);
+        let path = p.pass_path(pass);
+        // Between passes every bead so far is laid; the arc light is gone.
+        let (xi_tcp, lit) = if in_pass { (p.travel_speed_mm_s * local, 1.0) } else { (p.length_mm, 0.12) };
+        let earlier: Vec<(PathShape, f64)> = (0..pass)
+            .map(|j| (p.pass_path(j), if j + 1 == pass { 55.0 } else { 25.0 }))
+            .chain((!in_pass).then_some((path, 25.0)))
+            .collect();
         let gsd = self.camera.mm_per_px();
         let sigma_mm = 0.7 * gsd;
         let o = pose.translation.vector;
         let (substrate, up) = (Point3::new(0.0, 0.0, p.substrate_z_mm), Vector3::z());
-        let [tx, ty] = p.path.point(xi_tcp);
+        let ([tx, ty], _) = p.tcp_at(t);
         let cooling_mm = 27.7;
+        let half = p.width_mm / 2.0;
+        let edge = |off: f64| {
+            let z = (half - off.abs()) / sigma_mm;
+            if z > 5.0 {
+                1.0
+            } else if z < -5.0 {
+                0.0
+            } else {
+                0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
+            }
+        };
         let mut out = vec![0u8; w * h];
         for (y, row) in out.chunks_mut(w).enumerate() {
             for (x, px) in row.iter_mut().enumerate() {
                 let hit = self.camera.onto_plane(&pose, PointPx::new(x as f64, y as f64), &substrate, &up);
                 let (sx, sy) = hit.map_or((o.x, o.y), |h| (h.x, h.y));
                 let mut v = 35.0 + 4.0 * ((sx * 0.9).sin() * (sy * 0.55).cos());
-                let (xi, q) = p.path.coords(sx, sy);
-                if xi >= 0.0 && xi <= xi_tcp {
+                for (earlier_path, glow) in &earlier {
+                    let (xi, q) = earlier_path.coords(sx, sy);
+                    if (0.0..=p.length_mm).contains(&xi) {
+                        v += glow * edge(q - self.wander_mm(xi));
+                    }
+                }
+                let (xi, q) = path.coords(sx, sy);
+                if in_pass && xi >= 0.0 && xi <= xi_tcp {
                     let off = q - self.wander_mm(xi);
-                    let half = p.width_mm / 2.0;
-                    let z = (half - off.abs()) / sigma_mm;
-                    let e = if z > 5.0 {
-                        1.0
-                    } else if z < -5.0 {
-                        0.0
-                    } else {
-                        0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
-                    };
+                    let e = edge(off);
                     if e > 0.0 {
                         let glow = 190.0 * (-(xi_tcp - xi) / cooling_mm).exp();
                         let rr = off / half;
@@ -424,9 +514,12 @@ impl DepositionScene {
                         v = v * (1.0 - e) + bead * e;
                     }
                 }
+                v *= lit;
                 if p.noise {
-                    let d2 = ((sx - tx).powi(2) + (sy - ty).powi(2)) / (2.8 * 2.8);
-                    v += 300.0 / (1.0 + d2);
+                    if in_pass {
+                        let d2 = ((sx - tx).powi(2) + (sy - ty).powi(2)) / (2.8 * 2.8);
+                        v += 300.0 / (1.0 + d2);
+                    }
                     v += (1.5 + 0.24 * v.max(0.0).sqrt()) * rng.normal();
                 }
                 *px = v.round().clamp(0.0, 255.0) as u8;
@@ -534,9 +627,13 @@ pub fn write_deposition(scene: &DepositionScene, out_dir: &Path) -> Result<Depos
     let path_path = out_dir.join("path.csv");
     let mut text = String::from("x_mm,y_mm,z_mm\n");
     let steps = (scene.params.length_mm / 0.5).ceil() as usize;
-    for k in 0..=steps {
-        let [x, y] = scene.params.path.point(k as f64 * scene.params.length_mm / steps as f64);
-        text.push_str(&format!("{x:.4},{y:.4},{:.4}\n", scene.params.substrate_z_mm));
+    // Every pass in turn (a layer's return moves join them).
+    for pass in 0..scene.params.passes.max(1) {
+        let path = scene.params.pass_path(pass);
+        for k in 0..=steps {
+            let [x, y] = path.point(k as f64 * scene.params.length_mm / steps as f64);
+            text.push_str(&format!("{x:.4},{y:.4},{:.4}\n", scene.params.substrate_z_mm));
+        }
     }
     std::fs::write(&path_path, text).map_err(|source| SinkError::Io { path: path_path.clone(), source })?;
     let truth: Vec<DepositionTruth> = (0..n).map(|i| scene.truth(i)).collect();

@@ -222,6 +222,7 @@ fn layers_and_a_pad_measure_each_beads_own_width() {
         crate::util::synth(dir.path(), &[&args[..], &["--previous-side", side, "--seed", "11"]].concat());
         let out = crate::util::synth_measured(dir.path());
         let (medians, _) = bead_accuracy(dir.path(), &out);
+        eprintln!("{camera}: median |width error| per bead, px: {medians:.3?}");
         for (b, m) in &medians {
             assert!(*m <= 0.5, "{camera} bead {b}: median |error| {m:.3} px (tolerance 0.5 px)");
         }
@@ -250,5 +251,74 @@ fn layers_and_a_pad_measure_each_beads_own_width() {
             .count();
         let w2_frames = truth.iter().filter(|t| t.previous_side != "none").count();
         assert!(wide * 2 > w2_frames, "{camera}: W1 alone read {wide} of {w2_frames} W2 frames wide");
+    }
+}
+
+/// A layer of three straight passes deposited by the KR90 (ray-cast frames, joint log), each
+/// pass 0.667 w to the left of the one before, 1 s of arc-off return move between them:
+/// beads split at the right frames by brightness and, with the arc's brightness ignored
+/// (`arc_on_level = 0`), by the TCP motion alone; `auto` finds the earlier bead on the right;
+/// each bead within 0.5 px median of the truth; `layer.csv` measures the step-over to
+/// 0.05 mm of the deposited 4.336 mm (tolerance: a tenth of a pixel is 0.0055 mm, the bead
+/// centerlines are placed to ≤ 0.0024 mm on a single bead).
+#[test]
+fn a_robot_layer_measures_its_step_over() {
+    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = DepositionScene::new(DepositionParams::layer(3)).unwrap();
+    let rec = write_deposition(&scene, dir.path()).unwrap();
+    let step_mm = scene.params.step_over_mm;
+    assert!((step_mm - 0.667 * 6.5).abs() < 1e-12);
+    let motion_only = dir.path().join("motion.toml");
+    let config = std::fs::read_to_string(&rec.config_path).unwrap();
+    std::fs::write(&motion_only, format!("{config}\n[layer]\narc_on_level = 0.0\n")).unwrap();
+    for (config, name) in [(&rec.config_path, "out"), (&motion_only, "out_motion")] {
+        let out = dir.path().join(name);
+        crate::util::measure_with_joints(&rec.frames_dir, config, &rec.joints_path, &out)
+            .arg("--path")
+            .arg(&rec.path_path)
+            .arg("-q")
+            .assert()
+            .success();
+        let width = crate::util::read_width(&out.join("width.csv"));
+        let beads: Vec<beadscope::layer::BeadRow> =
+            csv::Reader::from_path(out.join("beads.csv")).unwrap().deserialize().map(|b| b.unwrap()).collect();
+        assert_eq!(beads.len(), 3, "{name}");
+        let gsd = 285.0 * 6.8e-3 / 35.0;
+        for b in 1..=3 {
+            let frames: Vec<usize> = rec.truth.iter().filter(|t| t.bead == b).map(|t| t.frame).collect();
+            let measured: Vec<usize> = width.iter().filter(|w| w.bead == b).map(|w| w.frame).collect();
+            assert!(measured[0].abs_diff(frames[0]) <= 3, "{name} bead {b} starts at {}", measured[0]);
+            let (last, truth_last) = (*measured.last().unwrap(), *frames.last().unwrap());
+            assert!(last.abs_diff(truth_last) <= 3, "{name} bead {b} ends at {last}, truth {truth_last}");
+            let mut errors: Vec<f64> = frames
+                .iter()
+                .filter(|&&f| rec.truth[f].measurable == 1)
+                .filter_map(|&f| width[f].width_mm.map(|w| (w - rec.truth[f].width_mm).abs() / gsd))
+                .collect();
+            assert!(errors.len() >= 20, "{name} bead {b}: {} measured", errors.len());
+            errors.sort_by(f64::total_cmp);
+            let median = errors[errors.len() / 2];
+            eprintln!("{name} bead {b}: median |width error| {median:.3} px over {} frames", errors.len());
+            assert!(median <= 0.5, "{name} bead {b}: median |error| {median:.3} px");
+            let side = &beads[b - 1].previous_bead_side;
+            assert_eq!(side, if b == 1 { "none" } else { "right" }, "{name} bead {b}");
+        }
+        let mut r = csv::Reader::from_path(out.join("layer.csv")).unwrap();
+        assert_eq!(
+            r.headers().unwrap().iter().collect::<Vec<_>>().join(","),
+            "bead,previous_bead,step_over_mm,step_over_std_mm,n_frames,width_mm,step_over_ratio,flat_optimum_mm,\
+             tangent_optimum_mm,flat_error_mm,tangent_error_mm"
+        );
+        let rows: Vec<beadscope::layer::LayerRow> = r.deserialize().map(|x| x.unwrap()).collect();
+        assert_eq!(rows.len(), 2);
+        for row in &rows {
+            let step = row.step_over_mm.unwrap();
+            eprintln!("{name}: step-over {} → {}: {step:.4} mm (deposited {step_mm:.4})", row.previous_bead, row.bead);
+            assert!((step - step_mm).abs() < 0.05, "{name} bead {}: step-over {step} mm", row.bead);
+            assert!(row.n_frames >= 20);
+            assert!((row.step_over_ratio.unwrap() - 0.667).abs() < 0.01, "{row:?}");
+            assert!(row.flat_error_mm.unwrap().abs() < 0.05 && row.tangent_error_mm.unwrap() < -0.3);
+        }
     }
 }
