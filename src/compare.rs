@@ -33,7 +33,7 @@ pub struct MacroCut {
 }
 
 /// One row of `comparison.csv` (column names are a contract).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct ComparisonRow {
     /// Section label.
     pub section: String,
@@ -49,6 +49,10 @@ pub struct ComparisonRow {
     pub error_mm: Option<f64>,
     /// `100·error / ref`, %.
     pub error_pct: Option<f64>,
+    /// When the cut's place passed under C0 (the frame nearest it), s; after the contract
+    /// columns, for the report.
+    #[serde(default)]
+    pub time_s: Option<f64>,
 }
 
 /// Summary over the cuts that have vision widths.
@@ -167,6 +171,18 @@ pub fn compare(
                 .collect(),
             None => Vec::new(),
         };
+        let time_s = match cut.at {
+            CutPosition::Time(t) => Some(t),
+            CutPosition::Distance(_) => at.and_then(|at| {
+                width
+                    .iter()
+                    .zip(distances)
+                    .filter_map(|(r, d)| d.map(|d| ((d - at).abs(), r.time_s)))
+                    .filter(|(gap, _)| *gap <= window_mm / 2.0)
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .map(|(_, t)| t)
+            }),
+        };
         let n = values.len();
         let (mean, std) = crate::evaluate::mean_std(&values);
         let error = mean.map(|m| m - cut.width_mm);
@@ -178,6 +194,7 @@ pub fn compare(
             n_frames: n,
             error_mm: error,
             error_pct: error.map(|e| 100.0 * e / cut.width_mm),
+            time_s,
         });
     }
     let with: Vec<&ComparisonRow> = rows.iter().filter(|r| r.error_mm.is_some()).collect();

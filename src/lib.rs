@@ -31,6 +31,7 @@ pub mod layer;
 pub mod measure;
 pub mod pipeline;
 pub mod placement;
+pub mod report;
 pub mod robot;
 pub mod sink;
 pub mod source;

@@ -4,6 +4,19 @@
 
 use std::path::{Path, PathBuf};
 
+/// The rows of a CSV that beadscope wrote (width.csv, beads.csv, placement.csv, …), read by
+/// their column names.
+///
+/// # Errors
+/// A message naming the file and the 1-based data row.
+pub fn read_rows<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(k, row)| row.map_err(|e| format!("{}, row {}: {e}", path.display(), k + 1)))
+        .collect()
+}
+
 /// An open CSV file and its header.
 pub struct Table {
     path: PathBuf,

@@ -6,6 +6,7 @@ mod estimate;
 mod fk;
 mod geometry;
 mod measure;
+mod report;
 mod synth;
 
 use std::path::PathBuf;
@@ -42,6 +43,19 @@ enum Command {
     Geometry(GeometryArgs),
     /// Compare vision widths with macrograph cuts; writes comparison.csv beside width.csv.
     Compare(CompareArgs),
+    /// One self-contained HTML report of a measured folder (plots also as SVG and PNG).
+    Report(ReportArgs),
+}
+
+/// Arguments of `beadscope report`.
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// The folder `beadscope measure --out` wrote (width.csv; beads.csv, placement.csv,
+    /// layer.csv, comparison.csv and overlay/ when there).
+    pub out_dir: PathBuf,
+    /// The planned path (CSV x_mm,y_mm[,z_mm]) to draw under the placement.
+    #[arg(long)]
+    pub path: Option<PathBuf>,
 }
 
 /// Arguments of `beadscope compare`.
@@ -371,12 +385,7 @@ impl SceneArgs {
 /// The rows of a CSV written by beadscope (width.csv, placement.csv), naming the file and the
 /// row on error.
 pub fn read_rows<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> anyhow::Result<Vec<T>> {
-    use anyhow::Context;
-    let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
-    r.deserialize()
-        .enumerate()
-        .map(|(k, row)| row.with_context(|| format!("{}, row {}", path.display(), k + 1)))
-        .collect()
+    beadscope::table::read_rows(path).map_err(anyhow::Error::msg)
 }
 
 /// Parses the command line and runs the command.
@@ -395,5 +404,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Simulate(args) => estimate::run_simulate(&args),
         Command::Geometry(args) => geometry::run(&args),
         Command::Compare(args) => compare::run(&args),
+        Command::Report(args) => report::run(&args),
     }
 }

@@ -78,7 +78,8 @@ fn compare_against_macrograph_cuts() {
     let mut r = csv::Reader::from_path(out.join("comparison.csv")).unwrap();
     assert_eq!(
         r.headers().unwrap().iter().collect::<Vec<_>>().join(","),
-        "section,ref_width_mm,vision_width_mm,vision_std_mm,n_frames,error_mm,error_pct"
+        "section,ref_width_mm,vision_width_mm,vision_std_mm,n_frames,error_mm,error_pct,time_s",
+        "the contract columns, then the cut's time"
     );
     let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
     let f = |row: &csv::StringRecord, i: usize| row.get(i).unwrap().parse::<f64>().unwrap();
@@ -89,6 +90,8 @@ fn compare_against_macrograph_cuts() {
     assert!((2.0..=3.0).contains(&f(&rows[0], 4)), "{:?}", rows[0]);
     assert!((f(&rows[2], 2) - 6.5).abs() < 0.02, "cut by time: {:?}", rows[2]);
     assert_eq!(rows[3].get(4), Some("0"), "beyond the bead");
+    assert_eq!(rows[3].get(7), Some(""), "a cut outside the recording has no time");
+    assert_eq!(rows[2].get(7), Some("6.0"), "a cut by time is plotted at its time");
     // Without placement.csv a travel speed is needed.
     std::fs::remove_file(out.join("placement.csv")).unwrap();
     beadscope()

@@ -7,4 +7,5 @@ mod golden;
 mod layers;
 mod opencv;
 mod placement;
+mod report;
 mod util;
