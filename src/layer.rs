@@ -324,10 +324,12 @@ pub fn step_overs(beads: &[BeadRow], centerlines: &[Vec<nalgebra::Point3<f64>>])
     use crate::bead_geometry::{FLAT_STEP_OVER, TANGENT_STEP_OVER};
     use crate::evaluate::mean_std;
     let width = |b: &BeadRow| b.steady_mean_mm.or(b.mean_width_mm);
-    (1..beads.len().min(centerlines.len()))
+    // A bead without placed points still gets its row (no step-over, 0 frames).
+    let points = |i: usize| centerlines.get(i).map_or(&[][..], Vec::as_slice);
+    (1..beads.len())
         .map(|i| {
-            let previous = crate::placement::Polyline { points: centerlines[i - 1].clone(), times_s: Vec::new() };
-            let distances: Vec<f64> = centerlines[i]
+            let previous = crate::placement::Polyline { points: points(i - 1).to_vec(), times_s: Vec::new() };
+            let distances: Vec<f64> = points(i)
                 .iter()
                 .filter_map(|p| {
                     let near = previous.nearest(p, None)?;
@@ -404,6 +406,11 @@ mod tests {
         assert!((r.flat_optimum_mm.unwrap() - 0.667 * 6.7).abs() < 1e-12);
         assert!((r.tangent_error_mm.unwrap() - (4.5 - 0.738 * 6.7)).abs() < 1e-12);
         assert!((r.step_over_ratio.unwrap() - 4.5 / 6.7).abs() < 1e-12);
+        // A third bead that was never placed keeps its row, empty.
+        let rows = step_overs(&[bead(1, 6.6), bead(2, 6.8), bead(3, 6.7)], &[vec![], vec![Point3::origin()]]);
+        assert_eq!(rows.len(), 2);
+        assert_eq!((rows[1].bead, rows[1].n_frames, rows[1].step_over_mm), (3, 0, None));
+        assert_eq!((rows[0].n_frames, rows[0].step_over_mm), (0, None), "a previous bead of no points");
     }
 
     #[test]
