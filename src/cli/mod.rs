@@ -327,6 +327,16 @@ pub enum SideArg {
     Right,
 }
 
+impl SideArg {
+    /// The library's side.
+    pub fn to_lib(self) -> beadscope::layer::BeadSide {
+        match self {
+            SideArg::Left => beadscope::layer::BeadSide::Left,
+            SideArg::Right => beadscope::layer::BeadSide::Right,
+        }
+    }
+}
+
 /// Arguments of `beadscope demo`.
 #[derive(clap::Args, Debug)]
 pub struct DemoArgs {
@@ -369,10 +379,7 @@ impl SceneArgs {
             // A layer: the earlier bead warm beside the current one (W2), arc off between beads.
             p = beadscope::synth::SynthParams::layer(camera, self.beads, self.layers).with_scene_of(&p);
             p.gap_frames = self.gap_frames;
-            p.previous_side = match self.previous_side {
-                SideArg::Left => beadscope::layer::BeadSide::Left,
-                SideArg::Right => beadscope::layer::BeadSide::Right,
-            };
+            p.previous_side = self.previous_side.to_lib();
         }
         if let Some(so) = self.step_over {
             anyhow::ensure!(so > 0.0 && so <= 2.0, "--step-over must be in (0, 2] (a share of the width)");

@@ -391,10 +391,7 @@ impl SynthScene {
         let neighbour = p.neighbour_side(bead);
         let (layer, place) = p.layer_position(bead);
         // The earlier beads' side along n: left is +n.
-        let side_n = match p.previous_side {
-            crate::layer::BeadSide::Left => 1.0,
-            crate::layer::BeadSide::Right => -1.0,
-        };
+        let side_n = p.previous_side.sign_along_n();
         let t = self.bead_time_s(index);
         let (w, h) = (self.frame_width as usize, self.frame_height as usize);
         let phi = p.travel_direction_deg.to_radians();
