@@ -111,6 +111,48 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 type Chart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
 
+/// `root` filled white, and on it a chart captioned `caption` over `x` × `y` with the axis
+/// labels `desc` (x, y) and `y_label_px` for the y tick labels.
+fn chart<'a, DB: DrawingBackend + 'a>(
+    root: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x: (f64, f64),
+    y: (f64, f64),
+    desc: (&str, &str),
+    y_label_px: u32,
+) -> Result<Chart<'a, DB>, String> {
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(y_label_px)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(desc.0)
+        .y_desc(desc.1)
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
+/// A legend key: a short line in `style`.
+fn line_key(style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style)
+}
+
+/// The distinct bead numbers of `beads`, in order.
+fn distinct(beads: impl Iterator<Item = usize>) -> Vec<usize> {
+    let mut beads: Vec<usize> = beads.collect();
+    beads.sort_unstable();
+    beads.dedup();
+    beads
+}
+
 /// The beads' arc-on spans, s: from `beads.csv`, else from the width rows' bead column.
 fn bead_spans(data: &ReportData) -> Vec<(usize, f64, f64)> {
     if !data.beads.is_empty() {
@@ -138,9 +180,7 @@ fn draw_bead_boundaries<'a, DB: DrawingBackend + 'a>(
             let series =
                 chart.draw_series(DashedLineSeries::new(vec![(t, y.0), (t, y.1)], 6, 4, style)).map_err(err)?;
             if i == 0 && t == start {
-                series
-                    .label("bead start / end")
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.45).stroke_width(1)));
+                series.label("bead start / end").legend(line_key(BLACK.mix(0.45).stroke_width(1)));
             }
         }
         let label_at = (start + (end - start) * 0.02, y.0 + (y.1 - y.0) * 0.06);
@@ -167,10 +207,7 @@ fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> Result<(), 
 }
 
 fn beads_in(data: &ReportData) -> Vec<usize> {
-    let mut beads: Vec<usize> = data.width.iter().map(|r| r.bead).filter(|&b| b > 0).collect();
-    beads.dedup();
-    beads.sort_unstable();
-    beads.dedup();
+    let mut beads = distinct(data.width.iter().map(|r| r.bead).filter(|&b| b > 0));
     if beads.is_empty() {
         beads.push(0);
     }
@@ -185,25 +222,10 @@ impl Plot for WidthTime {
     const TITLE: &'static str = "Bead width against time: raw (dots) and filtered (lines) per bead, macrograph cuts";
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
-        root.fill(&WHITE).map_err(err)?;
         let x = padded(data.width.iter().map(|r| r.time_s)).unwrap_or((0.0, 1.0));
         let widths = data.width.iter().filter_map(|r| r.width_mm).chain(data.comparison.iter().map(|c| c.ref_width_mm));
         let y = padded(widths).unwrap_or((0.0, 1.0));
-        let mut chart = ChartBuilder::on(root)
-            .caption("Bead width", ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x.0..x.1, y.0..y.1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc("width (mm)")
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .draw()
-            .map_err(err)?;
+        let mut chart = chart(root, "Bead width", x, y, ("time (s)", "width (mm)"), 64)?;
         draw_bead_boundaries(&mut chart, &bead_spans(data), y)?;
         for (k, bead) in beads_in(data).into_iter().enumerate() {
             let colour = bead_colour(bead.max(1));
@@ -221,7 +243,7 @@ impl Plot for WidthTime {
                 .draw_series(LineSeries::new(filtered, colour.stroke_width(2)))
                 .map_err(err)?
                 .label(if bead == 0 { "filtered width".to_string() } else { format!("filtered, bead {bead}") })
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+                .legend(line_key(colour.stroke_width(2)));
         }
         let cuts: Vec<(f64, f64)> = data.comparison.iter().filter_map(|c| Some((c.time_s?, c.ref_width_mm))).collect();
         if !cuts.is_empty() {
@@ -243,24 +265,9 @@ impl Plot for ValidShare {
     const TITLE: &'static str = "Share of valid frames over a sliding second (arc-on frames), per bead";
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
-        root.fill(&WHITE).map_err(err)?;
         let x = padded(data.width.iter().map(|r| r.time_s)).unwrap_or((0.0, 1.0));
         let y = (0.0, 105.0);
-        let mut chart = ChartBuilder::on(root)
-            .caption("Valid frames", ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x.0..x.1, y.0..y.1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc("valid share (%)")
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .draw()
-            .map_err(err)?;
+        let mut chart = chart(root, "Valid frames", x, y, ("time (s)", "valid share (%)"), 64)?;
         draw_bead_boundaries(&mut chart, &bead_spans(data), y)?;
         for bead in beads_in(data) {
             let rows: Vec<(f64, u8)> = data
@@ -287,7 +294,7 @@ impl Plot for ValidShare {
                 .draw_series(LineSeries::new(share, colour.stroke_width(2)))
                 .map_err(err)?
                 .label(if bead == 0 { "valid share".to_string() } else { format!("bead {bead}") })
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+                .legend(line_key(colour.stroke_width(2)));
         }
         legend(&mut chart)
     }
@@ -302,7 +309,6 @@ impl Plot for PlacementXy {
         "Bead placement in the robot's x–y plane: measured centerline, planned path, EKF estimate";
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
-        root.fill(&WHITE).map_err(err)?;
         let placed: Vec<&crate::placement::PlacementRow> = data.placement.iter().filter(|p| p.valid == 1).collect();
         let path: Vec<(f64, f64)> =
             data.planned_path.iter().flat_map(|p| p.points.iter().map(|q| (q.x, q.y))).collect();
@@ -313,32 +319,15 @@ impl Plot for PlacementXy {
         let scale = ((x.1 - x.0) / 860.0).max((y.1 - y.0) / 400.0);
         let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
         let (x, y) = ((cx - 430.0 * scale, cx + 430.0 * scale), (cy - 200.0 * scale, cy + 200.0 * scale));
-        let mut chart = ChartBuilder::on(root)
-            .caption("Placement (base frame)", ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(72)
-            .build_cartesian_2d(x.0..x.1, y.0..y.1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("x (mm)")
-            .y_desc("y (mm)")
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .draw()
-            .map_err(err)?;
+        let mut chart = chart(root, "Placement (base frame)", x, y, ("x (mm)", "y (mm)"), 72)?;
         if !path.is_empty() {
             chart
                 .draw_series(LineSeries::new(path, BLACK.mix(0.5).stroke_width(1)))
                 .map_err(err)?
                 .label("planned path")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5).stroke_width(1)));
+                .legend(line_key(BLACK.mix(0.5).stroke_width(1)));
         }
-        let mut beads: Vec<usize> = data.width.iter().map(|r| r.bead).collect();
-        beads.sort_unstable();
-        beads.dedup();
-        for bead in beads {
+        for bead in distinct(data.width.iter().map(|r| r.bead)) {
             let points: Vec<(f64, f64)> = placed
                 .iter()
                 .filter(|p| data.width.get(p.frame).is_none_or(|w| w.bead == bead))
@@ -360,7 +349,7 @@ impl Plot for PlacementXy {
                 .draw_series(LineSeries::new(estimate, BLACK.stroke_width(2)))
                 .map_err(err)?
                 .label("EKF estimate")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
+                .legend(line_key(BLACK.stroke_width(2)));
         }
         legend(&mut chart)
     }
@@ -374,7 +363,6 @@ impl Plot for Deviation {
     const TITLE: &'static str = "Centerline deviation from the path against distance travelled (left positive)";
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
-        root.fill(&WHITE).map_err(err)?;
         // Distance travelled by the TCP up to each row.
         let mut travelled = Vec::with_capacity(data.placement.len());
         let (mut total, mut last): (f64, Option<(f64, f64)>) = (0.0, None);
@@ -396,33 +384,17 @@ impl Plot for Deviation {
             .collect();
         let x = padded(points.iter().map(|p| p.1)).unwrap_or((0.0, 1.0));
         let y = padded(points.iter().map(|p| p.2).chain([0.0])).unwrap_or((-1.0, 1.0));
-        let mut chart = ChartBuilder::on(root)
-            .caption("Deviation from the path", ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x.0..x.1, y.0..y.1)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("distance travelled by the TCP (mm)")
-            .y_desc("deviation (mm)")
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .draw()
-            .map_err(err)?;
+        let mut chart =
+            chart(root, "Deviation from the path", x, y, ("distance travelled by the TCP (mm)", "deviation (mm)"), 64)?;
         chart.draw_series(LineSeries::new(vec![(x.0, 0.0), (x.1, 0.0)], BLACK.mix(0.4))).map_err(err)?;
-        let mut beads: Vec<usize> = points.iter().map(|p| p.0).collect();
-        beads.sort_unstable();
-        beads.dedup();
-        for bead in beads {
+        for bead in distinct(points.iter().map(|p| p.0)) {
             let colour = bead_colour(bead.max(1));
             let series: Vec<(f64, f64)> = points.iter().filter(|p| p.0 == bead).map(|p| (p.1, p.2)).collect();
             chart
                 .draw_series(LineSeries::new(series, colour.stroke_width(2)))
                 .map_err(err)?
                 .label(if bead == 0 { "deviation".to_string() } else { format!("bead {bead}") })
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+                .legend(line_key(colour.stroke_width(2)));
         }
         legend(&mut chart)
     }
