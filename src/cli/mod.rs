@@ -374,10 +374,9 @@ impl SceneArgs {
         p.noise = !self.no_noise;
         anyhow::ensure!(self.beads >= 1, "--beads must be at least 1");
         anyhow::ensure!(self.layers >= 1, "--layers must be at least 1");
-        let camera = p.camera;
         if self.beads * self.layers > 1 {
             // A layer: the earlier bead warm beside the current one (W2), arc off between beads.
-            p = beadscope::synth::SynthParams::layer(camera, self.beads, self.layers).with_scene_of(&p);
+            p = p.into_layer(self.beads, self.layers);
             p.gap_frames = self.gap_frames;
             p.previous_side = self.previous_side.to_lib();
         }

@@ -22,7 +22,7 @@ use image::{DynamicImage, GrayImage};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use super::{erf, hash2, Rng};
+use super::{blurred_step, hash2, Rng};
 use crate::camera::{CameraParams, PinholeCamera};
 use crate::error::SinkError;
 use crate::grid::PointPx;
@@ -481,16 +481,7 @@ impl DepositionScene {
         let ([tx, ty], _) = p.tcp_at(t);
         let cooling_mm = 27.7;
         let half = p.width_mm / 2.0;
-        let edge = |off: f64| {
-            let z = (half - off.abs()) / sigma_mm;
-            if z > 5.0 {
-                1.0
-            } else if z < -5.0 {
-                0.0
-            } else {
-                0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
-            }
-        };
+        let edge = |off: f64| blurred_step((half - off.abs()) / sigma_mm);
         let mut out = vec![0u8; w * h];
         for (y, row) in out.chunks_mut(w).enumerate() {
             for (x, px) in row.iter_mut().enumerate() {

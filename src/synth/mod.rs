@@ -123,34 +123,21 @@ impl SynthParams {
         }
     }
 
-    /// A layer recording: `beads` beads per layer, `layers` layers, at step-over 0.667 w with
-    /// the earlier bead warm (the W2 contrast), `gap_frames` of arc-off between beads.
-    pub fn layer(camera: SynthCamera, beads: usize, layers: usize) -> Self {
+    /// These settings as a layer recording: `beads` beads per layer, `layers` layers, at
+    /// step-over 0.667 w with the earlier bead warm (the W2 contrast) on the right, 30 arc-off
+    /// frames between beads.
+    pub fn into_layer(self, beads: usize, layers: usize) -> Self {
         SynthParams {
             beads,
             layers,
             gap_frames: 30,
             step_over: 0.667,
             previous_side: crate::layer::BeadSide::Right,
-            neighbour_glow: Some(match camera {
+            neighbour_glow: Some(match self.camera {
                 SynthCamera::Xiris => 70.0,
                 SynthCamera::Nit => 45.0,
             }),
-            ..SynthParams::new(camera)
-        }
-    }
-
-    /// These layer settings (beads, layers, gaps, step-over, side, glow) on `scene`'s
-    /// recording settings (camera, frames, speed, widths, noise).
-    pub fn with_scene_of(self, scene: &SynthParams) -> SynthParams {
-        SynthParams {
-            beads: self.beads,
-            layers: self.layers,
-            gap_frames: self.gap_frames,
-            step_over: self.step_over,
-            previous_side: self.previous_side,
-            neighbour_glow: self.neighbour_glow,
-            ..scene.clone()
+            ..self
         }
     }
 
@@ -453,17 +440,8 @@ impl SynthScene {
         }
 
         let sigma_e = self.edge_blur_px;
-        let edge = |dist: f64| -> f64 {
-            // Φ(dist / σ) for a bead point `dist` px inside the edge; exact 0 or 1 far away.
-            let z = dist / sigma_e;
-            if z > 5.0 {
-                1.0
-            } else if z < -5.0 {
-                0.0
-            } else {
-                0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
-            }
-        };
+        // Φ(dist / σ) for a bead point `dist` px inside the edge.
+        let edge = |dist: f64| blurred_step(dist / sigma_e);
 
         let substrate = 35.0;
         // A cooled bead still reflects arc light (visible camera); in the infrared its
@@ -647,6 +625,18 @@ pub fn write_recording(scene: &SynthScene, out_dir: &Path) -> Result<SynthOutput
     std::fs::write(&config_path, scene.config_toml())
         .map_err(|source| SinkError::Io { path: config_path.clone(), source })?;
     Ok(SynthOutput { frames_dir, config_path, truth_path, truth })
+}
+
+/// A step blurred by a Gaussian at `z` standard deviations inside the edge: `Φ(z)`, exactly
+/// 0 or 1 beyond 5 σ.
+pub(crate) fn blurred_step(z: f64) -> f64 {
+    if z > 5.0 {
+        1.0
+    } else if z < -5.0 {
+        0.0
+    } else {
+        0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
+    }
 }
 
 /// `erf` (Abramowitz–Stegun 7.1.26, |error| < 1.5·10⁻⁷).
