@@ -181,10 +181,8 @@ pub fn measure_recording(
                 filter.reset();
             }
             // W1 or W2: the earlier bead's side, once the bead is known.
-            // Only frames that measured one way or the other vote (a bead's first frames,
-            // before the bead reaches C0, show no bead at all).
-            let evidence = analysis.w2.as_ref().filter(|_| analysis.measured_any()).map(|w| w.evidence.side);
-            let analysis = analysis.with_previous_bead(splitter.previous_side(evidence));
+            let side = splitter.previous_side(analysis.side_vote());
+            let analysis = analysis.with_previous_bead(side);
             if let Some(image) = image {
                 overlays.push((frame.index, image, analysis.clone()));
             }
@@ -269,9 +267,7 @@ fn depositing_motion(
         return true;
     };
     let heading = (b.y - a.y).atan2(b.x - a.x);
-    let off = (heading - pipeline.travel_direction_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-        - std::f64::consts::PI;
-    off.abs() <= params.max_heading_off_deg.to_radians()
+    crate::estimation::wrap_pi(heading - pipeline.travel_direction_rad).abs() <= params.max_heading_off_deg.to_radians()
 }
 
 /// Decode and measure one frame (along `travel_rad` when the robot gives it); the image is

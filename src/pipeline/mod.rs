@@ -149,15 +149,14 @@ impl FrameAnalysis {
         FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None, raw_level: None, w2: None }
     }
 
-    /// Whether the frame measured as W1 or as either W2 alternative.
-    pub fn measured_any(&self) -> bool {
+    /// This frame's vote on where its bead's earlier neighbour lies: `Some(side)` (`side`
+    /// `None`: no earlier bead seen) when the W2 stage ran and the frame measured as W1 or as
+    /// either W2 alternative; `None` otherwise (a bead's first frames, before the bead
+    /// reaches C0, show no bead at all).
+    pub fn side_vote(&self) -> Option<Option<crate::layer::BeadSide>> {
+        let w2 = self.w2.as_ref()?;
         let alternative = |p: &Option<PatternOutcome>| p.as_ref().is_some_and(|p| p.outcome.is_ok());
-        self.outcome.is_ok() || self.w2.as_ref().is_some_and(|w| alternative(&w.left) || alternative(&w.right))
-    }
-
-    /// The side the image suggests for an earlier bead, if the W2 stage ran and found one.
-    pub fn neighbour_evidence(&self) -> Option<crate::layer::BeadSide> {
-        self.w2.as_ref().and_then(|w| w.evidence.side)
+        (self.outcome.is_ok() || alternative(&w2.left) || alternative(&w2.right)).then_some(w2.evidence.side)
     }
 
     /// This frame measured with the earlier bead on `side` (W2), or as it is (W1, `None`). A

@@ -33,6 +33,8 @@ pub struct CrossProfile {
     values: Vec<f64>,
     /// `t` of `values[0]` (0 or negative).
     first: i64,
+    /// The largest falling step outwards on the left and on the right, found once.
+    strongest: [f64; 2],
 }
 
 /// Along-travel samples are taken this far apart, px.
@@ -90,7 +92,9 @@ pub fn cross_profile(
         values.push(v);
         t += 1;
     }
-    CrossProfile { values, first }
+    let mut profile = CrossProfile { values, first, strongest: [0.0; 2] };
+    profile.strongest = [profile.scan_strongest(BeadSide::Left), profile.scan_strongest(BeadSide::Right)];
+    profile
 }
 
 /// What the profile says about the two sides of the bead.
@@ -119,6 +123,13 @@ impl CrossProfile {
 
     /// The largest falling step outwards on `side`.
     pub fn strongest_step(&self, side: BeadSide) -> f64 {
+        match side {
+            BeadSide::Left => self.strongest[0],
+            BeadSide::Right => self.strongest[1],
+        }
+    }
+
+    fn scan_strongest(&self, side: BeadSide) -> f64 {
         (1..).map_while(|i| self.step_out(side, i)).fold(0.0, f64::max)
     }
 
