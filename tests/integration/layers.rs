@@ -129,16 +129,7 @@ fn a_layer_recording_splits_into_beads() {
     let dir = tempfile::tempdir().unwrap();
     crate::util::synth(dir.path(), &["--beads", "3", "--frames", "120", "--gap-frames", "30", "--seed", "2"]);
     let out = dir.path().join("out");
-    beadscope()
-        .arg("measure")
-        .arg(dir.path().join("frames"))
-        .arg("--config")
-        .arg(dir.path().join("config.toml"))
-        .arg("--out")
-        .arg(&out)
-        .assert()
-        .success()
-        .stdout(predicates::str::contains("3 beads"));
+    crate::util::measure(dir.path(), &[]).success().stdout(predicates::str::contains("3 beads"));
     let truth = read_truth(&dir.path().join("truth.csv"));
     let width = read_width(&out.join("width.csv"));
     // Every frame with the arc on is in its bead; arc-off frames are never measured.
@@ -230,20 +221,13 @@ fn layers_and_a_pad_measure_each_beads_own_width() {
             assert!(*m <= 0.5, "{camera} bead {b}: median |error| {m:.3} px (tolerance 0.5 px)");
         }
         // The dissertation's pipeline alone (every bead W1) reads the earlier bead's far edge.
-        let none = dir.path().join("none.toml");
-        let config = std::fs::read_to_string(dir.path().join("config.toml")).unwrap();
-        std::fs::write(&none, format!("{config}\n[layer]\nprevious_bead_side = \"none\"\n")).unwrap();
+        let none = crate::util::config_with(
+            &dir.path().join("config.toml"),
+            "none.toml",
+            "[layer]\nprevious_bead_side = \"none\"\n",
+        );
         let out_none = dir.path().join("out_none");
-        beadscope()
-            .arg("measure")
-            .arg(dir.path().join("frames"))
-            .arg("--config")
-            .arg(&none)
-            .arg("--out")
-            .arg(&out_none)
-            .arg("-q")
-            .assert()
-            .success();
+        crate::util::measure_cmd(&dir.path().join("frames"), &none, &out_none).arg("-q").assert().success();
         let truth = crate::util::read_truth(&dir.path().join("truth.csv"));
         let width = crate::util::read_width(&out_none.join("width.csv"));
         let wide = truth
@@ -272,9 +256,7 @@ fn a_robot_layer_measures_its_step_over() {
     let rec = write_deposition(&scene, dir.path()).unwrap();
     let step_mm = scene.params.step_over_mm;
     assert!((step_mm - 0.667 * 6.5).abs() < 1e-12);
-    let motion_only = dir.path().join("motion.toml");
-    let config = std::fs::read_to_string(&rec.config_path).unwrap();
-    std::fs::write(&motion_only, format!("{config}\n[layer]\narc_on_level = 0.0\n")).unwrap();
+    let motion_only = crate::util::config_with(&rec.config_path, "motion.toml", "[layer]\narc_on_level = 0.0\n");
     for (config, name) in [(&rec.config_path, "out"), (&motion_only, "out_motion")] {
         let out = dir.path().join(name);
         crate::util::measure_with_joints(&rec.frames_dir, config, &rec.joints_path, &out)

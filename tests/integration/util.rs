@@ -72,23 +72,30 @@ pub fn synth(dir: &Path, args: &[&str]) {
 
 /// Runs `beadscope measure` on the recording synth wrote into `dir`, output in `dir/out`.
 pub fn measure(dir: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
-    beadscope()
-        .arg("measure")
-        .arg(dir.join("frames"))
-        .arg("--config")
-        .arg(dir.join("config.toml"))
-        .arg("--out")
-        .arg(dir.join("out"))
-        .args(extra)
-        .assert()
+    measure_cmd(&dir.join("frames"), &dir.join("config.toml"), &dir.join("out")).args(extra).assert()
+}
+
+/// `beadscope measure FRAMES --config CONFIG --out OUT`, for more arguments and the assertion.
+pub fn measure_cmd(frames: &Path, config: &Path, out: &Path) -> Command {
+    let mut cmd = beadscope();
+    cmd.arg("measure").arg(frames).arg("--config").arg(config).arg("--out").arg(out);
+    cmd
 }
 
 /// `beadscope measure FRAMES --config CONFIG --joints JOINTS --out OUT`, for more arguments
 /// and the assertion.
 pub fn measure_with_joints(frames: &Path, config: &Path, joints: &Path, out: &Path) -> Command {
-    let mut cmd = beadscope();
-    cmd.arg("measure").arg(frames).arg("--config").arg(config).arg("--joints").arg(joints).arg("--out").arg(out);
+    let mut cmd = measure_cmd(frames, config, out);
+    cmd.arg("--joints").arg(joints);
     cmd
+}
+
+/// `config` with `toml` appended (a table it does not have yet), written beside it as `name`.
+pub fn config_with(config: &Path, name: &str, toml: &str) -> PathBuf {
+    let text = std::fs::read_to_string(config).unwrap_or_else(|e| panic!("{}: {e}", config.display()));
+    let path = config.with_file_name(name);
+    std::fs::write(&path, format!("{text}\n{toml}")).unwrap();
+    path
 }
 
 /// Renders a recording with `synth_args` into `dir` and measures it with the config synth
