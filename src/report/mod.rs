@@ -87,10 +87,11 @@ impl ReportData {
                 out_dir.display()
             )));
         }
-        let optional = |name: &str| -> PathBuf { out_dir.join(name) };
-        fn rows<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, ReportError> {
+        // A CSV that may be missing: no rows then.
+        fn rows<T: serde::de::DeserializeOwned>(out_dir: &Path, name: &str) -> Result<Vec<T>, ReportError> {
+            let path = out_dir.join(name);
             if path.is_file() {
-                crate::table::read_rows(path).map_err(ReportError::Input)
+                crate::table::read_rows(&path).map_err(ReportError::Input)
             } else {
                 Ok(Vec::new())
             }
@@ -110,10 +111,10 @@ impl ReportData {
         Ok(ReportData {
             out_dir: out_dir.to_path_buf(),
             width: crate::table::read_rows(&width_path).map_err(ReportError::Input)?,
-            beads: rows(&optional("beads.csv"))?,
-            placement: rows(&optional("placement.csv"))?,
-            layer: rows(&optional("layer.csv"))?,
-            comparison: rows(&optional("comparison.csv"))?,
+            beads: rows(out_dir, "beads.csv")?,
+            placement: rows(out_dir, "placement.csv")?,
+            layer: rows(out_dir, "layer.csv")?,
+            comparison: rows(out_dir, "comparison.csv")?,
             planned_path: planned_path.map(Polyline::read_csv).transpose().map_err(ReportError::Input)?,
             overlays,
         })
