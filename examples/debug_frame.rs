@@ -1,5 +1,5 @@
 use beadscope::config::Config;
-use beadscope::pipeline::*;
+use beadscope::vision::*;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let cfg = Config::load(std::path::Path::new(&args[1])).unwrap();

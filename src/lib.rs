@@ -2,38 +2,41 @@
 //! arc additive manufacturing.
 //!
 //! The library is the product; the `beadscope` binary is a thin shell over it.
-//! - [`pipeline`]: the vision pipeline of Figure 5.2, one stage per module;
-//! - [`camera`]: the pinhole model (section 4.2.1);
-//! - [`filter`]: the measurement filter (section 5.1.3);
-//! - [`source`]: where frames come from (a folder today);
-//! - [`sink`]: where rows go (CSV files written atomically, overlays);
-//! - [`measure`]: a whole recording, frames in parallel, filter in order;
-//! - [`joints`]: joint logs (plain and `rostopic echo -p`) synchronised with the frames;
-//! - [`robot`]: forward kinematics (presets, DH tables, URDF), Jacobian, manipulability, IK;
-//! - [`placement`]: camera pose, centerline points in the robot's frame, path deviation;
-//! - [`estimation`]: the unicycle EKF, pure pursuit and the two-camera simulation;
-//! - [`bead_geometry`]: the bead cross-section and overlapping models of chapter 3;
-//! - [`synth`]: synthetic recordings with ground truth, also whole robot depositions.
+//!
+//! # Layers
+//!
+//! Each top-level module is one layer. A module imports only layers below its own, never one
+//! above it, and no two layers import each other (`tests/layering.rs` checks every
+//! `crate::` path):
+//!
+//! | layer | what it holds |
+//! |---|---|
+//! | [`report`] | the HTML report and its plots |
+//! | [`quality`] | a recording judged against references (macrograph cuts) |
+//! | [`synth`] | synthetic recordings with ground truth, and their evaluation |
+//! | [`recording`] | a whole recording through the pipeline, its CSV rows and output files |
+//! | [`config`] | the TOML config: the one place that knows every table and builds each layer's params |
+//! | [`io`] | frame sources and row sinks (CSV written atomically, overlays) |
+//! | [`layer`] | beads of a layer, step-over, the bead geometry models of chapter 3 |
+//! | [`estimation`] | the unicycle EKF, pure pursuit and the two-camera simulation (section 5.1.4) |
+//! | [`kinematics`] | robot models, joint logs and placement in the robot's frame (section 5.1.2) |
+//! | [`vision`] | the pipeline of Figure 5.2, the camera model and the measurement filter |
+//! | [`base`] | grids, statistics, special functions, random numbers, CSV tables |
+//!
+//! Data flows upwards through the table: a [`io::source::FrameSource`] hands frames to
+//! [`recording::measure_recording`], which runs [`vision::Pipeline`] on each (in parallel),
+//! the measurement filter, the bead splitter and the placement in frame order, and writes
+//! rows to [`io::sink::RowSink`]s.
 #![deny(missing_docs)]
 
-pub mod bead_geometry;
-pub mod camera;
-pub mod compare;
+pub mod base;
 pub mod config;
-pub mod error;
 pub mod estimation;
-pub mod evaluate;
-pub mod filter;
-pub mod geometry;
-pub mod grid;
-pub mod joints;
+pub mod io;
+pub mod kinematics;
 pub mod layer;
-pub mod measure;
-pub mod pipeline;
-pub mod placement;
+pub mod quality;
+pub mod recording;
 pub mod report;
-pub mod robot;
-pub mod sink;
-pub mod source;
 pub mod synth;
-pub mod table;
+pub mod vision;

@@ -1,8 +1,8 @@
 //! `beadscope compare`.
 
-use beadscope::compare::{compare, frame_distances, read_macro};
-use beadscope::measure::WidthRow;
-use beadscope::placement::PlacementRow;
+use beadscope::quality::macrograph::{compare, frame_distances, read_macro};
+use beadscope::recording::WidthRow;
+use beadscope::kinematics::placement::PlacementRow;
 
 use super::{read_rows, CompareArgs};
 
@@ -32,7 +32,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     let distances = frame_distances(&width, placement.as_deref(), args.travel_speed_mm_s);
     let (rows, summary) = compare(&width, &distances, &cuts, args.window_mm);
     let out = out_dir.join("comparison.csv");
-    beadscope::sink::csv::write_all(&out, &rows)?;
+    beadscope::io::sink::csv::write_all(&out, &rows)?;
     println!(" section   macrograph mm   vision mm (± sd, frames)   error mm   error %");
     for r in &rows {
         match (r.vision_width_mm, r.error_mm, r.error_pct) {

@@ -18,7 +18,7 @@ pub fn run_ekf(args: &EkfArgs) -> anyhow::Result<()> {
     }
     let obs = read_observations(&args.input).map_err(anyhow::Error::msg)?;
     let est = filter_observations(&obs, &params);
-    beadscope::sink::csv::write_all(&args.out, &est)?;
+    beadscope::io::sink::csv::write_all(&args.out, &est)?;
     Ok(())
 }
 
@@ -37,7 +37,7 @@ pub fn run_simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     params.travel_speed_mm_s = args.speed_mm_s;
     let (rows, summary) = simulate(&params).map_err(anyhow::Error::msg)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    beadscope::sink::csv::write_all(&args.out.join("simulation.csv"), &rows)?;
+    beadscope::io::sink::csv::write_all(&args.out.join("simulation.csv"), &rows)?;
     let json_path = args.out.join("summary.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("cannot write {}", json_path.display()))?;

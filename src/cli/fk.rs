@@ -1,6 +1,6 @@
 //! `beadscope fk`.
 
-use beadscope::robot::RobotParams;
+use beadscope::kinematics::robot::RobotParams;
 
 use super::FkArgs;
 

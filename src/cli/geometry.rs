@@ -1,6 +1,6 @@
 //! `beadscope geometry`.
 
-use beadscope::bead_geometry::{
+use beadscope::layer::bead_geometry::{
     deposited_area_mm2, model_error_pct, MeasuredProfile, Profile, FLAT_STEP_OVER, PROFILES, TANGENT_STEP_OVER,
 };
 use serde_json::{json, Map, Value};
@@ -8,7 +8,7 @@ use serde_json::{json, Map, Value};
 use super::GeometryArgs;
 
 fn read_profile(path: &std::path::Path) -> anyhow::Result<MeasuredProfile> {
-    let mut table = beadscope::table::Table::open(path, "profile").map_err(anyhow::Error::msg)?;
+    let mut table = beadscope::base::table::Table::open(path, "profile").map_err(anyhow::Error::msg)?;
     let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
         anyhow::bail!("profile {}: needs columns x_mm,y_mm, has {:?}", path.display(), table.header());
     };

@@ -4,16 +4,16 @@ use std::io::IsTerminal;
 
 use anyhow::Context;
 use beadscope::config::Config;
-use beadscope::filter::MeasurementFilter;
-use beadscope::joints::{JointLog, JointUnit};
-use beadscope::measure::{measure_recording, MeasureOptions, RunSummary, WidthRow};
-use beadscope::pipeline::Pipeline;
-use beadscope::placement::{PlacementModel, PlacementRow, Polyline};
-use beadscope::robot::RobotParams;
-use beadscope::sink::csv::AtomicCsvSink;
-use beadscope::sink::overlay::OverlayWriter;
-use beadscope::sink::RowSink;
-use beadscope::source::{FolderSource, FrameSource, FrameTiming};
+use beadscope::vision::filter::MeasurementFilter;
+use beadscope::kinematics::joints::{JointLog, JointUnit};
+use beadscope::recording::{measure_recording, MeasureOptions, RunSummary, WidthRow};
+use beadscope::vision::Pipeline;
+use beadscope::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
+use beadscope::kinematics::robot::RobotParams;
+use beadscope::io::sink::csv::AtomicCsvSink;
+use beadscope::io::sink::overlay::OverlayWriter;
+use beadscope::io::sink::RowSink;
+use beadscope::io::source::{FolderSource, FrameSource, FrameTiming};
 
 use super::{JointUnitArg, MeasureArgs};
 
@@ -47,7 +47,7 @@ fn placement_model(
         &config.tcp,
         &config.substrate,
         &config.placement,
-        beadscope::grid::PointPx::new(u, v),
+        beadscope::base::grid::PointPx::new(u, v),
     )?)
 }
 
@@ -138,10 +138,10 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         RowSink::<PlacementRow>::finish(Box::new(s))?;
     }
     let beads_path = args.out.join("beads.csv");
-    beadscope::sink::csv::write_all(&beads_path, &summary.beads)?;
+    beadscope::io::sink::csv::write_all(&beads_path, &summary.beads)?;
     let layer_path = args.out.join("layer.csv");
     if placement.is_some() {
-        beadscope::sink::csv::write_all(&layer_path, &summary.layer)?;
+        beadscope::io::sink::csv::write_all(&layer_path, &summary.layer)?;
     }
     if !args.quiet {
         print_summary(&summary, &csv_path);
@@ -150,7 +150,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         }
         if summary.beads.len() > 1 {
             println!("{} beads:", summary.beads.len());
-            let auto = config.layer.previous_bead_side == beadscope::layer::PreviousBeadSide::Auto;
+            let auto = config.layer.previous_bead_side == beadscope::layer::beads::PreviousBeadSide::Auto;
             for (b, side) in summary.beads.iter().zip(&summary.sides) {
                 let w = b.steady_mean_mm.or(b.mean_width_mm).map_or("-".to_string(), |w| format!("{w:.3} mm"));
                 let pattern = match (side.side, auto && b.bead >= 2) {

@@ -329,10 +329,10 @@ pub enum SideArg {
 
 impl SideArg {
     /// The library's side.
-    pub fn to_lib(self) -> beadscope::layer::BeadSide {
+    pub fn to_lib(self) -> beadscope::layer::beads::BeadSide {
         match self {
-            SideArg::Left => beadscope::layer::BeadSide::Left,
-            SideArg::Right => beadscope::layer::BeadSide::Right,
+            SideArg::Left => beadscope::layer::beads::BeadSide::Left,
+            SideArg::Right => beadscope::layer::beads::BeadSide::Right,
         }
     }
 }
@@ -391,7 +391,7 @@ impl SceneArgs {
 /// The rows of a CSV written by beadscope (width.csv, placement.csv), naming the file and the
 /// row on error.
 pub fn read_rows<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> anyhow::Result<Vec<T>> {
-    beadscope::table::read_rows(path).map_err(anyhow::Error::msg)
+    beadscope::base::table::read_rows(path).map_err(anyhow::Error::msg)
 }
 
 /// Parses the command line and runs the command.

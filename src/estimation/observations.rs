@@ -54,7 +54,7 @@ pub const OBS_COLUMNS: [&str; 6] = ["t_s", "v_mm_s", "omega_rad_s", "z_x_mm", "z
 /// missing columns, a cell that is not a number (NaN included), an empty time or input,
 /// a time that does not increase, a first row without all three measurements.
 pub fn read_observations(path: &Path) -> Result<Vec<Observation>, String> {
-    let mut table = crate::table::Table::open(path, "observations")?;
+    let mut table = crate::base::table::Table::open(path, "observations")?;
     let missing: Vec<&str> = OBS_COLUMNS.iter().copied().filter(|c| table.column(c).is_none()).collect();
     if !missing.is_empty() {
         return Err(format!(

@@ -22,7 +22,7 @@ impl WireAngles {
     /// # Errors
     /// A message naming the file, the row and the column.
     pub fn read(path: &Path) -> Result<WireAngles, String> {
-        let mut table = crate::table::Table::open(path, "wire angles")?;
+        let mut table = crate::base::table::Table::open(path, "wire angles")?;
         let (Some(ct), Some(ca)) = (table.column("time_s"), table.column("wire_angle_deg")) else {
             return Err(format!("{}: needs columns time_s,wire_angle_deg, has {:?}", path.display(), table.header()));
         };

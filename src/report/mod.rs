@@ -22,10 +22,10 @@ mod plots;
 
 use std::path::{Path, PathBuf};
 
-use crate::compare::ComparisonRow;
-use crate::layer::{BeadRow, LayerRow};
-use crate::measure::WidthRow;
-use crate::placement::{PlacementRow, Polyline};
+use crate::quality::macrograph::ComparisonRow;
+use crate::layer::beads::{BeadRow, LayerRow};
+use crate::recording::WidthRow;
+use crate::kinematics::placement::{PlacementRow, Polyline};
 
 /// Why the report could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -91,7 +91,7 @@ impl ReportData {
         fn rows<T: serde::de::DeserializeOwned>(out_dir: &Path, name: &str) -> Result<Vec<T>, ReportError> {
             let path = out_dir.join(name);
             if path.is_file() {
-                crate::table::read_rows(&path).map_err(ReportError::Input)
+                crate::base::table::read_rows(&path).map_err(ReportError::Input)
             } else {
                 Ok(Vec::new())
             }
@@ -110,7 +110,7 @@ impl ReportData {
         overlays.sort();
         Ok(ReportData {
             out_dir: out_dir.to_path_buf(),
-            width: crate::table::read_rows(&width_path).map_err(ReportError::Input)?,
+            width: crate::base::table::read_rows(&width_path).map_err(ReportError::Input)?,
             beads: rows(out_dir, "beads.csv")?,
             placement: rows(out_dir, "placement.csv")?,
             layer: rows(out_dir, "layer.csv")?,

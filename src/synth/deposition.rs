@@ -22,13 +22,14 @@ use image::{DynamicImage, GrayImage};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use super::{blurred_step, hash2, Rng};
-use crate::camera::{CameraParams, PinholeCamera};
-use crate::error::SinkError;
-use crate::grid::PointPx;
-use crate::robot::ik::{facing_down, follow, solve, IkParams, SEED_FLANGE_DOWN_DEG};
-use crate::robot::presets::preset;
-use crate::robot::SerialChain;
+use crate::base::rng::{hash2, Rng};
+use crate::base::special::blurred_step;
+use crate::vision::camera::{CameraParams, PinholeCamera};
+use crate::io::SinkError;
+use crate::base::grid::PointPx;
+use crate::kinematics::robot::ik::{facing_down, follow, solve, IkParams, SEED_FLANGE_DOWN_DEG};
+use crate::kinematics::robot::presets::preset;
+use crate::kinematics::robot::SerialChain;
 
 /// The planned path of the TCP on the substrate.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -175,7 +176,7 @@ impl DepositionParams {
         let line = DepositionParams::line();
         DepositionParams {
             passes,
-            step_over_mm: crate::bead_geometry::FLAT_STEP_OVER * line.width_mm,
+            step_over_mm: crate::layer::bead_geometry::FLAT_STEP_OVER * line.width_mm,
             gap_s: 1.0,
             length_mm: 50.0,
             ..line
@@ -603,7 +604,7 @@ pub fn write_deposition(scene: &DepositionScene, out_dir: &Path) -> Result<Depos
         time_s: f64,
     }
     let stamps: Vec<Stamp> = (0..n).map(|i| Stamp { file: name(i), time_s: scene.time_s(i) }).collect();
-    crate::sink::csv::write_all(&frames_dir.join(crate::source::TIMESTAMPS_FILE), &stamps)?;
+    crate::io::sink::csv::write_all(&frames_dir.join(crate::io::source::TIMESTAMPS_FILE), &stamps)?;
     // Joint log: the plain layout, degrees, time from the log's first sample.
     let joints_path = out_dir.join("joints.csv");
     let mut text = String::from("time_s,j1,j2,j3,j4,j5,j6\n");
@@ -629,7 +630,7 @@ pub fn write_deposition(scene: &DepositionScene, out_dir: &Path) -> Result<Depos
     std::fs::write(&path_path, text).map_err(|source| SinkError::Io { path: path_path.clone(), source })?;
     let truth: Vec<DepositionTruth> = (0..n).map(|i| scene.truth(i)).collect();
     let truth_path = out_dir.join("truth.csv");
-    crate::sink::csv::write_all(&truth_path, &truth)?;
+    crate::io::sink::csv::write_all(&truth_path, &truth)?;
     let config_path = out_dir.join("config.toml");
     std::fs::write(&config_path, scene.config_toml())
         .map_err(|source| SinkError::Io { path: config_path.clone(), source })?;

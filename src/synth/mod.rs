@@ -21,6 +21,7 @@
 //! variation; sensor noise (read plus shot). An earlier, cooler bead lies beside the current one.
 
 pub mod deposition;
+pub mod evaluate;
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -28,9 +29,11 @@ use std::path::{Path, PathBuf};
 use image::{DynamicImage, GrayImage, ImageBuffer, Luma};
 use serde::Serialize;
 
-use crate::camera::{CameraParams, PinholeCamera};
-use crate::error::SinkError;
-use crate::grid::PointPx;
+use crate::vision::camera::{CameraParams, PinholeCamera};
+use crate::io::SinkError;
+use crate::base::grid::PointPx;
+use crate::base::rng::{hash2, unit, Rng};
+use crate::base::special::blurred_step;
 
 /// Which camera the recording imitates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,7 +90,7 @@ pub struct SynthParams {
     /// flat overlapping model's optimum).
     pub step_over: f64,
     /// Where the earlier beads of a layer lie, as seen moving along the travel direction.
-    pub previous_side: crate::layer::BeadSide,
+    pub previous_side: crate::layer::beads::BeadSide,
     /// Brightness of the earlier bead over the substrate, working units; `None` is the cool
     /// bead of a single-bead recording (25 visible, 8 infrared). A warm earlier bead (the W2
     /// contrast) reads above the adaptive threshold and merges with the current bead in the mask.
@@ -118,7 +121,7 @@ impl SynthParams {
             gap_frames: 0,
             layers: 1,
             step_over: 0.85,
-            previous_side: crate::layer::BeadSide::Left,
+            previous_side: crate::layer::beads::BeadSide::Left,
             neighbour_glow: None,
         }
     }
@@ -132,7 +135,7 @@ impl SynthParams {
             layers,
             gap_frames: 30,
             step_over: 0.667,
-            previous_side: crate::layer::BeadSide::Right,
+            previous_side: crate::layer::beads::BeadSide::Right,
             neighbour_glow: Some(match self.camera {
                 SynthCamera::Xiris => 70.0,
                 SynthCamera::Nit => 45.0,
@@ -158,7 +161,7 @@ impl SynthParams {
     }
 
     /// The side of bead `bead`'s earlier neighbour in its layer; `None` for a layer's first bead.
-    pub fn neighbour_side(&self, bead: usize) -> Option<crate::layer::BeadSide> {
+    pub fn neighbour_side(&self, bead: usize) -> Option<crate::layer::beads::BeadSide> {
         let single = self.bead_count() == 1;
         let (_, j) = self.layer_position(bead);
         (self.neighbour && (single || j >= 1)).then_some(self.previous_side)
@@ -618,87 +621,13 @@ pub fn write_recording(scene: &SynthScene, out_dir: &Path) -> Result<SynthOutput
         time_s: f64,
     }
     let stamps: Vec<Stamp> = truth.iter().map(|t| Stamp { file: &t.file, time_s: t.time_s }).collect();
-    crate::sink::csv::write_all(&frames_dir.join(crate::source::TIMESTAMPS_FILE), &stamps)?;
+    crate::io::sink::csv::write_all(&frames_dir.join(crate::io::source::TIMESTAMPS_FILE), &stamps)?;
     let truth_path = out_dir.join("truth.csv");
-    crate::sink::csv::write_all(&truth_path, &truth)?;
+    crate::io::sink::csv::write_all(&truth_path, &truth)?;
     let config_path = out_dir.join("config.toml");
     std::fs::write(&config_path, scene.config_toml())
         .map_err(|source| SinkError::Io { path: config_path.clone(), source })?;
     Ok(SynthOutput { frames_dir, config_path, truth_path, truth })
-}
-
-/// A step blurred by a Gaussian at `z` standard deviations inside the edge: `Φ(z)`, exactly
-/// 0 or 1 beyond 5 σ.
-pub(crate) fn blurred_step(z: f64) -> f64 {
-    if z > 5.0 {
-        1.0
-    } else if z < -5.0 {
-        0.0
-    } else {
-        0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
-    }
-}
-
-/// `erf` (Abramowitz–Stegun 7.1.26, |error| < 1.5·10⁻⁷).
-pub fn erf(x: f64) -> f64 {
-    let t = 1.0 / (1.0 + 0.3275911 * x.abs());
-    let y = 1.0
-        - (((((1.061405429 * t - 1.453152027) * t) + 1.421413741) * t - 0.284496736) * t + 0.254829592)
-            * t
-            * (-x * x).exp();
-    if x >= 0.0 {
-        y
-    } else {
-        -y
-    }
-}
-
-pub(crate) fn hash2(a: u64, b: u64) -> u64 {
-    splitmix(splitmix(a) ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-fn unit(h: u64) -> f64 {
-    (h >> 11) as f64 / (1u64 << 53) as f64
-}
-
-/// A small deterministic generator (xorshift*), one per frame.
-pub(crate) struct Rng(u64);
-
-impl Rng {
-    pub(crate) fn new(seed: u64) -> Self {
-        Rng(splitmix(seed) | 1)
-    }
-
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    pub(crate) fn uniform(&mut self) -> f64 {
-        unit(self.next())
-    }
-
-    /// Standard normal (Box–Muller).
-    pub(crate) fn gaussian(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
-    }
-
-    /// Approximately standard normal: the sum of four uniforms, rescaled (Irwin–Hall).
-    fn normal(&mut self) -> f64 {
-        let s = self.uniform() + self.uniform() + self.uniform() + self.uniform();
-        (s - 2.0) * 3f64.sqrt()
-    }
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! ≤ 0.5 px, 95th percentile ≤ 1.5 px, valid on ≥ 98 % of measurable frames, ≥ 90 % of
 //! short-circuit flashes rejected.
 
-use beadscope::evaluate::compare;
+use beadscope::synth::evaluate::compare;
 
 use super::util::{read_truth, read_width, synth_and_measure};
 

@@ -148,7 +148,7 @@ fn a_layer_recording_splits_into_beads() {
          previous_bead_side",
         "the issue's columns, then the side taken"
     );
-    let beads: Vec<beadscope::layer::BeadRow> = r.deserialize().map(|b| b.unwrap()).collect();
+    let beads: Vec<beadscope::layer::beads::BeadRow> = r.deserialize().map(|b| b.unwrap()).collect();
     assert_eq!(beads.len(), 3);
     for b in &beads {
         let frames: Vec<_> = truth.iter().filter(|t| t.bead == b.bead).collect();
@@ -165,12 +165,12 @@ fn a_layer_recording_splits_into_beads() {
 
 /// Per bead of a synth layer recording measured in `out`: (bead, median |width − truth| px over
 /// its measurable frames, first frame, last frame), and the beads.csv rows.
-fn bead_accuracy(dir: &std::path::Path, out: &std::path::Path) -> (Vec<(usize, f64)>, Vec<beadscope::layer::BeadRow>) {
+fn bead_accuracy(dir: &std::path::Path, out: &std::path::Path) -> (Vec<(usize, f64)>, Vec<beadscope::layer::beads::BeadRow>) {
     use crate::util::{read_truth, read_width};
     let truth = read_truth(&dir.join("truth.csv"));
     let width = read_width(&out.join("width.csv"));
     assert_eq!(truth.len(), width.len());
-    let beads: Vec<beadscope::layer::BeadRow> =
+    let beads: Vec<beadscope::layer::beads::BeadRow> =
         csv::Reader::from_path(out.join("beads.csv")).unwrap().deserialize().map(|b| b.unwrap()).collect();
     let count = truth.iter().map(|t| t.bead).max().unwrap();
     assert_eq!(beads.len(), count, "one beads.csv row per bead");
@@ -266,7 +266,7 @@ fn a_robot_layer_measures_its_step_over() {
             .assert()
             .success();
         let width = crate::util::read_width(&out.join("width.csv"));
-        let beads: Vec<beadscope::layer::BeadRow> =
+        let beads: Vec<beadscope::layer::beads::BeadRow> =
             csv::Reader::from_path(out.join("beads.csv")).unwrap().deserialize().map(|b| b.unwrap()).collect();
         assert_eq!(beads.len(), 3, "{name}");
         let gsd = 285.0 * 6.8e-3 / 35.0;
@@ -295,7 +295,7 @@ fn a_robot_layer_measures_its_step_over() {
             "bead,previous_bead,step_over_mm,step_over_std_mm,n_frames,width_mm,step_over_ratio,flat_optimum_mm,\
              tangent_optimum_mm,flat_error_mm,tangent_error_mm"
         );
-        let rows: Vec<beadscope::layer::LayerRow> = r.deserialize().map(|x| x.unwrap()).collect();
+        let rows: Vec<beadscope::layer::beads::LayerRow> = r.deserialize().map(|x| x.unwrap()).collect();
         assert_eq!(rows.len(), 2);
         for row in &rows {
             let step = row.step_over_mm.unwrap();

@@ -6,9 +6,9 @@
 
 use std::path::Path;
 
-use beadscope::grid::Mask;
-use beadscope::pipeline::canny::{canny, CannyParams};
-use beadscope::pipeline::hough::{hough_lines, HoughWindow};
+use beadscope::base::grid::Mask;
+use beadscope::vision::canny::{canny, CannyParams};
+use beadscope::vision::hough::{hough_lines, HoughWindow};
 
 use super::util::root;
 

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use beadscope::placement::PlacementRow;
+use beadscope::kinematics::placement::PlacementRow;
 use beadscope::synth::deposition::{write_deposition, DepositionOutput, DepositionParams, DepositionScene};
 
 use crate::util::{beadscope, measure_with_joints, read_placement, read_width, root};
@@ -133,7 +133,7 @@ fn frames_outside_the_joint_log_and_bad_joint_input() {
 
 #[test]
 fn both_joint_log_layouts_parse_to_the_same_joints() {
-    use beadscope::joints::{JointLayout, JointLog, JointParams, JointUnit};
+    use beadscope::kinematics::joints::{JointLayout, JointLog, JointParams, JointUnit};
     let dir = root().join("fixtures/joints");
     let plain = JointLog::read(
         &dir.join("plain_deg.csv"),

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
-use beadscope::measure::WidthRow;
+use beadscope::recording::WidthRow;
 use beadscope::synth::TruthRow;
 
 /// The repository root.
@@ -23,7 +23,7 @@ pub fn read_width(path: &Path) -> Vec<WidthRow> {
 }
 
 /// Rows of a placement.csv.
-pub fn read_placement(path: &Path) -> Vec<beadscope::placement::PlacementRow> {
+pub fn read_placement(path: &Path) -> Vec<beadscope::kinematics::placement::PlacementRow> {
     let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     r.deserialize().map(|row| row.expect("placement.csv row")).collect()
 }

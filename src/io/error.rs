@@ -1,0 +1,100 @@
+//! Errors of sources and sinks: a frame folder that cannot be read, an output that cannot be written.
+
+use std::path::PathBuf;
+
+/// A frame folder that cannot be read as a recording.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// The folder does not exist or is not a folder.
+    #[error("frames folder {path}: {reason}")]
+    Folder {
+        /// The folder.
+        path: PathBuf,
+        /// Why it cannot be used.
+        reason: String,
+    },
+    /// The folder has no png or tiff files.
+    #[error("frames folder {0} holds no .png, .tif or .tiff frames")]
+    NoFrames(PathBuf),
+    /// No frame's header could be read, so the frame size is unknown.
+    #[error("none of the {count} frames in {path} could be read; first failure: {first}")]
+    NoReadableFrame {
+        /// The folder.
+        path: PathBuf,
+        /// Frames tried.
+        count: usize,
+        /// The first file's error.
+        first: String,
+    },
+    /// Frames of different sizes in one recording.
+    #[error("frame {file} is {width}×{height} but {first_file} is {first_width}×{first_height}: all frames of a recording must have one size")]
+    SizeMismatch {
+        /// The odd frame.
+        file: String,
+        /// Its width, px.
+        width: u32,
+        /// Its height, px.
+        height: u32,
+        /// The first frame.
+        first_file: String,
+        /// Its width, px.
+        first_width: u32,
+        /// Its height, px.
+        first_height: u32,
+    },
+    /// A bad `timestamps.csv`.
+    #[error("{path}, row {row}: {reason}")]
+    Timestamps {
+        /// The timestamps file.
+        path: PathBuf,
+        /// 1-based row in the file.
+        row: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// `timestamps.csv` has no time for a frame.
+    #[error("{path} has no time for frame {file}; add it, or remove the file and give a frame rate")]
+    MissingTimestamp {
+        /// The timestamps file.
+        path: PathBuf,
+        /// The frame without a time.
+        file: String,
+    },
+    /// Any other I/O failure.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}
+
+/// An output that cannot be written.
+#[derive(Debug, thiserror::Error)]
+pub enum SinkError {
+    /// I/O on the output file.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The output file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The CSV writer failed.
+    #[error("cannot write {path}: {source}")]
+    Csv {
+        /// The output file.
+        path: PathBuf,
+        /// The CSV error.
+        source: csv::Error,
+    },
+    /// An image could not be encoded.
+    #[error("cannot write {path}: {source}")]
+    Image {
+        /// The output file.
+        path: PathBuf,
+        /// The encoder error.
+        source: image::ImageError,
+    },
+}

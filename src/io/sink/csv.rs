@@ -1,0 +1,99 @@
+//! CSV output written atomically: rows go to `NAME.partial`, which is renamed to `NAME` by
+//! [`RowSink::finish`]. A crash or kill leaves only the `.partial` file.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::RowSink;
+use crate::io::SinkError;
+
+/// A CSV file that appears under its name only once complete.
+pub struct AtomicCsvSink {
+    final_path: PathBuf,
+    tmp_path: PathBuf,
+    writer: csv::Writer<BufWriter<File>>,
+}
+
+impl AtomicCsvSink {
+    /// Starts `path` (written as `path.partial` until finished); the header comes from the
+    /// row type's field names.
+    ///
+    /// # Errors
+    /// [`SinkError::Io`] if the temporary file cannot be created.
+    pub fn create(path: &Path) -> Result<AtomicCsvSink, SinkError> {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".partial");
+        let tmp_path = PathBuf::from(tmp);
+        let file = File::create(&tmp_path).map_err(|source| SinkError::Io { path: tmp_path.clone(), source })?;
+        Ok(AtomicCsvSink {
+            final_path: path.to_path_buf(),
+            tmp_path,
+            writer: csv::Writer::from_writer(BufWriter::new(file)),
+        })
+    }
+
+    /// The path the file will have when finished.
+    pub fn path(&self) -> &Path {
+        &self.final_path
+    }
+}
+
+impl<R: Serialize> RowSink<R> for AtomicCsvSink {
+    fn write_row(&mut self, row: &R) -> Result<(), SinkError> {
+        self.writer.serialize(row).map_err(|source| SinkError::Csv { path: self.tmp_path.clone(), source })
+    }
+
+    fn flush(&mut self) -> Result<(), SinkError> {
+        self.writer.flush().map_err(|source| SinkError::Io { path: self.tmp_path.clone(), source })
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), SinkError> {
+        let AtomicCsvSink { final_path, tmp_path, writer } = *self;
+        let file = writer
+            .into_inner()
+            .map_err(|e| SinkError::Io { path: tmp_path.clone(), source: std::io::Error::other(e.to_string()) })?
+            .into_inner()
+            .map_err(|e| SinkError::Io { path: tmp_path.clone(), source: e.into_error() })?;
+        file.sync_all().map_err(|source| SinkError::Io { path: tmp_path.clone(), source })?;
+        std::fs::rename(&tmp_path, &final_path).map_err(|source| SinkError::Io { path: final_path.clone(), source })
+    }
+}
+
+/// Writes all of `rows` to `path` atomically.
+///
+/// # Errors
+/// [`SinkError`] when the file cannot be written.
+pub fn write_all<R: Serialize>(path: &Path, rows: &[R]) -> Result<(), SinkError> {
+    let mut sink = Box::new(AtomicCsvSink::create(path)?);
+    for row in rows {
+        RowSink::<R>::write_row(sink.as_mut(), row)?;
+    }
+    RowSink::<R>::finish(sink)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Serialize)]
+    struct Row {
+        a: u32,
+        b: Option<f64>,
+    }
+
+    #[test]
+    fn file_appears_only_when_finished() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.csv");
+        let mut sink = Box::new(AtomicCsvSink::create(&path).unwrap());
+        sink.write_row(&Row { a: 1, b: None }).unwrap();
+        RowSink::<Row>::flush(sink.as_mut()).unwrap();
+        assert!(!path.exists());
+        RowSink::<Row>::finish(sink).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "a,b\n1,\n");
+        assert!(!dir.path().join("x.csv.partial").exists());
+    }
+}

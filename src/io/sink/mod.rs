@@ -1,0 +1,44 @@
+//! Where rows go. A [`RowSink`] takes rows in frame order and flushes as it goes; `finish`
+//! makes the output final. [`csv::AtomicCsvSink`] writes a CSV under a temporary name and
+//! renames it into place only when the run completes, so an interrupted run never leaves a
+//! file that looks complete. [`overlay`] draws annotated frames.
+
+pub mod csv;
+pub mod overlay;
+
+use crate::io::SinkError;
+
+/// A destination for rows of type `R`.
+pub trait RowSink<R> {
+    /// Appends one row.
+    ///
+    /// # Errors
+    /// [`SinkError`] when the destination cannot be written.
+    fn write_row(&mut self, row: &R) -> Result<(), SinkError>;
+    /// Pushes buffered rows to the destination (they are not final until `finish`).
+    ///
+    /// # Errors
+    /// [`SinkError`] when the destination cannot be written.
+    fn flush(&mut self) -> Result<(), SinkError>;
+    /// Makes the output final.
+    ///
+    /// # Errors
+    /// [`SinkError`] when the destination cannot be written or renamed.
+    fn finish(self: Box<Self>) -> Result<(), SinkError>;
+}
+
+/// Rows kept in memory (tests, benchmarks, and callers that post-process).
+impl<R: Clone> RowSink<R> for Vec<R> {
+    fn write_row(&mut self, row: &R) -> Result<(), SinkError> {
+        self.push(row.clone());
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), SinkError> {
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), SinkError> {
+        Ok(())
+    }
+}

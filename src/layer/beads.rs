@@ -1,0 +1,442 @@
+//! Layers of many beads (sections 6.2, 7.2, Tables 7.2 to 7.5): a recording of a whole layer
+//! holds several beads with the arc off between them. Frames are split into beads by the arc's
+//! brightness ([`crate::vision::FrameAnalysis::raw_level`]): a bead starts at the first
+//! frame at or above `arc_on_level` and ends once the arc has stayed below it for
+//! `min_off_s`. Arc-off frames are never measured (`reason = arc_off`, `bead = 0` once the
+//! bead has ended); each bead starts the measurement filter afresh.
+//!
+//! `beads.csv` summarises each bead; `steady_mean_mm` leaves out `transient_s` at its start
+//! and its end, where the dissertation's tables also leave out the transients.
+
+use serde::{Deserialize, Serialize};
+
+/// A side of the bead as seen moving along the travel direction in the image as displayed
+/// (u right, v down): travel 90° (down the screen) with the earlier bead at smaller u (screen
+/// left) is [`BeadSide::Right`]. In the pipeline's terms left is `+n`, right is `−n`, with
+/// `n = (sin φ, −cos φ)` the measuring direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BeadSide {
+    /// On the `+n` side of the measuring line.
+    Left,
+    /// On the `−n` side.
+    Right,
+}
+
+impl BeadSide {
+    /// `left` or `right`.
+    pub fn code(self) -> &'static str {
+        match self {
+            BeadSide::Left => "left",
+            BeadSide::Right => "right",
+        }
+    }
+
+    /// The sign of this side along the measuring direction `n`.
+    pub fn sign_along_n(self) -> f64 {
+        match self {
+            BeadSide::Left => 1.0,
+            BeadSide::Right => -1.0,
+        }
+    }
+}
+
+/// `[layer] previous_bead_side`: where the earlier bead of a layer lies (pattern W2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PreviousBeadSide {
+    /// Decided from the image, per bead, for beads 2 and later.
+    #[default]
+    Auto,
+    /// Every bead is W1: both edges against the substrate.
+    None,
+    /// The earlier bead is on the left, for every bead.
+    Left,
+    /// The earlier bead is on the right, for every bead.
+    Right,
+}
+
+/// The `[layer]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LayerParams {
+    /// The arc is on when the ROI's raw brightness reaches this, 0–255 of the raw full scale.
+    pub arc_on_level: f64,
+    /// A bead ends when the arc stays off this long, s.
+    pub min_off_s: f64,
+    /// Start and end left out of `steady_mean_mm`, s.
+    pub transient_s: f64,
+    /// Where the earlier bead lies: `auto`, `none`, `left` or `right` ([`PreviousBeadSide`]).
+    pub previous_bead_side: PreviousBeadSide,
+    /// Auto: a side holds an earlier bead when the brightness just beyond the bead's edge
+    /// there stays above the substrate by at least this share of the bead's own contrast.
+    pub neighbour_contrast: f64,
+    /// W2: the current bead's edge on the earlier bead's side is the first falling step,
+    /// outwards from C0, of at least this share of the free edge's step.
+    pub w2_min_step: f64,
+    /// With joints: the torch deposits only while the TCP moves at least this fast, mm/s.
+    pub min_speed_mm_s: f64,
+    /// With joints: ... and within this angle of `measure.travel_direction_deg` in the image
+    /// (a return move between beads goes the other way), degrees.
+    pub max_heading_off_deg: f64,
+}
+
+impl Default for LayerParams {
+    fn default() -> Self {
+        LayerParams {
+            arc_on_level: 25.0,
+            min_off_s: 0.2,
+            transient_s: 1.0,
+            previous_bead_side: PreviousBeadSide::Auto,
+            neighbour_contrast: 0.3,
+            w2_min_step: 0.2,
+            min_speed_mm_s: 1.0,
+            max_heading_off_deg: 60.0,
+        }
+    }
+}
+
+/// One row of `beads.csv` (column names are a contract).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BeadRow {
+    /// 1-based bead number.
+    pub bead: usize,
+    /// First frame with the arc on, s.
+    pub start_s: f64,
+    /// Last frame with the arc on, s.
+    pub end_s: f64,
+    /// Frames with the arc on.
+    pub frames: usize,
+    /// Share of them valid.
+    pub valid_frac: f64,
+    /// Mean filtered width of the valid frames, mm.
+    pub mean_width_mm: Option<f64>,
+    /// Its sample standard deviation, mm.
+    pub std_width_mm: Option<f64>,
+    /// Mean over the bead's first half in time, mm.
+    pub first_half_mm: Option<f64>,
+    /// Mean over its second half, mm.
+    pub second_half_mm: Option<f64>,
+    /// Mean without `transient_s` at the start and the end, mm.
+    pub steady_mean_mm: Option<f64>,
+    /// Where the bead's earlier neighbour was taken to lie: `none` (W1), `left` or `right`
+    /// (W2); for `auto` the side most of its measured frames showed.
+    pub previous_bead_side: String,
+}
+
+/// The arc state machine of a recording, in frame order.
+#[derive(Clone, Debug)]
+pub struct BeadSplitter {
+    params: LayerParams,
+    count: usize,
+    current: usize,
+    off_since: Option<f64>,
+    beads: Vec<BeadStats>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct BeadStats {
+    start_s: f64,
+    end_s: f64,
+    frames: usize,
+    /// (time, filtered width) of the valid frames.
+    widths: Vec<(f64, f64)>,
+    /// Frames whose cross profile showed no earlier bead, one on the left, one on the right.
+    votes: [usize; 3],
+    /// The side in effect for the bead's last frame.
+    side: Option<BeadSide>,
+}
+
+/// What `auto` decided for one bead, for the run's summary.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SideDecision {
+    /// The side taken (`None`: W1).
+    pub side: Option<BeadSide>,
+    /// Frames that showed that side (or none).
+    pub agreeing: usize,
+    /// Frames that voted.
+    pub voting: usize,
+}
+
+/// What the splitter says of one frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameBead {
+    /// Bead number, 0 between beads.
+    pub bead: usize,
+    /// Whether the arc is on (unknown brightness counts as on: the frame is not skipped).
+    pub arc_on: bool,
+    /// A new bead starts at this frame.
+    pub starts: bool,
+}
+
+impl BeadSplitter {
+    /// A splitter before the first frame.
+    pub fn new(params: &LayerParams) -> Self {
+        BeadSplitter { params: params.clone(), count: 0, current: 0, off_since: None, beads: Vec::new() }
+    }
+
+    /// The frame at `time_s` with raw brightness `level` (`None`: not decoded) and, with
+    /// joints, whether the TCP moves as it does while depositing (`moving`, see
+    /// [`LayerParams::min_speed_mm_s`]; `None`: unknown). Both must say on.
+    pub fn push(&mut self, time_s: f64, level: Option<f64>, moving: Option<bool>) -> FrameBead {
+        let arc_on = level.is_none_or(|l| l >= self.params.arc_on_level) && moving.unwrap_or(true);
+        let mut starts = false;
+        if arc_on {
+            self.off_since = None;
+            if self.current == 0 {
+                self.count += 1;
+                self.current = self.count;
+                starts = true;
+                self.beads.push(BeadStats { start_s: time_s, end_s: time_s, ..BeadStats::default() });
+            }
+            if let Some(b) = self.beads.last_mut() {
+                b.end_s = time_s;
+                b.frames += 1;
+            }
+        } else if self.current != 0 {
+            let since = *self.off_since.get_or_insert(time_s);
+            if time_s - since >= self.params.min_off_s {
+                self.current = 0;
+            }
+        }
+        FrameBead { bead: self.current, arc_on, starts }
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &LayerParams {
+        &self.params
+    }
+
+    /// The earlier bead's side for the current frame, under `[layer] previous_bead_side`:
+    /// explicit sides hold for every bead; `auto` keeps bead 1 (and frames between beads) W1
+    /// and, from bead 2 on, takes the side most of the bead's frames so far showed, this
+    /// frame's `evidence` included (`Some(None)`: the profile showed no earlier bead; `None`:
+    /// the frame was not measured and does not vote).
+    pub fn previous_side(&mut self, evidence: Option<Option<BeadSide>>) -> Option<BeadSide> {
+        let side = match self.params.previous_bead_side {
+            PreviousBeadSide::None => None,
+            PreviousBeadSide::Left => Some(BeadSide::Left),
+            PreviousBeadSide::Right => Some(BeadSide::Right),
+            PreviousBeadSide::Auto => {
+                let (current, Some(b)) = (self.current, self.beads.last_mut()) else {
+                    return None;
+                };
+                if current < 2 {
+                    return None;
+                }
+                if let Some(e) = evidence {
+                    b.votes[slot(e)] += 1;
+                }
+                let best = (0..3).max_by_key(|&i| (b.votes[i], evidence.is_some_and(|e| slot(e) == i))).unwrap_or(0);
+                let side = [None, Some(BeadSide::Left), Some(BeadSide::Right)][best];
+                b.side = side;
+                return side;
+            }
+        };
+        if let Some(b) = self.beads.last_mut().filter(|_| self.current != 0) {
+            b.side = side;
+        }
+        side
+    }
+
+    /// What `auto` decided for each bead so far (explicit settings: the side, no votes).
+    pub fn side_decisions(&self) -> Vec<SideDecision> {
+        self.beads
+            .iter()
+            .map(|b| SideDecision { side: b.side, agreeing: b.votes[slot(b.side)], voting: b.votes.iter().sum() })
+            .collect()
+    }
+
+    /// Records a valid frame's filtered width for the current bead.
+    pub fn record(&mut self, time_s: f64, width_filtered_mm: f64) {
+        if self.current != 0 {
+            if let Some(b) = self.beads.last_mut() {
+                b.widths.push((time_s, width_filtered_mm));
+            }
+        }
+    }
+
+    /// The `beads.csv` rows.
+    pub fn rows(&self) -> Vec<BeadRow> {
+        use crate::base::stats::mean_std;
+        self.beads
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let all: Vec<f64> = b.widths.iter().map(|w| w.1).collect();
+                let mid = (b.start_s + b.end_s) / 2.0;
+                let first: Vec<f64> = b.widths.iter().filter(|w| w.0 < mid).map(|w| w.1).collect();
+                let second: Vec<f64> = b.widths.iter().filter(|w| w.0 >= mid).map(|w| w.1).collect();
+                let tr = self.params.transient_s;
+                let steady: Vec<f64> =
+                    b.widths.iter().filter(|w| w.0 >= b.start_s + tr && w.0 <= b.end_s - tr).map(|w| w.1).collect();
+                let (mean, std) = mean_std(&all);
+                BeadRow {
+                    bead: i + 1,
+                    start_s: b.start_s,
+                    end_s: b.end_s,
+                    frames: b.frames,
+                    valid_frac: all.len() as f64 / b.frames.max(1) as f64,
+                    mean_width_mm: mean,
+                    std_width_mm: std,
+                    first_half_mm: mean_std(&first).0,
+                    second_half_mm: mean_std(&second).0,
+                    steady_mean_mm: mean_std(&steady).0,
+                    previous_bead_side: b.side.map_or("none", BeadSide::code).into(),
+                }
+            })
+            .collect()
+    }
+}
+
+/// One row of `layer.csv`: the measured step-over between a bead and the one before it,
+/// against the overlapping models' optima (section 3.2.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LayerRow {
+    /// The bead (1-based).
+    pub bead: usize,
+    /// The bead before it.
+    pub previous_bead: usize,
+    /// Mean distance of the bead's placed centerline points from the previous bead's
+    /// centerline, mm (points beyond either end of it left out).
+    pub step_over_mm: Option<f64>,
+    /// Their sample standard deviation, mm.
+    pub step_over_std_mm: Option<f64>,
+    /// Points that counted.
+    pub n_frames: usize,
+    /// Mean width of the two beads (steady means where there are), mm.
+    pub width_mm: Option<f64>,
+    /// `step_over_mm / width_mm`.
+    pub step_over_ratio: Option<f64>,
+    /// Flat overlapping model's optimum `0.667 w` (Xiong), mm.
+    pub flat_optimum_mm: Option<f64>,
+    /// Tangent overlapping model's optimum `0.738 w` (Ding), mm.
+    pub tangent_optimum_mm: Option<f64>,
+    /// `step_over_mm − flat_optimum_mm`.
+    pub flat_error_mm: Option<f64>,
+    /// `step_over_mm − tangent_optimum_mm`.
+    pub tangent_error_mm: Option<f64>,
+}
+
+/// `layer.csv` from the beads and each bead's placed centerline points (base frame, mm, in
+/// frame order; `centerlines[i]` is bead `i + 1`'s).
+pub fn step_overs(beads: &[BeadRow], centerlines: &[Vec<nalgebra::Point3<f64>>]) -> Vec<LayerRow> {
+    use crate::layer::bead_geometry::{FLAT_STEP_OVER, TANGENT_STEP_OVER};
+    use crate::base::stats::mean_std;
+    let width = |b: &BeadRow| b.steady_mean_mm.or(b.mean_width_mm);
+    // A bead without placed points still gets its row (no step-over, 0 frames).
+    let points = |i: usize| centerlines.get(i).map_or(&[][..], Vec::as_slice);
+    (1..beads.len())
+        .map(|i| {
+            let previous = crate::kinematics::placement::Polyline { points: points(i - 1).to_vec(), times_s: Vec::new() };
+            let distances: Vec<f64> = points(i)
+                .iter()
+                .filter_map(|p| {
+                    let near = previous.nearest(p, None)?;
+                    // A foot on either end vertex is beyond the previous bead: not beside it.
+                    let last = previous.points.len() - 1;
+                    let at_end = (near.point - previous.points[0]).norm() < 1e-9
+                        || (near.point - previous.points[last]).norm() < 1e-9;
+                    (!at_end).then_some(near.distance_mm)
+                })
+                .collect();
+            let (step, std) = mean_std(&distances);
+            let w = match (width(&beads[i - 1]), width(&beads[i])) {
+                (Some(a), Some(b)) => Some((a + b) / 2.0),
+                (a, b) => a.or(b),
+            };
+            let flat = w.map(|w| FLAT_STEP_OVER * w);
+            let tangent = w.map(|w| TANGENT_STEP_OVER * w);
+            let minus = |a: Option<f64>, b: Option<f64>| Some(a? - b?);
+            LayerRow {
+                bead: beads[i].bead,
+                previous_bead: beads[i - 1].bead,
+                step_over_mm: step,
+                step_over_std_mm: std,
+                n_frames: distances.len(),
+                width_mm: w,
+                step_over_ratio: step.zip(w).map(|(s, w)| s / w),
+                flat_optimum_mm: flat,
+                tangent_optimum_mm: tangent,
+                flat_error_mm: minus(step, flat),
+                tangent_error_mm: minus(step, tangent),
+            }
+        })
+        .collect()
+}
+
+/// The vote slot of a side: none, left, right.
+fn slot(side: Option<BeadSide>) -> usize {
+    match side {
+        None => 0,
+        Some(BeadSide::Left) => 1,
+        Some(BeadSide::Right) => 2,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_over_of_two_parallel_centerlines() {
+        use nalgebra::Point3;
+        let bead = |n: usize, w: f64| BeadRow {
+            bead: n,
+            start_s: 0.0,
+            end_s: 1.0,
+            frames: 10,
+            valid_frac: 1.0,
+            mean_width_mm: Some(w),
+            std_width_mm: None,
+            first_half_mm: None,
+            second_half_mm: None,
+            steady_mean_mm: None,
+            previous_bead_side: "none".into(),
+        };
+        // Bead 2 runs 4.5 mm beside bead 1 and 10 mm past its end (those points do not count).
+        let one: Vec<Point3<f64>> = (0..=40).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        let two: Vec<Point3<f64>> = (0..=50).map(|i| Point3::new(i as f64 + 0.5, 4.5, 0.0)).collect();
+        let rows = step_overs(&[bead(1, 6.6), bead(2, 6.8)], &[one, two]);
+        assert_eq!(rows.len(), 1);
+        let r = &rows[0];
+        assert!((r.step_over_mm.unwrap() - 4.5).abs() < 1e-12 && r.step_over_std_mm.unwrap() < 1e-12);
+        assert_eq!(r.n_frames, 40, "points beyond the previous bead's end are left out");
+        assert!((r.width_mm.unwrap() - 6.7).abs() < 1e-12);
+        assert!((r.flat_optimum_mm.unwrap() - 0.667 * 6.7).abs() < 1e-12);
+        assert!((r.tangent_error_mm.unwrap() - (4.5 - 0.738 * 6.7)).abs() < 1e-12);
+        assert!((r.step_over_ratio.unwrap() - 4.5 / 6.7).abs() < 1e-12);
+        // A third bead that was never placed keeps its row, empty.
+        let rows = step_overs(&[bead(1, 6.6), bead(2, 6.8), bead(3, 6.7)], &[vec![], vec![Point3::origin()]]);
+        assert_eq!(rows.len(), 2);
+        assert_eq!((rows[1].bead, rows[1].n_frames, rows[1].step_over_mm), (3, 0, None));
+        assert_eq!((rows[0].n_frames, rows[0].step_over_mm), (0, None), "a previous bead of no points");
+    }
+
+    #[test]
+    fn beads_split_at_long_dark_runs_only() {
+        let mut s = BeadSplitter::new(&LayerParams { min_off_s: 0.2, transient_s: 0.5, ..LayerParams::default() });
+        let mut beads = Vec::new();
+        // 1 s on, 0.05 s dark (a glitch), 1 s on, 0.5 s dark, 1 s on; 100 frames/s.
+        let mut t = 0.0;
+        for (on, dur) in [(true, 1.0), (false, 0.05), (true, 1.0), (false, 0.5), (true, 1.0)] {
+            for _ in 0..(dur * 100.0f64).round() as usize {
+                let f = s.push(t, Some(if on { 80.0 } else { 5.0 }), None);
+                if f.arc_on {
+                    s.record(t, 6.5);
+                }
+                beads.push(f.bead);
+                t += 0.01;
+            }
+        }
+        let rows = s.rows();
+        assert_eq!(rows.len(), 2, "{rows:?}");
+        assert_eq!(rows[0].frames, 200);
+        // The glitch stays in bead 1; the long dark run keeps bead 1 for 0.2 s, then 0.
+        assert!(beads[..224].iter().all(|&b| b == 1));
+        assert!(beads[226..255].iter().all(|&b| b == 0) && beads[255..].iter().all(|&b| b == 2));
+        assert!((rows[0].steady_mean_mm.unwrap() - 6.5).abs() < 1e-12);
+        assert!((rows[1].valid_frac - 1.0).abs() < 1e-12);
+        assert!(s.push(t, None, None).arc_on, "an undecoded frame is not taken for arc off");
+    }
+}

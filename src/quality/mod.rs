@@ -1,0 +1,4 @@
+//! The quality layer: a measured recording judged against references. Today the macrograph
+//! comparison; it imports everything below [`crate::report`].
+
+pub mod macrograph;

@@ -1,0 +1,540 @@
+//! Steps 1 to 10 on one frame: [`Pipeline`] runs the stages of [`crate::vision`] in order
+//! and says why a frame has no measurement ([`Reason`]).
+
+use image::DynamicImage;
+
+use crate::vision::camera::PinholeCamera;
+use crate::vision::{canny, gray, hough, line_filter, previous_bead, roi, subpixel, threshold, width};
+use crate::config::Config;
+use crate::vision::SetupError;
+use crate::vision::lines::{edge_normal_angle_rad, EdgeLine};
+use crate::base::grid::PointPx;
+use crate::vision::hough::HoughWindow;
+use crate::vision::line_filter::FilteredLines;
+use crate::vision::roi::RoiRect;
+use crate::vision::width::{EdgePair, WidthFailure};
+
+/// Why a frame has no measurement: the `reason` column of `width.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reason {
+    /// The file could not be decoded.
+    DecodeError(String),
+    /// The frame's size differs from the recording's.
+    SizeMismatch {
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+    },
+    /// A pixel layout the gray stage does not take.
+    UnsupportedFormat(String),
+    /// Too much of the ROI is saturated (short circuit, arc flash).
+    Saturated {
+        /// Share of saturated ROI pixels.
+        fraction: f64,
+    },
+    /// No edge on one or both sides of C0.
+    NoEdgePair,
+    /// The edge pair is narrower or wider than plausible.
+    ImplausibleWidth,
+    /// The measurement filter rejected the reading.
+    Outlier,
+    /// The arc is off (between the beads of a layer): nothing to measure.
+    ArcOff,
+}
+
+impl Reason {
+    /// The short code written to `width.csv`, e.g. `no_edge_pair`, `decode_error: …`.
+    pub fn code(&self) -> String {
+        match self {
+            Reason::DecodeError(msg) => format!("decode_error: {msg}"),
+            Reason::SizeMismatch { width, height } => format!("size_mismatch: {width}x{height}"),
+            Reason::UnsupportedFormat(f) => format!("unsupported_format: {f}"),
+            Reason::Saturated { fraction } => format!("saturated: {:.0}% of ROI", fraction * 100.0),
+            Reason::NoEdgePair => "no_edge_pair".into(),
+            Reason::ImplausibleWidth => "implausible_width".into(),
+            Reason::Outlier => "outlier".into(),
+            Reason::ArcOff => "arc_off".into(),
+        }
+    }
+}
+
+/// A measured frame, frame pixels and millimetres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    /// `|P1P2|`, px.
+    pub width_px: f64,
+    /// Width on the substrate, mm.
+    pub width_mm: f64,
+    /// P1, frame px.
+    pub p1: PointPx,
+    /// P2, frame px.
+    pub p2: PointPx,
+    /// Centerline point C, frame px.
+    pub center: PointPx,
+    /// Whether both edges were refined to sub-pixel.
+    pub refined: bool,
+}
+
+/// Everything one frame produced: the measurement or its reason, and what an overlay draws.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameAnalysis {
+    /// The measurement, or why there is none.
+    pub outcome: Result<Measurement, Reason>,
+    /// Hough lines after step 7, ROI px.
+    pub lines: FilteredLines,
+    /// The two edges used, after refinement, ROI px.
+    pub edges: Option<EdgePair>,
+    /// The ROI's raw brightness, 0–255 of full scale ([`gray::GrayRoi::raw_level`]); `None`
+    /// for frames that were not converted.
+    pub raw_level: Option<f64>,
+    /// The W2 alternatives (`[layer] previous_bead_side` other than `none`): what the frame
+    /// measures with the earlier bead on either side, and which side the image suggests.
+    /// [`FrameAnalysis::with_previous_bead`] picks one once the bead is known.
+    pub w2: Option<Box<W2Analysis>>,
+}
+
+/// One way of measuring a frame: the outcome and the edges it used.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PatternOutcome {
+    /// The measurement, or why there is none.
+    pub outcome: Result<Measurement, Reason>,
+    /// The two edges used, after refinement, ROI px.
+    pub edges: Option<EdgePair>,
+}
+
+/// A frame measured as a W2 bead (step 8b).
+#[derive(Clone, Debug, PartialEq)]
+pub struct W2Analysis {
+    /// What the cross profile says about the sides.
+    pub evidence: previous_bead::SideEvidence,
+    /// With the earlier bead on the left (`None`: not computed).
+    pub left: Option<PatternOutcome>,
+    /// With the earlier bead on the right.
+    pub right: Option<PatternOutcome>,
+}
+
+impl FrameAnalysis {
+    /// An analysis with no lines, for frames that never reached the pipeline.
+    pub fn failed(reason: Reason) -> Self {
+        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None, raw_level: None, w2: None }
+    }
+
+    /// This frame's vote on where its bead's earlier neighbour lies: `Some(side)` (`side`
+    /// `None`: no earlier bead seen) when the W2 stage ran and the frame measured as W1 or as
+    /// either W2 alternative; `None` otherwise (a bead's first frames, before the bead
+    /// reaches C0, show no bead at all).
+    pub fn side_vote(&self) -> Option<Option<crate::layer::beads::BeadSide>> {
+        let w2 = self.w2.as_ref()?;
+        let alternative = |p: &Option<PatternOutcome>| p.as_ref().is_some_and(|p| p.outcome.is_ok());
+        (self.outcome.is_ok() || alternative(&w2.left) || alternative(&w2.right)).then_some(w2.evidence.side)
+    }
+
+    /// This frame measured with the earlier bead on `side` (W2), or as it is (W1, `None`). A
+    /// frame whose W2 alternative for `side` was not computed stays as it is.
+    pub fn with_previous_bead(mut self, side: Option<crate::layer::beads::BeadSide>) -> FrameAnalysis {
+        use crate::layer::beads::BeadSide;
+        let chosen = match (side, self.w2.as_mut()) {
+            (Some(BeadSide::Left), Some(w)) => w.left.take(),
+            (Some(BeadSide::Right), Some(w)) => w.right.take(),
+            _ => None,
+        };
+        if let Some(p) = chosen {
+            self.outcome = p.outcome;
+            self.edges = p.edges;
+        }
+        self
+    }
+}
+
+/// What the travel direction sets for one frame: the edge normal and the Hough window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameGeometry {
+    /// Travel direction φ in the image, rad.
+    pub travel_direction_rad: f64,
+    /// Edge normal angle θ_c, rad.
+    pub theta_c_rad: f64,
+    /// Hough accumulator for this ROI and direction.
+    pub hough_window: HoughWindow,
+}
+
+impl FrameGeometry {
+    /// The geometry of travel direction `travel` (rad, in the image) in `roi`.
+    pub fn new(config: &Config, roi: &RoiRect, travel: f64) -> FrameGeometry {
+        let theta_c = edge_normal_angle_rad(travel);
+        let h = &config.hough;
+        // The ROI's extent along travel: the length of a travel-direction chord.
+        let (dx, dy) = (travel.cos().abs(), travel.sin().abs());
+        let extent = (roi.width as f64 / dx.max(1e-9)).min(roi.height as f64 / dy.max(1e-9));
+        let vote_threshold = h.vote_threshold.unwrap_or((h.vote_fraction * extent).floor() as u32);
+        let window = h.theta_window_deg.to_radians();
+        let hough_window = HoughWindow {
+            rho_step_px: h.rho_resolution_px,
+            theta_step_rad: h.theta_resolution_deg.to_radians(),
+            theta_min_rad: theta_c - window,
+            // A hair past the end so that θ_c + window is voted for despite rounding.
+            theta_max_rad: theta_c + window + 1e-9,
+            vote_threshold,
+            max_lines: h.max_lines,
+        };
+        FrameGeometry { travel_direction_rad: travel, theta_c_rad: theta_c, hough_window }
+    }
+}
+
+/// Steps 1 to 10 set up for one recording: config checked against the frame size.
+#[derive(Clone, Debug)]
+pub struct Pipeline {
+    config: Config,
+    /// The ROI in the frame.
+    pub roi: RoiRect,
+    /// C0 in ROI px.
+    pub c0_roi: PointPx,
+    /// Travel direction φ in the image, rad.
+    pub travel_direction_rad: f64,
+    /// Edge normal angle θ_c, rad.
+    pub theta_c_rad: f64,
+    /// Hough accumulator for this ROI.
+    pub hough_window: HoughWindow,
+    /// Widest plausible bead when `width.max_width_px` is 0: the ROI diagonal, px.
+    roi_diagonal_px: f64,
+    /// The camera.
+    pub camera: PinholeCamera,
+    frame_width: u32,
+    frame_height: u32,
+}
+
+impl Pipeline {
+    /// Checks `config` against `frame_width × frame_height` frames.
+    ///
+    /// # Errors
+    /// [`SetupError`] if the ROI leaves the frame or C0 the ROI.
+    pub fn new(config: &Config, frame_width: u32, frame_height: u32) -> Result<Pipeline, SetupError> {
+        let roi = roi::resolve_roi(&config.roi, frame_width, frame_height)?;
+        let [u, v] = config.measure.c0_px;
+        let c0_roi = roi.to_roi(PointPx::new(u, v));
+        if !roi.contains_roi_point(c0_roi) {
+            return Err(SetupError::C0OutsideRoi { c0: config.measure.c0_px, roi: config.roi });
+        }
+        let travel = config.measure.travel_direction_deg.to_radians();
+        let geometry = FrameGeometry::new(config, &roi, travel);
+        Ok(Pipeline {
+            camera: PinholeCamera::new(&config.camera, frame_width, frame_height),
+            config: config.clone(),
+            roi,
+            c0_roi,
+            travel_direction_rad: geometry.travel_direction_rad,
+            theta_c_rad: geometry.theta_c_rad,
+            hough_window: geometry.hough_window,
+            roi_diagonal_px: (roi.width as f64).hypot(roi.height as f64),
+            frame_width,
+            frame_height,
+        })
+    }
+
+    /// The config in effect.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Runs steps 1 to 10 on one decoded frame, with the configured travel direction.
+    pub fn measure(&self, frame: &DynamicImage) -> FrameAnalysis {
+        let geometry = FrameGeometry {
+            travel_direction_rad: self.travel_direction_rad,
+            theta_c_rad: self.theta_c_rad,
+            hough_window: self.hough_window,
+        };
+        self.measure_with(frame, &geometry)
+    }
+
+    /// Runs steps 1 to 10 with the travel direction of this frame, `travel_direction_rad` in
+    /// the image (e.g. from the robot's motion): it steers the threshold band, the Hough θ
+    /// window, the line filter and the measuring line.
+    pub fn measure_along(&self, frame: &DynamicImage, travel_direction_rad: f64) -> FrameAnalysis {
+        self.measure_with(frame, &FrameGeometry::new(&self.config, &self.roi, travel_direction_rad))
+    }
+
+    fn measure_with(&self, frame: &DynamicImage, geometry: &FrameGeometry) -> FrameAnalysis {
+        if frame.width() != self.frame_width || frame.height() != self.frame_height {
+            return FrameAnalysis::failed(Reason::SizeMismatch { width: frame.width(), height: frame.height() });
+        }
+        WORKSPACE.with(|ws| {
+            let mut buffers = ws.take();
+            let analysis = self.measure_in(frame, geometry, &mut buffers);
+            ws.set(buffers);
+            analysis
+        })
+    }
+
+    /// Steps 1 to 10, the working images built in `ws`'s buffers and handed back to it.
+    fn measure_in(&self, frame: &DynamicImage, geometry: &FrameGeometry, ws: &mut Workspace) -> FrameAnalysis {
+        let c = &self.config;
+        // 1–2. Gray ROI.
+        let gray = match gray::to_gray_reusing(frame, &self.roi, &c.gray, std::mem::take(&mut ws.gray)) {
+            Ok(g) => g,
+            Err(gray::GrayError::UnsupportedFormat(f)) => return FrameAnalysis::failed(Reason::UnsupportedFormat(f)),
+        };
+        let raw_level = Some(gray.raw_level);
+        // The arc is off (between beads): nothing to measure, steps 3–10 are skipped.
+        if gray.raw_level < c.layer.arc_on_level {
+            ws.gray = gray.plane.data;
+            return FrameAnalysis { raw_level, ..FrameAnalysis::failed(Reason::ArcOff) };
+        }
+        if gray.saturated_fraction > c.measure.max_saturated_fraction {
+            ws.gray = gray.plane.data;
+            return FrameAnalysis {
+                raw_level,
+                ..FrameAnalysis::failed(Reason::Saturated { fraction: gray.saturated_fraction })
+            };
+        }
+        // 3–4. Smoothing and adaptive threshold, fused row by row.
+        let (smoothed, thresholded) = threshold::smooth_and_threshold(
+            &gray.plane,
+            &c.gaussian,
+            self.c0_roi,
+            geometry.travel_direction_rad,
+            c.measure.polarity,
+            &c.threshold,
+            std::mem::take(&mut ws.smoothed),
+            std::mem::take(&mut ws.mask),
+        );
+        ws.gray = gray.plane.data;
+        let mask = thresholded.mask;
+        // 5. Edges.
+        let edges = canny::canny_reusing(&mask, &c.canny, std::mem::take(&mut ws.edges));
+        ws.mask = mask.data;
+        // 6. Lines.
+        let lines = hough::hough_lines_reusing(&edges, &geometry.hough_window, &mut ws.accumulator);
+        let analysis = self.lines_to_width(&lines, &edges, &smoothed, geometry.theta_c_rad);
+        ws.edges = edges.data;
+        ws.smoothed = smoothed.data;
+        FrameAnalysis { raw_level, ..analysis }
+    }
+
+    /// Step 9 on one edge line: the line moved onto the intensity edge, and whether that
+    /// worked (without, the line as it is).
+    fn refine(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane) -> RefinedEdge {
+        let c = &self.config;
+        if !c.subpixel.enabled {
+            return (line, false);
+        }
+        match subpixel::refine_edge(
+            smoothed,
+            &line,
+            self.c0_roi,
+            c.measure.polarity,
+            self.camera.mm_per_px(),
+            &c.subpixel,
+        ) {
+            Some(refined) => (refined, true),
+            None => (line, false),
+        }
+    }
+
+    /// Steps 8 (width) and 10 on two refined edges, `line1` on the `−n` side.
+    fn pair_outcome(&self, line1: RefinedEdge, line2: RefinedEdge, theta_c_rad: f64) -> PatternOutcome {
+        let pair = EdgePair { line1: line1.0, line2: line2.0 };
+        let sample =
+            match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &self.config.width) {
+                Ok(s) => s,
+                Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },
+            };
+        // 10. Millimetres through the pinhole model.
+        let p1 = self.roi.to_frame(sample.p1);
+        let p2 = self.roi.to_frame(sample.p2);
+        let measurement = Measurement {
+            width_px: sample.width_px,
+            width_mm: self.camera.distance_between_mm(p1, p2),
+            p1,
+            p2,
+            center: self.roi.to_frame(sample.center),
+            refined: line1.1 && line2.1,
+        };
+        PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
+    }
+
+    /// Step 8b: the frame as a W2 bead with the earlier bead on each possible side; the edge
+    /// on the other side is the nearest supported line there (`nearest`, refined: on the `−n`
+    /// side, on the `+n` side), the edge on the earlier bead's side the cross profile's first
+    /// step.
+    fn w2_analysis(
+        &self,
+        nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
+        smoothed: &crate::base::grid::Plane,
+        theta_c_rad: f64,
+    ) -> Option<Box<W2Analysis>> {
+        use crate::layer::beads::{BeadSide, PreviousBeadSide};
+        let c = &self.config;
+        let sides: &[BeadSide] = match c.layer.previous_bead_side {
+            PreviousBeadSide::None => return None,
+            PreviousBeadSide::Auto => &[BeadSide::Left, BeadSide::Right],
+            PreviousBeadSide::Left => &[BeadSide::Left],
+            PreviousBeadSide::Right => &[BeadSide::Right],
+        };
+        let profile = previous_bead::cross_profile(
+            smoothed,
+            self.c0_roi,
+            theta_c_rad,
+            c.measure.polarity,
+            c.width.support_half_length_px,
+        );
+        let mut out = W2Analysis { evidence: profile.neighbour_side(&c.layer), left: None, right: None };
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        for &side in sides {
+            let own = profile.w2_edge_t(side, &c.layer).map(|t| {
+                let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
+                self.refine(EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 }, smoothed)
+            });
+            // line1 is on the −n side (right), line2 on the +n side (left).
+            let pair = match (side, own, nearest) {
+                (BeadSide::Left, Some(own), (Some(line1), _)) => Some((line1, own)),
+                (BeadSide::Right, Some(own), (_, Some(line2))) => Some((own, line2)),
+                _ => None,
+            };
+            let result = match pair {
+                Some((line1, line2)) => self.pair_outcome(line1, line2, theta_c_rad),
+                None => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
+            };
+            match side {
+                BeadSide::Left => out.left = Some(result),
+                BeadSide::Right => out.right = Some(result),
+            }
+        }
+        Some(Box::new(out))
+    }
+
+    /// Steps 7 to 10 on the lines of one frame.
+    fn lines_to_width(
+        &self,
+        lines: &[EdgeLine],
+        edges: &crate::base::grid::Mask,
+        smoothed: &crate::base::grid::Plane,
+        theta_c_rad: f64,
+    ) -> FrameAnalysis {
+        let c = &self.config;
+        // 7. Line filter.
+        let filtered = line_filter::filter_lines(lines, theta_c_rad, &c.lines);
+        // 8. Nearest edge on each side of C0 that the edge map supports there.
+        let (neg, pos) = width::nearest_edges(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width);
+        // 9. Sub-pixel refinement of each edge, once (both patterns share the free edge).
+        let nearest = (neg.map(|l| self.refine(l, smoothed)), pos.map(|l| self.refine(l, smoothed)));
+        // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
+        let w2 = self.w2_analysis(nearest, smoothed, theta_c_rad);
+        let w1 = match nearest {
+            (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad),
+            _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
+        };
+        FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2 }
+    }
+}
+
+/// An edge line after step 9, and whether it was refined (else it is the line as found).
+type RefinedEdge = (EdgeLine, bool);
+
+/// Buffers reused from frame to frame on one thread: allocating and faulting in a few MB of
+/// fresh pages per frame cost as much as a pipeline stage.
+#[derive(Default)]
+struct Workspace {
+    gray: Vec<f32>,
+    smoothed: Vec<f32>,
+    mask: Vec<u8>,
+    edges: Vec<u8>,
+    accumulator: Vec<i32>,
+}
+
+thread_local! {
+    static WORKSPACE: std::cell::Cell<Workspace> = std::cell::Cell::new(Workspace::default());
+}
+
+fn width_reason(f: WidthFailure) -> Reason {
+    match f {
+        WidthFailure::NoEdgePair => Reason::NoEdgePair,
+        WidthFailure::ImplausibleWidth => Reason::ImplausibleWidth,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::base::special::erf;
+    use image::{GrayImage, Luma};
+
+    /// A band of `width_px` along travel direction `travel_deg` through `(cx + offset, cy)`,
+    /// edges blurred by σ = 0.8 px, bead 200 on substrate 40 (or inverted for dark).
+    fn band_frame(width_px: f64, travel_deg: f64, offset_px: f64, dark: bool) -> DynamicImage {
+        let (w, h) = (240u32, 180u32);
+        let phi = travel_deg.to_radians();
+        let n = (phi.sin(), -phi.cos());
+        let (cx, cy) = (120.0 + offset_px, 90.0);
+        let step = |d: f64| 0.5 * (1.0 + erf(d / (0.8 * std::f64::consts::SQRT_2)));
+        DynamicImage::ImageLuma8(GrayImage::from_fn(w, h, |x, y| {
+            let q = (x as f64 - cx) * n.0 + (y as f64 - cy) * n.1;
+            let inside = step(width_px / 2.0 - q.abs());
+            let v = if dark { 200.0 - 160.0 * inside } else { 40.0 + 160.0 * inside };
+            Luma([v.round() as u8])
+        }))
+    }
+
+    fn config(travel_deg: f64, dark: bool, subpixel: bool) -> Config {
+        let mut c = Config { roi: roi::RoiParams { x: 10, y: 10, width: 220, height: 160 }, ..Config::default() };
+        c.measure.c0_px = [120.0, 90.0];
+        c.measure.travel_direction_deg = travel_deg;
+        c.measure.polarity = if dark { threshold::Polarity::Dark } else { threshold::Polarity::Bright };
+        c.subpixel.enabled = subpixel;
+        c
+    }
+
+    #[test]
+    fn analytic_bands_measure_within_a_third_of_a_pixel() {
+        for &travel in &[82.0, 90.0, 93.5, 99.0] {
+            for &width in &[24.3, 57.75, 101.5] {
+                for &dark in &[false, true] {
+                    let frame = band_frame(width, travel, 3.3, dark);
+                    let p = Pipeline::new(&config(travel, dark, true), 240, 180).unwrap();
+                    let m = p
+                        .measure(&frame)
+                        .outcome
+                        .unwrap_or_else(|r| panic!("travel {travel} width {width} dark {dark}: {r:?}"));
+                    assert!(
+                        (m.width_px - width).abs() <= 0.3,
+                        "travel {travel} width {width} dark {dark}: measured {}",
+                        m.width_px
+                    );
+                    assert!(m.refined);
+                    // The centre lies 3.3 px off C0 along the measuring direction.
+                    let off = m.center.distance(PointPx::new(120.0, 90.0));
+                    assert!((off - 3.3).abs() <= 0.3, "centre offset {off}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dissertation_pipeline_without_subpixel_is_within_hough_quantisation() {
+        for &travel in &[86.0, 90.0, 95.0] {
+            let frame = band_frame(57.75, travel, 0.0, false);
+            let p = Pipeline::new(&config(travel, false, false), 240, 180).unwrap();
+            let m = p.measure(&frame).outcome.unwrap();
+            assert!(!m.refined);
+            assert!((m.width_px - 57.75).abs() <= 2.0, "travel {travel}: {}", m.width_px);
+        }
+    }
+
+    #[test]
+    fn saturated_and_empty_frames_have_reasons() {
+        let p = Pipeline::new(&config(90.0, false, true), 240, 180).unwrap();
+        let white = DynamicImage::ImageLuma8(GrayImage::from_pixel(240, 180, Luma([255])));
+        assert!(matches!(p.measure(&white).outcome, Err(Reason::Saturated { .. })));
+        let flat = DynamicImage::ImageLuma8(GrayImage::from_pixel(240, 180, Luma([90])));
+        assert_eq!(p.measure(&flat).outcome, Err(Reason::NoEdgePair));
+        let small = DynamicImage::ImageLuma8(GrayImage::new(100, 100));
+        assert!(matches!(p.measure(&small).outcome, Err(Reason::SizeMismatch { width: 100, height: 100 })));
+    }
+
+    #[test]
+    fn setup_rejects_c0_outside_the_roi() {
+        let mut c = config(90.0, false, true);
+        c.measure.c0_px = [5.0, 5.0];
+        assert!(matches!(Pipeline::new(&c, 240, 180), Err(SetupError::C0OutsideRoi { .. })));
+        assert!(matches!(Pipeline::new(&c, 100, 100), Err(SetupError::RoiOutsideFrame { .. })));
+    }
+}

@@ -1,0 +1,265 @@
+//! Step 8b of Figure 5.2 for beads beside an earlier one: the W2 pattern (section 5.1.1,
+//! Figure 5.5).
+//!
+//! A layer's first bead meets the substrate on both edges (W1). Every later bead meets it on
+//! one edge and the earlier bead's flank on the other (W2). The earlier bead is still warm
+//! and lit by the arc, so it can read above the adaptive threshold (eq. 5.1): in the mask the
+//! two beads merge, the edge between them vanishes, and the nearest line on that side of C0
+//! is the earlier bead's far edge, which reads `w + d` (about 1.67 w at the flat model's
+//! step-over). The current bead's own edge is still in the image, a weaker falling step.
+//!
+//! So on the earlier bead's side the edge comes from the **cross profile**: the smoothed
+//! image along the measuring line through C0, each point the mean of a stretch along travel
+//! (`support_half_length_px` of `[width]`, so spatter and noise average out). Outwards from
+//! C0 on that side the current bead's edge is the *first* falling step (bright polarity;
+//! rising for dark) of at least `w2_min_step` × the free edge's step; the earlier bead's far
+//! edge lies further out and is never reached. Step 9 then refines that line like any other.
+//!
+//! For `previous_bead_side = "auto"` the same profile says where an earlier bead is: beyond
+//! a bead edge that meets the substrate the profile falls to the substrate's level; beyond an
+//! edge that meets an earlier bead it stays up on the earlier bead's plateau.
+//! [`CrossProfile::neighbour_side`] compares the plateau just beyond each edge with the
+//! substrate (the profile's lowest level) in units of the bead's own contrast.
+
+use crate::base::grid::{Plane, PointPx};
+use crate::layer::beads::{BeadSide, LayerParams};
+use crate::vision::threshold::Polarity;
+
+/// The smoothed image across the bead, along the measuring line, oriented so that the bead
+/// is bright (dark polarity is negated).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CrossProfile {
+    /// Profile values at `t = first, first + 1, …` px along `n` from C0.
+    values: Vec<f64>,
+    /// `t` of `values[0]` (0 or negative).
+    first: i64,
+    /// The largest falling step outwards on the left and on the right, found once.
+    strongest: [f64; 2],
+}
+
+/// Along-travel samples are taken this far apart, px.
+const ALONG_STEP_PX: f64 = 5.0;
+
+/// The cross profile of `smoothed` through `c0` (ROI px) along `n = (cos θ_c, sin θ_c)`, each
+/// point the mean of samples within `half_length_px` along travel (nearest pixel: the profile
+/// only places the edge to a pixel, step 9 refines it); it ends where the measuring line
+/// leaves the ROI.
+pub fn cross_profile(
+    smoothed: &Plane,
+    c0: PointPx,
+    theta_c_rad: f64,
+    polarity: Polarity,
+    half_length_px: f64,
+) -> CrossProfile {
+    let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+    // Along travel: n turned by 90°.
+    let d = PointPx::new(-n.y, n.x);
+    let sign = if polarity == Polarity::Bright { 1.0 } else { -1.0 };
+    let k_max = (half_length_px.max(0.0) / ALONG_STEP_PX).floor() as i64;
+    // Offsets along travel, with the half pixel that turns truncation into rounding.
+    let offsets: Vec<(f64, f64)> = (-k_max..=k_max)
+        .map(|k| (k as f64 * ALONG_STEP_PX * d.x + 0.5, k as f64 * ALONG_STEP_PX * d.y + 0.5))
+        .collect();
+    let (w, h) = (smoothed.width, smoothed.height);
+    let at = |t: i64| -> Option<f64> {
+        let (bx, by) = (c0.x + t as f64 * n.x, c0.y + t as f64 * n.y);
+        if !(bx >= 0.0 && by >= 0.0 && bx <= (w - 1) as f64 && by <= (h - 1) as f64) {
+            return None;
+        }
+        let (mut sum, mut count) = (0.0f32, 0u32);
+        for &(ox, oy) in &offsets {
+            let (x, y) = (bx + ox, by + oy);
+            if x >= 0.0 && y >= 0.0 {
+                let (xi, yi) = (x as usize, y as usize);
+                if xi < w && yi < h {
+                    sum += smoothed.data[yi * w + xi];
+                    count += 1;
+                }
+            }
+        }
+        Some(sign * f64::from(sum) / f64::from(count.max(1)))
+    };
+    let mut negative = Vec::new();
+    let mut t = -1;
+    while let Some(v) = at(t) {
+        negative.push(v);
+        t -= 1;
+    }
+    let first = -(negative.len() as i64);
+    let mut values: Vec<f64> = negative.into_iter().rev().collect();
+    let mut t = 0;
+    while let Some(v) = at(t) {
+        values.push(v);
+        t += 1;
+    }
+    let mut profile = CrossProfile { values, first, strongest: [0.0; 2] };
+    profile.strongest = [profile.scan_strongest(BeadSide::Left), profile.scan_strongest(BeadSide::Right)];
+    profile
+}
+
+/// What the profile says about the two sides of the bead.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SideEvidence {
+    /// The side that holds an earlier bead, if either does.
+    pub side: Option<BeadSide>,
+    /// Plateau beyond the left (`+n`) edge over the substrate, in units of the bead's contrast.
+    pub left_contrast: f64,
+    /// The same beyond the right (`−n`) edge.
+    pub right_contrast: f64,
+}
+
+impl CrossProfile {
+    /// The profile at `t` px from C0, if inside.
+    pub fn at(&self, t: i64) -> Option<f64> {
+        let i = t - self.first;
+        (i >= 0).then(|| self.values.get(i as usize).copied()).flatten()
+    }
+
+    /// The falling step outwards at `i` px from C0 on `side` (positive where the bead ends).
+    fn step_out(&self, side: BeadSide, i: i64) -> Option<f64> {
+        let s = side.sign_along_n() as i64;
+        Some((self.at(s * (i - 1))? - self.at(s * (i + 1))?) * 0.5)
+    }
+
+    /// The largest falling step outwards on `side`.
+    pub fn strongest_step(&self, side: BeadSide) -> f64 {
+        match side {
+            BeadSide::Left => self.strongest[0],
+            BeadSide::Right => self.strongest[1],
+        }
+    }
+
+    fn scan_strongest(&self, side: BeadSide) -> f64 {
+        (1..).map_while(|i| self.step_out(side, i)).fold(0.0, f64::max)
+    }
+
+    /// Distance from C0 (px, ≥ 1) of the first falling step on `side` that reaches `min_step`
+    /// and is a local maximum: the current bead's own edge.
+    pub fn first_step(&self, side: BeadSide, min_step: f64) -> Option<i64> {
+        let mut i = 1;
+        while let Some(here) = self.step_out(side, i) {
+            if here >= min_step && here > 0.0 {
+                let before = self.step_out(side, i - 1).unwrap_or(f64::NEG_INFINITY);
+                let after = self.step_out(side, i + 1).unwrap_or(f64::NEG_INFINITY);
+                if here >= before && here >= after {
+                    return Some(i);
+                }
+            }
+            i += 1;
+        }
+        None
+    }
+
+    /// The W2 edge on `side`: `t` (px along `n`, signed) of the first falling step of at least
+    /// `w2_min_step` × the free side's strongest step.
+    pub fn w2_edge_t(&self, side: BeadSide, params: &LayerParams) -> Option<f64> {
+        let free = match side {
+            BeadSide::Left => BeadSide::Right,
+            BeadSide::Right => BeadSide::Left,
+        };
+        let min_step = params.w2_min_step * self.strongest_step(free);
+        self.first_step(side, min_step).map(|i| side.sign_along_n() * i as f64)
+    }
+
+    /// Which side, if either, holds an earlier bead (see the module documentation).
+    pub fn neighbour_side(&self, params: &LayerParams) -> SideEvidence {
+        let none = SideEvidence { side: None, left_contrast: 0.0, right_contrast: 0.0 };
+        let strongest = self.strongest_step(BeadSide::Left).max(self.strongest_step(BeadSide::Right));
+        let min_step = params.w2_min_step * strongest;
+        let (Some(il), Some(ir)) =
+            (self.first_step(BeadSide::Left, min_step), self.first_step(BeadSide::Right, min_step))
+        else {
+            return none;
+        };
+        let width = (il + ir) as f64;
+        // The bead: the middle half between the two edges; the substrate: the lowest level.
+        let inner = |lo: i64, hi: i64| -> Vec<f64> { (lo..=hi).filter_map(|t| self.at(t)).collect() };
+        let mut middle = inner(-ir / 2, il / 2);
+        middle.sort_by(f64::total_cmp);
+        if middle.is_empty() {
+            return none;
+        }
+        let bead = crate::base::stats::quantile(&middle, 0.5);
+        let substrate = self.values.iter().copied().fold(f64::INFINITY, f64::min);
+        let contrast = bead - substrate;
+        if contrast.is_nan() || contrast <= 0.0 {
+            return none;
+        }
+        // The plateau: a quarter width, starting 3 px beyond the edge.
+        let reach = ((width / 4.0).round() as i64).max(3);
+        let plateau = |side: BeadSide, i: i64| -> f64 {
+            let s = side.sign_along_n() as i64;
+            let v: Vec<f64> = (i + 3..i + 3 + reach).filter_map(|k| self.at(s * k)).collect();
+            if v.is_empty() {
+                0.0
+            } else {
+                (v.iter().sum::<f64>() / v.len() as f64 - substrate) / contrast
+            }
+        };
+        let (left_contrast, right_contrast) = (plateau(BeadSide::Left, il), plateau(BeadSide::Right, ir));
+        let side = if left_contrast.max(right_contrast) < params.neighbour_contrast {
+            None
+        } else if left_contrast >= right_contrast {
+            Some(BeadSide::Left)
+        } else {
+            Some(BeadSide::Right)
+        };
+        SideEvidence { side, left_contrast, right_contrast }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A vertical-travel plane (θ_c = 0: n = +x) with a bead of `w` px at levels
+    /// substrate 35, bead 140, earlier bead 105 overlapping it on `side` (or none).
+    fn scene(w: f64, neighbour: Option<BeadSide>, step_over: f64) -> Plane {
+        let (width, height) = (400usize, 60usize);
+        let c = 200.0;
+        let blur = |x: f64| 0.5 * (1.0 + crate::base::special::erf(x / (1.2 * std::f64::consts::SQRT_2)));
+        let mut p = Plane::new(width, height);
+        for y in 0..height {
+            for x in 0..width {
+                let q = x as f64 - c;
+                let mut v = 35.0;
+                if let Some(s) = neighbour {
+                    let cn = s.sign_along_n() * step_over * w;
+                    v += 70.0 * blur(w / 2.0 - (q - cn).abs());
+                }
+                let e = blur(w / 2.0 - q.abs());
+                v = v * (1.0 - e) + 140.0 * e;
+                p.data[y * width + x] = v as f32;
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn the_w2_edge_is_the_current_beads_own_not_the_far_edge() {
+        let params = LayerParams::default();
+        for side in [BeadSide::Left, BeadSide::Right] {
+            let plane = scene(100.0, Some(side), 0.667);
+            let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+            let t = prof.w2_edge_t(side, &params).unwrap();
+            assert!((t - side.sign_along_n() * 50.0).abs() <= 1.0, "{side:?}: {t}");
+            let ev = prof.neighbour_side(&params);
+            assert_eq!(ev.side, Some(side), "{ev:?}");
+        }
+        let plane = scene(100.0, None, 0.667);
+        let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+        assert_eq!(prof.neighbour_side(&params).side, None);
+        // On a W1 bead the rule finds the substrate edge.
+        assert!((prof.w2_edge_t(BeadSide::Left, &params).unwrap() - 50.0).abs() <= 1.0);
+    }
+
+    #[test]
+    fn profile_ends_at_the_plane_border_and_takes_dark_polarity() {
+        let plane = scene(60.0, None, 0.667);
+        let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Dark, 15.0);
+        assert_eq!(prof.at(-200), Some(-35.0));
+        assert_eq!(prof.at(199), Some(-35.0));
+        assert_eq!(prof.at(200), None);
+        assert_eq!(prof.at(0), Some(-140.0));
+    }
+}

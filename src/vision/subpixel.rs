@@ -1,0 +1,210 @@
+//! Step 9 (beyond the dissertation): sub-pixel edge refinement.
+//!
+//! The Hough transform quantises an edge to its ρ bin, and the edge of the thresholded mask
+//! sits where the intensity crosses `T`, not where the bead ends. This stage moves each of
+//! the two measured edge lines onto the intensity edge of the smoothed image:
+//! 1. sample the line every `step_px` within `half_length_px` of the measuring line, starting
+//!    on it and tracking outwards;
+//! 2. at each sample, read the profile across the line (bilinear) and take its derivative
+//!    towards the bead interior (the side C0 is on; rising for a bright bead);
+//! 3. the strongest derivative within `search_px` of where the previous sample found the edge
+//!    (within 2 × `search_px` of the Hough line, for the first) is the edge; a parabola through it and its two
+//!    neighbours places it to a fraction of a pixel;
+//! 4. fit a line to those points by total least squares, drop points more than
+//!    `max_residual_px` off it, fit again.
+//!
+//! The gradient maximum is the inflection of a blurred step: the edge itself, independent of
+//! the threshold level.
+
+use serde::{Deserialize, Serialize};
+
+use crate::vision::lines::EdgeLine;
+use crate::base::grid::{Plane, PointPx};
+use crate::vision::threshold::Polarity;
+
+/// The `[subpixel]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SubpixelParams {
+    /// Refine edges; `false` keeps the dissertation's pipeline (Hough lines as they are).
+    pub enabled: bool,
+    /// Length of edge used on each side of the measuring line, mm on the substrate (at least
+    /// 3 px). In millimetres because the bead changes over millimetres, whatever the camera.
+    pub half_length_mm: f64,
+    /// Spacing of the samples along the edge, px.
+    pub step_px: f64,
+    /// How far across the line the edge is searched, px.
+    pub search_px: f64,
+    /// Points further than this from the first fit are dropped, px.
+    pub max_residual_px: f64,
+    /// Fewest points for a fit; with fewer the Hough line is kept.
+    pub min_points: usize,
+}
+
+impl Default for SubpixelParams {
+    fn default() -> Self {
+        SubpixelParams {
+            enabled: true,
+            half_length_mm: 1.0,
+            step_px: 1.0,
+            search_px: 3.0,
+            max_residual_px: 1.0,
+            min_points: 6,
+        }
+    }
+}
+
+/// Refines `line` onto the intensity edge of `smoothed` (step 9). `c0` (ROI px) marks the bead
+/// interior side; `mm_per_px` converts `half_length_mm`. Returns `None` when too few edge
+/// points were found.
+pub fn refine_edge(
+    smoothed: &Plane,
+    line: &EdgeLine,
+    c0: PointPx,
+    polarity: Polarity,
+    mm_per_px: f64,
+    params: &SubpixelParams,
+) -> Option<EdgeLine> {
+    let normal = line.normal();
+    let along = line.direction();
+    let foot = line.foot(c0);
+    // Sign that turns "derivative along the normal" into "derivative into the bead".
+    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
+    let sign = inward * if polarity == Polarity::Bright { 1.0 } else { -1.0 };
+    let radius = params.search_px.max(1.0).ceil() as i64;
+    let step = params.step_px.max(0.25);
+    let half_length_px = (params.half_length_mm / mm_per_px).max(3.0);
+    let n_steps = (half_length_px / step).floor() as i64;
+
+    // 1.–3. Edge points, tracked outwards from the measuring line: each sample searches
+    // around the offset found at the previous one, so curved edges and gradual width
+    // changes are followed.
+    let mut points: Vec<PointPx> = Vec::new();
+    let mut buffer = vec![0f64; (4 * radius + 3) as usize];
+    let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Option<f64> {
+        let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
+        let profile = &mut buffer[..(2 * radius + 3) as usize];
+        for (i, v) in profile.iter_mut().enumerate() {
+            let o = predicted + i as f64 - (radius + 1) as f64;
+            *v = smoothed.bilinear(base.x + o * normal.x, base.y + o * normal.y)?;
+        }
+        let deriv = |j: usize| sign * (profile[j + 1] - profile[j - 1]) * 0.5;
+        let (mut best_j, mut best) = (0usize, 0.0f64);
+        for j in 1..profile.len() - 1 {
+            let d = deriv(j);
+            if d > best {
+                best = d;
+                best_j = j;
+            }
+        }
+        // A maximum on the end of the search range is not a located edge.
+        if best <= 0.0 || best_j <= 1 || best_j >= profile.len() - 2 {
+            return None;
+        }
+        let (a, b, c) = (deriv(best_j - 1), best, deriv(best_j + 1));
+        let denom = a - 2.0 * b + c;
+        let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+        Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
+    };
+    // The Hough line can be a few px off where the edge bends: the first search is twice as wide.
+    let start = locate(&mut buffer, 0.0, 0.0, 2 * radius)?;
+    points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
+    for dir in [1.0, -1.0] {
+        let mut predicted = start;
+        let mut misses = 0;
+        for k in 1..=n_steps {
+            let s = dir * k as f64 * step;
+            match locate(&mut buffer, s, predicted, radius) {
+                Some(o) => {
+                    predicted = o;
+                    misses = 0;
+                    points.push(PointPx::new(foot.x + s * along.x + o * normal.x, foot.y + s * along.y + o * normal.y));
+                }
+                None => {
+                    misses += 1;
+                    if misses > 2 {
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    // 4. Fit, trim, fit again.
+    let first = fit_line(&points, line.theta_rad)?;
+    let kept: Vec<PointPx> =
+        points.iter().copied().filter(|p| first.signed_distance(*p).abs() <= params.max_residual_px).collect();
+    if kept.len() < params.min_points.max(2) {
+        return None;
+    }
+    fit_line(&kept, line.theta_rad).map(|l| EdgeLine { votes: line.votes, ..l })
+}
+
+/// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.
+pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mx = points.iter().map(|p| p.x).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.y).sum::<f64>() / n;
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let (dx, dy) = (p.x - mx, p.y - my);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+    }
+    // Direction of largest spread; the normal is orthogonal to it.
+    let dir = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let theta = dir + std::f64::consts::FRAC_PI_2;
+    if !theta.is_finite() {
+        return None;
+    }
+    let line = EdgeLine { rho_px: mx * theta.cos() + my * theta.sin(), theta_rad: theta, votes: 0 };
+    Some(line.aligned_to(theta_ref_rad))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::gaussian::{gaussian_blur, GaussianParams};
+    use crate::base::special::erf;
+
+    /// A bright band between two edges, each a blurred step (erf profile) at a sub-pixel place.
+    pub(crate) fn analytic_band(w: usize, h: usize, left: f64, right: f64, tilt_rad: f64) -> Plane {
+        let erf_step = |d: f64| 0.5 * (1.0 + erf(d / (0.8 * std::f64::consts::SQRT_2)));
+        let data = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                let across = x * tilt_rad.cos() + (y - h as f64 / 2.0) * tilt_rad.sin();
+                (40.0 + 160.0 * erf_step(across - left) * erf_step(right - across)) as f32
+            })
+            .collect();
+        Plane::from_vec(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn refined_edges_land_on_the_true_edges() {
+        let tilt = 4f64.to_radians();
+        let plane = gaussian_blur(&analytic_band(120, 100, 40.3, 77.85, tilt), &GaussianParams::default());
+        let c0 = PointPx::new(60.0, 50.0);
+        for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
+            let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
+            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap();
+            let want = truth + 50.0 * tilt.sin();
+            assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
+            assert!((fine.theta_rad - tilt).abs() < 0.002);
+        }
+    }
+
+    #[test]
+    fn fit_line_recovers_a_line() {
+        let pts: Vec<PointPx> = (0..20).map(|i| PointPx::new(10.0 + 0.1 * i as f64, i as f64)).collect();
+        let l = fit_line(&pts, 0.0).unwrap();
+        assert!(l.theta_rad.abs() < 0.2);
+        for p in &pts {
+            assert!(l.signed_distance(*p).abs() < 1e-9);
+        }
+    }
+}
