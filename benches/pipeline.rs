@@ -12,11 +12,11 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use beadscope::config::Config;
-use beadscope::vision::filter::MeasurementFilter;
-use beadscope::recording::{measure_recording, MeasureOptions, WidthRow};
-use beadscope::vision::{canny, gaussian, gray, hough, line_filter, subpixel, threshold, width, Pipeline};
 use beadscope::io::source::{FolderSource, FrameTiming};
+use beadscope::recording::{measure_recording, MeasureOptions, WidthRow};
 use beadscope::synth::{write_recording, SynthCamera, SynthParams, SynthScene};
+use beadscope::vision::filter::MeasurementFilter;
+use beadscope::vision::{canny, gaussian, gray, hough, line_filter, subpixel, threshold, width, Pipeline};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 fn recording(camera: SynthCamera, frames: usize) -> (tempfile::TempDir, Config) {
@@ -32,7 +32,7 @@ fn recording(camera: SynthCamera, frames: usize) -> (tempfile::TempDir, Config) 
 fn stages(c: &mut Criterion) {
     let (dir, cfg) = recording(SynthCamera::Xiris, 1);
     let frame = image::open(dir.path().join("frames/frame_000000.png")).expect("frame");
-    let p = Pipeline::new(&cfg, frame.width(), frame.height()).expect("pipeline");
+    let p = Pipeline::new(&cfg.pipeline_params(), frame.width(), frame.height()).expect("pipeline");
     let mut g = c.benchmark_group("stage");
     g.measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
     let gray = gray::to_gray(&frame, &p.roi, &cfg.gray).expect("gray");
@@ -108,8 +108,8 @@ fn stages(c: &mut Criterion) {
     g.measurement_time(Duration::from_secs(5));
     g.bench_function("measure_decoded_one_core", |b| b.iter(|| p.measure(black_box(&frame))));
     // Without step 8b (`previous_bead_side = "none"`): what the W2 alternatives cost.
-    let mut w1_cfg = p.config().clone();
-    w1_cfg.layer.previous_bead_side = beadscope::layer::beads::PreviousBeadSide::None;
+    let mut w1_cfg = p.params().clone();
+    w1_cfg.previous_bead_side = beadscope::vision::previous_bead::PreviousBeadSide::None;
     let p_w1 = Pipeline::new(&w1_cfg, frame.width(), frame.height()).expect("pipeline");
     g.bench_function("measure_decoded_one_core_w1_only", |b| b.iter(|| p_w1.measure(black_box(&frame))));
     g.finish();
@@ -123,7 +123,7 @@ fn end_to_end(c: &mut Criterion) {
     {
         let (dir, cfg_auto) = recording(camera, frames);
         let mut cfg_w1 = cfg_auto.clone();
-        cfg_w1.layer.previous_bead_side = beadscope::layer::beads::PreviousBeadSide::None;
+        cfg_w1.layer.previous_bead_side = beadscope::vision::previous_bead::PreviousBeadSide::None;
         let frames_dir = dir.path().join("frames");
         g.throughput(Throughput::Elements(frames as u64));
         for (threads, cfg, suffix) in [(1usize, &cfg_auto, ""), (2, &cfg_auto, ""), (2, &cfg_w1, "_w1_only")] {
@@ -134,7 +134,7 @@ fn end_to_end(c: &mut Criterion) {
                     pool.install(|| {
                         let mut source = FolderSource::open(&frames_dir, FrameTiming::Fps(55.0)).expect("source");
                         let (w, h) = beadscope::io::source::FrameSource::frame_size(&source);
-                        let p = Pipeline::new(cfg, w, h).expect("pipeline");
+                        let p = Pipeline::new(&cfg.pipeline_params(), w, h).expect("pipeline");
                         let mut filter = MeasurementFilter::new(cfg.filter.clone());
                         let mut rows: Vec<WidthRow> = Vec::with_capacity(frames);
                         measure_recording(

@@ -6,7 +6,7 @@
 //! # Layers
 //!
 //! Each top-level module is one layer. A module imports only layers below its own, never one
-//! above it, and no two layers import each other (`tests/layering.rs` checks every
+//! above it, and no two layers import each other (`tests/integration/layering.rs` checks every
 //! `crate::` path):
 //!
 //! | layer | what it holds |

@@ -1,8 +1,8 @@
 //! `beadscope compare`.
 
+use beadscope::kinematics::placement::PlacementRow;
 use beadscope::quality::macrograph::{compare, frame_distances, read_macro};
 use beadscope::recording::WidthRow;
-use beadscope::kinematics::placement::PlacementRow;
 
 use super::{read_rows, CompareArgs};
 

@@ -1,8 +1,8 @@
 //! `beadscope demo`: render, measure, compare with the truth.
 
 use anyhow::Context;
-use beadscope::synth::evaluate::compare;
 use beadscope::recording::WidthRow;
+use beadscope::synth::evaluate::compare;
 use beadscope::synth::{write_recording, SynthScene};
 
 use super::{read_rows, DemoArgs, MeasureArgs};

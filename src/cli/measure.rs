@@ -4,16 +4,16 @@ use std::io::IsTerminal;
 
 use anyhow::Context;
 use beadscope::config::Config;
-use beadscope::vision::filter::MeasurementFilter;
-use beadscope::kinematics::joints::{JointLog, JointUnit};
-use beadscope::recording::{measure_recording, MeasureOptions, RunSummary, WidthRow};
-use beadscope::vision::Pipeline;
-use beadscope::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
-use beadscope::kinematics::robot::RobotParams;
 use beadscope::io::sink::csv::AtomicCsvSink;
 use beadscope::io::sink::overlay::OverlayWriter;
 use beadscope::io::sink::RowSink;
 use beadscope::io::source::{FolderSource, FrameSource, FrameTiming};
+use beadscope::kinematics::joints::{JointLog, JointUnit};
+use beadscope::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
+use beadscope::kinematics::robot::RobotParams;
+use beadscope::recording::{measure_recording, MeasureOptions, RunSummary, WidthRow};
+use beadscope::vision::filter::MeasurementFilter;
+use beadscope::vision::Pipeline;
 
 use super::{JointUnitArg, MeasureArgs};
 
@@ -66,7 +66,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     };
     let mut source = FolderSource::open(&args.frames_dir, timing)?;
     let (w, h) = source.frame_size();
-    let pipeline = Pipeline::new(&config, w, h).with_context(|| {
+    let pipeline = Pipeline::new(&config.pipeline_params(), w, h).with_context(|| {
         format!("config {} does not fit the frames in {}", args.config.display(), args.frames_dir.display())
     })?;
     std::fs::create_dir_all(&args.out)
@@ -150,7 +150,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         }
         if summary.beads.len() > 1 {
             println!("{} beads:", summary.beads.len());
-            let auto = config.layer.previous_bead_side == beadscope::layer::beads::PreviousBeadSide::Auto;
+            let auto = config.layer.previous_bead_side == beadscope::vision::previous_bead::PreviousBeadSide::Auto;
             for (b, side) in summary.beads.iter().zip(&summary.sides) {
                 let w = b.steady_mean_mm.or(b.mean_width_mm).map_or("-".to_string(), |w| format!("{w:.3} mm"));
                 let pattern = match (side.side, auto && b.bead >= 2) {

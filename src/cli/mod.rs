@@ -329,10 +329,10 @@ pub enum SideArg {
 
 impl SideArg {
     /// The library's side.
-    pub fn to_lib(self) -> beadscope::layer::beads::BeadSide {
+    pub fn to_lib(self) -> beadscope::vision::previous_bead::BeadSide {
         match self {
-            SideArg::Left => beadscope::layer::beads::BeadSide::Left,
-            SideArg::Right => beadscope::layer::beads::BeadSide::Right,
+            SideArg::Left => beadscope::vision::previous_bead::BeadSide::Left,
+            SideArg::Right => beadscope::vision::previous_bead::BeadSide::Right,
         }
     }
 }

@@ -18,8 +18,8 @@ fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
         let share = scene_args.step_over.unwrap_or(beadscope::layer::bead_geometry::FLAT_STEP_OVER);
         anyhow::ensure!(share > 0.0 && share <= 2.0, "--step-over must be in (0, 2] (a share of the width)");
         let sign = match scene_args.previous_side.to_lib() {
-            beadscope::layer::beads::BeadSide::Right => 1.0,
-            beadscope::layer::beads::BeadSide::Left => -1.0,
+            beadscope::vision::previous_bead::BeadSide::Right => 1.0,
+            beadscope::vision::previous_bead::BeadSide::Left => -1.0,
         };
         params.step_over_mm = sign * share * params.width_mm;
     }

@@ -6,47 +6,28 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::vision::camera::CameraParams;
 use crate::estimation::ekf::{check_covariance, EkfParams};
-use crate::vision::filter::FilterParams;
 use crate::kinematics::joints::JointParams;
+use crate::kinematics::placement::{PlacementParams, SubstrateParams};
+use crate::kinematics::robot::{RobotParams, TransformParams};
+use crate::vision::camera::CameraParams;
 use crate::vision::canny::CannyParams;
+use crate::vision::filter::FilterParams;
 use crate::vision::gaussian::GaussianParams;
 use crate::vision::gray::GrayParams;
 use crate::vision::hough::HoughParams;
 use crate::vision::line_filter::LineFilterParams;
+use crate::vision::pipeline::{MeasureParams, PipelineParams};
 use crate::vision::roi::RoiParams;
 use crate::vision::subpixel::SubpixelParams;
-use crate::vision::threshold::{Polarity, ThresholdParams};
+use crate::vision::threshold::ThresholdParams;
 use crate::vision::width::WidthParams;
-use crate::kinematics::placement::{PlacementParams, SubstrateParams};
-use crate::kinematics::robot::{RobotParams, TransformParams};
 
 /// The commented default config that `beadscope config` prints.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("default_config.toml");
 
 mod error;
 pub use error::ConfigError;
-
-/// The `[measure]` table.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MeasureParams {
-    /// C0: the measuring line passes through this frame pixel `[u, v]`.
-    pub c0_px: [f64; 2],
-    /// Travel direction in the image, degrees: 0 = +u (right), 90 = +v (down).
-    pub travel_direction_deg: f64,
-    /// Whether the bead is brighter or darker than the substrate.
-    #[serde(default)]
-    pub polarity: Polarity,
-    /// Frames whose ROI has a larger share of saturated pixels are rejected, 0 to 1.
-    #[serde(default = "default_max_saturated_fraction")]
-    pub max_saturated_fraction: f64,
-}
-
-fn default_max_saturated_fraction() -> f64 {
-    0.2
-}
 
 /// A whole config file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -115,19 +96,9 @@ impl Default for Config {
     /// The config of [`DEFAULT_CONFIG_TOML`]: the Xiris camera of the second experiment.
     fn default() -> Self {
         Config {
-            camera: CameraParams {
-                focal_length_mm: 35.0,
-                pixel_size_um: 6.8,
-                distance_mm: 285.0,
-                principal_point_px: None,
-            },
-            roi: RoiParams { x: 400, y: 380, width: 480, height: 360 },
-            measure: MeasureParams {
-                c0_px: [640.0, 563.2],
-                travel_direction_deg: 90.0,
-                polarity: Polarity::Bright,
-                max_saturated_fraction: default_max_saturated_fraction(),
-            },
+            camera: CameraParams::default(),
+            roi: RoiParams::default(),
+            measure: MeasureParams::default(),
             gray: GrayParams::default(),
             gaussian: GaussianParams::default(),
             threshold: ThresholdParams::default(),
@@ -172,6 +143,27 @@ impl Config {
         })?;
         config.validate(path)?;
         Ok(config)
+    }
+
+    /// The params of steps 1 to 10, from `[camera]`, `[roi]`, `[measure]`, each stage's table
+    /// and the W2 settings of `[layer]`.
+    pub fn pipeline_params(&self) -> PipelineParams {
+        PipelineParams {
+            camera: self.camera.clone(),
+            roi: self.roi,
+            measure: self.measure.clone(),
+            gray: self.gray.clone(),
+            gaussian: self.gaussian.clone(),
+            threshold: self.threshold.clone(),
+            canny: self.canny.clone(),
+            hough: self.hough.clone(),
+            lines: self.lines.clone(),
+            width: self.width.clone(),
+            subpixel: self.subpixel.clone(),
+            arc_on_level: self.layer.arc_on_level,
+            previous_bead_side: self.layer.previous_bead_side,
+            w2: self.layer.w2(),
+        }
     }
 
     /// The config as TOML (every key, no comments).
@@ -418,7 +410,7 @@ mod tests {
         let text = "[camera]\nfocal_length_mm = 32.0\npixel_size_um = 50.0\ndistance_mm = 285.0\n[roi]\nx = 0\ny = 0\nwidth = 64\nheight = 64\n[measure]\nc0_px = [32.0, 32.0]\ntravel_direction_deg = 90.0\n";
         let c = Config::parse(text, Path::new("m.toml")).unwrap();
         assert_eq!(c.gaussian, GaussianParams::default());
-        assert_eq!(c.measure.polarity, Polarity::Bright);
+        assert_eq!(c.measure.polarity, crate::vision::threshold::Polarity::Bright);
     }
 
     #[test]

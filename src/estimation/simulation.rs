@@ -29,11 +29,11 @@ use serde::Serialize;
 use super::ekf::{Ekf, EkfParams, Measurement};
 use super::pure_pursuit::{PurePursuit, PursuitParams};
 use super::unicycle::Integrator;
-use crate::vision::camera::{CameraParams, PinholeCamera};
 use crate::base::grid::PointPx;
+use crate::base::rng::{hash2, Rng};
 use crate::kinematics::robot::ik::{facing_down, follow, IkParams, SEED_FLANGE_DOWN_DEG};
 use crate::kinematics::robot::presets::preset;
-use crate::base::rng::{hash2, Rng};
+use crate::vision::camera::{CameraParams, PinholeCamera};
 
 /// The planned path.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -18,11 +18,11 @@
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::vision::camera::PinholeCamera;
-use crate::kinematics::RobotError;
 use crate::base::grid::PointPx;
 use crate::kinematics::joints::{JointLog, JointReason};
 use crate::kinematics::robot::{SerialChain, TransformParams};
+use crate::kinematics::RobotError;
+use crate::vision::camera::PinholeCamera;
 
 /// The `[substrate]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -10,51 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A side of the bead as seen moving along the travel direction in the image as displayed
-/// (u right, v down): travel 90° (down the screen) with the earlier bead at smaller u (screen
-/// left) is [`BeadSide::Right`]. In the pipeline's terms left is `+n`, right is `−n`, with
-/// `n = (sin φ, −cos φ)` the measuring direction.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BeadSide {
-    /// On the `+n` side of the measuring line.
-    Left,
-    /// On the `−n` side.
-    Right,
-}
-
-impl BeadSide {
-    /// `left` or `right`.
-    pub fn code(self) -> &'static str {
-        match self {
-            BeadSide::Left => "left",
-            BeadSide::Right => "right",
-        }
-    }
-
-    /// The sign of this side along the measuring direction `n`.
-    pub fn sign_along_n(self) -> f64 {
-        match self {
-            BeadSide::Left => 1.0,
-            BeadSide::Right => -1.0,
-        }
-    }
-}
-
-/// `[layer] previous_bead_side`: where the earlier bead of a layer lies (pattern W2).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PreviousBeadSide {
-    /// Decided from the image, per bead, for beads 2 and later.
-    #[default]
-    Auto,
-    /// Every bead is W1: both edges against the substrate.
-    None,
-    /// The earlier bead is on the left, for every bead.
-    Left,
-    /// The earlier bead is on the right, for every bead.
-    Right,
-}
+use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
 
 /// The `[layer]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -81,15 +37,22 @@ pub struct LayerParams {
     pub max_heading_off_deg: f64,
 }
 
+impl LayerParams {
+    /// The thresholds of the W2 stage (step 8b) that this table sets.
+    pub fn w2(&self) -> W2Params {
+        W2Params { neighbour_contrast: self.neighbour_contrast, w2_min_step: self.w2_min_step }
+    }
+}
+
 impl Default for LayerParams {
     fn default() -> Self {
         LayerParams {
-            arc_on_level: 25.0,
+            arc_on_level: crate::vision::pipeline::DEFAULT_ARC_ON_LEVEL,
             min_off_s: 0.2,
             transient_s: 1.0,
             previous_bead_side: PreviousBeadSide::Auto,
-            neighbour_contrast: 0.3,
-            w2_min_step: 0.2,
+            neighbour_contrast: W2Params::default().neighbour_contrast,
+            w2_min_step: W2Params::default().w2_min_step,
             min_speed_mm_s: 1.0,
             max_heading_off_deg: 60.0,
         }
@@ -321,14 +284,15 @@ pub struct LayerRow {
 /// `layer.csv` from the beads and each bead's placed centerline points (base frame, mm, in
 /// frame order; `centerlines[i]` is bead `i + 1`'s).
 pub fn step_overs(beads: &[BeadRow], centerlines: &[Vec<nalgebra::Point3<f64>>]) -> Vec<LayerRow> {
-    use crate::layer::bead_geometry::{FLAT_STEP_OVER, TANGENT_STEP_OVER};
     use crate::base::stats::mean_std;
+    use crate::layer::bead_geometry::{FLAT_STEP_OVER, TANGENT_STEP_OVER};
     let width = |b: &BeadRow| b.steady_mean_mm.or(b.mean_width_mm);
     // A bead without placed points still gets its row (no step-over, 0 frames).
     let points = |i: usize| centerlines.get(i).map_or(&[][..], Vec::as_slice);
     (1..beads.len())
         .map(|i| {
-            let previous = crate::kinematics::placement::Polyline { points: points(i - 1).to_vec(), times_s: Vec::new() };
+            let previous =
+                crate::kinematics::placement::Polyline { points: points(i - 1).to_vec(), times_s: Vec::new() };
             let distances: Vec<f64> = points(i)
                 .iter()
                 .filter_map(|p| {

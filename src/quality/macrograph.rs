@@ -9,8 +9,8 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::recording::WidthRow;
 use crate::kinematics::placement::PlacementRow;
+use crate::recording::WidthRow;
 
 /// Where a cut is.
 #[derive(Clone, Debug, PartialEq)]

@@ -5,13 +5,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::io::SinkError;
-use crate::vision::filter::{MeasurementFilter, Verdict};
-use crate::vision::{FrameAnalysis, Pipeline, Reason};
-use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::io::sink::overlay::OverlayWriter;
 use crate::io::sink::RowSink;
 use crate::io::source::{FrameRef, FrameSource};
+use crate::io::SinkError;
+use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
+use crate::vision::filter::{MeasurementFilter, Verdict};
+use crate::vision::{FrameAnalysis, Pipeline, Reason};
 
 mod error;
 pub use error::RunError;

@@ -22,10 +22,10 @@ mod plots;
 
 use std::path::{Path, PathBuf};
 
-use crate::quality::macrograph::ComparisonRow;
-use crate::layer::beads::{BeadRow, LayerRow};
-use crate::recording::WidthRow;
 use crate::kinematics::placement::{PlacementRow, Polyline};
+use crate::layer::beads::{BeadRow, LayerRow};
+use crate::quality::macrograph::ComparisonRow;
+use crate::recording::WidthRow;
 
 /// Why the report could not be made.
 #[derive(Debug, thiserror::Error)]

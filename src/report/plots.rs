@@ -309,7 +309,8 @@ impl Plot for PlacementXy {
         "Bead placement in the robot's x–y plane: measured centerline, planned path, EKF estimate";
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
-        let placed: Vec<&crate::kinematics::placement::PlacementRow> = data.placement.iter().filter(|p| p.valid == 1).collect();
+        let placed: Vec<&crate::kinematics::placement::PlacementRow> =
+            data.placement.iter().filter(|p| p.valid == 1).collect();
         let path: Vec<(f64, f64)> =
             data.planned_path.iter().flat_map(|p| p.points.iter().map(|q| (q.x, q.y))).collect();
         let xs = placed.iter().filter_map(|p| p.x_mm).chain(path.iter().map(|p| p.0));

@@ -22,14 +22,14 @@ use image::{DynamicImage, GrayImage};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use crate::base::grid::PointPx;
 use crate::base::rng::{hash2, Rng};
 use crate::base::special::blurred_step;
-use crate::vision::camera::{CameraParams, PinholeCamera};
 use crate::io::SinkError;
-use crate::base::grid::PointPx;
 use crate::kinematics::robot::ik::{facing_down, follow, solve, IkParams, SEED_FLANGE_DOWN_DEG};
 use crate::kinematics::robot::presets::preset;
 use crate::kinematics::robot::SerialChain;
+use crate::vision::camera::{CameraParams, PinholeCamera};
 
 /// The planned path of the TCP on the substrate.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -305,8 +305,7 @@ impl DepositionScene {
         let tilt = params.camera_tilt_deg.to_radians();
         // Along the optical axis to the substrate.
         let distance_mm = params.camera_height_mm / tilt.cos();
-        let camera_params =
-            CameraParams { focal_length_mm: 35.0, pixel_size_um: 6.8, distance_mm, principal_point_px: None };
+        let camera_params = CameraParams { distance_mm, ..CameraParams::XIRIS };
         let frame_size = (1280, 1024);
         let camera = PinholeCamera::new(&camera_params, frame_size.0, frame_size.1);
         let tcp = Isometry3::translation(0.0, 0.0, params.torch_length_mm);

@@ -1,7 +1,7 @@
 //! Accuracy of a run against ground truth (the synthetic generator's `truth.csv`).
 
-use crate::recording::WidthRow;
 use crate::base::stats::quantile;
+use crate::recording::WidthRow;
 use crate::synth::TruthRow;
 
 /// How a run compares with the truth.

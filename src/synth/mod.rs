@@ -29,11 +29,11 @@ use std::path::{Path, PathBuf};
 use image::{DynamicImage, GrayImage, ImageBuffer, Luma};
 use serde::Serialize;
 
-use crate::vision::camera::{CameraParams, PinholeCamera};
-use crate::io::SinkError;
 use crate::base::grid::PointPx;
 use crate::base::rng::{hash2, unit, Rng};
 use crate::base::special::blurred_step;
+use crate::io::SinkError;
+use crate::vision::camera::{CameraParams, PinholeCamera};
 
 /// Which camera the recording imitates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -90,7 +90,7 @@ pub struct SynthParams {
     /// flat overlapping model's optimum).
     pub step_over: f64,
     /// Where the earlier beads of a layer lie, as seen moving along the travel direction.
-    pub previous_side: crate::layer::beads::BeadSide,
+    pub previous_side: crate::vision::previous_bead::BeadSide,
     /// Brightness of the earlier bead over the substrate, working units; `None` is the cool
     /// bead of a single-bead recording (25 visible, 8 infrared). A warm earlier bead (the W2
     /// contrast) reads above the adaptive threshold and merges with the current bead in the mask.
@@ -121,7 +121,7 @@ impl SynthParams {
             gap_frames: 0,
             layers: 1,
             step_over: 0.85,
-            previous_side: crate::layer::beads::BeadSide::Left,
+            previous_side: crate::vision::previous_bead::BeadSide::Left,
             neighbour_glow: None,
         }
     }
@@ -135,7 +135,7 @@ impl SynthParams {
             layers,
             gap_frames: 30,
             step_over: 0.667,
-            previous_side: crate::layer::beads::BeadSide::Right,
+            previous_side: crate::vision::previous_bead::BeadSide::Right,
             neighbour_glow: Some(match self.camera {
                 SynthCamera::Xiris => 70.0,
                 SynthCamera::Nit => 45.0,
@@ -161,7 +161,7 @@ impl SynthParams {
     }
 
     /// The side of bead `bead`'s earlier neighbour in its layer; `None` for a layer's first bead.
-    pub fn neighbour_side(&self, bead: usize) -> Option<crate::layer::beads::BeadSide> {
+    pub fn neighbour_side(&self, bead: usize) -> Option<crate::vision::previous_bead::BeadSide> {
         let single = self.bead_count() == 1;
         let (_, j) = self.layer_position(bead);
         (self.neighbour && (single || j >= 1)).then_some(self.previous_side)
@@ -235,32 +235,10 @@ impl SynthScene {
     /// Lays out the scene of `params`.
     pub fn new(params: SynthParams) -> Self {
         let (frame_width, frame_height, camera, roi, c0, edge_blur_px) = match params.camera {
-            SynthCamera::Xiris => (
-                1280,
-                1024,
-                CameraParams {
-                    focal_length_mm: 35.0,
-                    pixel_size_um: 6.8,
-                    distance_mm: 285.0,
-                    principal_point_px: None,
-                },
-                [400, 380, 480, 360],
-                PointPx::new(640.0, 560.0),
-                0.7,
-            ),
-            SynthCamera::Nit => (
-                128,
-                128,
-                CameraParams {
-                    focal_length_mm: 32.0,
-                    pixel_size_um: 50.0,
-                    distance_mm: 285.0,
-                    principal_point_px: None,
-                },
-                [16, 24, 96, 72],
-                PointPx::new(64.0, 60.0),
-                0.6,
-            ),
+            SynthCamera::Xiris => {
+                (1280, 1024, CameraParams::XIRIS, [400, 380, 480, 360], PointPx::new(640.0, 560.0), 0.7)
+            }
+            SynthCamera::Nit => (128, 128, CameraParams::NIT, [16, 24, 96, 72], PointPx::new(64.0, 60.0), 0.6),
         };
         let gsd_mm = PinholeCamera::new(&camera, frame_width, frame_height).mm_per_px();
         SynthScene { params, frame_width, frame_height, camera, roi, c0, gsd_mm, edge_blur_px }

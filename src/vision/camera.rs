@@ -27,6 +27,24 @@ pub struct CameraParams {
     pub principal_point_px: Option<[f64; 2]>,
 }
 
+impl CameraParams {
+    /// The Xiris XVC-1000 of the dissertation's second experiment (Table 5.1): 35 mm lens,
+    /// 6.8 µm pixels, 285 mm from the substrate (1280×1024 frames).
+    pub const XIRIS: CameraParams =
+        CameraParams { focal_length_mm: 35.0, pixel_size_um: 6.8, distance_mm: 285.0, principal_point_px: None };
+    /// The NIT Tachyon 16k infrared camera (Table 5.1): 32 mm lens, 50 µm pixels, 285 mm from
+    /// the substrate (128×128 frames).
+    pub const NIT: CameraParams =
+        CameraParams { focal_length_mm: 32.0, pixel_size_um: 50.0, distance_mm: 285.0, principal_point_px: None };
+}
+
+impl Default for CameraParams {
+    /// The Xiris camera ([`CameraParams::XIRIS`]).
+    fn default() -> Self {
+        CameraParams::XIRIS
+    }
+}
+
 /// A calibrated pinhole camera looking at the substrate from a known distance.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PinholeCamera {

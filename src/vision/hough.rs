@@ -9,8 +9,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::vision::lines::EdgeLine;
 use crate::base::grid::Mask;
+use crate::vision::lines::EdgeLine;
 
 /// The `[hough]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

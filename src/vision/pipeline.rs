@@ -1,18 +1,114 @@
 //! Steps 1 to 10 on one frame: [`Pipeline`] runs the stages of [`crate::vision`] in order
 //! and says why a frame has no measurement ([`Reason`]).
 
+use crate::vision::camera::{CameraParams, PinholeCamera};
+use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
+use crate::vision::roi::RoiParams;
+use crate::vision::threshold::Polarity;
+use crate::vision::{canny, gaussian, gray, hough, line_filter, previous_bead, roi, subpixel, threshold, width};
 use image::DynamicImage;
+use serde::{Deserialize, Serialize};
 
-use crate::vision::camera::PinholeCamera;
-use crate::vision::{canny, gray, hough, line_filter, previous_bead, roi, subpixel, threshold, width};
-use crate::config::Config;
-use crate::vision::SetupError;
-use crate::vision::lines::{edge_normal_angle_rad, EdgeLine};
 use crate::base::grid::PointPx;
 use crate::vision::hough::HoughWindow;
 use crate::vision::line_filter::FilteredLines;
+use crate::vision::lines::{edge_normal_angle_rad, EdgeLine};
 use crate::vision::roi::RoiRect;
 use crate::vision::width::{EdgePair, WidthFailure};
+use crate::vision::SetupError;
+
+/// The `[measure]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasureParams {
+    /// C0: the measuring line passes through this frame pixel `[u, v]`.
+    pub c0_px: [f64; 2],
+    /// Travel direction in the image, degrees: 0 = +u (right), 90 = +v (down).
+    pub travel_direction_deg: f64,
+    /// Whether the bead is brighter or darker than the substrate.
+    #[serde(default)]
+    pub polarity: Polarity,
+    /// Frames whose ROI has a larger share of saturated pixels are rejected, 0 to 1.
+    #[serde(default = "default_max_saturated_fraction")]
+    pub max_saturated_fraction: f64,
+}
+
+fn default_max_saturated_fraction() -> f64 {
+    0.2
+}
+
+impl Default for MeasureParams {
+    /// C0 and travel of the default config (the Xiris camera of the second experiment).
+    fn default() -> Self {
+        MeasureParams {
+            c0_px: [640.0, 563.2],
+            travel_direction_deg: 90.0,
+            polarity: Polarity::Bright,
+            max_saturated_fraction: default_max_saturated_fraction(),
+        }
+    }
+}
+
+/// Everything steps 1 to 10 need, one params struct per stage: the config builds it
+/// (`Config::pipeline_params`) from its tables.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PipelineParams {
+    /// Camera model (step 10).
+    pub camera: CameraParams,
+    /// Region of interest (step 2).
+    pub roi: RoiParams,
+    /// Measuring line and bead polarity.
+    pub measure: MeasureParams,
+    /// Gray conversion (step 1).
+    pub gray: gray::GrayParams,
+    /// Gaussian smoothing (step 3).
+    pub gaussian: gaussian::GaussianParams,
+    /// Adaptive threshold (step 4).
+    pub threshold: threshold::ThresholdParams,
+    /// Canny edges (step 5).
+    pub canny: canny::CannyParams,
+    /// Hough lines (step 6).
+    pub hough: hough::HoughParams,
+    /// Line filtering (step 7).
+    pub lines: line_filter::LineFilterParams,
+    /// Width and centerline (step 8).
+    pub width: width::WidthParams,
+    /// Sub-pixel refinement (step 9).
+    pub subpixel: subpixel::SubpixelParams,
+    /// Frames whose ROI is darker than this raw level (0–255 of full scale) have the arc off
+    /// and stop after step 1 (`[layer] arc_on_level`).
+    pub arc_on_level: f64,
+    /// Which W2 alternatives step 8b computes (`[layer] previous_bead_side`).
+    pub previous_bead_side: PreviousBeadSide,
+    /// The thresholds of step 8b.
+    pub w2: W2Params,
+}
+
+/// The default `[layer] arc_on_level`: the arc is on at this raw ROI brightness, 0–255 of full
+/// scale.
+pub const DEFAULT_ARC_ON_LEVEL: f64 = 25.0;
+
+impl Default for PipelineParams {
+    /// The stages of the default config.
+    fn default() -> Self {
+        PipelineParams {
+            camera: CameraParams::default(),
+            roi: RoiParams::default(),
+            measure: MeasureParams::default(),
+            gray: Default::default(),
+            gaussian: Default::default(),
+            threshold: Default::default(),
+            canny: Default::default(),
+            hough: Default::default(),
+            lines: Default::default(),
+            width: Default::default(),
+            subpixel: Default::default(),
+            arc_on_level: DEFAULT_ARC_ON_LEVEL,
+            previous_bead_side: PreviousBeadSide::default(),
+            w2: W2Params::default(),
+        }
+    }
+}
 
 /// Why a frame has no measurement: the `reason` column of `width.csv`.
 #[derive(Clone, Debug, PartialEq)]
@@ -124,7 +220,7 @@ impl FrameAnalysis {
     /// `None`: no earlier bead seen) when the W2 stage ran and the frame measured as W1 or as
     /// either W2 alternative; `None` otherwise (a bead's first frames, before the bead
     /// reaches C0, show no bead at all).
-    pub fn side_vote(&self) -> Option<Option<crate::layer::beads::BeadSide>> {
+    pub fn side_vote(&self) -> Option<Option<BeadSide>> {
         let w2 = self.w2.as_ref()?;
         let alternative = |p: &Option<PatternOutcome>| p.as_ref().is_some_and(|p| p.outcome.is_ok());
         (self.outcome.is_ok() || alternative(&w2.left) || alternative(&w2.right)).then_some(w2.evidence.side)
@@ -132,8 +228,7 @@ impl FrameAnalysis {
 
     /// This frame measured with the earlier bead on `side` (W2), or as it is (W1, `None`). A
     /// frame whose W2 alternative for `side` was not computed stays as it is.
-    pub fn with_previous_bead(mut self, side: Option<crate::layer::beads::BeadSide>) -> FrameAnalysis {
-        use crate::layer::beads::BeadSide;
+    pub fn with_previous_bead(mut self, side: Option<BeadSide>) -> FrameAnalysis {
         let chosen = match (side, self.w2.as_mut()) {
             (Some(BeadSide::Left), Some(w)) => w.left.take(),
             (Some(BeadSide::Right), Some(w)) => w.right.take(),
@@ -159,10 +254,10 @@ pub struct FrameGeometry {
 }
 
 impl FrameGeometry {
-    /// The geometry of travel direction `travel` (rad, in the image) in `roi`.
-    pub fn new(config: &Config, roi: &RoiRect, travel: f64) -> FrameGeometry {
+    /// The geometry of travel direction `travel` (rad, in the image) in `roi`, with the Hough
+    /// settings `h`.
+    pub fn new(h: &hough::HoughParams, roi: &RoiRect, travel: f64) -> FrameGeometry {
         let theta_c = edge_normal_angle_rad(travel);
-        let h = &config.hough;
         // The ROI's extent along travel: the length of a travel-direction chord.
         let (dx, dy) = (travel.cos().abs(), travel.sin().abs());
         let extent = (roi.width as f64 / dx.max(1e-9)).min(roi.height as f64 / dy.max(1e-9));
@@ -184,7 +279,7 @@ impl FrameGeometry {
 /// Steps 1 to 10 set up for one recording: config checked against the frame size.
 #[derive(Clone, Debug)]
 pub struct Pipeline {
-    config: Config,
+    params: PipelineParams,
     /// The ROI in the frame.
     pub roi: RoiRect,
     /// C0 in ROI px.
@@ -204,22 +299,22 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// Checks `config` against `frame_width × frame_height` frames.
+    /// Checks `params` against `frame_width × frame_height` frames.
     ///
     /// # Errors
     /// [`SetupError`] if the ROI leaves the frame or C0 the ROI.
-    pub fn new(config: &Config, frame_width: u32, frame_height: u32) -> Result<Pipeline, SetupError> {
-        let roi = roi::resolve_roi(&config.roi, frame_width, frame_height)?;
-        let [u, v] = config.measure.c0_px;
+    pub fn new(params: &PipelineParams, frame_width: u32, frame_height: u32) -> Result<Pipeline, SetupError> {
+        let roi = roi::resolve_roi(&params.roi, frame_width, frame_height)?;
+        let [u, v] = params.measure.c0_px;
         let c0_roi = roi.to_roi(PointPx::new(u, v));
         if !roi.contains_roi_point(c0_roi) {
-            return Err(SetupError::C0OutsideRoi { c0: config.measure.c0_px, roi: config.roi });
+            return Err(SetupError::C0OutsideRoi { c0: params.measure.c0_px, roi: params.roi });
         }
-        let travel = config.measure.travel_direction_deg.to_radians();
-        let geometry = FrameGeometry::new(config, &roi, travel);
+        let travel = params.measure.travel_direction_deg.to_radians();
+        let geometry = FrameGeometry::new(&params.hough, &roi, travel);
         Ok(Pipeline {
-            camera: PinholeCamera::new(&config.camera, frame_width, frame_height),
-            config: config.clone(),
+            camera: PinholeCamera::new(&params.camera, frame_width, frame_height),
+            params: params.clone(),
             roi,
             c0_roi,
             travel_direction_rad: geometry.travel_direction_rad,
@@ -231,9 +326,9 @@ impl Pipeline {
         })
     }
 
-    /// The config in effect.
-    pub fn config(&self) -> &Config {
-        &self.config
+    /// The params in effect.
+    pub fn params(&self) -> &PipelineParams {
+        &self.params
     }
 
     /// Runs steps 1 to 10 on one decoded frame, with the configured travel direction.
@@ -250,7 +345,7 @@ impl Pipeline {
     /// the image (e.g. from the robot's motion): it steers the threshold band, the Hough θ
     /// window, the line filter and the measuring line.
     pub fn measure_along(&self, frame: &DynamicImage, travel_direction_rad: f64) -> FrameAnalysis {
-        self.measure_with(frame, &FrameGeometry::new(&self.config, &self.roi, travel_direction_rad))
+        self.measure_with(frame, &FrameGeometry::new(&self.params.hough, &self.roi, travel_direction_rad))
     }
 
     fn measure_with(&self, frame: &DynamicImage, geometry: &FrameGeometry) -> FrameAnalysis {
@@ -267,7 +362,7 @@ impl Pipeline {
 
     /// Steps 1 to 10, the working images built in `ws`'s buffers and handed back to it.
     fn measure_in(&self, frame: &DynamicImage, geometry: &FrameGeometry, ws: &mut Workspace) -> FrameAnalysis {
-        let c = &self.config;
+        let c = &self.params;
         // 1–2. Gray ROI.
         let gray = match gray::to_gray_reusing(frame, &self.roi, &c.gray, std::mem::take(&mut ws.gray)) {
             Ok(g) => g,
@@ -275,7 +370,7 @@ impl Pipeline {
         };
         let raw_level = Some(gray.raw_level);
         // The arc is off (between beads): nothing to measure, steps 3–10 are skipped.
-        if gray.raw_level < c.layer.arc_on_level {
+        if gray.raw_level < c.arc_on_level {
             ws.gray = gray.plane.data;
             return FrameAnalysis { raw_level, ..FrameAnalysis::failed(Reason::ArcOff) };
         }
@@ -313,7 +408,7 @@ impl Pipeline {
     /// Step 9 on one edge line: the line moved onto the intensity edge, and whether that
     /// worked (without, the line as it is).
     fn refine(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane) -> RefinedEdge {
-        let c = &self.config;
+        let c = &self.params;
         if !c.subpixel.enabled {
             return (line, false);
         }
@@ -334,7 +429,7 @@ impl Pipeline {
     fn pair_outcome(&self, line1: RefinedEdge, line2: RefinedEdge, theta_c_rad: f64) -> PatternOutcome {
         let pair = EdgePair { line1: line1.0, line2: line2.0 };
         let sample =
-            match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &self.config.width) {
+            match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &self.params.width) {
                 Ok(s) => s,
                 Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },
             };
@@ -362,9 +457,8 @@ impl Pipeline {
         smoothed: &crate::base::grid::Plane,
         theta_c_rad: f64,
     ) -> Option<Box<W2Analysis>> {
-        use crate::layer::beads::{BeadSide, PreviousBeadSide};
-        let c = &self.config;
-        let sides: &[BeadSide] = match c.layer.previous_bead_side {
+        let c = &self.params;
+        let sides: &[BeadSide] = match c.previous_bead_side {
             PreviousBeadSide::None => return None,
             PreviousBeadSide::Auto => &[BeadSide::Left, BeadSide::Right],
             PreviousBeadSide::Left => &[BeadSide::Left],
@@ -377,10 +471,10 @@ impl Pipeline {
             c.measure.polarity,
             c.width.support_half_length_px,
         );
-        let mut out = W2Analysis { evidence: profile.neighbour_side(&c.layer), left: None, right: None };
+        let mut out = W2Analysis { evidence: profile.neighbour_side(&c.w2), left: None, right: None };
         let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
         for &side in sides {
-            let own = profile.w2_edge_t(side, &c.layer).map(|t| {
+            let own = profile.w2_edge_t(side, &c.w2).map(|t| {
                 let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
                 self.refine(EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 }, smoothed)
             });
@@ -410,7 +504,7 @@ impl Pipeline {
         smoothed: &crate::base::grid::Plane,
         theta_c_rad: f64,
     ) -> FrameAnalysis {
-        let c = &self.config;
+        let c = &self.params;
         // 7. Line filter.
         let filtered = line_filter::filter_lines(lines, theta_c_rad, &c.lines);
         // 8. Nearest edge on each side of C0 that the edge map supports there.
@@ -474,8 +568,11 @@ mod tests {
         }))
     }
 
-    fn config(travel_deg: f64, dark: bool, subpixel: bool) -> Config {
-        let mut c = Config { roi: roi::RoiParams { x: 10, y: 10, width: 220, height: 160 }, ..Config::default() };
+    fn config(travel_deg: f64, dark: bool, subpixel: bool) -> PipelineParams {
+        let mut c = PipelineParams {
+            roi: roi::RoiParams { x: 10, y: 10, width: 220, height: 160 },
+            ..PipelineParams::default()
+        };
         c.measure.c0_px = [120.0, 90.0];
         c.measure.travel_direction_deg = travel_deg;
         c.measure.polarity = if dark { threshold::Polarity::Dark } else { threshold::Polarity::Bright };

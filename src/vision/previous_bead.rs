@@ -21,9 +21,74 @@
 //! [`CrossProfile::neighbour_side`] compares the plateau just beyond each edge with the
 //! substrate (the profile's lowest level) in units of the bead's own contrast.
 
+use serde::{Deserialize, Serialize};
+
 use crate::base::grid::{Plane, PointPx};
-use crate::layer::beads::{BeadSide, LayerParams};
 use crate::vision::threshold::Polarity;
+
+/// A side of the bead as seen moving along the travel direction in the image as displayed
+/// (u right, v down): travel 90° (down the screen) with the earlier bead at smaller u (screen
+/// left) is [`BeadSide::Right`]. In the pipeline's terms left is `+n`, right is `−n`, with
+/// `n = (sin φ, −cos φ)` the measuring direction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BeadSide {
+    /// On the `+n` side of the measuring line.
+    Left,
+    /// On the `−n` side.
+    Right,
+}
+
+impl BeadSide {
+    /// `left` or `right`.
+    pub fn code(self) -> &'static str {
+        match self {
+            BeadSide::Left => "left",
+            BeadSide::Right => "right",
+        }
+    }
+
+    /// The sign of this side along the measuring direction `n`.
+    pub fn sign_along_n(self) -> f64 {
+        match self {
+            BeadSide::Left => 1.0,
+            BeadSide::Right => -1.0,
+        }
+    }
+}
+
+/// `[layer] previous_bead_side`: where the earlier bead of a layer lies (pattern W2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PreviousBeadSide {
+    /// Decided from the image, per bead, for beads 2 and later.
+    #[default]
+    Auto,
+    /// Every bead is W1: both edges against the substrate.
+    None,
+    /// The earlier bead is on the left, for every bead.
+    Left,
+    /// The earlier bead is on the right, for every bead.
+    Right,
+}
+
+/// The thresholds of step 8b (set by the `[layer]` table).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct W2Params {
+    /// Auto: a side holds an earlier bead when the brightness just beyond the bead's edge
+    /// there stays above the substrate by at least this share of the bead's own contrast,
+    /// 0 to 1.
+    pub neighbour_contrast: f64,
+    /// The current bead's edge on the earlier bead's side is the first falling step,
+    /// outwards from C0, of at least this share of the free edge's step, 0 to 1.
+    pub w2_min_step: f64,
+}
+
+impl Default for W2Params {
+    fn default() -> Self {
+        W2Params { neighbour_contrast: 0.3, w2_min_step: 0.2 }
+    }
+}
 
 /// The smoothed image across the bead, along the measuring line, oriented so that the bead
 /// is bright (dark polarity is negated).
@@ -152,7 +217,7 @@ impl CrossProfile {
 
     /// The W2 edge on `side`: `t` (px along `n`, signed) of the first falling step of at least
     /// `w2_min_step` × the free side's strongest step.
-    pub fn w2_edge_t(&self, side: BeadSide, params: &LayerParams) -> Option<f64> {
+    pub fn w2_edge_t(&self, side: BeadSide, params: &W2Params) -> Option<f64> {
         let free = match side {
             BeadSide::Left => BeadSide::Right,
             BeadSide::Right => BeadSide::Left,
@@ -162,7 +227,7 @@ impl CrossProfile {
     }
 
     /// Which side, if either, holds an earlier bead (see the module documentation).
-    pub fn neighbour_side(&self, params: &LayerParams) -> SideEvidence {
+    pub fn neighbour_side(&self, params: &W2Params) -> SideEvidence {
         let none = SideEvidence { side: None, left_contrast: 0.0, right_contrast: 0.0 };
         let strongest = self.strongest_step(BeadSide::Left).max(self.strongest_step(BeadSide::Right));
         let min_step = params.w2_min_step * strongest;
@@ -237,7 +302,7 @@ mod tests {
 
     #[test]
     fn the_w2_edge_is_the_current_beads_own_not_the_far_edge() {
-        let params = LayerParams::default();
+        let params = W2Params::default();
         for side in [BeadSide::Left, BeadSide::Right] {
             let plane = scene(100.0, Some(side), 0.667);
             let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);

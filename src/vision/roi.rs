@@ -5,8 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::vision::SetupError;
 use crate::base::grid::PointPx;
+use crate::vision::SetupError;
 
 /// The `[roi]` table: a rectangle in frame pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,6 +20,13 @@ pub struct RoiParams {
     pub width: u32,
     /// Height, px (at least 8).
     pub height: u32,
+}
+
+impl Default for RoiParams {
+    /// The default config's ROI: 480×360 px below the centre of a 1280×1024 Xiris frame.
+    fn default() -> Self {
+        RoiParams { x: 400, y: 380, width: 480, height: 360 }
+    }
 }
 
 /// A ROI checked against a frame size.

@@ -18,8 +18,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::vision::lines::EdgeLine;
 use crate::base::grid::{Plane, PointPx};
+use crate::vision::lines::EdgeLine;
 use crate::vision::threshold::Polarity;
 
 /// The `[subpixel]` table.
@@ -168,8 +168,8 @@ pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vision::gaussian::{gaussian_blur, GaussianParams};
     use crate::base::special::erf;
+    use crate::vision::gaussian::{gaussian_blur, GaussianParams};
 
     /// A bright band between two edges, each a blurred step (erf profile) at a sub-pixel place.
     pub(crate) fn analytic_band(w: usize, h: usize, left: f64, right: f64, tilt_rad: f64) -> Plane {

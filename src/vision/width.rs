@@ -13,8 +13,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::vision::lines::EdgeLine;
 use crate::base::grid::{Mask, PointPx};
+use crate::vision::lines::EdgeLine;
 
 /// The `[width]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

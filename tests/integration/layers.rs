@@ -165,7 +165,10 @@ fn a_layer_recording_splits_into_beads() {
 
 /// Per bead of a synth layer recording measured in `out`: (bead, median |width − truth| px over
 /// its measurable frames, first frame, last frame), and the beads.csv rows.
-fn bead_accuracy(dir: &std::path::Path, out: &std::path::Path) -> (Vec<(usize, f64)>, Vec<beadscope::layer::beads::BeadRow>) {
+fn bead_accuracy(
+    dir: &std::path::Path,
+    out: &std::path::Path,
+) -> (Vec<(usize, f64)>, Vec<beadscope::layer::beads::BeadRow>) {
     use crate::util::{read_truth, read_width};
     let truth = read_truth(&dir.join("truth.csv"));
     let width = read_width(&out.join("width.csv"));

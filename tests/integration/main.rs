@@ -4,6 +4,7 @@ mod accuracy;
 mod cli;
 mod estimation;
 mod golden;
+mod layering;
 mod layers;
 mod opencv;
 mod placement;

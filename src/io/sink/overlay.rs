@@ -8,9 +8,9 @@ use image::{DynamicImage, Rgb, RgbImage};
 use imageproc::drawing::{draw_cross_mut, draw_filled_circle_mut, draw_hollow_rect_mut, draw_line_segment_mut};
 use imageproc::rect::Rect;
 
+use crate::base::grid::PointPx;
 use crate::io::SinkError;
 use crate::vision::lines::EdgeLine;
-use crate::base::grid::PointPx;
 use crate::vision::roi::RoiRect;
 use crate::vision::{FrameAnalysis, Pipeline};
 
