@@ -51,7 +51,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             truth.width_mm,
             fmt(row.width_mm),
             fmt(row.width_filtered_mm),
-            row.reason
+            row.reason.as_ref().map_or(String::new(), beadscope::vision::Reason::code)
         );
     }
     println!(

@@ -109,6 +109,22 @@ impl JointReason {
             JointReason::NonMonotonic => "joints_non_monotonic".into(),
         }
     }
+
+    /// The reason whose [`JointReason::code`] is `text`; `None` for other text.
+    pub fn from_code(text: &str) -> Option<JointReason> {
+        let reason = match text.split_once(": ") {
+            None => match text {
+                "joints_outside_log" => JointReason::OutsideLog,
+                "joints_nan" => JointReason::Nan,
+                "joints_non_monotonic" => JointReason::NonMonotonic,
+                _ => return None,
+            },
+            Some(("joints_gap", d)) => JointReason::Gap { gap_s: d.strip_suffix(" s")?.parse().ok()? },
+            Some(("joints_bad_row", d)) => JointReason::BadRow { row: d.strip_prefix("row ")?.parse().ok()? },
+            Some(_) => return None,
+        };
+        Some(reason)
+    }
 }
 
 /// A span of log time that no frame may be interpolated in.

@@ -23,6 +23,7 @@ use crate::kinematics::joints::{JointLog, JointReason};
 use crate::kinematics::robot::{SerialChain, TransformParams};
 use crate::kinematics::RobotError;
 use crate::vision::camera::PinholeCamera;
+use crate::vision::Reason;
 
 /// The `[substrate]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -359,8 +360,8 @@ pub struct PlacementRow {
     pub travel_speed_mm_s: Option<f64>,
     /// Yoshikawa's manipulability, m and rad.
     pub manipulability: Option<f64>,
-    /// Why the row is not valid; empty when it is.
-    pub reason: String,
+    /// Why the row is not valid, or `new_normal` from its width row; empty for a plain valid row.
+    pub reason: Option<PlacementReason>,
     /// Signed lateral deviation of C from the planned (or TCP) path, mm, + to the left.
     pub deviation_mm: Option<f64>,
     /// Travel direction used in the image, degrees (0 = +u, 90 = +v).
@@ -369,6 +370,60 @@ pub struct PlacementRow {
     pub est_x_mm: Option<f64>,
     /// See `est_x_mm`.
     pub est_y_mm: Option<f64>,
+}
+
+/// The `reason` column of `placement.csv`, typed until the row is written.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlacementReason {
+    /// The frame's joints cannot be had from the log.
+    Joints(JointReason),
+    /// The frame's width row is not valid (its reason), or is `new_normal`.
+    Width(Reason),
+    /// The width row is not valid and says no reason.
+    NotValid,
+    /// The width row has no centerline point.
+    NoCenter,
+    /// C's viewing ray does not meet the substrate plane in front of the camera.
+    RayMissesSubstrate,
+}
+
+impl PlacementReason {
+    /// The text written to `placement.csv`: the joint or width reason's own code, or
+    /// `not_valid`, `no_center`, `ray_misses_substrate`.
+    pub fn code(&self) -> String {
+        match self {
+            PlacementReason::Joints(r) => r.code(),
+            PlacementReason::Width(r) => r.code(),
+            PlacementReason::NotValid => "not_valid".into(),
+            PlacementReason::NoCenter => "no_center".into(),
+            PlacementReason::RayMissesSubstrate => "ray_misses_substrate".into(),
+        }
+    }
+
+    /// The reason whose [`PlacementReason::code`] is `text`; `None` for other text.
+    pub fn from_code(text: &str) -> Option<PlacementReason> {
+        match text {
+            "not_valid" => Some(PlacementReason::NotValid),
+            "no_center" => Some(PlacementReason::NoCenter),
+            "ray_misses_substrate" => Some(PlacementReason::RayMissesSubstrate),
+            _ => JointReason::from_code(text)
+                .map(PlacementReason::Joints)
+                .or_else(|| Reason::from_code(text).map(PlacementReason::Width)),
+        }
+    }
+}
+
+impl Serialize for PlacementReason {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(&self.code())
+    }
+}
+
+impl<'de> Deserialize<'de> for PlacementReason {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<PlacementReason, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        PlacementReason::from_code(&text).ok_or_else(|| serde::de::Error::custom(format!("unknown reason `{text}`")))
+    }
 }
 
 #[cfg(test)]

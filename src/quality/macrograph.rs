@@ -226,7 +226,7 @@ mod tests {
             center_u: None,
             center_v: None,
             width_filtered_mm: Some(w),
-            reason: String::new(),
+            reason: None,
             bead: 1,
         }
     }

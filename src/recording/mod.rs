@@ -9,7 +9,7 @@ use crate::io::sink::overlay::OverlayWriter;
 use crate::io::sink::RowSink;
 use crate::io::source::{FrameRef, FrameSource};
 use crate::io::SinkError;
-use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
+use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementReason, PlacementRow, Polyline};
 use crate::vision::filter::{MeasurementFilter, Verdict};
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
 
@@ -39,7 +39,7 @@ pub struct WidthRow {
     pub width_filtered_mm: Option<f64>,
     /// Why the frame is not valid; empty when it is. `new_normal` marks a reading stored
     /// although an outlier, because the change was sustained.
-    pub reason: String,
+    pub reason: Option<Reason>,
     /// Bead number in a layer recording (1-based), 0 between beads with the arc off.
     #[serde(default)]
     pub bead: usize,
@@ -65,8 +65,8 @@ pub struct RunSummary {
     pub valid: usize,
     /// First and second half (by frame index), as Table 7.1 reports.
     pub halves: [HalfStats; 2],
-    /// Count of each reason code (its part before `:`).
-    pub reasons: std::collections::BTreeMap<String, usize>,
+    /// Count of each reason of the frames that are not valid, by [`Reason::kind`].
+    pub reasons: std::collections::BTreeMap<&'static str, usize>,
     /// One row per bead (`beads.csv`).
     pub beads: Vec<crate::layer::beads::BeadRow>,
     /// What `[layer] previous_bead_side` decided for each bead.
@@ -225,8 +225,8 @@ pub fn measure_recording(
                 }
                 summary.valid += 1;
             } else {
-                let code = row.reason.split(':').next().unwrap_or_default().to_string();
-                *summary.reasons.entry(code).or_default() += 1;
+                let kind = row.reason.as_ref().map_or("not_valid", Reason::kind);
+                *summary.reasons.entry(kind).or_default() += 1;
             }
             summary.frames += 1;
             sink.write_row(&row)?;
@@ -305,7 +305,7 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
         center_u: None,
         center_v: None,
         width_filtered_mm: None,
-        reason: String::new(),
+        reason: None,
         bead: 0,
     };
     match &analysis.outcome {
@@ -318,12 +318,12 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
                 Verdict::Valid => row.valid = 1,
                 Verdict::NewNormal => {
                     row.valid = 1;
-                    row.reason = "new_normal".into();
+                    row.reason = Some(Reason::NewNormal);
                 }
-                Verdict::Outlier => row.reason = Reason::Outlier.code(),
+                Verdict::Outlier => row.reason = Some(Reason::Outlier),
             }
         }
-        Err(reason) => row.reason = reason.code(),
+        Err(reason) => row.reason = Some(reason.clone()),
     }
     row.width_filtered_mm = filter.output();
     row
@@ -349,7 +349,7 @@ pub fn placement_row(
         tcp_z_mm: None,
         travel_speed_mm_s: None,
         manipulability: None,
-        reason: String::new(),
+        reason: None,
         deviation_mm: None,
         travel_direction_deg: None,
         est_x_mm: None,
@@ -358,7 +358,7 @@ pub fn placement_row(
     let kin = match kin {
         Ok(k) => k,
         Err(reason) => {
-            row.reason = reason.code();
+            row.reason = Some(PlacementReason::Joints(reason));
             return row;
         }
     };
@@ -369,15 +369,15 @@ pub fn placement_row(
     row.manipulability = Some(kin.manipulability);
     row.travel_direction_deg = Some(kin.travel_direction_rad.unwrap_or(pipeline.travel_direction_rad).to_degrees());
     if width.valid != 1 {
-        row.reason = if width.reason.is_empty() { "not_valid".into() } else { width.reason.clone() };
+        row.reason = Some(width.reason.clone().map_or(PlacementReason::NotValid, PlacementReason::Width));
         return row;
     }
     let (Some(u), Some(v)) = (width.center_u, width.center_v) else {
-        row.reason = "no_center".into();
+        row.reason = Some(PlacementReason::NoCenter);
         return row;
     };
     let Some(p) = model.locate(&kin, crate::base::grid::PointPx::new(u, v)) else {
-        row.reason = "ray_misses_substrate".into();
+        row.reason = Some(PlacementReason::RayMissesSubstrate);
         return row;
     };
     row.x_mm = Some(p.x);
@@ -388,8 +388,8 @@ pub fn placement_row(
         None => model.tcp_path().deviation_mm(&p, &model.up(), Some(model.path_window(width.time_s))),
     };
     row.valid = 1;
-    if width.reason == "new_normal" {
-        row.reason = width.reason.clone();
+    if width.reason == Some(Reason::NewNormal) {
+        row.reason = Some(PlacementReason::Width(Reason::NewNormal));
     }
     row
 }

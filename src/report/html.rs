@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 
 use super::plots::Rendered;
 use super::{ReportData, ReportError};
+use crate::vision::Reason;
 
 /// Overlay thumbnails in the strip, at most.
 const STRIP_FRAMES: usize = 8;
@@ -187,7 +188,11 @@ fn overlay_strip(h: &mut String, data: &ReportData) -> Result<(), ReportError> {
             Some(r) => match (r.width_mm, r.valid) {
                 (Some(w), 1) => format!("frame {index} · {:.2} s · {w:.3} mm", r.time_s),
                 _ => {
-                    format!("frame {index} · {:.2} s · {}", r.time_s, if r.reason.is_empty() { "–" } else { &r.reason })
+                    format!(
+                        "frame {index} · {:.2} s · {}",
+                        r.time_s,
+                        r.reason.as_ref().map_or("–".to_string(), Reason::code)
+                    )
                 }
             },
             None => format!("frame {index}"),

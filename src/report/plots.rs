@@ -6,6 +6,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{ReportData, ReportError};
+use crate::vision::Reason;
 
 /// Plot size, px.
 const SIZE: (u32, u32) = (960, 480);
@@ -273,7 +274,7 @@ impl Plot for ValidShare {
             let rows: Vec<(f64, u8)> = data
                 .width
                 .iter()
-                .filter(|r| (bead == 0 || r.bead == bead) && r.reason != "arc_off")
+                .filter(|r| (bead == 0 || r.bead == bead) && r.reason != Some(Reason::ArcOff))
                 .map(|r| (r.time_s, r.valid))
                 .collect();
             let (mut lo, mut hi, mut valid) = (0usize, 0usize, 0usize);

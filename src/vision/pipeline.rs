@@ -110,7 +110,9 @@ impl Default for PipelineParams {
     }
 }
 
-/// Why a frame has no measurement: the `reason` column of `width.csv`.
+/// The `reason` column of `width.csv`: why a frame is not valid, or ([`Reason::NewNormal`]) a
+/// note on a valid reading. It stays this value until a row is written; the text is
+/// [`Reason::code`], and [`Reason::from_code`] reads it back.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Reason {
     /// The file could not be decoded.
@@ -137,21 +139,77 @@ pub enum Reason {
     Outlier,
     /// The arc is off (between the beads of a layer): nothing to measure.
     ArcOff,
+    /// Valid: the filter stored the reading although it was an outlier, because the change
+    /// was sustained (a wire-feed step).
+    NewNormal,
 }
 
 impl Reason {
-    /// The short code written to `width.csv`, e.g. `no_edge_pair`, `decode_error: …`.
+    /// The text written to `width.csv`, e.g. `no_edge_pair`, `decode_error: …`.
     pub fn code(&self) -> String {
         match self {
             Reason::DecodeError(msg) => format!("decode_error: {msg}"),
             Reason::SizeMismatch { width, height } => format!("size_mismatch: {width}x{height}"),
             Reason::UnsupportedFormat(f) => format!("unsupported_format: {f}"),
             Reason::Saturated { fraction } => format!("saturated: {:.0}% of ROI", fraction * 100.0),
-            Reason::NoEdgePair => "no_edge_pair".into(),
-            Reason::ImplausibleWidth => "implausible_width".into(),
-            Reason::Outlier => "outlier".into(),
-            Reason::ArcOff => "arc_off".into(),
+            _ => self.kind().into(),
         }
+    }
+
+    /// The code without its detail: `decode_error`, `saturated`, `no_edge_pair`, …
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Reason::DecodeError(_) => "decode_error",
+            Reason::SizeMismatch { .. } => "size_mismatch",
+            Reason::UnsupportedFormat(_) => "unsupported_format",
+            Reason::Saturated { .. } => "saturated",
+            Reason::NoEdgePair => "no_edge_pair",
+            Reason::ImplausibleWidth => "implausible_width",
+            Reason::Outlier => "outlier",
+            Reason::ArcOff => "arc_off",
+            Reason::NewNormal => "new_normal",
+        }
+    }
+
+    /// The reason whose [`Reason::code`] is `text`; `None` for text no reason writes. A
+    /// saturated share comes back rounded to the percent it was written with.
+    pub fn from_code(text: &str) -> Option<Reason> {
+        let (kind, detail) = match text.split_once(": ") {
+            Some((k, d)) => (k, Some(d)),
+            None => (text, None),
+        };
+        let reason = match (kind, detail) {
+            ("decode_error", Some(d)) => Reason::DecodeError(d.to_string()),
+            ("size_mismatch", Some(d)) => {
+                let (w, h) = d.split_once('x')?;
+                Reason::SizeMismatch { width: w.parse().ok()?, height: h.parse().ok()? }
+            }
+            ("unsupported_format", Some(d)) => Reason::UnsupportedFormat(d.to_string()),
+            ("saturated", Some(d)) => {
+                let percent: f64 = d.strip_suffix("% of ROI")?.parse().ok()?;
+                Reason::Saturated { fraction: percent / 100.0 }
+            }
+            ("no_edge_pair", None) => Reason::NoEdgePair,
+            ("implausible_width", None) => Reason::ImplausibleWidth,
+            ("outlier", None) => Reason::Outlier,
+            ("arc_off", None) => Reason::ArcOff,
+            ("new_normal", None) => Reason::NewNormal,
+            _ => return None,
+        };
+        Some(reason)
+    }
+}
+
+impl Serialize for Reason {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(&self.code())
+    }
+}
+
+impl<'de> Deserialize<'de> for Reason {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Reason, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        Reason::from_code(&text).ok_or_else(|| serde::de::Error::custom(format!("unknown reason `{text}`")))
     }
 }
 
@@ -625,6 +683,31 @@ mod tests {
         assert_eq!(p.measure(&flat).outcome, Err(Reason::NoEdgePair));
         let small = DynamicImage::ImageLuma8(GrayImage::new(100, 100));
         assert!(matches!(p.measure(&small).outcome, Err(Reason::SizeMismatch { width: 100, height: 100 })));
+    }
+
+    #[test]
+    fn reasons_read_back_from_their_code() {
+        let all = [
+            Reason::DecodeError("PNG truncated: x".into()),
+            Reason::SizeMismatch { width: 100, height: 80 },
+            Reason::UnsupportedFormat("Rgba32F".into()),
+            Reason::Saturated { fraction: 0.35 },
+            Reason::NoEdgePair,
+            Reason::ImplausibleWidth,
+            Reason::Outlier,
+            Reason::ArcOff,
+            Reason::NewNormal,
+        ];
+        for r in all {
+            let back = Reason::from_code(&r.code()).unwrap_or_else(|| panic!("{} does not read back", r.code()));
+            assert_eq!(back.code(), r.code());
+            assert_eq!(back.kind(), r.kind());
+            assert!(r.code().starts_with(r.kind()));
+        }
+        assert_eq!(Reason::from_code("saturated: 35% of ROI"), Some(Reason::Saturated { fraction: 0.35 }));
+        for bad in ["", "no_edge_pair: x", "saturated: lots", "size_mismatch: 3", "what"] {
+            assert_eq!(Reason::from_code(bad), None, "{bad}");
+        }
     }
 
     #[test]

@@ -33,7 +33,7 @@ fn width_csv_has_the_contract_columns_and_one_row_per_frame() {
         // Times come from the timestamps.csv synth writes beside the frames.
         assert!((r.time_s - t.time_s).abs() < 1e-12);
         if r.valid == 0 {
-            assert!(!r.reason.is_empty(), "invalid row without a reason: {r:?}");
+            assert!(r.reason.is_some(), "invalid row without a reason: {r:?}");
         }
     }
     assert!(!tmp.path().join("out/width.csv.partial").exists());
@@ -59,7 +59,7 @@ fn corrupt_frame_keeps_its_row_and_the_run_goes_on() {
     let rows = read_width(&tmp.path().join("out/width.csv"));
     assert_eq!(rows.len(), 12);
     assert_eq!(rows[5].valid, 0);
-    assert!(rows[5].reason.starts_with("decode_error"), "{:?}", rows[5]);
+    assert!(matches!(rows[5].reason, Some(beadscope::vision::Reason::DecodeError(_))), "{:?}", rows[5]);
     assert!(rows[5].width_px.is_none());
     assert!(rows.iter().filter(|r| r.valid == 1).count() >= 10);
 }

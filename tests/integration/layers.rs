@@ -138,7 +138,7 @@ fn a_layer_recording_splits_into_beads() {
             assert_eq!(w.bead, t.bead, "frame {}", t.frame);
         } else {
             assert_eq!(w.valid, 0, "frame {} has the arc off", t.frame);
-            assert!(w.reason == "arc_off", "frame {}: {}", t.frame, w.reason);
+            assert!(w.reason == Some(beadscope::vision::Reason::ArcOff), "frame {}: {:?}", t.frame, w.reason);
         }
     }
     let mut r = csv::Reader::from_path(out.join("beads.csv")).unwrap();

@@ -4,7 +4,8 @@
 
 use std::path::Path;
 
-use beadscope::kinematics::placement::PlacementRow;
+use beadscope::kinematics::joints::JointReason;
+use beadscope::kinematics::placement::{PlacementReason, PlacementRow};
 use beadscope::synth::deposition::{write_deposition, DepositionOutput, DepositionParams, DepositionScene};
 
 use crate::util::{beadscope, measure_with_joints, read_placement, read_width, root};
@@ -45,7 +46,7 @@ fn check_deposition(name: &str, params: DepositionParams) {
         assert!(tcp_err < 0.01, "{name} frame {}: TCP off by {tcp_err} mm", row.frame);
         if truth.measurable == 1 {
             measurable += 1;
-            assert_eq!(row.valid, 1, "{name} frame {}: measurable but {}", row.frame, row.reason);
+            assert_eq!(row.valid, 1, "{name} frame {}: measurable but {:?}", row.frame, row.reason);
         }
         if row.valid == 1 {
             // Placement error across the bead: the measured centre against the true centerline.
@@ -95,7 +96,10 @@ fn frames_outside_the_joint_log_and_bad_joint_input() {
     assert_eq!(rows.len(), rec.truth.len());
     let late: Vec<&PlacementRow> = rows.iter().filter(|r| r.time_s > 1.0).collect();
     assert!(
-        !late.is_empty() && late.iter().all(|r| r.reason == "joints_outside_log" && r.valid == 0 && r.x_mm.is_none())
+        !late.is_empty()
+            && late.iter().all(|r| r.reason == Some(PlacementReason::Joints(JointReason::OutsideLog))
+                && r.valid == 0
+                && r.x_mm.is_none())
     );
     // Width rows are still measured with the configured direction.
     assert_eq!(read_width(&out.join("width.csv")).len(), rec.truth.len());
