@@ -4,15 +4,13 @@ use std::io::IsTerminal;
 
 use anyhow::Context;
 use beadscope::config::Config;
-use beadscope::io::sink::csv::AtomicCsvSink;
-use beadscope::io::sink::overlay::OverlayWriter;
-use beadscope::io::sink::RowSink;
 use beadscope::io::source::{FolderSource, FrameSource, FrameTiming};
 use beadscope::kinematics::joints::{JointLog, JointUnit};
-use beadscope::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
+use beadscope::kinematics::placement::{PlacementModel, Polyline};
 use beadscope::kinematics::robot::RobotParams;
-use beadscope::recording::{measure_recording, MeasureOptions, RunSummary, WidthRow};
-use beadscope::vision::filter::MeasurementFilter;
+use beadscope::recording::folder::{measure_into_folder, FolderOutputs, FolderRun};
+use beadscope::recording::RunSummary;
+use beadscope::vision::previous_bead::PreviousBeadSide;
 use beadscope::vision::Pipeline;
 
 use super::{JointUnitArg, MeasureArgs};
@@ -69,12 +67,6 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     let pipeline = Pipeline::new(&config.pipeline_params(), w, h).with_context(|| {
         format!("config {} does not fit the frames in {}", args.config.display(), args.frames_dir.display())
     })?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create output folder {}", args.out.display()))?;
-    let overlay = match args.overlay {
-        Some(n) => Some(OverlayWriter::new(&args.out.join("overlay"), n)?),
-        None => None,
-    };
     let placement = match &args.joints {
         Some(joints_path) => Some(placement_model(args, &config, joints_path, &pipeline)?),
         None => {
@@ -93,108 +85,91 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         Some(p) => Some(beadscope::estimation::wire::WireAngles::read(p).map_err(anyhow::Error::msg)?),
         None => None,
     };
-    let placement_path = args.out.join("placement.csv");
-    let mut placement_sink = match &placement {
-        Some(_) => Some(AtomicCsvSink::create(&placement_path)?),
-        None => None,
-    };
-    let csv_path = args.out.join("width.csv");
-    let mut sink = Box::new(AtomicCsvSink::create(&csv_path)?);
-    let mut filter = MeasurementFilter::new(config.filter.clone());
-
     let total = source.len_hint().unwrap_or(0) as u64;
-    let bar = if !args.quiet && std::io::stderr().is_terminal() {
-        let bar = indicatif::ProgressBar::new(total);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} frames [{bar:40}] {per_sec} eta {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        bar
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    let options = MeasureOptions {
-        batch_size: 0,
-        overlay: overlay.as_ref(),
+    let bar = progress_bar(total, args.quiet);
+    let run = FolderRun {
+        overlay_every: args.overlay,
         placement: placement.as_ref(),
         planned_path: planned_path.as_ref(),
-        ekf: args.ekf.then_some(&config.ekf),
+        ekf: args.ekf,
         wire_angles: wire_angles.as_ref(),
-        layer: Some(&config.layer),
     };
-    let summary = measure_recording(
-        &mut source,
-        &pipeline,
-        &mut filter,
-        sink.as_mut(),
-        &options,
-        placement_sink.as_mut().map(|s| s as &mut dyn RowSink<PlacementRow>),
-        &mut |done| bar.set_position(done as u64),
-    )?;
+    let outputs = measure_into_folder(&mut source, &pipeline, &config, &args.out, &run, &mut |done| {
+        bar.set_position(done as u64)
+    })?;
     bar.finish_and_clear();
-    RowSink::<WidthRow>::finish(sink)?;
-    if let Some(s) = placement_sink {
-        RowSink::<PlacementRow>::finish(Box::new(s))?;
-    }
-    let beads_path = args.out.join("beads.csv");
-    beadscope::io::sink::csv::write_all(&beads_path, &summary.beads)?;
-    let layer_path = args.out.join("layer.csv");
-    if placement.is_some() {
-        beadscope::io::sink::csv::write_all(&layer_path, &summary.layer)?;
-    }
     if !args.quiet {
-        print_summary(&summary, &csv_path);
-        if placement.is_some() {
-            println!("wrote {}", placement_path.display());
-        }
-        if summary.beads.len() > 1 {
-            println!("{} beads:", summary.beads.len());
-            let auto = config.layer.previous_bead_side == beadscope::vision::previous_bead::PreviousBeadSide::Auto;
-            for (b, side) in summary.beads.iter().zip(&summary.sides) {
-                let w = b.steady_mean_mm.or(b.mean_width_mm).map_or("-".to_string(), |w| format!("{w:.3} mm"));
-                let pattern = match (side.side, auto && b.bead >= 2) {
-                    (None, false) => "W1".to_string(),
-                    (Some(s), false) => format!("W2, earlier bead on the {}", s.code()),
-                    (None, true) => {
-                        format!("W1 (auto: no earlier bead in {} of {} frames)", side.agreeing, side.voting)
-                    }
-                    (Some(s), true) => format!(
-                        "W2, earlier bead on the {} (auto: {} of {} frames)",
-                        s.code(),
-                        side.agreeing,
-                        side.voting
-                    ),
-                };
-                println!(
-                    "  bead {}: {:.2}–{:.2} s, {} frames, {:.0} % valid, steady width {w}, {pattern}",
-                    b.bead,
-                    b.start_s,
-                    b.end_s,
-                    b.frames,
-                    100.0 * b.valid_frac
-                );
-            }
-        }
-        println!("wrote {}", beads_path.display());
-        for r in &summary.layer {
-            let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
-            println!(
-                "  step-over bead {} → {}: {} mm over {} frames ({} w; flat optimum {} mm, tangent {} mm)",
-                r.previous_bead,
-                r.bead,
-                f(r.step_over_mm),
-                r.n_frames,
-                f(r.step_over_ratio),
-                f(r.flat_optimum_mm),
-                f(r.tangent_optimum_mm)
-            );
-        }
-        if placement.is_some() {
-            println!("wrote {}", layer_path.display());
-        }
+        print_outputs(&outputs, &config);
     }
-    Ok(summary)
+    Ok(outputs.summary)
+}
+
+/// A progress bar on a terminal, hidden otherwise or with `--quiet`.
+fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} frames [{bar:40}] {per_sec} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+/// The summary, the beads and the step-over, and the files written.
+fn print_outputs(outputs: &FolderOutputs, config: &Config) {
+    let summary = &outputs.summary;
+    print_summary(summary, &outputs.width_csv);
+    if let Some(path) = &outputs.placement_csv {
+        println!("wrote {}", path.display());
+    }
+    if summary.beads.len() > 1 {
+        print_beads(summary, config.layer.previous_bead_side == PreviousBeadSide::Auto);
+    }
+    println!("wrote {}", outputs.beads_csv.display());
+    for r in &summary.layer {
+        let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+        println!(
+            "  step-over bead {} → {}: {} mm over {} frames ({} w; flat optimum {} mm, tangent {} mm)",
+            r.previous_bead,
+            r.bead,
+            f(r.step_over_mm),
+            r.n_frames,
+            f(r.step_over_ratio),
+            f(r.flat_optimum_mm),
+            f(r.tangent_optimum_mm)
+        );
+    }
+    if let Some(path) = &outputs.layer_csv {
+        println!("wrote {}", path.display());
+    }
+}
+
+/// One line per bead: its span, valid share, steady width and pattern (W1 or W2, and with
+/// `auto` the frames' vote).
+fn print_beads(summary: &RunSummary, auto: bool) {
+    println!("{} beads:", summary.beads.len());
+    for (b, side) in summary.beads.iter().zip(&summary.sides) {
+        let w = b.steady_mean_mm.or(b.mean_width_mm).map_or("-".to_string(), |w| format!("{w:.3} mm"));
+        let pattern = match (side.side, auto && b.bead >= 2) {
+            (None, false) => "W1".to_string(),
+            (Some(s), false) => format!("W2, earlier bead on the {}", s.code()),
+            (None, true) => format!("W1 (auto: no earlier bead in {} of {} frames)", side.agreeing, side.voting),
+            (Some(s), true) => {
+                format!("W2, earlier bead on the {} (auto: {} of {} frames)", s.code(), side.agreeing, side.voting)
+            }
+        };
+        println!(
+            "  bead {}: {:.2}–{:.2} s, {} frames, {:.0} % valid, steady width {w}, {pattern}",
+            b.bead,
+            b.start_s,
+            b.end_s,
+            b.frames,
+            100.0 * b.valid_frac
+        );
+    }
 }
 
 fn print_summary(s: &RunSummary, csv_path: &std::path::Path) {

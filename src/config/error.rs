@@ -1,6 +1,8 @@
 //! Errors of the config: a file that cannot be read or parsed, a value outside its range.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use crate::base::check::Invalid;
 
 /// A config file that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -33,4 +35,16 @@ pub enum ConfigError {
         /// What it must be.
         reason: String,
     },
+}
+
+impl ConfigError {
+    /// A value of `table` in `path` that its table's check refused.
+    pub fn invalid(path: &Path, table: &str, bad: Invalid) -> ConfigError {
+        ConfigError::Invalid {
+            path: path.to_path_buf(),
+            key: format!("{table}.{}", bad.key),
+            value: bad.value,
+            reason: bad.reason,
+        }
+    }
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::estimation::ekf::{check_covariance, EkfParams};
+use crate::estimation::ekf::EkfParams;
 use crate::kinematics::joints::JointParams;
 use crate::kinematics::placement::{PlacementParams, SubstrateParams};
 use crate::kinematics::robot::{RobotParams, TransformParams};
@@ -171,172 +171,38 @@ impl Config {
         toml::to_string(self).unwrap_or_default()
     }
 
-    /// Range checks that types cannot express.
+    /// Range checks that types cannot express: each table checks its own keys, in the order
+    /// of the file's reference (`docs/config.md`).
     ///
     /// # Errors
     /// [`ConfigError::Invalid`] naming the first bad key.
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        let bad = |key: &str, value: String, reason: &str| -> Result<(), ConfigError> {
-            Err(ConfigError::Invalid {
-                path: path.to_path_buf(),
-                key: key.to_string(),
-                value,
-                reason: reason.to_string(),
-            })
-        };
-        let positive = |key: &str, v: f64| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                bad(key, v.to_string(), "must be a positive number")
-            }
-        };
-        positive("camera.focal_length_mm", self.camera.focal_length_mm)?;
-        positive("camera.pixel_size_um", self.camera.pixel_size_um)?;
-        positive("camera.distance_mm", self.camera.distance_mm)?;
-        if let Some(pp) = self.camera.principal_point_px {
-            if !pp.iter().all(|v| v.is_finite()) {
-                bad("camera.principal_point_px", format!("{pp:?}"), "must be finite")?;
-            }
-        }
-        if !self.measure.c0_px.iter().all(|v| v.is_finite()) {
-            bad("measure.c0_px", format!("{:?}", self.measure.c0_px), "must be finite")?;
-        }
-        if !self.measure.travel_direction_deg.is_finite() {
-            bad("measure.travel_direction_deg", self.measure.travel_direction_deg.to_string(), "must be finite")?;
-        }
-        if !(0.0..=1.0).contains(&self.measure.max_saturated_fraction) {
-            bad(
-                "measure.max_saturated_fraction",
-                self.measure.max_saturated_fraction.to_string(),
-                "must be between 0 and 1",
-            )?;
-        }
-        let [lo, hi] = self.gray.percentile;
-        if !(0.0 <= lo && lo < hi && hi <= 100.0) {
-            bad("gray.percentile", format!("[{lo}, {hi}]"), "must be [low, high] with 0 ≤ low < high ≤ 100")?;
-        }
-        let [lo, hi] = self.gray.linear_range;
-        if !(lo < hi && lo.is_finite() && hi.is_finite()) {
-            bad("gray.linear_range", format!("[{lo}, {hi}]"), "must be [black, white] with black < white")?;
-        }
-        let k = self.gaussian.kernel_size;
-        if k.is_multiple_of(2) || k > 31 {
-            bad("gaussian.kernel_size", k.to_string(), "must be odd, 1 to 31")?;
-        }
-        if !(self.gaussian.sigma_px >= 0.0 && self.gaussian.sigma_px.is_finite()) {
-            bad("gaussian.sigma_px", self.gaussian.sigma_px.to_string(), "must be 0 or positive")?;
-        }
-        if let Some(f) = self.threshold.factor {
-            positive("threshold.factor", f)?;
-        }
-        positive("threshold.band_half_width_px", self.threshold.band_half_width_px)?;
-        if !(self.canny.low_threshold >= 0.0 && self.canny.high_threshold >= 0.0) {
-            bad("canny.low_threshold", self.canny.low_threshold.to_string(), "thresholds must be 0 or positive")?;
-        }
-        positive("hough.rho_resolution_px", self.hough.rho_resolution_px)?;
-        positive("hough.theta_resolution_deg", self.hough.theta_resolution_deg)?;
-        if !(self.hough.theta_window_deg > 0.0 && self.hough.theta_window_deg <= 90.0) {
-            bad("hough.theta_window_deg", self.hough.theta_window_deg.to_string(), "must be in (0, 90]")?;
-        }
-        if !(self.hough.vote_fraction > 0.0 && self.hough.vote_fraction <= 1.0) {
-            bad("hough.vote_fraction", self.hough.vote_fraction.to_string(), "must be in (0, 1]")?;
-        }
-        if self.hough.max_lines == 0 {
-            bad("hough.max_lines", "0".into(), "must be at least 1")?;
-        }
-        if !(self.lines.angle_tolerance_deg > 0.0 && self.lines.angle_tolerance_deg <= 90.0) {
-            bad("lines.angle_tolerance_deg", self.lines.angle_tolerance_deg.to_string(), "must be in (0, 90]")?;
-        }
-        if !(self.lines.merge_rho_px >= 0.0 && self.lines.merge_theta_deg >= 0.0) {
-            bad("lines.merge_rho_px", self.lines.merge_rho_px.to_string(), "merge thresholds must be 0 or positive")?;
-        }
-        if !(self.width.min_width_px >= 0.0 && self.width.max_width_px >= 0.0) {
-            bad("width.min_width_px", self.width.min_width_px.to_string(), "widths must be 0 or positive")?;
-        }
-        positive("subpixel.half_length_mm", self.subpixel.half_length_mm)?;
-        positive("subpixel.step_px", self.subpixel.step_px)?;
-        if !(self.subpixel.search_px >= 1.0 && self.subpixel.search_px <= 50.0) {
-            bad("subpixel.search_px", self.subpixel.search_px.to_string(), "must be 1 to 50")?;
-        }
-        positive("subpixel.max_residual_px", self.subpixel.max_residual_px)?;
-        if !(self.joints.clock_offset_s.is_finite()) {
-            bad("joints.clock_offset_s", self.joints.clock_offset_s.to_string(), "must be finite")?;
-        }
-        positive("joints.max_gap_s", self.joints.max_gap_s)?;
-        for (key, t) in [("hand_eye", &self.hand_eye), ("tcp", &self.tcp)] {
-            if !t.translation_mm.iter().chain(&t.rpy_deg).all(|v| v.is_finite()) {
-                bad(
-                    &format!("{key}.translation_mm"),
-                    format!("{:?} {:?}", t.translation_mm, t.rpy_deg),
-                    "must be finite",
-                )?;
-            }
-        }
-        let n = self.substrate.normal;
-        if !(n.iter().all(|v| v.is_finite()) && n.iter().map(|v| v * v).sum::<f64>() > 1e-18) {
-            bad("substrate.normal", format!("{n:?}"), "must be a finite, non-zero vector")?;
-        }
-        if let Some(p) = self.substrate.point_mm {
-            if !p.iter().all(|v| v.is_finite()) {
-                bad("substrate.point_mm", format!("{p:?}"), "must be finite")?;
-            }
-        }
-        positive("placement.velocity_window_s", self.placement.velocity_window_s)?;
-        positive("placement.path_window_s", self.placement.path_window_s)?;
-        positive("placement.max_path_distance_mm", self.placement.max_path_distance_mm)?;
-        for (i, r) in self.robot.dh.iter().enumerate() {
-            if ![r.a_mm, r.alpha_deg, r.d_mm, r.theta_offset_deg, r.theta_sign].iter().all(|v| v.is_finite()) {
-                bad(&format!("robot.dh[{i}]"), format!("{r:?}"), "must be finite")?;
-            }
-        }
-        check_ekf(&self.ekf, path)?;
-        if !(self.layer.arc_on_level.is_finite() && self.layer.arc_on_level >= 0.0) {
-            bad("layer.arc_on_level", self.layer.arc_on_level.to_string(), "must be 0 or positive")?;
-        }
-        if !(self.layer.min_off_s >= 0.0 && self.layer.transient_s >= 0.0) {
-            bad("layer.min_off_s", self.layer.min_off_s.to_string(), "times must be 0 or positive")?;
-        }
-        for (key, v) in
-            [("layer.neighbour_contrast", self.layer.neighbour_contrast), ("layer.w2_min_step", self.layer.w2_min_step)]
-        {
-            if !(v > 0.0 && v < 1.0) {
-                bad(key, v.to_string(), "must be between 0 and 1")?;
-            }
-        }
-        if self.filter.queue_size == 0 {
-            bad("filter.queue_size", "0".into(), "must be at least 1")?;
-        }
-        if self.filter.sfilter_size == 0 {
-            bad("filter.sfilter_size", "0".into(), "must be at least 1")?;
-        }
-        positive("filter.outlier_tolerance_mm", self.filter.outlier_tolerance_mm)?;
-        if !(self.filter.low_pass_alpha > 0.0 && self.filter.low_pass_alpha <= 1.0) {
-            bad("filter.low_pass_alpha", self.filter.low_pass_alpha.to_string(), "must be in (0, 1]")?;
+        let tables = [
+            ("camera", self.camera.validate()),
+            ("measure", self.measure.validate()),
+            ("gray", self.gray.validate()),
+            ("gaussian", self.gaussian.validate()),
+            ("threshold", self.threshold.validate()),
+            ("canny", self.canny.validate()),
+            ("hough", self.hough.validate()),
+            ("lines", self.lines.validate()),
+            ("width", self.width.validate()),
+            ("subpixel", self.subpixel.validate()),
+            ("joints", self.joints.validate()),
+            ("hand_eye", self.hand_eye.validate()),
+            ("tcp", self.tcp.validate()),
+            ("substrate", self.substrate.validate()),
+            ("placement", self.placement.validate()),
+            ("robot", self.robot.validate()),
+            ("ekf", self.ekf.validate()),
+            ("layer", self.layer.validate()),
+            ("filter", self.filter.validate()),
+        ];
+        for (table, checked) in tables {
+            checked.map_err(|bad| ConfigError::invalid(path, table, bad))?;
         }
         Ok(())
     }
-}
-
-/// Checks the `[ekf]` covariances, naming the key.
-///
-/// # Errors
-/// [`ConfigError::Invalid`] for a covariance that is not symmetric positive definite.
-pub fn check_ekf(ekf: &EkfParams, path: &Path) -> Result<(), ConfigError> {
-    for (key, m) in [
-        ("ekf.process_covariance", &ekf.process_covariance),
-        ("ekf.measurement_covariance", &ekf.measurement_covariance),
-    ] {
-        if let Err(reason) = check_covariance(m) {
-            return Err(ConfigError::Invalid {
-                path: path.to_path_buf(),
-                key: key.into(),
-                value: format!("{m:?}"),
-                reason,
-            });
-        }
-    }
-    Ok(())
 }
 
 /// The `[ekf]` table of a file that may hold only that table (`beadscope ekf --config`), or a
@@ -359,7 +225,7 @@ pub fn load_ekf(path: &Path) -> Result<EkfParams, ConfigError> {
         })?,
         None => EkfParams::default(),
     };
-    check_ekf(&ekf, path)?;
+    ekf.validate().map_err(|bad| ConfigError::invalid(path, "ekf", bad))?;
     Ok(ekf)
 }
 

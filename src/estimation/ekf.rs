@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::unicycle::{state_jacobian, step, Integrator};
 use super::wrap_pi;
+use crate::base::check::Invalid;
 
 /// The `[ekf]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -26,6 +27,21 @@ pub struct EkfParams {
     pub integrator: Integrator,
     /// Wire stick-out, mm: turns a wire-angle series into heading measurements (`measure --ekf --wire-angle`).
     pub stick_out_mm: f64,
+}
+
+impl EkfParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        for (key, m) in
+            [("process_covariance", &self.process_covariance), ("measurement_covariance", &self.measurement_covariance)]
+        {
+            check_covariance(m).map_err(|reason| Invalid::new(key, format!("{m:?}"), &reason))?;
+        }
+        Ok(())
+    }
 }
 
 impl Default for EkfParams {

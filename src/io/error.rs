@@ -73,6 +73,14 @@ pub enum SourceError {
 /// An output that cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum SinkError {
+    /// The output folder cannot be created.
+    #[error("cannot create output folder {path}: {source}")]
+    CreateFolder {
+        /// The folder.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// I/O on the output file.
     #[error("cannot write {path}: {source}")]
     Io {

@@ -17,6 +17,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::kinematics::JointLogError;
 
 /// Unit of the joint angles in a plain log.
@@ -54,6 +55,18 @@ pub struct JointParams {
     pub max_gap_s: f64,
     /// Where log time zero is.
     pub time_zero: TimeZero,
+}
+
+impl JointParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check::finite("clock_offset_s", &[self.clock_offset_s], self.clock_offset_s)?;
+        check::positive("max_gap_s", self.max_gap_s)?;
+        Ok(())
+    }
 }
 
 impl Default for JointParams {

@@ -18,6 +18,7 @@
 use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::PointPx;
 use crate::kinematics::joints::{JointLog, JointReason};
 use crate::kinematics::robot::{SerialChain, TransformParams};
@@ -37,6 +38,22 @@ pub struct SubstrateParams {
     pub normal: [f64; 3],
 }
 
+impl SubstrateParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let n = self.normal;
+        let ok = n.iter().all(|v| v.is_finite()) && n.iter().map(|v| v * v).sum::<f64>() > 1e-18;
+        check::require(ok, "normal", format!("{n:?}"), "must be a finite, non-zero vector")?;
+        if let Some(p) = self.point_mm {
+            check::finite("point_mm", &p, format!("{p:?}"))?;
+        }
+        Ok(())
+    }
+}
+
 impl Default for SubstrateParams {
     fn default() -> Self {
         SubstrateParams { point_mm: None, normal: [0.0, 0.0, 1.0] }
@@ -53,6 +70,19 @@ pub struct PlacementParams {
     pub path_window_s: f64,
     /// The TCP path counts as passing C0's point within this distance, mm.
     pub max_path_distance_mm: f64,
+}
+
+impl PlacementParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check::positive("velocity_window_s", self.velocity_window_s)?;
+        check::positive("path_window_s", self.path_window_s)?;
+        check::positive("max_path_distance_mm", self.max_path_distance_mm)?;
+        Ok(())
+    }
 }
 
 impl Default for PlacementParams {

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
 
 /// The `[layer]` table.
@@ -35,6 +36,23 @@ pub struct LayerParams {
     /// With joints: ... and within this angle of `measure.travel_direction_deg` in the image
     /// (a return move between beads goes the other way), degrees.
     pub max_heading_off_deg: f64,
+}
+
+impl LayerParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let a = self.arc_on_level;
+        check::require(a.is_finite() && a >= 0.0, "arc_on_level", a, "must be 0 or positive")?;
+        let ok = self.min_off_s >= 0.0 && self.transient_s >= 0.0;
+        check::require(ok, "min_off_s", self.min_off_s, "times must be 0 or positive")?;
+        for (key, v) in [("neighbour_contrast", self.neighbour_contrast), ("w2_min_step", self.w2_min_step)] {
+            check::require(v > 0.0 && v < 1.0, key, v, "must be between 0 and 1")?;
+        }
+        Ok(())
+    }
 }
 
 impl LayerParams {

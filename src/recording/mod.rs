@@ -1,103 +1,38 @@
-//! A whole recording through the pipeline: frames are decoded and measured in parallel
-//! (rayon), a batch at a time, then filtered (step 11) and written in frame order. Memory
-//! holds one batch of results and the frames the workers are decoding, however long the
-//! recording.
+//! The recording layer: a whole recording through the pipeline. Frames are decoded and
+//! measured in parallel (rayon), a batch at a time (the parallel stage); then, in frame
+//! order, each frame's bead is found, its W1 or W2 outcome kept, the measurement filter
+//! (step 11) applied, the frame placed, and its rows written (the ordered stage).
+//!
+//! Memory holds one batch of results and the frames the workers are decoding; beyond that it
+//! grows with the recording only by the filtered width and time of each valid frame (16 bytes,
+//! kept per bead for `beads.csv`'s medians and halves) and, with placement, each placed
+//! centerline point (24 bytes, for the step-over).
+//!
+//! [`measure_recording`] writes to any [`RowSink`]s; [`folder::measure_into_folder`] is the
+//! `measure` command's job: every output file of a run in one folder.
 
-use serde::{Deserialize, Serialize};
+mod error;
+pub mod folder;
+mod rows;
+mod summary;
+mod tracker;
 
+pub use error::RunError;
+pub use rows::{filter_row, placement_row, WidthRow};
+pub use summary::{HalfStats, RunSummary};
+
+use crate::estimation::ekf::EkfParams;
+use crate::estimation::wire::WireAngles;
 use crate::io::sink::overlay::OverlayWriter;
 use crate::io::sink::RowSink;
 use crate::io::source::{FrameRef, FrameSource};
-use crate::io::SinkError;
-use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementReason, PlacementRow, Polyline};
-use crate::vision::filter::{MeasurementFilter, Verdict};
+use crate::kinematics::joints::JointReason;
+use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
+use crate::layer::beads::{BeadSplitter, LayerParams};
+use crate::vision::filter::MeasurementFilter;
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
-
-mod error;
-pub use error::RunError;
-
-/// One row of `width.csv`. Column names and order are a contract (`docs/csv.md`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct WidthRow {
-    /// 0-based index in sorted order.
-    pub frame: usize,
-    /// Frame file name.
-    pub file: String,
-    /// Capture time, s.
-    pub time_s: f64,
-    /// 1 if measured and accepted by the filter, else 0.
-    pub valid: u8,
-    /// `|P1P2|`, px (empty without a measurement).
-    pub width_px: Option<f64>,
-    /// Width on the substrate, mm.
-    pub width_mm: Option<f64>,
-    /// Centerline point C, frame px.
-    pub center_u: Option<f64>,
-    /// Centerline point C, frame px.
-    pub center_v: Option<f64>,
-    /// Output of the measurement filter, mm (holds its last value over invalid frames).
-    pub width_filtered_mm: Option<f64>,
-    /// Why the frame is not valid; empty when it is. `new_normal` marks a reading stored
-    /// although an outlier, because the change was sustained.
-    pub reason: Option<Reason>,
-    /// Bead number in a layer recording (1-based), 0 between beads with the arc off.
-    #[serde(default)]
-    pub bead: usize,
-}
-
-/// Mean and standard deviation of the filtered width over one half of the recording.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct HalfStats {
-    /// Valid frames in this half.
-    pub valid: usize,
-    /// Mean of `width_filtered_mm`, mm.
-    pub mean_mm: Option<f64>,
-    /// Sample standard deviation of `width_filtered_mm`, mm.
-    pub std_mm: Option<f64>,
-}
-
-/// What a run did.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RunSummary {
-    /// Rows written.
-    pub frames: usize,
-    /// Rows with `valid = 1`.
-    pub valid: usize,
-    /// First and second half (by frame index), as Table 7.1 reports.
-    pub halves: [HalfStats; 2],
-    /// Count of each reason of the frames that are not valid, by [`Reason::kind`].
-    pub reasons: std::collections::BTreeMap<&'static str, usize>,
-    /// One row per bead (`beads.csv`).
-    pub beads: Vec<crate::layer::beads::BeadRow>,
-    /// What `[layer] previous_bead_side` decided for each bead.
-    pub sides: Vec<crate::layer::beads::SideDecision>,
-    /// With placement: the step-over between adjacent beads (`layer.csv`).
-    pub layer: Vec<crate::layer::beads::LayerRow>,
-}
-
-#[derive(Default, Clone, Copy)]
-struct Welford {
-    n: usize,
-    mean: f64,
-    m2: f64,
-}
-
-impl Welford {
-    fn push(&mut self, x: f64) {
-        self.n += 1;
-        let d = x - self.mean;
-        self.mean += d / self.n as f64;
-        self.m2 += d * (x - self.mean);
-    }
-
-    fn stats(&self) -> HalfStats {
-        HalfStats {
-            valid: self.n,
-            mean_mm: (self.n > 0).then_some(self.mean),
-            std_mm: (self.n > 1).then(|| (self.m2 / (self.n - 1) as f64).sqrt()),
-        }
-    }
-}
+use summary::SummaryBuilder;
+use tracker::PlacementTracker;
 
 /// Options of [`measure_recording`].
 #[derive(Default)]
@@ -112,11 +47,11 @@ pub struct MeasureOptions<'a> {
     /// The planned path for `deviation_mm`; without it, the TCP path.
     pub planned_path: Option<&'a Polyline>,
     /// Runs the placement EKF over the placed centerline (`measure --ekf`).
-    pub ekf: Option<&'a crate::estimation::ekf::EkfParams>,
+    pub ekf: Option<&'a EkfParams>,
     /// A wire-angle series: heading measurements for the EKF.
-    pub wire_angles: Option<&'a crate::estimation::wire::WireAngles>,
+    pub wire_angles: Option<&'a WireAngles>,
     /// How beads are told apart (default: `[layer]` defaults).
-    pub layer: Option<&'a crate::layer::beads::LayerParams>,
+    pub layer: Option<&'a LayerParams>,
 }
 
 /// Measures every frame of `source` and writes one row per frame to `sink`, in order.
@@ -135,101 +70,24 @@ pub fn measure_recording(
 ) -> Result<RunSummary, RunError> {
     use rayon::prelude::*;
     let batch = if options.batch_size > 0 { options.batch_size } else { 16 * rayon::current_num_threads() };
-    let total = source.len_hint();
-    let mut halves = [Welford::default(); 2];
-    let mut summary = RunSummary::default();
-    let mut tracker: Option<PlacementTracker> = None;
-    let layer_defaults = crate::layer::beads::LayerParams::default();
-    let mut splitter = crate::layer::beads::BeadSplitter::new(options.layer.unwrap_or(&layer_defaults));
-    // Each bead's placed centerline points, for the step-over.
-    let mut centerlines: Vec<Vec<nalgebra::Point3<f64>>> = Vec::new();
+    let mut ordered = OrderedStage::new(pipeline, filter, options, source.len_hint());
     loop {
         let frames = source.next_batch(batch)?;
         if frames.is_empty() {
             break;
         }
-        type Kinematics = Option<Result<FrameKinematics, crate::kinematics::joints::JointReason>>;
-        type Analysed = Result<(FrameAnalysis, Option<image::DynamicImage>), SinkError>;
-        let results: Vec<(FrameRef, Kinematics, Analysed)> = frames
-            .into_par_iter()
-            .map(|f| {
-                let kin = options.placement.map(|m| m.kinematics(f.time_s));
-                let travel = kin.as_ref().and_then(|k| k.as_ref().ok()).and_then(|k| k.travel_direction_rad);
-                let mut analysis = analyse(&f, pipeline, travel, options.overlay);
-                // A tilted camera: the width is the distance of P1 and P2 on the substrate plane.
-                if let (Some(model), Some(Ok(k)), Ok((a, _))) = (options.placement, kin.as_ref(), analysis.as_mut()) {
-                    let w2 = a.w2.as_deref_mut();
-                    let alternatives = w2.into_iter().flat_map(|w| [w.left.as_mut(), w.right.as_mut()]).flatten();
-                    for outcome in std::iter::once(&mut a.outcome).chain(alternatives.map(|p| &mut p.outcome)) {
-                        if let Ok(m) = outcome.as_mut() {
-                            if let Some(w) = model.distance_on_plane_mm(k, m.p1, m.p2) {
-                                m.width_mm = w;
-                            }
-                        }
-                    }
-                }
-                (f, kin, analysis)
-            })
-            .collect();
+        let analysed = analyse_batch(frames, pipeline, options);
         let mut overlays: Vec<(usize, image::DynamicImage, FrameAnalysis)> = Vec::new();
-        for (frame, kin, analysis) in results {
-            let (analysis, image) = analysis?;
-            // Beads: a new one restarts the filter; frames with the arc off are not measured.
-            let moving = match (options.placement, kin.as_ref()) {
-                (Some(model), Some(Ok(k))) => Some(depositing_motion(model, k, pipeline, splitter.params())),
-                _ => None,
-            };
-            let bead = splitter.push(frame.time_s, analysis.raw_level, moving);
-            if bead.starts {
-                filter.reset();
+        for (frame, kin, analysis) in analysed {
+            let (analysis, image) = analysis;
+            let rows = ordered.push(&frame, kin, analysis);
+            if let (Some(prow), Some(psink)) = (&rows.placement, placement_sink.as_deref_mut()) {
+                psink.write_row(prow)?;
             }
-            // W1 or W2: the earlier bead's side, once the bead is known.
-            let side = splitter.previous_side(analysis.side_vote());
-            let analysis = analysis.with_previous_bead(side);
+            sink.write_row(&rows.width)?;
             if let Some(image) = image {
-                overlays.push((frame.index, image, analysis.clone()));
+                overlays.push((frame.index, image, rows.analysis));
             }
-            let mut row = if bead.arc_on {
-                filter_row(&frame, &analysis, filter)
-            } else {
-                filter_row(&frame, &FrameAnalysis::failed(Reason::ArcOff), filter)
-            };
-            row.bead = bead.bead;
-            if let (1, Some(w)) = (row.valid, row.width_filtered_mm) {
-                splitter.record(frame.time_s, w);
-            }
-            if let (Some(model), Some(kin), Some(psink)) = (options.placement, kin, placement_sink.as_deref_mut()) {
-                let speed_heading =
-                    kin.as_ref().ok().and_then(|k| k.tcp_velocity_mm_s).map(|v| (v.xy().norm(), v.y.atan2(v.x)));
-                let mut prow = placement_row(model, options.planned_path, &row, kin, pipeline);
-                if let Some(params) = options.ekf {
-                    tracker
-                        .get_or_insert_with(|| PlacementTracker::new(params, options.wire_angles))
-                        .push(&mut prow, speed_heading);
-                }
-                if let (1, Some(x), Some(y), Some(z), 1..) = (prow.valid, prow.x_mm, prow.y_mm, prow.z_mm, row.bead) {
-                    if centerlines.len() < row.bead {
-                        centerlines.resize(row.bead, Vec::new());
-                    }
-                    centerlines[row.bead - 1].push(nalgebra::Point3::new(x, y, z));
-                }
-                psink.write_row(&prow)?;
-            }
-            if row.valid == 1 {
-                let half = match total {
-                    Some(n) if frame.index >= n / 2 => 1,
-                    _ => 0,
-                };
-                if let Some(v) = row.width_filtered_mm {
-                    halves[half].push(v);
-                }
-                summary.valid += 1;
-            } else {
-                let kind = row.reason.as_ref().map_or("not_valid", Reason::kind);
-                *summary.reasons.entry(kind).or_default() += 1;
-            }
-            summary.frames += 1;
-            sink.write_row(&row)?;
         }
         if let Some(ov) = options.overlay {
             overlays.par_iter().try_for_each(|(index, image, analysis)| ov.write(*index, image, pipeline, analysis))?;
@@ -238,26 +96,172 @@ pub fn measure_recording(
         if let Some(psink) = placement_sink.as_deref_mut() {
             psink.flush()?;
         }
-        progress(summary.frames);
+        progress(ordered.frames());
     }
-    summary.halves = [halves[0].stats(), halves[1].stats()];
-    summary.beads = splitter.rows();
-    summary.sides = splitter.side_decisions();
-    if options.placement.is_some() {
-        summary.layer = crate::layer::beads::step_overs(&summary.beads, &centerlines);
+    Ok(ordered.finish())
+}
+
+/// A frame of the parallel stage: its kinematics (with placement) and its analysis, with the
+/// decoded image when an overlay draws it.
+type Analysed = (FrameRef, Option<Result<FrameKinematics, JointReason>>, (FrameAnalysis, Option<image::DynamicImage>));
+
+/// The parallel stage: each frame decoded and measured along its travel direction (from the
+/// robot's motion, with placement), its widths taken on the substrate plane.
+fn analyse_batch(frames: Vec<FrameRef>, pipeline: &Pipeline, options: &MeasureOptions<'_>) -> Vec<Analysed> {
+    use rayon::prelude::*;
+    frames
+        .into_par_iter()
+        .map(|f| {
+            let kin = options.placement.map(|m| m.kinematics(f.time_s));
+            let travel = kin.as_ref().and_then(|k| k.as_ref().ok()).and_then(|k| k.travel_direction_rad);
+            let mut analysis = analyse(&f, pipeline, travel, options.overlay);
+            if let (Some(model), Some(Ok(k))) = (options.placement, kin.as_ref()) {
+                widths_on_substrate_plane(model, k, &mut analysis.0);
+            }
+            (f, kin, analysis)
+        })
+        .collect()
+}
+
+/// A tilted camera: every outcome's width (W1 and both W2 alternatives) becomes the distance
+/// of P1 and P2 on the substrate plane.
+fn widths_on_substrate_plane(model: &PlacementModel, kin: &FrameKinematics, analysis: &mut FrameAnalysis) {
+    let w2 = analysis.w2.as_deref_mut();
+    let alternatives = w2.into_iter().flat_map(|w| [w.left.as_mut(), w.right.as_mut()]).flatten();
+    for outcome in std::iter::once(&mut analysis.outcome).chain(alternatives.map(|p| &mut p.outcome)) {
+        if let Ok(m) = outcome.as_mut() {
+            if let Some(w) = model.distance_on_plane_mm(kin, m.p1, m.p2) {
+                m.width_mm = w;
+            }
+        }
     }
-    Ok(summary)
+}
+
+/// What the ordered stage makes of one frame.
+struct OrderedRows {
+    /// Its `width.csv` row.
+    width: WidthRow,
+    /// Its `placement.csv` row, with placement.
+    placement: Option<PlacementRow>,
+    /// The analysis with the bead's pattern (W1 or W2) chosen: what an overlay draws.
+    analysis: FrameAnalysis,
+}
+
+/// The ordered stage: the state carried from frame to frame.
+struct OrderedStage<'a, 'f> {
+    pipeline: &'a Pipeline,
+    filter: &'f mut MeasurementFilter,
+    options: &'a MeasureOptions<'a>,
+    splitter: BeadSplitter,
+    tracker: Option<PlacementTracker<'a>>,
+    /// Each bead's placed centerline points, for the step-over.
+    centerlines: Vec<Vec<nalgebra::Point3<f64>>>,
+    summary: SummaryBuilder,
+}
+
+impl<'a, 'f> OrderedStage<'a, 'f> {
+    fn new(
+        pipeline: &'a Pipeline,
+        filter: &'f mut MeasurementFilter,
+        options: &'a MeasureOptions<'a>,
+        total: Option<usize>,
+    ) -> Self {
+        let splitter = match options.layer {
+            Some(layer) => BeadSplitter::new(layer),
+            None => BeadSplitter::new(&LayerParams::default()),
+        };
+        OrderedStage {
+            pipeline,
+            filter,
+            options,
+            splitter,
+            tracker: None,
+            centerlines: Vec::new(),
+            summary: SummaryBuilder::new(total),
+        }
+    }
+
+    /// One frame, in order: its bead, its pattern, step 11 and its placement.
+    fn push(
+        &mut self,
+        frame: &FrameRef,
+        kin: Option<Result<FrameKinematics, JointReason>>,
+        analysis: FrameAnalysis,
+    ) -> OrderedRows {
+        // Beads: a new one restarts the filter; frames with the arc off are not measured.
+        let moving = match (self.options.placement, kin.as_ref()) {
+            (Some(model), Some(Ok(k))) => Some(depositing_motion(model, k, self.pipeline, self.splitter.params())),
+            _ => None,
+        };
+        let bead = self.splitter.push(frame.time_s, analysis.raw_level, moving);
+        if bead.starts {
+            self.filter.reset();
+        }
+        // W1 or W2: the earlier bead's side, once the bead is known.
+        let side = self.splitter.previous_side(analysis.side_vote());
+        let analysis = analysis.with_previous_bead(side);
+        let mut row = if bead.arc_on {
+            filter_row(frame, &analysis, self.filter)
+        } else {
+            filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
+        };
+        row.bead = bead.bead;
+        if let (1, Some(w)) = (row.valid, row.width_filtered_mm) {
+            self.splitter.record(frame.time_s, w);
+        }
+        let placement = match (self.options.placement, kin) {
+            (Some(model), Some(kin)) => Some(self.place(model, &row, kin)),
+            _ => None,
+        };
+        self.summary.push(&row);
+        OrderedRows { width: row, placement, analysis }
+    }
+
+    /// The frame's `placement.csv` row, filtered by the EKF with `--ekf`; its placed point
+    /// joins its bead's centerline.
+    fn place(
+        &mut self,
+        model: &PlacementModel,
+        row: &WidthRow,
+        kin: Result<FrameKinematics, JointReason>,
+    ) -> PlacementRow {
+        let speed_heading =
+            kin.as_ref().ok().and_then(|k| k.tcp_velocity_mm_s).map(|v| (v.xy().norm(), v.y.atan2(v.x)));
+        let mut prow = placement_row(model, self.options.planned_path, row, kin, self.pipeline);
+        if let Some(params) = self.options.ekf {
+            let wire = self.options.wire_angles;
+            self.tracker.get_or_insert_with(|| PlacementTracker::new(params, wire)).push(&mut prow, speed_heading);
+        }
+        if let (1, Some(x), Some(y), Some(z), 1..) = (prow.valid, prow.x_mm, prow.y_mm, prow.z_mm, row.bead) {
+            if self.centerlines.len() < row.bead {
+                self.centerlines.resize(row.bead, Vec::new());
+            }
+            self.centerlines[row.bead - 1].push(nalgebra::Point3::new(x, y, z));
+        }
+        prow
+    }
+
+    /// Rows made so far.
+    fn frames(&self) -> usize {
+        self.summary.frames()
+    }
+
+    /// The run's summary: the rows' counts, the beads, their sides and step-over.
+    fn finish(self) -> RunSummary {
+        let mut summary = self.summary.finish();
+        summary.beads = self.splitter.rows();
+        summary.sides = self.splitter.side_decisions();
+        if self.options.placement.is_some() {
+            summary.layer = crate::layer::beads::step_overs(&summary.beads, &self.centerlines);
+        }
+        summary
+    }
 }
 
 /// Whether the TCP moves as it does while depositing: at least `min_speed_mm_s`, and in the
 /// image within `max_heading_off_deg` of the configured travel direction (the camera rides
 /// behind the torch; a return move between beads goes the other way).
-fn depositing_motion(
-    model: &PlacementModel,
-    kin: &FrameKinematics,
-    pipeline: &Pipeline,
-    params: &crate::layer::beads::LayerParams,
-) -> bool {
+fn depositing_motion(model: &PlacementModel, kin: &FrameKinematics, pipeline: &Pipeline, params: &LayerParams) -> bool {
     let Some(v) = kin.tcp_velocity_mm_s else {
         return true;
     };
@@ -280,171 +284,15 @@ fn analyse(
     pipeline: &Pipeline,
     travel_rad: Option<f64>,
     overlay: Option<&OverlayWriter>,
-) -> Result<(FrameAnalysis, Option<image::DynamicImage>), SinkError> {
+) -> (FrameAnalysis, Option<image::DynamicImage>) {
     let image = match frame.decode() {
         Ok(img) => img,
-        Err(msg) => return Ok((FrameAnalysis::failed(Reason::DecodeError(msg)), None)),
+        Err(msg) => return (FrameAnalysis::failed(Reason::DecodeError(msg)), None),
     };
     let analysis = match travel_rad {
         Some(t) => pipeline.measure_along(&image, t),
         None => pipeline.measure(&image),
     };
     let keep = overlay.is_some_and(|o| o.wants(frame.index));
-    Ok((analysis, keep.then_some(image)))
-}
-
-/// Step 11 on one frame's outcome, and its row.
-pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut MeasurementFilter) -> WidthRow {
-    let mut row = WidthRow {
-        frame: frame.index,
-        file: frame.name.clone(),
-        time_s: frame.time_s,
-        valid: 0,
-        width_px: None,
-        width_mm: None,
-        center_u: None,
-        center_v: None,
-        width_filtered_mm: None,
-        reason: None,
-        bead: 0,
-    };
-    match &analysis.outcome {
-        Ok(m) => {
-            row.width_px = Some(m.width_px);
-            row.width_mm = Some(m.width_mm);
-            row.center_u = Some(m.center.x);
-            row.center_v = Some(m.center.y);
-            match filter.push(m.width_mm) {
-                Verdict::Valid => row.valid = 1,
-                Verdict::NewNormal => {
-                    row.valid = 1;
-                    row.reason = Some(Reason::NewNormal);
-                }
-                Verdict::Outlier => row.reason = Some(Reason::Outlier),
-            }
-        }
-        Err(reason) => row.reason = Some(reason.clone()),
-    }
-    row.width_filtered_mm = filter.output();
-    row
-}
-
-/// The `placement.csv` row of a frame: its width row placed through its kinematics.
-pub fn placement_row(
-    model: &PlacementModel,
-    planned_path: Option<&Polyline>,
-    width: &WidthRow,
-    kin: Result<FrameKinematics, crate::kinematics::joints::JointReason>,
-    pipeline: &Pipeline,
-) -> PlacementRow {
-    let mut row = PlacementRow {
-        frame: width.frame,
-        time_s: width.time_s,
-        valid: 0,
-        x_mm: None,
-        y_mm: None,
-        z_mm: None,
-        tcp_x_mm: None,
-        tcp_y_mm: None,
-        tcp_z_mm: None,
-        travel_speed_mm_s: None,
-        manipulability: None,
-        reason: None,
-        deviation_mm: None,
-        travel_direction_deg: None,
-        est_x_mm: None,
-        est_y_mm: None,
-    };
-    let kin = match kin {
-        Ok(k) => k,
-        Err(reason) => {
-            row.reason = Some(PlacementReason::Joints(reason));
-            return row;
-        }
-    };
-    row.tcp_x_mm = Some(kin.tcp_mm.x);
-    row.tcp_y_mm = Some(kin.tcp_mm.y);
-    row.tcp_z_mm = Some(kin.tcp_mm.z);
-    row.travel_speed_mm_s = kin.tcp_velocity_mm_s.map(|v| v.norm());
-    row.manipulability = Some(kin.manipulability);
-    row.travel_direction_deg = Some(kin.travel_direction_rad.unwrap_or(pipeline.travel_direction_rad).to_degrees());
-    if width.valid != 1 {
-        row.reason = Some(width.reason.clone().map_or(PlacementReason::NotValid, PlacementReason::Width));
-        return row;
-    }
-    let (Some(u), Some(v)) = (width.center_u, width.center_v) else {
-        row.reason = Some(PlacementReason::NoCenter);
-        return row;
-    };
-    let Some(p) = model.locate(&kin, crate::base::grid::PointPx::new(u, v)) else {
-        row.reason = Some(PlacementReason::RayMissesSubstrate);
-        return row;
-    };
-    row.x_mm = Some(p.x);
-    row.y_mm = Some(p.y);
-    row.z_mm = Some(p.z);
-    row.deviation_mm = match planned_path {
-        Some(path) => path.deviation_mm(&p, &model.up(), None),
-        None => model.tcp_path().deviation_mm(&p, &model.up(), Some(model.path_window(width.time_s))),
-    };
-    row.valid = 1;
-    if width.reason == Some(Reason::NewNormal) {
-        row.reason = Some(PlacementReason::Width(Reason::NewNormal));
-    }
-    row
-}
-
-/// The placement EKF over a recording (`measure --ekf`): the TCP's speed and turn rate are the
-/// input `u = [v, ω]`, the placed centerline point the measurement (x and y; `H` is 2×3), and
-/// with a wire-angle series also the bead heading it implies ([`crate::estimation::wire`]). It
-/// starts at the first placed frame, heading along the TCP; frames without a placement only
-/// predict; frames without joints are skipped.
-struct PlacementTracker<'a> {
-    params: crate::estimation::ekf::EkfParams,
-    wire: Option<&'a crate::estimation::wire::WireAngles>,
-    ekf: Option<crate::estimation::ekf::Ekf>,
-    last: Option<(f64, f64)>,
-}
-
-impl<'a> PlacementTracker<'a> {
-    fn new(params: &crate::estimation::ekf::EkfParams, wire: Option<&'a crate::estimation::wire::WireAngles>) -> Self {
-        PlacementTracker { params: params.clone(), wire, ekf: None, last: None }
-    }
-
-    /// Filters one frame (`speed_heading`: TCP speed in the substrate plane and heading) and
-    /// writes the estimate into its row.
-    fn push(&mut self, row: &mut PlacementRow, speed_heading: Option<(f64, f64)>) {
-        use crate::estimation::ekf::{Ekf, Measurement};
-        let Some((v, heading)) = speed_heading else { return };
-        let t = row.time_s;
-        let z = match (row.valid, row.x_mm, row.y_mm) {
-            (1, Some(x), Some(y)) => Some((x, y)),
-            _ => None,
-        };
-        match (self.ekf.as_mut(), self.last) {
-            (None, _) => {
-                if let Some((x, y)) = z {
-                    self.ekf = Some(Ekf::new(nalgebra::Vector3::new(x, y, heading), &self.params));
-                }
-            }
-            (Some(f), Some((t0, h0))) if t > t0 => {
-                let dt = t - t0;
-                let omega = crate::estimation::wrap_pi(heading - h0) / dt;
-                f.predict(&nalgebra::Vector2::new(v, omega), dt);
-                // The wire's heading, over the frame interval around this frame.
-                let theta =
-                    self.wire.and_then(|w| w.bead_heading(t, dt.max(1e-3), v, heading, self.params.stick_out_mm));
-                match z {
-                    Some((x, y)) => f.update(&Measurement { x_mm: Some(x), y_mm: Some(y), theta_rad: theta }),
-                    None => f.update(&Measurement { theta_rad: theta, ..Measurement::default() }),
-                };
-            }
-            _ => {}
-        }
-        self.last = Some((t, heading));
-        if let Some(f) = &self.ekf {
-            row.est_x_mm = Some(f.x.x);
-            row.est_y_mm = Some(f.x.y);
-        }
-    }
+    (analysis, keep.then_some(image))
 }

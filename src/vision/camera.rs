@@ -10,6 +10,7 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::PointPx;
 
 /// The `[camera]` table.
@@ -25,6 +26,22 @@ pub struct CameraParams {
     /// Principal point `[u₀, v₀]`, px. Default: the image centre.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub principal_point_px: Option<[f64; 2]>,
+}
+
+impl CameraParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check::positive("focal_length_mm", self.focal_length_mm)?;
+        check::positive("pixel_size_um", self.pixel_size_um)?;
+        check::positive("distance_mm", self.distance_mm)?;
+        if let Some(pp) = self.principal_point_px {
+            check::finite("principal_point_px", &pp, format!("{pp:?}"))?;
+        }
+        Ok(())
+    }
 }
 
 impl CameraParams {

@@ -11,6 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::Mask;
 
 /// The `[canny]` table.
@@ -23,6 +24,18 @@ pub struct CannyParams {
     pub high_threshold: f64,
     /// Euclidean gradient magnitude instead of `|G_x| + |G_y|`.
     pub l2_gradient: bool,
+}
+
+impl CannyParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let ok = self.low_threshold >= 0.0 && self.high_threshold >= 0.0;
+        check::require(ok, "low_threshold", self.low_threshold, "thresholds must be 0 or positive")?;
+        Ok(())
+    }
 }
 
 impl Default for CannyParams {

@@ -14,6 +14,7 @@
 
 use std::collections::VecDeque;
 
+use crate::base::check::{self, Invalid};
 use serde::{Deserialize, Serialize};
 
 /// How the filter forms its output.
@@ -42,6 +43,21 @@ pub struct FilterParams {
     pub output: FilterOutput,
     /// Low-pass gain `α`, 0 to 1.
     pub low_pass_alpha: f64,
+}
+
+impl FilterParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check::require(self.queue_size > 0, "queue_size", self.queue_size, "must be at least 1")?;
+        check::require(self.sfilter_size > 0, "sfilter_size", self.sfilter_size, "must be at least 1")?;
+        check::positive("outlier_tolerance_mm", self.outlier_tolerance_mm)?;
+        let a = self.low_pass_alpha;
+        check::require(a > 0.0 && a <= 1.0, "low_pass_alpha", a, "must be in (0, 1]")?;
+        Ok(())
+    }
 }
 
 impl Default for FilterParams {

@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::Plane;
 
 /// The `[gaussian]` table.
@@ -18,6 +19,20 @@ pub struct GaussianParams {
     pub kernel_size: usize,
     /// Standard deviation, px; 0 takes OpenCV's default for the kernel size.
     pub sigma_px: f64,
+}
+
+impl GaussianParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let k = self.kernel_size;
+        check::require(!k.is_multiple_of(2) && k <= 31, "kernel_size", k, "must be odd, 1 to 31")?;
+        let sigma = self.sigma_px;
+        check::require(sigma >= 0.0 && sigma.is_finite(), "sigma_px", sigma, "must be 0 or positive")?;
+        Ok(())
+    }
 }
 
 impl Default for GaussianParams {

@@ -13,6 +13,7 @@
 use image::DynamicImage;
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::Plane;
 use crate::vision::roi::RoiRect;
 
@@ -41,6 +42,22 @@ pub struct GrayParams {
     /// Raw value at and above which a pixel counts as saturated. Default: the largest value of
     /// the sample type (255 or 65535); set it for 12- or 14-bit sensors (4095, 16383).
     pub saturation_level: Option<u32>,
+}
+
+impl GrayParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let [lo, hi] = self.percentile;
+        let ok = 0.0 <= lo && lo < hi && hi <= 100.0;
+        check::require(ok, "percentile", format!("[{lo}, {hi}]"), "must be [low, high] with 0 ≤ low < high ≤ 100")?;
+        let [lo, hi] = self.linear_range;
+        let ok = lo < hi && lo.is_finite() && hi.is_finite();
+        check::require(ok, "linear_range", format!("[{lo}, {hi}]"), "must be [black, white] with black < white")?;
+        Ok(())
+    }
 }
 
 impl Default for GrayParams {

@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::Mask;
 use crate::vision::lines::EdgeLine;
 
@@ -29,6 +30,23 @@ pub struct HoughParams {
     pub theta_window_deg: f64,
     /// At most this many lines are returned, strongest first.
     pub max_lines: usize,
+}
+
+impl HoughParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check::positive("rho_resolution_px", self.rho_resolution_px)?;
+        check::positive("theta_resolution_deg", self.theta_resolution_deg)?;
+        let w = self.theta_window_deg;
+        check::require(w > 0.0 && w <= 90.0, "theta_window_deg", w, "must be in (0, 90]")?;
+        let f = self.vote_fraction;
+        check::require(f > 0.0 && f <= 1.0, "vote_fraction", f, "must be in (0, 1]")?;
+        check::require(self.max_lines > 0, "max_lines", self.max_lines, "must be at least 1")?;
+        Ok(())
+    }
 }
 
 impl Default for HoughParams {

@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::vision::lines::{line_angle_difference_rad, EdgeLine};
 
 /// The `[lines]` table.
@@ -21,6 +22,20 @@ pub struct LineFilterParams {
     pub merge_rho_px: f64,
     /// Lines closer than this in θ are one edge, degrees.
     pub merge_theta_deg: f64,
+}
+
+impl LineFilterParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let a = self.angle_tolerance_deg;
+        check::require(a > 0.0 && a <= 90.0, "angle_tolerance_deg", a, "must be in (0, 90]")?;
+        let ok = self.merge_rho_px >= 0.0 && self.merge_theta_deg >= 0.0;
+        check::require(ok, "merge_rho_px", self.merge_rho_px, "merge thresholds must be 0 or positive")?;
+        Ok(())
+    }
 }
 
 impl Default for LineFilterParams {

@@ -9,6 +9,7 @@ use crate::vision::{canny, gaussian, gray, hough, line_filter, previous_bead, ro
 use image::DynamicImage;
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::PointPx;
 use crate::vision::hough::HoughWindow;
 use crate::vision::line_filter::FilteredLines;
@@ -31,6 +32,21 @@ pub struct MeasureParams {
     /// Frames whose ROI has a larger share of saturated pixels are rejected, 0 to 1.
     #[serde(default = "default_max_saturated_fraction")]
     pub max_saturated_fraction: f64,
+}
+
+impl MeasureParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check::finite("c0_px", &self.c0_px, format!("{:?}", self.c0_px))?;
+        let travel = self.travel_direction_deg;
+        check::finite("travel_direction_deg", &[travel], travel)?;
+        let f = self.max_saturated_fraction;
+        check::require((0.0..=1.0).contains(&f), "max_saturated_fraction", f, "must be between 0 and 1")?;
+        Ok(())
+    }
 }
 
 fn default_max_saturated_fraction() -> f64 {

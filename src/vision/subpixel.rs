@@ -18,6 +18,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::{Plane, PointPx};
 use crate::vision::lines::EdgeLine;
 use crate::vision::threshold::Polarity;
@@ -39,6 +40,21 @@ pub struct SubpixelParams {
     pub max_residual_px: f64,
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
+}
+
+impl SubpixelParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check::positive("half_length_mm", self.half_length_mm)?;
+        check::positive("step_px", self.step_px)?;
+        let s = self.search_px;
+        check::require((1.0..=50.0).contains(&s), "search_px", s, "must be 1 to 50")?;
+        check::positive("max_residual_px", self.max_residual_px)?;
+        Ok(())
+    }
 }
 
 impl Default for SubpixelParams {

@@ -9,6 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::{Mask, Plane, PointPx};
 use crate::vision::gaussian::{GaussianParams, RowBlur};
 
@@ -31,6 +32,20 @@ pub struct ThresholdParams {
     pub factor: Option<f64>,
     /// Half width of the reference band along the travel direction, px.
     pub band_half_width_px: f64,
+}
+
+impl ThresholdParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        if let Some(f) = self.factor {
+            check::positive("factor", f)?;
+        }
+        check::positive("band_half_width_px", self.band_half_width_px)?;
+        Ok(())
+    }
 }
 
 impl Default for ThresholdParams {

@@ -13,6 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::base::grid::{Mask, PointPx};
 use crate::vision::lines::EdgeLine;
 
@@ -28,6 +29,18 @@ pub struct WidthParams {
     pub support_half_length_px: f64,
     /// Share of samples near the crossing that must have an edge pixel near the line, 0 to 1.
     pub min_support: f64,
+}
+
+impl WidthParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let ok = self.min_width_px >= 0.0 && self.max_width_px >= 0.0;
+        check::require(ok, "min_width_px", self.min_width_px, "widths must be 0 or positive")?;
+        Ok(())
+    }
 }
 
 impl Default for WidthParams {

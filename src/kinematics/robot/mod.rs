@@ -21,6 +21,7 @@ pub mod urdf;
 use nalgebra::{Isometry3, Matrix6xX, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::{self, Invalid};
 use crate::kinematics::RobotError;
 
 /// One element of a chain, applied in order from the base.
@@ -61,6 +62,18 @@ pub struct TransformParams {
     pub translation_mm: [f64; 3],
     /// Roll, pitch, yaw, degrees: `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
     pub rpy_deg: [f64; 3],
+}
+
+impl TransformParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let values: Vec<f64> = self.translation_mm.iter().chain(&self.rpy_deg).copied().collect();
+        check::finite("translation_mm", &values, format!("{:?} {:?}", self.translation_mm, self.rpy_deg))?;
+        Ok(())
+    }
 }
 
 impl TransformParams {
@@ -192,6 +205,20 @@ pub struct RobotParams {
     pub tip_link: Option<String>,
     /// A standard DH table, base to flange (`[[robot.dh]]` rows).
     pub dh: Vec<dh::DhRow>,
+}
+
+impl RobotParams {
+    /// Range checks that the types cannot express; keys within the table.
+    ///
+    /// # Errors
+    /// [`Invalid`] naming the first bad key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        for (i, r) in self.dh.iter().enumerate() {
+            let values = [r.a_mm, r.alpha_deg, r.d_mm, r.theta_offset_deg, r.theta_sign];
+            check::finite(&format!("dh[{i}]"), &values, format!("{r:?}"))?;
+        }
+        Ok(())
+    }
 }
 
 impl RobotParams {

@@ -1,0 +1,140 @@
+//! The rows a recording writes: `width.csv` (step 11 on each frame's outcome) and
+//! `placement.csv` (the width row placed through the frame's kinematics).
+
+use serde::{Deserialize, Serialize};
+
+use crate::io::source::FrameRef;
+use crate::kinematics::joints::JointReason;
+use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementReason, PlacementRow, Polyline};
+use crate::vision::filter::{MeasurementFilter, Verdict};
+use crate::vision::{FrameAnalysis, Pipeline, Reason};
+
+/// One row of `width.csv`. Column names and order are a contract (`docs/csv.md`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WidthRow {
+    /// 0-based index in sorted order.
+    pub frame: usize,
+    /// Frame file name.
+    pub file: String,
+    /// Capture time, s.
+    pub time_s: f64,
+    /// 1 if measured and accepted by the filter, else 0.
+    pub valid: u8,
+    /// `|P1P2|`, px (empty without a measurement).
+    pub width_px: Option<f64>,
+    /// Width on the substrate, mm.
+    pub width_mm: Option<f64>,
+    /// Centerline point C, frame px.
+    pub center_u: Option<f64>,
+    /// Centerline point C, frame px.
+    pub center_v: Option<f64>,
+    /// Output of the measurement filter, mm (holds its last value over invalid frames).
+    pub width_filtered_mm: Option<f64>,
+    /// Why the frame is not valid; empty when it is. `new_normal` marks a reading stored
+    /// although an outlier, because the change was sustained.
+    pub reason: Option<Reason>,
+    /// Bead number in a layer recording (1-based), 0 between beads with the arc off.
+    #[serde(default)]
+    pub bead: usize,
+}
+
+/// Step 11 on one frame's outcome, and its row.
+pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut MeasurementFilter) -> WidthRow {
+    let mut row = WidthRow {
+        frame: frame.index,
+        file: frame.name.clone(),
+        time_s: frame.time_s,
+        valid: 0,
+        width_px: None,
+        width_mm: None,
+        center_u: None,
+        center_v: None,
+        width_filtered_mm: None,
+        reason: None,
+        bead: 0,
+    };
+    match &analysis.outcome {
+        Ok(m) => {
+            row.width_px = Some(m.width_px);
+            row.width_mm = Some(m.width_mm);
+            row.center_u = Some(m.center.x);
+            row.center_v = Some(m.center.y);
+            match filter.push(m.width_mm) {
+                Verdict::Valid => row.valid = 1,
+                Verdict::NewNormal => {
+                    row.valid = 1;
+                    row.reason = Some(Reason::NewNormal);
+                }
+                Verdict::Outlier => row.reason = Some(Reason::Outlier),
+            }
+        }
+        Err(reason) => row.reason = Some(reason.clone()),
+    }
+    row.width_filtered_mm = filter.output();
+    row
+}
+
+/// The `placement.csv` row of a frame: its width row placed through its kinematics.
+pub fn placement_row(
+    model: &PlacementModel,
+    planned_path: Option<&Polyline>,
+    width: &WidthRow,
+    kin: Result<FrameKinematics, JointReason>,
+    pipeline: &Pipeline,
+) -> PlacementRow {
+    let mut row = PlacementRow {
+        frame: width.frame,
+        time_s: width.time_s,
+        valid: 0,
+        x_mm: None,
+        y_mm: None,
+        z_mm: None,
+        tcp_x_mm: None,
+        tcp_y_mm: None,
+        tcp_z_mm: None,
+        travel_speed_mm_s: None,
+        manipulability: None,
+        reason: None,
+        deviation_mm: None,
+        travel_direction_deg: None,
+        est_x_mm: None,
+        est_y_mm: None,
+    };
+    let kin = match kin {
+        Ok(k) => k,
+        Err(reason) => {
+            row.reason = Some(PlacementReason::Joints(reason));
+            return row;
+        }
+    };
+    row.tcp_x_mm = Some(kin.tcp_mm.x);
+    row.tcp_y_mm = Some(kin.tcp_mm.y);
+    row.tcp_z_mm = Some(kin.tcp_mm.z);
+    row.travel_speed_mm_s = kin.tcp_velocity_mm_s.map(|v| v.norm());
+    row.manipulability = Some(kin.manipulability);
+    row.travel_direction_deg = Some(kin.travel_direction_rad.unwrap_or(pipeline.travel_direction_rad).to_degrees());
+    if width.valid != 1 {
+        row.reason = Some(width.reason.clone().map_or(PlacementReason::NotValid, PlacementReason::Width));
+        return row;
+    }
+    let (Some(u), Some(v)) = (width.center_u, width.center_v) else {
+        row.reason = Some(PlacementReason::NoCenter);
+        return row;
+    };
+    let Some(p) = model.locate(&kin, crate::base::grid::PointPx::new(u, v)) else {
+        row.reason = Some(PlacementReason::RayMissesSubstrate);
+        return row;
+    };
+    row.x_mm = Some(p.x);
+    row.y_mm = Some(p.y);
+    row.z_mm = Some(p.z);
+    row.deviation_mm = match planned_path {
+        Some(path) => path.deviation_mm(&p, &model.up(), None),
+        None => model.tcp_path().deviation_mm(&p, &model.up(), Some(model.path_window(width.time_s))),
+    };
+    row.valid = 1;
+    if width.reason == Some(Reason::NewNormal) {
+        row.reason = Some(PlacementReason::Width(Reason::NewNormal));
+    }
+    row
+}

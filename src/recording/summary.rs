@@ -1,0 +1,106 @@
+//! What a run did: frames, valid share, the filtered width per half of the recording (as
+//! Table 7.1 reports it), the reasons of the frames that are not valid, and the beads.
+
+use crate::layer::beads::{BeadRow, LayerRow, SideDecision};
+use crate::recording::WidthRow;
+use crate::vision::Reason;
+
+/// Mean and standard deviation of the filtered width over one half of the recording.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HalfStats {
+    /// Valid frames in this half.
+    pub valid: usize,
+    /// Mean of `width_filtered_mm`, mm.
+    pub mean_mm: Option<f64>,
+    /// Sample standard deviation of `width_filtered_mm`, mm.
+    pub std_mm: Option<f64>,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunSummary {
+    /// Rows written.
+    pub frames: usize,
+    /// Rows with `valid = 1`.
+    pub valid: usize,
+    /// First and second half (by frame index), as Table 7.1 reports.
+    pub halves: [HalfStats; 2],
+    /// Count of each reason of the frames that are not valid, by [`Reason::kind`].
+    pub reasons: std::collections::BTreeMap<&'static str, usize>,
+    /// One row per bead (`beads.csv`).
+    pub beads: Vec<BeadRow>,
+    /// What `[layer] previous_bead_side` decided for each bead.
+    pub sides: Vec<SideDecision>,
+    /// With placement: the step-over between adjacent beads (`layer.csv`).
+    pub layer: Vec<LayerRow>,
+}
+
+#[derive(Default, Clone, Copy)]
+struct Welford {
+    n: usize,
+    mean: f64,
+    m2: f64,
+}
+
+impl Welford {
+    fn push(&mut self, x: f64) {
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+
+    fn stats(&self) -> HalfStats {
+        HalfStats {
+            valid: self.n,
+            mean_mm: (self.n > 0).then_some(self.mean),
+            std_mm: (self.n > 1).then(|| (self.m2 / (self.n - 1) as f64).sqrt()),
+        }
+    }
+}
+
+/// Adds frame rows up into a [`RunSummary`], in frame order.
+#[derive(Default)]
+pub(crate) struct SummaryBuilder {
+    summary: RunSummary,
+    halves: [Welford; 2],
+    /// Frames in the recording, when the source knows: the halves split there.
+    total: Option<usize>,
+}
+
+impl SummaryBuilder {
+    /// A summary of a recording of `total` frames (`None`: unknown, every frame is in the
+    /// first half).
+    pub(crate) fn new(total: Option<usize>) -> Self {
+        SummaryBuilder { total, ..SummaryBuilder::default() }
+    }
+
+    /// Counts one row.
+    pub(crate) fn push(&mut self, row: &WidthRow) {
+        if row.valid == 1 {
+            let half = match self.total {
+                Some(n) if row.frame >= n / 2 => 1,
+                _ => 0,
+            };
+            if let Some(v) = row.width_filtered_mm {
+                self.halves[half].push(v);
+            }
+            self.summary.valid += 1;
+        } else {
+            let kind = row.reason.as_ref().map_or("not_valid", Reason::kind);
+            *self.summary.reasons.entry(kind).or_default() += 1;
+        }
+        self.summary.frames += 1;
+    }
+
+    /// Rows counted so far.
+    pub(crate) fn frames(&self) -> usize {
+        self.summary.frames
+    }
+
+    /// The summary of the rows counted, without its beads.
+    pub(crate) fn finish(mut self) -> RunSummary {
+        self.summary.halves = [self.halves[0].stats(), self.halves[1].stats()];
+        self.summary
+    }
+}

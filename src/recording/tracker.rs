@@ -1,0 +1,60 @@
+//! The placement EKF over a recording's placed centerline (`measure --ekf`).
+
+use crate::estimation::ekf::{Ekf, EkfParams, Measurement};
+use crate::estimation::wire::WireAngles;
+use crate::estimation::wrap_pi;
+use crate::kinematics::placement::PlacementRow;
+
+/// The placement EKF over a recording (`measure --ekf`): the TCP's speed and turn rate are the
+/// input `u = [v, ω]`, the placed centerline point the measurement (x and y; `H` is 2×3), and
+/// with a wire-angle series also the bead heading it implies ([`crate::estimation::wire`]). It
+/// starts at the first placed frame, heading along the TCP; frames without a placement only
+/// predict; frames without joints are skipped.
+pub(crate) struct PlacementTracker<'a> {
+    params: EkfParams,
+    wire: Option<&'a WireAngles>,
+    ekf: Option<Ekf>,
+    last: Option<(f64, f64)>,
+}
+
+impl<'a> PlacementTracker<'a> {
+    pub(crate) fn new(params: &EkfParams, wire: Option<&'a WireAngles>) -> Self {
+        PlacementTracker { params: params.clone(), wire, ekf: None, last: None }
+    }
+
+    /// Filters one frame (`speed_heading`: TCP speed in the substrate plane and heading) and
+    /// writes the estimate into its row.
+    pub(crate) fn push(&mut self, row: &mut PlacementRow, speed_heading: Option<(f64, f64)>) {
+        let Some((v, heading)) = speed_heading else { return };
+        let t = row.time_s;
+        let z = match (row.valid, row.x_mm, row.y_mm) {
+            (1, Some(x), Some(y)) => Some((x, y)),
+            _ => None,
+        };
+        match (self.ekf.as_mut(), self.last) {
+            (None, _) => {
+                if let Some((x, y)) = z {
+                    self.ekf = Some(Ekf::new(nalgebra::Vector3::new(x, y, heading), &self.params));
+                }
+            }
+            (Some(f), Some((t0, h0))) if t > t0 => {
+                let dt = t - t0;
+                let omega = wrap_pi(heading - h0) / dt;
+                f.predict(&nalgebra::Vector2::new(v, omega), dt);
+                // The wire's heading, over the frame interval around this frame.
+                let theta =
+                    self.wire.and_then(|w| w.bead_heading(t, dt.max(1e-3), v, heading, self.params.stick_out_mm));
+                match z {
+                    Some((x, y)) => f.update(&Measurement { x_mm: Some(x), y_mm: Some(y), theta_rad: theta }),
+                    None => f.update(&Measurement { theta_rad: theta, ..Measurement::default() }),
+                };
+            }
+            _ => {}
+        }
+        self.last = Some((t, heading));
+        if let Some(f) = &self.ekf {
+            row.est_x_mm = Some(f.x.x);
+            row.est_y_mm = Some(f.x.y);
+        }
+    }
+}
