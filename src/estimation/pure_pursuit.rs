@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::wrap_pi;
 
-/// The `[pursuit]` table.
+/// The pursuit gains of the simulation (fixed: the config has no table for them).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PursuitParams {

@@ -191,149 +191,140 @@ impl JointLog {
         params: &JointParams,
         dof: usize,
     ) -> Result<JointLog, JointLogError> {
-        let parse_err =
-            |place: String, message: String| JointLogError::Parse { path: path.to_path_buf(), place, message };
         let mut rdr = csv::ReaderBuilder::new().flexible(true).trim(csv::Trim::All).from_reader(reader);
         let header: Vec<String> =
-            rdr.headers().map_err(|e| parse_err("header".into(), e.to_string()))?.iter().map(str::to_string).collect();
-        let layout = if header.first().map(String::as_str) == Some("%time") {
-            JointLayout::Rostopic
-        } else if header.iter().any(|h| h == "time_s") {
-            JointLayout::Plain
+            rdr.headers().map_err(|e| parse_error(path, "header", e.to_string()))?.iter().map(str::to_string).collect();
+        let layout = detect_layout(&header, path)?;
+        let parsed = match layout {
+            JointLayout::Plain => Self::read_plain(&mut rdr, &header, path, params, dof)?,
+            JointLayout::Rostopic => Self::read_rostopic(&mut rdr, &header, path, params, dof)?,
+        };
+        Self::assemble(layout, parsed.names, parsed.raw, parsed.scale, dof, params, path)
+    }
+
+    /// The rows of a plain `time_s,j1,…` log: the joints picked by name or in order, in the
+    /// declared unit.
+    fn read_plain<R: std::io::Read>(
+        rdr: &mut csv::Reader<R>,
+        header: &[String],
+        path: &Path,
+        params: &JointParams,
+        dof: usize,
+    ) -> Result<Parsed, JointLogError> {
+        let unit = params.unit.ok_or_else(|| JointLogError::UnitMissing { path: path.to_path_buf() })?;
+        let time_col = header.iter().position(|h| h == "time_s").unwrap_or(0);
+        let candidates: Vec<(usize, &String)> = header.iter().enumerate().filter(|(i, _)| *i != time_col).collect();
+        let picked: Vec<(usize, String)> = if params.names.is_empty() {
+            candidates.iter().take(dof).map(|(i, n)| (*i, (*n).clone())).collect()
         } else {
-            return Err(parse_err(
-                "header".into(),
-                format!("neither a plain log (a `time_s` column) nor `rostopic echo -p` (`%time` first): {header:?}"),
+            let missing: Vec<String> = params.names.iter().filter(|n| !header.contains(n)).cloned().collect();
+            if !missing.is_empty() {
+                return Err(JointLogError::UnknownNames {
+                    path: path.to_path_buf(),
+                    missing,
+                    present: candidates.iter().map(|(_, n)| (*n).clone()).collect(),
+                });
+            }
+            params.names.iter().map(|n| (header.iter().position(|h| h == n).unwrap_or(0), n.clone())).collect()
+        };
+        if picked.len() < dof {
+            return Err(JointLogError::TooFewJoints { path: path.to_path_buf(), found: picked.len(), needed: dof });
+        }
+        let scale = match unit {
+            JointUnit::Deg => std::f64::consts::PI / 180.0,
+            JointUnit::Rad => 1.0,
+        };
+        let cols: Vec<usize> = picked.iter().map(|(i, _)| *i).collect();
+        let mut raw = Vec::new();
+        for (k, rec) in rdr.records().enumerate() {
+            let row = k + 1;
+            let Ok(rec) = rec else {
+                raw.push(RawSample::Bad(row, None));
+                continue;
+            };
+            let t = rec.get(time_col).and_then(|v| v.parse::<f64>().ok());
+            raw.push(sample(row, t, cols.iter().map(|&c| rec.get(c))));
+        }
+        Ok(Parsed { scale, names: picked.into_iter().map(|(_, n)| n).collect(), raw })
+    }
+
+    /// The rows of a `rostopic echo -p /joint_states` log: radians, nanosecond stamps, the
+    /// joints picked by name (`field.nameK`) or in order (`field.positionK`).
+    fn read_rostopic<R: std::io::Read>(
+        rdr: &mut csv::Reader<R>,
+        header: &[String],
+        path: &Path,
+        params: &JointParams,
+        dof: usize,
+    ) -> Result<Parsed, JointLogError> {
+        if params.unit == Some(JointUnit::Deg) {
+            return Err(parse_error(
+                path,
+                "header",
+                "a `rostopic echo -p` log holds radians (sensor_msgs/JointState), but the unit is set to deg".into(),
             ));
+        }
+        let col = |prefix: &str| -> Vec<usize> {
+            (0..).map_while(|k| header.iter().position(|h| *h == format!("{prefix}{k}"))).collect()
         };
-        let (scale, names, raw) = match layout {
-            JointLayout::Plain => {
-                let unit = params.unit.ok_or_else(|| JointLogError::UnitMissing { path: path.to_path_buf() })?;
-                let time_col = header.iter().position(|h| h == "time_s").unwrap_or(0);
-                let candidates: Vec<(usize, &String)> =
-                    header.iter().enumerate().filter(|(i, _)| *i != time_col).collect();
-                let picked: Vec<(usize, String)> = if params.names.is_empty() {
-                    candidates.iter().take(dof).map(|(i, n)| (*i, (*n).clone())).collect()
-                } else {
-                    let missing: Vec<String> = params.names.iter().filter(|n| !header.contains(n)).cloned().collect();
-                    if !missing.is_empty() {
-                        return Err(JointLogError::UnknownNames {
-                            path: path.to_path_buf(),
-                            missing,
-                            present: candidates.iter().map(|(_, n)| (*n).clone()).collect(),
-                        });
-                    }
-                    params.names.iter().map(|n| (header.iter().position(|h| h == n).unwrap_or(0), n.clone())).collect()
-                };
-                if picked.len() < dof {
-                    return Err(JointLogError::TooFewJoints {
-                        path: path.to_path_buf(),
-                        found: picked.len(),
-                        needed: dof,
-                    });
-                }
-                let scale = match unit {
-                    JointUnit::Deg => std::f64::consts::PI / 180.0,
-                    JointUnit::Rad => 1.0,
-                };
-                let cols: Vec<usize> = picked.iter().map(|(i, _)| *i).collect();
-                let mut raw = Vec::new();
-                for (k, rec) in rdr.records().enumerate() {
-                    let row = k + 1;
-                    let Ok(rec) = rec else {
-                        raw.push(RawSample::Bad(row, None));
-                        continue;
-                    };
-                    let t = rec.get(time_col).and_then(|v| v.parse::<f64>().ok());
-                    raw.push(sample(row, t, cols.iter().map(|&c| rec.get(c))));
-                }
-                (scale, picked.into_iter().map(|(_, n)| n).collect::<Vec<_>>(), raw)
-            }
-            JointLayout::Rostopic => {
-                if params.unit == Some(JointUnit::Deg) {
-                    return Err(parse_err(
-                        "header".into(),
-                        "a `rostopic echo -p` log holds radians (sensor_msgs/JointState), but the unit is set to deg"
-                            .into(),
-                    ));
-                }
-                let col = |prefix: &str| -> Vec<usize> {
-                    (0..).map_while(|k| header.iter().position(|h| *h == format!("{prefix}{k}"))).collect()
-                };
-                let (name_cols, pos_cols) = (col("field.name"), col("field.position"));
-                if pos_cols.len() < dof {
-                    return Err(JointLogError::TooFewJoints {
-                        path: path.to_path_buf(),
-                        found: pos_cols.len(),
-                        needed: dof,
-                    });
-                }
-                let mut records = rdr.records().enumerate().peekable();
-                // Names from the first row; every row is read by name when names are configured.
-                let first_names: Vec<String> = match records.peek() {
-                    Some((_, Ok(rec))) => {
-                        name_cols.iter().map(|&c| rec.get(c).unwrap_or_default().to_string()).collect()
-                    }
-                    _ => Vec::new(),
-                };
-                let names: Vec<String> = if params.names.is_empty() {
-                    if first_names.len() >= dof {
-                        first_names[..dof].to_vec()
-                    } else {
-                        (0..dof).map(|k| format!("position{k}")).collect()
-                    }
-                } else {
-                    let missing: Vec<String> =
-                        params.names.iter().filter(|n| !first_names.contains(n)).cloned().collect();
-                    if !missing.is_empty() {
-                        return Err(JointLogError::UnknownNames {
-                            path: path.to_path_buf(),
-                            missing,
-                            present: first_names,
-                        });
-                    }
-                    if params.names.len() < dof {
-                        return Err(JointLogError::TooFewJoints {
-                            path: path.to_path_buf(),
-                            found: params.names.len(),
-                            needed: dof,
-                        });
-                    }
-                    params.names.clone()
-                };
-                let mut raw = Vec::new();
-                let mut t_first_ns: Option<i128> = None;
-                for (k, rec) in records {
-                    let row = k + 1;
-                    let Ok(rec) = rec else {
-                        raw.push(RawSample::Bad(row, None));
-                        continue;
-                    };
-                    // Nanoseconds as an integer, relative to the first row, so f64 keeps them exact.
-                    let t = rec.get(0).and_then(|v| v.parse::<i128>().ok()).map(|ns| {
-                        let first = *t_first_ns.get_or_insert(ns);
-                        (ns - first) as f64 * 1e-9
-                    });
-                    let cols: Vec<Option<usize>> = if params.names.is_empty() {
-                        pos_cols.iter().take(dof).map(|&c| Some(c)).collect()
-                    } else {
-                        names
-                            .iter()
-                            .map(|n| {
-                                name_cols.iter().position(|&c| rec.get(c) == Some(n.as_str())).map(|k| pos_cols[k])
-                            })
-                            .collect()
-                    };
-                    if cols.iter().any(Option::is_none) {
-                        raw.push(RawSample::Bad(row, t));
-                        continue;
-                    }
-                    raw.push(sample(row, t, cols.iter().map(|c| c.and_then(|c| rec.get(c)))));
-                }
-                (1.0, names, raw)
-            }
+        let (name_cols, pos_cols) = (col("field.name"), col("field.position"));
+        if pos_cols.len() < dof {
+            return Err(JointLogError::TooFewJoints { path: path.to_path_buf(), found: pos_cols.len(), needed: dof });
+        }
+        let mut records = rdr.records().enumerate().peekable();
+        // Names from the first row; every row is read by name when names are configured.
+        let first_names: Vec<String> = match records.peek() {
+            Some((_, Ok(rec))) => name_cols.iter().map(|&c| rec.get(c).unwrap_or_default().to_string()).collect(),
+            _ => Vec::new(),
         };
-        Self::assemble(layout, names, raw, scale, dof, params, path)
+        let names: Vec<String> = if params.names.is_empty() {
+            if first_names.len() >= dof {
+                first_names[..dof].to_vec()
+            } else {
+                (0..dof).map(|k| format!("position{k}")).collect()
+            }
+        } else {
+            let missing: Vec<String> = params.names.iter().filter(|n| !first_names.contains(n)).cloned().collect();
+            if !missing.is_empty() {
+                return Err(JointLogError::UnknownNames { path: path.to_path_buf(), missing, present: first_names });
+            }
+            if params.names.len() < dof {
+                return Err(JointLogError::TooFewJoints {
+                    path: path.to_path_buf(),
+                    found: params.names.len(),
+                    needed: dof,
+                });
+            }
+            params.names.clone()
+        };
+        let mut raw = Vec::new();
+        let mut t_first_ns: Option<i128> = None;
+        for (k, rec) in records {
+            let row = k + 1;
+            let Ok(rec) = rec else {
+                raw.push(RawSample::Bad(row, None));
+                continue;
+            };
+            // Nanoseconds as an integer, relative to the first row, so f64 keeps them exact.
+            let t = rec.get(0).and_then(|v| v.parse::<i128>().ok()).map(|ns| {
+                let first = *t_first_ns.get_or_insert(ns);
+                (ns - first) as f64 * 1e-9
+            });
+            let cols: Vec<Option<usize>> = if params.names.is_empty() {
+                pos_cols.iter().take(dof).map(|&c| Some(c)).collect()
+            } else {
+                names
+                    .iter()
+                    .map(|n| name_cols.iter().position(|&c| rec.get(c) == Some(n.as_str())).map(|k| pos_cols[k]))
+                    .collect()
+            };
+            if cols.iter().any(Option::is_none) {
+                raw.push(RawSample::Bad(row, t));
+                continue;
+            }
+            raw.push(sample(row, t, cols.iter().map(|c| c.and_then(|c| rec.get(c)))));
+        }
+        Ok(Parsed { scale: 1.0, names, raw })
     }
 
     fn assemble(
@@ -442,6 +433,35 @@ impl JointLog {
         let (q0, q1) =
             (&self.q_rad[i * self.dof..(i + 1) * self.dof], &self.q_rad[(i + 1) * self.dof..(i + 2) * self.dof]);
         Ok(q0.iter().zip(q1).map(|(x, y)| x + (y - x) * a).collect())
+    }
+}
+
+/// A log's rows as read, before they become samples: the factor to radians, the joints'
+/// names, and each row.
+struct Parsed {
+    scale: f64,
+    names: Vec<String>,
+    raw: Vec<RawSample>,
+}
+
+/// A header or row that does not parse, at `place` (`header`, `row N`).
+fn parse_error(path: &Path, place: &str, message: String) -> JointLogError {
+    JointLogError::Parse { path: path.to_path_buf(), place: place.to_string(), message }
+}
+
+/// The layout a header says: `%time` first for `rostopic echo -p`, a `time_s` column for a
+/// plain log.
+fn detect_layout(header: &[String], path: &Path) -> Result<JointLayout, JointLogError> {
+    if header.first().map(String::as_str) == Some("%time") {
+        Ok(JointLayout::Rostopic)
+    } else if header.iter().any(|h| h == "time_s") {
+        Ok(JointLayout::Plain)
+    } else {
+        Err(parse_error(
+            path,
+            "header",
+            format!("neither a plain log (a `time_s` column) nor `rostopic echo -p` (`%time` first): {header:?}"),
+        ))
     }
 }
 

@@ -1,5 +1,5 @@
 //! Standard Denavit–Hartenberg tables: `T(i−1, i) = Rz(θ)·Tz(d)·Tx(a)·Rx(α)` with
-//! `θ = sign·q + θ_offset` (`robots.md`, e.g. KUKA's `θ1 = −A1`).
+//! `θ = sign·q + θ_offset` (`docs/robots.md`, e.g. KUKA's `θ1 = −A1`).
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

@@ -4,7 +4,7 @@
 //!
 //! Three routes build a chain, all to the same [`SerialChain`]:
 //! - [`presets`]: the arms of the dissertation's cells (`kr90_r2700`, `kr90_r2900`, `hp20d`),
-//!   standard DH tables from `robots.md`;
+//!   standard DH tables (`docs/robots.md`);
 //! - [`dh`]: any standard DH table, e.g. from the config (calibrated tables included);
 //! - [`urdf`]: the serial chain between two links of a URDF file.
 //!
@@ -304,7 +304,7 @@ mod tests {
         let deg = |q: [f64; 6]| q.map(f64::to_radians);
         let singular = chain.manipulability(&deg([0.0, -90.0, 90.0, 0.0, 0.0, 0.0])).unwrap();
         let regular = chain.manipulability(&deg([0.0, -90.0, 90.0, 0.0, 45.0, 0.0])).unwrap();
-        // det(J·Jᵀ) is zero to rounding (~1e-17), so w is ~1e-8 where regular poses have ~0.1.
+        // det(J·Jᵀ) is zero to rounding (~1e-17), so w is ~1e-8 where this regular pose has about 1.5 (m³).
         assert!(regular > 0.01 && singular < 1e-6 * regular, "singular {singular}, regular {regular}");
     }
 

@@ -1,4 +1,4 @@
-//! The arms of the dissertation's cells, as standard DH tables (`robots.md`): the KUKA KR 90
+//! The arms of the dissertation's cells, as standard DH tables (`docs/robots.md`): the KUKA KR 90
 //! R2700 pro (simulation), the KR 90 R2900 extra HA (second and third experiments) and the
 //! Yaskawa Motoman HP20D (first experiment), base frame to `tool0`.
 
@@ -67,7 +67,7 @@ mod tests {
         preset(name).unwrap().pose(&q_deg.map(f64::to_radians)).unwrap()
     }
 
-    /// The check poses of `robots.md`, to 0.01 mm.
+    /// The check poses of `docs/robots.md`, to 0.01 mm.
     #[test]
     fn check_poses() {
         let t = pose_deg("kr90_r2700", [0.0, -90.0, 90.0, 0.0, 0.0, 0.0]);
@@ -78,7 +78,7 @@ mod tests {
         assert!((t.translation.vector - Vector3::new(945.0, 0.0, 1300.0)).norm() < 0.01, "{}", t.translation);
         assert!((t.rotation * Vector3::z() + Vector3::z()).norm() < 1e-9, "flange facing down");
 
-        // robots.md gives no check pose for the R2900: its upper arm is 0.200 m longer and
+        // No published check pose for the R2900 (docs/robots.md derives this one): its upper arm is 0.200 m longer and
         // vertical in this pose, so tool0 rises by 200 mm and nothing else changes.
         let t = pose_deg("kr90_r2900", [0.0, -90.0, 90.0, 0.0, 0.0, 0.0]);
         assert!((t.translation.vector - Vector3::new(1765.0, 0.0, 1984.0)).norm() < 0.01, "{}", t.translation);
