@@ -2,6 +2,7 @@
 //! named-column CSV reader. Nothing here imports another module of the crate.
 
 pub mod check;
+pub mod code;
 pub mod grid;
 pub mod rng;
 pub mod special;

@@ -443,18 +443,7 @@ impl PlacementReason {
     }
 }
 
-impl Serialize for PlacementReason {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        serializer.serialize_str(&self.code())
-    }
-}
-
-impl<'de> Deserialize<'de> for PlacementReason {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<PlacementReason, D::Error> {
-        let text = String::deserialize(deserializer)?;
-        PlacementReason::from_code(&text).ok_or_else(|| serde::de::Error::custom(format!("unknown reason `{text}`")))
-    }
-}
+crate::base::code::serde_via_code!(PlacementReason);
 
 #[cfg(test)]
 mod tests {

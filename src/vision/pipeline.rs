@@ -216,18 +216,7 @@ impl Reason {
     }
 }
 
-impl Serialize for Reason {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        serializer.serialize_str(&self.code())
-    }
-}
-
-impl<'de> Deserialize<'de> for Reason {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Reason, D::Error> {
-        let text = String::deserialize(deserializer)?;
-        Reason::from_code(&text).ok_or_else(|| serde::de::Error::custom(format!("unknown reason `{text}`")))
-    }
-}
+crate::base::code::serde_via_code!(Reason);
 
 /// A measured frame, frame pixels and millimetres.
 #[derive(Clone, Copy, Debug, PartialEq)]
