@@ -82,9 +82,31 @@ pub struct BeadRow {
     pub second_half_mm: Option<f64>,
     /// Mean without `transient_s` at the start and the end, mm.
     pub steady_mean_mm: Option<f64>,
-    /// Where the bead's earlier neighbour was taken to lie: `none` (W1), `left` or `right`
-    /// (W2); for `auto` the side most of its measured frames showed.
-    pub previous_bead_side: String,
+    /// Where the bead's earlier neighbour was taken to lie: `None` (W1, written `none`),
+    /// `left` or `right` (W2); for `auto` the side most of its measured frames showed.
+    #[serde(with = "side_cell")]
+    pub previous_bead_side: Option<BeadSide>,
+}
+
+/// `beads.csv`'s `previous_bead_side` cell: [`BeadSide::code_or_none`].
+mod side_cell {
+    use serde::{de::Error, Deserialize, Deserializer, Serializer};
+
+    use crate::vision::previous_bead::BeadSide;
+
+    pub fn serialize<S: Serializer>(side: &Option<BeadSide>, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(BeadSide::code_or_none(*side))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<BeadSide>, D::Error> {
+        let text = String::deserialize(d)?;
+        match text.as_str() {
+            "none" => Ok(None),
+            "left" => Ok(Some(BeadSide::Left)),
+            "right" => Ok(Some(BeadSide::Right)),
+            other => Err(D::Error::unknown_variant(other, &["none", "left", "right"])),
+        }
+    }
 }
 
 /// The arc state machine of a recording, in frame order.
@@ -245,7 +267,7 @@ impl BeadSplitter {
                     first_half_mm: mean_std(&first).0,
                     second_half_mm: mean_std(&second).0,
                     steady_mean_mm: mean_std(&steady).0,
-                    previous_bead_side: b.side.map_or("none", BeadSide::code).into(),
+                    previous_bead_side: b.side,
                 }
             })
             .collect()
@@ -356,7 +378,7 @@ mod tests {
             first_half_mm: None,
             second_half_mm: None,
             steady_mean_mm: None,
-            previous_bead_side: "none".into(),
+            previous_bead_side: None,
         };
         // Bead 2 runs 4.5 mm beside bead 1 and 10 mm past its end (those points do not count).
         let one: Vec<Point3<f64>> = (0..=40).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
@@ -375,6 +397,35 @@ mod tests {
         assert_eq!(rows.len(), 2);
         assert_eq!((rows[1].bead, rows[1].n_frames, rows[1].step_over_mm), (3, 0, None));
         assert_eq!((rows[0].n_frames, rows[0].step_over_mm), (0, None), "a previous bead of no points");
+    }
+
+    #[test]
+    fn the_side_cell_is_none_left_or_right() {
+        let row = |side| BeadRow {
+            bead: 1,
+            start_s: 0.0,
+            end_s: 1.0,
+            frames: 10,
+            valid_frac: 1.0,
+            mean_width_mm: None,
+            std_width_mm: None,
+            first_half_mm: None,
+            second_half_mm: None,
+            steady_mean_mm: None,
+            previous_bead_side: side,
+        };
+        let rows = [row(None), row(Some(BeadSide::Left)), row(Some(BeadSide::Right))];
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in &rows {
+            w.serialize(r).unwrap();
+        }
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        let cells: Vec<&str> = text.lines().skip(1).map(|l| l.rsplit(',').next().unwrap()).collect();
+        assert_eq!(cells, ["none", "left", "right"]);
+        let back: Vec<BeadRow> = csv::Reader::from_reader(text.as_bytes()).deserialize().map(|r| r.unwrap()).collect();
+        assert_eq!(back, rows);
+        let bad = text.replace("right", "up");
+        assert!(csv::Reader::from_reader(bad.as_bytes()).deserialize::<BeadRow>().any(|r| r.is_err()));
     }
 
     #[test]

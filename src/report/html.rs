@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 
 use super::plots::Rendered;
 use super::{ReportData, ReportError};
+use crate::vision::previous_bead::BeadSide;
 
 /// Overlay thumbnails in the strip, at most.
 const STRIP_FRAMES: usize = 8;
@@ -107,7 +108,7 @@ fn beads_table(h: &mut String, data: &ReportData) {
             mm(b.first_half_mm),
             mm(b.second_half_mm),
             mm(b.steady_mean_mm),
-            b.previous_bead_side.clone(),
+            BeadSide::code_or_none(b.previous_bead_side).to_string(),
         ]
     });
     table(h, "Beads", &columns, rows);

@@ -48,6 +48,11 @@ impl BeadSide {
         }
     }
 
+    /// [`BeadSide::code`] of `side`, or `none` when there is no earlier bead (W1).
+    pub fn code_or_none(side: Option<BeadSide>) -> &'static str {
+        side.map_or("none", BeadSide::code)
+    }
+
     /// The sign of this side along the measuring direction `n`.
     pub fn sign_along_n(self) -> f64 {
         match self {

@@ -1,5 +1,7 @@
 //! `beadscope geometry` and `beadscope compare` through the binary.
 
+use beadscope::vision::previous_bead::BeadSide;
+
 use crate::util::beadscope;
 
 #[test]
@@ -201,7 +203,7 @@ fn bead_accuracy(
         medians.push((b, errors[errors.len() / 2]));
         // `auto` decides the earlier bead's side as the truth has it, on every bead after the first.
         if b >= 2 {
-            assert_eq!(row.previous_bead_side, truth[frames[0]].previous_side, "bead {b}");
+            assert_eq!(BeadSide::code_or_none(row.previous_bead_side), truth[frames[0]].previous_side, "bead {b}");
         }
     }
     (medians, beads)
@@ -289,8 +291,8 @@ fn a_robot_layer_measures_its_step_over() {
             let median = errors[errors.len() / 2];
             eprintln!("{name} bead {b}: median |width error| {median:.3} px over {} frames", errors.len());
             assert!(median <= 0.5, "{name} bead {b}: median |error| {median:.3} px");
-            let side = &beads[b - 1].previous_bead_side;
-            assert_eq!(side, if b == 1 { "none" } else { "right" }, "{name} bead {b}");
+            let side = beads[b - 1].previous_bead_side;
+            assert_eq!(side, if b == 1 { None } else { Some(BeadSide::Right) }, "{name} bead {b}");
         }
         let mut r = csv::Reader::from_path(out.join("layer.csv")).unwrap();
         assert_eq!(
