@@ -1,12 +1,12 @@
 //! `beadscope fk`.
 
-use beadscope::kinematics::robot::RobotParams;
+use beadscope::kinematics::robot::{RobotChoice, RobotParams};
 
 use super::FkArgs;
 
 /// Prints `{"matrix_mm": [[…]], "manipulability": w}` for the given joints.
 pub fn run(args: &FkArgs) -> anyhow::Result<()> {
-    let mut params = RobotParams::from_cli(&args.robot);
+    let mut params = RobotParams::from(args.robot.parse::<RobotChoice>()?);
     if params.urdf.is_some() {
         params.base_link = Some(args.base_link.clone());
         params.tip_link = Some(args.tip_link.clone());

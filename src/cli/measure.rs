@@ -10,7 +10,7 @@ use beadscope::io::sink::RowSink;
 use beadscope::io::source::{FolderSource, FrameSource, FrameTiming};
 use beadscope::kinematics::joints::{JointLog, JointUnit};
 use beadscope::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
-use beadscope::kinematics::robot::RobotParams;
+use beadscope::kinematics::robot::{RobotChoice, RobotParams};
 use beadscope::recording::{measure_recording, MeasureOptions, RunSummary, WidthRow};
 use beadscope::vision::filter::MeasurementFilter;
 use beadscope::vision::Pipeline;
@@ -25,11 +25,12 @@ fn placement_model(
     pipeline: &Pipeline,
 ) -> anyhow::Result<PlacementModel> {
     let config_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
+    let needs_arm = "--joints needs the arm: --robot or [robot] in the config";
     let robot = match &args.robot {
-        Some(r) => RobotParams::from_cli(r),
+        Some(r) => RobotParams::from(r.parse::<RobotChoice>().context(needs_arm)?),
         None => config.robot.clone(),
     };
-    let chain = robot.chain(config_dir).context("--joints needs the arm: --robot or [robot] in the config")?;
+    let chain = robot.chain(config_dir).context(needs_arm)?;
     let mut joint_params = config.joints.clone();
     if let Some(u) = args.joint_unit {
         joint_params.unit = Some(match u {

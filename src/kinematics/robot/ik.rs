@@ -103,12 +103,12 @@ pub const SEED_FLANGE_DOWN_DEG: [f64; 6] = [0.0, -80.0, 100.0, 0.0, 70.0, 0.0];
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::robot::presets::{preset, PRESETS};
+    use crate::kinematics::robot::presets::RobotPreset;
 
     #[test]
     fn recovers_poses_of_known_joints() {
-        for name in PRESETS {
-            let chain = preset(name).unwrap();
+        for name in RobotPreset::ALL {
+            let chain = name.chain();
             let q_true: Vec<f64> =
                 [12.0, -75.0, 95.0, 15.0, 60.0, -20.0].iter().map(|d: &f64| d.to_radians()).collect();
             let target = chain.pose(&q_true).unwrap();
@@ -122,7 +122,7 @@ mod tests {
 
     #[test]
     fn an_unreachable_target_gives_none() {
-        let chain = preset("hp20d").unwrap();
+        let chain = RobotPreset::Hp20d.chain();
         let target = Isometry3::translation(10_000.0, 0.0, 0.0);
         let params = IkParams { max_iterations: 50, ..IkParams::default() };
         assert_eq!(solve(&chain, &target, &[0.0; 6], &params).unwrap(), None);

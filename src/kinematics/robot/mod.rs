@@ -178,12 +178,12 @@ impl SerialChain {
     }
 }
 
-/// Which arm: a preset name, a URDF file, or a DH table (the `[robot]` table).
+/// Which arm: a preset, a URDF file, or a DH table (the `[robot]` table).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotParams {
-    /// A preset: `kr90_r2700`, `kr90_r2900` or `hp20d`.
-    pub preset: Option<String>,
+    /// A preset, written `kr90_r2700`, `kr90_r2900` or `hp20d`.
+    pub preset: Option<presets::RobotPreset>,
     /// A URDF file (relative paths from the config file's folder).
     pub urdf: Option<std::path::PathBuf>,
     /// URDF chain start.
@@ -206,8 +206,8 @@ impl RobotParams {
         if given != 1 {
             return Err(RobotError::Ambiguous { given });
         }
-        if let Some(name) = &self.preset {
-            return presets::preset(name);
+        if let Some(preset) = self.preset {
+            return Ok(preset.chain());
         }
         if let Some(path) = &self.urdf {
             let path = if path.is_relative() { base_dir.join(path) } else { path.clone() };
@@ -217,15 +217,36 @@ impl RobotParams {
         }
         Ok(dh::chain_from_table("dh", &self.dh))
     }
+}
 
-    /// `--robot NAME|FILE.urdf`: a URDF when it ends in `.urdf` (or names an existing file),
-    /// else a preset name.
-    pub fn from_cli(arg: &str) -> RobotParams {
-        let p = std::path::Path::new(arg);
-        if arg.ends_with(".urdf") || p.is_file() {
-            RobotParams { urdf: Some(p.to_path_buf()), ..Default::default() }
+/// An arm named on the command line (`--robot NAME|FILE.urdf`): a preset or a URDF file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RobotChoice {
+    /// One of the presets.
+    Preset(presets::RobotPreset),
+    /// A URDF file, its chain between the default links unless the caller sets others.
+    Urdf(std::path::PathBuf),
+}
+
+impl std::str::FromStr for RobotChoice {
+    type Err = RobotError;
+
+    /// A URDF when `arg` ends in `.urdf` or names an existing file, else a preset's name.
+    fn from_str(arg: &str) -> Result<RobotChoice, RobotError> {
+        let path = std::path::Path::new(arg);
+        if arg.ends_with(".urdf") || path.is_file() {
+            Ok(RobotChoice::Urdf(path.to_path_buf()))
         } else {
-            RobotParams { preset: Some(arg.to_string()), ..Default::default() }
+            arg.parse().map(RobotChoice::Preset)
+        }
+    }
+}
+
+impl From<RobotChoice> for RobotParams {
+    fn from(choice: RobotChoice) -> RobotParams {
+        match choice {
+            RobotChoice::Preset(p) => RobotParams { preset: Some(p), ..Default::default() },
+            RobotChoice::Urdf(path) => RobotParams { urdf: Some(path), ..Default::default() },
         }
     }
 }
@@ -254,8 +275,8 @@ mod tests {
 
     #[test]
     fn jacobian_matches_finite_differences_and_manipulability_its_determinant() {
-        for name in presets::PRESETS {
-            let chain = presets::preset(name).unwrap();
+        for name in presets::RobotPreset::ALL {
+            let chain = name.chain();
             for q_deg in [[10.0, -70.0, 80.0, 20.0, 45.0, -30.0], [-35.0, -100.0, 110.0, -60.0, -20.0, 170.0]] {
                 let q: Vec<f64> = q_deg.iter().map(|d: &f64| d.to_radians()).collect();
                 let j = chain.jacobian(&q).unwrap();
@@ -273,7 +294,7 @@ mod tests {
     #[test]
     fn manipulability_vanishes_at_the_wrist_singularity() {
         // A5 = 0 aligns A4 and A6.
-        let chain = presets::preset("kr90_r2700").unwrap();
+        let chain = presets::RobotPreset::Kr90R2700.chain();
         let deg = |q: [f64; 6]| q.map(f64::to_radians);
         let singular = chain.manipulability(&deg([0.0, -90.0, 90.0, 0.0, 0.0, 0.0])).unwrap();
         let regular = chain.manipulability(&deg([0.0, -90.0, 90.0, 0.0, 45.0, 0.0])).unwrap();
@@ -283,12 +304,22 @@ mod tests {
 
     #[test]
     fn wrong_joint_counts_and_nan_are_errors() {
-        let chain = presets::preset("hp20d").unwrap();
+        let chain = presets::RobotPreset::Hp20d.chain();
         assert!(matches!(chain.pose(&[0.0; 5]), Err(RobotError::JointCount { expected: 6, got: 5, .. })));
         assert!(matches!(
             chain.pose(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]),
             Err(RobotError::NonFiniteJoint { index: 2, .. })
         ));
+    }
+
+    #[test]
+    fn a_robot_argument_is_a_urdf_or_a_preset() {
+        let choice: RobotChoice = "hp20d".parse().unwrap();
+        assert_eq!(choice, RobotChoice::Preset(presets::RobotPreset::Hp20d));
+        assert_eq!(RobotParams::from(choice).preset, Some(presets::RobotPreset::Hp20d));
+        let choice: RobotChoice = "arm.urdf".parse().unwrap();
+        assert_eq!(choice, RobotChoice::Urdf("arm.urdf".into()));
+        assert!(matches!("kr16".parse::<RobotChoice>(), Err(RobotError::UnknownPreset { .. })));
     }
 
     #[test]

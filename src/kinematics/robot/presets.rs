@@ -2,12 +2,84 @@
 //! R2700 pro (simulation), the KR 90 R2900 extra HA (second and third experiments) and the
 //! Yaskawa Motoman HP20D (first experiment), base frame to `tool0`.
 
+use serde::{Deserialize, Serialize};
+
 use super::dh::{chain_from_table, DhRow};
 use super::SerialChain;
 use crate::kinematics::RobotError;
 
-/// Preset names.
-pub const PRESETS: [&str; 3] = ["kr90_r2700", "kr90_r2900", "hp20d"];
+/// An arm of the dissertation's cells, named in configs and on the command line by its
+/// [`RobotPreset::name`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "&'static str")]
+pub enum RobotPreset {
+    /// `kr90_r2700`: the KUKA KR 90 R2700 pro (the simulation).
+    Kr90R2700,
+    /// `kr90_r2900`: the KUKA KR 90 R2900 extra HA (second and third experiments).
+    Kr90R2900,
+    /// `hp20d`: the Yaskawa Motoman HP20D (first experiment).
+    Hp20d,
+}
+
+impl RobotPreset {
+    /// Every preset.
+    pub const ALL: [RobotPreset; 3] = [RobotPreset::Kr90R2700, RobotPreset::Kr90R2900, RobotPreset::Hp20d];
+
+    /// The name configs and `--robot` use, e.g. `kr90_r2700`; also the chain's model name.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotPreset::Kr90R2700 => "kr90_r2700",
+            RobotPreset::Kr90R2900 => "kr90_r2900",
+            RobotPreset::Hp20d => "hp20d",
+        }
+    }
+
+    /// The DH table, mm and degrees.
+    pub fn dh_table(self) -> Vec<DhRow> {
+        match self {
+            RobotPreset::Kr90R2700 => kuka_kr90(1.150, 1.200),
+            RobotPreset::Kr90R2900 => kuka_kr90(1.350, 1.200),
+            RobotPreset::Hp20d => yaskawa_hp20d(),
+        }
+    }
+
+    /// The chain, base frame to `tool0`.
+    pub fn chain(self) -> SerialChain {
+        chain_from_table(self.name(), &self.dh_table())
+    }
+}
+
+impl std::fmt::Display for RobotPreset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for RobotPreset {
+    type Err = RobotError;
+
+    /// The preset of that name.
+    fn from_str(name: &str) -> Result<RobotPreset, RobotError> {
+        RobotPreset::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| RobotError::UnknownPreset { name: name.to_string() })
+    }
+}
+
+impl TryFrom<String> for RobotPreset {
+    type Error = RobotError;
+
+    fn try_from(name: String) -> Result<RobotPreset, RobotError> {
+        name.parse()
+    }
+}
+
+impl From<RobotPreset> for &'static str {
+    fn from(p: RobotPreset) -> &'static str {
+        p.name()
+    }
+}
 
 fn row(a_m: f64, alpha_deg: f64, d_m: f64, theta_offset_deg: f64, theta_sign: f64) -> DhRow {
     DhRow { a_mm: a_m * 1e3, alpha_deg, d_mm: d_m * 1e3, theta_offset_deg, theta_sign }
@@ -37,25 +109,12 @@ fn yaskawa_hp20d() -> Vec<DhRow> {
     ]
 }
 
-/// The DH table of preset `name`, mm and degrees.
-///
-/// # Errors
-/// [`RobotError::UnknownPreset`] for any other name.
-pub fn dh_table(name: &str) -> Result<Vec<DhRow>, RobotError> {
-    match name {
-        "kr90_r2700" => Ok(kuka_kr90(1.150, 1.200)),
-        "kr90_r2900" => Ok(kuka_kr90(1.350, 1.200)),
-        "hp20d" => Ok(yaskawa_hp20d()),
-        _ => Err(RobotError::UnknownPreset { name: name.to_string() }),
-    }
-}
-
-/// The chain of preset `name`.
+/// The chain of the preset named `name`, for names held as text.
 ///
 /// # Errors
 /// [`RobotError::UnknownPreset`] for an unknown name.
 pub fn preset(name: &str) -> Result<SerialChain, RobotError> {
-    Ok(chain_from_table(name, &dh_table(name)?))
+    Ok(name.parse::<RobotPreset>()?.chain())
 }
 
 #[cfg(test)]
@@ -65,6 +124,14 @@ mod tests {
 
     fn pose_deg(name: &str, q_deg: [f64; 6]) -> nalgebra::Isometry3<f64> {
         preset(name).unwrap().pose(&q_deg.map(f64::to_radians)).unwrap()
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for p in RobotPreset::ALL {
+            assert_eq!(p.name().parse::<RobotPreset>().unwrap(), p);
+            assert_eq!(p.chain().name, p.name());
+        }
     }
 
     /// The check poses of `robots.md`, to 0.01 mm.
@@ -97,8 +164,13 @@ mod tests {
 
     #[test]
     fn unknown_preset_is_named() {
-        let e = preset("kr16").unwrap_err().to_string();
+        let e = preset("kr16").unwrap_err();
+        assert!(matches!(&e, RobotError::UnknownPreset { name } if name == "kr16"), "{e}");
+        let e = e.to_string();
         assert!(e.contains("kr16") && e.contains("kr90_r2700"), "{e}");
+        // In a config, the same message, with the line.
+        let e = toml::from_str::<super::super::RobotParams>("preset = \"kr16\"").unwrap_err().to_string();
+        assert!(e.contains("unknown robot `kr16`") && e.contains("line 1"), "{e}");
     }
 }
 
@@ -144,7 +216,7 @@ mod config_route {
     #[test]
     fn a_dh_table_from_the_config_equals_the_preset() {
         let mut toml_text = String::new();
-        for r in dh_table("kr90_r2700").unwrap() {
+        for r in RobotPreset::Kr90R2700.dh_table() {
             toml_text.push_str(&format!(
                 "[[dh]]\na_mm = {:?}\nalpha_deg = {:?}\nd_mm = {:?}\ntheta_offset_deg = {:?}\ntheta_sign = {:?}\n",
                 r.a_mm, r.alpha_deg, r.d_mm, r.theta_offset_deg, r.theta_sign
@@ -157,7 +229,7 @@ mod config_route {
         assert!((a.translation.vector - b.translation.vector).norm() < 1e-9);
         assert!(a.rotation.angle_to(&b.rotation) < 1e-12);
         // Neither or both of preset and dh is an error.
-        let both = RobotParams { preset: Some("hp20d".into()), ..params };
+        let both = RobotParams { preset: Some(RobotPreset::Hp20d), ..params };
         assert!(both.chain(std::path::Path::new(".")).is_err());
         assert!(RobotParams::default().chain(std::path::Path::new(".")).is_err());
     }
