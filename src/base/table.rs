@@ -4,16 +4,81 @@
 
 use std::path::{Path, PathBuf};
 
+/// A CSV table that cannot be read: the file, and the row and column where there is one.
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    /// The file cannot be opened.
+    #[error("cannot read {}{path}: {source}", prefix(*.what))]
+    Open {
+        /// What the table holds (`observations`, `path`, …), when the caller names it.
+        what: Option<&'static str>,
+        /// The file.
+        path: PathBuf,
+        /// The reader's error (I/O).
+        source: csv::Error,
+    },
+    /// The header row cannot be read.
+    #[error("{path}: header: {source}")]
+    Header {
+        /// The file.
+        path: PathBuf,
+        /// The reader's error.
+        source: csv::Error,
+    },
+    /// A data row cannot be read or does not fit the row type.
+    #[error("{path}, row {row}: {source}")]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row (the header not counted).
+        row: usize,
+        /// The reader's error.
+        source: csv::Error,
+    },
+    /// A cell that is not a finite number (NaN included).
+    #[error("{path}, row {row}, column {column}: `{text}` is not a finite number")]
+    NotANumber {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// The column's name.
+        column: &'static str,
+        /// The cell as written.
+        text: String,
+    },
+    /// An empty cell where a number is required.
+    #[error("{path}, row {row}: column {column}: empty")]
+    Empty {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// The column's name.
+        column: &'static str,
+    },
+}
+
+/// `what` and a space, before the file's name.
+fn prefix(what: Option<&str>) -> String {
+    what.map(|w| format!("{w} ")).unwrap_or_default()
+}
+
 /// The rows of a CSV that beadscope wrote (width.csv, beads.csv, placement.csv, …), read by
 /// their column names.
 ///
 /// # Errors
-/// A message naming the file and the 1-based data row.
-pub fn read_rows<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, String> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+/// [`TableError::Open`] naming the file, [`TableError::Record`] naming it and the 1-based
+/// data row.
+pub fn read_rows<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, TableError> {
+    let mut r = csv::Reader::from_path(path).map_err(|source| TableError::Open {
+        what: None,
+        path: path.to_path_buf(),
+        source,
+    })?;
     r.deserialize()
         .enumerate()
-        .map(|(k, row)| row.map_err(|e| format!("{}, row {}: {e}", path.display(), k + 1)))
+        .map(|(k, row)| row.map_err(|source| TableError::Record { path: path.to_path_buf(), row: k + 1, source }))
         .collect()
 }
 
@@ -36,13 +101,15 @@ impl Table {
     /// Opens `path` (cells trimmed); `what` names the table in the error.
     ///
     /// # Errors
-    /// A message naming the file when it cannot be read or its header parsed.
-    pub fn open(path: &Path, what: &str) -> Result<Table, String> {
+    /// [`TableError::Open`] when the file cannot be read, [`TableError::Header`] when its
+    /// header cannot be parsed.
+    pub fn open(path: &Path, what: &'static str) -> Result<Table, TableError> {
         let mut reader = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
             .from_path(path)
-            .map_err(|e| format!("cannot read {what} {}: {e}", path.display()))?;
-        let header = reader.headers().map_err(|e| format!("{}: header: {e}", path.display()))?.clone();
+            .map_err(|source| TableError::Open { what: Some(what), path: path.to_path_buf(), source })?;
+        let header =
+            reader.headers().map_err(|source| TableError::Header { path: path.to_path_buf(), source })?.clone();
         Ok(Table { path: path.to_path_buf(), header, reader })
     }
 
@@ -52,17 +119,22 @@ impl Table {
     }
 
     /// The header as written, for messages.
-    pub fn header(&self) -> Vec<&str> {
-        self.header.iter().collect()
+    pub fn header(&self) -> Vec<String> {
+        self.header.iter().map(str::to_string).collect()
     }
 
-    /// Calls `each` on every data row in order, stopping at the first error.
+    /// Calls `each` on every data row in order, stopping at the first error. `each` returns
+    /// the caller's error type, which a row that cannot be read converts into.
     ///
     /// # Errors
-    /// A row that cannot be parsed, or the first error `each` returns.
-    pub fn for_each_row(&mut self, mut each: impl FnMut(&Row<'_>) -> Result<(), String>) -> Result<(), String> {
+    /// [`TableError::Record`] for a row that cannot be parsed, or the first error `each`
+    /// returns.
+    pub fn for_each_row<E: From<TableError>>(
+        &mut self,
+        mut each: impl FnMut(&Row<'_>) -> Result<(), E>,
+    ) -> Result<(), E> {
         for (k, rec) in self.reader.records().enumerate() {
-            let record = rec.map_err(|e| format!("{}, row {}: {e}", self.path.display(), k + 1))?;
+            let record = rec.map_err(|source| TableError::Record { path: self.path.clone(), row: k + 1, source })?;
             each(&Row { path: &self.path, row: k + 1, record })?;
         }
         Ok(())
@@ -78,12 +150,15 @@ impl Row<'_> {
     /// Column `col` (`name` for the message) as a finite number; an empty cell is `None`.
     ///
     /// # Errors
-    /// A cell that is not a finite number (NaN included).
-    pub fn number(&self, col: usize, name: &str) -> Result<Option<f64>, String> {
+    /// [`TableError::NotANumber`] for a cell that is not a finite number (NaN included).
+    pub fn number(&self, col: usize, name: &'static str) -> Result<Option<f64>, TableError> {
         match self.text(col) {
             "" => Ok(None),
-            t => t.parse::<f64>().ok().filter(|v| v.is_finite()).map(Some).ok_or_else(|| {
-                format!("{}, row {}, column {name}: `{t}` is not a finite number", self.path.display(), self.row)
+            t => t.parse::<f64>().ok().filter(|v| v.is_finite()).map(Some).ok_or_else(|| TableError::NotANumber {
+                path: self.path.to_path_buf(),
+                row: self.row,
+                column: name,
+                text: t.to_string(),
             }),
         }
     }
@@ -91,13 +166,46 @@ impl Row<'_> {
     /// [`Row::number`], the cell required.
     ///
     /// # Errors
-    /// An empty cell, or one that is not a finite number.
-    pub fn required(&self, col: usize, name: &str) -> Result<f64, String> {
-        self.number(col, name)?.ok_or_else(|| self.error(&format!("column {name}: empty")))
+    /// [`TableError::Empty`] for an empty cell, [`TableError::NotANumber`] for one that is not
+    /// a finite number.
+    pub fn required(&self, col: usize, name: &'static str) -> Result<f64, TableError> {
+        self.number(col, name)?.ok_or_else(|| TableError::Empty {
+            path: self.path.to_path_buf(),
+            row: self.row,
+            column: name,
+        })
     }
+}
 
-    /// A message about this row: `FILE, row N: message`.
-    pub fn error(&self, message: &str) -> String {
-        format!("{}, row {}: {message}", self.path.display(), self.row)
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cells_name_the_file_row_and_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        std::fs::write(&path, "a,b\n1,2\n3,\nx,4\n").unwrap();
+        let mut table = Table::open(&path, "test table").unwrap();
+        let (a, b) = (table.column("a").unwrap(), table.column("b").unwrap());
+        let mut seen = Vec::new();
+        let err = table
+            .for_each_row(|row| -> Result<(), TableError> {
+                seen.push(row.number(b, "b")?);
+                row.required(a, "a")?;
+                Ok(())
+            })
+            .unwrap_err();
+        assert_eq!(seen, vec![Some(2.0), None, Some(4.0)]);
+        assert!(matches!(&err, TableError::NotANumber { row: 3, column: "a", text, .. } if text == "x"), "{err}");
+        assert_eq!(err.to_string(), format!("{}, row 3, column a: `x` is not a finite number", path.display()));
+        let mut table = Table::open(&path, "test table").unwrap();
+        let err = table.for_each_row(|row| row.required(b, "b").map(|_| ())).unwrap_err();
+        assert!(matches!(err, TableError::Empty { row: 2, column: "b", .. }), "{err}");
+        let missing = dir.path().join("missing.csv");
+        let err = Table::open(&missing, "test table").err().unwrap().to_string();
+        assert!(err.starts_with(&format!("cannot read test table {}: ", missing.display())), "{err}");
+        let err = read_rows::<(f64, f64)>(&missing).unwrap_err().to_string();
+        assert!(err.starts_with(&format!("cannot read {}: ", missing.display())), "{err}");
     }
 }

@@ -1,10 +1,11 @@
 //! `beadscope compare`.
 
+use beadscope::base::table::read_rows;
 use beadscope::kinematics::placement::PlacementRow;
 use beadscope::quality::macrograph::{compare, frame_distances, read_macro};
 use beadscope::recording::WidthRow;
 
-use super::{read_rows, CompareArgs};
+use super::CompareArgs;
 
 /// Writes comparison.csv beside width.csv and prints a summary.
 pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
@@ -21,7 +22,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     let placement_path = out_dir.join("placement.csv");
     let placement: Option<Vec<PlacementRow>> =
         if placement_path.is_file() { Some(read_rows(&placement_path)?) } else { None };
-    let cuts = read_macro(&args.macro_csv).map_err(anyhow::Error::msg)?;
+    let cuts = read_macro(&args.macro_csv)?;
     // The window is a length along the bead, for cuts given by time as well.
     anyhow::ensure!(
         placement.is_some() || args.travel_speed_mm_s.is_some(),

@@ -1,11 +1,12 @@
 //! `beadscope demo`: render, measure, compare with the truth.
 
 use anyhow::Context;
+use beadscope::base::table::read_rows;
 use beadscope::recording::WidthRow;
 use beadscope::synth::evaluate::compare;
 use beadscope::synth::{write_recording, SynthScene};
 
-use super::{read_rows, DemoArgs, MeasureArgs};
+use super::{DemoArgs, MeasureArgs};
 
 /// Runs the demo.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {

@@ -1,5 +1,6 @@
 //! `beadscope geometry`.
 
+use anyhow::Context;
 use beadscope::layer::bead_geometry::{
     deposited_area_mm2, model_error_pct, MeasuredProfile, Profile, FLAT_STEP_OVER, PROFILES, TANGENT_STEP_OVER,
 };
@@ -8,18 +9,16 @@ use serde_json::{json, Map, Value};
 use super::GeometryArgs;
 
 fn read_profile(path: &std::path::Path) -> anyhow::Result<MeasuredProfile> {
-    let mut table = beadscope::base::table::Table::open(path, "profile").map_err(anyhow::Error::msg)?;
+    let mut table = beadscope::base::table::Table::open(path, "profile")?;
     let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
         anyhow::bail!("profile {}: needs columns x_mm,y_mm, has {:?}", path.display(), table.header());
     };
     let mut pts = Vec::new();
-    table
-        .for_each_row(|row| {
-            pts.push((row.required(cx, "x_mm")?, row.required(cy, "y_mm")?));
-            Ok(())
-        })
-        .map_err(anyhow::Error::msg)?;
-    MeasuredProfile::from_points(&pts).map_err(|e| anyhow::anyhow!("profile {}: {e}", path.display()))
+    table.for_each_row(|row| -> anyhow::Result<()> {
+        pts.push((row.required(cx, "x_mm")?, row.required(cy, "y_mm")?));
+        Ok(())
+    })?;
+    MeasuredProfile::from_points(&pts).with_context(|| format!("profile {}", path.display()))
 }
 
 /// Prints the chapter 3 models for the given parameters as JSON.

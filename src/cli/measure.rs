@@ -87,11 +87,11 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         }
     };
     let planned_path = match &args.path {
-        Some(p) => Some(Polyline::read_csv(p).map_err(anyhow::Error::msg)?),
+        Some(p) => Some(Polyline::read_csv(p)?),
         None => None,
     };
     let wire_angles = match &args.wire_angle {
-        Some(p) => Some(beadscope::estimation::wire::WireAngles::read(p).map_err(anyhow::Error::msg)?),
+        Some(p) => Some(beadscope::estimation::wire::WireAngles::read(p)?),
         None => None,
     };
     let placement_path = args.out.join("placement.csv");

@@ -388,12 +388,6 @@ impl SceneArgs {
     }
 }
 
-/// The rows of a CSV written by beadscope (width.csv, placement.csv), naming the file and the
-/// row on error.
-pub fn read_rows<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> anyhow::Result<Vec<T>> {
-    beadscope::base::table::read_rows(path).map_err(anyhow::Error::msg)
-}
-
 /// Parses the command line and runs the command.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();

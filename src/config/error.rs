@@ -33,4 +33,16 @@ pub enum ConfigError {
         /// What it must be.
         reason: String,
     },
+    /// An `[ekf]` covariance that is not one.
+    #[error("config {path}: key `{key}` = {value}: {source}")]
+    Covariance {
+        /// The config file.
+        path: PathBuf,
+        /// Dotted key, e.g. `ekf.process_covariance`.
+        key: &'static str,
+        /// The matrix as read.
+        value: String,
+        /// What is wrong with it.
+        source: crate::estimation::CovarianceError,
+    },
 }

@@ -321,20 +321,18 @@ impl Config {
 /// Checks the `[ekf]` covariances, naming the key.
 ///
 /// # Errors
-/// [`ConfigError::Invalid`] for a covariance that is not symmetric positive definite.
+/// [`ConfigError::Covariance`] for a covariance that is not symmetric positive definite.
 pub fn check_ekf(ekf: &EkfParams, path: &Path) -> Result<(), ConfigError> {
     for (key, m) in [
         ("ekf.process_covariance", &ekf.process_covariance),
         ("ekf.measurement_covariance", &ekf.measurement_covariance),
     ] {
-        if let Err(reason) = check_covariance(m) {
-            return Err(ConfigError::Invalid {
-                path: path.to_path_buf(),
-                key: key.into(),
-                value: format!("{m:?}"),
-                reason,
-            });
-        }
+        check_covariance(m).map_err(|source| ConfigError::Covariance {
+            path: path.to_path_buf(),
+            key,
+            value: format!("{m:?}"),
+            source,
+        })?;
     }
     Ok(())
 }

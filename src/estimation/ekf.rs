@@ -12,7 +12,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::unicycle::{state_jacobian, step, Integrator};
-use super::wrap_pi;
+use super::{wrap_pi, CovarianceError};
 
 /// The `[ekf]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -44,17 +44,20 @@ fn diag(a: f64, b: f64, c: f64) -> [[f64; 3]; 3] {
     [[a, 0.0, 0.0], [0.0, b, 0.0], [0.0, 0.0, c]]
 }
 
-/// Why a covariance cannot be used.
-pub fn check_covariance(m: &[[f64; 3]; 3]) -> Result<(), String> {
+/// Checks that `m` can be a covariance: finite, symmetric (to rounding), positive definite.
+///
+/// # Errors
+/// The first [`CovarianceError`] that applies.
+pub fn check_covariance(m: &[[f64; 3]; 3]) -> Result<(), CovarianceError> {
     if !m.iter().flatten().all(|v| v.is_finite()) {
-        return Err("has a non-finite entry".into());
+        return Err(CovarianceError::NonFinite);
     }
     let mat = Matrix3::from_fn(|r, c| m[r][c]);
     if (mat - mat.transpose()).abs().max() > 1e-12 * mat.abs().max().max(1.0) {
-        return Err("is not symmetric".into());
+        return Err(CovarianceError::NotSymmetric);
     }
     if mat.cholesky().is_none() {
-        return Err("is not positive definite".into());
+        return Err(CovarianceError::NotPositiveDefinite);
     }
     Ok(())
 }
@@ -201,9 +204,11 @@ mod tests {
     #[test]
     fn covariances_are_checked() {
         assert!(check_covariance(&EkfParams::default().process_covariance).is_ok());
-        assert!(check_covariance(&diag(1.0, -1.0, 1.0)).unwrap_err().contains("positive definite"));
-        assert!(check_covariance(&[[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-            .unwrap_err()
-            .contains("symmetric"));
+        assert_eq!(check_covariance(&diag(1.0, -1.0, 1.0)), Err(CovarianceError::NotPositiveDefinite));
+        assert_eq!(
+            check_covariance(&[[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+            Err(CovarianceError::NotSymmetric)
+        );
+        assert_eq!(check_covariance(&diag(1.0, f64::NAN, 1.0)), Err(CovarianceError::NonFinite));
     }
 }

@@ -11,6 +11,7 @@ use nalgebra::{Vector2, Vector3};
 use serde::Serialize;
 
 use super::ekf::{Ekf, EkfParams, Measurement};
+use super::EstimationError;
 
 /// One `OBS.csv` row.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -50,23 +51,18 @@ pub const OBS_COLUMNS: [&str; 6] = ["t_s", "v_mm_s", "omega_rad_s", "z_x_mm", "z
 /// Reads `OBS.csv`.
 ///
 /// # Errors
-/// A message naming the file, and the row (1-based, the header not counted) and column:
-/// missing columns, a cell that is not a number (NaN included), an empty time or input,
-/// a time that does not increase, a first row without all three measurements.
-pub fn read_observations(path: &Path) -> Result<Vec<Observation>, String> {
+/// [`EstimationError`] naming the file, and the row (1-based, the header not counted) and
+/// column: missing columns, a cell that is not a number (NaN included), an empty time or
+/// input, a time that does not increase, a first row without all three measurements.
+pub fn read_observations(path: &Path) -> Result<Vec<Observation>, EstimationError> {
     let mut table = crate::base::table::Table::open(path, "observations")?;
-    let missing: Vec<&str> = OBS_COLUMNS.iter().copied().filter(|c| table.column(c).is_none()).collect();
+    let missing: Vec<&'static str> = OBS_COLUMNS.iter().copied().filter(|c| table.column(c).is_none()).collect();
     if !missing.is_empty() {
-        return Err(format!(
-            "{}: missing column(s) {} (needs {})",
-            path.display(),
-            missing.join(", "),
-            OBS_COLUMNS.join(",")
-        ));
+        return Err(EstimationError::ObservationColumns { path: path.to_path_buf(), missing });
     }
     let cols: Vec<usize> = OBS_COLUMNS.iter().map(|c| table.column(c).unwrap_or(0)).collect();
     let mut out: Vec<Observation> = Vec::new();
-    table.for_each_row(|row| {
+    table.for_each_row(|row| -> Result<(), EstimationError> {
         let cell = |i: usize| row.number(cols[i], OBS_COLUMNS[i]);
         let required = |i: usize| row.required(cols[i], OBS_COLUMNS[i]);
         let t = required(0)?;
@@ -75,18 +71,24 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, String> {
             if first { (cell(1)?.unwrap_or(0.0), cell(2)?.unwrap_or(0.0)) } else { (required(1)?, required(2)?) };
         let z = Measurement { x_mm: cell(3)?, y_mm: cell(4)?, theta_rad: cell(5)? };
         if first && (z.x_mm.is_none() || z.y_mm.is_none() || z.theta_rad.is_none()) {
-            return Err(row.error("the first row initialises the filter and needs z_x_mm, z_y_mm and z_theta_rad"));
+            return Err(EstimationError::FirstObservationIncomplete { path: path.to_path_buf() });
         }
         if let Some(prev) = out.last() {
             if t <= prev.t_s {
-                return Err(row.error(&format!("t_s = {t} does not increase (row {} has {})", row.row - 1, prev.t_s)));
+                return Err(EstimationError::ObservationTime {
+                    path: path.to_path_buf(),
+                    row: row.row,
+                    t_s: t,
+                    previous_row: row.row - 1,
+                    previous_t_s: prev.t_s,
+                });
             }
         }
         out.push(Observation { t_s: t, v_mm_s: v, omega_rad_s: w, z });
         Ok(())
     })?;
     if out.is_empty() {
-        return Err(format!("{}: no rows", path.display()));
+        return Err(EstimationError::NoObservations { path: path.to_path_buf() });
     }
     Ok(out)
 }

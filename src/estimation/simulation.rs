@@ -29,10 +29,11 @@ use serde::Serialize;
 use super::ekf::{Ekf, EkfParams, Measurement};
 use super::pure_pursuit::{PurePursuit, PursuitParams};
 use super::unicycle::Integrator;
+use super::EstimationError;
 use crate::base::grid::PointPx;
 use crate::base::rng::{hash2, Rng};
 use crate::kinematics::robot::ik::{facing_down, follow, IkParams, SEED_FLANGE_DOWN_DEG};
-use crate::kinematics::robot::presets::preset;
+use crate::kinematics::robot::presets::RobotPreset;
 use crate::vision::camera::{CameraParams, PinholeCamera};
 
 /// The planned path.
@@ -200,9 +201,10 @@ fn path_length(trajectory: Trajectory) -> f64 {
 /// Runs the simulation.
 ///
 /// # Errors
-/// A message if the arm cannot follow the path.
-pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationSummary), String> {
-    let chain = preset("kr90_r2700").map_err(|e| e.to_string())?;
+/// [`EstimationError::Robot`] if the arm cannot follow the path, [`EstimationError::BeadOutOfView`]
+/// or [`EstimationError::WireOutOfView`] if a camera loses sight of what it measures.
+pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationSummary), EstimationError> {
+    let chain = RobotPreset::Kr90R2700.chain();
     let substrate_z = 500.0;
     let torch = 400.0;
     let tcp = Isometry3::translation(0.0, 0.0, torch);
@@ -244,8 +246,8 @@ pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationS
     let change_every = (p.wire_change_s / p.dt_s).round().max(1.0) as usize;
 
     // Geometry of one step, from the arm's pose: (flange, travel frame rotation, TCP).
-    let frame_at = |k: usize| -> Result<StepFrame, String> {
-        let flange = chain.pose(&joints[k]).map_err(|e| e.to_string())?;
+    let frame_at = |k: usize| -> Result<StepFrame, EstimationError> {
+        let flange = chain.pose(&joints[k])?;
         let tool = flange * tcp;
         // Travel frame: tool x forward, base z up.
         let fwd = tool.rotation * Vector3::x();
@@ -285,7 +287,7 @@ pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationS
             }
         }
         let (flange, rot, tcp_pt) = frame_at(k)?;
-        let manip = chain.manipulability(&joints[k]).map_err(|e| e.to_string())?;
+        let manip = chain.manipulability(&joints[k])?;
         w_min = w_min.min(manip);
         let real = tip_projection(&rot, &tcp_pt, theta_wd);
         // The bead's direction at the real placement: its motion since the last step.
@@ -297,10 +299,10 @@ pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationS
 
         // Camera 1: centre and direction of the bead.
         let pose1 = flange * cam1;
-        let meas = camera1_sees(&pose1, &real, &mut rng).ok_or("camera 1 does not see the bead")?;
+        let meas = camera1_sees(&pose1, &real, &mut rng).ok_or(EstimationError::BeadOutOfView)?;
         let (ma, mb) = (
-            camera1_sees(&pose1, &(real - dir * p.bead_half_mm), &mut rng).ok_or("camera 1 does not see the bead")?,
-            camera1_sees(&pose1, &(real + dir * p.bead_half_mm), &mut rng).ok_or("camera 1 does not see the bead")?,
+            camera1_sees(&pose1, &(real - dir * p.bead_half_mm), &mut rng).ok_or(EstimationError::BeadOutOfView)?,
+            camera1_sees(&pose1, &(real + dir * p.bead_half_mm), &mut rng).ok_or(EstimationError::BeadOutOfView)?,
         );
         let meas_theta = (mb.y - ma.y).atan2(mb.x - ma.x);
 
@@ -317,7 +319,7 @@ pub fn simulate(p: &SimulationParams) -> Result<(Vec<SimulationRow>, SimulationS
                 .map(|q| (q.x + sigma2 * rng.gaussian(), q.y + sigma2 * rng.gaussian()))
         };
         let (Some(t2), Some(u2)) = (see2(&tip, &mut rng), see2(&upper, &mut rng)) else {
-            return Err("camera 2 does not see the wire".into());
+            return Err(EstimationError::WireOutOfView);
         };
         // Image x is across the travel plane, image y along d0: the angle from y is θ_wd.
         let wire_meas = (t2.0 - u2.0).atan2(t2.1 - u2.1);

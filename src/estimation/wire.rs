@@ -9,6 +9,8 @@
 
 use std::path::Path;
 
+use super::EstimationError;
+
 /// The series, strictly increasing in time; angles in radians.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WireAngles {
@@ -20,24 +22,24 @@ impl WireAngles {
     /// Reads `time_s,wire_angle_deg`.
     ///
     /// # Errors
-    /// A message naming the file, the row and the column.
-    pub fn read(path: &Path) -> Result<WireAngles, String> {
+    /// [`EstimationError`] naming the file, and the row and column where there is one.
+    pub fn read(path: &Path) -> Result<WireAngles, EstimationError> {
         let mut table = crate::base::table::Table::open(path, "wire angles")?;
         let (Some(ct), Some(ca)) = (table.column("time_s"), table.column("wire_angle_deg")) else {
-            return Err(format!("{}: needs columns time_s,wire_angle_deg, has {:?}", path.display(), table.header()));
+            return Err(EstimationError::WireAngleColumns { path: path.to_path_buf(), has: table.header() });
         };
         let mut out = WireAngles { times_s: Vec::new(), angles_rad: Vec::new() };
-        table.for_each_row(|row| {
+        table.for_each_row(|row| -> Result<(), EstimationError> {
             let (t, a) = (row.required(ct, "time_s")?, row.required(ca, "wire_angle_deg")?);
             if out.times_s.last().is_some_and(|&last| t <= last) {
-                return Err(row.error(&format!("time_s = {t} does not increase")));
+                return Err(EstimationError::WireAngleTime { path: path.to_path_buf(), row: row.row, time_s: t });
             }
             out.times_s.push(t);
             out.angles_rad.push(a.to_radians());
             Ok(())
         })?;
         if out.times_s.len() < 2 {
-            return Err(format!("{}: needs at least two rows", path.display()));
+            return Err(EstimationError::TooFewWireAngles { path: path.to_path_buf() });
         }
         Ok(out)
     }

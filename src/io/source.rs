@@ -26,11 +26,18 @@ impl FrameRef {
     /// Reads and decodes the frame.
     ///
     /// # Errors
-    /// A message saying why the file could not be read or decoded.
-    pub fn decode(&self) -> Result<DynamicImage, String> {
-        let reader = image::ImageReader::open(&self.path).map_err(|e| e.to_string())?;
-        let reader = reader.with_guessed_format().map_err(|e| e.to_string())?;
-        reader.decode().map_err(|e| e.to_string())
+    /// [`image::ImageError::IoError`] if the file cannot be read, another
+    /// [`image::ImageError`] if it cannot be decoded.
+    pub fn decode(&self) -> Result<DynamicImage, image::ImageError> {
+        image::ImageReader::open(&self.path)?.with_guessed_format()?.decode()
+    }
+
+    /// The frame's size from its header, px, without decoding it.
+    ///
+    /// # Errors
+    /// As [`FrameRef::decode`].
+    pub fn dimensions(&self) -> Result<(u32, u32), image::ImageError> {
+        image::ImageReader::open(&self.path)?.with_guessed_format()?.into_dimensions()
     }
 }
 
@@ -133,24 +140,13 @@ impl FolderSource {
 /// Reads every header in parallel; all readable ones must agree.
 fn common_size(dir: &Path, frames: &[FrameRef]) -> Result<(u32, u32), SourceError> {
     use rayon::prelude::*;
-    let sizes: Vec<Result<(u32, u32), String>> = frames
-        .par_iter()
-        .map(|f| {
-            image::ImageReader::open(&f.path)
-                .map_err(|e| e.to_string())?
-                .with_guessed_format()
-                .map_err(|e| e.to_string())?
-                .into_dimensions()
-                .map_err(|e| e.to_string())
-        })
-        .collect();
+    let sizes: Vec<Result<(u32, u32), image::ImageError>> = frames.par_iter().map(FrameRef::dimensions).collect();
     let Some((first_i, &first)) = sizes.iter().enumerate().find_map(|(i, s)| s.as_ref().ok().map(|s| (i, s))) else {
-        let first = sizes.first().and_then(|s| s.as_ref().err().cloned()).unwrap_or_default();
-        return Err(SourceError::NoReadableFrame {
-            path: dir.to_path_buf(),
-            count: frames.len(),
-            first: format!("{}: {first}", frames[0].name),
-        });
+        let first = match sizes.first() {
+            Some(Err(e)) => format!("{}: {e}", frames[0].name),
+            _ => String::new(),
+        };
+        return Err(SourceError::NoReadableFrame { path: dir.to_path_buf(), count: frames.len(), first });
     };
     for (i, s) in sizes.iter().enumerate() {
         if let Ok(s) = s {

@@ -1,9 +1,13 @@
-//! Errors of the robot models and the joint logs.
+//! Errors of the robot models, the joint logs and the planned paths.
 
 use std::path::PathBuf;
 
+use nalgebra::Vector3;
+
+use crate::base::table::TableError;
+
 /// A robot model that cannot be built or evaluated.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum RobotError {
     /// Not one of the presets.
     #[error("unknown robot `{name}`: presets are kr90_r2700, kr90_r2900, hp20d (or give a .urdf file or a [[robot.dh]] table)")]
@@ -18,12 +22,12 @@ pub enum RobotError {
         given: usize,
     },
     /// A URDF that cannot be used.
-    #[error("URDF {path}: {message}")]
+    #[error("URDF {path}: {source}")]
     Urdf {
         /// The file.
         path: PathBuf,
         /// What is wrong, naming the link or joint.
-        message: String,
+        source: UrdfError,
     },
     /// Not one angle per joint.
     #[error("robot `{model}` has {expected} joints, {got} angles given")]
@@ -42,6 +46,109 @@ pub enum RobotError {
         index: usize,
         /// The value.
         value: f64,
+    },
+    /// The inverse kinematics found no joints for a pose along a path.
+    #[error("{model} cannot reach target {target} at {}", position_mm.transpose())]
+    Unreachable {
+        /// Model name.
+        model: String,
+        /// 0-based index of the pose along the path.
+        target: usize,
+        /// Where the flange was to be, base frame, mm.
+        position_mm: Vector3<f64>,
+    },
+}
+
+// Only so that `synth::deposition`, which still returns its errors as text, can keep using
+// `?` on the kinematics; remove once that file returns a typed error.
+impl From<RobotError> for String {
+    fn from(e: RobotError) -> String {
+        e.to_string()
+    }
+}
+
+/// A URDF that cannot be read, or whose chain between the two links cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum UrdfError {
+    /// The file cannot be read.
+    #[error("cannot read: {source}")]
+    Read {
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Not URDF XML.
+    #[error("not a URDF: {source}")]
+    Parse {
+        /// The URDF parser's error.
+        source: urdf_rs::UrdfError,
+    },
+    /// The base or the tip link is not in the file.
+    #[error("no {role} `{name}` (links: {})", known.join(", "))]
+    MissingLink {
+        /// `base link` or `tip link`.
+        role: &'static str,
+        /// The link asked for.
+        name: String,
+        /// The links the file has, sorted.
+        known: Vec<String>,
+    },
+    /// A link that is the child of two joints.
+    #[error("link `{link}` is the child of more than one joint: the joints form a loop")]
+    TwoParents {
+        /// The link.
+        link: String,
+    },
+    /// Joints that lead back to where they started.
+    #[error("the joints form a loop through link `{link}`")]
+    Loop {
+        /// A link on the loop.
+        link: String,
+    },
+    /// The tip is not reached walking down from the base.
+    #[error("tip link `{tip}` is not below base link `{base}` (`{top}` has no parent joint)")]
+    NotBelow {
+        /// The tip link.
+        tip: String,
+        /// The base link.
+        base: String,
+        /// Where the walk up from the tip ended.
+        top: String,
+    },
+    /// A revolute joint with a zero or NaN axis.
+    #[error("joint `{joint}` has a zero axis")]
+    ZeroAxis {
+        /// The joint.
+        joint: String,
+    },
+    /// A prismatic, planar or floating joint between the links.
+    #[error("joint `{joint}` is {kind}: only fixed, revolute and continuous joints are supported")]
+    UnsupportedJoint {
+        /// The joint.
+        joint: String,
+        /// Its type as the parser names it (`Prismatic`, …).
+        kind: String,
+    },
+}
+
+/// A planned path (`--path`) that cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum PlannedPathError {
+    /// The file, a row or a cell.
+    #[error(transparent)]
+    Table(#[from] TableError),
+    /// No `x_mm` or `y_mm` column.
+    #[error("path {path}: needs columns x_mm,y_mm[,z_mm], has {has:?}")]
+    Columns {
+        /// The file.
+        path: PathBuf,
+        /// The header as written.
+        has: Vec<String>,
+    },
+    /// Fewer than two points.
+    #[error("path {path}: needs at least two points")]
+    TooFewPoints {
+        /// The file.
+        path: PathBuf,
     },
 }
 

@@ -7,4 +7,4 @@ pub mod joints;
 pub mod placement;
 pub mod robot;
 
-pub use error::{JointLogError, RobotError};
+pub use error::{JointLogError, PlannedPathError, RobotError, UrdfError};

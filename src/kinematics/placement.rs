@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::base::grid::PointPx;
 use crate::kinematics::joints::{JointLog, JointReason};
 use crate::kinematics::robot::{SerialChain, TransformParams};
-use crate::kinematics::RobotError;
+use crate::kinematics::{PlannedPathError, RobotError};
 use crate::vision::camera::PinholeCamera;
 
 /// The `[substrate]` table.
@@ -181,15 +181,15 @@ impl Polyline {
     /// Reads a planned path: CSV with `x_mm,y_mm` and optionally `z_mm` (base frame).
     ///
     /// # Errors
-    /// A message naming the file and the row.
-    pub fn read_csv(path: &std::path::Path) -> Result<Polyline, String> {
+    /// [`PlannedPathError`] naming the file, and the row and column of a bad cell.
+    pub fn read_csv(path: &std::path::Path) -> Result<Polyline, PlannedPathError> {
         let mut table = crate::base::table::Table::open(path, "path")?;
         let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
-            return Err(format!("path {}: needs columns x_mm,y_mm[,z_mm], has {:?}", path.display(), table.header()));
+            return Err(PlannedPathError::Columns { path: path.to_path_buf(), has: table.header() });
         };
         let cz = table.column("z_mm");
         let mut points = Vec::new();
-        table.for_each_row(|row| {
+        table.for_each_row(|row| -> Result<(), PlannedPathError> {
             let z = match cz {
                 Some(c) => row.required(c, "z_mm")?,
                 None => 0.0,
@@ -198,7 +198,7 @@ impl Polyline {
             Ok(())
         })?;
         if points.len() < 2 {
-            return Err(format!("path {}: needs at least two points", path.display()));
+            return Err(PlannedPathError::TooFewPoints { path: path.to_path_buf() });
         }
         Ok(Polyline { points, times_s: Vec::new() })
     }

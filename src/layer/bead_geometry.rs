@@ -20,6 +20,8 @@
 
 use serde::Serialize;
 
+use super::LayerError;
+
 /// The three profile models.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -131,12 +133,12 @@ impl MeasuredProfile {
     /// From points sorted by `x` or not; heights below 0 count as 0.
     ///
     /// # Errors
-    /// A message when fewer than three points are above the substrate.
-    pub fn from_points(points: &[(f64, f64)]) -> Result<MeasuredProfile, String> {
+    /// [`LayerError::TooFewProfilePoints`] when fewer than three points are above the substrate.
+    pub fn from_points(points: &[(f64, f64)]) -> Result<MeasuredProfile, LayerError> {
         let mut p: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x, y.max(0.0))).collect();
         p.sort_by(|a, b| a.0.total_cmp(&b.0));
         if p.iter().filter(|q| q.1 > 0.0).count() < 3 {
-            return Err("a profile needs at least three points above the substrate".into());
+            return Err(LayerError::TooFewProfilePoints);
         }
         let area: f64 = p.windows(2).map(|w| (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0).sum();
         let height = p.iter().map(|q| q.1).fold(0.0, f64::max);
@@ -203,5 +205,8 @@ mod tests {
         let e = model_error_pct(Profile::Parabola.area_mm2(m.width_mm, m.height_mm), m.area_mm2);
         assert!(e < 1.0, "{e}");
         assert!(model_error_pct(Profile::Cosine.area_mm2(m.width_mm, m.height_mm), m.area_mm2) > 3.0);
+        // Two points above the substrate, however many on it, are no profile.
+        let flat = [(-2.0, 0.0), (-1.0, 1.0), (0.0, 0.0), (1.0, 1.0), (2.0, -0.5)];
+        assert_eq!(MeasuredProfile::from_points(&flat), Err(LayerError::TooFewProfilePoints));
     }
 }

@@ -5,3 +5,6 @@
 
 pub mod bead_geometry;
 pub mod beads;
+mod error;
+
+pub use error::LayerError;

@@ -9,6 +9,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::QualityError;
 use crate::kinematics::placement::PlacementRow;
 use crate::recording::WidthRow;
 
@@ -71,29 +72,25 @@ pub struct ComparisonSummary {
 /// Reads `MACRO.csv`.
 ///
 /// # Errors
-/// A message naming the file, the row and the column.
-pub fn read_macro(path: &Path) -> Result<Vec<MacroCut>, String> {
+/// [`QualityError`] naming the file, and the row and column where there is one.
+pub fn read_macro(path: &Path) -> Result<Vec<MacroCut>, QualityError> {
     let mut table = crate::base::table::Table::open(path, "macrograph cuts")?;
     let (Some(cs), Some(cw)) = (table.column("section"), table.column("width_mm")) else {
-        return Err(format!(
-            "{}: needs columns section,width_mm and time_s or distance_mm, has {:?}",
-            path.display(),
-            table.header()
-        ));
+        return Err(QualityError::MacroColumns { path: path.to_path_buf(), has: table.header() });
     };
     let (ct, cd) = (table.column("time_s"), table.column("distance_mm"));
     if ct.is_none() && cd.is_none() {
-        return Err(format!("{}: needs a time_s or a distance_mm column", path.display()));
+        return Err(QualityError::MacroPositionColumn { path: path.to_path_buf() });
     }
     let mut cuts = Vec::new();
-    table.for_each_row(|row| {
+    table.for_each_row(|row| -> Result<(), QualityError> {
         let width = row.required(cw, "width_mm")?;
         let distance = cd.map(|c| row.number(c, "distance_mm")).transpose()?.flatten();
         let time = ct.map(|c| row.number(c, "time_s")).transpose()?.flatten();
         let at = match (distance, time) {
             (Some(d), _) => CutPosition::Distance(d),
             (None, Some(t)) => CutPosition::Time(t),
-            (None, None) => return Err(row.error("neither time_s nor distance_mm given")),
+            (None, None) => return Err(QualityError::CutWithoutPosition { path: path.to_path_buf(), row: row.row }),
         };
         cuts.push(MacroCut { section: row.text(cs).to_string(), width_mm: width, at });
         Ok(())

@@ -283,7 +283,7 @@ fn analyse(
 ) -> Result<(FrameAnalysis, Option<image::DynamicImage>), SinkError> {
     let image = match frame.decode() {
         Ok(img) => img,
-        Err(msg) => return Ok((FrameAnalysis::failed(Reason::DecodeError(msg)), None)),
+        Err(e) => return Ok((FrameAnalysis::failed(Reason::DecodeError(e.to_string())), None)),
     };
     let analysis = match travel_rad {
         Some(t) => pipeline.measure_along(&image, t),

@@ -176,14 +176,12 @@ fn overlay_strip(h: &mut String, data: &ReportData) -> Result<(), ReportError> {
     h.push_str("<h2>Overlay frames</h2>\n<div class=\"strip\">\n");
     for k in picks {
         let (index, path) = &data.overlays[k];
-        let image =
-            image::open(path).map_err(|e| ReportError::Input(format!("overlay {}: {e}", path.display())))?.into_rgb8();
+        let overlay_error = |source| ReportError::Overlay { path: path.clone(), source };
+        let image = image::open(path).map_err(overlay_error)?.into_rgb8();
         let height = (image.height() as u64 * THUMB_WIDTH as u64 / image.width().max(1) as u64).max(1) as u32;
         let thumb = image::imageops::resize(&image, THUMB_WIDTH, height, image::imageops::FilterType::Triangle);
         let mut png = Vec::new();
-        thumb
-            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .map_err(|e| ReportError::Input(format!("overlay {}: {e}", path.display())))?;
+        thumb.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).map_err(overlay_error)?;
         let caption = match data.width.get(*index) {
             Some(r) => match (r.width_mm, r.valid) {
                 (Some(w), 1) => format!("frame {index} · {:.2} s · {w:.3} mm", r.time_s),

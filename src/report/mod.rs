@@ -22,7 +22,9 @@ mod plots;
 
 use std::path::{Path, PathBuf};
 
+use crate::base::table::{read_rows, TableError};
 use crate::kinematics::placement::{PlacementRow, Polyline};
+use crate::kinematics::PlannedPathError;
 use crate::layer::beads::{BeadRow, LayerRow};
 use crate::quality::macrograph::ComparisonRow;
 use crate::recording::WidthRow;
@@ -30,16 +32,50 @@ use crate::recording::WidthRow;
 /// Why the report could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    /// An input file is missing or unreadable; the message names it (and the row).
-    #[error("{0}")]
-    Input(String),
+    /// The folder has no `width.csv`, the one input the report needs.
+    #[error("{out_dir} has no width.csv: run `beadscope measure … --out {out_dir}` first")]
+    NoWidth {
+        /// The folder.
+        out_dir: PathBuf,
+    },
+    /// An output CSV that cannot be read: the file and the row.
+    #[error(transparent)]
+    Table(#[from] TableError),
+    /// The planned path cannot be read.
+    #[error(transparent)]
+    PlannedPath(#[from] PlannedPathError),
+    /// An overlay frame that cannot be read or shrunk.
+    #[error("overlay {path}: {source}")]
+    Overlay {
+        /// The frame.
+        path: PathBuf,
+        /// The image error.
+        source: image::ImageError,
+    },
+    /// The bundled font does not load, so the PNGs cannot show text.
+    #[error("plot font: the bundled font does not load")]
+    Font,
     /// A plot could not be drawn.
-    #[error("plot {plot}: {message}")]
+    #[error("plot {plot}: {source}")]
     Draw {
         /// The plot's name.
         plot: &'static str,
-        /// What went wrong.
-        message: String,
+        /// The drawing backend's error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A plot's pixels do not fill its PNG.
+    #[error("plot {plot}: PNG buffer size")]
+    PngBuffer {
+        /// The plot's name.
+        plot: &'static str,
+    },
+    /// A plot's PNG could not be encoded.
+    #[error("plot {plot}: {source}")]
+    Png {
+        /// The plot's name.
+        plot: &'static str,
+        /// The encoder's error.
+        source: image::ImageError,
     },
     /// An output file could not be written.
     #[error("cannot write {path}: {source}")]
@@ -76,22 +112,18 @@ impl ReportData {
     /// Reads `out_dir`'s CSVs and overlay list; `planned_path` is a path CSV (`x_mm,y_mm`).
     ///
     /// # Errors
-    /// [`ReportError::Input`] naming the file (and row) that cannot be read; `width.csv` must
-    /// be there.
+    /// [`ReportError::NoWidth`] without `width.csv`; [`ReportError::Table`] or
+    /// [`ReportError::PlannedPath`] naming the file (and row) that cannot be read.
     pub fn load(out_dir: &Path, planned_path: Option<&Path>) -> Result<ReportData, ReportError> {
         let width_path = out_dir.join("width.csv");
         if !width_path.is_file() {
-            return Err(ReportError::Input(format!(
-                "{} has no width.csv: run `beadscope measure … --out {}` first",
-                out_dir.display(),
-                out_dir.display()
-            )));
+            return Err(ReportError::NoWidth { out_dir: out_dir.to_path_buf() });
         }
         // A CSV that may be missing: no rows then.
         fn rows<T: serde::de::DeserializeOwned>(out_dir: &Path, name: &str) -> Result<Vec<T>, ReportError> {
             let path = out_dir.join(name);
             if path.is_file() {
-                crate::base::table::read_rows(&path).map_err(ReportError::Input)
+                Ok(read_rows(&path)?)
             } else {
                 Ok(Vec::new())
             }
@@ -110,12 +142,12 @@ impl ReportData {
         overlays.sort();
         Ok(ReportData {
             out_dir: out_dir.to_path_buf(),
-            width: crate::base::table::read_rows(&width_path).map_err(ReportError::Input)?,
+            width: read_rows(&width_path)?,
             beads: rows(out_dir, "beads.csv")?,
             placement: rows(out_dir, "placement.csv")?,
             layer: rows(out_dir, "layer.csv")?,
             comparison: rows(out_dir, "comparison.csv")?,
-            planned_path: planned_path.map(Polyline::read_csv).transpose().map_err(ReportError::Input)?,
+            planned_path: planned_path.map(Polyline::read_csv).transpose()?,
             overlays,
         })
     }

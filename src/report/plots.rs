@@ -49,34 +49,41 @@ fn register_font() -> Result<(), ReportError> {
     if ok {
         Ok(())
     } else {
-        Err(ReportError::Draw { plot: "font", message: "the bundled font does not load".into() })
+        Err(ReportError::Font)
     }
 }
+
+/// What drawing on backend `DB` fails with.
+type DrawResult<T, DB> = Result<T, DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// A plot: what to draw on any backend.
 trait Plot {
     const NAME: &'static str;
     const TITLE: &'static str;
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String>;
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> DrawResult<(), DB>;
 }
 
 fn render<P: Plot>(plot: &P, data: &ReportData) -> Result<Rendered, ReportError> {
-    let fail = |message: String| ReportError::Draw { plot: P::NAME, message };
+    fn fail<E: std::error::Error + Send + Sync + 'static>(plot: &'static str) -> impl Fn(E) -> ReportError {
+        move |e| ReportError::Draw { plot, source: Box::new(e) }
+    }
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        plot.draw(&root, data).map_err(fail)?;
-        root.present().map_err(|e| fail(e.to_string()))?;
+        plot.draw(&root, data).map_err(fail(P::NAME))?;
+        root.present().map_err(fail(P::NAME))?;
     }
     let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-        plot.draw(&root, data).map_err(fail)?;
-        root.present().map_err(|e| fail(e.to_string()))?;
+        plot.draw(&root, data).map_err(fail(P::NAME))?;
+        root.present().map_err(fail(P::NAME))?;
     }
-    let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb).ok_or_else(|| fail("PNG buffer size".into()))?;
+    let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb).ok_or(ReportError::PngBuffer { plot: P::NAME })?;
     let mut png = Vec::new();
-    image.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).map_err(|e| fail(e.to_string()))?;
+    image
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|source| ReportError::Png { plot: P::NAME, source })?;
     Ok(Rendered { name: P::NAME, title: P::TITLE, svg, png })
 }
 
@@ -103,10 +110,6 @@ fn padded(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     Some((lo - pad, hi + pad))
 }
 
-fn err<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
-}
-
 /// A chart with `f64` axes.
 type Chart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
@@ -120,23 +123,21 @@ fn chart<'a, DB: DrawingBackend + 'a>(
     y: (f64, f64),
     desc: (&str, &str),
     y_label_px: u32,
-) -> Result<Chart<'a, DB>, String> {
-    root.fill(&WHITE).map_err(err)?;
+) -> DrawResult<Chart<'a, DB>, DB> {
+    root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(root)
         .caption(caption, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(y_label_px)
-        .build_cartesian_2d(x.0..x.1, y.0..y.1)
-        .map_err(err)?;
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)?;
     chart
         .configure_mesh()
         .x_desc(desc.0)
         .y_desc(desc.1)
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 15))
-        .draw()
-        .map_err(err)?;
+        .draw()?;
     Ok(chart)
 }
 
@@ -173,29 +174,26 @@ fn draw_bead_boundaries<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     spans: &[(usize, f64, f64)],
     y: (f64, f64),
-) -> Result<(), String> {
+) -> DrawResult<(), DB> {
     let style = ShapeStyle::from(&BLACK.mix(0.45)).stroke_width(1);
     for (i, &(bead, start, end)) in spans.iter().enumerate() {
         for t in [start, end] {
-            let series =
-                chart.draw_series(DashedLineSeries::new(vec![(t, y.0), (t, y.1)], 6, 4, style)).map_err(err)?;
+            let series = chart.draw_series(DashedLineSeries::new(vec![(t, y.0), (t, y.1)], 6, 4, style))?;
             if i == 0 && t == start {
                 series.label("bead start / end").legend(line_key(BLACK.mix(0.45).stroke_width(1)));
             }
         }
         let label_at = (start + (end - start) * 0.02, y.0 + (y.1 - y.0) * 0.06);
-        chart
-            .draw_series(std::iter::once(Text::new(
-                format!("bead {bead}"),
-                label_at,
-                ("sans-serif", 13).into_font().color(&bead_colour(bead)),
-            )))
-            .map_err(err)?;
+        chart.draw_series(std::iter::once(Text::new(
+            format!("bead {bead}"),
+            label_at,
+            ("sans-serif", 13).into_font().color(&bead_colour(bead)),
+        )))?;
     }
     Ok(())
 }
 
-fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> Result<(), String> {
+fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> DrawResult<(), DB> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -203,7 +201,6 @@ fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>) -> Result<(), 
         .border_style(BLACK.mix(0.5))
         .label_font(("sans-serif", 13))
         .draw()
-        .map_err(err)
 }
 
 fn beads_in(data: &ReportData) -> Vec<usize> {
@@ -221,7 +218,7 @@ impl Plot for WidthTime {
     const NAME: &'static str = "width_time";
     const TITLE: &'static str = "Bead width against time: raw (dots) and filtered (lines) per bead, macrograph cuts";
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> DrawResult<(), DB> {
         let x = padded(data.width.iter().map(|r| r.time_s)).unwrap_or((0.0, 1.0));
         let widths = data.width.iter().filter_map(|r| r.width_mm).chain(data.comparison.iter().map(|c| c.ref_width_mm));
         let y = padded(widths).unwrap_or((0.0, 1.0));
@@ -231,8 +228,7 @@ impl Plot for WidthTime {
             let colour = bead_colour(bead.max(1));
             let rows = data.width.iter().filter(|r| r.bead == bead || bead == 0);
             let raw: Vec<(f64, f64)> = rows.clone().filter_map(|r| Some((r.time_s, r.width_mm?))).collect();
-            let dots =
-                chart.draw_series(raw.iter().map(|&p| Circle::new(p, 2, colour.mix(0.35).filled()))).map_err(err)?;
+            let dots = chart.draw_series(raw.iter().map(|&p| Circle::new(p, 2, colour.mix(0.35).filled())))?;
             if k == 0 {
                 dots.label("raw width (every measured frame)")
                     .legend(move |(x, y)| Circle::new((x + 9, y), 3, colour.mix(0.35).filled()));
@@ -240,16 +236,14 @@ impl Plot for WidthTime {
             let filtered: Vec<(f64, f64)> =
                 rows.filter(|r| r.valid == 1).filter_map(|r| Some((r.time_s, r.width_filtered_mm?))).collect();
             chart
-                .draw_series(LineSeries::new(filtered, colour.stroke_width(2)))
-                .map_err(err)?
+                .draw_series(LineSeries::new(filtered, colour.stroke_width(2)))?
                 .label(if bead == 0 { "filtered width".to_string() } else { format!("filtered, bead {bead}") })
                 .legend(line_key(colour.stroke_width(2)));
         }
         let cuts: Vec<(f64, f64)> = data.comparison.iter().filter_map(|c| Some((c.time_s?, c.ref_width_mm))).collect();
         if !cuts.is_empty() {
             chart
-                .draw_series(cuts.iter().map(|&p| Cross::new(p, 7, BLACK.stroke_width(2))))
-                .map_err(err)?
+                .draw_series(cuts.iter().map(|&p| Cross::new(p, 7, BLACK.stroke_width(2))))?
                 .label("macrograph cut")
                 .legend(|(x, y)| Cross::new((x + 9, y), 5, BLACK.stroke_width(2)));
         }
@@ -264,7 +258,7 @@ impl Plot for ValidShare {
     const NAME: &'static str = "valid_share";
     const TITLE: &'static str = "Share of valid frames over a sliding second (arc-on frames), per bead";
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> DrawResult<(), DB> {
         let x = padded(data.width.iter().map(|r| r.time_s)).unwrap_or((0.0, 1.0));
         let y = (0.0, 105.0);
         let mut chart = chart(root, "Valid frames", x, y, ("time (s)", "valid share (%)"), 64)?;
@@ -291,8 +285,7 @@ impl Plot for ValidShare {
             }
             let colour = bead_colour(bead.max(1));
             chart
-                .draw_series(LineSeries::new(share, colour.stroke_width(2)))
-                .map_err(err)?
+                .draw_series(LineSeries::new(share, colour.stroke_width(2)))?
                 .label(if bead == 0 { "valid share".to_string() } else { format!("bead {bead}") })
                 .legend(line_key(colour.stroke_width(2)));
         }
@@ -308,7 +301,7 @@ impl Plot for PlacementXy {
     const TITLE: &'static str =
         "Bead placement in the robot's x–y plane: measured centerline, planned path, EKF estimate";
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> DrawResult<(), DB> {
         let placed: Vec<&crate::kinematics::placement::PlacementRow> =
             data.placement.iter().filter(|p| p.valid == 1).collect();
         let path: Vec<(f64, f64)> =
@@ -323,8 +316,7 @@ impl Plot for PlacementXy {
         let mut chart = chart(root, "Placement (base frame)", x, y, ("x (mm)", "y (mm)"), 72)?;
         if !path.is_empty() {
             chart
-                .draw_series(LineSeries::new(path, BLACK.mix(0.5).stroke_width(1)))
-                .map_err(err)?
+                .draw_series(LineSeries::new(path, BLACK.mix(0.5).stroke_width(1)))?
                 .label("planned path")
                 .legend(line_key(BLACK.mix(0.5).stroke_width(1)));
         }
@@ -339,16 +331,14 @@ impl Plot for PlacementXy {
             }
             let colour = bead_colour(bead.max(1));
             chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 2, colour.filled())))
-                .map_err(err)?
+                .draw_series(points.iter().map(|&p| Circle::new(p, 2, colour.filled())))?
                 .label(if bead == 0 { "measured centerline".to_string() } else { format!("centerline, bead {bead}") })
                 .legend(move |(x, y)| Circle::new((x + 9, y), 3, colour.filled()));
         }
         let estimate: Vec<(f64, f64)> = placed.iter().filter_map(|p| Some((p.est_x_mm?, p.est_y_mm?))).collect();
         if !estimate.is_empty() {
             chart
-                .draw_series(LineSeries::new(estimate, BLACK.stroke_width(2)))
-                .map_err(err)?
+                .draw_series(LineSeries::new(estimate, BLACK.stroke_width(2)))?
                 .label("EKF estimate")
                 .legend(line_key(BLACK.stroke_width(2)));
         }
@@ -363,7 +353,7 @@ impl Plot for Deviation {
     const NAME: &'static str = "deviation";
     const TITLE: &'static str = "Centerline deviation from the path against distance travelled (left positive)";
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> Result<(), String> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> DrawResult<(), DB> {
         // Distance travelled by the TCP up to each row.
         let mut travelled = Vec::with_capacity(data.placement.len());
         let (mut total, mut last): (f64, Option<(f64, f64)>) = (0.0, None);
@@ -387,13 +377,12 @@ impl Plot for Deviation {
         let y = padded(points.iter().map(|p| p.2).chain([0.0])).unwrap_or((-1.0, 1.0));
         let mut chart =
             chart(root, "Deviation from the path", x, y, ("distance travelled by the TCP (mm)", "deviation (mm)"), 64)?;
-        chart.draw_series(LineSeries::new(vec![(x.0, 0.0), (x.1, 0.0)], BLACK.mix(0.4))).map_err(err)?;
+        chart.draw_series(LineSeries::new(vec![(x.0, 0.0), (x.1, 0.0)], BLACK.mix(0.4)))?;
         for bead in distinct(points.iter().map(|p| p.0)) {
             let colour = bead_colour(bead.max(1));
             let series: Vec<(f64, f64)> = points.iter().filter(|p| p.0 == bead).map(|p| (p.1, p.2)).collect();
             chart
-                .draw_series(LineSeries::new(series, colour.stroke_width(2)))
-                .map_err(err)?
+                .draw_series(LineSeries::new(series, colour.stroke_width(2)))?
                 .label(if bead == 0 { "deviation".to_string() } else { format!("bead {bead}") })
                 .legend(line_key(colour.stroke_width(2)));
         }

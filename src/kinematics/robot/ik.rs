@@ -66,18 +66,21 @@ pub fn solve(
 /// `seed_rad`).
 ///
 /// # Errors
-/// A message naming the first target the arm does not reach.
+/// [`RobotError::Unreachable`] naming the first target the arm does not reach; the errors of
+/// [`solve`].
 pub fn follow(
     chain: &SerialChain,
     targets: impl IntoIterator<Item = Isometry3<f64>>,
     seed_rad: &[f64],
     params: &IkParams,
-) -> Result<Vec<Vec<f64>>, String> {
+) -> Result<Vec<Vec<f64>>, RobotError> {
     let mut q = seed_rad.to_vec();
     let mut out = Vec::new();
     for (k, target) in targets.into_iter().enumerate() {
-        q = solve(chain, &target, &q, params).map_err(|e| e.to_string())?.ok_or_else(|| {
-            format!("{} cannot reach target {k} at {}", chain.name, target.translation.vector.transpose())
+        q = solve(chain, &target, &q, params)?.ok_or_else(|| RobotError::Unreachable {
+            model: chain.name.clone(),
+            target: k,
+            position_mm: target.translation.vector,
         })?;
         out.push(q.clone());
     }
@@ -126,5 +129,10 @@ mod tests {
         let target = Isometry3::translation(10_000.0, 0.0, 0.0);
         let params = IkParams { max_iterations: 50, ..IkParams::default() };
         assert_eq!(solve(&chain, &target, &[0.0; 6], &params).unwrap(), None);
+        // Along a path, the first pose out of reach is named.
+        let reachable = chain.pose(&[0.0; 6]).unwrap();
+        let e = follow(&chain, [reachable, target], &[0.0; 6], &params).unwrap_err();
+        assert!(matches!(&e, RobotError::Unreachable { target: 1, model, .. } if model == "hp20d"), "{e}");
+        assert!(e.to_string().starts_with("hp20d cannot reach target 1 at"), "{e}");
     }
 }

@@ -9,7 +9,7 @@ use std::path::Path;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
 use super::{ChainElement, SerialChain};
-use crate::kinematics::RobotError;
+use crate::kinematics::{RobotError, UrdfError};
 
 /// Default first link of the chain.
 pub const DEFAULT_BASE_LINK: &str = "base_link";
@@ -23,27 +23,30 @@ pub const DEFAULT_TIP_LINK: &str = "tool0";
 /// form a loop, `tip_link` is not below `base_link`, or a joint in between is not fixed,
 /// revolute or continuous.
 pub fn chain_from_file(path: &Path, base_link: &str, tip_link: &str) -> Result<SerialChain, RobotError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| RobotError::Urdf { path: path.to_path_buf(), message: format!("cannot read: {e}") })?;
-    chain_from_str(&text, base_link, tip_link).map_err(|message| RobotError::Urdf { path: path.to_path_buf(), message })
+    let urdf_error = |source| RobotError::Urdf { path: path.to_path_buf(), source };
+    let text = std::fs::read_to_string(path).map_err(|source| urdf_error(UrdfError::Read { source }))?;
+    chain_from_str(&text, base_link, tip_link).map_err(urdf_error)
 }
 
-/// [`chain_from_file`] on URDF text; the error is the message without the path.
-pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<SerialChain, String> {
-    let robot = urdf_rs::read_from_string(text).map_err(|e| format!("not a URDF: {e}"))?;
+/// [`chain_from_file`] on URDF text.
+///
+/// # Errors
+/// [`UrdfError`] as for [`chain_from_file`], without the file.
+pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<SerialChain, UrdfError> {
+    let robot = urdf_rs::read_from_string(text).map_err(|source| UrdfError::Parse { source })?;
     let links: std::collections::HashSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
     for (role, name) in [("base link", base_link), ("tip link", tip_link)] {
         if !links.contains(name) {
-            let mut known: Vec<&str> = links.iter().copied().collect();
+            let mut known: Vec<String> = links.iter().map(|l| l.to_string()).collect();
             known.sort_unstable();
-            return Err(format!("no {role} `{name}` (links: {})", known.join(", ")));
+            return Err(UrdfError::MissingLink { role, name: name.to_string(), known });
         }
     }
     // The joint above each link; a link with two parents is not a tree.
     let mut parent_joint: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
     for j in &robot.joints {
         if parent_joint.insert(j.child.link.as_str(), j).is_some() {
-            return Err(format!("link `{}` is the child of more than one joint: the joints form a loop", j.child.link));
+            return Err(UrdfError::TwoParents { link: j.child.link.clone() });
         }
     }
     // A loop anywhere: walking up from any link must end within as many steps as there are joints.
@@ -53,7 +56,7 @@ pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<Ser
         while let Some(up) = parent_joint.get(link) {
             steps += 1;
             if steps > robot.joints.len() {
-                return Err(format!("the joints form a loop through link `{link}`"));
+                return Err(UrdfError::Loop { link: link.to_string() });
             }
             link = up.parent.link.as_str();
         }
@@ -63,9 +66,11 @@ pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<Ser
     let mut link = tip_link;
     while link != base_link {
         let Some(j) = parent_joint.get(link) else {
-            return Err(format!(
-                "tip link `{tip_link}` is not below base link `{base_link}` (`{link}` has no parent joint)"
-            ));
+            return Err(UrdfError::NotBelow {
+                tip: tip_link.to_string(),
+                base: base_link.to_string(),
+                top: link.to_string(),
+            });
         };
         path.push(j);
         link = j.parent.link.as_str();
@@ -85,15 +90,12 @@ pub fn chain_from_str(text: &str, base_link: &str, tip_link: &str) -> Result<Ser
                 let [ax, ay, az] = *j.axis.xyz;
                 let axis = Vector3::new(ax, ay, az);
                 if axis.norm().is_nan() || axis.norm() <= 1e-9 {
-                    return Err(format!("joint `{}` has a zero axis", j.name));
+                    return Err(UrdfError::ZeroAxis { joint: j.name.clone() });
                 }
                 elements.push(ChainElement::Revolute { name: j.name.clone(), axis: Unit::new_normalize(axis) });
             }
             ref other => {
-                return Err(format!(
-                    "joint `{}` is {other:?}: only fixed, revolute and continuous joints are supported",
-                    j.name
-                ));
+                return Err(UrdfError::UnsupportedJoint { joint: j.name.clone(), kind: format!("{other:?}") });
             }
         }
     }
@@ -125,18 +127,20 @@ mod tests {
     #[test]
     fn missing_links_loops_and_prismatic_joints_are_errors() {
         let e = chain_from_str(TWO_LINK, "base_link", "flange").unwrap_err();
-        assert!(e.contains("no tip link `flange`"), "{e}");
+        assert!(matches!(&e, UrdfError::MissingLink { role: "tip link", name, .. } if name == "flange"), "{e}");
+        assert_eq!(e.to_string(), "no tip link `flange` (links: base_link, l1, tool0)");
         let e = chain_from_str(TWO_LINK, "tool0", "l1").unwrap_err();
-        assert!(e.contains("not below"), "{e}");
+        assert!(matches!(e, UrdfError::NotBelow { .. }), "{e}");
         let looped = TWO_LINK.replace(
             "</robot>",
             r#"<joint name="back" type="fixed"><parent link="tool0"/><child link="base_link"/></joint></robot>"#,
         );
         let e = chain_from_str(&looped, "base_link", "tool0").unwrap_err();
-        assert!(e.contains("loop"), "{e}");
+        assert!(matches!(e, UrdfError::TwoParents { .. } | UrdfError::Loop { .. }), "{e}");
+        assert!(e.to_string().contains("loop"), "{e}");
         let prismatic = TWO_LINK.replace(r#"type="revolute""#, r#"type="prismatic""#);
         let e = chain_from_str(&prismatic, "base_link", "tool0").unwrap_err();
-        assert!(e.contains("Prismatic"), "{e}");
-        assert!(chain_from_str("<robot", "a", "b").unwrap_err().contains("not a URDF"));
+        assert!(e.to_string().contains("Prismatic"), "{e}");
+        assert!(matches!(chain_from_str("<robot", "a", "b"), Err(UrdfError::Parse { .. })));
     }
 }
