@@ -7,7 +7,7 @@ use beadscope::config::Config;
 use beadscope::io::source::{FolderSource, FrameSource, FrameTiming};
 use beadscope::kinematics::joints::{JointLog, JointUnit};
 use beadscope::kinematics::placement::{PlacementModel, Polyline};
-use beadscope::kinematics::robot::RobotParams;
+use beadscope::kinematics::robot::{RobotChoice, RobotParams};
 use beadscope::recording::folder::{measure_into_folder, FolderOutputs, FolderRun};
 use beadscope::recording::RunSummary;
 use beadscope::vision::previous_bead::PreviousBeadSide;
@@ -23,11 +23,12 @@ fn placement_model(
     pipeline: &Pipeline,
 ) -> anyhow::Result<PlacementModel> {
     let config_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
+    let needs_arm = "--joints needs the arm: --robot or [robot] in the config";
     let robot = match &args.robot {
-        Some(r) => RobotParams::from_cli(r),
+        Some(r) => RobotParams::from(r.parse::<RobotChoice>().context(needs_arm)?),
         None => config.robot.clone(),
     };
-    let chain = robot.chain(config_dir).context("--joints needs the arm: --robot or [robot] in the config")?;
+    let chain = robot.chain(config_dir).context(needs_arm)?;
     let mut joint_params = config.joints.clone();
     if let Some(u) = args.joint_unit {
         joint_params.unit = Some(match u {
@@ -78,11 +79,11 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         }
     };
     let planned_path = match &args.path {
-        Some(p) => Some(Polyline::read_csv(p).map_err(anyhow::Error::msg)?),
+        Some(p) => Some(Polyline::read_csv(p)?),
         None => None,
     };
     let wire_angles = match &args.wire_angle {
-        Some(p) => Some(beadscope::estimation::wire::WireAngles::read(p).map_err(anyhow::Error::msg)?),
+        Some(p) => Some(beadscope::estimation::wire::WireAngles::read(p)?),
         None => None,
     };
     let total = source.len_hint().unwrap_or(0) as u64;

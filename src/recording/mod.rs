@@ -287,7 +287,7 @@ fn analyse(
 ) -> (FrameAnalysis, Option<image::DynamicImage>) {
     let image = match frame.decode() {
         Ok(img) => img,
-        Err(msg) => return (FrameAnalysis::failed(Reason::DecodeError(msg)), None),
+        Err(e) => return (FrameAnalysis::failed(Reason::DecodeError(e.to_string())), None),
     };
     let analysis = match travel_rad {
         Some(t) => pipeline.measure_along(&image, t),
