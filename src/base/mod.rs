@@ -1,8 +1,10 @@
-//! The leaf layer: image grids, statistics, special functions, random numbers and the
-//! named-column CSV reader. Nothing here imports another module of the crate.
+//! The leaf layer: image grids, statistics, special functions, random numbers, the
+//! named-column CSV reader and the choice between AVX2 and portable kernels. Nothing here
+//! imports another module of the crate.
 
 pub mod grid;
 pub mod rng;
+pub mod simd;
 pub mod special;
 pub mod stats;
 pub mod table;

@@ -12,6 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::base::grid::Mask;
+use crate::base::simd::kernel;
 
 /// The `[canny]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -49,9 +50,9 @@ pub fn canny_reusing(src: &Mask, params: &CannyParams, buf: Vec<u8>) -> Mask {
     // |G_x| + |G_y| ≤ 2 × 1020 fits in i16, which doubles the lanes of every magnitude loop;
     // the squared magnitude needs i32.
     if params.l2_gradient {
-        canny_with::<i32>(src, buf, low, high)
+        canny_with(src, buf, i32::threshold(low), i32::threshold(high))
     } else {
-        canny_with::<i16>(src, buf, low, high)
+        canny_with(src, buf, i16::threshold(low), i16::threshold(high))
     }
 }
 
@@ -64,6 +65,8 @@ trait Magnitude: Copy + Ord + Default {
 }
 
 impl Magnitude for i16 {
+    // Always inlined: it is the magnitude loop of both copies of `canny_with`.
+    #[inline(always)]
     fn of(gx: &[i16], gy: &[i16], out: &mut [i16]) {
         for ((m, &a), &b) in out.iter_mut().zip(gx).zip(gy) {
             *m = a.wrapping_abs().wrapping_add(b.wrapping_abs());
@@ -76,6 +79,7 @@ impl Magnitude for i16 {
 }
 
 impl Magnitude for i32 {
+    #[inline(always)]
     fn of(gx: &[i16], gy: &[i16], out: &mut [i32]) {
         for ((m, &a), &b) in out.iter_mut().zip(gx).zip(gy) {
             *m = a as i32 * a as i32 + b as i32 * b as i32;
@@ -87,141 +91,143 @@ impl Magnitude for i32 {
     }
 }
 
-fn canny_with<M: Magnitude>(src: &Mask, buf: Vec<u8>, low: i32, high: i32) -> Mask {
-    let (w, h) = (src.width, src.height);
-    let (low, high) = (M::threshold(low), M::threshold(high));
-    // map: NOT_EDGE, CANDIDATE or EDGE; it is the output once step 5 clears the candidates
-    // hysteresis did not reach, which are listed, so no pass over the whole map is needed.
-    let mut map = buf;
-    map.clear();
-    map.resize(w * h, NOT_EDGE);
-    let mut candidates: Vec<usize> = Vec::new();
-    if w == 0 || h == 0 {
-        return Mask { width: w, height: h, data: map };
-    }
-    // 1.–2. Sobel and magnitude, three rows at a time (rows y − 1, y, y + 1 in a ring), each
-    // magnitude row padded with a zero on both ends; rows outside the image are all zero.
-    let mw = w + 2;
-    let mut mag = vec![M::default(); 3 * mw];
-    let mut gx = vec![0i16; 3 * w];
-    let mut gy = vec![0i16; 3 * w];
-    // Source rows widened to i16 and padded by one replicated pixel, in a ring by row % 3.
-    let pw = w + 2;
-    let mut padded = vec![0i16; 3 * pw];
-    let load_row = |sy: usize, padded: &mut [i16]| {
-        let row = src.row(sy);
-        let buf = &mut padded[(sy % 3) * pw..(sy % 3 + 1) * pw];
-        buf[0] = row[0] as i16;
-        for (b, &v) in buf[1..=w].iter_mut().zip(row) {
-            *b = v as i16;
+kernel! {
+    /// Steps 1 to 5 with magnitudes of type `M` and the thresholds `low`, `high` in it.
+    fn canny_with<M: Magnitude>(src: &Mask, buf: Vec<u8>, low: M, high: M) -> Mask {
+        let (w, h) = (src.width, src.height);
+        // map: NOT_EDGE, CANDIDATE or EDGE; it is the output once step 5 clears the candidates
+        // hysteresis did not reach, which are listed, so no pass over the whole map is needed.
+        let mut map = buf;
+        map.clear();
+        map.resize(w * h, NOT_EDGE);
+        let mut candidates: Vec<usize> = Vec::new();
+        if w == 0 || h == 0 {
+            return Mask { width: w, height: h, data: map };
         }
-        buf[w + 1] = row[w - 1] as i16;
-    };
-    let sobel_row = |y: usize, padded: &[i16], gx: &mut [i16], gy: &mut [i16], mag: &mut [M]| {
-        let slot = |r: usize| &padded[(r % 3) * pw..(r % 3 + 1) * pw];
-        let (up, mid, down) = (slot(y.saturating_sub(1)), slot(y), slot((y + 1).min(h - 1)));
-        let (ul, uc, ur) = (&up[..w], &up[1..=w], &up[2..w + 2]);
-        let (ml, mr) = (&mid[..w], &mid[2..w + 2]);
-        let (dl, dc, dr) = (&down[..w], &down[1..=w], &down[2..w + 2]);
-        let (gx, gy, m) = (&mut gx[..w], &mut gy[..w], &mut mag[1..=w]);
-        for x in 0..w {
-            gx[x] = (ur[x] - ul[x]) + 2 * (mr[x] - ml[x]) + (dr[x] - dl[x]);
-            gy[x] = (dl[x] + 2 * dc[x] + dr[x]) - (ul[x] + 2 * uc[x] + ur[x]);
+        // 1.–2. Sobel and magnitude, three rows at a time (rows y − 1, y, y + 1 in a ring), each
+        // magnitude row padded with a zero on both ends; rows outside the image are all zero.
+        let mw = w + 2;
+        let mut mag = vec![M::default(); 3 * mw];
+        let mut gx = vec![0i16; 3 * w];
+        let mut gy = vec![0i16; 3 * w];
+        // Source rows widened to i16 and padded by one replicated pixel, in a ring by row % 3.
+        let pw = w + 2;
+        let mut padded = vec![0i16; 3 * pw];
+        let load_row = |sy: usize, padded: &mut [i16]| {
+            let row = src.row(sy);
+            let buf = &mut padded[(sy % 3) * pw..(sy % 3 + 1) * pw];
+            buf[0] = row[0] as i16;
+            for (b, &v) in buf[1..=w].iter_mut().zip(row) {
+                *b = v as i16;
+            }
+            buf[w + 1] = row[w - 1] as i16;
+        };
+        let sobel_row = |y: usize, padded: &[i16], gx: &mut [i16], gy: &mut [i16], mag: &mut [M]| {
+            let slot = |r: usize| &padded[(r % 3) * pw..(r % 3 + 1) * pw];
+            let (up, mid, down) = (slot(y.saturating_sub(1)), slot(y), slot((y + 1).min(h - 1)));
+            let (ul, uc, ur) = (&up[..w], &up[1..=w], &up[2..w + 2]);
+            let (ml, mr) = (&mid[..w], &mid[2..w + 2]);
+            let (dl, dc, dr) = (&down[..w], &down[1..=w], &down[2..w + 2]);
+            let (gx, gy, m) = (&mut gx[..w], &mut gy[..w], &mut mag[1..=w]);
+            for x in 0..w {
+                gx[x] = (ur[x] - ul[x]) + 2 * (mr[x] - ml[x]) + (dr[x] - dl[x]);
+                gy[x] = (dl[x] + 2 * dc[x] + dr[x]) - (ul[x] + 2 * uc[x] + ur[x]);
+            }
+            M::of(gx, gy, m);
+        };
+        let mut stack: Vec<usize> = Vec::new();
+        load_row(0, &mut padded);
+        if h > 1 {
+            load_row(1, &mut padded);
         }
-        M::of(gx, gy, m);
-    };
-    let mut stack: Vec<usize> = Vec::new();
-    load_row(0, &mut padded);
-    if h > 1 {
-        load_row(1, &mut padded);
-    }
-    sobel_row(0, &padded, &mut gx[0..w], &mut gy[0..w], &mut mag[0..mw]);
-    for y in 0..h {
-        let (cur, next, prev) = (y % 3, (y + 1) % 3, (y + 2) % 3);
-        if y + 2 < h {
-            load_row(y + 2, &mut padded);
-        }
-        if y + 1 < h {
-            sobel_row(
-                y + 1,
-                &padded,
-                &mut gx[next * w..(next + 1) * w],
-                &mut gy[next * w..(next + 1) * w],
-                &mut mag[next * mw..(next + 1) * mw],
-            );
-        } else {
-            mag[next * mw..(next + 1) * mw].fill(M::default());
-        }
-        if y == 0 {
-            mag[prev * mw..(prev + 1) * mw].fill(M::default());
-        }
-        let m_prev = &mag[prev * mw..(prev + 1) * mw];
-        let m_cur = &mag[cur * mw..(cur + 1) * mw];
-        let m_next = &mag[next * mw..(next + 1) * mw];
-        let (row_gx, row_gy) = (&gx[cur * w..(cur + 1) * w], &gy[cur * w..(cur + 1) * w]);
+        sobel_row(0, &padded, &mut gx[0..w], &mut gy[0..w], &mut mag[0..mw]);
+        for y in 0..h {
+            let (cur, next, prev) = (y % 3, (y + 1) % 3, (y + 2) % 3);
+            if y + 2 < h {
+                load_row(y + 2, &mut padded);
+            }
+            if y + 1 < h {
+                sobel_row(
+                    y + 1,
+                    &padded,
+                    &mut gx[next * w..(next + 1) * w],
+                    &mut gy[next * w..(next + 1) * w],
+                    &mut mag[next * mw..(next + 1) * mw],
+                );
+            } else {
+                mag[next * mw..(next + 1) * mw].fill(M::default());
+            }
+            if y == 0 {
+                mag[prev * mw..(prev + 1) * mw].fill(M::default());
+            }
+            let m_prev = &mag[prev * mw..(prev + 1) * mw];
+            let m_cur = &mag[cur * mw..(cur + 1) * mw];
+            let m_next = &mag[next * mw..(next + 1) * mw];
+            let (row_gx, row_gy) = (&gx[cur * w..(cur + 1) * w], &gy[cur * w..(cur + 1) * w]);
 
-        // 3. Non-maximum suppression in the gradient's sector, visiting only the pixels above
-        // the low threshold (a few per row of a thresholded image): a bit per pixel of a run
-        // of 64 (a comparison that vectorises), then its set bits.
-        for (chunk, mags) in m_cur[1..=w].chunks(64).enumerate() {
-            let mut above = mags.iter().enumerate().fold(0u64, |b, (k, &m)| b | (u64::from(m > low) << k));
-            while above != 0 {
-                let x = chunk * 64 + above.trailing_zeros() as usize;
-                above &= above - 1;
-                let i = x + 1;
-                let m = m_cur[i];
-                let xs = row_gx[x] as i64;
-                let ys = row_gy[x] as i64;
-                let ax = xs.abs();
-                let ay = ys.abs() << CANNY_SHIFT;
-                let tg22x = ax * TG22;
-                let is_max = if ay < tg22x {
-                    m > m_cur[i - 1] && m >= m_cur[i + 1]
-                } else {
-                    let tg67x = tg22x + (ax << (CANNY_SHIFT + 1));
-                    if ay > tg67x {
-                        m > m_prev[i] && m >= m_next[i]
-                    } else if (xs ^ ys) < 0 {
-                        m > m_prev[i + 1] && m > m_next[i - 1]
+            // 3. Non-maximum suppression in the gradient's sector, visiting only the pixels above
+            // the low threshold (a few per row of a thresholded image): a bit per pixel of a run
+            // of 64 (a comparison that vectorises), then its set bits.
+            for (chunk, mags) in m_cur[1..=w].chunks(64).enumerate() {
+                let mut above = mags.iter().enumerate().fold(0u64, |b, (k, &m)| b | (u64::from(m > low) << k));
+                while above != 0 {
+                    let x = chunk * 64 + above.trailing_zeros() as usize;
+                    above &= above - 1;
+                    let i = x + 1;
+                    let m = m_cur[i];
+                    let xs = row_gx[x] as i64;
+                    let ys = row_gy[x] as i64;
+                    let ax = xs.abs();
+                    let ay = ys.abs() << CANNY_SHIFT;
+                    let tg22x = ax * TG22;
+                    let is_max = if ay < tg22x {
+                        m > m_cur[i - 1] && m >= m_cur[i + 1]
                     } else {
-                        m > m_prev[i - 1] && m > m_next[i + 1]
-                    }
-                };
-                if is_max {
-                    let j = y * w + x;
-                    if m > high {
-                        map[j] = EDGE;
-                        stack.push(j);
-                    } else {
-                        map[j] = CANDIDATE;
-                        candidates.push(j);
+                        let tg67x = tg22x + (ax << (CANNY_SHIFT + 1));
+                        if ay > tg67x {
+                            m > m_prev[i] && m >= m_next[i]
+                        } else if (xs ^ ys) < 0 {
+                            m > m_prev[i + 1] && m > m_next[i - 1]
+                        } else {
+                            m > m_prev[i - 1] && m > m_next[i + 1]
+                        }
+                    };
+                    if is_max {
+                        let j = y * w + x;
+                        if m > high {
+                            map[j] = EDGE;
+                            stack.push(j);
+                        } else {
+                            map[j] = CANDIDATE;
+                            candidates.push(j);
+                        }
                     }
                 }
             }
         }
-    }
 
-    // 4. Hysteresis through the 8 neighbours.
-    while let Some(j) = stack.pop() {
-        let (x, y) = (j % w, j / w);
-        for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
-            for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
-                let k = ny * w + nx;
-                if map[k] == CANDIDATE {
-                    map[k] = EDGE;
-                    stack.push(k);
+        // 4. Hysteresis through the 8 neighbours.
+        while let Some(j) = stack.pop() {
+            let (x, y) = (j % w, j / w);
+            for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    let k = ny * w + nx;
+                    if map[k] == CANDIDATE {
+                        map[k] = EDGE;
+                        stack.push(k);
+                    }
                 }
             }
         }
-    }
 
-    // 5. Weak candidates no strong edge reached are not edges.
-    for j in candidates {
-        if map[j] == CANDIDATE {
-            map[j] = NOT_EDGE;
+        // 5. Weak candidates no strong edge reached are not edges.
+        for j in candidates {
+            if map[j] == CANDIDATE {
+                map[j] = NOT_EDGE;
+            }
         }
+        Mask { width: w, height: h, data: map }
     }
-    Mask { width: w, height: h, data: map }
 }
 
 /// Integer thresholds as OpenCV forms them (squared for the L2 magnitude).
@@ -357,6 +363,41 @@ pub(crate) mod tests {
         let e = canny(&src, &CannyParams { low_threshold: 50.0, high_threshold: 300.0, l2_gradient: false });
         let kept = (0..15).filter(|&y| e.at(9, y) == 255 || e.at(10, y) == 255).count();
         assert!(kept >= 13, "weak part of the edge lost: {kept} of 15 rows");
+    }
+
+    /// The AVX2 copy of the Canny body against the portable one.
+    #[cfg(target_arch = "x86_64")]
+    mod avx2 {
+        use super::super::*;
+        use proptest::prelude::*;
+
+        /// The portable and the AVX2 edge maps of `src` with magnitudes in `M`.
+        ///
+        /// # Safety
+        /// The CPU must have the features the AVX2 copy is compiled for (`cpu_has_avx2`).
+        unsafe fn both<M: Magnitude>(src: &Mask, low: i32, high: i32) -> (Mask, Mask) {
+            let (low, high) = (M::threshold(low), M::threshold(high));
+            (canny_with::portable(src, Vec::new(), low, high), unsafe { canny_with::avx2(src, Vec::new(), low, high) })
+        }
+
+        proptest! {
+            /// Random and blocky masks, both magnitudes, wide enough for several 64-pixel runs.
+            #[test]
+            fn canny_equals_portable(w in 1usize..150, h in 1usize..20, seed in any::<u64>(), lo in 0.0f64..300.0, hi in 0.0f64..600.0, l2 in any::<bool>(), blocky in any::<bool>()) {
+                if !crate::base::simd::cpu_has_avx2() {
+                    eprintln!("AVX2 side skipped: this CPU lacks AVX2");
+                    return Ok(());
+                }
+                let mut s = seed;
+                let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 56) as u8 };
+                let data: Vec<u8> = (0..w * h).map(|i| if blocky { if (i % w) * 3 > w + (next() as usize % 3) { 220 } else { 20 } } else { next() }).collect();
+                let src = Mask::from_vec(w, h, data).unwrap();
+                let (low, high) = thresholds(&CannyParams { low_threshold: lo, high_threshold: hi, l2_gradient: l2 });
+                // SAFETY: the CPU has the features the AVX2 copy is compiled for (checked above).
+                let (portable, avx2) = unsafe { if l2 { both::<i32>(&src, low, high) } else { both::<i16>(&src, low, high) } };
+                prop_assert_eq!(portable, avx2);
+            }
+        }
     }
 
     proptest! {

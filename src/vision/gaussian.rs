@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::base::grid::Plane;
+use crate::base::simd::kernel;
 
 /// The `[gaussian]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -68,59 +69,63 @@ pub(crate) fn reflect101(i: isize, n: usize) -> usize {
     j as usize
 }
 
-/// `out[x] = Σₜ kₜ · rows[t][x]`. The kernel is symmetric, so taps are paired
-/// (`k₀(r₀ + r₄) + k₁(r₁ + r₃) + k₂r₂`), and 3 and 5 taps are unrolled into one pass.
-fn vertical_pass(kernel: &[f32], rows: &[&[f32]], out: &mut [f32]) {
-    let w = out.len();
-    match *rows {
-        [r0, r1, r2] => {
-            let (k0, k1) = (kernel[0], kernel[1]);
-            for (x, o) in out.iter_mut().enumerate() {
-                *o = k0 * (r0[x] + r2[x]) + k1 * r1[x];
+kernel! {
+    /// `out[x] = Σₜ kₜ · rows[t][x]`. The kernel is symmetric, so taps are paired
+    /// (`k₀(r₀ + r₄) + k₁(r₁ + r₃) + k₂r₂`), and 3 and 5 taps are unrolled into one pass.
+    fn vertical_pass(kernel: &[f32], rows: &[&[f32]], out: &mut [f32]) {
+        let w = out.len();
+        match *rows {
+            [r0, r1, r2] => {
+                let (k0, k1) = (kernel[0], kernel[1]);
+                for (x, o) in out.iter_mut().enumerate() {
+                    *o = k0 * (r0[x] + r2[x]) + k1 * r1[x];
+                }
             }
-        }
-        [r0, r1, r2, r3, r4] => {
-            let (r0, r1, r2, r3, r4) = (&r0[..w], &r1[..w], &r2[..w], &r3[..w], &r4[..w]);
-            let (k0, k1, k2) = (kernel[0], kernel[1], kernel[2]);
-            for x in 0..w {
-                out[x] = k0 * (r0[x] + r4[x]) + k1 * (r1[x] + r3[x]) + k2 * r2[x];
+            [r0, r1, r2, r3, r4] => {
+                let (r0, r1, r2, r3, r4) = (&r0[..w], &r1[..w], &r2[..w], &r3[..w], &r4[..w]);
+                let (k0, k1, k2) = (kernel[0], kernel[1], kernel[2]);
+                for x in 0..w {
+                    out[x] = k0 * (r0[x] + r4[x]) + k1 * (r1[x] + r3[x]) + k2 * r2[x];
+                }
             }
-        }
-        _ => {
-            out.fill(0.0);
-            for (&k, row) in kernel.iter().zip(rows) {
-                for (o, &p) in out.iter_mut().zip(row.iter()) {
-                    *o += k * p;
+            _ => {
+                out.fill(0.0);
+                for (&k, row) in kernel.iter().zip(rows) {
+                    for (o, &p) in out.iter_mut().zip(row.iter()) {
+                        *o += k * p;
+                    }
                 }
             }
         }
     }
 }
 
-/// `out[x] = Σₜ kₜ · padded[x + t]`, unrolled like [`vertical_pass`].
-fn horizontal_pass(kernel: &[f32], padded: &[f32], out: &mut [f32]) {
-    let w = out.len();
-    match kernel.len() {
-        3 => {
-            let (k0, k1) = (kernel[0], kernel[1]);
-            let (a, b, c) = (&padded[..w], &padded[1..w + 1], &padded[2..w + 2]);
-            for x in 0..w {
-                out[x] = k0 * (a[x] + c[x]) + k1 * b[x];
+kernel! {
+    /// `out[x] = Σₜ kₜ · padded[x + t]`, unrolled like `vertical_pass`.
+    fn horizontal_pass(kernel: &[f32], padded: &[f32], out: &mut [f32]) {
+        let w = out.len();
+        match kernel.len() {
+            3 => {
+                let (k0, k1) = (kernel[0], kernel[1]);
+                let (a, b, c) = (&padded[..w], &padded[1..w + 1], &padded[2..w + 2]);
+                for x in 0..w {
+                    out[x] = k0 * (a[x] + c[x]) + k1 * b[x];
+                }
             }
-        }
-        5 => {
-            let (k0, k1, k2) = (kernel[0], kernel[1], kernel[2]);
-            let (a, b, c, d, e) =
-                (&padded[..w], &padded[1..w + 1], &padded[2..w + 2], &padded[3..w + 3], &padded[4..w + 4]);
-            for x in 0..w {
-                out[x] = k0 * (a[x] + e[x]) + k1 * (b[x] + d[x]) + k2 * c[x];
+            5 => {
+                let (k0, k1, k2) = (kernel[0], kernel[1], kernel[2]);
+                let (a, b, c, d, e) =
+                    (&padded[..w], &padded[1..w + 1], &padded[2..w + 2], &padded[3..w + 3], &padded[4..w + 4]);
+                for x in 0..w {
+                    out[x] = k0 * (a[x] + e[x]) + k1 * (b[x] + d[x]) + k2 * c[x];
+                }
             }
-        }
-        _ => {
-            out.fill(0.0);
-            for (t, &k) in kernel.iter().enumerate() {
-                for (o, &p) in out.iter_mut().zip(&padded[t..t + w]) {
-                    *o += k * p;
+            _ => {
+                out.fill(0.0);
+                for (t, &k) in kernel.iter().enumerate() {
+                    for (o, &p) in out.iter_mut().zip(&padded[t..t + w]) {
+                        *o += k * p;
+                    }
                 }
             }
         }
@@ -245,6 +250,53 @@ mod tests {
         let a = out.at(9, 4);
         let b = out.at(10, 4);
         assert!(((a + b) / 2.0 - 100.0).abs() < 1e-3, "{a} {b}");
+    }
+
+    /// The AVX2 copies of the kernels against the portable ones.
+    #[cfg(target_arch = "x86_64")]
+    mod avx2 {
+        use super::super::*;
+        use proptest::prelude::*;
+
+        /// `n` pseudo-random intensities 0 to 256 with fractions, as a blurred plane holds.
+        fn random_row(n: usize, seed: u64) -> Vec<f32> {
+            let mut s = seed;
+            (0..n)
+                .map(|_| {
+                    s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    (s >> 40) as f32 / 65536.0
+                })
+                .collect()
+        }
+
+        fn bits(v: &[f32]) -> Vec<u32> {
+            v.iter().map(|v| v.to_bits()).collect()
+        }
+
+        proptest! {
+            /// Both passes bit for bit, for every kernel size (the unrolled 3 and 5 taps and
+            /// the general loop).
+            #[test]
+            fn passes_equal_portable(w in 1usize..100, k in 0usize..5, sigma in 0.0f64..3.0, seed in any::<u64>()) {
+                if !crate::base::simd::cpu_has_avx2() {
+                    eprintln!("AVX2 side skipped: this CPU lacks AVX2");
+                    return Ok(());
+                }
+                let kernel = GaussianParams { kernel_size: 2 * k + 1, sigma_px: sigma }.kernel();
+                let rows: Vec<Vec<f32>> = (0..kernel.len() as u64).map(|t| random_row(w, seed ^ t)).collect();
+                let rows: Vec<&[f32]> = rows.iter().map(|r| r.as_slice()).collect();
+                let padded = random_row(w + kernel.len() - 1, seed);
+                let (mut portable, mut avx2) = (vec![0f32; w], vec![0f32; w]);
+                vertical_pass::portable(&kernel, &rows, &mut portable);
+                // SAFETY: the CPU has the features the AVX2 copy is compiled for (checked above).
+                unsafe { vertical_pass::avx2(&kernel, &rows, &mut avx2) };
+                prop_assert_eq!(bits(&portable), bits(&avx2));
+                horizontal_pass::portable(&kernel, &padded, &mut portable);
+                // SAFETY: as above.
+                unsafe { horizontal_pass::avx2(&kernel, &padded, &mut avx2) };
+                prop_assert_eq!(bits(&portable), bits(&avx2));
+            }
+        }
     }
 
     proptest! {

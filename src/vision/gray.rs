@@ -14,6 +14,7 @@ use image::DynamicImage;
 use serde::{Deserialize, Serialize};
 
 use crate::base::grid::Plane;
+use crate::base::simd::kernel;
 use crate::vision::roi::RoiRect;
 
 /// How 16-bit samples map onto the 0 to 255 working range.
@@ -195,15 +196,25 @@ fn from_8bit_rows<'a>(
     data.resize(w * h, 0.0);
     let mut saturated = 0usize;
     for (row, dst) in rows.zip(data.chunks_exact_mut(w.max(1))) {
+        saturated += widen_row(row, level, dst);
+    }
+    finish_8bit(w, h, params, data, saturated)
+}
+
+kernel! {
+    /// `row` into `dst` as `f32`; returns how many of its values are at least `level` (none
+    /// when `level` is above 255).
+    fn widen_row(row: &[u8], level: u32, dst: &mut [f32]) -> usize {
+        let mut saturated = 0;
         if level <= 255 {
             let level = level as u8;
-            saturated += row.iter().fold(0u32, |n, &v| n + u32::from(v >= level)) as usize;
+            saturated = row.iter().fold(0u32, |n, &v| n + u32::from(v >= level)) as usize;
         }
         for (d, &v) in dst.iter_mut().zip(row) {
             *d = v as f32;
         }
+        saturated
     }
-    finish_8bit(w, h, params, data, saturated)
 }
 
 fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usize) -> u8, buf: Vec<f32>) -> GrayRoi {
@@ -220,25 +231,28 @@ fn from_8bit(w: usize, h: usize, params: &GrayParams, sample: impl Fn(usize, usi
     finish_8bit(w, h, params, data, saturated)
 }
 
-/// Mean of every fourth row of `data` (`w` wide), scaled so that `full_scale` reads 255.
-fn raw_level(data: &[f32], w: usize, full_scale: f64) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for row in data.chunks_exact(w.max(1)).step_by(4) {
-        // Eight f32 lanes per row (vectorised), then f64 across rows.
-        let mut lanes = [0f32; 8];
-        let mut chunks = row.chunks_exact(8);
-        for c in chunks.by_ref() {
-            for (l, &v) in lanes.iter_mut().zip(c) {
-                *l += v;
+kernel! {
+    /// Mean of every fourth row of `data` (`w` wide), scaled so that `full_scale` reads 255.
+    fn raw_level(data: &[f32], w: usize, full_scale: f64) -> f64 {
+        let (mut sum, mut n) = (0.0f64, 0usize);
+        for row in data.chunks_exact(w.max(1)).step_by(4) {
+            // Eight f32 lanes per row (vectorised), then f64 across rows.
+            let mut lanes = [0f32; 8];
+            let mut chunks = row.chunks_exact(8);
+            for c in chunks.by_ref() {
+                for (l, &v) in lanes.iter_mut().zip(c) {
+                    *l += v;
+                }
             }
+            sum += lanes.iter().map(|&v| v as f64).sum::<f64>()
+                + chunks.remainder().iter().map(|&v| v as f64).sum::<f64>();
+            n += row.len();
         }
-        sum += lanes.iter().map(|&v| v as f64).sum::<f64>() + chunks.remainder().iter().map(|&v| v as f64).sum::<f64>();
-        n += row.len();
-    }
-    if n == 0 {
-        0.0
-    } else {
-        sum / n as f64 * 255.0 / full_scale
+        if n == 0 {
+            0.0
+        } else {
+            sum / n as f64 * 255.0 / full_scale
+        }
     }
 }
 
@@ -324,12 +338,15 @@ fn percentiles_u8(data: &[f32], pct: [f64; 2]) -> (f64, f64) {
     (find(pct[0]), find(pct[1]))
 }
 
-fn stretch(data: &mut [f32], lo: f64, hi: f64) {
-    let span = (hi - lo).max(1e-6);
-    let scale = (255.0 / span) as f32;
-    let lo = lo as f32;
-    for v in data.iter_mut() {
-        *v = ((*v - lo) * scale).clamp(0.0, 255.0);
+kernel! {
+    /// `[lo, hi]` onto 0 to 255, clamped.
+    fn stretch(data: &mut [f32], lo: f64, hi: f64) {
+        let span = (hi - lo).max(1e-6);
+        let scale = (255.0 / span) as f32;
+        let lo = lo as f32;
+        for v in data.iter_mut() {
+            *v = ((*v - lo) * scale).clamp(0.0, 255.0);
+        }
     }
 }
 
@@ -395,6 +412,73 @@ mod tests {
             let fast = to_gray(&DynamicImage::ImageLuma8(img.clone()), &roi, &params).unwrap();
             let slow = from_8bit(roi.width as usize, roi.height as usize, &params, |px, py| img.get_pixel(px as u32 + x, py as u32 + y)[0], Vec::new());
             proptest::prop_assert_eq!(fast, slow);
+        }
+    }
+
+    /// The AVX2 copies of the conversion kernels against the portable ones.
+    #[cfg(target_arch = "x86_64")]
+    mod avx2 {
+        use super::super::*;
+        use proptest::prelude::*;
+
+        fn random(n: usize, seed: u64) -> Vec<u64> {
+            let mut s = seed;
+            (0..n)
+                .map(|_| {
+                    s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    s
+                })
+                .collect()
+        }
+
+        fn bits(v: &[f32]) -> Vec<u32> {
+            v.iter().map(|v| v.to_bits()).collect()
+        }
+
+        proptest! {
+            /// Widening and the saturation count, levels above 255 (no count) included.
+            #[test]
+            fn widen_row_equals_portable(n in 0usize..300, level in 0u32..300, seed in any::<u64>()) {
+                if !crate::base::simd::cpu_has_avx2() {
+                    eprintln!("AVX2 side skipped: this CPU lacks AVX2");
+                    return Ok(());
+                }
+                let row: Vec<u8> = random(n, seed).iter().map(|&s| (s >> 56) as u8).collect();
+                let (mut portable, mut avx2) = (vec![0f32; n], vec![0f32; n]);
+                let count = widen_row::portable(&row, level, &mut portable);
+                // SAFETY: the CPU has the features the AVX2 copy is compiled for (checked above).
+                prop_assert_eq!(count, unsafe { widen_row::avx2(&row, level, &mut avx2) });
+                prop_assert_eq!(bits(&portable), bits(&avx2));
+            }
+
+            /// The brightness sum in f32 lanes, rows of every length against the 8 lanes.
+            #[test]
+            fn raw_level_equals_portable(w in 0usize..70, h in 0usize..40, seed in any::<u64>(), full_scale in 1.0f64..65535.0) {
+                if !crate::base::simd::cpu_has_avx2() {
+                    eprintln!("AVX2 side skipped: this CPU lacks AVX2");
+                    return Ok(());
+                }
+                let data: Vec<f32> = random(w * h, seed).iter().map(|&s| (s >> 40) as f32 / 65536.0).collect();
+                let portable = raw_level::portable(&data, w, full_scale);
+                // SAFETY: as above.
+                let avx2 = unsafe { raw_level::avx2(&data, w, full_scale) };
+                prop_assert_eq!(portable.to_bits(), avx2.to_bits());
+            }
+
+            /// The stretch, with ranges inside, around and beyond the values.
+            #[test]
+            fn stretch_equals_portable(n in 0usize..300, lo in -100.0f64..20000.0, span in -10.0f64..20000.0, seed in any::<u64>()) {
+                if !crate::base::simd::cpu_has_avx2() {
+                    eprintln!("AVX2 side skipped: this CPU lacks AVX2");
+                    return Ok(());
+                }
+                let mut portable: Vec<f32> = random(n, seed).iter().map(|&s| (s >> 48) as f32).collect();
+                let mut avx2 = portable.clone();
+                stretch::portable(&mut portable, lo, lo + span);
+                // SAFETY: as above.
+                unsafe { stretch::avx2(&mut avx2, lo, lo + span) };
+                prop_assert_eq!(bits(&portable), bits(&avx2));
+            }
         }
     }
 

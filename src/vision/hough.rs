@@ -10,6 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::base::grid::Mask;
+use crate::base::simd::kernel;
 use crate::vision::lines::EdgeLine;
 
 /// The `[hough]` table.
@@ -67,136 +68,139 @@ pub fn hough_lines(edges: &Mask, window: &HoughWindow) -> Vec<EdgeLine> {
     hough_lines_reusing(edges, window, &mut Vec::new())
 }
 
-/// [`hough_lines`] with the accumulator kept in `accum` between calls.
-pub fn hough_lines_reusing(edges: &Mask, window: &HoughWindow, accum: &mut Vec<i32>) -> Vec<EdgeLine> {
-    let (w, h) = (edges.width, edges.height);
-    let rho = window.rho_step_px;
-    let theta = window.theta_step_rad;
-    if w == 0 || h == 0 || rho.is_nan() || theta.is_nan() || rho <= 0.0 || theta <= 0.0 {
-        return Vec::new();
-    }
-    // OpenCV ≥ 4.5: both ends of the range are voted for, except a last angle a half turn
-    // from the first, which would find every line twice.
-    let span = window.theta_max_rad - window.theta_min_rad;
-    if span.is_nan() || span < 0.0 {
-        return Vec::new();
-    }
-    let mut numangle = (span / theta).floor() as usize + 1;
-    if numangle > 1 && (std::f64::consts::PI - (numangle - 1) as f64 * theta).abs() < theta / 2.0 {
-        numangle -= 1;
-    }
-    let numrho = round_half_even(((w + h) as f64 * 2.0 + 1.0) / rho).max(1) as usize;
-    let irho = 1.0 / rho;
-
-    // 1. Sine and cosine tables, with θ accumulated in f32 as OpenCV does.
-    let mut tab_sin = Vec::with_capacity(numangle);
-    let mut tab_cos = Vec::with_capacity(numangle);
-    let mut ang = window.theta_min_rad as f32;
-    for _ in 0..numangle {
-        tab_sin.push((f64::from(ang).sin() * irho) as f32);
-        tab_cos.push((f64::from(ang).cos() * irho) as f32);
-        ang += theta as f32;
-    }
-
-    // 2. Votes, into an accumulator padded by one cell on every side.
-    let stride = numrho + 2;
-    let offset = ((numrho - 1) / 2) as i32;
-    // Only the ρ bins the ROI's corners can reach (with one cell of margin) are zeroed and
-    // scanned; OpenCV's accumulator is twice as wide as any ROI needs.
-    let (mut r_lo, mut r_hi) = (numrho as i32 - 1, 0i32);
-    for n in 0..numangle {
-        for (cx, cy) in [(0.0, 0.0), ((w - 1) as f32, 0.0), (0.0, (h - 1) as f32), ((w - 1) as f32, (h - 1) as f32)] {
-            let r = round_ties_even_f32(cx * tab_cos[n] + cy * tab_sin[n]) + offset;
-            r_lo = r_lo.min(r);
-            r_hi = r_hi.max(r);
+kernel! {
+    /// [`hough_lines`] with the accumulator kept in `accum` between calls.
+    pub fn hough_lines_reusing(edges: &Mask, window: &HoughWindow, accum: &mut Vec<i32>) -> Vec<EdgeLine> {
+        let (w, h) = (edges.width, edges.height);
+        let rho = window.rho_step_px;
+        let theta = window.theta_step_rad;
+        if w == 0 || h == 0 || rho.is_nan() || theta.is_nan() || rho <= 0.0 || theta <= 0.0 {
+            return Vec::new();
         }
-    }
-    let r_lo = r_lo.clamp(0, numrho as i32 - 1) as usize;
-    let r_hi = r_hi.clamp(0, numrho as i32 - 1) as usize;
-    accum.resize((numangle + 2) * stride, 0);
-    for n in 0..numangle + 2 {
-        // Cells r_lo − 1 ..= r_hi + 1 of row n (accumulator index r + 1).
-        accum[n * stride + r_lo..=n * stride + r_hi + 2].fill(0);
-    }
-    let mut bins = vec![0i32; numangle];
-    let acc = &mut accum[..];
-    let mut vote = |x: usize, y: usize| {
-        let (xf, yf) = (x as f32, y as f32);
-        // ρ bins for every angle first (a loop that vectorises), then the votes.
-        for ((r, &cs), &sn) in bins.iter_mut().zip(&tab_cos).zip(&tab_sin) {
-            *r = round_ties_even_f32(xf * cs + yf * sn) + offset;
+        // OpenCV ≥ 4.5: both ends of the range are voted for, except a last angle a half turn
+        // from the first, which would find every line twice.
+        let span = window.theta_max_rad - window.theta_min_rad;
+        if span.is_nan() || span < 0.0 {
+            return Vec::new();
         }
-        for (n, &r) in bins.iter().enumerate() {
-            // A negative bin wraps to a huge index and fails the one comparison.
-            let r = r as usize;
-            if r < numrho {
-                acc[(n + 1) * stride + r + 1] += 1;
+        let mut numangle = (span / theta).floor() as usize + 1;
+        if numangle > 1 && (std::f64::consts::PI - (numangle - 1) as f64 * theta).abs() < theta / 2.0 {
+            numangle -= 1;
+        }
+        let numrho = round_half_even(((w + h) as f64 * 2.0 + 1.0) / rho).max(1) as usize;
+        let irho = 1.0 / rho;
+
+        // 1. Sine and cosine tables, with θ accumulated in f32 as OpenCV does.
+        let mut tab_sin = Vec::with_capacity(numangle);
+        let mut tab_cos = Vec::with_capacity(numangle);
+        let mut ang = window.theta_min_rad as f32;
+        for _ in 0..numangle {
+            tab_sin.push((f64::from(ang).sin() * irho) as f32);
+            tab_cos.push((f64::from(ang).cos() * irho) as f32);
+            ang += theta as f32;
+        }
+
+        // 2. Votes, into an accumulator padded by one cell on every side.
+        let stride = numrho + 2;
+        let offset = ((numrho - 1) / 2) as i32;
+        // Only the ρ bins the ROI's corners can reach (with one cell of margin) are zeroed and
+        // scanned; OpenCV's accumulator is twice as wide as any ROI needs.
+        let (mut r_lo, mut r_hi) = (numrho as i32 - 1, 0i32);
+        let (right, bottom) = ((w - 1) as f32, (h - 1) as f32);
+        for n in 0..numangle {
+            for (cx, cy) in [(0.0, 0.0), (right, 0.0), (0.0, bottom), (right, bottom)] {
+                let r = round_ties_even_f32(cx * tab_cos[n] + cy * tab_sin[n]) + offset;
+                r_lo = r_lo.min(r);
+                r_hi = r_hi.max(r);
             }
         }
-    };
-    for y in 0..h {
-        let row = edges.row(y);
-        // Edge maps are mostly empty: skip 32 zero pixels at a time (an OR that vectorises).
-        let mut chunks = row.chunks_exact(32);
-        for (c, chunk) in chunks.by_ref().enumerate() {
-            if chunk.iter().fold(0u8, |a, &e| a | e) == 0 {
-                continue;
+        let r_lo = r_lo.clamp(0, numrho as i32 - 1) as usize;
+        let r_hi = r_hi.clamp(0, numrho as i32 - 1) as usize;
+        accum.resize((numangle + 2) * stride, 0);
+        for n in 0..numangle + 2 {
+            // Cells r_lo − 1 ..= r_hi + 1 of row n (accumulator index r + 1).
+            accum[n * stride + r_lo..=n * stride + r_hi + 2].fill(0);
+        }
+        let mut bins = vec![0i32; numangle];
+        let acc = &mut accum[..];
+        let mut vote = |x: usize, y: usize| {
+            let (xf, yf) = (x as f32, y as f32);
+            // ρ bins for every angle first (a loop that vectorises), then the votes.
+            for ((r, &cs), &sn) in bins.iter_mut().zip(&tab_cos).zip(&tab_sin) {
+                *r = round_ties_even_f32(xf * cs + yf * sn) + offset;
             }
-            for (k, &e) in chunk.iter().enumerate() {
+            for (n, &r) in bins.iter().enumerate() {
+                // A negative bin wraps to a huge index and fails the one comparison.
+                let r = r as usize;
+                if r < numrho {
+                    acc[(n + 1) * stride + r + 1] += 1;
+                }
+            }
+        };
+        for y in 0..h {
+            let row = edges.row(y);
+            // Edge maps are mostly empty: skip 32 zero pixels at a time (an OR that vectorises).
+            let mut chunks = row.chunks_exact(32);
+            for (c, chunk) in chunks.by_ref().enumerate() {
+                if chunk.iter().fold(0u8, |a, &e| a | e) == 0 {
+                    continue;
+                }
+                for (k, &e) in chunk.iter().enumerate() {
+                    if e != 0 {
+                        vote(c * 32 + k, y);
+                    }
+                }
+            }
+            let tail = w - chunks.remainder().len();
+            for (k, &e) in chunks.remainder().iter().enumerate() {
                 if e != 0 {
-                    vote(c * 32 + k, y);
+                    vote(tail + k, y);
                 }
             }
         }
-        let tail = w - chunks.remainder().len();
-        for (k, &e) in chunks.remainder().iter().enumerate() {
-            if e != 0 {
-                vote(tail + k, y);
-            }
-        }
-    }
 
-    // 3. Local maxima above the threshold (strict on one side, as OpenCV).
-    let threshold = window.vote_threshold as i32;
-    let mut peaks: Vec<usize> = Vec::new();
-    for n in 0..numangle {
-        let row_start = (n + 1) * stride + r_lo + 1;
-        let row = &accum[row_start..=(n + 1) * stride + r_hi + 1];
-        // Nearly every cell is below the threshold: test eight at a time first.
-        for (c, cells) in row.chunks(8).enumerate() {
-            if cells.iter().fold(i32::MIN, |m, &a| m.max(a)) <= threshold {
-                continue;
-            }
-            for k in 0..cells.len() {
-                let base = row_start + c * 8 + k;
-                let a = accum[base];
-                if a > threshold
-                    && a > accum[base - 1]
-                    && a >= accum[base + 1]
-                    && a > accum[base - stride]
-                    && a >= accum[base + stride]
-                {
-                    peaks.push(base);
+        // 3. Local maxima above the threshold (strict on one side, as OpenCV).
+        let threshold = window.vote_threshold as i32;
+        let mut peaks: Vec<usize> = Vec::new();
+        for n in 0..numangle {
+            let row_start = (n + 1) * stride + r_lo + 1;
+            let row = &accum[row_start..=(n + 1) * stride + r_hi + 1];
+            // Nearly every cell is below the threshold: test eight at a time first.
+            for (c, cells) in row.chunks(8).enumerate() {
+                if cells.iter().fold(i32::MIN, |m, &a| m.max(a)) <= threshold {
+                    continue;
+                }
+                for k in 0..cells.len() {
+                    let base = row_start + c * 8 + k;
+                    let a = accum[base];
+                    if a > threshold
+                        && a > accum[base - 1]
+                        && a >= accum[base + 1]
+                        && a > accum[base - stride]
+                        && a >= accum[base + stride]
+                    {
+                        peaks.push(base);
+                    }
                 }
             }
         }
-    }
 
-    // 4. Strongest first; equal votes keep accumulator order.
-    peaks.sort_by(|&a, &b| accum[b].cmp(&accum[a]).then(a.cmp(&b)));
-    peaks.truncate(window.max_lines);
-    peaks
-        .into_iter()
-        .map(|idx| {
-            let n = idx / stride - 1;
-            let r = idx - (n + 1) * stride - 1;
-            EdgeLine {
-                rho_px: f64::from((r as f32 - (numrho - 1) as f32 * 0.5) * rho as f32),
-                theta_rad: f64::from(window.theta_min_rad as f32 + n as f32 * theta as f32),
-                votes: accum[idx] as u32,
-            }
-        })
-        .collect()
+        // 4. Strongest first; equal votes keep accumulator order.
+        peaks.sort_by(|&a, &b| accum[b].cmp(&accum[a]).then(a.cmp(&b)));
+        peaks.truncate(window.max_lines);
+        peaks
+            .into_iter()
+            .map(|idx| {
+                let n = idx / stride - 1;
+                let r = idx - (n + 1) * stride - 1;
+                EdgeLine {
+                    rho_px: f64::from((r as f32 - (numrho - 1) as f32 * 0.5) * rho as f32),
+                    theta_rad: f64::from(window.theta_min_rad as f32 + n as f32 * theta as f32),
+                    votes: accum[idx] as u32,
+                }
+            })
+            .collect()
+    }
 }
 
 /// `cvRound` for |v| < 2²²: adding and removing 1.5·2²³ leaves `v` rounded to the nearest
@@ -281,6 +285,40 @@ mod tests {
         assert!((lines[0].theta_rad - std::f64::consts::FRAC_PI_2).abs() <= 1f64.to_radians() + 1e-6);
         assert!((lines[0].rho_px - 20.0).abs() <= 0.5);
         assert_eq!(lines[0].votes, 50);
+    }
+
+    /// The AVX2 copy of the Hough body against the portable one.
+    #[cfg(target_arch = "x86_64")]
+    mod avx2 {
+        use super::super::*;
+        use super::window;
+        use proptest::prelude::*;
+
+        proptest! {
+            /// Lines, accumulator and all, on random edge maps and windows (empty ones too).
+            #[test]
+            fn hough_equals_portable(seed in any::<u64>(), w in 1usize..120, h in 1usize..60, lo in -100.0f64..100.0, span in 0.0f64..60.0, density in 0u64..30, threshold in 0u32..20) {
+                if !crate::base::simd::cpu_has_avx2() {
+                    eprintln!("AVX2 side skipped: this CPU lacks AVX2");
+                    return Ok(());
+                }
+                let mut s = seed;
+                let mut e = Mask::new(w, h);
+                for p in e.data.iter_mut() {
+                    s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    if (s >> 33) % 100 < density {
+                        *p = 255;
+                    }
+                }
+                let win = window(lo, lo + span, threshold);
+                let (mut acc_portable, mut acc_avx2) = (Vec::new(), Vec::new());
+                let portable = hough_lines_reusing::portable(&e, &win, &mut acc_portable);
+                // SAFETY: the CPU has the features the AVX2 copy is compiled for (checked above).
+                let avx2 = unsafe { hough_lines_reusing::avx2(&e, &win, &mut acc_avx2) };
+                prop_assert_eq!(portable, avx2);
+                prop_assert_eq!(acc_portable, acc_avx2);
+            }
+        }
     }
 
     proptest! {

@@ -10,6 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::base::grid::{Mask, Plane, PointPx};
+use crate::base::simd::kernel;
 use crate::vision::gaussian::{GaussianParams, RowBlur};
 
 /// Whether the bead is brighter or darker than its surroundings.
@@ -146,17 +147,19 @@ pub fn smooth_and_threshold(
     )
 }
 
-/// 255 where the pixel belongs to the bead.
-fn mask_row(row: &[f32], t: f32, polarity: Polarity, out: &mut [u8]) {
-    match polarity {
-        Polarity::Bright => {
-            for (m, &v) in out.iter_mut().zip(row) {
-                *m = if v > t { 255 } else { 0 };
+kernel! {
+    /// 255 where the pixel belongs to the bead.
+    fn mask_row(row: &[f32], t: f32, polarity: Polarity, out: &mut [u8]) {
+        match polarity {
+            Polarity::Bright => {
+                for (m, &v) in out.iter_mut().zip(row) {
+                    *m = if v > t { 255 } else { 0 };
+                }
             }
-        }
-        Polarity::Dark => {
-            for (m, &v) in out.iter_mut().zip(row) {
-                *m = if v < t { 255 } else { 0 };
+            Polarity::Dark => {
+                for (m, &v) in out.iter_mut().zip(row) {
+                    *m = if v < t { 255 } else { 0 };
+                }
             }
         }
     }
@@ -264,6 +267,38 @@ mod tests {
             let out = adaptive_threshold(&two, c0, deg.to_radians(), pol, &p);
             proptest::prop_assert_eq!(smoothed, two);
             proptest::prop_assert_eq!(fused, out);
+        }
+    }
+
+    /// The AVX2 copy of the mask kernel against the portable one.
+    #[cfg(target_arch = "x86_64")]
+    mod avx2 {
+        use super::super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            /// Both polarities, with thresholds and values that tie (whole numbers).
+            #[test]
+            fn mask_row_equals_portable(w in 0usize..200, t in 0u32..256, seed in any::<u64>(), dark in any::<bool>()) {
+                if !crate::base::simd::cpu_has_avx2() {
+                    eprintln!("AVX2 side skipped: this CPU lacks AVX2");
+                    return Ok(());
+                }
+                let mut s = seed;
+                let row: Vec<f32> = (0..w)
+                    .map(|_| {
+                        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                        // Half the values whole (ties with a whole t), half with fractions.
+                        if s >> 63 == 0 { (s >> 55) as f32 } else { (s >> 40) as f32 / 65536.0 }
+                    })
+                    .collect();
+                let pol = if dark { Polarity::Dark } else { Polarity::Bright };
+                let (mut portable, mut avx2) = (vec![7u8; w], vec![7u8; w]);
+                mask_row::portable(&row, t as f32, pol, &mut portable);
+                // SAFETY: the CPU has the features the AVX2 copy is compiled for (checked above).
+                unsafe { mask_row::avx2(&row, t as f32, pol, &mut avx2) };
+                prop_assert_eq!(portable, avx2);
+            }
         }
     }
 
