@@ -19,22 +19,28 @@
 //! with CMT flicker; short-circuit flashes that saturate most of the frame (truth
 //! `measurable = 0`); spatter streaks; drifting fumes that dim the scene; a slow light
 //! variation; sensor noise (read plus shot). An earlier, cooler bead lies beside the current one.
+//!
+//! The bead's shading (substrate, glow, dome, arc-off light, sensor noise) is [`shading`]'s,
+//! shared with the ray-cast robot deposition ([`deposition`]); both recordings are written by
+//! [`writer`].
 
 pub mod deposition;
 pub mod evaluate;
+pub mod shading;
+pub mod writer;
 
 use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use image::{DynamicImage, GrayImage, ImageBuffer, Luma};
 use serde::Serialize;
 
 use crate::base::grid::PointPx;
 use crate::base::rng::{hash2, unit, Rng};
-use crate::base::special::blurred_step;
 use crate::io::SinkError;
 use crate::vision::camera::{CameraParams, PinholeCamera};
-
+use shading::BeadShading;
+use writer::{RecordingFiles, SynthRecording};
 /// Which camera the recording imitates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SynthCamera {
@@ -228,20 +234,217 @@ pub struct SynthScene {
     /// C0, frame px.
     pub c0: PointPx,
     gsd_mm: f64,
+    shading: BeadShading,
+}
+
+/// Where one camera's recording is laid out in its frame.
+struct CameraLayout {
+    /// Frame size, px.
+    frame_width: u32,
+    /// Frame size, px.
+    frame_height: u32,
+    /// The camera model.
+    camera: CameraParams,
+    /// ROI `[x, y, width, height]`, px.
+    roi: [u32; 4],
+    /// C0, frame px.
+    c0: [f64; 2],
+    /// The optics' blur of an edge, σ, px.
     edge_blur_px: f64,
+}
+
+/// The Xiris XVC-1000: C0 below the frame's centre, the ROI around it.
+const XIRIS_LAYOUT: CameraLayout = CameraLayout {
+    frame_width: 1280,
+    frame_height: 1024,
+    camera: CameraParams::XIRIS,
+    roi: [400, 380, 480, 360],
+    c0: [640.0, 560.0],
+    edge_blur_px: 0.7,
+};
+
+/// The NIT Tachyon 16k.
+const NIT_LAYOUT: CameraLayout = CameraLayout {
+    frame_width: 128,
+    frame_height: 128,
+    camera: CameraParams::NIT,
+    roi: [16, 24, 96, 72],
+    c0: [64.0, 60.0],
+    edge_blur_px: 0.6,
+};
+
+/// The pool's distance ahead of C0 along the travel direction, mm.
+const POOL_AHEAD_MM: f64 = 16.6;
+/// Salts of the per-frame hashes, so each random choice draws its own numbers.
+const SALT_TIME_JITTER: u64 = 0x7453;
+/// See [`SALT_TIME_JITTER`].
+const SALT_FLASH: u64 = 0xF1A5;
+/// See [`SALT_TIME_JITTER`].
+const SALT_FUMES: u64 = 0xF00;
+/// Capture time jitter, full width, s (±0.5 ms).
+const TIME_JITTER_S: f64 = 0.001;
+/// The wander `c(ξ)`: its main sine's share of the amplitude, and the share of the harmonic
+/// at [`WANDER_HARMONIC_PERIOD`] of the wavelength, shifted by [`WANDER_HARMONIC_PHASE_RAD`].
+const WANDER_MAIN_SHARE: f64 = 0.8;
+/// See [`WANDER_MAIN_SHARE`].
+const WANDER_HARMONIC_SHARE: f64 = 0.2;
+/// See [`WANDER_MAIN_SHARE`].
+const WANDER_HARMONIC_PERIOD: f64 = 0.45;
+/// See [`WANDER_MAIN_SHARE`].
+const WANDER_HARMONIC_PHASE_RAD: f64 = 1.0;
+/// The shortest width ramp, mm (a zero ramp is a step).
+const MIN_RAMP_MM: f64 = 1e-6;
+/// The earlier bead's centerline: the current wander taken this far further along the path,
+/// mm, at [`NEIGHBOUR_WANDER_SHARE`] of its amplitude.
+const NEIGHBOUR_WANDER_LEAD_MM: f64 = 11.0;
+/// See [`NEIGHBOUR_WANDER_LEAD_MM`].
+const NEIGHBOUR_WANDER_SHARE: f64 = 0.5;
+/// Spacing of the bead profile tables along the travel direction, px.
+const PROFILE_STEP_PX: f64 = 0.25;
+/// The slow light variation: relative swing, period (s) and per-frame jitter (standard
+/// deviation, relative).
+const LIGHT_SWING: f64 = 0.08;
+/// See [`LIGHT_SWING`].
+const LIGHT_PERIOD_S: f64 = 3.0;
+/// See [`LIGHT_SWING`].
+const LIGHT_JITTER: f64 = 0.02;
+/// The CMT arc's flicker of the glare: `FLICKER_BASE + FLICKER_SWING·|sin(2π·f·t)|` plus a
+/// per-frame jitter, `f` in Hz.
+const FLICKER_HZ: f64 = 70.0;
+/// See [`FLICKER_HZ`].
+const FLICKER_BASE: f64 = 0.6;
+/// See [`FLICKER_HZ`].
+const FLICKER_SWING: f64 = 0.4;
+/// See [`FLICKER_HZ`] (standard deviation).
+const FLICKER_JITTER: f64 = 0.1;
+/// Drifting fumes: how many blobs, their radius (mm), their drift (share of the frame per s,
+/// full width) and their dimming (least, and the spread above it).
+const FUME_BLOBS: u64 = 3;
+/// See [`FUME_BLOBS`].
+const FUME_RADIUS_MM: f64 = 8.0;
+/// See [`FUME_BLOBS`].
+const FUME_DRIFT_PER_S: f64 = 0.3;
+/// See [`FUME_BLOBS`].
+const FUME_DIMMING_MIN: f64 = 0.12;
+/// See [`FUME_BLOBS`].
+const FUME_DIMMING_SPREAD: f64 = 0.1;
+/// Spatter: fewer streaks than this a frame, each `SPATTER_LENGTH_MIN_MM` plus up to
+/// `SPATTER_LENGTH_SPREAD_MM` long, `SPATTER_BRIGHTNESS_MIN` plus up to
+/// `SPATTER_BRIGHTNESS_SPREAD` bright (working units).
+const SPATTER_STREAKS_MAX: f64 = 7.0;
+/// See [`SPATTER_STREAKS_MAX`].
+const SPATTER_LENGTH_MIN_MM: f64 = 0.2;
+/// See [`SPATTER_STREAKS_MAX`].
+const SPATTER_LENGTH_SPREAD_MM: f64 = 0.6;
+/// See [`SPATTER_STREAKS_MAX`].
+const SPATTER_BRIGHTNESS_MIN: f64 = 180.0;
+/// See [`SPATTER_STREAKS_MAX`].
+const SPATTER_BRIGHTNESS_SPREAD: f64 = 80.0;
+/// Spatter samples per px of streak length.
+const SPATTER_SAMPLES_PER_PX: f64 = 2.0;
+
+/// The travel geometry in the frame: directions and the pool.
+struct Travel {
+    /// Travel direction `d`, unit, frame px.
+    d: (f64, f64),
+    /// Measuring direction `n = (sin φ, −cos φ)`, unit.
+    n: (f64, f64),
+    /// The pool's distance ahead of C0 along `d`, px.
+    s_pool: f64,
+    /// The pool, frame px.
+    pool: (f64, f64),
+}
+
+/// The light of one frame.
+struct FrameLight {
+    /// The bead's own clock, s.
+    t: f64,
+    /// Whether the arc burns.
+    arc_on: bool,
+    /// The light level ([`shading::light_level`]).
+    lit: f64,
+    /// The bead's glow left ([`shading::afterglow`]; 1 with the arc on).
+    afterglow: f64,
+    /// The slow light variation with its jitter (1 without noise).
+    light: f64,
+    /// The glare at the pool, working units.
+    glare_amp: f64,
+}
+
+/// The bead along the travel direction, tabulated every [`PROFILE_STEP_PX`] over the frame
+/// diagonal: centre `c`, width `w` and the earlier bead's centre, px across the travel.
+struct BeadProfile {
+    s_lo: f64,
+    steps: usize,
+    center_px: Vec<f64>,
+    width_px: Vec<f64>,
+    neighbour_center_px: Vec<f64>,
+}
+
+impl BeadProfile {
+    /// Linear interpolation in `table` at `s` px along the travel (clamped to the table).
+    fn lookup(&self, table: &[f64], s: f64) -> f64 {
+        let f = ((s - self.s_lo) / PROFILE_STEP_PX).clamp(0.0, (self.steps - 2) as f64);
+        let i = f as usize;
+        let a = f - i as f64;
+        table[i] * (1.0 - a) + table[i + 1] * a
+    }
+}
+
+/// The beads beside and under the current one, px across the travel from C0.
+struct BeadsBeside {
+    /// Whether the earlier bead of the layer lies beside this one.
+    neighbour: bool,
+    /// Half the nominal width, px.
+    half_nominal: f64,
+    /// A cooled bead's glow over the substrate ([`shading::COOL_GLOW_VISIBLE`] or
+    /// [`shading::COOL_GLOW_INFRARED`]).
+    cool_glow: f64,
+    /// The earlier bead's glow over the substrate.
+    neighbour_glow: f64,
+    /// Older beads of the layer beside the earlier one (cool).
+    older: Vec<f64>,
+    /// Crests of the earlier layer underneath, staggered half a step.
+    under: Vec<f64>,
+}
+
+/// Drifting fume blobs, separable Gaussians so that each costs two table reads a pixel.
+struct Fumes {
+    /// Per blob: its dimming, its profile along x (per column) and along y (per row).
+    blobs: Vec<(f64, Vec<f64>, Vec<f64>)>,
+}
+
+impl Fumes {
+    /// The share of the light the fumes let through at pixel `(x, y)`.
+    fn transmission(&self, x: usize, y: usize) -> f64 {
+        let mut fume = 1.0;
+        for (strength, fx, fy) in &self.blobs {
+            fume -= strength * fx[x] * fy[y];
+        }
+        fume
+    }
+}
+
+/// Everything one frame's pixels are shaded from.
+struct FrameScene {
+    travel: Travel,
+    light: FrameLight,
+    profile: BeadProfile,
+    beside: BeadsBeside,
+    fumes: Fumes,
 }
 
 impl SynthScene {
     /// Lays out the scene of `params`.
     pub fn new(params: SynthParams) -> Self {
-        let (frame_width, frame_height, camera, roi, c0, edge_blur_px) = match params.camera {
-            SynthCamera::Xiris => {
-                (1280, 1024, CameraParams::XIRIS, [400, 380, 480, 360], PointPx::new(640.0, 560.0), 0.7)
-            }
-            SynthCamera::Nit => (128, 128, CameraParams::NIT, [16, 24, 96, 72], PointPx::new(64.0, 60.0), 0.6),
+        let layout = match params.camera {
+            SynthCamera::Xiris => XIRIS_LAYOUT,
+            SynthCamera::Nit => NIT_LAYOUT,
         };
+        let CameraLayout { frame_width, frame_height, camera, roi, c0, edge_blur_px } = layout;
         let gsd_mm = PinholeCamera::new(&camera, frame_width, frame_height).mm_per_px();
-        SynthScene { params, frame_width, frame_height, camera, roi, c0, gsd_mm, edge_blur_px }
+        let shading = BeadShading::in_pixels(gsd_mm, edge_blur_px);
+        SynthScene { params, frame_width, frame_height, camera, roi, c0: PointPx::new(c0[0], c0[1]), gsd_mm, shading }
     }
 
     /// Substrate millimetres per pixel.
@@ -250,7 +453,7 @@ impl SynthScene {
     }
 
     fn time_s(&self, index: usize) -> f64 {
-        let jitter = (unit(hash2(self.params.seed ^ 0x7453, index as u64)) - 0.5) * 0.001;
+        let jitter = (unit(hash2(self.params.seed ^ SALT_TIME_JITTER, index as u64)) - 0.5) * TIME_JITTER_S;
         (index as f64 / self.params.fps + jitter).max(0.0)
     }
 
@@ -258,7 +461,10 @@ impl SynthScene {
     fn center_mm(&self, xi_mm: f64) -> f64 {
         let p = &self.params;
         let l = p.wander_period_mm.max(1.0);
-        p.wander_mm * (0.8 * (2.0 * PI * xi_mm / l).sin() + 0.2 * (2.0 * PI * xi_mm / (0.45 * l) + 1.0).sin())
+        p.wander_mm
+            * (WANDER_MAIN_SHARE * (2.0 * PI * xi_mm / l).sin()
+                + WANDER_HARMONIC_SHARE
+                    * (2.0 * PI * xi_mm / (WANDER_HARMONIC_PERIOD * l) + WANDER_HARMONIC_PHASE_RAD).sin())
     }
 
     /// Width `w(ξ)`, mm.
@@ -266,8 +472,8 @@ impl SynthScene {
         let p = &self.params;
         // The change reaches C0 at `step_at` of the recording.
         let t_step = p.step_at * p.frames as f64 / p.fps;
-        let xi_step = p.travel_speed_mm_s * t_step - self.pool_and_cooling_px().0 * self.gsd_mm;
-        let ramp = p.step_ramp_mm.max(1e-6);
+        let xi_step = p.travel_speed_mm_s * t_step - self.pool_px() * self.gsd_mm;
+        let ramp = p.step_ramp_mm.max(MIN_RAMP_MM);
         let u = ((xi_mm - xi_step) / ramp + 0.5).clamp(0.0, 1.0);
         let smooth = u * u * (3.0 - 2.0 * u);
         p.width_mm + (p.step_width_mm - p.width_mm) * smooth
@@ -276,7 +482,7 @@ impl SynthScene {
     fn is_flash(&self, index: usize) -> bool {
         matches!(self.phase(index), LayerPhase::Bead { .. })
             && self.params.noise
-            && unit(hash2(self.params.seed ^ 0xF1A5, index as u64)) < self.params.saturation_rate
+            && unit(hash2(self.params.seed ^ SALT_FLASH, index as u64)) < self.params.saturation_rate
     }
 
     /// Which bead frame `index` belongs to.
@@ -309,7 +515,7 @@ impl SynthScene {
         };
         let t_global = self.time_s(index);
         let t = self.bead_time_s(index);
-        let (pool_px, _) = self.pool_and_cooling_px();
+        let pool_px = self.pool_px();
         let xi0 = self.params.travel_speed_mm_s * t - pool_px * self.gsd_mm;
         let w = self.width_at_mm(xi0);
         let c = self.center_mm(xi0) / self.gsd_mm;
@@ -334,106 +540,133 @@ impl SynthScene {
 
     /// File name of frame `index`.
     pub fn file_name(&self, index: usize) -> String {
-        format!("frame_{index:06}.png")
+        writer::frame_file_name(index)
     }
 
-    /// Pool distance ahead of C0 and cooling length, px.
-    fn pool_and_cooling_px(&self) -> (f64, f64) {
-        (16.6 / self.gsd_mm, 27.7 / self.gsd_mm)
+    /// The pool's distance ahead of C0, px.
+    fn pool_px(&self) -> f64 {
+        POOL_AHEAD_MM / self.gsd_mm
     }
 
     /// Renders frame `index`.
     pub fn render(&self, index: usize) -> DynamicImage {
         let p = &self.params;
         let mut rng = Rng::new(hash2(p.seed, index as u64));
-        let (bead, arc_off_frames) = match self.phase(index) {
-            LayerPhase::Bead { bead, .. } => (bead, 0),
-            LayerPhase::Gap { after, since } => (after, since),
+        // 1. The frame's light and the bead around C0.
+        let travel = self.travel();
+        let light = self.frame_light(index, &mut rng);
+        let profile = self.bead_profile(light.t, &travel);
+        let beside = self.beads_beside(index);
+        let fumes = if p.noise { self.fumes(light.t) } else { Fumes { blobs: Vec::new() } };
+        let frame = FrameScene { travel, light, profile, beside, fumes };
+        // 2. Every pixel's level.
+        let (w, h) = (self.frame_width as usize, self.frame_height as usize);
+        let mut out = vec![0f64; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                out[y * w + x] = self.shade(x, y, &frame);
+            }
+        }
+        // 3. Spatter and sensor noise, then the camera's counts.
+        if p.noise && frame.light.arc_on {
+            self.add_spatter(&mut out, &mut rng);
+        }
+        if p.noise {
+            for v in out.iter_mut() {
+                *v = shading::sensor_noise(*v, &mut rng);
+            }
+        }
+        self.encode(&out)
+    }
+
+    /// The travel direction, the measuring direction and the pool in the frame.
+    fn travel(&self) -> Travel {
+        let phi = self.params.travel_direction_deg.to_radians();
+        let d = (phi.cos(), phi.sin());
+        let n = (phi.sin(), -phi.cos());
+        let s_pool = self.pool_px();
+        let pool = (self.c0.x + s_pool * d.0, self.c0.y + s_pool * d.1);
+        Travel { d, n, s_pool, pool }
+    }
+
+    /// The light of frame `index`: arc on or off, the slow variation, the glare. Draws the
+    /// light's and the flicker's jitter from `rng` (with noise on).
+    fn frame_light(&self, index: usize, rng: &mut Rng) -> FrameLight {
+        let p = &self.params;
+        let arc_off_frames = match self.phase(index) {
+            LayerPhase::Bead { .. } => 0,
+            LayerPhase::Gap { since, .. } => since,
         };
         let arc_on = arc_off_frames == 0;
         // Without the arc the scene is dark: no reflected arc light, only the cooling bead's
         // own glow, fading over about a second.
-        let lit = if arc_on { 1.0 } else { 0.12 };
-        let afterglow = if arc_on { 1.0 } else { 0.3 * (-(arc_off_frames as f64) / p.fps).exp() };
-        let noise = p.noise;
-        let neighbour = p.neighbour_side(bead);
-        let (layer, place) = p.layer_position(bead);
-        // The earlier beads' side along n: left is +n.
-        let side_n = p.previous_side.sign_along_n();
+        let lit = shading::light_level(arc_on);
+        let afterglow = if arc_on { 1.0 } else { shading::afterglow(arc_off_frames as f64 / p.fps) };
         let t = self.bead_time_s(index);
-        let (w, h) = (self.frame_width as usize, self.frame_height as usize);
-        let phi = p.travel_direction_deg.to_radians();
-        let d = (phi.cos(), phi.sin());
-        let n = (phi.sin(), -phi.cos());
-        let (s_pool, cooling) = self.pool_and_cooling_px();
-        let pool = (self.c0.x + s_pool * d.0, self.c0.y + s_pool * d.1);
-        let gsd = self.gsd_mm;
-
-        // Per-frame values.
-        let flash = self.is_flash(index);
-        let light = if noise { 1.0 + 0.08 * (2.0 * PI * t / 3.0).sin() + 0.02 * rng.normal() } else { 1.0 };
-        let flicker = if noise { 0.6 + 0.4 * (2.0 * PI * 70.0 * t).sin().abs() + 0.1 * rng.normal() } else { 0.0 };
+        let light = if p.noise {
+            1.0 + LIGHT_SWING * (2.0 * PI * t / LIGHT_PERIOD_S).sin() + LIGHT_JITTER * rng.normal()
+        } else {
+            1.0
+        };
+        let flicker = if p.noise {
+            FLICKER_BASE + FLICKER_SWING * (2.0 * PI * FLICKER_HZ * t).sin().abs() + FLICKER_JITTER * rng.normal()
+        } else {
+            0.0
+        };
         let glare_amp = if !arc_on {
             0.0
-        } else if flash {
-            16000.0
+        } else if self.is_flash(index) {
+            shading::FLASH_GLARE
         } else {
-            400.0 * flicker.max(0.0)
+            shading::FLICKERING_GLARE * flicker.max(0.0)
         };
-        let glare_r0 = 2.8 / gsd;
+        FrameLight { t, arc_on, lit, afterglow, light, glare_amp }
+    }
 
-        // Bead profile tables along s, every 0.25 px over the frame diagonal.
-        let diag = (w as f64).hypot(h as f64);
+    /// The bead's centre and width, and the earlier bead's centre, along the travel at bead
+    /// time `t`, over the frame diagonal either side of C0.
+    fn bead_profile(&self, t: f64, travel: &Travel) -> BeadProfile {
+        let p = &self.params;
+        let gsd = self.gsd_mm;
+        // The earlier beads' side along n: left is +n.
+        let side_n = p.previous_side.sign_along_n();
+        let diag = (self.frame_width as f64).hypot(self.frame_height as f64);
         let s_lo = -diag;
-        let steps = (2.0 * diag / 0.25) as usize + 2;
-        let mut tab_c = Vec::with_capacity(steps);
-        let mut tab_w = Vec::with_capacity(steps);
-        let mut tab_cn = Vec::with_capacity(steps);
+        let steps = (2.0 * diag / PROFILE_STEP_PX) as usize + 2;
+        let mut center_px = Vec::with_capacity(steps);
+        let mut width_px = Vec::with_capacity(steps);
+        let mut neighbour_center_px = Vec::with_capacity(steps);
         for i in 0..steps {
-            let s = s_lo + i as f64 * 0.25;
-            let xi = p.travel_speed_mm_s * t + (s - s_pool) * gsd;
-            tab_c.push(self.center_mm(xi) / gsd);
-            tab_w.push(self.width_at_mm(xi) / gsd);
+            let s = s_lo + i as f64 * PROFILE_STEP_PX;
+            let xi = p.travel_speed_mm_s * t + (s - travel.s_pool) * gsd;
+            center_px.push(self.center_mm(xi) / gsd);
+            width_px.push(self.width_at_mm(xi) / gsd);
             // The earlier bead, deposited `step_over` away with the same nominal width.
-            tab_cn.push(side_n * (self.center_mm(xi + 11.0) * 0.5 + p.step_over * p.width_mm) / gsd);
+            neighbour_center_px.push(
+                side_n
+                    * (self.center_mm(xi + NEIGHBOUR_WANDER_LEAD_MM) * NEIGHBOUR_WANDER_SHARE
+                        + p.step_over * p.width_mm)
+                    / gsd,
+            );
         }
-        let lookup = |tab: &[f64], s: f64| {
-            let f = ((s - s_lo) / 0.25).clamp(0.0, (steps - 2) as f64);
-            let i = f as usize;
-            let a = f - i as f64;
-            tab[i] * (1.0 - a) + tab[i + 1] * a
+        BeadProfile { s_lo, steps, center_px, width_px, neighbour_center_px }
+    }
+
+    /// The beads of the layer beside frame `index`'s bead and the layer underneath it.
+    fn beads_beside(&self, index: usize) -> BeadsBeside {
+        let p = &self.params;
+        let gsd = self.gsd_mm;
+        let bead = match self.phase(index) {
+            LayerPhase::Bead { bead, .. } => bead,
+            LayerPhase::Gap { after, .. } => after,
         };
-
-        // Fumes: three drifting Gaussian blobs, separable so each costs two table reads.
-        let fume_r = 8.0 / gsd;
-        let mut fume_rows: Vec<(f64, Vec<f64>, Vec<f64>)> = Vec::new();
-        if noise {
-            for k in 0..3u64 {
-                let mut r = Rng::new(hash2(p.seed ^ 0xF00, k));
-                let (u0, v0) = (r.uniform() * w as f64, r.uniform() * h as f64);
-                let (vu, vv) = ((r.uniform() - 0.5) * 0.3 * w as f64, (r.uniform() - 0.5) * 0.3 * h as f64);
-                let (mu, mv) = (u0 + vu * t, v0 + vv * t);
-                let strength = 0.12 + 0.1 * r.uniform();
-                let gx = (0..w).map(|x| (-((x as f64 - mu).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
-                let gy = (0..h).map(|y| (-((y as f64 - mv).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
-                fume_rows.push((strength, gx, gy));
-            }
-        }
-
-        let sigma_e = self.edge_blur_px;
-        // Φ(dist / σ) for a bead point `dist` px inside the edge.
-        let edge = |dist: f64| blurred_step(dist / sigma_e);
-
-        let substrate = 35.0;
-        // A cooled bead still reflects arc light (visible camera); in the infrared its
-        // emission, ∝ T⁴, has fallen almost to the substrate's.
+        let (layer, place) = p.layer_position(bead);
+        let side_n = p.previous_side.sign_along_n();
         let cool_glow = match p.camera {
-            SynthCamera::Xiris => 25.0,
-            SynthCamera::Nit => 8.0,
+            SynthCamera::Xiris => shading::COOL_GLOW_VISIBLE,
+            SynthCamera::Nit => shading::COOL_GLOW_INFRARED,
         };
-        let neighbour_glow = p.neighbour_glow.unwrap_or(cool_glow);
         let step_px = p.step_over * p.width_mm / gsd;
-        let half_nominal = 0.5 * p.width_mm / gsd;
         // Older beads of the layer beside the earlier one (cooler with age), and the earlier
         // layer underneath: crests staggered half a step, valleys where they meet.
         let older: Vec<f64> = (2..=place).map(|k| side_n * k as f64 * step_px).collect();
@@ -442,98 +675,127 @@ impl SynthScene {
         } else {
             Vec::new()
         };
-        let mut out = vec![0f64; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let (rx, ry) = (x as f64 - self.c0.x, y as f64 - self.c0.y);
-                let s = rx * d.0 + ry * d.1;
-                let q = rx * n.0 + ry * n.1;
-                let mut v = lit * (substrate + 4.0 * ((x as f64 * 0.05).sin() * (y as f64 * 0.031).cos()));
-                // Earlier bead: cool and barely above the substrate in a single-bead recording;
-                // warm in a layer (W2). It hides what lies beside it.
-                let e_n = match neighbour {
-                    Some(_) => edge(half_nominal - (q - lookup(&tab_cn, s)).abs()),
-                    None => 0.0,
-                };
-                // The earlier layer: bead crests (a dome each), the highest one shows.
-                let mut crest = 0.0f64;
-                for &qi in &under {
-                    let r = (q - qi) / half_nominal;
-                    crest = crest.max(edge(half_nominal - (q - qi).abs()) * (1.0 - 0.6 * (r * r).min(1.0)));
-                }
-                v += lit * cool_glow * crest * (1.0 - e_n);
-                // Older beads of the layer, cool.
-                for &qo in &older {
-                    let e = edge(half_nominal - (q - qo).abs()) * (1.0 - e_n);
-                    v = v * (1.0 - e) + (lit * (substrate + cool_glow)) * e;
-                }
-                v += lit * neighbour_glow * e_n;
-                if s < s_pool {
-                    let back = s_pool - s;
-                    let c = lookup(&tab_c, s);
-                    let half = 0.5 * lookup(&tab_w, s);
-                    let e = edge(half - (q - c).abs());
-                    if e > 0.0 {
-                        let glow = 190.0 * afterglow * (-back / cooling).exp();
-                        let r = (q - c) / half;
-                        let dome = 1.0 - 0.1 * (r * r).min(1.0);
-                        let bead = lit * substrate + glow * dome;
-                        v = v * (1.0 - e) + bead * e;
-                    }
-                }
-                if noise {
-                    let (gx, gy) = (x as f64 - pool.0, y as f64 - pool.1);
-                    v += glare_amp / (1.0 + (gx * gx + gy * gy) / (glare_r0 * glare_r0));
-                    let mut fume = 1.0;
-                    for (strength, fx, fy) in &fume_rows {
-                        fume -= strength * fx[x] * fy[y];
-                    }
-                    v *= fume * light;
-                }
-                out[y * w + x] = v;
-            }
+        BeadsBeside {
+            neighbour: p.neighbour_side(bead).is_some(),
+            half_nominal: 0.5 * p.width_mm / gsd,
+            cool_glow,
+            neighbour_glow: p.neighbour_glow.unwrap_or(cool_glow),
+            older,
+            under,
         }
+    }
 
-        if noise && arc_on {
-            // Spatter: short bright streaks flying out of the pool.
-            let count = (rng.uniform() * 7.0) as usize;
-            for _ in 0..count {
-                let (cx, cy) = (rng.uniform() * w as f64, rng.uniform() * h as f64);
-                let ang = rng.uniform() * PI;
-                let len = (0.2 + 0.6 * rng.uniform()) / gsd;
-                let bright = 180.0 + 80.0 * rng.uniform();
-                let steps = (len * 2.0).ceil() as usize + 1;
-                for k in 0..steps {
-                    let f = k as f64 / steps as f64 - 0.5;
-                    let (px, py) = (cx + f * len * ang.cos(), cy + f * len * ang.sin());
-                    for (ox, oy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                        let (ix, iy) = (px as isize + ox, py as isize + oy);
-                        if ix >= 0 && iy >= 0 && (ix as usize) < w && (iy as usize) < h {
-                            let i = iy as usize * w + ix as usize;
-                            out[i] = out[i].max(bright);
-                        }
+    /// The fume blobs at bead time `t`, each drifting from its own random start.
+    fn fumes(&self, t: f64) -> Fumes {
+        let (w, h) = (self.frame_width as usize, self.frame_height as usize);
+        let fume_r = FUME_RADIUS_MM / self.gsd_mm;
+        let blobs = (0..FUME_BLOBS)
+            .map(|k| {
+                let mut r = Rng::new(hash2(self.params.seed ^ SALT_FUMES, k));
+                let (u0, v0) = (r.uniform() * w as f64, r.uniform() * h as f64);
+                let (vu, vv) = (
+                    (r.uniform() - 0.5) * FUME_DRIFT_PER_S * w as f64,
+                    (r.uniform() - 0.5) * FUME_DRIFT_PER_S * h as f64,
+                );
+                let (mu, mv) = (u0 + vu * t, v0 + vv * t);
+                let strength = FUME_DIMMING_MIN + FUME_DIMMING_SPREAD * r.uniform();
+                let gx = (0..w).map(|x| (-((x as f64 - mu).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
+                let gy = (0..h).map(|y| (-((y as f64 - mv).powi(2)) / (2.0 * fume_r * fume_r)).exp()).collect();
+                (strength, gx, gy)
+            })
+            .collect();
+        Fumes { blobs }
+    }
+
+    /// The level of pixel `(x, y)` before spatter and sensor noise, working units: the
+    /// substrate, the beads beside and under, the current bead, then glare and fumes.
+    #[inline]
+    fn shade(&self, x: usize, y: usize, frame: &FrameScene) -> f64 {
+        let FrameScene { travel, light, profile, beside, fumes } = frame;
+        let sh = &self.shading;
+        let (d, n, lit) = (travel.d, travel.n, light.lit);
+        let half_nominal = beside.half_nominal;
+        let (rx, ry) = (x as f64 - self.c0.x, y as f64 - self.c0.y);
+        let s = rx * d.0 + ry * d.1;
+        let q = rx * n.0 + ry * n.1;
+        let mut v = lit * sh.substrate(x as f64, y as f64);
+        // Earlier bead: cool and barely above the substrate in a single-bead recording;
+        // warm in a layer (W2). It hides what lies beside it.
+        let e_n = if beside.neighbour {
+            sh.coverage(half_nominal, q - profile.lookup(&profile.neighbour_center_px, s))
+        } else {
+            0.0
+        };
+        // The earlier layer: bead crests (a dome each), the highest one shows.
+        let mut crest = 0.0f64;
+        for &qi in &beside.under {
+            let r = (q - qi) / half_nominal;
+            crest = crest.max(sh.coverage(half_nominal, q - qi) * shading::dome(r, shading::UNDER_DOME_FALLOFF));
+        }
+        v += lit * beside.cool_glow * crest * (1.0 - e_n);
+        // Older beads of the layer, cool.
+        for &qo in &beside.older {
+            let e = sh.coverage(half_nominal, q - qo) * (1.0 - e_n);
+            v = shading::cover(v, lit * (shading::SUBSTRATE_LEVEL + beside.cool_glow), e);
+        }
+        v += lit * beside.neighbour_glow * e_n;
+        // The current bead, behind the pool.
+        if s < travel.s_pool {
+            let back = travel.s_pool - s;
+            let c = profile.lookup(&profile.center_px, s);
+            let half = 0.5 * profile.lookup(&profile.width_px, s);
+            let e = sh.coverage(half, q - c);
+            if e > 0.0 {
+                let glow = sh.hot_glow(back, light.afterglow);
+                let r = (q - c) / half;
+                let bead = shading::bead_level(lit * shading::SUBSTRATE_LEVEL, glow, r);
+                v = shading::cover(v, bead, e);
+            }
+        }
+        if self.params.noise {
+            let (gx, gy) = (x as f64 - travel.pool.0, y as f64 - travel.pool.1);
+            v += sh.glare(light.glare_amp, gx, gy);
+            v *= fumes.transmission(x, y) * light.light;
+        }
+        v
+    }
+
+    /// Spatter: short bright streaks flying out of the pool, drawn into `out` from `rng`.
+    fn add_spatter(&self, out: &mut [f64], rng: &mut Rng) {
+        let (w, h) = (self.frame_width as usize, self.frame_height as usize);
+        let count = (rng.uniform() * SPATTER_STREAKS_MAX) as usize;
+        for _ in 0..count {
+            let (cx, cy) = (rng.uniform() * w as f64, rng.uniform() * h as f64);
+            let ang = rng.uniform() * PI;
+            let len = (SPATTER_LENGTH_MIN_MM + SPATTER_LENGTH_SPREAD_MM * rng.uniform()) / self.gsd_mm;
+            let bright = SPATTER_BRIGHTNESS_MIN + SPATTER_BRIGHTNESS_SPREAD * rng.uniform();
+            let steps = (len * SPATTER_SAMPLES_PER_PX).ceil() as usize + 1;
+            for k in 0..steps {
+                let f = k as f64 / steps as f64 - 0.5;
+                let (px, py) = (cx + f * len * ang.cos(), cy + f * len * ang.sin());
+                // Each sample lights a 2×2 block.
+                for (ox, oy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let (ix, iy) = (px as isize + ox, py as isize + oy);
+                    if ix >= 0 && iy >= 0 && (ix as usize) < w && (iy as usize) < h {
+                        let i = iy as usize * w + ix as usize;
+                        out[i] = out[i].max(bright);
                     }
                 }
             }
         }
-        if noise {
-            // Sensor noise: read noise plus shot noise.
-            for v in out.iter_mut() {
-                *v += (1.5 + 0.12 * v.max(0.0).sqrt() * 2.0) * rng.normal();
-            }
-        }
+    }
 
-        match p.camera {
+    /// The working levels as the camera's frame: 8-bit gray or 14-bit counts.
+    fn encode(&self, out: &[f64]) -> DynamicImage {
+        let (w, h) = (self.frame_width, self.frame_height);
+        match self.params.camera {
             SynthCamera::Xiris => {
-                let data = out.iter().map(|&v| v.round().clamp(0.0, 255.0) as u8).collect();
-                DynamicImage::ImageLuma8(GrayImage::from_raw(w as u32, h as u32, data).unwrap_or_default())
+                let data = out.iter().map(|&v| shading::gray8(v)).collect();
+                DynamicImage::ImageLuma8(GrayImage::from_raw(w, h, data).unwrap_or_default())
             }
             SynthCamera::Nit => {
-                let data: Vec<u16> =
-                    out.iter().map(|&v| (800.0 + 60.0 * v).round().clamp(0.0, 16383.0) as u16).collect();
-                DynamicImage::ImageLuma16(
-                    ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(w as u32, h as u32, data).unwrap_or_default(),
-                )
+                let data: Vec<u16> = out.iter().map(|&v| shading::nit_counts(v)).collect();
+                DynamicImage::ImageLuma16(ImageBuffer::<Luma<u16>, Vec<u16>>::from_raw(w, h, data).unwrap_or_default())
             }
         }
     }
@@ -566,18 +828,32 @@ impl SynthScene {
     }
 }
 
-/// What [`write_recording`] wrote.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SynthOutput {
-    /// The frames folder (with `timestamps.csv`).
-    pub frames_dir: PathBuf,
-    /// The config that fits the frames.
-    pub config_path: PathBuf,
-    /// The ground truth.
-    pub truth_path: PathBuf,
-    /// The truth rows.
-    pub truth: Vec<TruthRow>,
+impl SynthRecording for SynthScene {
+    type Truth = TruthRow;
+
+    fn frame_count(&self) -> usize {
+        self.params.total_frames()
+    }
+
+    fn frame_time_s(&self, index: usize) -> f64 {
+        self.time_s(index)
+    }
+
+    fn render_frame(&self, index: usize) -> DynamicImage {
+        self.render(index)
+    }
+
+    fn frame_truth(&self, index: usize) -> TruthRow {
+        self.truth(index)
+    }
+
+    fn config(&self) -> String {
+        self.config_toml()
+    }
 }
+
+/// What [`write_recording`] wrote.
+pub type SynthOutput = RecordingFiles<TruthRow>;
 
 /// Renders a recording into `out_dir`: `frames/frame_NNNNNN.png`, `frames/timestamps.csv`,
 /// `config.toml` and `truth.csv`. Frames render in parallel.
@@ -585,27 +861,7 @@ pub struct SynthOutput {
 /// # Errors
 /// [`SinkError`] if a file cannot be written.
 pub fn write_recording(scene: &SynthScene, out_dir: &Path) -> Result<SynthOutput, SinkError> {
-    use rayon::prelude::*;
-    let frames_dir = out_dir.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|source| SinkError::Io { path: frames_dir.clone(), source })?;
-    (0..scene.params.total_frames()).into_par_iter().try_for_each(|i| {
-        let path = frames_dir.join(scene.file_name(i));
-        scene.render(i).save(&path).map_err(|source| SinkError::Image { path, source })
-    })?;
-    let truth: Vec<TruthRow> = (0..scene.params.total_frames()).map(|i| scene.truth(i)).collect();
-    #[derive(Serialize)]
-    struct Stamp<'a> {
-        file: &'a str,
-        time_s: f64,
-    }
-    let stamps: Vec<Stamp> = truth.iter().map(|t| Stamp { file: &t.file, time_s: t.time_s }).collect();
-    crate::io::sink::csv::write_all(&frames_dir.join(crate::io::source::TIMESTAMPS_FILE), &stamps)?;
-    let truth_path = out_dir.join("truth.csv");
-    crate::io::sink::csv::write_all(&truth_path, &truth)?;
-    let config_path = out_dir.join("config.toml");
-    std::fs::write(&config_path, scene.config_toml())
-        .map_err(|source| SinkError::Io { path: config_path.clone(), source })?;
-    Ok(SynthOutput { frames_dir, config_path, truth_path, truth })
+    writer::write_frames_and_truth(scene, out_dir)
 }
 
 #[cfg(test)]
