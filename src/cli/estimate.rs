@@ -35,7 +35,7 @@ pub fn run_simulate(args: &SimulateArgs) -> anyhow::Result<()> {
     };
     let mut params = SimulationParams::new(trajectory, args.integrator.to_lib(), args.seed);
     params.travel_speed_mm_s = args.speed_mm_s;
-    let (rows, summary) = simulate(&params).map_err(anyhow::Error::msg)?;
+    let (rows, summary) = simulate(&params)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     beadscope::io::sink::csv::write_all(&args.out.join("simulation.csv"), &rows)?;
     let json_path = args.out.join("summary.json");

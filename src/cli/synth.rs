@@ -26,7 +26,7 @@ fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
     params.robot = args.robot.clone();
     params.seed = args.scene.seed;
     params.noise = !args.scene.no_noise;
-    let scene = DepositionScene::new(params).map_err(anyhow::Error::msg)?;
+    let scene = DepositionScene::new(params)?;
     let out = write_deposition(&scene, &args.out_dir)?;
     println!(
         "{} frames in {}

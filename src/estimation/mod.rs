@@ -12,11 +12,14 @@
 //! Units: mm, rad, s throughout; the covariances `V̂` (per step) and `Ŵ` in mm² and rad².
 
 pub mod ekf;
+mod error;
 pub mod observations;
 pub mod pure_pursuit;
 pub mod simulation;
 pub mod unicycle;
 pub mod wire;
+
+pub use error::SimulationError;
 
 /// Wraps an angle to (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {

@@ -35,6 +35,16 @@ pub enum RobotError {
         /// Angles given.
         got: usize,
     },
+    /// A pose along a path the arm does not reach (inverse kinematics found no solution).
+    #[error("{model} cannot reach target {target} of the path at ({:.3}, {:.3}, {:.3}) mm", point_mm[0], point_mm[1], point_mm[2])]
+    Unreachable {
+        /// Model name.
+        model: String,
+        /// 0-based index of the target along the path.
+        target: usize,
+        /// The target's flange position, base frame, mm.
+        point_mm: [f64; 3],
+    },
     /// A NaN or infinite joint angle.
     #[error("joint {index} is {value}")]
     NonFiniteJoint {

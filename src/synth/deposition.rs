@@ -12,8 +12,9 @@
 //!
 //! The bead: deposited along the path up to the TCP, its centerline `c(ξ)` off the path by
 //! a known wander (left positive), its width `width_mm`; each frame is ray-cast pixel by pixel
-//! onto the substrate, with the same edge blur, glow and sensor noise as the image-space
-//! generator ([`super::SynthScene`]).
+//! onto the substrate and shaded by [`super::shading`], the model the image-space generator
+//! ([`super::SynthScene`]) uses too. The planned path is a [`PathShape`] of the kinematics
+//! layer, which the two-camera simulation plans with as well.
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -22,79 +23,35 @@ use image::{DynamicImage, GrayImage};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use super::shading::{self, BeadShading};
+use super::writer::{self, RecordingFiles, SynthRecording};
+use super::SynthError;
 use crate::base::grid::PointPx;
 use crate::base::rng::{hash2, Rng};
-use crate::base::special::blurred_step;
 use crate::io::SinkError;
+use crate::kinematics::path::{PathCoords, PathShape};
 use crate::kinematics::robot::ik::{facing_down, follow, solve, IkParams, SEED_FLANGE_DOWN_DEG};
 use crate::kinematics::robot::presets::preset;
 use crate::kinematics::robot::SerialChain;
 use crate::vision::camera::{CameraParams, PinholeCamera};
 
-/// The planned path of the TCP on the substrate.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum PathShape {
-    /// From `start` along `heading_deg` (from base +x towards +y).
-    Line {
-        /// Start, base x y, mm.
-        start_mm: [f64; 2],
-        /// Heading, degrees.
-        heading_deg: f64,
-    },
-    /// Around `centre`, counter-clockwise seen from above, from `start_angle_deg`.
-    Circle {
-        /// Centre, base x y, mm.
-        centre_mm: [f64; 2],
-        /// Radius, mm.
-        radius_mm: f64,
-        /// Polar angle of the start point, degrees.
-        start_angle_deg: f64,
-    },
-}
-
-impl PathShape {
-    /// The point at arc length `xi` mm from the start.
-    pub fn point(&self, xi: f64) -> [f64; 2] {
-        match *self {
-            PathShape::Line { start_mm, heading_deg } => {
-                let (s, c) = heading_deg.to_radians().sin_cos();
-                [start_mm[0] + xi * c, start_mm[1] + xi * s]
-            }
-            PathShape::Circle { centre_mm, radius_mm, start_angle_deg } => {
-                let a = start_angle_deg.to_radians() + xi / radius_mm;
-                [centre_mm[0] + radius_mm * a.cos(), centre_mm[1] + radius_mm * a.sin()]
-            }
-        }
-    }
-
-    /// The heading at arc length `xi`, rad.
-    pub fn heading_rad(&self, xi: f64) -> f64 {
-        match *self {
-            PathShape::Line { heading_deg, .. } => heading_deg.to_radians(),
-            PathShape::Circle { radius_mm, start_angle_deg, .. } => {
-                start_angle_deg.to_radians() + xi / radius_mm + PI / 2.0
-            }
-        }
-    }
-
-    /// Path coordinates of a substrate point: arc length `ξ` of its foot on the path and the
-    /// signed distance `q` from the path, left positive.
-    pub fn coords(&self, x: f64, y: f64) -> (f64, f64) {
-        match *self {
-            PathShape::Line { start_mm, heading_deg } => {
-                let (s, c) = heading_deg.to_radians().sin_cos();
-                let (dx, dy) = (x - start_mm[0], y - start_mm[1]);
-                (dx * c + dy * s, -dx * s + dy * c)
-            }
-            PathShape::Circle { centre_mm, radius_mm, start_angle_deg } => {
-                let (dx, dy) = (x - centre_mm[0], y - centre_mm[1]);
-                // Angles from a quarter turn before the start, so points just behind it stay near 0.
-                let a = (dy.atan2(dx) - start_angle_deg.to_radians() + PI / 2.0).rem_euclid(2.0 * PI) - PI / 2.0;
-                (a * radius_mm, radius_mm - dx.hypot(dy))
-            }
-        }
-    }
-}
+/// Frame size of the flange camera (the Xiris XVC-1000), px.
+const FRAME_SIZE: (u32, u32) = (1280, 1024);
+/// ROI size around C0, px.
+const ROI_SIZE: (u32, u32) = (480, 360);
+/// The optics' blur of an edge, σ, px.
+const EDGE_BLUR_PX: f64 = 0.7;
+/// The joint log starts this long before the first frame and ends this long after the last, s.
+const LOG_LEAD_S: f64 = 0.2;
+/// Iterations of the inverse kinematics along the path.
+const IK_ITERATIONS: usize = 500;
+/// The ROI must see bead on both sides of the measuring line: a frame is measurable once the
+/// bead reaches this far behind C0, mm.
+const MIN_BEAD_BEHIND_C0_MM: f64 = 8.0;
+/// Salt of the sensor noise's per-frame seed.
+const SALT_NOISE: u64 = 0xDE90;
+/// Spacing of the planned path's points in `path.csv`, mm (at most).
+const PATH_CSV_STEP_MM: f64 = 0.5;
 
 /// What to render.
 #[derive(Clone, Debug, PartialEq)]
@@ -190,14 +147,7 @@ impl DepositionParams {
 
     /// The planned path of pass `k` (0-based): the path moved `k × step_over_mm` to its left.
     pub fn pass_path(&self, k: usize) -> PathShape {
-        match self.path {
-            PathShape::Line { start_mm, heading_deg } => {
-                let (s, c) = heading_deg.to_radians().sin_cos();
-                let off = k as f64 * self.step_over_mm;
-                PathShape::Line { start_mm: [start_mm[0] - off * s, start_mm[1] + off * c], heading_deg }
-            }
-            circle => circle,
-        }
+        self.path.parallel(k as f64 * self.step_over_mm)
     }
 
     /// Where time `t` falls: `(pass, t − pass start)`; `in_pass` false in the gap after it.
@@ -279,6 +229,7 @@ pub struct DepositionScene {
     /// Camera intrinsics (Xiris XVC-1000 with a 35 mm lens).
     pub camera_params: CameraParams,
     camera: PinholeCamera,
+    shading: BeadShading,
     /// Frame size, px.
     pub frame_size: (u32, u32),
     /// tool0 → camera.
@@ -295,20 +246,69 @@ pub struct DepositionScene {
     pub lead_s: f64,
 }
 
+/// What one frame sees of the deposition.
+struct DepositionFrame {
+    /// Whether the arc burns (a pass is being deposited).
+    in_pass: bool,
+    /// The current (or, between passes, the last) pass's path.
+    path: PathShape,
+    /// How far along it the bead reaches, mm.
+    xi_tcp: f64,
+    /// The light level ([`shading::light_level`]).
+    lit: f64,
+    /// The earlier passes and their glow over the substrate, working units.
+    earlier: Vec<(PathShape, f64)>,
+    /// The TCP on the substrate, base x y mm (the glare's centre).
+    tcp: [f64; 2],
+}
+
 impl DepositionScene {
-    /// Lays out the scene: solves the joints along the path.
+    /// Lays out the scene: mounts the camera, solves the joints along the path, puts C0 and
+    /// the ROI on the bead.
     ///
     /// # Errors
-    /// A message if the preset is unknown or the arm cannot reach the path.
-    pub fn new(params: DepositionParams) -> Result<DepositionScene, String> {
-        let chain = preset(&params.robot).map_err(|e| e.to_string())?;
+    /// [`SynthError::Robot`] if the preset is unknown or the arm cannot reach the path,
+    /// [`SynthError::LayerNeedsLine`] for several passes of a circle,
+    /// [`SynthError::C0BehindCamera`] if the camera does not look at the bead.
+    pub fn new(params: DepositionParams) -> Result<DepositionScene, SynthError> {
+        let chain = preset(&params.robot)?;
+        if params.passes > 1 && !matches!(params.path, PathShape::Line { .. }) {
+            return Err(SynthError::LayerNeedsLine { passes: params.passes });
+        }
+        // 1. The camera and its mounting on the flange.
         let tilt = params.camera_tilt_deg.to_radians();
         // Along the optical axis to the substrate.
         let distance_mm = params.camera_height_mm / tilt.cos();
         let camera_params = CameraParams { distance_mm, ..CameraParams::XIRIS };
-        let frame_size = (1280, 1024);
-        let camera = PinholeCamera::new(&camera_params, frame_size.0, frame_size.1);
+        let camera = PinholeCamera::new(&camera_params, FRAME_SIZE.0, FRAME_SIZE.1);
+        let shading = BeadShading::on_substrate(camera.mm_per_px(), EDGE_BLUR_PX);
         let tcp = Isometry3::translation(0.0, 0.0, params.torch_length_mm);
+        let hand_eye = Self::hand_eye(&params, tilt);
+        // 2. The joints along the whole deposition.
+        let log = Self::joint_log(&params, &chain, &tcp)?;
+        let mut scene = DepositionScene {
+            params,
+            chain,
+            camera_params,
+            camera,
+            shading,
+            frame_size: FRAME_SIZE,
+            hand_eye,
+            tcp,
+            log,
+            c0: PointPx::new(0.0, 0.0),
+            roi: [0, 0, 0, 0],
+            lead_s: LOG_LEAD_S,
+        };
+        // 3. C0 and the ROI around it.
+        scene.c0 = scene.c0_on_bead()?;
+        scene.roi = scene.roi_around_c0();
+        Ok(scene)
+    }
+
+    /// tool0 → camera: `camera_back_mm` behind the torch, `camera_height_mm` above the
+    /// substrate, tilted by `tilt` rad about its own x axis.
+    fn hand_eye(params: &DepositionParams, tilt: f64) -> Isometry3<f64> {
         // Camera axes in tool0: x = −y₀, y = x₀, z = z₀ (image +v along tool0 +x), then tilted
         // about the camera's own x axis.
         let rot =
@@ -316,53 +316,56 @@ impl DepositionScene {
         let axis = rot * Vector3::z();
         // The optical axis meets the substrate (tool0 z = torch length) `camera_back_mm` behind the TCP.
         let reach = params.camera_height_mm / axis.z;
-        let hand_eye = Isometry3::from_parts(
+        Isometry3::from_parts(
             Translation3::new(
                 -params.camera_back_mm - reach * axis.x,
                 -reach * axis.y,
                 params.torch_length_mm - params.camera_height_mm,
             ),
             rot,
-        );
-        let lead_s = 0.2;
-        if params.passes > 1 && !matches!(params.path, PathShape::Line { .. }) {
-            return Err("a layer of several passes needs a straight path".into());
-        }
+        )
+    }
+
+    /// The joint log at `log_rate_hz`, from [`LOG_LEAD_S`] before the first frame to as long
+    /// after the last: times (s, frame clock) and joints (rad).
+    fn joint_log(
+        params: &DepositionParams,
+        chain: &SerialChain,
+        tcp: &Isometry3<f64>,
+    ) -> Result<Vec<(f64, Vec<f64>)>, SynthError> {
+        let lead_s = LOG_LEAD_S;
         let passes = params.passes.max(1) as f64;
         let duration = passes * params.pass_s() + (passes - 1.0) * params.gap_s;
         let n = ((duration + 2.0 * lead_s) * params.log_rate_hz).ceil() as usize + 1;
         let seed: Vec<f64> = SEED_FLANGE_DOWN_DEG.iter().map(|d| d.to_radians()).collect();
-        let ik = IkParams { max_iterations: 500, ..IkParams::default() };
+        let ik = IkParams { max_iterations: IK_ITERATIONS, ..IkParams::default() };
         let times: Vec<f64> = (0..n).map(|k| -lead_s + k as f64 / params.log_rate_hz).collect();
-        let joints = follow(&chain, times.iter().map(|&t| Self::flange_target(&params, &tcp, t)), &seed, &ik)?;
-        let log: Vec<(f64, Vec<f64>)> = times.into_iter().zip(joints).collect();
-        let mut scene = DepositionScene {
-            params,
-            chain,
-            camera_params,
-            camera,
-            frame_size,
-            hand_eye,
-            tcp,
-            log,
-            c0: PointPx::new(0.0, 0.0),
-            roi: [0, 0, 0, 0],
-            lead_s,
-        };
-        // C0: the image of the bead centre `camera_back_mm` of path behind the TCP, at a frame
-        // in the middle of the first pass (the geometry repeats along a line or a circle).
-        let t_mid = scene.params.pass_s() / 2.0;
-        let pose = scene.camera_pose(t_mid);
-        let xi = scene.params.travel_speed_mm_s * t_mid - scene.params.camera_back_mm;
-        let [x, y] = scene.params.path.point(xi);
-        let p = Point3::new(x, y, scene.params.substrate_z_mm);
-        let c0 = scene.camera.project(&pose.inverse_transform_point(&p)).ok_or("C0 behind the camera")?;
-        scene.c0 = PointPx::new((c0.x * 10.0).round() / 10.0, (c0.y * 10.0).round() / 10.0);
-        let (rw, rh) = (480u32, 360u32);
-        let rx = (scene.c0.x - rw as f64 / 2.0).clamp(0.0, (frame_size.0 - rw) as f64) as u32;
-        let ry = (scene.c0.y - rh as f64 / 2.0).clamp(0.0, (frame_size.1 - rh) as f64) as u32;
-        scene.roi = [rx, ry, rw, rh];
-        Ok(scene)
+        let joints = follow(chain, times.iter().map(|&t| Self::flange_target(params, tcp, t)), &seed, &ik)?;
+        Ok(times.into_iter().zip(joints).collect())
+    }
+
+    /// C0: the image of the bead centre `camera_back_mm` of path behind the TCP, at a frame
+    /// in the middle of the first pass (the geometry repeats along a line or a circle),
+    /// rounded to 0.1 px.
+    fn c0_on_bead(&self) -> Result<PointPx, SynthError> {
+        let t_mid = self.params.pass_s() / 2.0;
+        let pose = self.camera_pose(t_mid);
+        let xi = self.params.travel_speed_mm_s * t_mid - self.params.camera_back_mm;
+        let [x, y] = self.params.path.point(xi);
+        let p = Point3::new(x, y, self.params.substrate_z_mm);
+        let c0 = self
+            .camera
+            .project(&pose.inverse_transform_point(&p))
+            .ok_or(SynthError::C0BehindCamera { back_mm: self.params.camera_back_mm, t_s: t_mid })?;
+        Ok(PointPx::new((c0.x * 10.0).round() / 10.0, (c0.y * 10.0).round() / 10.0))
+    }
+
+    /// The ROI of [`ROI_SIZE`] centred on C0, kept inside the frame.
+    fn roi_around_c0(&self) -> [u32; 4] {
+        let (rw, rh) = ROI_SIZE;
+        let rx = (self.c0.x - rw as f64 / 2.0).clamp(0.0, (self.frame_size.0 - rw) as f64) as u32;
+        let ry = (self.c0.y - rh as f64 / 2.0).clamp(0.0, (self.frame_size.1 - rh) as f64) as u32;
+        [rx, ry, rw, rh]
     }
 
     fn flange_target(params: &DepositionParams, tcp: &Isometry3<f64>, t: f64) -> Isometry3<f64> {
@@ -417,8 +420,7 @@ impl DepositionScene {
         // C0's substrate point, then the nearest centerline point (ξ fixed by C0, q by the wander).
         let substrate = Point3::new(0.0, 0.0, p.substrate_z_mm);
         let at_c0 = self.camera.onto_plane(&pose, self.c0, &substrate, &Vector3::z()).unwrap_or(substrate);
-        let (x0, y0) = (at_c0.x, at_c0.y);
-        let (xi, _) = path.coords(x0, y0);
+        let xi = path.coords(at_c0.x, at_c0.y).along_mm;
         let c = self.wander_mm(xi);
         let [px, py] = path.point(xi);
         let h = path.heading_rad(xi);
@@ -436,8 +438,7 @@ impl DepositionScene {
             (Some(a), Some(b)) => (b.y - a.y).atan2(b.x - a.x).to_degrees(),
             _ => f64::NAN,
         };
-        // The ROI must see bead on both sides of the measuring line: 8 mm behind C0 at least.
-        let measurable = u8::from(in_pass && xi > 8.0 && xi < xi_tcp);
+        let measurable = u8::from(in_pass && xi > MIN_BEAD_BEHIND_C0_MM && xi < xi_tcp);
         DepositionTruth {
             frame: index,
             time_s: t,
@@ -463,60 +464,76 @@ impl DepositionScene {
     pub fn render(&self, index: usize) -> DynamicImage {
         let p = &self.params;
         let t = self.time_s(index);
+        // The pose stays apart from the frame's bead state: handed to the ray cast, it would
+        // keep the optimiser from holding the path in registers.
         let pose = self.camera_pose(t);
+        let frame = self.frame_at(t);
         let (w, h) = (self.frame_size.0 as usize, self.frame_size.1 as usize);
-        let mut rng = Rng::new(hash2(p.seed ^ 0xDE90, index as u64));
-        let (pass, local, in_pass) = p.phase(t);
-        let path = p.pass_path(pass);
-        // Between passes every bead so far is laid; the arc light is gone.
-        let (xi_tcp, lit) = if in_pass { (p.travel_speed_mm_s * local, 1.0) } else { (p.length_mm, 0.12) };
-        let earlier: Vec<(PathShape, f64)> = (0..pass)
-            .map(|j| (p.pass_path(j), if j + 1 == pass { 55.0 } else { 25.0 }))
-            .chain((!in_pass).then_some((path, 25.0)))
-            .collect();
-        let gsd = self.camera.mm_per_px();
-        let sigma_mm = 0.7 * gsd;
+        let mut rng = Rng::new(hash2(p.seed ^ SALT_NOISE, index as u64));
         let o = pose.translation.vector;
         let (substrate, up) = (Point3::new(0.0, 0.0, p.substrate_z_mm), Vector3::z());
-        let ([tx, ty], _) = p.tcp_at(t);
-        let cooling_mm = 27.7;
-        let half = p.width_mm / 2.0;
-        let edge = |off: f64| blurred_step((half - off.abs()) / sigma_mm);
         let mut out = vec![0u8; w * h];
         for (y, row) in out.chunks_mut(w).enumerate() {
             for (x, px) in row.iter_mut().enumerate() {
                 let hit = self.camera.onto_plane(&pose, PointPx::new(x as f64, y as f64), &substrate, &up);
                 let (sx, sy) = hit.map_or((o.x, o.y), |h| (h.x, h.y));
-                let mut v = 35.0 + 4.0 * ((sx * 0.9).sin() * (sy * 0.55).cos());
-                for (earlier_path, glow) in &earlier {
-                    let (xi, q) = earlier_path.coords(sx, sy);
-                    if (0.0..=p.length_mm).contains(&xi) {
-                        v += glow * edge(q - self.wander_mm(xi));
-                    }
-                }
-                let (xi, q) = path.coords(sx, sy);
-                if in_pass && xi >= 0.0 && xi <= xi_tcp {
-                    let off = q - self.wander_mm(xi);
-                    let e = edge(off);
-                    if e > 0.0 {
-                        let glow = 190.0 * (-(xi_tcp - xi) / cooling_mm).exp();
-                        let rr = off / half;
-                        let bead = 35.0 + glow * (1.0 - 0.1 * (rr * rr).min(1.0));
-                        v = v * (1.0 - e) + bead * e;
-                    }
-                }
-                v *= lit;
+                let mut v = self.shade(sx, sy, &frame);
                 if p.noise {
-                    if in_pass {
-                        let d2 = ((sx - tx).powi(2) + (sy - ty).powi(2)) / (2.8 * 2.8);
-                        v += 300.0 / (1.0 + d2);
+                    if frame.in_pass {
+                        v += self.shading.glare(shading::STEADY_GLARE, sx - frame.tcp[0], sy - frame.tcp[1]);
                     }
-                    v += (1.5 + 0.24 * v.max(0.0).sqrt()) * rng.normal();
+                    v = shading::sensor_noise(v, &mut rng);
                 }
-                *px = v.round().clamp(0.0, 255.0) as u8;
+                *px = shading::gray8(v);
             }
         }
         DynamicImage::ImageLuma8(GrayImage::from_raw(w as u32, h as u32, out).unwrap_or_default())
+    }
+
+    /// The deposition at `t`: the pass and how far its bead reaches, the earlier passes, the
+    /// light.
+    fn frame_at(&self, t: f64) -> DepositionFrame {
+        let p = &self.params;
+        let (pass, local, in_pass) = p.phase(t);
+        let path = p.pass_path(pass);
+        // Between passes every bead so far is laid; the arc light is gone.
+        let xi_tcp = if in_pass { p.travel_speed_mm_s * local } else { p.length_mm };
+        let earlier: Vec<(PathShape, f64)> = (0..pass)
+            .map(|j| {
+                let glow = if j + 1 == pass { shading::WARM_GLOW_VISIBLE } else { shading::COOL_GLOW_VISIBLE };
+                (p.pass_path(j), glow)
+            })
+            .chain((!in_pass).then_some((path, shading::COOL_GLOW_VISIBLE)))
+            .collect();
+        let (tcp, _) = p.tcp_at(t);
+        DepositionFrame { in_pass, path, xi_tcp, lit: shading::light_level(in_pass), earlier, tcp }
+    }
+
+    /// The level of the substrate point `(sx, sy)`, base mm, before glare and sensor noise,
+    /// working units: the textured substrate, the earlier passes, the current bead.
+    #[inline]
+    fn shade(&self, sx: f64, sy: f64, frame: &DepositionFrame) -> f64 {
+        let p = &self.params;
+        let sh = &self.shading;
+        let half = p.width_mm / 2.0;
+        let mut v = sh.substrate(sx, sy);
+        for (earlier_path, glow) in &frame.earlier {
+            let PathCoords { along_mm: xi, left_mm: q } = earlier_path.coords(sx, sy);
+            if (0.0..=p.length_mm).contains(&xi) {
+                v += glow * sh.coverage(half, q - self.wander_mm(xi));
+            }
+        }
+        let PathCoords { along_mm: xi, left_mm: q } = frame.path.coords(sx, sy);
+        if frame.in_pass && xi >= 0.0 && xi <= frame.xi_tcp {
+            let off = q - self.wander_mm(xi);
+            let e = sh.coverage(half, off);
+            if e > 0.0 {
+                let glow = sh.hot_glow(frame.xi_tcp - xi, 1.0);
+                let bead = shading::bead_level(shading::SUBSTRATE_LEVEL, glow, off / half);
+                v = shading::cover(v, bead, e);
+            }
+        }
+        v * frame.lit
     }
 
     /// The config that fits the recording.
@@ -566,6 +583,30 @@ impl DepositionScene {
     }
 }
 
+impl SynthRecording for DepositionScene {
+    type Truth = DepositionTruth;
+
+    fn frame_count(&self) -> usize {
+        self.frames()
+    }
+
+    fn frame_time_s(&self, index: usize) -> f64 {
+        self.time_s(index)
+    }
+
+    fn render_frame(&self, index: usize) -> DynamicImage {
+        self.render(index)
+    }
+
+    fn frame_truth(&self, index: usize) -> DepositionTruth {
+        self.truth(index)
+    }
+
+    fn config(&self) -> String {
+        self.config_toml()
+    }
+}
+
 /// What [`write_deposition`] wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DepositionOutput {
@@ -588,24 +629,16 @@ pub struct DepositionOutput {
 /// # Errors
 /// [`SinkError`] if a file cannot be written.
 pub fn write_deposition(scene: &DepositionScene, out_dir: &Path) -> Result<DepositionOutput, SinkError> {
-    use rayon::prelude::*;
-    let frames_dir = out_dir.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|source| SinkError::Io { path: frames_dir.clone(), source })?;
-    let n = scene.frames();
-    let name = |i: usize| format!("frame_{i:06}.png");
-    (0..n).into_par_iter().try_for_each(|i| {
-        let path = frames_dir.join(name(i));
-        scene.render(i).save(&path).map_err(|source| SinkError::Image { path, source })
-    })?;
-    #[derive(Serialize)]
-    struct Stamp {
-        file: String,
-        time_s: f64,
-    }
-    let stamps: Vec<Stamp> = (0..n).map(|i| Stamp { file: name(i), time_s: scene.time_s(i) }).collect();
-    crate::io::sink::csv::write_all(&frames_dir.join(crate::io::source::TIMESTAMPS_FILE), &stamps)?;
-    // Joint log: the plain layout, degrees, time from the log's first sample.
+    let RecordingFiles { frames_dir, config_path, truth_path, truth } = writer::write_frames_and_truth(scene, out_dir)?;
     let joints_path = out_dir.join("joints.csv");
+    writer::write_text(&joints_path, &joint_log_csv(scene))?;
+    let path_path = out_dir.join("path.csv");
+    writer::write_text(&path_path, &path_csv(&scene.params))?;
+    Ok(DepositionOutput { frames_dir, config_path, joints_path, path_path, truth_path, truth })
+}
+
+/// The joint log in the plain layout: degrees, time from the log's first sample.
+fn joint_log_csv(scene: &DepositionScene) -> String {
     let mut text = String::from("time_s,j1,j2,j3,j4,j5,j6\n");
     for (t, q) in &scene.log {
         text.push_str(&format!("{:.4}", t + scene.lead_s));
@@ -614,43 +647,28 @@ pub fn write_deposition(scene: &DepositionScene, out_dir: &Path) -> Result<Depos
         }
         text.push('\n');
     }
-    std::fs::write(&joints_path, text).map_err(|source| SinkError::Io { path: joints_path.clone(), source })?;
-    let path_path = out_dir.join("path.csv");
+    text
+}
+
+/// The planned path, every pass in turn (a layer's return moves join them), points at most
+/// [`PATH_CSV_STEP_MM`] apart.
+fn path_csv(params: &DepositionParams) -> String {
     let mut text = String::from("x_mm,y_mm,z_mm\n");
-    let steps = (scene.params.length_mm / 0.5).ceil() as usize;
-    // Every pass in turn (a layer's return moves join them).
-    for pass in 0..scene.params.passes.max(1) {
-        let path = scene.params.pass_path(pass);
+    let steps = (params.length_mm / PATH_CSV_STEP_MM).ceil() as usize;
+    for pass in 0..params.passes.max(1) {
+        let path = params.pass_path(pass);
         for k in 0..=steps {
-            let [x, y] = path.point(k as f64 * scene.params.length_mm / steps as f64);
-            text.push_str(&format!("{x:.4},{y:.4},{:.4}\n", scene.params.substrate_z_mm));
+            let [x, y] = path.point(k as f64 * params.length_mm / steps as f64);
+            text.push_str(&format!("{x:.4},{y:.4},{:.4}\n", params.substrate_z_mm));
         }
     }
-    std::fs::write(&path_path, text).map_err(|source| SinkError::Io { path: path_path.clone(), source })?;
-    let truth: Vec<DepositionTruth> = (0..n).map(|i| scene.truth(i)).collect();
-    let truth_path = out_dir.join("truth.csv");
-    crate::io::sink::csv::write_all(&truth_path, &truth)?;
-    let config_path = out_dir.join("config.toml");
-    std::fs::write(&config_path, scene.config_toml())
-        .map_err(|source| SinkError::Io { path: config_path.clone(), source })?;
-    Ok(DepositionOutput { frames_dir, config_path, joints_path, path_path, truth_path, truth })
+    text
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn path_coordinates_invert_points() {
-        for shape in [DepositionParams::line().path, DepositionParams::circle().path] {
-            for xi in [0.0, 13.0, 77.0] {
-                let [x, y] = shape.point(xi);
-                let h = shape.heading_rad(xi);
-                let (a, q) = shape.coords(x - 0.3 * h.sin(), y + 0.3 * h.cos());
-                assert!((a - xi).abs() < 1e-6 && (q - 0.3).abs() < 1e-6, "{shape:?} {xi}: {a} {q}");
-            }
-        }
-    }
+    use crate::kinematics::RobotError;
 
     #[test]
     fn the_arm_follows_both_paths() {
@@ -672,5 +690,18 @@ mod tests {
                     && scene.c0.y < (y + h) as f64
             );
         }
+    }
+
+    #[test]
+    fn what_cannot_be_laid_out_says_why() {
+        let unknown = DepositionParams { robot: "kr5_sixx".into(), ..DepositionParams::line() };
+        assert!(matches!(DepositionScene::new(unknown), Err(SynthError::Robot(_))));
+        let circle_layer = DepositionParams { passes: 2, ..DepositionParams::circle() };
+        assert_eq!(DepositionScene::new(circle_layer).unwrap_err(), SynthError::LayerNeedsLine { passes: 2 });
+        let far = DepositionParams {
+            path: PathShape::Line { start_mm: [9000.0, 0.0], heading_deg: 0.0 },
+            ..DepositionParams::line()
+        };
+        assert!(matches!(DepositionScene::new(far), Err(SynthError::Robot(RobotError::Unreachable { target: 0, .. }))));
     }
 }

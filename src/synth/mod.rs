@@ -25,9 +25,12 @@
 //! [`writer`].
 
 pub mod deposition;
+mod error;
 pub mod evaluate;
 pub mod shading;
 pub mod writer;
+
+pub use error::SynthError;
 
 use std::f64::consts::PI;
 use std::path::Path;

@@ -66,18 +66,20 @@ pub fn solve(
 /// `seed_rad`).
 ///
 /// # Errors
-/// A message naming the first target the arm does not reach.
+/// [`RobotError::Unreachable`] naming the first target the arm does not reach, or the
+/// model's own error if a pose cannot be evaluated.
 pub fn follow(
     chain: &SerialChain,
     targets: impl IntoIterator<Item = Isometry3<f64>>,
     seed_rad: &[f64],
     params: &IkParams,
-) -> Result<Vec<Vec<f64>>, String> {
+) -> Result<Vec<Vec<f64>>, RobotError> {
     let mut q = seed_rad.to_vec();
     let mut out = Vec::new();
     for (k, target) in targets.into_iter().enumerate() {
-        q = solve(chain, &target, &q, params).map_err(|e| e.to_string())?.ok_or_else(|| {
-            format!("{} cannot reach target {k} at {}", chain.name, target.translation.vector.transpose())
+        q = solve(chain, &target, &q, params)?.ok_or_else(|| {
+            let p = target.translation.vector;
+            RobotError::Unreachable { model: chain.name.clone(), target: k, point_mm: [p.x, p.y, p.z] }
         })?;
         out.push(q.clone());
     }
