@@ -70,15 +70,6 @@ pub enum EstimationError {
         /// The file.
         path: PathBuf,
     },
-    /// The simulated arm cannot be built or cannot follow the path.
-    #[error(transparent)]
-    Robot(#[from] RobotError),
-    /// The simulated camera 1 loses the bead.
-    #[error("camera 1 does not see the bead")]
-    BeadOutOfView,
-    /// The simulated camera 2 loses the wire.
-    #[error("camera 2 does not see the wire")]
-    WireOutOfView,
 }
 
 /// Why a 3×3 matrix cannot be a covariance (`[ekf]` `V̂` or `Ŵ`).
@@ -93,4 +84,28 @@ pub enum CovarianceError {
     /// No Cholesky factor: some direction has zero or negative variance.
     #[error("is not positive definite")]
     NotPositiveDefinite,
+}
+
+/// A simulation that cannot run to the end of its path.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulationError {
+    /// The arm model cannot be built or evaluated, or cannot follow the path.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    /// Camera 1 does not see the bead (a point projects behind it or off the substrate).
+    #[error("step {step} (t = {t_s} s): camera 1 does not see the bead")]
+    Camera1Blind {
+        /// 0-based step.
+        step: usize,
+        /// Its time, s.
+        t_s: f64,
+    },
+    /// Camera 2 does not see the wire's visible end.
+    #[error("step {step} (t = {t_s} s): camera 2 does not see the wire")]
+    Camera2Blind {
+        /// 0-based step.
+        step: usize,
+        /// Its time, s.
+        t_s: f64,
+    },
 }

@@ -19,7 +19,7 @@ pub mod simulation;
 pub mod unicycle;
 pub mod wire;
 
-pub use error::{CovarianceError, EstimationError};
+pub use error::{CovarianceError, EstimationError, SimulationError};
 
 /// Wraps an angle to (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {

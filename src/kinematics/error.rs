@@ -2,8 +2,6 @@
 
 use std::path::PathBuf;
 
-use nalgebra::Vector3;
-
 use crate::base::table::TableError;
 
 /// A robot model that cannot be built or evaluated.
@@ -39,6 +37,16 @@ pub enum RobotError {
         /// Angles given.
         got: usize,
     },
+    /// A pose along a path the arm does not reach (inverse kinematics found no solution).
+    #[error("{model} cannot reach target {target} of the path at ({:.3}, {:.3}, {:.3}) mm", point_mm[0], point_mm[1], point_mm[2])]
+    Unreachable {
+        /// Model name.
+        model: String,
+        /// 0-based index of the target along the path.
+        target: usize,
+        /// The target's flange position, base frame, mm.
+        point_mm: [f64; 3],
+    },
     /// A NaN or infinite joint angle.
     #[error("joint {index} is {value}")]
     NonFiniteJoint {
@@ -47,24 +55,6 @@ pub enum RobotError {
         /// The value.
         value: f64,
     },
-    /// The inverse kinematics found no joints for a pose along a path.
-    #[error("{model} cannot reach target {target} at {}", position_mm.transpose())]
-    Unreachable {
-        /// Model name.
-        model: String,
-        /// 0-based index of the pose along the path.
-        target: usize,
-        /// Where the flange was to be, base frame, mm.
-        position_mm: Vector3<f64>,
-    },
-}
-
-// Only so that `synth::deposition`, which still returns its errors as text, can keep using
-// `?` on the kinematics; remove once that file returns a typed error.
-impl From<RobotError> for String {
-    fn from(e: RobotError) -> String {
-        e.to_string()
-    }
 }
 
 /// A URDF that cannot be read, or whose chain between the two links cannot be used.

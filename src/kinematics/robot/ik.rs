@@ -66,8 +66,8 @@ pub fn solve(
 /// `seed_rad`).
 ///
 /// # Errors
-/// [`RobotError::Unreachable`] naming the first target the arm does not reach; the errors of
-/// [`solve`].
+/// [`RobotError::Unreachable`] naming the first target the arm does not reach, or the
+/// model's own error if a pose cannot be evaluated.
 pub fn follow(
     chain: &SerialChain,
     targets: impl IntoIterator<Item = Isometry3<f64>>,
@@ -77,10 +77,9 @@ pub fn follow(
     let mut q = seed_rad.to_vec();
     let mut out = Vec::new();
     for (k, target) in targets.into_iter().enumerate() {
-        q = solve(chain, &target, &q, params)?.ok_or_else(|| RobotError::Unreachable {
-            model: chain.name.clone(),
-            target: k,
-            position_mm: target.translation.vector,
+        q = solve(chain, &target, &q, params)?.ok_or_else(|| {
+            let p = target.translation.vector;
+            RobotError::Unreachable { model: chain.name.clone(), target: k, point_mm: [p.x, p.y, p.z] }
         })?;
         out.push(q.clone());
     }
