@@ -24,16 +24,22 @@ fn check(camera: &str, frames: &str, seed: &str) {
     assert!(r.rejected_share() >= 0.9, "{label}");
 }
 
+/// Xiris (1280×1024, 8-bit), 160 frames at 55 frames/s, seed 1, 10 % short-circuit flashes;
+/// the module's thresholds.
 #[test]
 fn xiris_recording_meets_the_accuracy_targets() {
     check("xiris", "160", "1");
 }
 
+/// As [`xiris_recording_meets_the_accuracy_targets`] with seed 2: the targets hold on more
+/// than one lucky draw of the noise.
 #[test]
 fn xiris_second_seed_meets_the_accuracy_targets() {
     check("xiris", "160", "2");
 }
 
+/// NIT (128×128, 14-bit), 400 frames at 55 frames/s, seed 3, 10 % short-circuit flashes; the
+/// module's thresholds.
 #[test]
 fn nit_recording_meets_the_accuracy_targets() {
     check("nit", "400", "3");

@@ -155,13 +155,14 @@ fn simulate_writes_its_contract() {
         .stderr(predicates::str::contains("1.66 to 16"));
 }
 
+/// The shared straight deposition ([`crate::util::line_deposition`]: 80 mm, 96 frames of
+/// 1280×1024) measured with `--ekf`: every estimate from the first placed frame on within
+/// 0.2 mm of the true centerline across the bead (issue 3's placement tolerance), without and
+/// with a wire-angle series.
 #[test]
 fn measure_with_ekf_adds_estimates_to_placement() {
-    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
     let dir = tempfile::tempdir().unwrap();
-    let mut params = DepositionParams::line();
-    params.length_mm = 50.0;
-    let rec = write_deposition(&DepositionScene::new(params).unwrap(), dir.path()).unwrap();
+    let rec = crate::util::line_deposition();
     let out = dir.path().join("out");
     measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
         .arg("--ekf")
@@ -179,9 +180,11 @@ fn measure_with_ekf_adds_estimates_to_placement() {
     }
     assert!(rows[..first].iter().all(|r| r.est_x_mm.is_none()), "no estimate before the first placement");
 
-    // A wire-angle series adds heading measurements: a straight wire says "along the TCP".
+    // A wire-angle series adds heading measurements: a straight wire says "along the TCP",
+    // every 10 ms over the whole recording.
     let mut series = String::from("time_s,wire_angle_deg\n");
-    for k in 0..=700 {
+    let end_s = rec.truth.last().expect("frames").time_s;
+    for k in 0..=(end_s * 100.0).ceil() as usize {
         series.push_str(&format!("{},0.0\n", k as f64 * 0.01));
     }
     let wire = write(dir.path(), "wire.csv", &series);

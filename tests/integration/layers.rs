@@ -49,11 +49,13 @@ fn geometry_prints_the_chapter_3_models() {
         .stderr(predicates::str::contains("--wfs-m-min"));
 }
 
+/// The shared straight deposition ([`crate::util::line_deposition`]: 80 mm of a 6.5 mm bead,
+/// 96 frames of 1280×1024) against four macrograph cuts: cut A's error within 0.02 mm (0.3 %)
+/// of the 0.1 mm it is off, cut C's vision width within 0.02 mm of the 6.5 mm bead.
 #[test]
 fn compare_against_macrograph_cuts() {
-    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
     let dir = tempfile::tempdir().unwrap();
-    let rec = write_deposition(&DepositionScene::new(DepositionParams::line()).unwrap(), dir.path()).unwrap();
+    let rec = crate::util::line_deposition();
     let out = dir.path().join("out");
     crate::util::measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
         .arg("-q")
@@ -123,11 +125,19 @@ fn compare_against_macrograph_cuts() {
 
 use predicates::prelude::PredicateBooleanExt;
 
+/// A NIT layer recording (128×128; splitting does not depend on the camera) of three beads of
+/// 120 frames, 30 arc-off frames between them (420 frames): every arc-on frame in its bead,
+/// arc-off frames unmeasured, beads.csv's columns, frames and times as the truth has them,
+/// more than 90 % valid, and each bead's halves within 0.15 mm of 6.55 and 7.4 mm (the
+/// generator's wire-feed step from 6.5 to 7.5 mm, ramp included).
 #[test]
 fn a_layer_recording_splits_into_beads() {
     use crate::util::{read_truth, read_width};
     let dir = tempfile::tempdir().unwrap();
-    crate::util::synth(dir.path(), &["--beads", "3", "--frames", "120", "--gap-frames", "30", "--seed", "2"]);
+    crate::util::synth(
+        dir.path(),
+        &["--camera", "nit", "--beads", "3", "--frames", "120", "--gap-frames", "30", "--seed", "2"],
+    );
     let out = dir.path().join("out");
     crate::util::measure(dir.path(), &[]).success().stdout(predicates::str::contains("3 beads"));
     let truth = read_truth(&dir.path().join("truth.csv"));
@@ -209,8 +219,10 @@ fn bead_accuracy(
 
 /// Done-means of issue 5 on synth layers: each bead's width within 0.5 px (median |error|) of
 /// the truth, beads split within ±3 frames, `auto` right on every bead after the first. A pad
-/// of two layers of five beads (NIT, earlier beads on the left) and a layer of four (Xiris,
-/// on the right), at step-over 0.667 w with the W2 contrast.
+/// of two layers of five beads (NIT, earlier beads on the left; 10 beads of 60 frames, 20
+/// arc-off frames between them: 780 frames) and a layer of four (Xiris 1280×1024, on the
+/// right; 4 beads of 40 frames, 220 frames), at step-over 0.667 w with the W2 contrast; the
+/// same frames measured W1 only read more than half the W2 frames over 1.3 × too wide.
 #[test]
 fn layers_and_a_pad_measure_each_beads_own_width() {
     for (camera, beads, layers, frames, side) in [("nit", "5", "2", "60", "left"), ("xiris", "4", "1", "40", "right")] {
@@ -244,8 +256,9 @@ fn layers_and_a_pad_measure_each_beads_own_width() {
     }
 }
 
-/// A layer of three straight passes deposited by the KR90 (ray-cast frames, joint log), each
-/// pass 0.667 w to the left of the one before, 1 s of arc-off return move between them:
+/// A layer of three straight 50 mm passes deposited by the KR90 ([`layer`](beadscope::synth::deposition::DepositionParams::layer):
+/// 204 ray-cast frames of 1280×1024 at 12 frames/s, joint log), each pass 0.667 w to the left
+/// of the one before, 1 s of arc-off return move between them:
 /// beads split at the right frames by brightness and, with the arc's brightness ignored
 /// (`arc_on_level = 0`), by the TCP motion alone; `auto` finds the earlier bead on the right;
 /// each bead within 0.5 px median of the truth; `layer.csv` measures the step-over to

@@ -7,7 +7,7 @@ use std::path::Path;
 use beadscope::kinematics::placement::PlacementRow;
 use beadscope::synth::deposition::{write_deposition, DepositionOutput, DepositionParams, DepositionScene};
 
-use crate::util::{beadscope, measure_with_joints, read_placement, read_width, root};
+use crate::util::{beadscope, line_deposition, measure_with_joints, read_placement, read_width, root};
 
 fn render(params: DepositionParams, dir: &Path) -> DepositionOutput {
     let scene = DepositionScene::new(params).expect("scene");
@@ -23,11 +23,14 @@ fn measure_with_path(rec: &DepositionOutput, out: &Path) {
         .success();
 }
 
-fn check_deposition(name: &str, params: DepositionParams) {
+/// Measures `rec` with its joint log and planned path into a folder of its own and checks every
+/// frame against the truth: travel speed within 1 %, TCP within 0.01 mm, each measurable frame
+/// valid, more than 40 of them, placement (across the bead) and deviation errors below 0.2 mm,
+/// widths within 0.2 mm of the 6.5 mm bead.
+fn check_deposition(name: &str, rec: &DepositionOutput) {
     let dir = tempfile::tempdir().unwrap();
-    let rec = render(params, dir.path());
     let out = dir.path().join("out");
-    measure_with_path(&rec, &out);
+    measure_with_path(rec, &out);
     let rows = read_placement(&out.join("placement.csv"));
     let width = read_width(&out.join("width.csv"));
     assert_eq!(rows.len(), rec.truth.len(), "{name}: one placement row per frame");
@@ -68,22 +71,28 @@ fn check_deposition(name: &str, params: DepositionParams) {
     eprintln!("{name}: {measurable} measurable frames, placement error ≤ {worst_lateral:.4} mm, deviation error ≤ {worst_deviation:.4} mm");
 }
 
+/// The shared straight deposition ([`line_deposition`]: 80 mm, 96 frames of 1280×1024, 62
+/// of them measurable), tolerances as [`check_deposition`] says.
 #[test]
 fn straight_deposition_is_placed_within_a_fifth_of_a_millimetre() {
-    check_deposition("line", DepositionParams::line());
+    check_deposition("line", line_deposition());
 }
 
+/// [`DepositionParams::circle`]: a 105 mm arc of radius 60 mm, the torch turning with the
+/// path, 126 frames of 1280×1024 (92 of them measurable); tolerances as [`check_deposition`]
+/// says.
 #[test]
 fn circular_deposition_is_placed_within_a_fifth_of_a_millimetre() {
-    check_deposition("circle", DepositionParams::circle());
+    let dir = tempfile::tempdir().unwrap();
+    check_deposition("circle", &render(DepositionParams::circle(), dir.path()));
 }
 
+/// The shared straight deposition ([`line_deposition`], 8 s) with its joint log cut after the
+/// first second.
 #[test]
 fn frames_outside_the_joint_log_and_bad_joint_input() {
     let dir = tempfile::tempdir().unwrap();
-    let mut params = DepositionParams::line();
-    params.length_mm = 40.0;
-    let rec = render(params, dir.path());
+    let rec = line_deposition();
     // Keep only the first second of the log: later frames have no joints.
     let text = std::fs::read_to_string(&rec.joints_path).unwrap();
     let short: Vec<&str> = text.lines().take(1 + 250).collect();
@@ -185,9 +194,12 @@ fn fk_prints_the_tool0_pose_as_json() {
         .stderr(predicates::str::contains("unknown robot `kr16`"));
 }
 
+/// The straight deposition with the camera tilted 15° about its image rows: 80 mm, 96 frames
+/// of 1280×1024; tolerances as [`check_deposition`] says.
 #[test]
 fn tilted_camera_places_through_the_substrate_plane() {
     let mut params = DepositionParams::line();
     params.camera_tilt_deg = 15.0;
-    check_deposition("tilted line", params);
+    let dir = tempfile::tempdir().unwrap();
+    check_deposition("tilted line", &render(params, dir.path()));
 }

@@ -136,7 +136,8 @@ fn assert_self_contained(html: &str) {
 }
 
 /// A layer (NIT, three beads, overlays, macrograph cuts): width, valid share, bead table,
-/// overlay strip; then a robot deposition with the EKF: placement and deviation plots.
+/// overlay strip; then the shared robot deposition ([`crate::util::line_deposition`]) with
+/// the EKF: placement and deviation plots.
 #[test]
 fn the_report_is_self_contained_and_draws_every_plot() {
     let browser = chromium();
@@ -177,11 +178,8 @@ fn the_report_is_self_contained_and_draws_every_plot() {
         assert!(problems.is_empty(), "{problems:?}");
     }
 
-    // With placement and the EKF.
-    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
-    let mut params = DepositionParams::line();
-    params.length_mm = 40.0;
-    let rec = write_deposition(&DepositionScene::new(params).unwrap(), &dir.path().join("robot")).unwrap();
+    // With placement and the EKF, on the shared straight deposition.
+    let rec = crate::util::line_deposition();
     let out = dir.path().join("robot_out");
     crate::util::measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
         .arg("--path")

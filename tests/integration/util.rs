@@ -1,9 +1,12 @@
 //! Helpers shared by the integration tests.
 
+use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use assert_cmd::Command;
 use beadscope::recording::WidthRow;
+use beadscope::synth::deposition::{write_deposition, DepositionOutput, DepositionParams, DepositionScene};
 use beadscope::synth::TruthRow;
 
 /// The repository root.
@@ -109,4 +112,44 @@ pub fn synth_and_measure(dir: &Path, synth_args: &[&str]) -> PathBuf {
 pub fn synth_measured(dir: &Path) -> PathBuf {
     measure(dir, &["-q"]).success();
     dir.join("out")
+}
+
+/// A recording rendered once per run of the tests and shared, read-only, by every test that
+/// measures it: they write their outputs into folders of their own, never beside its frames.
+struct Shared<T> {
+    /// What was rendered.
+    recording: T,
+    /// Held until the tests exit, when the system releases it with the file.
+    _lock: File,
+}
+
+/// An empty folder for the shared recording `name`: `target/tmp/shared-NAME`, emptied and
+/// rendered again on every run, since the renderer may have changed since the last one. The
+/// lock on `shared-NAME.lock` makes a second run of the tests at the same time wait instead
+/// of rendering over frames this run is measuring.
+fn shared_dir(name: &str) -> (PathBuf, File) {
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let lock_path = tmp.join(format!("shared-{name}.lock"));
+    let lock = File::create(&lock_path).unwrap_or_else(|e| panic!("{}: {e}", lock_path.display()));
+    lock.lock().unwrap_or_else(|e| panic!("{}: {e}", lock_path.display()));
+    let dir = tmp.join(format!("shared-{name}"));
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    }
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    (dir, lock)
+}
+
+/// The straight robot deposition of [`DepositionParams::line`]: 80 mm at 10 mm/s filmed at
+/// 12 frames/s, 96 ray-cast 1280×1024 frames with their joint log, planned path and truth.
+/// The placement, EKF, macrograph and report tests all measure this one rendering.
+pub fn line_deposition() -> &'static DepositionOutput {
+    static LINE: OnceLock<Shared<DepositionOutput>> = OnceLock::new();
+    &LINE
+        .get_or_init(|| {
+            let (dir, lock) = shared_dir("line-deposition");
+            let scene = DepositionScene::new(DepositionParams::line()).expect("scene");
+            Shared { recording: write_deposition(&scene, &dir).expect("rendered"), _lock: lock }
+        })
+        .recording
 }
