@@ -144,6 +144,12 @@ pub enum TrajectoryArg {
     Circular,
 }
 
+/// The simulation's defaults, which `simulate`'s flags start from.
+fn simulation_defaults() -> beadscope::estimation::simulation::SimulationParams {
+    use beadscope::estimation::{simulation::SimulationParams, simulation::Trajectory, unicycle::Integrator};
+    SimulationParams::new(Trajectory::Linear, Integrator::Rk2, 1)
+}
+
 /// Arguments of `beadscope simulate`.
 #[derive(clap::Args, Debug)]
 pub struct SimulateArgs {
@@ -157,7 +163,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Travel speed, mm/s (1.66 to 16).
-    #[arg(long, default_value_t = 11.0)]
+    #[arg(long, default_value_t = simulation_defaults().travel_speed_mm_s)]
     pub speed_mm_s: f64,
     /// Output folder: simulation.csv, summary.json.
     #[arg(long, short)]
@@ -265,6 +271,12 @@ pub enum PathArg {
     Circle,
 }
 
+/// The synthetic scene's defaults (the Xiris camera), which `synth`'s and `demo`'s flags
+/// start from.
+fn scene_defaults() -> beadscope::synth::SynthParams {
+    beadscope::synth::SynthParams::new(beadscope::synth::SynthCamera::Xiris)
+}
+
 /// What to render.
 #[derive(clap::Args, Debug)]
 pub struct SceneArgs {
@@ -272,28 +284,28 @@ pub struct SceneArgs {
     #[arg(long, value_enum, default_value_t = CameraArg::Xiris)]
     pub camera: CameraArg,
     /// Number of frames.
-    #[arg(long, default_value_t = 240)]
+    #[arg(long, default_value_t = scene_defaults().frames)]
     pub frames: usize,
     /// Seed; the same seed renders the same recording.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = scene_defaults().seed)]
     pub seed: u64,
     /// Frame rate, frames/s.
-    #[arg(long, default_value_t = 55.0)]
+    #[arg(long, default_value_t = scene_defaults().fps)]
     pub fps: f64,
     /// Bead width before the wire-feed step, mm.
-    #[arg(long, default_value_t = 6.5)]
+    #[arg(long, default_value_t = scene_defaults().width_mm)]
     pub width_mm: f64,
     /// Bead width after the step, mm (same as --width-mm for a constant bead).
-    #[arg(long, default_value_t = 7.5)]
+    #[arg(long, default_value_t = scene_defaults().step_width_mm)]
     pub step_width_mm: f64,
     /// Centerline wander amplitude, mm.
-    #[arg(long, default_value_t = 0.4)]
+    #[arg(long, default_value_t = scene_defaults().wander_mm)]
     pub wander_mm: f64,
     /// Travel direction in the image, degrees (90 = +v; the default is tilted 3°).
-    #[arg(long, default_value_t = 93.0)]
+    #[arg(long, default_value_t = scene_defaults().travel_direction_deg)]
     pub travel_deg: f64,
     /// Share of frames that are short-circuit flashes.
-    #[arg(long, default_value_t = 0.04)]
+    #[arg(long, default_value_t = scene_defaults().saturation_rate)]
     pub saturation_rate: f64,
     /// Leave out the earlier bead beside the current one.
     #[arg(long)]

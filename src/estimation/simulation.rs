@@ -640,7 +640,7 @@ fn error_moments(rows: &[SimulationRow], track: impl Fn(&SimulationRow) -> (f64,
 mod tests {
     use super::*;
 
-    /// Issue 4's acceptance: for seeds 1 to 20, both paths and both integrators, the estimate
+    /// The estimation's acceptance: for seeds 1 to 20, both paths and both integrators, the estimate
     /// beats the measurement and the prediction, by at least 40 % against the measurement, and
     /// Euler and RK2 agree within 2 %.
     #[test]

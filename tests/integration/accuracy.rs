@@ -1,5 +1,5 @@
 //! Accuracy on synthetic recordings against the generator's truth, with the config `synth`
-//! writes (defaults everywhere else). Thresholds are the issue's: median |width error|
+//! writes (defaults everywhere else). The accuracy targets: median |width error|
 //! ≤ 0.5 px, 95th percentile ≤ 1.5 px, valid on ≥ 98 % of measurable frames, ≥ 90 % of
 //! short-circuit flashes rejected.
 

@@ -6,7 +6,7 @@ use predicates::str::contains;
 
 use super::util::{beadscope, measure, read_truth, read_width, synth};
 
-/// Issue 2's columns, then the `bead` column issue 5 adds.
+/// The width columns, then the `bead` column of layer recordings.
 const HEADER: &str = "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason,bead";
 
 fn nit(dir: &Path, frames: &str) {

@@ -157,7 +157,7 @@ fn simulate_writes_its_contract() {
 
 /// The shared straight deposition ([`crate::util::line_deposition`]: 80 mm, 96 frames of
 /// 1280×1024) measured with `--ekf`: every estimate from the first placed frame on within
-/// 0.2 mm of the true centerline across the bead (issue 3's placement tolerance), without and
+/// 0.2 mm of the true centerline across the bead (the placement tolerance), without and
 /// with a wire-angle series.
 #[test]
 fn measure_with_ekf_adds_estimates_to_placement() {

@@ -158,7 +158,7 @@ fn a_layer_recording_splits_into_beads() {
         r.headers().unwrap().iter().collect::<Vec<_>>().join(","),
         "bead,start_s,end_s,frames,valid_frac,mean_width_mm,std_width_mm,first_half_mm,second_half_mm,steady_mean_mm,\
          previous_bead_side",
-        "the issue's columns, then the side taken"
+        "the bead columns, then the side taken"
     );
     let beads: Vec<beadscope::layer::beads::BeadRow> = r.deserialize().map(|b| b.unwrap()).collect();
     assert_eq!(beads.len(), 3);
@@ -219,7 +219,7 @@ fn bead_accuracy(
     (medians, beads)
 }
 
-/// Done-means of issue 5 on synth layers: each bead's width within 0.5 px (median |error|) of
+/// The layer targets on synth layers: each bead's width within 0.5 px (median |error|) of
 /// the truth, beads split within ±3 frames, `auto` right on every bead after the first. A pad
 /// of two layers of five beads (NIT, earlier beads on the left; 10 beads of 60 frames, 20
 /// arc-off frames between them: 780 frames) and a layer of four (Xiris 1280×1024, on the

@@ -1,6 +1,6 @@
 //! Bead placement end to end: a robot deposition rendered with its joint log
 //! (`synth::deposition`), measured by the binary with `--joints`, against the truth.
-//! Tolerances from issue 3: placement error below 0.2 mm, travel speed within 1 %.
+//! The placement tolerances: placement error below 0.2 mm, travel speed within 1 %.
 
 use std::path::Path;
 
