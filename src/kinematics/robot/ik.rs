@@ -132,6 +132,6 @@ mod tests {
         let reachable = chain.pose(&[0.0; 6]).unwrap();
         let e = follow(&chain, [reachable, target], &[0.0; 6], &params).unwrap_err();
         assert!(matches!(&e, RobotError::Unreachable { target: 1, model, .. } if model == "hp20d"), "{e}");
-        assert!(e.to_string().starts_with("hp20d cannot reach target 1 at"), "{e}");
+        assert!(e.to_string().starts_with("hp20d cannot reach target 1 of the path at"), "{e}");
     }
 }
