@@ -1,7 +1,7 @@
 //! AVX2 where the CPU has it, plain x86-64 (or any other target) where it does not.
 //!
 //! The binary is built for the target's baseline (SSE2 on x86-64), so it runs on any CPU of
-//! its architecture. The hot loops of the vision stages are compiled twice by [`kernel!`]:
+//! its architecture. The hot loops of the vision stages are compiled twice by `kernel!`:
 //! once for the baseline and once with AVX2 enabled, and the AVX2 copy runs when the CPU
 //! has the features it was compiled for. Both copies are the same Rust code, and Rust never
 //! fuses a multiply and an add unless told to (`fma` is not enabled either), so they give
@@ -63,7 +63,7 @@ pub fn cpu_has_avx2() -> bool {
 /// Defines a function whose body is compiled twice, for the target's baseline and with AVX2,
 /// and which runs the AVX2 copy when [`avx2_enabled`].
 ///
-/// ```ignore
+/// ```text
 /// kernel! {
 ///     /// Doc of the function.
 ///     pub(crate) fn scale(data: &mut [f32], k: f32) {
