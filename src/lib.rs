@@ -21,7 +21,7 @@
 //! | [`estimation`] | the unicycle EKF, pure pursuit and the two-camera simulation (section 5.1.4) |
 //! | [`kinematics`] | robot models, joint logs and placement in the robot's frame (section 5.1.2) |
 //! | [`vision`] | the pipeline of Figure 5.2, the camera model and the measurement filter |
-//! | [`base`] | grids, statistics, special functions, random numbers, CSV tables |
+//! | [`base`] | grids, range checks, reason codes, statistics, special functions, random numbers, CSV tables, AVX2 dispatch |
 //!
 //! Data flows upwards through the table: a [`io::source::FrameSource`] hands frames to
 //! [`recording::measure_recording`], which runs [`vision::Pipeline`] on each (in parallel),
