@@ -26,10 +26,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     }
     let out = dir.join("measured");
     super::measure::run(&MeasureArgs {
-        frames_dir: rec.frames_dir.clone(),
+        input: rec.frames_dir.clone(),
         config: rec.config_path.clone(),
         out: out.clone(),
         fps: None,
+        image_topic: None,
+        joint_topic: None,
         overlay: Some(scene.params.frames.div_ceil(4).max(1)),
         quiet: false,
         joints: None,

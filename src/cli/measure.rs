@@ -4,7 +4,7 @@ use std::io::IsTerminal;
 
 use anyhow::Context;
 use beadscope::config::Config;
-use beadscope::io::source::{FolderSource, FrameSource, FrameTiming};
+use beadscope::io::source::{self, InputKind, InputOptions};
 use beadscope::kinematics::joints::{JointLog, JointUnit};
 use beadscope::kinematics::placement::{PlacementModel, Polyline};
 use beadscope::kinematics::robot::{RobotChoice, RobotParams};
@@ -15,11 +15,20 @@ use beadscope::vision::Pipeline;
 
 use super::{JointUnitArg, MeasureArgs};
 
+/// Where a recording's joints come from.
+enum JointInput<'a> {
+    /// A joint log file (`--joints`).
+    Log(&'a std::path::Path),
+    /// A topic of the bag being measured (`--joint-topic`).
+    Topic(&'a str),
+}
+
 /// The robot, joint log and camera mounting of a recording with joints.
 fn placement_model(
     args: &MeasureArgs,
     config: &Config,
-    joints_path: &std::path::Path,
+    joints: JointInput<'_>,
+    inputs: &InputOptions,
     pipeline: &Pipeline,
 ) -> anyhow::Result<PlacementModel> {
     let config_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
@@ -36,7 +45,19 @@ fn placement_model(
             JointUnitArg::Rad => JointUnit::Rad,
         });
     }
-    let log = JointLog::read(joints_path, &joint_params, chain.dof())?;
+    let log = match joints {
+        JointInput::Log(path) => JointLog::read(path, &joint_params, chain.dof())?,
+        JointInput::Topic(topic) => {
+            let kind = InputKind::detect(&args.input)?;
+            anyhow::ensure!(
+                matches!(kind, InputKind::Ros1Bag | InputKind::Mcap),
+                "--joint-topic {topic}: {} is a {}, not a bag; give its joints with --joints",
+                args.input.display(),
+                kind.name()
+            );
+            source::bag::joint_log(&args.input, kind, inputs, topic, &joint_params, &chain.joint_names())?
+        }
+    };
     let [u, v] = config.measure.c0_px;
     Ok(PlacementModel::new(
         chain,
@@ -59,21 +80,23 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         anyhow::bail!("--overlay 0: N must be at least 1 (every Nth frame)");
     }
     let config = Config::load(&args.config)?;
-    let timing = match args.fps {
-        Some(fps) => FrameTiming::Fps(fps),
-        None => FrameTiming::TimestampsOr(55.0),
-    };
-    let mut source = FolderSource::open(&args.frames_dir, timing)?;
+    let inputs = InputOptions { fps: args.fps, image_topic: args.image_topic.clone(), ..InputOptions::default() };
+    let mut source = source::open(&args.input, &inputs)?;
     let (w, h) = source.frame_size();
     let pipeline = Pipeline::new(&config.pipeline_params(), w, h).with_context(|| {
-        format!("config {} does not fit the frames in {}", args.config.display(), args.frames_dir.display())
+        format!("config {} does not fit the frames in {}", args.config.display(), args.input.display())
     })?;
-    let placement = match &args.joints {
-        Some(joints_path) => Some(placement_model(args, &config, joints_path, &pipeline)?),
+    let joints = match (&args.joints, &args.joint_topic) {
+        (Some(path), _) => Some(JointInput::Log(path)),
+        (None, Some(topic)) => Some(JointInput::Topic(topic)),
+        (None, None) => None,
+    };
+    let placement = match joints {
+        Some(joints) => Some(placement_model(args, &config, joints, &inputs, &pipeline)?),
         None => {
             anyhow::ensure!(
                 args.robot.is_none() && args.path.is_none() && args.joint_unit.is_none(),
-                "--robot, --path and --joint-unit need --joints"
+                "--robot, --path and --joint-unit need --joints or --joint-topic"
             );
             None
         }
@@ -95,7 +118,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         ekf: args.ekf,
         wire_angles: wire_angles.as_ref(),
     };
-    let outputs = measure_into_folder(&mut source, &pipeline, &config, &args.out, &run, &mut |done| {
+    let outputs = measure_into_folder(source.as_mut(), &pipeline, &config, &args.out, &run, &mut |done| {
         bar.set_position(done as u64)
     })?;
     bar.finish_and_clear();

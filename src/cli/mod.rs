@@ -5,9 +5,11 @@ mod demo;
 mod estimate;
 mod fk;
 mod geometry;
+mod inspect;
 mod measure;
 mod report;
 mod synth;
+mod watch;
 
 use std::path::PathBuf;
 
@@ -27,6 +29,11 @@ enum Command {
     /// Measure bead width and centerline in a folder of frames; writes OUT/width.csv, beads.csv
     /// (and placement.csv with --joints).
     Measure(MeasureArgs),
+    /// List what an input holds: a folder's frames, a video's stream, a bag's topics.
+    Inspect(InspectArgs),
+    /// Follow a folder the camera writes into: measure each frame once it is complete,
+    /// append its row to OUT/width.csv and print it.
+    Watch(watch::WatchArgs),
     /// Print a complete default config with comments.
     Config,
     /// Render a synthetic recording with ground truth (frames, config.toml, truth.csv).
@@ -45,6 +52,17 @@ enum Command {
     Compare(CompareArgs),
     /// One self-contained HTML report of a measured folder (plots also as SVG and PNG).
     Report(ReportArgs),
+}
+
+/// Arguments of `beadscope inspect`.
+#[derive(clap::Args, Debug)]
+pub struct InspectArgs {
+    /// A frame folder, a video file, a ROS 1 bag or an MCAP file.
+    #[arg(value_name = "INPUT")]
+    pub input: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `beadscope report`.
@@ -172,18 +190,31 @@ pub struct SimulateArgs {
 
 /// Arguments of `beadscope measure`.
 #[derive(clap::Args, Debug)]
+#[command(group = clap::ArgGroup::new("joint_source").args(["joints", "joint_topic"]))]
 pub struct MeasureArgs {
-    /// Folder of .png/.tif frames, sorted by the number in their names.
-    pub frames_dir: PathBuf,
+    /// The recording: a folder of .png/.tif frames (sorted by the number in their names), a
+    /// video file (anything ffmpeg reads), a ROS 1 bag or a ROS 2 MCAP file, told apart by
+    /// their content.
+    #[arg(value_name = "INPUT")]
+    pub input: PathBuf,
     /// Config file (TOML); `beadscope config` prints a complete one.
     #[arg(long, short)]
     pub config: PathBuf,
     /// Output folder; width.csv (and overlay/) go here.
     #[arg(long, short)]
     pub out: PathBuf,
-    /// Frame rate, frames/s; without it, times come from timestamps.csv beside the frames, or 55.
+    /// Frame rate, frames/s; without it, times come from the input (timestamps.csv beside
+    /// frames, else 55; a video's own timestamps; a bag's header stamps).
     #[arg(long)]
     pub fps: Option<f64>,
+    /// The bag topic of the images (sensor_msgs/Image or CompressedImage); `beadscope
+    /// inspect` lists a bag's topics.
+    #[arg(long, value_name = "TOPIC")]
+    pub image_topic: Option<String>,
+    /// The bag topic of the joints (sensor_msgs/JointState): places every frame as --joints
+    /// does, on the bag's clock.
+    #[arg(long, value_name = "TOPIC", conflicts_with = "joints")]
+    pub joint_topic: Option<String>,
     /// Write every Nth frame annotated into OUT/overlay/.
     #[arg(long, value_name = "N")]
     pub overlay: Option<usize>,
@@ -204,7 +235,7 @@ pub struct MeasureArgs {
     #[arg(long, value_name = "PATH.csv")]
     pub path: Option<PathBuf>,
     /// Run the placement EKF over the placed centerline: placement.csv gains est_x_mm, est_y_mm.
-    #[arg(long, requires = "joints")]
+    #[arg(long, requires = "joint_source")]
     pub ekf: bool,
     /// Wire-angle series (CSV time_s,wire_angle_deg, the frames' clock): heading measurements for --ekf.
     #[arg(long, value_name = "W.csv", requires = "ekf")]
@@ -405,6 +436,8 @@ pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Measure(args) => measure::run(&args).map(|_| ()),
+        Command::Inspect(args) => inspect::run(&args),
+        Command::Watch(args) => watch::run(&args),
         Command::Config => {
             print!("{}", beadscope::config::DEFAULT_CONFIG_TOML);
             Ok(())

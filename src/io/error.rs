@@ -1,10 +1,32 @@
-//! Errors of sources and sinks: a frame folder that cannot be read, an output that cannot be written.
+//! Errors of sources and sinks: an input that cannot be read as a recording, a frame that
+//! cannot be decoded, an output that cannot be written.
 
 use std::path::PathBuf;
 
-/// A frame folder that cannot be read as a recording.
+pub use crate::io::source::bag::BagError;
+pub use crate::io::source::video::VideoError;
+pub use crate::io::source::watch::WatchError;
+
+/// An input that cannot be read as a recording.
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
+    /// The input path does not exist or cannot be read.
+    #[error("cannot open input {path}: {source}")]
+    Open {
+        /// The path given.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A video file that cannot be read.
+    #[error(transparent)]
+    Video(#[from] VideoError),
+    /// A ROS 1 bag or MCAP file that cannot be read.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// A watched folder that cannot be followed.
+    #[error(transparent)]
+    Watch(#[from] WatchError),
     /// The folder does not exist or is not a folder.
     #[error("frames folder {path}: {reason}")]
     Folder {
@@ -68,6 +90,31 @@ pub enum SourceError {
         /// The I/O error.
         source: std::io::Error,
     },
+}
+
+/// One frame that cannot be read or decoded: its row says why.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    /// The image file or bytes cannot be read or decoded.
+    #[error(transparent)]
+    Image(#[from] image::ImageError),
+    /// Raw pixels that do not fill the size they claim.
+    #[error("raw {encoding} image {width}×{height} with rows of {step} bytes does not fit in {found} bytes")]
+    RawLayout {
+        /// The pixel layout.
+        encoding: &'static str,
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+        /// Bytes per row.
+        step: usize,
+        /// Bytes there are.
+        found: usize,
+    },
+    /// The source holds the frame but cannot deliver it.
+    #[error("{0}")]
+    Unreadable(String),
 }
 
 /// An output that cannot be written.

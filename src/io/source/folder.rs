@@ -1,58 +1,10 @@
-//! Where frames come from. A [`FrameSource`] hands out frames in order, in batches; decoding
-//! is left to the caller's workers so it runs in parallel with the pipeline. Today's source
-//! is a folder of png or tiff files ([`FolderSource`]); a video, a ROS bag or a folder the
-//! camera is still writing fit behind the same trait.
+//! A folder of png or tiff frames ([`FolderSource`]), with times from `timestamps.csv` or a
+//! frame rate.
 
 use std::path::{Path, PathBuf};
 
-use image::DynamicImage;
-
+use crate::io::source::{FrameData, FrameRef, FrameSource};
 use crate::io::SourceError;
-
-/// One frame, not yet decoded.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FrameRef {
-    /// 0-based index in recording order.
-    pub index: usize,
-    /// File name (or another label for sources without files).
-    pub name: String,
-    /// Capture time, s.
-    pub time_s: f64,
-    /// Where the encoded frame is.
-    pub path: PathBuf,
-}
-
-impl FrameRef {
-    /// Reads and decodes the frame.
-    ///
-    /// # Errors
-    /// [`image::ImageError::IoError`] if the file cannot be read, another
-    /// [`image::ImageError`] if it cannot be decoded.
-    pub fn decode(&self) -> Result<DynamicImage, image::ImageError> {
-        image::ImageReader::open(&self.path)?.with_guessed_format()?.decode()
-    }
-
-    /// The frame's size from its header, px, without decoding it.
-    ///
-    /// # Errors
-    /// As [`FrameRef::decode`].
-    pub fn dimensions(&self) -> Result<(u32, u32), image::ImageError> {
-        image::ImageReader::open(&self.path)?.with_guessed_format()?.into_dimensions()
-    }
-}
-
-/// A recording's frames, in order.
-pub trait FrameSource {
-    /// Total frames, when known in advance.
-    fn len_hint(&self) -> Option<usize>;
-    /// Frame size `(width, height)`, px, fixed for the recording.
-    fn frame_size(&self) -> (u32, u32);
-    /// Up to `max` next frames; empty when the recording has ended.
-    ///
-    /// # Errors
-    /// [`SourceError`] when the source itself fails (not a single bad frame).
-    fn next_batch(&mut self, max: usize) -> Result<Vec<FrameRef>, SourceError>;
-}
 
 /// A folder of `.png`, `.tif` or `.tiff` frames, sorted by the number in their names, with
 /// times from `timestamps.csv` beside them or from a frame rate.
@@ -83,64 +35,68 @@ impl FolderSource {
     /// [`SourceError`] for a missing folder, a folder without frames, a bad
     /// `timestamps.csv`, frames of different sizes, or no readable frame at all.
     pub fn open(dir: &Path, timing: FrameTiming) -> Result<FolderSource, SourceError> {
-        let meta = std::fs::metadata(dir)
-            .map_err(|e| SourceError::Folder { path: dir.to_path_buf(), reason: e.to_string() })?;
-        if !meta.is_dir() {
-            return Err(SourceError::Folder { path: dir.to_path_buf(), reason: "not a folder".into() });
-        }
-        let entries = std::fs::read_dir(dir).map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
-        let mut files: Vec<(String, PathBuf)> = Vec::new();
-        for entry in entries {
-            let entry = entry.map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
-            let path = entry.path();
-            let Some(name) = path.file_name().and_then(|n| n.to_str()).map(str::to_string) else {
-                continue;
-            };
-            let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-            if matches!(ext.as_deref(), Some("png" | "tif" | "tiff")) && path.is_file() {
-                files.push((name, path));
-            }
-        }
-        if files.is_empty() {
-            return Err(SourceError::NoFrames(dir.to_path_buf()));
-        }
-        files.sort_by_cached_key(|f| natural_key(&f.0));
-
-        let ts_path = dir.join(TIMESTAMPS_FILE);
-        let times: Vec<f64> = match timing {
-            FrameTiming::TimestampsOr(_) if ts_path.is_file() => {
-                let map = read_timestamps(&ts_path)?;
-                let mut times = Vec::with_capacity(files.len());
-                for (name, _) in &files {
-                    match map.get(name.as_str()) {
-                        Some(&t) => times.push(t),
-                        None => {
-                            return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.clone() })
-                        }
-                    }
-                }
-                times
-            }
-            FrameTiming::TimestampsOr(fps) | FrameTiming::Fps(fps) => {
-                (0..files.len()).map(|i| i as f64 / fps).collect()
-            }
-        };
-
-        let frames: Vec<FrameRef> = files
-            .into_iter()
-            .zip(times)
-            .enumerate()
-            .map(|(index, ((name, path), time_s))| FrameRef { index, name, time_s, path })
-            .collect();
+        let (frames, _) = list(dir, timing)?;
         let size = common_size(dir, &frames)?;
         Ok(FolderSource { frames, next: 0, size })
     }
 }
 
+/// The folder's frames in order with their times, and where the times came from.
+fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), SourceError> {
+    let meta =
+        std::fs::metadata(dir).map_err(|e| SourceError::Folder { path: dir.to_path_buf(), reason: e.to_string() })?;
+    if !meta.is_dir() {
+        return Err(SourceError::Folder { path: dir.to_path_buf(), reason: "not a folder".into() });
+    }
+    let entries = std::fs::read_dir(dir).map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
+    let mut files: Vec<(String, PathBuf)> = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
+        let path = entry.path();
+        let Some(name) = path.file_name().and_then(|n| n.to_str()).map(str::to_string) else {
+            continue;
+        };
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        if matches!(ext.as_deref(), Some("png" | "tif" | "tiff")) && path.is_file() {
+            files.push((name, path));
+        }
+    }
+    if files.is_empty() {
+        return Err(SourceError::NoFrames(dir.to_path_buf()));
+    }
+    files.sort_by_cached_key(|f| natural_key(&f.0));
+
+    let ts_path = dir.join(TIMESTAMPS_FILE);
+    let (times, timing_name): (Vec<f64>, String) = match timing {
+        FrameTiming::TimestampsOr(_) if ts_path.is_file() => {
+            let map = read_timestamps(&ts_path)?;
+            let mut times = Vec::with_capacity(files.len());
+            for (name, _) in &files {
+                match map.get(name.as_str()) {
+                    Some(&t) => times.push(t),
+                    None => return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.clone() }),
+                }
+            }
+            (times, TIMESTAMPS_FILE.to_string())
+        }
+        FrameTiming::TimestampsOr(fps) | FrameTiming::Fps(fps) => {
+            ((0..files.len()).map(|i| i as f64 / fps).collect(), format!("{fps} frames/s"))
+        }
+    };
+
+    let frames: Vec<FrameRef> = files
+        .into_iter()
+        .zip(times)
+        .enumerate()
+        .map(|(index, ((name, path), time_s))| FrameRef::new(index, name, time_s, FrameData::File(path)))
+        .collect();
+    Ok((frames, timing_name))
+}
+
 /// Reads every header in parallel; all readable ones must agree.
 fn common_size(dir: &Path, frames: &[FrameRef]) -> Result<(u32, u32), SourceError> {
     use rayon::prelude::*;
-    let sizes: Vec<Result<(u32, u32), image::ImageError>> = frames.par_iter().map(FrameRef::dimensions).collect();
+    let sizes: Vec<Result<(u32, u32), crate::io::FrameError>> = frames.par_iter().map(FrameRef::dimensions).collect();
     let Some((first_i, &first)) = sizes.iter().enumerate().find_map(|(i, s)| s.as_ref().ok().map(|s| (i, s))) else {
         let first = match sizes.first() {
             Some(Err(e)) => format!("{}: {e}", frames[0].name),
@@ -180,6 +136,48 @@ impl FrameSource for FolderSource {
         self.next = end;
         Ok(batch)
     }
+}
+
+/// What a frame folder holds: its frames' sizes and depths (every header read, in
+/// parallel), and their times.
+///
+/// # Errors
+/// As [`FolderSource::open`], but for frames of different sizes, which are counted.
+pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::FolderInfo, SourceError> {
+    use rayon::prelude::*;
+    let (frames, timing_name) = list(dir, timing)?;
+    let kinds: Vec<Option<(u32, u32, String)>> = frames
+        .par_iter()
+        .map(|f| {
+            let FrameData::File(path) = &f.data else { return None };
+            let reader = image::ImageReader::open(path).ok()?.with_guessed_format().ok()?;
+            let mut decoder = reader.into_decoder().ok()?;
+            let (w, h) = image::ImageDecoder::dimensions(&decoder);
+            let depth = format!("{:?}", image::ImageDecoder::color_type(&mut decoder));
+            Some((w, h, depth))
+        })
+        .collect();
+    let mut sizes: Vec<crate::io::source::FrameSizeCount> = Vec::new();
+    for (width, height, depth) in kinds.iter().flatten() {
+        match sizes.iter_mut().find(|s| s.width == *width && s.height == *height && s.depth == *depth) {
+            Some(s) => s.count += 1,
+            None => sizes.push(crate::io::source::FrameSizeCount {
+                width: *width,
+                height: *height,
+                depth: depth.clone(),
+                count: 1,
+            }),
+        }
+    }
+    Ok(crate::io::source::FolderInfo {
+        path: dir.to_path_buf(),
+        frames: frames.len(),
+        unreadable: kinds.iter().filter(|k| k.is_none()).count(),
+        sizes,
+        first_time_s: frames.first().map_or(0.0, |f| f.time_s),
+        last_time_s: frames.last().map_or(0.0, |f| f.time_s),
+        timing: timing_name,
+    })
 }
 
 /// Sort key: the text with every run of digits compared as a number, so `f_10` follows `f_9`.

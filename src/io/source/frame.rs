@@ -1,0 +1,237 @@
+//! One frame as a source hands it out, not yet decoded: a file, encoded bytes (a compressed
+//! image message), raw pixels (a decoded video frame, a raw image message), or the reason the
+//! source could not deliver it. Decoding runs in the caller's workers, in parallel.
+
+use std::io::Cursor;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use image::{DynamicImage, ImageBuffer, Luma, Rgb};
+
+use crate::io::FrameError;
+
+/// One frame, not yet decoded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameRef {
+    /// 0-based index in recording order.
+    pub index: usize,
+    /// File name, or another label for sources without files (`frame_000123`).
+    pub name: String,
+    /// Capture time, s, from the recording's start (its own clock's origin).
+    pub time_s: f64,
+    /// The frame's pixels, as the source holds them.
+    pub data: FrameData,
+    /// When the frame became available (a live source: its file complete), for latency.
+    pub ready: Option<Instant>,
+}
+
+/// A frame's pixels, as the source holds them.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FrameData {
+    /// An image file (png, tiff, jpeg), read and decoded by the worker.
+    File(PathBuf),
+    /// An encoded image in memory (png, jpeg, tiff: told by its magic bytes).
+    Encoded(Arc<[u8]>),
+    /// Raw pixels.
+    Raw(RawImage),
+    /// The source holds the frame but cannot deliver its pixels: why.
+    Unreadable(String),
+}
+
+/// Raw pixels in rows of `step` bytes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawImage {
+    /// How the pixels are laid out.
+    pub encoding: RawEncoding,
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// Bytes from one row's start to the next (≥ width × bytes per pixel).
+    pub step: usize,
+    /// `height` rows of `step` bytes (the last may stop after its pixels).
+    pub data: Vec<u8>,
+}
+
+/// A raw pixel layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RawEncoding {
+    /// 8-bit gray.
+    Mono8,
+    /// 16-bit gray, in the byte order given.
+    Mono16 {
+        /// Most significant byte first.
+        big_endian: bool,
+    },
+    /// 8-bit red, green, blue.
+    Rgb8,
+    /// 8-bit blue, green, red.
+    Bgr8,
+}
+
+impl RawEncoding {
+    /// Bytes per pixel.
+    pub fn bytes_per_pixel(self) -> usize {
+        match self {
+            RawEncoding::Mono8 => 1,
+            RawEncoding::Mono16 { .. } => 2,
+            RawEncoding::Rgb8 | RawEncoding::Bgr8 => 3,
+        }
+    }
+
+    /// The name ROS gives the layout (`mono8`, `mono16`, `rgb8`, `bgr8`).
+    pub fn ros_name(self) -> &'static str {
+        match self {
+            RawEncoding::Mono8 => "mono8",
+            RawEncoding::Mono16 { .. } => "mono16",
+            RawEncoding::Rgb8 => "rgb8",
+            RawEncoding::Bgr8 => "bgr8",
+        }
+    }
+}
+
+impl FrameRef {
+    /// A frame not yet available to a live clock (`ready` unset).
+    pub fn new(index: usize, name: String, time_s: f64, data: FrameData) -> FrameRef {
+        FrameRef { index, name, time_s, data, ready: None }
+    }
+
+    /// Reads and decodes the frame.
+    ///
+    /// # Errors
+    /// [`FrameError`] if the frame cannot be read or decoded.
+    pub fn decode(&self) -> Result<DynamicImage, FrameError> {
+        match &self.data {
+            FrameData::File(path) => Ok(file_reader(path)?.decode()?),
+            FrameData::Encoded(bytes) => Ok(bytes_reader(bytes)?.decode()?),
+            FrameData::Raw(raw) => raw.to_image(),
+            FrameData::Unreadable(reason) => Err(FrameError::Unreadable(reason.clone())),
+        }
+    }
+
+    /// The frame's size, px, from its header where it has one, without decoding it.
+    ///
+    /// # Errors
+    /// As [`FrameRef::decode`].
+    pub fn dimensions(&self) -> Result<(u32, u32), FrameError> {
+        match &self.data {
+            FrameData::File(path) => Ok(file_reader(path)?.into_dimensions()?),
+            FrameData::Encoded(bytes) => Ok(bytes_reader(bytes)?.into_dimensions()?),
+            FrameData::Raw(raw) => Ok((raw.width, raw.height)),
+            FrameData::Unreadable(reason) => Err(FrameError::Unreadable(reason.clone())),
+        }
+    }
+}
+
+/// A reader of an image file, its format told by its content.
+fn file_reader(
+    path: &std::path::Path,
+) -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>, image::ImageError> {
+    Ok(image::ImageReader::open(path)?.with_guessed_format()?)
+}
+
+/// A reader of an encoded image in memory, its format told by its magic bytes.
+fn bytes_reader(bytes: &[u8]) -> Result<image::ImageReader<Cursor<&[u8]>>, image::ImageError> {
+    Ok(image::ImageReader::new(Cursor::new(bytes)).with_guessed_format()?)
+}
+
+impl RawImage {
+    /// The pixels as an image: gray stays gray (8 or 16 bits), colour becomes RGB.
+    ///
+    /// # Errors
+    /// [`FrameError::RawLayout`] when `step` or the data are too short for the size.
+    pub fn to_image(&self) -> Result<DynamicImage, FrameError> {
+        let bpp = self.encoding.bytes_per_pixel();
+        let row = self.width as usize * bpp;
+        let needed = match self.height as usize {
+            0 => 0,
+            h => self.step * (h - 1) + row,
+        };
+        if self.step < row || self.data.len() < needed || self.width == 0 || self.height == 0 {
+            return Err(FrameError::RawLayout {
+                encoding: self.encoding.ros_name(),
+                width: self.width,
+                height: self.height,
+                step: self.step,
+                found: self.data.len(),
+            });
+        }
+        let rows = || (0..self.height as usize).map(|y| &self.data[y * self.step..y * self.step + row]);
+        let (w, h) = (self.width, self.height);
+        let image = match self.encoding {
+            RawEncoding::Mono8 => {
+                let px: Vec<u8> = rows().flatten().copied().collect();
+                ImageBuffer::<Luma<u8>, _>::from_raw(w, h, px).map(DynamicImage::ImageLuma8)
+            }
+            RawEncoding::Mono16 { big_endian } => {
+                let px: Vec<u16> =
+                    rows()
+                        .flat_map(|r| r.chunks_exact(2))
+                        .map(|b| {
+                            if big_endian {
+                                u16::from_be_bytes([b[0], b[1]])
+                            } else {
+                                u16::from_le_bytes([b[0], b[1]])
+                            }
+                        })
+                        .collect();
+                ImageBuffer::<Luma<u16>, _>::from_raw(w, h, px).map(DynamicImage::ImageLuma16)
+            }
+            RawEncoding::Rgb8 => {
+                let px: Vec<u8> = rows().flatten().copied().collect();
+                ImageBuffer::<Rgb<u8>, _>::from_raw(w, h, px).map(DynamicImage::ImageRgb8)
+            }
+            RawEncoding::Bgr8 => {
+                let px: Vec<u8> = rows().flat_map(|r| r.chunks_exact(3)).flat_map(|p| [p[2], p[1], p[0]]).collect();
+                ImageBuffer::<Rgb<u8>, _>::from_raw(w, h, px).map(DynamicImage::ImageRgb8)
+            }
+        };
+        // The lengths were checked above, so the buffer always fits.
+        image.ok_or(FrameError::RawLayout {
+            encoding: self.encoding.ros_name(),
+            width: w,
+            height: h,
+            step: self.step,
+            found: self.data.len(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(encoding: RawEncoding, width: u32, height: u32, step: usize, data: Vec<u8>) -> RawImage {
+        RawImage { encoding, width, height, step, data }
+    }
+
+    #[test]
+    fn padded_rows_are_skipped() {
+        let img = raw(RawEncoding::Mono8, 2, 2, 3, vec![1, 2, 99, 3, 4]).to_image().unwrap();
+        assert_eq!(img.to_luma8().into_raw(), vec![1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn mono16_byte_orders() {
+        let le = raw(RawEncoding::Mono16 { big_endian: false }, 1, 1, 2, vec![0x34, 0x12]).to_image().unwrap();
+        let be = raw(RawEncoding::Mono16 { big_endian: true }, 1, 1, 2, vec![0x12, 0x34]).to_image().unwrap();
+        assert_eq!(le.to_luma16().into_raw(), vec![0x1234]);
+        assert_eq!(be.to_luma16().into_raw(), vec![0x1234]);
+    }
+
+    #[test]
+    fn bgr_becomes_rgb() {
+        let img = raw(RawEncoding::Bgr8, 1, 1, 3, vec![1, 2, 3]).to_image().unwrap();
+        assert_eq!(img.to_rgb8().into_raw(), vec![3, 2, 1]);
+    }
+
+    #[test]
+    fn short_data_is_an_error_not_a_panic() {
+        for (step, len) in [(1, 4), (4, 3), (4, 7)] {
+            let r = raw(RawEncoding::Mono8, 4, 2, step, vec![0; len]).to_image();
+            assert!(matches!(r, Err(FrameError::RawLayout { .. })), "step {step} len {len}");
+        }
+        assert!(raw(RawEncoding::Mono8, 0, 2, 0, vec![]).to_image().is_err());
+    }
+}
