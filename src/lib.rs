@@ -16,7 +16,7 @@
 //! | [`synth`] | synthetic recordings with ground truth, and their evaluation |
 //! | [`recording`] | a whole recording through the pipeline, its CSV rows and output files |
 //! | [`config`] | the TOML config: the one place that knows every table and builds each layer's params |
-//! | [`io`] | frame sources and row sinks (CSV written atomically, overlays) |
+//! | [`io`] | frame sources (folder, video, ROS 1 bag, MCAP, watched folder) and row sinks (CSV written atomically, overlays) |
 //! | [`layer`] | beads of a layer, step-over, the bead geometry models of chapter 3 |
 //! | [`estimation`] | the unicycle EKF, pure pursuit and the two-camera simulation (section 5.1.4) |
 //! | [`kinematics`] | robot models, joint logs and placement in the robot's frame (section 5.1.2) |
