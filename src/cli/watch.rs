@@ -1,22 +1,214 @@
-//! `beadscope watch`. (Being written.)
+//! `beadscope watch`: follows a folder the camera writes into and measures each frame once
+//! its file is complete.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use beadscope::config::Config;
+use beadscope::io::sink::lines::{LineFormat, LineSink};
+use beadscope::io::source::watch::{WatchOptions, WatchSource};
+use beadscope::io::source::FrameSource;
+use beadscope::kinematics::joints::{JointLog, JointUnit};
+use beadscope::kinematics::placement::PlacementModel;
+use beadscope::kinematics::robot::{RobotChoice, RobotParams};
+use beadscope::recording::live::{measure_live, LiveOutputs, LiveRun};
+use beadscope::vision::Pipeline;
+
+use super::JointUnitArg;
+
+/// `--format`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FormatArg {
+    /// CSV: a header, then one line per frame.
+    Csv,
+    /// JSON lines: one object per frame with every column.
+    Jsonl,
+}
 
 /// Arguments of `beadscope watch`.
 #[derive(clap::Args, Debug)]
+#[command(after_help = "Frame times: with --fps, frame i is at i/fps; without, a frame's time is its file's \
+modification time relative to the first frame's (a wall clock; timestamps.csv is not read live).\n\
+Each row is printed with latency_ms (file complete to row written); width.csv has the columns of \
+`measure`'s, latency.csv the latencies. Stop with Ctrl-C (SIGINT or SIGTERM) or --idle-timeout: \
+beads.csv (and placement.csv, layer.csv with --joints) are then complete.")]
 pub struct WatchArgs {
-    /// The folder the camera software writes frames into.
+    /// The folder the camera software writes .png/.tif/.tiff frames into; frames already
+    /// there are measured first, in name order.
     #[arg(value_name = "DIR")]
     pub dir: PathBuf,
     /// Config file (TOML).
     #[arg(long, short)]
     pub config: PathBuf,
-    /// Output folder: width.csv grows here, row by row.
+    /// Output folder: width.csv and latency.csv grow here row by row (replacing earlier ones);
+    /// beads.csv is written when the watch stops.
     #[arg(long, short)]
     pub out: PathBuf,
+    /// What is printed on stdout for each frame: CSV or JSON lines, both with latency_ms.
+    #[arg(long, value_enum, default_value_t = FormatArg::Csv)]
+    pub format: FormatArg,
+    /// Frame rate, frames/s: frame i is at i/fps. Without it, times are the files'
+    /// modification times relative to the first frame's (wall clock).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Stop when no frame has appeared, grown or completed for this long, s.
+    #[arg(long, value_name = "S")]
+    pub idle_timeout: Option<f64>,
+    /// How long a complete frame waits for a smaller-named file still being written, ms.
+    #[arg(long, value_name = "MS", default_value_t = 250)]
+    pub reorder_window_ms: u64,
+    /// Polling: how long a file's size must stay unchanged to be taken as complete, ms.
+    #[arg(long, value_name = "MS", default_value_t = 200)]
+    pub settle_ms: u64,
+    /// Poll the folder instead of using inotify (e.g. on a network filesystem).
+    #[arg(long)]
+    pub poll: bool,
+    /// Polling: how often the folder is listed, ms.
+    #[arg(long, value_name = "MS", default_value_t = 10)]
+    pub poll_interval_ms: u64,
+    /// Joint log (plain `time_s,j1..` or `rostopic echo -p /joint_states`) on the frames'
+    /// clock: places every frame, writes OUT/placement.csv and, at the end, layer.csv.
+    #[arg(long, value_name = "J.csv")]
+    pub joints: Option<PathBuf>,
+    /// The arm: kr90_r2700, kr90_r2900, hp20d, or a .urdf file (default: the config's [robot]).
+    #[arg(long, value_name = "NAME|FILE.urdf", requires = "joints")]
+    pub robot: Option<String>,
+    /// Unit of a plain joint log (overrides [joints] unit).
+    #[arg(long, value_enum, requires = "joints")]
+    pub joint_unit: Option<JointUnitArg>,
 }
 
 /// Follows the folder until it is idle or interrupted.
 pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
-    anyhow::bail!("watch {}: not available in this build", args.dir.display())
+    if let Some(fps) = args.fps {
+        anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps {fps}: must be a positive number of frames per second");
+    }
+    let idle_timeout = match args.idle_timeout {
+        Some(s) if s > 0.0 && s.is_finite() => Some(Duration::from_secs_f64(s)),
+        Some(s) => anyhow::bail!("--idle-timeout {s}: must be a positive number of seconds"),
+        None => None,
+    };
+    anyhow::ensure!(args.poll_interval_ms > 0, "--poll-interval-ms must be at least 1");
+    let config = Config::load(&args.config)?;
+    let stop = stop_on_signals()?;
+    let options = WatchOptions {
+        fps: args.fps,
+        idle_timeout,
+        reorder_window: Duration::from_millis(args.reorder_window_ms),
+        settle: Duration::from_millis(args.settle_ms),
+        poll_interval: Duration::from_millis(args.poll_interval_ms),
+        force_polling: args.poll,
+        stop,
+    };
+    eprintln!("watching {} ... (Ctrl-C to stop)", args.dir.display());
+    let mut source = WatchSource::open(&args.dir, options)?;
+    eprintln!("completion by {}", source.detection());
+    let (w, h) = source.frame_size();
+    let pipeline = Pipeline::new(&config.pipeline_params(), w, h).with_context(|| {
+        format!("config {} does not fit the frames in {}", args.config.display(), args.dir.display())
+    })?;
+    let placement = match &args.joints {
+        Some(path) => Some(placement_model(args, path, &config, &pipeline)?),
+        None => None,
+    };
+    let format = match args.format {
+        FormatArg::Csv => LineFormat::Csv,
+        FormatArg::Jsonl => LineFormat::JsonLines,
+    };
+    let mut stream = LineSink::new(std::io::stdout().lock(), format, std::path::Path::new("stdout"));
+    let run = LiveRun { placement: placement.as_ref(), batch_size: 0 };
+    let ready = source.ready_times();
+    let outputs = measure_live(&mut source, &ready, &pipeline, &config, &args.out, &run, &mut stream)?;
+    if let Some(report) = source.report() {
+        eprintln!("stopped: {}", report.end);
+        if !report.late.is_empty() {
+            eprintln!(
+                "  {} frame(s) completed after a later-named one beyond the reorder window, measured after it: {}",
+                report.late.len(),
+                report.late.join(", ")
+            );
+        }
+    }
+    print_outputs(&outputs);
+    Ok(())
+}
+
+/// The first Ctrl-C, SIGINT or SIGTERM asks the watch to stop (the files are then completed);
+/// a second one ends the process at once.
+fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })
+    .context("cannot catch Ctrl-C and SIGTERM")?;
+    Ok(stop)
+}
+
+/// The robot, joint log and camera mounting for `--joints`.
+fn placement_model(
+    args: &WatchArgs,
+    joints: &std::path::Path,
+    config: &Config,
+    pipeline: &Pipeline,
+) -> anyhow::Result<PlacementModel> {
+    let config_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
+    let needs_arm = "--joints needs the arm: --robot or [robot] in the config";
+    let robot = match &args.robot {
+        Some(r) => RobotParams::from(r.parse::<RobotChoice>().context(needs_arm)?),
+        None => config.robot.clone(),
+    };
+    let chain = robot.chain(config_dir).context(needs_arm)?;
+    let mut joint_params = config.joints.clone();
+    if let Some(u) = args.joint_unit {
+        joint_params.unit = Some(match u {
+            JointUnitArg::Deg => JointUnit::Deg,
+            JointUnitArg::Rad => JointUnit::Rad,
+        });
+    }
+    let log = JointLog::read(joints, &joint_params, chain.dof())?;
+    let [u, v] = config.measure.c0_px;
+    Ok(PlacementModel::new(
+        chain,
+        log,
+        pipeline.camera.clone(),
+        &config.hand_eye,
+        &config.tcp,
+        &config.substrate,
+        &config.placement,
+        beadscope::base::grid::PointPx::new(u, v),
+    )?)
+}
+
+/// The run's summary and latencies, on stderr (stdout holds only the rows).
+fn print_outputs(outputs: &LiveOutputs) {
+    let s = &outputs.summary;
+    let share = 100.0 * s.valid as f64 / s.frames.max(1) as f64;
+    eprintln!("{} frames, {} valid ({share:.1} %)", s.frames, s.valid);
+    if !s.reasons.is_empty() {
+        let list: Vec<String> = s.reasons.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        eprintln!("  not valid: {}", list.join(", "));
+    }
+    let l = outputs.latency();
+    let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2} ms"));
+    eprintln!(
+        "latency (file complete to row written) over {} frames: median {}, p99 {}, max {}",
+        l.frames,
+        ms(l.median_ms),
+        ms(l.p99_ms),
+        ms(l.max_ms)
+    );
+    for path in [Some(&outputs.width_csv), Some(&outputs.latency_csv), outputs.placement_csv.as_ref()]
+        .into_iter()
+        .flatten()
+        .chain([&outputs.beads_csv])
+        .chain(outputs.layer_csv.as_ref())
+    {
+        eprintln!("wrote {}", path.display());
+    }
 }

@@ -13,6 +13,7 @@
 
 mod error;
 pub mod folder;
+pub mod live;
 mod rows;
 mod summary;
 mod tracker;

@@ -1,9 +1,11 @@
 //! Where rows go. A [`RowSink`] takes rows in frame order and flushes as it goes; `finish`
 //! makes the output final. [`csv::AtomicCsvSink`] writes a CSV under a temporary name and
 //! renames it into place only when the run completes, so an interrupted run never leaves a
-//! file that looks complete. [`overlay`] draws annotated frames.
+//! file that looks complete. [`lines::LineSink`] streams rows as they come (CSV or JSON lines,
+//! each flushed), for a live run. [`overlay`] draws annotated frames.
 
 pub mod csv;
+pub mod lines;
 pub mod overlay;
 
 use crate::io::SinkError;

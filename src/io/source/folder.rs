@@ -181,7 +181,7 @@ pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::Fol
 }
 
 /// Sort key: the text with every run of digits compared as a number, so `f_10` follows `f_9`.
-fn natural_key(name: &str) -> Vec<NaturalPart> {
+pub(crate) fn natural_key(name: &str) -> Vec<NaturalPart> {
     let mut parts = Vec::new();
     let mut chars = name.chars().peekable();
     while let Some(&c) = chars.peek() {
@@ -205,8 +205,9 @@ fn natural_key(name: &str) -> Vec<NaturalPart> {
     parts
 }
 
-#[derive(Debug, PartialEq, Eq, PartialOrd, Ord)]
-enum NaturalPart {
+/// One part of a [`natural_key`]: a run of digits or of other characters.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum NaturalPart {
     /// Digits without leading zeros: (length, digits, original length), so any size compares.
     Number(usize, String, usize),
     Text(String),

@@ -1,0 +1,290 @@
+//! A live run (`beadscope watch`): frames measured as a live source hands them out, through
+//! the same ordered stage as a recording (beads, W1/W2, the measurement filter, placement),
+//! each row written and flushed as soon as its frame is done.
+//!
+//! Outputs, in one folder: `width.csv` (the columns of a recorded run's, row by row, flushed),
+//! `latency.csv` (`frame,file,latency_ms`), with placement `placement.csv` (row by row), and at
+//! the end `beads.csv` and, with placement, `layer.csv`, as a recorded run writes them. Each row
+//! also goes to a stream (stdout) as a [`LiveRow`]: the width row and its latency.
+//!
+//! Latency is from the instant the source saw the frame's file complete
+//! ([`crate::io::source::FrameRef::ready`]) to its `width.csv` row being written and flushed.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::Config;
+use crate::io::sink::csv::write_all;
+use crate::io::sink::lines::{LineFormat, LineSink};
+use crate::io::sink::RowSink;
+use crate::io::source::watch::ReadyTimes;
+use crate::io::source::FrameSource;
+use crate::io::SinkError;
+use crate::kinematics::placement::{PlacementModel, PlacementRow};
+use crate::recording::{measure_recording, MeasureOptions, RunError, RunSummary, WidthRow};
+use crate::vision::filter::MeasurementFilter;
+use crate::vision::{Pipeline, Reason};
+
+/// A `width.csv` row with its latency: what a live run prints for each frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LiveRow {
+    /// 0-based index in the order frames were measured.
+    pub frame: usize,
+    /// Frame file name.
+    pub file: String,
+    /// Capture time, s.
+    pub time_s: f64,
+    /// 1 if measured and accepted by the filter, else 0.
+    pub valid: u8,
+    /// `|P1P2|`, px.
+    pub width_px: Option<f64>,
+    /// Width on the substrate, mm.
+    pub width_mm: Option<f64>,
+    /// Centerline point C, frame px.
+    pub center_u: Option<f64>,
+    /// Centerline point C, frame px.
+    pub center_v: Option<f64>,
+    /// Output of the measurement filter, mm.
+    pub width_filtered_mm: Option<f64>,
+    /// Why the frame is not valid; empty when it is.
+    pub reason: Option<Reason>,
+    /// Bead number (1-based), 0 with the arc off.
+    pub bead: usize,
+    /// From the frame's file complete to its row written, ms.
+    pub latency_ms: Option<f64>,
+}
+
+impl LiveRow {
+    /// The width row with its latency.
+    pub fn new(row: &WidthRow, latency_ms: Option<f64>) -> LiveRow {
+        LiveRow {
+            frame: row.frame,
+            file: row.file.clone(),
+            time_s: row.time_s,
+            valid: row.valid,
+            width_px: row.width_px,
+            width_mm: row.width_mm,
+            center_u: row.center_u,
+            center_v: row.center_v,
+            width_filtered_mm: row.width_filtered_mm,
+            reason: row.reason.clone(),
+            bead: row.bead,
+            latency_ms,
+        }
+    }
+}
+
+/// One row of `latency.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LatencyRow {
+    /// 0-based index, as in `width.csv`.
+    pub frame: usize,
+    /// Frame file name.
+    pub file: String,
+    /// From the frame's file complete to its row written, ms.
+    pub latency_ms: Option<f64>,
+}
+
+/// The latencies of a live run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LatencySummary {
+    /// Frames with a latency.
+    pub frames: usize,
+    /// Median, ms (none without frames).
+    pub median_ms: Option<f64>,
+    /// 99th percentile (linear between ranks), ms.
+    pub p99_ms: Option<f64>,
+    /// Largest, ms.
+    pub max_ms: Option<f64>,
+}
+
+impl LatencySummary {
+    /// The summary of `latencies_ms` (any order).
+    pub fn of(latencies_ms: &[f64]) -> LatencySummary {
+        let mut sorted: Vec<f64> = latencies_ms.iter().copied().filter(|v| v.is_finite()).collect();
+        sorted.sort_by(f64::total_cmp);
+        let q = |p: f64| (!sorted.is_empty()).then(|| crate::base::stats::quantile(&sorted, p));
+        LatencySummary { frames: sorted.len(), median_ms: q(0.5), p99_ms: q(0.99), max_ms: sorted.last().copied() }
+    }
+}
+
+/// What a live run places its frames with.
+#[derive(Default)]
+pub struct LiveRun<'a> {
+    /// Place the frames (joints given): writes `placement.csv` and `layer.csv`.
+    pub placement: Option<&'a PlacementModel>,
+    /// Frames measured together when the source has a backlog; 0: two per thread.
+    pub batch_size: usize,
+}
+
+/// The files a live run wrote, its summary and its latencies.
+#[derive(Clone, Debug)]
+pub struct LiveOutputs {
+    /// What the run did.
+    pub summary: RunSummary,
+    /// Every frame's latency, ms, in row order (none for a frame without a ready instant).
+    pub latencies_ms: Vec<Option<f64>>,
+    /// `width.csv`.
+    pub width_csv: PathBuf,
+    /// `latency.csv`.
+    pub latency_csv: PathBuf,
+    /// `beads.csv`.
+    pub beads_csv: PathBuf,
+    /// `placement.csv`, with placement.
+    pub placement_csv: Option<PathBuf>,
+    /// `layer.csv`, with placement.
+    pub layer_csv: Option<PathBuf>,
+}
+
+impl LiveOutputs {
+    /// The summary of the latencies.
+    pub fn latency(&self) -> LatencySummary {
+        let known: Vec<f64> = self.latencies_ms.iter().flatten().copied().collect();
+        LatencySummary::of(&known)
+    }
+}
+
+/// `width.csv`, `latency.csv` and the stream, row by row.
+struct LiveWidthSink<'s> {
+    width: LineSink<BufWriter<File>>,
+    latency: LineSink<BufWriter<File>>,
+    stream: &'s mut dyn RowSink<LiveRow>,
+    ready: ReadyTimes,
+    latencies_ms: Vec<Option<f64>>,
+}
+
+impl RowSink<WidthRow> for LiveWidthSink<'_> {
+    fn write_row(&mut self, row: &WidthRow) -> Result<(), SinkError> {
+        // 1. The row on disk (LineSink flushes each row); that is when its latency ends.
+        self.width.write_row(row)?;
+        let written = Instant::now();
+        // In whole microseconds: the clock's resolution is finer, the pipeline's jitter is not.
+        let latency_ms =
+            self.ready.take(row.frame).map(|r| (written.duration_since(r).as_secs_f64() * 1e6).round() / 1e3);
+        self.latencies_ms.push(latency_ms);
+        // 2. The stream and the latency log.
+        self.stream.write_row(&LiveRow::new(row, latency_ms))?;
+        self.latency.write_row(&LatencyRow { frame: row.frame, file: row.file.clone(), latency_ms })
+    }
+
+    fn flush(&mut self) -> Result<(), SinkError> {
+        RowSink::<WidthRow>::flush(&mut self.width)?;
+        RowSink::<LatencyRow>::flush(&mut self.latency)?;
+        self.stream.flush()
+    }
+
+    fn finish(mut self: Box<Self>) -> Result<(), SinkError> {
+        self.flush()
+    }
+}
+
+/// Measures `source` as it hands out frames, with `config`'s filter and `[layer]` settings,
+/// writing each row into `out_dir` (created if missing) and to `stream` as soon as its frame
+/// is done; `ready` gives each frame's completion instant. At the end `beads.csv` (and with
+/// placement `layer.csv`) are written as a recorded run writes them.
+///
+/// # Errors
+/// [`RunError`] when the folder, the source or an output fails; bad frames are rows.
+pub fn measure_live(
+    source: &mut dyn FrameSource,
+    ready: &ReadyTimes,
+    pipeline: &Pipeline,
+    config: &Config,
+    out_dir: &Path,
+    run: &LiveRun<'_>,
+    stream: &mut dyn RowSink<LiveRow>,
+) -> Result<LiveOutputs, RunError> {
+    std::fs::create_dir_all(out_dir)
+        .map_err(|source| SinkError::CreateFolder { path: out_dir.to_path_buf(), source })?;
+    let width_csv = out_dir.join("width.csv");
+    let latency_csv = out_dir.join("latency.csv");
+    let mut sink = Box::new(LiveWidthSink {
+        width: LineSink::create(&width_csv, LineFormat::Csv)?,
+        latency: LineSink::create(&latency_csv, LineFormat::Csv)?,
+        stream,
+        ready: ready.clone(),
+        latencies_ms: Vec::new(),
+    });
+    let placement_csv = run.placement.map(|_| out_dir.join("placement.csv"));
+    let mut placement_sink = match &placement_csv {
+        Some(path) => Some(LineSink::create(path, LineFormat::Csv)?),
+        None => None,
+    };
+    let mut filter = MeasurementFilter::new(config.filter.clone());
+    let batch_size = if run.batch_size > 0 { run.batch_size } else { 2 * rayon::current_num_threads() };
+    let options = MeasureOptions {
+        batch_size,
+        placement: run.placement,
+        layer: Some(&config.layer),
+        ..MeasureOptions::default()
+    };
+    let summary = measure_recording(
+        source,
+        pipeline,
+        &mut filter,
+        sink.as_mut(),
+        &options,
+        placement_sink.as_mut().map(|s| s as &mut dyn RowSink<PlacementRow>),
+        &mut |_| {},
+    )?;
+    let latencies_ms = std::mem::take(&mut sink.latencies_ms);
+    RowSink::<WidthRow>::finish(sink)?;
+    if let Some(sink) = placement_sink {
+        RowSink::<PlacementRow>::finish(Box::new(sink))?;
+    }
+    let beads_csv = out_dir.join("beads.csv");
+    write_all(&beads_csv, &summary.beads)?;
+    let layer_csv = run.placement.map(|_| out_dir.join("layer.csv"));
+    if let Some(path) = &layer_csv {
+        write_all(path, &summary.layer)?;
+    }
+    Ok(LiveOutputs { summary, latencies_ms, width_csv, latency_csv, beads_csv, placement_csv, layer_csv })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latency_summary() {
+        let s = LatencySummary::of(&[3.0, 1.0, 2.0, f64::NAN]);
+        assert_eq!((s.frames, s.median_ms, s.max_ms), (3, Some(2.0), Some(3.0)));
+        assert!((s.p99_ms.unwrap() - 2.98).abs() < 1e-12);
+        assert_eq!(LatencySummary::of(&[]).median_ms, None);
+    }
+
+    #[test]
+    fn live_row_has_the_width_columns_then_latency() {
+        let mut out = Vec::new();
+        let row = WidthRow {
+            frame: 0,
+            file: "a.png".into(),
+            time_s: 0.0,
+            valid: 0,
+            width_px: None,
+            width_mm: None,
+            center_u: None,
+            center_v: None,
+            width_filtered_mm: None,
+            reason: Some(Reason::DecodeError("x".into())),
+            bead: 0,
+        };
+        {
+            let mut sink = LineSink::new(&mut out, LineFormat::Csv, Path::new("stdout"));
+            sink.write_row(&LiveRow::new(&row, Some(1.5))).unwrap();
+        }
+        let mut width = Vec::new();
+        {
+            let mut sink = LineSink::new(&mut width, LineFormat::Csv, Path::new("width"));
+            sink.write_row(&row).unwrap();
+        }
+        let (live, width) = (String::from_utf8(out).unwrap(), String::from_utf8(width).unwrap());
+        let (live_head, width_head) = (live.lines().next().unwrap(), width.lines().next().unwrap());
+        assert_eq!(live_head, format!("{width_head},latency_ms"));
+        assert!(live.ends_with("decode_error: x,0,1.5\n"), "{live}");
+    }
+}
