@@ -602,9 +602,16 @@ impl Observer {
             return;
         }
         self.last_activity = at;
-        let written =
-            std::fs::metadata(self.dir.join(name)).and_then(|m| m.modified()).unwrap_or_else(|_| SystemTime::now());
-        self.files.insert(Self::key(name), FileState::Complete { ready: at, written });
+        let key = Self::key(name);
+        let Ok(meta) = std::fs::metadata(self.dir.join(name)) else {
+            // Closed after it was deleted: the deletion is what happened to it.
+            if matches!(self.files.get(&key), Some(FileState::Writing { .. } | FileState::Complete { .. })) {
+                self.on_gone(name, at);
+            }
+            return;
+        };
+        let written = meta.modified().unwrap_or_else(|_| SystemTime::now());
+        self.files.insert(key, FileState::Complete { ready: at, written });
     }
 
     /// A file was deleted or renamed away before it was handed out.
