@@ -104,6 +104,7 @@ fn run(s: &Scenario, poll: bool) -> bool {
         force_polling: poll,
         ..WatchOptions::default()
     };
+    let cpu_start = cpu_seconds();
     let mut source = WatchSource::open(&live, options).expect("watch");
     let (w, h) = source.frame_size();
     let pipeline = Pipeline::new(&config.pipeline_params(), w, h).expect("pipeline");
@@ -112,6 +113,7 @@ fn run(s: &Scenario, poll: bool) -> bool {
     let outputs = measure_live(&mut source, &ready, &pipeline, &config, &out, &LiveRun::default(), &mut stream)
         .expect("live run");
     let written = writer.join().expect("writer");
+    let cpu = cpu_seconds().zip(cpu_start).map(|(b, a)| b - a);
 
     // 4. Figures.
     let rows: Vec<WidthRow> =
@@ -130,6 +132,8 @@ fn run(s: &Scenario, poll: bool) -> bool {
         "  written {} of {} frames in {:.2} s (writer at most {:.2} ms behind schedule)",
         written.frames, total, written.elapsed_s, written.max_behind_ms
     );
+    let cpu = cpu.map_or("-".into(), |c| format!("{c:.2}"));
+    println!("  process CPU time {cpu} s (writer, watch and pipeline; load average {})", load_average());
     println!(
         "  rows {} (in name order: {in_order}, decode errors: {decode_errors}, valid: {})",
         rows.len(),
@@ -175,6 +179,8 @@ fn frame_name(i: usize) -> String {
 
 /// Writes `total` frames into `live` at `fps`, round-robin from `bytes`.
 fn write_frames(live: &Path, bytes: &[Vec<u8>], total: usize, fps: f64) -> Written {
+    // The watch starts meanwhile: every frame is then new to it, none found by listing.
+    std::thread::sleep(Duration::from_millis(500));
     let start = Instant::now();
     let mut max_behind = Duration::ZERO;
     for i in 0..total {
@@ -188,4 +194,20 @@ fn write_frames(live: &Path, bytes: &[Vec<u8>], total: usize, fps: f64) -> Writt
         std::fs::write(live.join(frame_name(i)), &bytes[i % bytes.len()]).expect("write frame");
     }
     Written { frames: total, max_behind_ms: max_behind.as_secs_f64() * 1e3, elapsed_s: start.elapsed().as_secs_f64() }
+}
+
+/// User and system CPU time of this process so far, s (Linux).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// The 1-minute load average (Linux), for the record.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split(' ').next().map(str::to_string))
+        .unwrap_or("-".into())
 }
