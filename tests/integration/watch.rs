@@ -199,7 +199,7 @@ fn watch_measures_frames_as_they_are_written_and_stops_on_sigint() {
     }
     // The stream: the same rows with latency_ms; beads.csv and latency.csv complete.
     let mut stream = csv::Reader::from_reader(stdout.as_bytes());
-    assert_eq!(stream.headers().unwrap().iter().last(), Some("latency_ms"));
+    assert_eq!(stream.headers().unwrap().iter().next_back(), Some("latency_ms"));
     let streamed: Vec<csv::StringRecord> = stream.records().map(|r| r.unwrap()).collect();
     assert_eq!(streamed.len(), 20);
     assert!(streamed.iter().all(|r| r[11].parse::<f64>().is_ok_and(|ms| ms >= 0.0)));

@@ -23,7 +23,7 @@ pub enum LineFormat {
 
 /// The encoder behind a [`LineSink`].
 enum Encoder<W: Write> {
-    Csv(csv::Writer<W>),
+    Csv(Box<csv::Writer<W>>),
     Json(W),
 }
 
@@ -49,7 +49,7 @@ impl<W: Write> LineSink<W> {
     /// Rows to `writer`; `name` says where they go in messages.
     pub fn new(writer: W, format: LineFormat, name: &Path) -> Self {
         let encoder = match format {
-            LineFormat::Csv => Encoder::Csv(csv::Writer::from_writer(writer)),
+            LineFormat::Csv => Encoder::Csv(Box::new(csv::Writer::from_writer(writer))),
             LineFormat::JsonLines => Encoder::Json(writer),
         };
         LineSink { name: name.to_path_buf(), encoder }
