@@ -117,7 +117,8 @@ impl LatencySummary {
 pub struct LiveRun<'a> {
     /// Place the frames (joints given): writes `placement.csv` and `layer.csv`.
     pub placement: Option<&'a PlacementModel>,
-    /// Frames measured together when the source has a backlog; 0: two per thread.
+    /// At most this many frames measured together when the source has a backlog; 0: eight
+    /// per thread.
     pub batch_size: usize,
 }
 
@@ -215,7 +216,9 @@ pub fn measure_live(
         None => None,
     };
     let mut filter = MeasurementFilter::new(config.filter.clone());
-    let batch_size = if run.batch_size > 0 { run.batch_size } else { 2 * rayon::current_num_threads() };
+    // A source with no backlog hands out one frame at a time; with one, bigger batches keep
+    // every thread busy.
+    let batch_size = if run.batch_size > 0 { run.batch_size } else { 8 * rayon::current_num_threads() };
     let options = MeasureOptions {
         batch_size,
         placement: run.placement,

@@ -110,18 +110,20 @@ type Analysed = (FrameRef, Option<Result<FrameKinematics, JointReason>>, (FrameA
 /// robot's motion, with placement), its widths taken on the substrate plane.
 fn analyse_batch(frames: Vec<FrameRef>, pipeline: &Pipeline, options: &MeasureOptions<'_>) -> Vec<Analysed> {
     use rayon::prelude::*;
-    frames
-        .into_par_iter()
-        .map(|f| {
-            let kin = options.placement.map(|m| m.kinematics(f.time_s));
-            let travel = kin.as_ref().and_then(|k| k.as_ref().ok()).and_then(|k| k.travel_direction_rad);
-            let mut analysis = analyse(&f, pipeline, travel, options.overlay);
-            if let (Some(model), Some(Ok(k))) = (options.placement, kin.as_ref()) {
-                widths_on_substrate_plane(model, k, &mut analysis.0);
-            }
-            (f, kin, analysis)
-        })
-        .collect()
+    let one = |f: FrameRef| {
+        let kin = options.placement.map(|m| m.kinematics(f.time_s));
+        let travel = kin.as_ref().and_then(|k| k.as_ref().ok()).and_then(|k| k.travel_direction_rad);
+        let mut analysis = analyse(&f, pipeline, travel, options.overlay);
+        if let (Some(model), Some(Ok(k))) = (options.placement, kin.as_ref()) {
+            widths_on_substrate_plane(model, k, &mut analysis.0);
+        }
+        (f, kin, analysis)
+    };
+    // A live source hands out single frames: measured here, without waking the pool.
+    if frames.len() == 1 {
+        return frames.into_iter().map(one).collect();
+    }
+    frames.into_par_iter().map(one).collect()
 }
 
 /// A tilted camera: every outcome's width (W1 and both W2 alternatives) becomes the distance
