@@ -88,6 +88,33 @@ pub enum JointLayout {
     Plain,
     /// `rostopic echo -p` of `sensor_msgs/JointState`.
     Rostopic,
+    /// `sensor_msgs/JointState` messages of a bag topic, decoded by the caller
+    /// ([`JointLog::from_samples`]).
+    Topic,
+}
+
+/// One decoded joint sample, for [`JointLog::from_samples`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum JointSample {
+    /// A time and every joint, finite.
+    Good {
+        /// Time, s, on the frames' clock.
+        time_s: f64,
+        /// Joints, rad, in chain order.
+        q_rad: Vec<f64>,
+    },
+    /// A sample holding a NaN or infinite joint.
+    Nan {
+        /// Its time, s.
+        time_s: f64,
+    },
+    /// A message that could not be read (too few positions, undecodable).
+    Bad {
+        /// 0-based message index (reported 1-based, as `joints_bad_row: row N`).
+        index: usize,
+        /// Its time, s, when known.
+        time_s: Option<f64>,
+    },
 }
 
 /// Why a frame has no joints.
@@ -197,9 +224,40 @@ impl JointLog {
         let layout = detect_layout(&header, path)?;
         let parsed = match layout {
             JointLayout::Plain => Self::read_plain(&mut rdr, &header, path, params, dof)?,
-            JointLayout::Rostopic => Self::read_rostopic(&mut rdr, &header, path, params, dof)?,
+            // A header never says `Topic`: that layout is built by `from_samples` alone.
+            JointLayout::Rostopic | JointLayout::Topic => Self::read_rostopic(&mut rdr, &header, path, params, dof)?,
         };
         Self::assemble(layout, parsed.names, parsed.raw, parsed.scale, dof, params, path)
+    }
+
+    /// A log of samples decoded elsewhere (a bag's joint topic), in recording order, their
+    /// times already on the frames' clock: `params.time_zero` does not apply (the times are
+    /// taken as written), `clock_offset_s` and `max_gap_s` do. NaN samples, unreadable ones
+    /// and time running backwards become [`JointReason`]s as in a CSV log.
+    ///
+    /// # Errors
+    /// [`JointLogError::Empty`] when no sample is good; `source` names the log.
+    pub fn from_samples(
+        names: Vec<String>,
+        samples: Vec<JointSample>,
+        dof: usize,
+        params: &JointParams,
+        source: &Path,
+    ) -> Result<JointLog, JointLogError> {
+        let raw = samples
+            .into_iter()
+            .map(|s| match s {
+                JointSample::Good { time_s, q_rad } if q_rad.len() == dof && time_s.is_finite() => {
+                    RawSample::Good(time_s, q_rad)
+                }
+                JointSample::Good { time_s, .. } | JointSample::Nan { time_s } => {
+                    RawSample::Nan(Some(time_s).filter(|t| t.is_finite()))
+                }
+                JointSample::Bad { index, time_s } => RawSample::Bad(index + 1, time_s.filter(|t| t.is_finite())),
+            })
+            .collect();
+        let params = JointParams { time_zero: TimeZero::Absolute, ..params.clone() };
+        Self::assemble(JointLayout::Topic, names, raw, 1.0, dof, &params, source)
     }
 
     /// The rows of a plain `time_s,j1,…` log: the joints picked by name or in order, in the

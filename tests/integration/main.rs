@@ -1,6 +1,7 @@
 //! Integration tests: the real binary (assert_cmd) and the library against references.
 
 mod accuracy;
+mod bags;
 mod cli;
 mod estimation;
 mod golden;

@@ -1,0 +1,246 @@
+//! MCAP files (ROS 2's default storage) through the `mcap` crate's sans-I/O readers: the
+//! summary section at the end (channels, schemas, message counts) when the file has one,
+//! and a linear reader fed from the file a request at a time for the messages, so memory
+//! stays one record (or one chunk's decompressed window) deep whatever the file's length.
+//! Chunks compressed with zstd or lz4 are read. Every read request is capped by the bytes
+//! the file still has and by a record length limit, so a garbled length cannot allocate
+//! gigabytes; a panic inside the crate is still caught ([`guard`]).
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{Read, Seek};
+use std::path::{Path, PathBuf};
+
+use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+
+use super::{guard, BagError, Catalog, MessageStream, TopicEntry};
+
+/// The longest record read, bytes (a 4096×4096 16-bit raw image is 32 MiB).
+const RECORD_LIMIT: usize = 1 << 30;
+
+/// A channel: its topic, schema name and message encoding.
+#[derive(Clone, Debug)]
+struct Channel {
+    topic: String,
+    schema: String,
+    encoding: String,
+}
+
+/// An MCAP file read from start to end.
+pub struct McapStream {
+    path: PathBuf,
+    file: File,
+    len: u64,
+    /// Bytes fed to the reader so far.
+    pos: u64,
+    reader: LinearReader,
+    schemas: HashMap<u16, String>,
+    channels: HashMap<u16, Channel>,
+    /// The topic whose messages [`MessageStream::pump`] hands out (None: none, a scan).
+    topic: Option<String>,
+}
+
+impl McapStream {
+    /// Opens `path` at its start.
+    ///
+    /// # Errors
+    /// [`BagError::Io`] when it cannot be read.
+    pub fn open(path: &Path, topic: Option<&str>) -> Result<McapStream, BagError> {
+        let io = |source| BagError::Io { path: path.to_path_buf(), source };
+        let file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        let reader =
+            LinearReader::new_with_options(LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT));
+        Ok(McapStream {
+            path: path.to_path_buf(),
+            file,
+            len,
+            pos: 0,
+            reader,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            topic: topic.map(str::to_string),
+        })
+    }
+
+    fn err(&self, reason: String) -> BagError {
+        BagError::Container { path: self.path.clone(), offset: Some(self.pos), reason }
+    }
+
+    /// Reads on until `on_message` has been called once for the wanted topic (or, without
+    /// one, for any message), or the file ends (false).
+    fn advance(&mut self, on_message: &mut dyn FnMut(&Channel, u64, &[u8])) -> Result<bool, BagError> {
+        let path = self.path.clone();
+        guard(&path, "reading the MCAP file", || self.advance_unguarded(on_message))?
+    }
+
+    fn advance_unguarded(&mut self, on_message: &mut dyn FnMut(&Channel, u64, &[u8])) -> Result<bool, BagError> {
+        loop {
+            let Some(event) = self.reader.next_event() else { return Ok(false) };
+            let event = match event {
+                Ok(e) => e,
+                Err(mcap::McapError::UnexpectedEof) => {
+                    let (pos, len) = (self.pos, self.len);
+                    return Err(BagError::Container {
+                        path: self.path.clone(),
+                        offset: Some(pos),
+                        reason: format!("the file ends inside a record ({len} bytes): truncated?"),
+                    });
+                }
+                Err(e) => {
+                    let reason = e.to_string();
+                    return Err(self.err(reason));
+                }
+            };
+            match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    let left = usize::try_from(self.len.saturating_sub(self.pos)).unwrap_or(usize::MAX);
+                    let buf = self.reader.insert(need.min(left));
+                    let n = read_some(&mut self.file, buf)
+                        .map_err(|source| BagError::Io { path: self.path.clone(), source })?;
+                    self.reader.notify_read(n);
+                    self.pos += n as u64;
+                }
+                LinearReadEvent::Record { data, opcode } => {
+                    let record = mcap::parse_record(opcode, data);
+                    let record = match record {
+                        Ok(r) => r,
+                        Err(e) => {
+                            let reason = format!("record 0x{opcode:02x}: {e}");
+                            return Err(BagError::Container {
+                                path: self.path.clone(),
+                                offset: Some(self.pos),
+                                reason,
+                            });
+                        }
+                    };
+                    match record {
+                        Record::Schema { header, .. } => {
+                            self.schemas.insert(header.id, header.name);
+                        }
+                        Record::Channel(c) => {
+                            let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                            self.channels
+                                .insert(c.id, Channel { topic: c.topic, schema, encoding: c.message_encoding });
+                        }
+                        Record::Message { header, data } => {
+                            let Some(ch) = self.channels.get(&header.channel_id) else { continue };
+                            if self.topic.as_deref().is_none_or(|t| t == ch.topic) {
+                                on_message(ch, header.log_time, &data);
+                                return Ok(true);
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl MessageStream for McapStream {
+    fn pump(&mut self, out: &mut dyn FnMut(u64, &[u8])) -> Result<bool, BagError> {
+        self.advance(&mut |_, t, d| out(t, d))
+    }
+}
+
+/// Reads into `buf` until it is full or the file ends; the bytes read.
+fn read_some(file: &mut File, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match file.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// The topics of an MCAP file: from its summary section when it has one with statistics
+/// (`exact_times` false), else by reading every message.
+///
+/// # Errors
+/// [`BagError`] when the file cannot be read to its end.
+pub fn catalog(path: &Path, exact_times: bool) -> Result<Catalog, BagError> {
+    if !exact_times {
+        if let Some(c) = summary_catalog(path)? {
+            return Ok(c);
+        }
+    }
+    let mut stream = McapStream::open(path, None)?;
+    let mut topics: Vec<TopicEntry> = Vec::new();
+    let mut by_channel: HashMap<(String, String), usize> = HashMap::new();
+    while stream.advance(&mut |ch, t, _| {
+        let key = (ch.topic.clone(), ch.schema.clone());
+        let k = *by_channel.entry(key).or_insert_with(|| {
+            topics.push(TopicEntry::new(&ch.topic, &ch.schema, &ch.encoding));
+            topics.len() - 1
+        });
+        topics[k].count += 1;
+        topics[k].widen(t);
+    })? {}
+    // Channels without messages are topics too.
+    for ch in stream.channels.values() {
+        if !topics.iter().any(|t| t.topic == ch.topic) {
+            topics.push(TopicEntry::new(&ch.topic, &ch.schema, &ch.encoding));
+        }
+    }
+    topics.sort_by(|a, b| a.topic.cmp(&b.topic));
+    Ok(Catalog { topics })
+}
+
+/// The topics from the summary section: `None` without one (or without statistics).
+fn summary_catalog(path: &Path) -> Result<Option<Catalog>, BagError> {
+    let io = |source| BagError::Io { path: path.to_path_buf(), source };
+    let mut file = File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default().with_file_size(len).with_record_length_limit(RECORD_LIMIT),
+    );
+    let summary = guard(path, "reading the MCAP summary", || -> Result<Option<mcap::Summary>, BagError> {
+        while let Some(event) = reader.next_event() {
+            let Ok(event) = event else { return Ok(None) };
+            match event {
+                SummaryReadEvent::ReadRequest(need) => {
+                    let n = read_some(&mut file, reader.insert(need)).map_err(io)?;
+                    reader.notify_read(n);
+                }
+                SummaryReadEvent::SeekRequest(to) => {
+                    let pos = file.seek(to).map_err(io)?;
+                    reader.notify_seeked(pos);
+                }
+            }
+        }
+        Ok(reader.finish())
+    })??;
+    let Some(summary) = summary else { return Ok(None) };
+    let Some(stats) = &summary.stats else { return Ok(None) };
+    let mut topics: Vec<TopicEntry> = Vec::new();
+    let mut ids: Vec<&u16> = summary.channels.keys().collect();
+    ids.sort_unstable();
+    for id in ids {
+        let ch = &summary.channels[id];
+        let schema = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        let k = match topics.iter().position(|t| t.topic == ch.topic) {
+            Some(k) => k,
+            None => {
+                topics.push(TopicEntry::new(&ch.topic, &schema, &ch.message_encoding));
+                topics.len() - 1
+            }
+        };
+        topics[k].count += stats.channel_message_counts.get(id).copied().unwrap_or(0);
+    }
+    // The summary gives the file's time range only.
+    for t in &mut topics {
+        if t.count > 0 {
+            t.widen(stats.message_start_time);
+            t.widen(stats.message_end_time);
+        }
+    }
+    topics.sort_by(|a, b| a.topic.cmp(&b.topic));
+    Ok(Some(Catalog { topics }))
+}
