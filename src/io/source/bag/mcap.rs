@@ -82,12 +82,7 @@ impl McapStream {
             let event = match event {
                 Ok(e) => e,
                 Err(mcap::McapError::UnexpectedEof) => {
-                    let (pos, len) = (self.pos, self.len);
-                    return Err(BagError::Container {
-                        path: self.path.clone(),
-                        offset: Some(pos),
-                        reason: format!("the file ends inside a record ({len} bytes): truncated?"),
-                    });
+                    return Err(self.err("the file ends inside a record: truncated?".into()));
                 }
                 Err(e) => {
                     let reason = e.to_string();
