@@ -182,7 +182,7 @@ fn truncated_files_are_errors_naming_the_file_never_a_hang_or_a_panic() {
                 .unwrap();
             let stderr = String::from_utf8_lossy(&out.stderr);
             assert!(!stderr.contains("panicked"), "{name} cut at {cut}: {stderr}");
-            assert_eq!(out.status.code().is_some(), true, "{name} cut at {cut}: killed (timeout?)");
+            assert!(out.status.code().is_some(), "{name} cut at {cut}: killed (timeout?)");
             if !out.status.success() {
                 assert!(stderr.contains(&format!("cut_{k}_{name}")), "{name} cut at {cut}: {stderr}");
             }

@@ -106,7 +106,7 @@ mod tests {
             Msg(vec![0x00, 0x01, 0x00, 0x00])
         }
         fn pad(mut self, n: usize) -> Msg {
-            while (self.0.len() - 4) % n != 0 {
+            while !(self.0.len() - 4).is_multiple_of(n) {
                 self.0.push(0xAA); // padding bytes are never read
             }
             self

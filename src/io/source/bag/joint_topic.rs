@@ -23,13 +23,19 @@ pub struct NameMismatch {
     pub present: Vec<String>,
 }
 
+/// Each robot joint's index among a message's names, or what is missing.
+type Mapping = Result<Vec<usize>, NameMismatch>;
+
+/// A matching rule: the text a name is compared by, `None` when the rule does not apply.
+type Rule = dyn Fn(&str) -> Option<String>;
+
 /// Collects samples from messages.
 #[derive(Debug)]
 pub struct JointMatcher {
     targets: Vec<String>,
     dof: usize,
     /// The last name list seen and its mapping (messages of one publisher repeat it).
-    cache: Option<(Vec<String>, Result<Vec<usize>, NameMismatch>)>,
+    cache: Option<(Vec<String>, Mapping)>,
     /// The first mismatch, reported when no message matches.
     first_mismatch: Option<NameMismatch>,
     /// Names of the joints picked (the first matching message's), in chain order.
@@ -124,7 +130,7 @@ impl JointMatcher {
 }
 
 /// For each target, the index of its name in `names`.
-fn match_names(targets: &[String], names: &[String], dof: usize) -> Result<Vec<usize>, NameMismatch> {
+fn match_names(targets: &[String], names: &[String], dof: usize) -> Mapping {
     let mut cols = Vec::with_capacity(targets.len());
     let mut missing = Vec::new();
     for t in targets {
@@ -142,7 +148,7 @@ fn match_names(targets: &[String], names: &[String], dof: usize) -> Result<Vec<u
 
 /// The one name that matches `target` at the first rule that matches any.
 fn find(target: &str, names: &[String]) -> Option<usize> {
-    let rules: [&dyn Fn(&str) -> Option<String>; 3] =
+    let rules: [&Rule; 3] =
         [&|s| Some(s.to_lowercase()), &|s| Some(key(s)), &|s| trailing_number(s).map(|n| n.to_string())];
     for rule in rules {
         let Some(want) = rule(target) else { continue };

@@ -142,7 +142,7 @@ pub enum BagError {
         /// The topic.
         topic: String,
         /// Why.
-        source: crate::kinematics::JointLogError,
+        source: Box<crate::kinematics::JointLogError>,
     },
     /// A reader crate panicked on this file (caught).
     #[error("{path}: the reader failed while {during} (the file is damaged)")]
@@ -572,7 +572,7 @@ pub fn joint_log(
     let label = PathBuf::from(format!("{}:{}", path.display(), topic.topic));
     matcher
         .into_log(&label, params)
-        .map_err(|source| BagError::JointLog { path: path.to_path_buf(), topic: topic.topic, source }.into())
+        .map_err(|e| BagError::JointLog { path: path.to_path_buf(), topic: topic.topic, source: Box::new(e) }.into())
 }
 
 /// The time of the first message of the image topic, ns since the epoch.
