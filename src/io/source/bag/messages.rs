@@ -1,4 +1,4 @@
-//! The messages beadscope reads from bags, decoded from either serialization ([`Wire`]):
+//! The messages beadscope reads from bags, decoded from either serialization (ROS 1 or CDR):
 //! `sensor_msgs/Image`, `sensor_msgs/CompressedImage` and `sensor_msgs/JointState` (ROS 2
 //! names them `sensor_msgs/msg/Image` …). Fields after the last one needed are not read.
 

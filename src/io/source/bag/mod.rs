@@ -1,9 +1,9 @@
 //! ROS 1 bags and ROS 2 MCAP files: the frames of an image topic ([`BagSource`]), the joint
 //! states of another ([`joint_log`]), and what topics a file holds ([`inspect`]).
 //!
-//! The containers are read by the `rosbag` ([`ros1`]) and `mcap` ([`mcap`]) crates; the
-//! messages in them are decoded here, from the ROS 1 serialization ([`ros1_wire`]) or from
-//! CDR ([`cdr`]), into [`messages`].
+//! The containers are read by the `rosbag` (`ros1.rs`) and `mcap` (`mcap.rs`) crates; the
+//! messages in them are decoded here, from the ROS 1 serialization (`ros1_wire.rs`) or from
+//! CDR (`cdr.rs`), into [`messages`].
 //!
 //! Clocks: a message's time is its header stamp, or, where the publisher left the stamp
 //! zero, the time the bag recorded it (ROS 1 receive time, MCAP log time). Frame times count
@@ -155,7 +155,7 @@ pub enum BagError {
 }
 
 /// Runs a call into a container crate, turning a panic into [`BagError::Panicked`]. The
-/// inputs are validated first where the crates' limits are known ([`ros1`], [`mcap`]); this
+/// inputs are validated first where the crates' limits are known (`ros1.rs`, `mcap.rs`); this
 /// guard is for what validation misses on a damaged file.
 fn guard<T>(path: &Path, during: &'static str, f: impl FnOnce() -> T) -> Result<T, BagError> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
