@@ -10,3 +10,4 @@ mod opencv;
 mod placement;
 mod report;
 mod util;
+mod video;
