@@ -157,33 +157,34 @@ impl RawImage {
                 found: self.data.len(),
             });
         }
-        let rows = || (0..self.height as usize).map(|y| &self.data[y * self.step..y * self.step + row]);
         let (w, h) = (self.width, self.height);
+        // Row by row into buffers of the exact size: a decoded video frame passes here on every
+        // frame, so no per-byte iterator chain.
+        let rows = || self.data.chunks(self.step).take(h as usize).map(|r| &r[..row]);
+        let copy_rows = || {
+            let mut px = Vec::with_capacity(row * h as usize);
+            rows().for_each(|r| px.extend_from_slice(r));
+            px
+        };
         let image = match self.encoding {
-            RawEncoding::Mono8 => {
-                let px: Vec<u8> = rows().flatten().copied().collect();
-                ImageBuffer::<Luma<u8>, _>::from_raw(w, h, px).map(DynamicImage::ImageLuma8)
-            }
+            RawEncoding::Mono8 => ImageBuffer::<Luma<u8>, _>::from_raw(w, h, copy_rows()).map(DynamicImage::ImageLuma8),
             RawEncoding::Mono16 { big_endian } => {
-                let px: Vec<u16> =
-                    rows()
-                        .flat_map(|r| r.chunks_exact(2))
-                        .map(|b| {
-                            if big_endian {
-                                u16::from_be_bytes([b[0], b[1]])
-                            } else {
-                                u16::from_le_bytes([b[0], b[1]])
-                            }
-                        })
-                        .collect();
+                let mut px = vec![0u16; w as usize * h as usize];
+                for (out, r) in px.chunks_exact_mut(w as usize).zip(rows()) {
+                    for (v, b) in out.iter_mut().zip(r.chunks_exact(2)) {
+                        *v = if big_endian {
+                            u16::from_be_bytes([b[0], b[1]])
+                        } else {
+                            u16::from_le_bytes([b[0], b[1]])
+                        };
+                    }
+                }
                 ImageBuffer::<Luma<u16>, _>::from_raw(w, h, px).map(DynamicImage::ImageLuma16)
             }
-            RawEncoding::Rgb8 => {
-                let px: Vec<u8> = rows().flatten().copied().collect();
-                ImageBuffer::<Rgb<u8>, _>::from_raw(w, h, px).map(DynamicImage::ImageRgb8)
-            }
+            RawEncoding::Rgb8 => ImageBuffer::<Rgb<u8>, _>::from_raw(w, h, copy_rows()).map(DynamicImage::ImageRgb8),
             RawEncoding::Bgr8 => {
-                let px: Vec<u8> = rows().flat_map(|r| r.chunks_exact(3)).flat_map(|p| [p[2], p[1], p[0]]).collect();
+                let mut px = copy_rows();
+                px.chunks_exact_mut(3).for_each(|p| p.swap(0, 2));
                 ImageBuffer::<Rgb<u8>, _>::from_raw(w, h, px).map(DynamicImage::ImageRgb8)
             }
         };

@@ -23,7 +23,7 @@ use std::ffi::OsString;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStderr, ChildStdout, Command, ExitStatus, Stdio};
-use std::sync::mpsc::{channel, sync_channel, Receiver, Sender, SyncSender};
+use std::sync::mpsc::{channel, sync_channel, Receiver, RecvTimeoutError, Sender, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
@@ -41,6 +41,11 @@ const STDERR_TAIL_LINES: usize = 6;
 /// Decoded frames held between ffmpeg and the pipeline at most, bytes (the channel's bound is
 /// also at most two default batches of frames).
 const MAX_BUFFERED_BYTES: usize = 256 << 20;
+
+/// How long a frame's pixels wait for its `showinfo` line, which ffmpeg wrote before them:
+/// only a log this build cannot read takes that long, and then the video stops with an error
+/// instead of hanging with ffmpeg blocked on a full pipe.
+const FRAME_INFO_WAIT: std::time::Duration = std::time::Duration::from_secs(20);
 
 /// The timestamp unit asked of ffmpeg's filter graph (`settb`): 1 ns.
 const PTS_PER_SECOND: f64 = 1e9;
@@ -146,6 +151,15 @@ pub enum VideoError {
         /// The frame, 0-based.
         frame: usize,
     },
+    /// ffmpeg delivered a frame without its `showinfo` line (an ffmpeg whose log this build
+    /// does not understand).
+    #[error("{path}, frame {frame}: ffmpeg gave no timestamp line (showinfo) for the frame within {} s", FRAME_INFO_WAIT.as_secs())]
+    NoFrameInfo {
+        /// The file.
+        path: PathBuf,
+        /// The frame, 0-based.
+        frame: usize,
+    },
     /// Reading ffmpeg's output failed.
     #[error("{path}, frame {frame}: reading ffmpeg's output: {source}")]
     Read {
@@ -173,6 +187,10 @@ struct Probe {
     duration_s: Option<f64>,
     /// Bits per sample of the source (8 for `yuv420p`, 10 for `yuv420p10le`, 16 for `gray16le`).
     source_bits: u8,
+    /// Luma in the full 0–255 range (`yuvj…`, `color_range` `pc`), not 16–235.
+    full_range: bool,
+    /// The installed FFmpeg's release (`ffprobe -show_program_version`), where it says one.
+    ffmpeg_version: Option<(u32, u32)>,
 }
 
 impl Probe {
@@ -238,12 +256,19 @@ impl VideoSource {
             None => count_packets(path).ok().flatten(),
         };
         let probe = Probe { frames: frames_hint, ..probe };
+        if probe.width == 0 || probe.height == 0 {
+            let (width, height, codec) = (probe.width, probe.height, probe.codec.clone());
+            return Err(VideoError::NoSize { path: path.to_path_buf(), width, height, codec }.into());
+        }
         let encoding = probe.encoding();
         let (w, h) = (probe.width as usize, probe.height as usize);
         let frame_bytes = w * h * encoding.bytes_per_pixel();
 
-        let fps_mode = FpsMode::of_installed(path)?;
-        let mut child = ffmpeg_command(path, encoding, fps_mode)
+        let fps_mode = match probe.ffmpeg_version {
+            Some(v) if v < (5, 1) => FpsMode::Vsync,
+            _ => FpsMode::FpsMode,
+        };
+        let mut child = ffmpeg_command(path, &probe, fps_mode)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -494,7 +519,7 @@ fn run_capture(path: &Path, program: &'static str, args: &[OsString]) -> Result<
         Ok(Ok(out.stdout))
     } else {
         let text = String::from_utf8_lossy(&out.stderr);
-        let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+        let lines: Vec<String> = text.lines().map(str::trim).filter(|l| !l.is_empty()).map(tidy).collect();
         let tail = lines[lines.len().saturating_sub(STDERR_TAIL_LINES)..].join("; ");
         Ok(Err(if tail.is_empty() { status_text(out.status) } else { tail }))
     }
@@ -503,9 +528,10 @@ fn run_capture(path: &Path, program: &'static str, args: &[OsString]) -> Result<
 /// 1. The first video stream, from ffprobe's JSON.
 fn probe(path: &Path) -> Result<Probe, VideoError> {
     let entries = "format=format_name,duration:stream=codec_name,pix_fmt,width,height,nb_frames,avg_frame_rate,\
-                   r_frame_rate,duration,bits_per_raw_sample";
-    let args: Vec<OsString> = ["-v", "error", "-hide_banner", "-select_streams", "v:0", "-show_entries", entries]
+                   r_frame_rate,duration,bits_per_raw_sample,color_range";
+    let args: Vec<OsString> = ["-v", "error", "-hide_banner", "-show_program_version", "-select_streams", "v:0"]
         .iter()
+        .chain(&["-show_entries", entries])
         .map(OsString::from)
         .chain(["-of".into(), "json".into(), file_url(path)])
         .collect();
@@ -568,6 +594,8 @@ fn parse_probe(json: &[u8]) -> Result<Probe, ProbeParse> {
         text(Some(stream), key).map_or(Ok(0), |s| s.parse().map_err(|_| ProbeParse::Bad(format!("{key} {s:?}"))))
     };
     let pixel_format = text(Some(stream), "pix_fmt").unwrap_or_default();
+    let full_range = text(Some(stream), "color_range").as_deref() == Some("pc") || pixel_format.starts_with("yuvj");
+    let ffmpeg_version = text(v.get("program_version"), "version").and_then(|v| parse_version(&v));
     let raw_bits = text(Some(stream), "bits_per_raw_sample").and_then(|s| s.parse::<u32>().ok());
     let fps = text(Some(stream), "avg_frame_rate")
         .and_then(|r| parse_rate(&r))
@@ -585,6 +613,8 @@ fn parse_probe(json: &[u8]) -> Result<Probe, ProbeParse> {
         fps,
         duration_s,
         source_bits: source_bits(&pixel_format, raw_bits),
+        full_range,
+        ffmpeg_version,
         pixel_format,
     })
 }
@@ -639,24 +669,9 @@ enum FpsMode {
     Vsync,
 }
 
-impl FpsMode {
-    /// Asks the installed ffmpeg its version (which also tells it is there).
-    fn of_installed(path: &Path) -> Result<FpsMode, VideoError> {
-        let out = match run_capture(path, "ffmpeg", &["-hide_banner".into(), "-version".into()])? {
-            Ok(out) => out,
-            Err(_) => return Ok(FpsMode::FpsMode),
-        };
-        Ok(match parse_version(&String::from_utf8_lossy(&out)) {
-            Some((major, minor)) if (major, minor) < (5, 1) => FpsMode::Vsync,
-            _ => FpsMode::FpsMode,
-        })
-    }
-}
-
-/// `ffmpeg version 5.1.9-0+deb12u1 …` → (5, 1); `n4.4.2` → (4, 4); a git build
-/// (`N-113000-g…`) → `None`, taken for a recent one.
-fn parse_version(text: &str) -> Option<(u32, u32)> {
-    let word = text.split_whitespace().skip_while(|w| *w != "version").nth(1)?;
+/// `5.1.9-0+deb12u1` → (5, 1); `n4.4.2` → (4, 4); a git build (`N-113000-g…`) → `None`,
+/// taken for a recent one.
+fn parse_version(word: &str) -> Option<(u32, u32)> {
     let word = word.strip_prefix('n').unwrap_or(word);
     let mut parts = word.split(|c: char| !c.is_ascii_digit());
     let major = parts.next()?.parse().ok()?;
@@ -666,21 +681,36 @@ fn parse_version(text: &str) -> Option<(u32, u32)> {
 
 /// 2. ffmpeg decoding the first video stream to raw gray on stdout, each frame's pts in
 ///    nanoseconds on stderr.
-fn ffmpeg_command(path: &Path, encoding: RawEncoding, mode: FpsMode) -> Command {
-    let pix_fmt = match encoding {
+fn ffmpeg_command(path: &Path, probe: &Probe, mode: FpsMode) -> Command {
+    let pix_fmt = match probe.encoding() {
         RawEncoding::Mono16 { .. } => "gray16le",
         _ => "gray",
     };
+    let filters = format!("settb=1/1000000000,showinfo=checksum=0{}", luma_filter(probe));
     let mut cmd = Command::new("ffmpeg");
     cmd.args(["-hide_banner", "-nostdin", "-nostats", "-loglevel", "level+info", "-noautorotate", "-i"]);
     cmd.arg(file_url(path));
-    cmd.args(["-map", "0:v:0", "-an", "-sn", "-dn", "-vf", "settb=1/1000000000,showinfo=checksum=0"]);
+    cmd.args(["-map", "0:v:0", "-an", "-sn", "-dn", "-vf", &filters]);
     match mode {
         FpsMode::FpsMode => cmd.args(["-fps_mode", "passthrough"]),
         FpsMode::Vsync => cmd.args(["-vsync", "passthrough"]),
     };
     cmd.args(["-f", "rawvideo", "-pix_fmt", pix_fmt, "pipe:1"]);
     cmd
+}
+
+/// The filters that turn an 8-bit planar YUV frame into gray without the scaler: its Y plane,
+/// stretched from 16–235 to 0–255 where the stream is limited range (what the scaler's
+/// conversion to `gray` gives, value for value, in a third less time). Other formats go
+/// through the scaler (`-pix_fmt`).
+fn luma_filter(probe: &Probe) -> &'static str {
+    let name = probe.pixel_format.as_str();
+    let planar_8_bit_yuv = name.starts_with("yuv") && name.ends_with('p') && probe.source_bits <= 8;
+    match (planar_8_bit_yuv, probe.full_range) {
+        (false, _) => "",
+        (true, true) => ",extractplanes=y",
+        (true, false) => ",extractplanes=y,lut=c0='clip((val-16)*255/219+0.5\\,0\\,255)'",
+    }
 }
 
 /// Parses one `showinfo` frame line:
@@ -710,9 +740,25 @@ fn parse_showinfo(line: &str) -> Option<ShowinfoFrame> {
     Some(ShowinfoFrame { pts_ns, size })
 }
 
+/// An ffmpeg or ffprobe stderr line for a message: without the level tag, the context's
+/// address (`[h264 @ 0x55d0…]` becomes `[h264]`) and the `file:` before the path.
+fn tidy(line: &str) -> String {
+    let mut out = String::with_capacity(line.len());
+    let mut rest = line;
+    while let Some(at) = rest.find(" @ 0x") {
+        out.push_str(&rest[..at]);
+        rest = rest[at + 5..].trim_start_matches(|c: char| c.is_ascii_hexdigit());
+    }
+    out.push_str(rest);
+    for level in ["[warning] ", "[error] ", "[fatal] ", "[panic] ", "[info] "] {
+        out = out.replace(level, "");
+    }
+    out.replace("file:", "")
+}
+
 /// Whether an ffmpeg stderr line (with `-loglevel level+…`) is a warning or an error.
 fn is_complaint(line: &str) -> bool {
-    ["[warning]", "[error]", "[fatal]", "[panic]"].iter().any(|l| line.contains(l))
+    ["[warning]", "[error]", "[fatal]", "[panic]"].iter().any(|l| line.contains(l)) || line.contains("received signal")
 }
 
 /// Reads ffmpeg's stderr: `showinfo` frames go to `meta`, complaints to `tail`.
@@ -740,7 +786,7 @@ fn spawn_stderr_reader(
                     if t.len() == STDERR_TAIL_LINES {
                         t.pop_front();
                     }
-                    t.push_back(text.replace("[warning] ", "").replace("[error] ", "").replace("[fatal] ", ""));
+                    t.push_back(tidy(text));
                 }
             }
         }
@@ -763,7 +809,14 @@ fn spawn_frame_reader(
                 Ok(0) => break,
                 Ok(n) if n < frame_bytes => Item::Partial(n),
                 // The frame's line was written before its pixels; it may still be in transit.
-                Ok(_) => Item::Frame(data, meta.recv().ok()),
+                Ok(_) => match meta.recv_timeout(FRAME_INFO_WAIT) {
+                    Ok(m) => Item::Frame(data, Some(m)),
+                    // ffmpeg has exited and its stderr is read to the end.
+                    Err(RecvTimeoutError::Disconnected) => Item::Frame(data, None),
+                    Err(RecvTimeoutError::Timeout) => {
+                        Item::Failed(VideoError::NoFrameInfo { path: path.clone(), frame: index })
+                    }
+                },
                 Err(source) => Item::Failed(VideoError::Read { path: path.clone(), frame: index, source }),
             };
             let last = !matches!(item, Item::Frame(..));
@@ -839,6 +892,13 @@ mod tests {
         assert!((p.fps.unwrap() - 29.97002997).abs() < 1e-6);
         assert_eq!(p.source_bits, 8);
         assert_eq!(p.encoding(), RawEncoding::Mono8);
+        assert!(luma_filter(&p).contains("extractplanes=y,lut"));
+        let full = Probe { pixel_format: "yuvj420p".into(), full_range: true, ..p.clone() };
+        assert_eq!(luma_filter(&full), ",extractplanes=y");
+        let deep = Probe { pixel_format: "yuv420p10le".into(), source_bits: 10, ..p.clone() };
+        assert_eq!(luma_filter(&deep), "");
+        let nv12 = Probe { pixel_format: "nv12".into(), ..p };
+        assert_eq!(luma_filter(&nv12), "");
     }
 
     #[test]
@@ -925,11 +985,11 @@ mod tests {
 
     #[test]
     fn versions() {
-        assert_eq!(parse_version("ffmpeg version 5.1.9-0+deb12u1 Copyright (c)"), Some((5, 1)));
-        assert_eq!(parse_version("ffmpeg version n4.4.2 Copyright"), Some((4, 4)));
-        assert_eq!(parse_version("ffmpeg version 7.0 Copyright"), Some((7, 0)));
-        assert_eq!(parse_version("ffmpeg version N-113000-gabc Copyright"), None);
-        assert_eq!(parse_version("nothing here"), None);
+        assert_eq!(parse_version("5.1.9-0+deb12u1"), Some((5, 1)));
+        assert_eq!(parse_version("n4.4.2"), Some((4, 4)));
+        assert_eq!(parse_version("7.0"), Some((7, 0)));
+        assert_eq!(parse_version("N-113000-gabc"), None);
+        assert_eq!(parse_version(""), None);
     }
 
     #[test]
@@ -937,6 +997,12 @@ mod tests {
         assert!(is_complaint("[mov,mp4 @ 0x1] [error] moov atom not found"));
         assert!(is_complaint("[warning] something"));
         assert!(!is_complaint("[info] Stream mapping:"));
+        assert!(is_complaint("[info] Exiting normally, received signal 2."));
+        assert_eq!(
+            tidy("[mov,mp4,m4a,3gp,3g2,mj2 @ 0x55befd3aa280] [error] moov atom not found"),
+            "[mov,mp4,m4a,3gp,3g2,mj2] moov atom not found"
+        );
+        assert_eq!(tidy("[error] file:t.mp4: Invalid data"), "t.mp4: Invalid data");
         assert_eq!(frame_name(123), "frame_000123");
         assert!(channel_capacity(1280 * 1024) >= 2);
         assert_eq!(channel_capacity(usize::MAX), 2);
