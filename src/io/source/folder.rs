@@ -151,9 +151,9 @@ pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::Fol
         .map(|f| {
             let FrameData::File(path) = &f.data else { return None };
             let reader = image::ImageReader::open(path).ok()?.with_guessed_format().ok()?;
-            let mut decoder = reader.into_decoder().ok()?;
+            let decoder = reader.into_decoder().ok()?;
             let (w, h) = image::ImageDecoder::dimensions(&decoder);
-            let depth = format!("{:?}", image::ImageDecoder::color_type(&mut decoder));
+            let depth = format!("{:?}", image::ImageDecoder::color_type(&decoder));
             Some((w, h, depth))
         })
         .collect();
