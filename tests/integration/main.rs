@@ -11,4 +11,5 @@ mod opencv;
 mod placement;
 mod report;
 mod util;
+mod video;
 mod watch;
