@@ -5,6 +5,8 @@
 //!
 //! - `xiris_55fps`: 1280×1024 8-bit PNG at 55 frames/s for 60 s (targets: median < 5 ms,
 //!   99th percentile < 20 ms, no frame skipped);
+//! - `xiris_55fps_tiff`: the same frames as uncompressed 8-bit TIFF (what machine-vision
+//!   camera software writes when it must keep up: no deflate on either side);
 //! - `nit_2000fps`: 128×128 16-bit PNG at 2,000 frames/s for 10 s (targets: no frame skipped,
 //!   latency not growing over the run: the last tenth's median within 2 ms of the first's).
 //!
@@ -32,6 +34,26 @@ struct Scenario {
     seconds: f64,
     /// Distinct frames rendered once and copied round-robin.
     distinct: usize,
+    /// The file format the frames are written in.
+    format: FileFormat,
+}
+
+/// How the writer encodes the frames.
+#[derive(Clone, Copy, PartialEq)]
+enum FileFormat {
+    /// As the synthetic generator writes them.
+    Png,
+    /// Uncompressed TIFF.
+    Tiff,
+}
+
+impl FileFormat {
+    fn extension(self) -> &'static str {
+        match self {
+            FileFormat::Png => "png",
+            FileFormat::Tiff => "tif",
+        }
+    }
 }
 
 /// What the writer did.
@@ -53,6 +75,15 @@ fn main() {
             fps: 55.0,
             seconds: if short { 10.0 } else { 60.0 },
             distinct: 8,
+            format: FileFormat::Png,
+        },
+        Scenario {
+            name: "xiris_55fps_tiff",
+            camera: SynthCamera::Xiris,
+            fps: 55.0,
+            seconds: if short { 10.0 } else { 60.0 },
+            distinct: 8,
+            format: FileFormat::Tiff,
         },
         Scenario {
             name: "nit_2000fps",
@@ -60,6 +91,7 @@ fn main() {
             fps: 2000.0,
             seconds: if short { 2.0 } else { 10.0 },
             distinct: 16,
+            format: FileFormat::Png,
         },
     ];
     let mut skipped = false;
@@ -85,7 +117,7 @@ fn run(s: &Scenario, poll: bool) -> bool {
         .filter(|p| p.extension().is_some_and(|e| e == "png"))
         .collect();
     templates.sort();
-    let bytes: Vec<Vec<u8>> = templates.iter().map(|p| std::fs::read(p).expect("frame")).collect();
+    let bytes: Vec<Vec<u8>> = templates.iter().map(|p| encode(p, s.format)).collect();
     let live = dir.path().join("live");
     let out = dir.path().join("out");
     std::fs::create_dir(&live).expect("live folder");
@@ -95,7 +127,8 @@ fn run(s: &Scenario, poll: bool) -> bool {
     let writer = {
         let live = live.clone();
         let fps = s.fps;
-        std::thread::spawn(move || write_frames(&live, &bytes, total, fps))
+        let ext = s.format.extension();
+        std::thread::spawn(move || write_frames(&live, &bytes, total, fps, ext))
     };
     // 3. The watch, until the writer is done and the folder idle.
     let options = WatchOptions {
@@ -119,7 +152,7 @@ fn run(s: &Scenario, poll: bool) -> bool {
     let rows: Vec<WidthRow> =
         csv::Reader::from_path(&outputs.width_csv).expect("width.csv").deserialize().map(|r| r.expect("row")).collect();
     let decode_errors = rows.iter().filter(|r| r.reason.as_ref().is_some_and(|r| r.kind() == "decode_error")).count();
-    let in_order = rows.iter().enumerate().all(|(i, r)| r.file == frame_name(i));
+    let in_order = rows.iter().enumerate().all(|(i, r)| r.file == frame_name(i, s.format.extension()));
     let latencies: Vec<f64> = outputs.latencies_ms.iter().flatten().copied().collect();
     let all = LatencySummary::of(&latencies);
     let tenth = (latencies.len() / 10).max(1);
@@ -173,12 +206,26 @@ fn run(s: &Scenario, poll: bool) -> bool {
     complete
 }
 
-fn frame_name(i: usize) -> String {
-    format!("frame_{i:06}.png")
+fn frame_name(i: usize, ext: &str) -> String {
+    format!("frame_{i:06}.{ext}")
+}
+
+/// The bytes of the frame file at `png` in `format`.
+fn encode(png: &Path, format: FileFormat) -> Vec<u8> {
+    let bytes = std::fs::read(png).expect("frame");
+    match format {
+        FileFormat::Png => bytes,
+        FileFormat::Tiff => {
+            let image = image::load_from_memory(&bytes).expect("decode frame");
+            let mut out = std::io::Cursor::new(Vec::new());
+            image.write_to(&mut out, image::ImageFormat::Tiff).expect("encode tiff");
+            out.into_inner()
+        }
+    }
 }
 
 /// Writes `total` frames into `live` at `fps`, round-robin from `bytes`.
-fn write_frames(live: &Path, bytes: &[Vec<u8>], total: usize, fps: f64) -> Written {
+fn write_frames(live: &Path, bytes: &[Vec<u8>], total: usize, fps: f64, ext: &str) -> Written {
     // The watch starts meanwhile: every frame is then new to it, none found by listing.
     std::thread::sleep(Duration::from_millis(500));
     let start = Instant::now();
@@ -191,7 +238,7 @@ fn write_frames(live: &Path, bytes: &[Vec<u8>], total: usize, fps: f64) -> Writt
         } else {
             max_behind = max_behind.max(now - due);
         }
-        std::fs::write(live.join(frame_name(i)), &bytes[i % bytes.len()]).expect("write frame");
+        std::fs::write(live.join(frame_name(i, ext)), &bytes[i % bytes.len()]).expect("write frame");
     }
     Written { frames: total, max_behind_ms: max_behind.as_secs_f64() * 1e3, elapsed_s: start.elapsed().as_secs_f64() }
 }
