@@ -79,6 +79,11 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     if args.overlay == Some(0) {
         anyhow::bail!("--overlay 0: N must be at least 1 (every Nth frame)");
     }
+    anyhow::ensure!(
+        args.fps.is_none() || args.joint_topic.is_none(),
+        "--fps with --joint-topic: the joints keep the bag's clock while --fps would re-time the frames; \
+         leave --fps out so both share the bag's stamps"
+    );
     let config = Config::load(&args.config)?;
     let inputs = InputOptions { fps: args.fps, image_topic: args.image_topic.clone(), ..InputOptions::default() };
     let mut source = source::open(&args.input, &inputs)?;

@@ -26,8 +26,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Measure bead width and centerline in a folder of frames; writes OUT/width.csv, beads.csv
-    /// (and placement.csv with --joints).
+    /// Measure bead width and centerline in a recording (a frame folder, a video, a ROS 1 bag
+    /// or an MCAP file); writes OUT/width.csv, beads.csv (and placement.csv with joints).
     Measure(MeasureArgs),
     /// List what an input holds: a folder's frames, a video's stream, a bag's topics.
     Inspect(InspectArgs),

@@ -141,6 +141,12 @@ fn a_missing_topic_lists_the_topics_there_are() {
     );
     let e = measure_fails(&fixture("nit_png.mcap"), &["--joint-topic", "/joints", "--robot", "kr90_r2900"]);
     assert!(e.contains("no topic /joints") && e.contains("/joint_states"), "{e}");
+    // Re-timed frames would no longer share the joints' clock.
+    let e = measure_fails(
+        &fixture("nit_png.mcap"),
+        &["--joint-topic", "/joint_states", "--robot", "kr90_r2900", "--fps", "55"],
+    );
+    assert!(e.contains("--fps with --joint-topic"), "{e}");
 }
 
 #[test]

@@ -321,7 +321,7 @@ fn open_topic(
             Ok((Opened { stream: Box::new(stream) }, topic))
         }
         _ => {
-            let bag = ros1::Ros1Bag::open(path)?;
+            let mut bag = ros1::Ros1Bag::open(path)?;
             let catalog = bag.catalog(false)?;
             let topic = pick(&catalog)?;
             let stream = bag.stream(topic.conns.clone());

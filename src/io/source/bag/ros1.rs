@@ -89,7 +89,7 @@ impl Ros1Bag {
 
     /// The bag's topics from its index: counts exact, time ranges those of the chunks that
     /// hold each topic (`exact_times` reads them message by message).
-    pub fn catalog(&self, exact_times: bool) -> Result<Catalog, BagError> {
+    pub fn catalog(&mut self, exact_times: bool) -> Result<Catalog, BagError> {
         let mut topics: Vec<TopicEntry> = Vec::new();
         let mut ids: Vec<u32> = self.conns.keys().copied().collect();
         ids.sort_unstable();
@@ -129,8 +129,13 @@ impl Ros1Bag {
     }
 
     /// Each connection's earliest and latest receive time, from the index data after each
-    /// chunk.
-    fn message_times(&self) -> Result<HashMap<u32, (u64, u64)>, BagError> {
+    /// chunk. The crate decompresses every chunk it passes, so each chunk's header is checked
+    /// first, as before streaming it.
+    fn message_times(&mut self) -> Result<HashMap<u32, (u64, u64)>, BagError> {
+        let positions: Vec<u64> = self.chunks.iter().map(|c| c.pos).collect();
+        for pos in positions {
+            self.check_chunk(pos)?;
+        }
         let mut times: HashMap<u32, (u64, u64)> = HashMap::new();
         guard(&self.path, "reading the chunk section", || -> Result<(), BagError> {
             for rec in self.bag.chunk_records() {
