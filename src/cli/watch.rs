@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::Context;
 use beadscope::config::Config;
 use beadscope::io::sink::lines::{LineFormat, LineSink};
-use beadscope::io::source::watch::{WatchOptions, WatchSource};
+use beadscope::io::source::watch::{WatchOptions, WatchSource, MAX_DURATION};
 use beadscope::io::source::FrameSource;
 use beadscope::kinematics::joints::{JointLog, JointUnit};
 use beadscope::kinematics::placement::PlacementModel;
@@ -83,26 +83,8 @@ pub struct WatchArgs {
 
 /// Follows the folder until it is idle or interrupted.
 pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
-    if let Some(fps) = args.fps {
-        anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps {fps}: must be a positive number of frames per second");
-    }
-    let idle_timeout = match args.idle_timeout {
-        Some(s) if s > 0.0 && s.is_finite() => Some(Duration::from_secs_f64(s)),
-        Some(s) => anyhow::bail!("--idle-timeout {s}: must be a positive number of seconds"),
-        None => None,
-    };
-    anyhow::ensure!(args.poll_interval_ms > 0, "--poll-interval-ms must be at least 1");
     let config = Config::load(&args.config)?;
-    let stop = stop_on_signals()?;
-    let options = WatchOptions {
-        fps: args.fps,
-        idle_timeout,
-        reorder_window: Duration::from_millis(args.reorder_window_ms),
-        settle: Duration::from_millis(args.settle_ms),
-        poll_interval: Duration::from_millis(args.poll_interval_ms),
-        force_polling: args.poll,
-        stop,
-    };
+    let options = watch_options(args, stop_on_signals()?)?;
     eprintln!("watching {} ... (Ctrl-C to stop)", args.dir.display());
     let mut source = WatchSource::open(&args.dir, options)?;
     eprintln!("completion by {}", source.detection());
@@ -134,6 +116,37 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
     }
     print_outputs(&outputs);
     Ok(())
+}
+
+/// The library's options from the flags, each checked with a message naming it.
+fn watch_options(args: &WatchArgs, stop: Arc<AtomicBool>) -> anyhow::Result<WatchOptions> {
+    let max_s = MAX_DURATION.as_secs();
+    if let Some(fps) = args.fps {
+        anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps {fps}: must be a positive number of frames per second");
+    }
+    let idle_timeout = match args.idle_timeout {
+        Some(s) if s > 0.0 && s <= max_s as f64 => {
+            Some(Duration::try_from_secs_f64(s).with_context(|| format!("--idle-timeout {s}"))?)
+        }
+        Some(s) => anyhow::bail!("--idle-timeout {s}: must be a positive number of seconds, at most {max_s}"),
+        None => None,
+    };
+    let millis = |flag: &str, ms: u64| -> anyhow::Result<Duration> {
+        let d = Duration::from_millis(ms);
+        anyhow::ensure!(d <= MAX_DURATION, "{flag} {ms}: at most {} ms", max_s * 1000);
+        Ok(d)
+    };
+    anyhow::ensure!(args.settle_ms > 0, "--settle-ms must be at least 1");
+    anyhow::ensure!(args.poll_interval_ms > 0, "--poll-interval-ms must be at least 1");
+    Ok(WatchOptions {
+        fps: args.fps,
+        idle_timeout,
+        reorder_window: millis("--reorder-window-ms", args.reorder_window_ms)?,
+        settle: millis("--settle-ms", args.settle_ms)?,
+        poll_interval: millis("--poll-interval-ms", args.poll_interval_ms)?,
+        force_polling: args.poll,
+        stop,
+    })
 }
 
 /// The first Ctrl-C, SIGINT or SIGTERM asks the watch to stop (the files are then completed);

@@ -82,6 +82,15 @@ pub enum WatchError {
     },
 }
 
+/// The longest duration a [`WatchOptions`] field may hold (about 31 years), s.
+pub const MAX_DURATION: Duration = Duration::from_secs(1_000_000_000);
+
+/// How often the observer looks whether its folder is still there.
+const FOLDER_CHECK: Duration = Duration::from_millis(250);
+
+/// Why a watch ends when its folder goes.
+const FOLDER_REMOVED: &str = "the folder was removed or moved away";
+
 /// How a [`WatchSource`] follows its folder.
 #[derive(Clone, Debug)]
 pub struct WatchOptions {
@@ -225,6 +234,21 @@ impl WatchSource {
         if options.poll_interval.is_zero() {
             return Err(WatchError::Option { name: "poll_interval", reason: "must be more than 0".into() });
         }
+        if options.settle.is_zero() {
+            return Err(WatchError::Option { name: "settle", reason: "must be more than 0".into() });
+        }
+        let durations = [
+            ("idle_timeout", options.idle_timeout),
+            ("reorder_window", Some(options.reorder_window)),
+            ("settle", Some(options.settle)),
+            ("poll_interval", Some(options.poll_interval)),
+        ];
+        for (name, d) in durations {
+            if let Some(d) = d.filter(|d| *d > MAX_DURATION) {
+                let reason = format!("{} s: at most {} s", d.as_secs_f64(), MAX_DURATION.as_secs());
+                return Err(WatchError::Option { name, reason });
+            }
+        }
         let meta =
             std::fs::metadata(dir).map_err(|e| WatchError::Folder { path: dir.into(), reason: e.to_string() })?;
         if !meta.is_dir() {
@@ -362,8 +386,14 @@ impl FrameSource for WatchSource {
             }
         }
         let n = self.buffer.len().min(max);
-        let batch: Vec<FrameRef> = self.buffer.drain(..n).collect();
-        for f in &batch {
+        let mut batch: Vec<FrameRef> = self.buffer.drain(..n).collect();
+        for f in &mut batch {
+            // Deleted between its completion and now: say so, not the decoder's "not found".
+            if let FrameData::File(path) = &f.data {
+                if matches!(path.try_exists(), Ok(false)) {
+                    f.data = FrameData::Unreadable(format!("{}: deleted before it was measured", f.name));
+                }
+            }
             if let Some(ready) = f.ready {
                 self.ready.insert(f.index, ready);
             }
@@ -388,6 +418,11 @@ fn start_watcher(dir: &Path, tx: Sender<Stamped>) -> Result<notify::RecommendedW
     }
     watcher.watch(dir, notify::RecursiveMode::NonRecursive).map_err(|e| e.to_string())?;
     Ok(watcher)
+}
+
+/// `t + d`, or, when that is beyond what an instant can hold, as late as `t` can be made.
+fn later(t: Instant, d: Duration) -> Instant {
+    t.checked_add(d).or_else(|| t.checked_add(MAX_DURATION)).unwrap_or(t)
 }
 
 /// Whether a file name is a frame's.
@@ -430,6 +465,14 @@ struct Observer {
     last_time_s: f64,
     last_activity: Instant,
     next_scan: Instant,
+    /// When to look next whether the folder is still there.
+    next_folder_check: Instant,
+    /// The first listing runs: files last written longer ago than the settle time are
+    /// complete at once (later, a lagging file server clock must not make a half-written
+    /// file look old).
+    starting: bool,
+    /// Set when an event says the folder itself went away.
+    folder_gone: bool,
 }
 
 impl Observer {
@@ -457,13 +500,18 @@ impl Observer {
             last_time_s: 0.0,
             last_activity: now,
             next_scan: now,
+            next_folder_check: now + FOLDER_CHECK,
+            starting: true,
+            folder_gone: false,
         }
     }
 
     /// Follows the folder until the watch ends; then hands out what is left and the report.
     fn run(mut self) {
         // Frames already there: listed, and those settled long ago complete at once.
-        let end = match self.scan(Instant::now()) {
+        let first = self.scan(Instant::now());
+        self.starting = false;
+        let end = match first {
             Ok(()) => self.follow(),
             Err(why) => WatchEnd::FolderGone(why),
         };
@@ -477,27 +525,37 @@ impl Observer {
             if self.options.stop.load(Ordering::Relaxed) || self.closed.load(Ordering::Relaxed) {
                 return WatchEnd::Stopped;
             }
-            // 1. Listing: the polling fallback, and files that settle.
+            // 1. The folder itself: an event on it, or not there any more.
+            if now >= self.next_folder_check {
+                self.next_folder_check = later(now, FOLDER_CHECK);
+                if !self.dir.is_dir() {
+                    self.folder_gone = true;
+                }
+            }
+            if self.folder_gone {
+                return WatchEnd::FolderGone(FOLDER_REMOVED.into());
+            }
+            // 2. Listing: the polling fallback, and files that settle.
             let settling = self.files.values().any(|f| matches!(f, FileState::Writing { by_settle: true, .. }));
             if now >= self.next_scan && (self.events.is_none() || settling) {
                 let result = if self.events.is_none() { self.scan(now) } else { self.check_settling(now) };
                 if let Err(why) = result {
                     return WatchEnd::FolderGone(why);
                 }
-                self.next_scan = now + self.options.poll_interval;
+                self.next_scan = later(now, self.options.poll_interval);
             }
-            // 2. Hand out what may go.
+            // 3. Hand out what may go.
             if !self.release(Instant::now(), false) {
                 return WatchEnd::Stopped;
             }
-            // 3. Idle?
+            // 4. Idle?
             let now = Instant::now();
             if let Some(idle) = self.options.idle_timeout {
                 if now.duration_since(self.last_activity) >= idle && !self.holds_complete() {
                     return WatchEnd::Idle(idle.as_secs_f64());
                 }
             }
-            // 4. Wait for an event or the next deadline.
+            // 5. Wait for an event or the next deadline.
             let wait = self.next_wake(now);
             match &self.events {
                 Some(rx) => match rx.recv_timeout(wait) {
@@ -524,18 +582,18 @@ impl Observer {
     /// How long to wait: until the next listing, the end of a reorder wait, the idle timeout,
     /// and never more than 50 ms (the stop flag is looked at between waits).
     fn next_wake(&self, now: Instant) -> Duration {
-        let mut wake = now + Duration::from_millis(50);
+        let mut wake = later(now, Duration::from_millis(50));
         let settling = self.files.values().any(|f| matches!(f, FileState::Writing { by_settle: true, .. }));
         if self.events.is_none() || settling {
             wake = wake.min(self.next_scan);
         }
         for f in self.files.values() {
             if let FileState::Complete { ready, .. } | FileState::Lost { ready, .. } = f {
-                wake = wake.min(*ready + self.options.reorder_window);
+                wake = wake.min(later(*ready, self.options.reorder_window));
             }
         }
         if let Some(idle) = self.options.idle_timeout {
-            wake = wake.min(self.last_activity + idle);
+            wake = wake.min(later(self.last_activity, idle));
         }
         wake.saturating_duration_since(now).max(Duration::from_micros(200))
     }
@@ -558,6 +616,13 @@ impl Observer {
             self.rescan(at);
             return;
         }
+        if event.paths.iter().any(|p| *p == self.dir)
+            && matches!(event.kind, EventKind::Remove(_) | EventKind::Modify(ModifyKind::Name(_)))
+        {
+            // The folder itself was deleted or moved away.
+            self.folder_gone = true;
+            return;
+        }
         let names: Vec<String> =
             event.paths.iter().filter_map(|p| p.file_name().and_then(|n| n.to_str()).map(str::to_string)).collect();
         match event.kind {
@@ -570,6 +635,8 @@ impl Observer {
                 }
             }
             EventKind::Modify(ModifyKind::Name(_)) => names.iter().for_each(|n| self.on_complete(n, at)),
+            // chmod, touch, extended attributes: the content is the same.
+            EventKind::Modify(ModifyKind::Metadata(_)) => {}
             EventKind::Modify(_) => names.iter().for_each(|n| self.on_writing(n, at, false)),
             EventKind::Access(AccessKind::Close(AccessMode::Write)) => {
                 names.iter().for_each(|n| self.on_complete(n, at))
@@ -588,7 +655,11 @@ impl Observer {
         let key = Self::key(name);
         match self.files.get_mut(&key) {
             Some(FileState::Writing { changed, .. }) => *changed = at,
-            // Written again after a close: complete again at its next close.
+            // Written again after a close: complete again at its next close, or once it has
+            // settled (a writer may keep it open this time).
+            Some(FileState::Complete { .. }) => {
+                self.files.insert(key, FileState::Writing { size: 0, mtime: None, changed: at, by_settle: true });
+            }
             Some(state) => *state = FileState::Writing { size: 0, mtime: None, changed: at, by_settle },
             None => {
                 self.files.insert(key, FileState::Writing { size: 0, mtime: None, changed: at, by_settle });
@@ -635,8 +706,8 @@ impl Observer {
         let _ = self.scan(at);
     }
 
-    /// Lists the folder: new files start settling (or are complete when last written longer
-    /// ago than the settle time), settling files are checked, listed files that vanished are
+    /// Lists the folder: new files start settling (or, in the first listing, are complete when
+    /// last written longer ago than the settle time), settling files are checked, listed files that vanished are
     /// lost.
     fn scan(&mut self, now: Instant) -> Result<(), String> {
         let entries = std::fs::read_dir(&self.dir).map_err(|e| format!("{}: {e}", self.dir.display()))?;
@@ -687,8 +758,8 @@ impl Observer {
     /// A listed file's size and modification time.
     fn observe(&mut self, name: &str, size: u64, mtime: Option<SystemTime>, now: Instant) {
         let settle = self.options.settle;
-        let settled_long_ago =
-            mtime.and_then(|m| SystemTime::now().duration_since(m).ok()).is_some_and(|age| age >= settle);
+        let settled_long_ago = self.starting
+            && mtime.and_then(|m| SystemTime::now().duration_since(m).ok()).is_some_and(|age| age >= settle);
         let key = Self::key(name);
         let complete = match self.files.get_mut(&key) {
             None => {
@@ -706,7 +777,7 @@ impl Observer {
                     self.last_activity = now;
                     false
                 } else {
-                    now.duration_since(*changed) >= settle || settled_long_ago
+                    now.duration_since(*changed) >= settle
                 }
             }
             Some(_) => false,
@@ -729,7 +800,7 @@ impl Observer {
                 FileState::Writing { .. } if ending => go.push(key.clone()),
                 FileState::Writing { .. } => blocked = true,
                 FileState::Complete { ready, .. } | FileState::Lost { ready, .. } => {
-                    if !ending && blocked && now < *ready + window {
+                    if !ending && blocked && ready.checked_add(window).is_none_or(|end| now < end) {
                         break;
                     }
                     go.push(key.clone());
