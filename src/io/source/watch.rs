@@ -540,7 +540,8 @@ impl Observer {
             if now >= self.next_scan && (self.events.is_none() || settling) {
                 let result = if self.events.is_none() { self.scan(now) } else { self.check_settling(now) };
                 if let Err(why) = result {
-                    return WatchEnd::FolderGone(why);
+                    let removed = !self.dir.is_dir();
+                    return WatchEnd::FolderGone(if removed { FOLDER_REMOVED.into() } else { why });
                 }
                 self.next_scan = later(now, self.options.poll_interval);
             }
@@ -977,5 +978,129 @@ mod tests {
         let mut source = WatchSource::open(dir.path(), WatchOptions { fps: Some(4.0), ..options(false) }).unwrap();
         let times: Vec<f64> = drain(&mut source).iter().map(|f| f.time_s).collect();
         assert_eq!(times, [0.0, 0.25, 0.5]);
+    }
+
+    /// f_1 is open for writing, so f_2 (complete) waits in the reorder window; meanwhile
+    /// `chmod` changes f_2's metadata and f_3 is re-opened and written without a close.
+    #[test]
+    fn metadata_changes_keep_a_frame_complete_and_a_rewritten_one_settles() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("f_0.png"), png(0)).unwrap();
+        let opts = WatchOptions { reorder_window: Duration::from_secs(5), ..options(false) };
+        let mut source = WatchSource::open(dir.path(), opts).unwrap();
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        let mut slow = std::fs::File::create(dir.path().join("f_1.png")).unwrap();
+        std::fs::write(dir.path().join("f_2.png"), png(2)).unwrap();
+        std::fs::write(dir.path().join("f_3.png"), png(3)).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+        let f2 = dir.path().join("f_2.png");
+        let mut perms = std::fs::metadata(&f2).unwrap().permissions();
+        perms.set_readonly(true);
+        std::fs::set_permissions(&f2, perms).unwrap();
+        let mut again = std::fs::File::options().write(true).open(dir.path().join("f_3.png")).unwrap();
+        std::io::Write::write_all(&mut again, &png(3)).unwrap();
+        std::io::Write::write_all(&mut slow, &png(1)).unwrap();
+        drop(slow);
+        let frames = drain(&mut source);
+        drop(again);
+        let names: Vec<&str> = frames.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["f_1.png", "f_2.png", "f_3.png"]);
+        for f in &frames {
+            f.decode().unwrap_or_else(|e| panic!("{}: {e}", f.name));
+        }
+    }
+
+    #[test]
+    fn a_removed_folder_ends_the_watch() {
+        let parent = tempfile::tempdir().unwrap();
+        let dir = parent.path().join("live");
+        std::fs::create_dir(&dir).unwrap();
+        std::fs::write(dir.join("f_0.png"), png(0)).unwrap();
+        for polling in [false, true] {
+            let opts = WatchOptions { idle_timeout: None, ..options(polling) };
+            let mut source = WatchSource::open(&dir, opts).unwrap();
+            assert_eq!(source.next_batch(8).unwrap().len(), 1);
+            let moved = parent.path().join("moved");
+            std::fs::rename(&dir, &moved).unwrap();
+            let start = Instant::now();
+            assert!(drain(&mut source).is_empty());
+            assert!(start.elapsed() < Duration::from_secs(2), "polling {polling}");
+            assert_eq!(source.report().unwrap().end, WatchEnd::FolderGone(FOLDER_REMOVED.into()), "{polling}");
+            std::fs::rename(&moved, &dir).unwrap();
+        }
+        let mut source = WatchSource::open(&dir, WatchOptions { idle_timeout: None, ..options(false) }).unwrap();
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(drain(&mut source).is_empty());
+        assert_eq!(source.report().unwrap().end, WatchEnd::FolderGone(FOLDER_REMOVED.into()));
+    }
+
+    /// A lagging file server clock: a new, half-written file whose modification time is an
+    /// hour old still has to settle.
+    #[test]
+    fn an_old_modification_time_completes_only_files_there_at_the_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let hour_ago = SystemTime::now() - Duration::from_secs(3600);
+        let old = dir.path().join("f_0.png");
+        std::fs::write(&old, png(0)).unwrap();
+        std::fs::File::options().append(true).open(&old).unwrap().set_modified(hour_ago).unwrap();
+        let opts = WatchOptions { settle: Duration::from_millis(300), ..options(true) };
+        let start = Instant::now();
+        let mut source = WatchSource::open(dir.path(), opts).unwrap();
+        assert!(start.elapsed() < Duration::from_millis(250), "a file there at the start is complete at once");
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        let bytes = png(1);
+        let mut half = std::fs::File::create(dir.path().join("f_1.png")).unwrap();
+        std::io::Write::write_all(&mut half, &bytes[..bytes.len() / 2]).unwrap();
+        half.set_modified(hour_ago).unwrap();
+        assert!(source.receive(Some(Duration::from_millis(150))).is_none(), "half-written file handed out");
+        std::io::Write::write_all(&mut half, &bytes[bytes.len() / 2..]).unwrap();
+        half.set_modified(hour_ago).unwrap();
+        drop(half);
+        let frames = drain(&mut source);
+        assert_eq!(frames.len(), 1);
+        frames[0].decode().unwrap();
+    }
+
+    #[test]
+    fn a_complete_file_deleted_before_it_is_handed_out_says_so() {
+        let dir = tempfile::tempdir().unwrap();
+        for i in 0..2 {
+            std::fs::write(dir.path().join(format!("f_{i}.png")), png(i)).unwrap();
+        }
+        let mut source = WatchSource::open(dir.path(), options(false)).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+        std::fs::remove_file(dir.path().join("f_1.png")).unwrap();
+        let frames = drain(&mut source);
+        assert_eq!(frames.len(), 2);
+        let why = frames[1].decode().unwrap_err().to_string();
+        assert!(why.contains("f_1.png: deleted before it was measured"), "{why}");
+    }
+
+    #[test]
+    fn bad_durations_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let huge = Duration::from_secs(10_000_000_000);
+        for (name, opts) in [
+            ("idle_timeout", WatchOptions { idle_timeout: Some(huge), ..options(false) }),
+            ("reorder_window", WatchOptions { reorder_window: huge, ..options(false) }),
+            ("settle", WatchOptions { settle: Duration::ZERO, ..options(false) }),
+            ("poll_interval", WatchOptions { poll_interval: huge, ..options(false) }),
+        ] {
+            match WatchSource::open(dir.path(), opts) {
+                Err(WatchError::Option { name: n, .. }) => assert_eq!(n, name),
+                Err(e) => panic!("{name}: {e}"),
+                Ok(_) => panic!("{name} accepted"),
+            }
+        }
+        // The largest accepted durations do not overflow the observer's clock.
+        let far = WatchOptions { idle_timeout: Some(MAX_DURATION), reorder_window: MAX_DURATION, ..options(false) };
+        let stop = far.stop.clone();
+        std::fs::write(dir.path().join("f_0.png"), png(0)).unwrap();
+        let mut source = WatchSource::open(dir.path(), far).unwrap();
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        stop.store(true, Ordering::Relaxed);
+        assert!(drain(&mut source).is_empty());
+        assert_eq!(source.report().unwrap().end, WatchEnd::Stopped);
     }
 }
