@@ -83,8 +83,9 @@ pub struct WatchArgs {
 
 /// Follows the folder until it is idle or interrupted.
 pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
+    let options = watch_options(args)?;
     let config = Config::load(&args.config)?;
-    let options = watch_options(args, stop_on_signals()?)?;
+    stop_on_signals(options.stop.clone())?;
     eprintln!("watching {} ... (Ctrl-C to stop)", args.dir.display());
     let mut source = WatchSource::open(&args.dir, options)?;
     eprintln!("completion by {}", source.detection());
@@ -119,7 +120,7 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
 }
 
 /// The library's options from the flags, each checked with a message naming it.
-fn watch_options(args: &WatchArgs, stop: Arc<AtomicBool>) -> anyhow::Result<WatchOptions> {
+fn watch_options(args: &WatchArgs) -> anyhow::Result<WatchOptions> {
     let max_s = MAX_DURATION.as_secs();
     if let Some(fps) = args.fps {
         anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps {fps}: must be a positive number of frames per second");
@@ -145,22 +146,19 @@ fn watch_options(args: &WatchArgs, stop: Arc<AtomicBool>) -> anyhow::Result<Watc
         settle: millis("--settle-ms", args.settle_ms)?,
         poll_interval: millis("--poll-interval-ms", args.poll_interval_ms)?,
         force_polling: args.poll,
-        stop,
+        stop: Arc::new(AtomicBool::new(false)),
     })
 }
 
 /// The first Ctrl-C, SIGINT or SIGTERM asks the watch to stop (the files are then completed);
 /// a second one ends the process at once.
-fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
+fn stop_on_signals(flag: Arc<AtomicBool>) -> anyhow::Result<()> {
     ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
         }
     })
-    .context("cannot catch Ctrl-C and SIGTERM")?;
-    Ok(stop)
+    .context("cannot catch Ctrl-C and SIGTERM")
 }
 
 /// The robot, joint log and camera mounting for `--joints`.

@@ -319,3 +319,47 @@ fn watch_without_a_frame_ends_with_an_error() {
         .failure()
         .stderr(predicates::str::contains("no new frame for 0.3 s before a readable frame arrived"));
 }
+
+#[test]
+fn watch_ends_with_complete_outputs_when_its_folder_is_removed() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = recording(dir.path());
+    let (live, out) = (dir.path().join("live"), dir.path().join("out"));
+    std::fs::create_dir(&live).unwrap();
+    for f in &frames[..4] {
+        put(f, &live);
+    }
+    let config = dir.path().join("rec/config.toml");
+    let mut watch = Watch::start(&live, &config, &out, &["--fps", "10"]);
+    watch.wait_for_rows(&out, 4);
+    std::fs::remove_dir_all(&live).unwrap();
+    let (_, stderr) = watch.finish();
+    assert!(stderr.contains("stopped: folder lost: the folder was removed or moved away"), "{stderr}");
+    assert_eq!(read_width(&out.join("width.csv")).len(), 4);
+    assert!(out.join("beads.csv").is_file());
+}
+
+#[test]
+fn watch_refuses_bad_durations_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    for (flag, value) in [
+        ("--idle-timeout", "1e20"),
+        ("--idle-timeout", "1e19"),
+        ("--idle-timeout", "NaN"),
+        ("--idle-timeout", "-1"),
+        ("--settle-ms", "0"),
+        ("--reorder-window-ms", "18446744073709551615"),
+        ("--poll-interval-ms", "0"),
+        ("--fps", "inf"),
+    ] {
+        crate::util::beadscope()
+            .arg("watch")
+            .arg(dir.path())
+            .args(["--config", "missing.toml", "--out"])
+            .arg(dir.path().join("out"))
+            .arg(format!("{flag}={value}"))
+            .assert()
+            .failure()
+            .stderr(predicates::str::contains(flag));
+    }
+}

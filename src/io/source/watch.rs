@@ -996,6 +996,7 @@ mod tests {
         let f2 = dir.path().join("f_2.png");
         let mut perms = std::fs::metadata(&f2).unwrap().permissions();
         perms.set_readonly(true);
+        let chmod_at = Instant::now();
         std::fs::set_permissions(&f2, perms).unwrap();
         let mut again = std::fs::File::options().write(true).open(dir.path().join("f_3.png")).unwrap();
         std::io::Write::write_all(&mut again, &png(3)).unwrap();
@@ -1005,6 +1006,7 @@ mod tests {
         drop(again);
         let names: Vec<&str> = frames.iter().map(|f| f.name.as_str()).collect();
         assert_eq!(names, ["f_1.png", "f_2.png", "f_3.png"]);
+        assert!(frames[1].ready.unwrap() < chmod_at, "f_2 complete since its close, not since the chmod");
         for f in &frames {
             f.decode().unwrap_or_else(|e| panic!("{}: {e}", f.name));
         }
