@@ -54,13 +54,15 @@ pub struct WatchArgs {
     /// modification times relative to the first frame's (wall clock).
     #[arg(long)]
     pub fps: Option<f64>,
-    /// Stop when no frame has appeared, grown or completed for this long, s.
+    /// Stop when no frame has appeared, grown or completed for this long, s (at most 1e9).
     #[arg(long, value_name = "S")]
     pub idle_timeout: Option<f64>,
     /// How long a complete frame waits for a smaller-named file still being written, ms.
     #[arg(long, value_name = "MS", default_value_t = 250)]
     pub reorder_window_ms: u64,
-    /// Polling: how long a file's size must stay unchanged to be taken as complete, ms.
+    /// How long a file's size and modification time must stay unchanged to be taken as
+    /// complete when found by listing (polling, files there at the start, files written again
+    /// after their close), ms, at least 1.
     #[arg(long, value_name = "MS", default_value_t = 200)]
     pub settle_ms: u64,
     /// Poll the folder instead of using inotify (e.g. on a network filesystem).

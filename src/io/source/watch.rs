@@ -7,11 +7,21 @@
 //!   folder (`IN_MOVED_TO`); or
 //! - in the polling fallback (no inotify, or the folder cannot be watched), and for files that
 //!   were already there when the watch started, its size and modification time have not
-//!   changed for [`WatchOptions::settle`] (or it was last modified longer ago than that).
+//!   changed for [`WatchOptions::settle`] (or, in the first listing only, it was last modified
+//!   longer ago than that).
+//!
+//! Metadata changes (`chmod`, `touch`) are ignored. A file written again after its close and
+//! before it was handed out is being written again: complete at its next close or once it has
+//! settled.
 //!
 //! A half-written file is never handed out; a file deleted before it was measured, or still
 //! being written when the watch ends, is handed out as [`FrameData::Unreadable`] with what
 //! happened, so it keeps its row.
+//!
+//! # End
+//! The watch ends on [`WatchOptions::stop`], after [`WatchOptions::idle_timeout`], or when the
+//! folder is deleted or moved away (an event on the folder itself, a failed listing, or a look
+//! every 250 ms whether it is still there).
 //!
 //! # Order
 //! Complete frames are released in name order (numbers in names compared as numbers). A
@@ -617,7 +627,7 @@ impl Observer {
             self.rescan(at);
             return;
         }
-        if event.paths.iter().any(|p| *p == self.dir)
+        if event.paths.contains(&self.dir)
             && matches!(event.kind, EventKind::Remove(_) | EventKind::Modify(ModifyKind::Name(_)))
         {
             // The folder itself was deleted or moved away.
