@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::Context;
 use beadscope::config::Config;
 use beadscope::io::sink::lines::{LineFormat, LineSink};
-use beadscope::io::source::watch::{WatchOptions, WatchSource};
+use beadscope::io::source::watch::{WatchOptions, WatchSource, MAX_DURATION};
 use beadscope::io::source::FrameSource;
 use beadscope::kinematics::joints::{JointLog, JointUnit};
 use beadscope::kinematics::placement::PlacementModel;
@@ -54,13 +54,15 @@ pub struct WatchArgs {
     /// modification times relative to the first frame's (wall clock).
     #[arg(long)]
     pub fps: Option<f64>,
-    /// Stop when no frame has appeared, grown or completed for this long, s.
+    /// Stop when no frame has appeared, grown or completed for this long, s (at most 1e9).
     #[arg(long, value_name = "S")]
     pub idle_timeout: Option<f64>,
     /// How long a complete frame waits for a smaller-named file still being written, ms.
     #[arg(long, value_name = "MS", default_value_t = 250)]
     pub reorder_window_ms: u64,
-    /// Polling: how long a file's size must stay unchanged to be taken as complete, ms.
+    /// How long a file's size and modification time must stay unchanged to be taken as
+    /// complete when found by listing (polling, files there at the start, files written again
+    /// after their close), ms, at least 1.
     #[arg(long, value_name = "MS", default_value_t = 200)]
     pub settle_ms: u64,
     /// Poll the folder instead of using inotify (e.g. on a network filesystem).
@@ -83,26 +85,9 @@ pub struct WatchArgs {
 
 /// Follows the folder until it is idle or interrupted.
 pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
-    if let Some(fps) = args.fps {
-        anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps {fps}: must be a positive number of frames per second");
-    }
-    let idle_timeout = match args.idle_timeout {
-        Some(s) if s > 0.0 && s.is_finite() => Some(Duration::from_secs_f64(s)),
-        Some(s) => anyhow::bail!("--idle-timeout {s}: must be a positive number of seconds"),
-        None => None,
-    };
-    anyhow::ensure!(args.poll_interval_ms > 0, "--poll-interval-ms must be at least 1");
+    let options = watch_options(args)?;
     let config = Config::load(&args.config)?;
-    let stop = stop_on_signals()?;
-    let options = WatchOptions {
-        fps: args.fps,
-        idle_timeout,
-        reorder_window: Duration::from_millis(args.reorder_window_ms),
-        settle: Duration::from_millis(args.settle_ms),
-        poll_interval: Duration::from_millis(args.poll_interval_ms),
-        force_polling: args.poll,
-        stop,
-    };
+    stop_on_signals(options.stop.clone())?;
     eprintln!("watching {} ... (Ctrl-C to stop)", args.dir.display());
     let mut source = WatchSource::open(&args.dir, options)?;
     eprintln!("completion by {}", source.detection());
@@ -136,18 +121,46 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The library's options from the flags, each checked with a message naming it.
+fn watch_options(args: &WatchArgs) -> anyhow::Result<WatchOptions> {
+    let max_s = MAX_DURATION.as_secs();
+    if let Some(fps) = args.fps {
+        anyhow::ensure!(fps > 0.0 && fps.is_finite(), "--fps {fps}: must be a positive number of frames per second");
+    }
+    let idle_timeout = match args.idle_timeout {
+        Some(s) if s > 0.0 && s <= max_s as f64 => {
+            Some(Duration::try_from_secs_f64(s).with_context(|| format!("--idle-timeout {s}"))?)
+        }
+        Some(s) => anyhow::bail!("--idle-timeout {s}: must be a positive number of seconds, at most {max_s}"),
+        None => None,
+    };
+    let millis = |flag: &str, ms: u64| -> anyhow::Result<Duration> {
+        let d = Duration::from_millis(ms);
+        anyhow::ensure!(d <= MAX_DURATION, "{flag} {ms}: at most {} ms", max_s * 1000);
+        Ok(d)
+    };
+    anyhow::ensure!(args.settle_ms > 0, "--settle-ms must be at least 1");
+    anyhow::ensure!(args.poll_interval_ms > 0, "--poll-interval-ms must be at least 1");
+    Ok(WatchOptions {
+        fps: args.fps,
+        idle_timeout,
+        reorder_window: millis("--reorder-window-ms", args.reorder_window_ms)?,
+        settle: millis("--settle-ms", args.settle_ms)?,
+        poll_interval: millis("--poll-interval-ms", args.poll_interval_ms)?,
+        force_polling: args.poll,
+        stop: Arc::new(AtomicBool::new(false)),
+    })
+}
+
 /// The first Ctrl-C, SIGINT or SIGTERM asks the watch to stop (the files are then completed);
 /// a second one ends the process at once.
-fn stop_on_signals() -> anyhow::Result<Arc<AtomicBool>> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
+fn stop_on_signals(flag: Arc<AtomicBool>) -> anyhow::Result<()> {
     ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
         }
     })
-    .context("cannot catch Ctrl-C and SIGTERM")?;
-    Ok(stop)
+    .context("cannot catch Ctrl-C and SIGTERM")
 }
 
 /// The robot, joint log and camera mounting for `--joints`.

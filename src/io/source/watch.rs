@@ -7,11 +7,21 @@
 //!   folder (`IN_MOVED_TO`); or
 //! - in the polling fallback (no inotify, or the folder cannot be watched), and for files that
 //!   were already there when the watch started, its size and modification time have not
-//!   changed for [`WatchOptions::settle`] (or it was last modified longer ago than that).
+//!   changed for [`WatchOptions::settle`] (or, in the first listing only, it was last modified
+//!   longer ago than that).
+//!
+//! Metadata changes (`chmod`, `touch`) are ignored. A file written again after its close and
+//! before it was handed out is being written again: complete at its next close or once it has
+//! settled.
 //!
 //! A half-written file is never handed out; a file deleted before it was measured, or still
 //! being written when the watch ends, is handed out as [`FrameData::Unreadable`] with what
 //! happened, so it keeps its row.
+//!
+//! # End
+//! The watch ends on [`WatchOptions::stop`], after [`WatchOptions::idle_timeout`], or when the
+//! folder is deleted or moved away (an event on the folder itself, a failed listing, or a look
+//! every 250 ms whether it is still there).
 //!
 //! # Order
 //! Complete frames are released in name order (numbers in names compared as numbers). A
@@ -81,6 +91,15 @@ pub enum WatchError {
         reason: String,
     },
 }
+
+/// The longest duration a [`WatchOptions`] field may hold (about 31 years), s.
+pub const MAX_DURATION: Duration = Duration::from_secs(1_000_000_000);
+
+/// How often the observer looks whether its folder is still there.
+const FOLDER_CHECK: Duration = Duration::from_millis(250);
+
+/// Why a watch ends when its folder goes.
+const FOLDER_REMOVED: &str = "the folder was removed or moved away";
 
 /// How a [`WatchSource`] follows its folder.
 #[derive(Clone, Debug)]
@@ -225,6 +244,21 @@ impl WatchSource {
         if options.poll_interval.is_zero() {
             return Err(WatchError::Option { name: "poll_interval", reason: "must be more than 0".into() });
         }
+        if options.settle.is_zero() {
+            return Err(WatchError::Option { name: "settle", reason: "must be more than 0".into() });
+        }
+        let durations = [
+            ("idle_timeout", options.idle_timeout),
+            ("reorder_window", Some(options.reorder_window)),
+            ("settle", Some(options.settle)),
+            ("poll_interval", Some(options.poll_interval)),
+        ];
+        for (name, d) in durations {
+            if let Some(d) = d.filter(|d| *d > MAX_DURATION) {
+                let reason = format!("{} s: at most {} s", d.as_secs_f64(), MAX_DURATION.as_secs());
+                return Err(WatchError::Option { name, reason });
+            }
+        }
         let meta =
             std::fs::metadata(dir).map_err(|e| WatchError::Folder { path: dir.into(), reason: e.to_string() })?;
         if !meta.is_dir() {
@@ -362,8 +396,14 @@ impl FrameSource for WatchSource {
             }
         }
         let n = self.buffer.len().min(max);
-        let batch: Vec<FrameRef> = self.buffer.drain(..n).collect();
-        for f in &batch {
+        let mut batch: Vec<FrameRef> = self.buffer.drain(..n).collect();
+        for f in &mut batch {
+            // Deleted between its completion and now: say so, not the decoder's "not found".
+            if let FrameData::File(path) = &f.data {
+                if matches!(path.try_exists(), Ok(false)) {
+                    f.data = FrameData::Unreadable(format!("{}: deleted before it was measured", f.name));
+                }
+            }
             if let Some(ready) = f.ready {
                 self.ready.insert(f.index, ready);
             }
@@ -388,6 +428,11 @@ fn start_watcher(dir: &Path, tx: Sender<Stamped>) -> Result<notify::RecommendedW
     }
     watcher.watch(dir, notify::RecursiveMode::NonRecursive).map_err(|e| e.to_string())?;
     Ok(watcher)
+}
+
+/// `t + d`, or, when that is beyond what an instant can hold, as late as `t` can be made.
+fn later(t: Instant, d: Duration) -> Instant {
+    t.checked_add(d).or_else(|| t.checked_add(MAX_DURATION)).unwrap_or(t)
 }
 
 /// Whether a file name is a frame's.
@@ -430,6 +475,14 @@ struct Observer {
     last_time_s: f64,
     last_activity: Instant,
     next_scan: Instant,
+    /// When to look next whether the folder is still there.
+    next_folder_check: Instant,
+    /// The first listing runs: files last written longer ago than the settle time are
+    /// complete at once (later, a lagging file server clock must not make a half-written
+    /// file look old).
+    starting: bool,
+    /// Set when an event says the folder itself went away.
+    folder_gone: bool,
 }
 
 impl Observer {
@@ -457,13 +510,18 @@ impl Observer {
             last_time_s: 0.0,
             last_activity: now,
             next_scan: now,
+            next_folder_check: now + FOLDER_CHECK,
+            starting: true,
+            folder_gone: false,
         }
     }
 
     /// Follows the folder until the watch ends; then hands out what is left and the report.
     fn run(mut self) {
         // Frames already there: listed, and those settled long ago complete at once.
-        let end = match self.scan(Instant::now()) {
+        let first = self.scan(Instant::now());
+        self.starting = false;
+        let end = match first {
             Ok(()) => self.follow(),
             Err(why) => WatchEnd::FolderGone(why),
         };
@@ -477,27 +535,38 @@ impl Observer {
             if self.options.stop.load(Ordering::Relaxed) || self.closed.load(Ordering::Relaxed) {
                 return WatchEnd::Stopped;
             }
-            // 1. Listing: the polling fallback, and files that settle.
+            // 1. The folder itself: an event on it, or not there any more.
+            if now >= self.next_folder_check {
+                self.next_folder_check = later(now, FOLDER_CHECK);
+                if !self.dir.is_dir() {
+                    self.folder_gone = true;
+                }
+            }
+            if self.folder_gone {
+                return WatchEnd::FolderGone(FOLDER_REMOVED.into());
+            }
+            // 2. Listing: the polling fallback, and files that settle.
             let settling = self.files.values().any(|f| matches!(f, FileState::Writing { by_settle: true, .. }));
             if now >= self.next_scan && (self.events.is_none() || settling) {
                 let result = if self.events.is_none() { self.scan(now) } else { self.check_settling(now) };
                 if let Err(why) = result {
-                    return WatchEnd::FolderGone(why);
+                    let removed = !self.dir.is_dir();
+                    return WatchEnd::FolderGone(if removed { FOLDER_REMOVED.into() } else { why });
                 }
-                self.next_scan = now + self.options.poll_interval;
+                self.next_scan = later(now, self.options.poll_interval);
             }
-            // 2. Hand out what may go.
+            // 3. Hand out what may go.
             if !self.release(Instant::now(), false) {
                 return WatchEnd::Stopped;
             }
-            // 3. Idle?
+            // 4. Idle?
             let now = Instant::now();
             if let Some(idle) = self.options.idle_timeout {
                 if now.duration_since(self.last_activity) >= idle && !self.holds_complete() {
                     return WatchEnd::Idle(idle.as_secs_f64());
                 }
             }
-            // 4. Wait for an event or the next deadline.
+            // 5. Wait for an event or the next deadline.
             let wait = self.next_wake(now);
             match &self.events {
                 Some(rx) => match rx.recv_timeout(wait) {
@@ -524,18 +593,18 @@ impl Observer {
     /// How long to wait: until the next listing, the end of a reorder wait, the idle timeout,
     /// and never more than 50 ms (the stop flag is looked at between waits).
     fn next_wake(&self, now: Instant) -> Duration {
-        let mut wake = now + Duration::from_millis(50);
+        let mut wake = later(now, Duration::from_millis(50));
         let settling = self.files.values().any(|f| matches!(f, FileState::Writing { by_settle: true, .. }));
         if self.events.is_none() || settling {
             wake = wake.min(self.next_scan);
         }
         for f in self.files.values() {
             if let FileState::Complete { ready, .. } | FileState::Lost { ready, .. } = f {
-                wake = wake.min(*ready + self.options.reorder_window);
+                wake = wake.min(later(*ready, self.options.reorder_window));
             }
         }
         if let Some(idle) = self.options.idle_timeout {
-            wake = wake.min(self.last_activity + idle);
+            wake = wake.min(later(self.last_activity, idle));
         }
         wake.saturating_duration_since(now).max(Duration::from_micros(200))
     }
@@ -558,6 +627,13 @@ impl Observer {
             self.rescan(at);
             return;
         }
+        if event.paths.contains(&self.dir)
+            && matches!(event.kind, EventKind::Remove(_) | EventKind::Modify(ModifyKind::Name(_)))
+        {
+            // The folder itself was deleted or moved away.
+            self.folder_gone = true;
+            return;
+        }
         let names: Vec<String> =
             event.paths.iter().filter_map(|p| p.file_name().and_then(|n| n.to_str()).map(str::to_string)).collect();
         match event.kind {
@@ -570,6 +646,8 @@ impl Observer {
                 }
             }
             EventKind::Modify(ModifyKind::Name(_)) => names.iter().for_each(|n| self.on_complete(n, at)),
+            // chmod, touch, extended attributes: the content is the same.
+            EventKind::Modify(ModifyKind::Metadata(_)) => {}
             EventKind::Modify(_) => names.iter().for_each(|n| self.on_writing(n, at, false)),
             EventKind::Access(AccessKind::Close(AccessMode::Write)) => {
                 names.iter().for_each(|n| self.on_complete(n, at))
@@ -588,7 +666,11 @@ impl Observer {
         let key = Self::key(name);
         match self.files.get_mut(&key) {
             Some(FileState::Writing { changed, .. }) => *changed = at,
-            // Written again after a close: complete again at its next close.
+            // Written again after a close: complete again at its next close, or once it has
+            // settled (a writer may keep it open this time).
+            Some(FileState::Complete { .. }) => {
+                self.files.insert(key, FileState::Writing { size: 0, mtime: None, changed: at, by_settle: true });
+            }
             Some(state) => *state = FileState::Writing { size: 0, mtime: None, changed: at, by_settle },
             None => {
                 self.files.insert(key, FileState::Writing { size: 0, mtime: None, changed: at, by_settle });
@@ -635,8 +717,8 @@ impl Observer {
         let _ = self.scan(at);
     }
 
-    /// Lists the folder: new files start settling (or are complete when last written longer
-    /// ago than the settle time), settling files are checked, listed files that vanished are
+    /// Lists the folder: new files start settling (or, in the first listing, are complete when
+    /// last written longer ago than the settle time), settling files are checked, listed files that vanished are
     /// lost.
     fn scan(&mut self, now: Instant) -> Result<(), String> {
         let entries = std::fs::read_dir(&self.dir).map_err(|e| format!("{}: {e}", self.dir.display()))?;
@@ -687,8 +769,8 @@ impl Observer {
     /// A listed file's size and modification time.
     fn observe(&mut self, name: &str, size: u64, mtime: Option<SystemTime>, now: Instant) {
         let settle = self.options.settle;
-        let settled_long_ago =
-            mtime.and_then(|m| SystemTime::now().duration_since(m).ok()).is_some_and(|age| age >= settle);
+        let settled_long_ago = self.starting
+            && mtime.and_then(|m| SystemTime::now().duration_since(m).ok()).is_some_and(|age| age >= settle);
         let key = Self::key(name);
         let complete = match self.files.get_mut(&key) {
             None => {
@@ -706,7 +788,7 @@ impl Observer {
                     self.last_activity = now;
                     false
                 } else {
-                    now.duration_since(*changed) >= settle || settled_long_ago
+                    now.duration_since(*changed) >= settle
                 }
             }
             Some(_) => false,
@@ -729,7 +811,7 @@ impl Observer {
                 FileState::Writing { .. } if ending => go.push(key.clone()),
                 FileState::Writing { .. } => blocked = true,
                 FileState::Complete { ready, .. } | FileState::Lost { ready, .. } => {
-                    if !ending && blocked && now < *ready + window {
+                    if !ending && blocked && ready.checked_add(window).is_none_or(|end| now < end) {
                         break;
                     }
                     go.push(key.clone());
@@ -906,5 +988,131 @@ mod tests {
         let mut source = WatchSource::open(dir.path(), WatchOptions { fps: Some(4.0), ..options(false) }).unwrap();
         let times: Vec<f64> = drain(&mut source).iter().map(|f| f.time_s).collect();
         assert_eq!(times, [0.0, 0.25, 0.5]);
+    }
+
+    /// f_1 is open for writing, so f_2 (complete) waits in the reorder window; meanwhile
+    /// `chmod` changes f_2's metadata and f_3 is re-opened and written without a close.
+    #[test]
+    fn metadata_changes_keep_a_frame_complete_and_a_rewritten_one_settles() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("f_0.png"), png(0)).unwrap();
+        let opts = WatchOptions { reorder_window: Duration::from_secs(5), ..options(false) };
+        let mut source = WatchSource::open(dir.path(), opts).unwrap();
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        let mut slow = std::fs::File::create(dir.path().join("f_1.png")).unwrap();
+        std::fs::write(dir.path().join("f_2.png"), png(2)).unwrap();
+        std::fs::write(dir.path().join("f_3.png"), png(3)).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+        let f2 = dir.path().join("f_2.png");
+        let mut perms = std::fs::metadata(&f2).unwrap().permissions();
+        perms.set_readonly(true);
+        let chmod_at = Instant::now();
+        std::fs::set_permissions(&f2, perms).unwrap();
+        let mut again = std::fs::File::options().write(true).open(dir.path().join("f_3.png")).unwrap();
+        std::io::Write::write_all(&mut again, &png(3)).unwrap();
+        std::io::Write::write_all(&mut slow, &png(1)).unwrap();
+        drop(slow);
+        let frames = drain(&mut source);
+        drop(again);
+        let names: Vec<&str> = frames.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["f_1.png", "f_2.png", "f_3.png"]);
+        assert!(frames[1].ready.unwrap() < chmod_at, "f_2 complete since its close, not since the chmod");
+        for f in &frames {
+            f.decode().unwrap_or_else(|e| panic!("{}: {e}", f.name));
+        }
+    }
+
+    #[test]
+    fn a_removed_folder_ends_the_watch() {
+        let parent = tempfile::tempdir().unwrap();
+        let dir = parent.path().join("live");
+        std::fs::create_dir(&dir).unwrap();
+        std::fs::write(dir.join("f_0.png"), png(0)).unwrap();
+        for polling in [false, true] {
+            let opts = WatchOptions { idle_timeout: None, ..options(polling) };
+            let mut source = WatchSource::open(&dir, opts).unwrap();
+            assert_eq!(source.next_batch(8).unwrap().len(), 1);
+            let moved = parent.path().join("moved");
+            std::fs::rename(&dir, &moved).unwrap();
+            let start = Instant::now();
+            assert!(drain(&mut source).is_empty());
+            assert!(start.elapsed() < Duration::from_secs(2), "polling {polling}");
+            assert_eq!(source.report().unwrap().end, WatchEnd::FolderGone(FOLDER_REMOVED.into()), "{polling}");
+            std::fs::rename(&moved, &dir).unwrap();
+        }
+        let mut source = WatchSource::open(&dir, WatchOptions { idle_timeout: None, ..options(false) }).unwrap();
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(drain(&mut source).is_empty());
+        assert_eq!(source.report().unwrap().end, WatchEnd::FolderGone(FOLDER_REMOVED.into()));
+    }
+
+    /// A lagging file server clock: a new, half-written file whose modification time is an
+    /// hour old still has to settle.
+    #[test]
+    fn an_old_modification_time_completes_only_files_there_at_the_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let hour_ago = SystemTime::now() - Duration::from_secs(3600);
+        let old = dir.path().join("f_0.png");
+        std::fs::write(&old, png(0)).unwrap();
+        std::fs::File::options().append(true).open(&old).unwrap().set_modified(hour_ago).unwrap();
+        let opts = WatchOptions { settle: Duration::from_millis(300), ..options(true) };
+        let start = Instant::now();
+        let mut source = WatchSource::open(dir.path(), opts).unwrap();
+        assert!(start.elapsed() < Duration::from_millis(250), "a file there at the start is complete at once");
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        let bytes = png(1);
+        let mut half = std::fs::File::create(dir.path().join("f_1.png")).unwrap();
+        std::io::Write::write_all(&mut half, &bytes[..bytes.len() / 2]).unwrap();
+        half.set_modified(hour_ago).unwrap();
+        assert!(source.receive(Some(Duration::from_millis(150))).is_none(), "half-written file handed out");
+        std::io::Write::write_all(&mut half, &bytes[bytes.len() / 2..]).unwrap();
+        half.set_modified(hour_ago).unwrap();
+        drop(half);
+        let frames = drain(&mut source);
+        assert_eq!(frames.len(), 1);
+        frames[0].decode().unwrap();
+    }
+
+    #[test]
+    fn a_complete_file_deleted_before_it_is_handed_out_says_so() {
+        let dir = tempfile::tempdir().unwrap();
+        for i in 0..2 {
+            std::fs::write(dir.path().join(format!("f_{i}.png")), png(i)).unwrap();
+        }
+        let mut source = WatchSource::open(dir.path(), options(false)).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+        std::fs::remove_file(dir.path().join("f_1.png")).unwrap();
+        let frames = drain(&mut source);
+        assert_eq!(frames.len(), 2);
+        let why = frames[1].decode().unwrap_err().to_string();
+        assert!(why.contains("f_1.png: deleted before it was measured"), "{why}");
+    }
+
+    #[test]
+    fn bad_durations_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let huge = Duration::from_secs(10_000_000_000);
+        for (name, opts) in [
+            ("idle_timeout", WatchOptions { idle_timeout: Some(huge), ..options(false) }),
+            ("reorder_window", WatchOptions { reorder_window: huge, ..options(false) }),
+            ("settle", WatchOptions { settle: Duration::ZERO, ..options(false) }),
+            ("poll_interval", WatchOptions { poll_interval: huge, ..options(false) }),
+        ] {
+            match WatchSource::open(dir.path(), opts) {
+                Err(WatchError::Option { name: n, .. }) => assert_eq!(n, name),
+                Err(e) => panic!("{name}: {e}"),
+                Ok(_) => panic!("{name} accepted"),
+            }
+        }
+        // The largest accepted durations do not overflow the observer's clock.
+        let far = WatchOptions { idle_timeout: Some(MAX_DURATION), reorder_window: MAX_DURATION, ..options(false) };
+        let stop = far.stop.clone();
+        std::fs::write(dir.path().join("f_0.png"), png(0)).unwrap();
+        let mut source = WatchSource::open(dir.path(), far).unwrap();
+        assert_eq!(source.next_batch(8).unwrap().len(), 1);
+        stop.store(true, Ordering::Relaxed);
+        assert!(drain(&mut source).is_empty());
+        assert_eq!(source.report().unwrap().end, WatchEnd::Stopped);
     }
 }
