@@ -5,9 +5,9 @@ use std::io::IsTerminal;
 use anyhow::Context;
 use beadscope::config::Config;
 use beadscope::io::source::{self, InputKind, InputOptions};
-use beadscope::kinematics::joints::{JointLog, JointUnit};
+use beadscope::kinematics::joints::{JointLog, JointParams, JointUnit};
 use beadscope::kinematics::placement::{PlacementModel, Polyline};
-use beadscope::kinematics::robot::{RobotChoice, RobotParams};
+use beadscope::kinematics::robot::{RobotChoice, RobotParams, SerialChain};
 use beadscope::recording::folder::{measure_into_folder, FolderOutputs, FolderRun};
 use beadscope::recording::RunSummary;
 use beadscope::vision::previous_bead::PreviousBeadSide;
@@ -23,6 +23,51 @@ enum JointInput<'a> {
     Topic(&'a str),
 }
 
+/// The arm (`--robot` or the config's `[robot]`) and the `[joints]` settings with
+/// `--joint-unit` applied: what any joint source needs.
+pub(super) fn arm_and_joint_params(
+    config_path: &std::path::Path,
+    robot: Option<&str>,
+    joint_unit: Option<JointUnitArg>,
+    config: &Config,
+) -> anyhow::Result<(SerialChain, JointParams)> {
+    let config_dir = config_path.parent().unwrap_or(std::path::Path::new("."));
+    let needs_arm = "joints need the arm: --robot or [robot] in the config";
+    let robot = match robot {
+        Some(r) => RobotParams::from(r.parse::<RobotChoice>().context(needs_arm)?),
+        None => config.robot.clone(),
+    };
+    let chain = robot.chain(config_dir).context(needs_arm)?;
+    let mut joint_params = config.joints.clone();
+    if let Some(u) = joint_unit {
+        joint_params.unit = Some(match u {
+            JointUnitArg::Deg => JointUnit::Deg,
+            JointUnitArg::Rad => JointUnit::Rad,
+        });
+    }
+    Ok((chain, joint_params))
+}
+
+/// The placement of the frames: the arm, its joint log and the camera mounting of `config`.
+pub(super) fn placement_from(
+    chain: SerialChain,
+    log: JointLog,
+    config: &Config,
+    pipeline: &Pipeline,
+) -> anyhow::Result<PlacementModel> {
+    let [u, v] = config.measure.c0_px;
+    Ok(PlacementModel::new(
+        chain,
+        log,
+        pipeline.camera.clone(),
+        &config.hand_eye,
+        &config.tcp,
+        &config.substrate,
+        &config.placement,
+        beadscope::base::grid::PointPx::new(u, v),
+    )?)
+}
+
 /// The robot, joint log and camera mounting of a recording with joints.
 fn placement_model(
     args: &MeasureArgs,
@@ -31,20 +76,7 @@ fn placement_model(
     inputs: &InputOptions,
     pipeline: &Pipeline,
 ) -> anyhow::Result<PlacementModel> {
-    let config_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
-    let needs_arm = "--joints needs the arm: --robot or [robot] in the config";
-    let robot = match &args.robot {
-        Some(r) => RobotParams::from(r.parse::<RobotChoice>().context(needs_arm)?),
-        None => config.robot.clone(),
-    };
-    let chain = robot.chain(config_dir).context(needs_arm)?;
-    let mut joint_params = config.joints.clone();
-    if let Some(u) = args.joint_unit {
-        joint_params.unit = Some(match u {
-            JointUnitArg::Deg => JointUnit::Deg,
-            JointUnitArg::Rad => JointUnit::Rad,
-        });
-    }
+    let (chain, joint_params) = arm_and_joint_params(&args.config, args.robot.as_deref(), args.joint_unit, config)?;
     let log = match joints {
         JointInput::Log(path) => JointLog::read(path, &joint_params, chain.dof())?,
         JointInput::Topic(topic) => {
@@ -58,17 +90,7 @@ fn placement_model(
             source::bag::joint_log(&args.input, kind, inputs, topic, &joint_params, &chain.joint_names())?
         }
     };
-    let [u, v] = config.measure.c0_px;
-    Ok(PlacementModel::new(
-        chain,
-        log,
-        pipeline.camera.clone(),
-        &config.hand_eye,
-        &config.tcp,
-        &config.substrate,
-        &config.placement,
-        beadscope::base::grid::PointPx::new(u, v),
-    )?)
+    placement_from(chain, log, config, pipeline)
 }
 
 /// Runs a measurement and prints its summary.

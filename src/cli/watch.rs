@@ -11,9 +11,8 @@ use beadscope::config::Config;
 use beadscope::io::sink::lines::{LineFormat, LineSink};
 use beadscope::io::source::watch::{WatchOptions, WatchSource, MAX_DURATION};
 use beadscope::io::source::FrameSource;
-use beadscope::kinematics::joints::{JointLog, JointUnit};
+use beadscope::kinematics::joints::JointLog;
 use beadscope::kinematics::placement::PlacementModel;
-use beadscope::kinematics::robot::{RobotChoice, RobotParams};
 use beadscope::recording::live::{measure_live, LiveOutputs, LiveRun};
 use beadscope::vision::Pipeline;
 
@@ -170,32 +169,10 @@ fn placement_model(
     config: &Config,
     pipeline: &Pipeline,
 ) -> anyhow::Result<PlacementModel> {
-    let config_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
-    let needs_arm = "--joints needs the arm: --robot or [robot] in the config";
-    let robot = match &args.robot {
-        Some(r) => RobotParams::from(r.parse::<RobotChoice>().context(needs_arm)?),
-        None => config.robot.clone(),
-    };
-    let chain = robot.chain(config_dir).context(needs_arm)?;
-    let mut joint_params = config.joints.clone();
-    if let Some(u) = args.joint_unit {
-        joint_params.unit = Some(match u {
-            JointUnitArg::Deg => JointUnit::Deg,
-            JointUnitArg::Rad => JointUnit::Rad,
-        });
-    }
+    let (chain, joint_params) =
+        super::measure::arm_and_joint_params(&args.config, args.robot.as_deref(), args.joint_unit, config)?;
     let log = JointLog::read(joints, &joint_params, chain.dof())?;
-    let [u, v] = config.measure.c0_px;
-    Ok(PlacementModel::new(
-        chain,
-        log,
-        pipeline.camera.clone(),
-        &config.hand_eye,
-        &config.tcp,
-        &config.substrate,
-        &config.placement,
-        beadscope::base::grid::PointPx::new(u, v),
-    )?)
+    super::measure::placement_from(chain, log, config, pipeline)
 }
 
 /// The run's summary and latencies, on stderr (stdout holds only the rows).
