@@ -96,11 +96,25 @@ pub fn measure_into_folder(
     if let Some(sink) = placement_sink {
         RowSink::<PlacementRow>::finish(Box::new(sink))?;
     }
+    let (beads_csv, layer_csv) = write_summary_files(out_dir, &summary, run.placement.is_some())?;
+    Ok(FolderOutputs { summary, width_csv, beads_csv, placement_csv, layer_csv })
+}
+
+/// The files a run writes once it has ended: `beads.csv` and, when the frames were placed,
+/// `layer.csv`; their paths.
+///
+/// # Errors
+/// [`SinkError`] when a file cannot be written.
+pub(crate) fn write_summary_files(
+    out_dir: &Path,
+    summary: &RunSummary,
+    placed: bool,
+) -> Result<(PathBuf, Option<PathBuf>), SinkError> {
     let beads_csv = out_dir.join("beads.csv");
     write_all(&beads_csv, &summary.beads)?;
-    let layer_csv = run.placement.map(|_| out_dir.join("layer.csv"));
+    let layer_csv = placed.then(|| out_dir.join("layer.csv"));
     if let Some(path) = &layer_csv {
         write_all(path, &summary.layer)?;
     }
-    Ok(FolderOutputs { summary, width_csv, beads_csv, placement_csv, layer_csv })
+    Ok((beads_csv, layer_csv))
 }

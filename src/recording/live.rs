@@ -18,7 +18,6 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
-use crate::io::sink::csv::write_all;
 use crate::io::sink::lines::{LineFormat, LineSink};
 use crate::io::sink::RowSink;
 use crate::io::source::watch::ReadyTimes;
@@ -239,12 +238,8 @@ pub fn measure_live(
     if let Some(sink) = placement_sink {
         RowSink::<PlacementRow>::finish(Box::new(sink))?;
     }
-    let beads_csv = out_dir.join("beads.csv");
-    write_all(&beads_csv, &summary.beads)?;
-    let layer_csv = run.placement.map(|_| out_dir.join("layer.csv"));
-    if let Some(path) = &layer_csv {
-        write_all(path, &summary.layer)?;
-    }
+    let (beads_csv, layer_csv) =
+        crate::recording::folder::write_summary_files(out_dir, &summary, run.placement.is_some())?;
     Ok(LiveOutputs { summary, latencies_ms, width_csv, latency_csv, beads_csv, placement_csv, layer_csv })
 }
 

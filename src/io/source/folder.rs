@@ -56,8 +56,7 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
         let Some(name) = path.file_name().and_then(|n| n.to_str()).map(str::to_string) else {
             continue;
         };
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        if matches!(ext.as_deref(), Some("png" | "tif" | "tiff")) && path.is_file() {
+        if is_frame_name(&name) && path.is_file() {
             files.push((name, path));
         }
     }
@@ -178,6 +177,12 @@ pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::Fol
         last_time_s: frames.last().map_or(0.0, |f| f.time_s),
         timing: timing_name,
     })
+}
+
+/// Whether a file name is a frame's: `.png`, `.tif` or `.tiff`, in any case.
+pub(crate) fn is_frame_name(name: &str) -> bool {
+    let ext = Path::new(name).extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    matches!(ext.as_deref(), Some("png" | "tif" | "tiff"))
 }
 
 /// Sort key: the text with every run of digits compared as a number, so `f_10` follows `f_9`.

@@ -91,6 +91,11 @@ impl RawEncoding {
     }
 }
 
+/// The name of frame `index` of a source without files: `frame_000123`.
+pub(crate) fn frame_label(index: usize) -> String {
+    format!("frame_{index:06}")
+}
+
 impl FrameRef {
     /// A frame not yet available to a live clock (`ready` unset).
     pub fn new(index: usize, name: String, time_s: f64, data: FrameData) -> FrameRef {

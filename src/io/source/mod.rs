@@ -16,6 +16,7 @@ use std::io::Read;
 use std::path::Path;
 
 pub use folder::{FolderSource, FrameTiming, TIMESTAMPS_FILE};
+pub(crate) use frame::frame_label;
 pub use frame::{FrameData, FrameRef, RawEncoding, RawImage};
 pub use info::{BagInfo, FolderInfo, FrameSizeCount, InputInfo, TopicInfo, VideoInfo};
 

@@ -312,7 +312,12 @@ impl VideoSource {
                 let want = self.probe.width as usize * self.probe.height as usize * self.encoding.bytes_per_pixel();
                 let reason = format!("frame {index}: ffmpeg's output ended after {got} of the frame's {want} bytes");
                 let time_s = self.time_s(index, None)?;
-                return Ok(FrameRef::new(index, frame_name(index), time_s, FrameData::Unreadable(reason)));
+                return Ok(FrameRef::new(
+                    index,
+                    crate::io::source::frame_label(index),
+                    time_s,
+                    FrameData::Unreadable(reason),
+                ));
             }
             Item::Failed(e) => return Err(e),
         };
@@ -336,7 +341,7 @@ impl VideoSource {
             step: self.probe.width as usize * self.encoding.bytes_per_pixel(),
             data,
         };
-        Ok(FrameRef::new(index, frame_name(index), time_s, FrameData::Raw(raw)))
+        Ok(FrameRef::new(index, crate::io::source::frame_label(index), time_s, FrameData::Raw(raw)))
     }
 
     /// Frame `index`'s time, s: from `--fps`, else its pts from the first frame's, else (no pts)
@@ -481,11 +486,6 @@ fn video_info(path: &Path, probe: &Probe) -> VideoInfo {
         duration_s: probe.duration_s,
         bits: if probe.source_bits > 8 { 16 } else { 8 },
     }
-}
-
-/// `frame_000123`.
-fn frame_name(index: usize) -> String {
-    format!("frame_{index:06}")
 }
 
 /// The decoded frames the channel holds: two default batches, at most [`MAX_BUFFERED_BYTES`].
@@ -1003,7 +1003,7 @@ mod tests {
             "[mov,mp4,m4a,3gp,3g2,mj2] moov atom not found"
         );
         assert_eq!(tidy("[error] file:t.mp4: Invalid data"), "t.mp4: Invalid data");
-        assert_eq!(frame_name(123), "frame_000123");
+        assert_eq!(crate::io::source::frame_label(123), "frame_000123");
         assert!(channel_capacity(1280 * 1024) >= 2);
         assert_eq!(channel_capacity(usize::MAX), 2);
         assert_eq!(file_url(Path::new("a:b.mp4")), OsString::from("file:a:b.mp4"));

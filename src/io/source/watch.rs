@@ -49,7 +49,7 @@ use std::time::{Duration, Instant, SystemTime};
 use notify::event::{AccessKind, AccessMode, EventKind, ModifyKind, RenameMode};
 use notify::Watcher;
 
-use super::folder::{natural_key, NaturalPart};
+use super::folder::{is_frame_name, natural_key, NaturalPart};
 use crate::io::source::{FrameData, FrameRef, FrameSource};
 use crate::io::SourceError;
 
@@ -433,12 +433,6 @@ fn start_watcher(dir: &Path, tx: Sender<Stamped>) -> Result<notify::RecommendedW
 /// `t + d`, or, when that is beyond what an instant can hold, as late as `t` can be made.
 fn later(t: Instant, d: Duration) -> Instant {
     t.checked_add(d).or_else(|| t.checked_add(MAX_DURATION)).unwrap_or(t)
-}
-
-/// Whether a file name is a frame's.
-fn is_frame_name(name: &str) -> bool {
-    let ext = Path::new(name).extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    matches!(ext.as_deref(), Some("png" | "tif" | "tiff"))
 }
 
 /// A file seen but not yet handed out.

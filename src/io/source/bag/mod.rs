@@ -357,7 +357,7 @@ impl FrameMaker {
             None => t_ns.saturating_sub(origin) as f64 / 1e9,
         };
         let data = self.frame_data(index, data);
-        FrameRef::new(index, format!("frame_{index:06}"), time_s, data)
+        FrameRef::new(index, crate::io::source::frame_label(index), time_s, data)
     }
 
     fn frame_data(&mut self, index: usize, data: &[u8]) -> FrameData {
