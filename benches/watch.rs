@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 use beadscope::config::Config;
 use beadscope::io::sink::lines::{LineFormat, LineSink};
 use beadscope::io::source::watch::{WatchOptions, WatchSource};
-use beadscope::io::source::FrameSource as _;
+use beadscope::io::source::{FrameData, FrameRef, FrameSource as _};
 use beadscope::recording::live::{measure_live, LatencySummary, LiveRun};
 use beadscope::recording::WidthRow;
 use beadscope::synth::{write_recording, SynthCamera, SynthParams, SynthScene};
@@ -118,6 +118,7 @@ fn run(s: &Scenario, poll: bool) -> bool {
         .collect();
     templates.sort();
     let bytes: Vec<Vec<u8>> = templates.iter().map(|p| encode(p, s.format)).collect();
+    let floor = Floor::of(&bytes, &config);
     let live = dir.path().join("live");
     let out = dir.path().join("out");
     std::fs::create_dir(&live).expect("live folder");
@@ -186,6 +187,10 @@ fn run(s: &Scenario, poll: bool) -> bool {
         ms(last.median_ms),
         ms(last.p99_ms)
     );
+    println!(
+        "  floor (one thread, no watch, no files): decode median {:.3} ms, decode + pipeline median {:.3} ms",
+        floor.decode_ms, floor.total_ms
+    );
     let complete = rows.len() == total && written.frames == total && decode_errors == 0 && in_order;
     let verdict = |ok: bool| if ok { "met" } else { "MISSED" };
     println!("  no frame skipped: {}", verdict(complete));
@@ -204,6 +209,42 @@ fn run(s: &Scenario, poll: bool) -> bool {
         }
     }
     complete
+}
+
+/// What a frame costs with nothing but the work itself: decoding its bytes from memory and
+/// measuring it, on one thread, median over several rounds of the distinct frames. A live
+/// latency cannot go below `total_ms`.
+struct Floor {
+    decode_ms: f64,
+    total_ms: f64,
+}
+
+impl Floor {
+    fn of(bytes: &[Vec<u8>], config: &Config) -> Floor {
+        let frames: Vec<FrameRef> = bytes
+            .iter()
+            .enumerate()
+            .map(|(i, b)| FrameRef::new(i, frame_name(i, "bin"), 0.0, FrameData::Encoded(b.as_slice().into())))
+            .collect();
+        let first = frames[0].decode().expect("decode frame");
+        let pipeline = Pipeline::new(&config.pipeline_params(), first.width(), first.height()).expect("pipeline");
+        let (mut decode, mut total) = (Vec::new(), Vec::new());
+        for _ in 0..5 {
+            for f in &frames {
+                let t = Instant::now();
+                let image = f.decode().expect("decode frame");
+                decode.push(t.elapsed().as_secs_f64() * 1e3);
+                std::hint::black_box(pipeline.measure(&image));
+                total.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        Floor { decode_ms: median(&mut decode), total_ms: median(&mut total) }
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn frame_name(i: usize, ext: &str) -> String {
