@@ -68,6 +68,14 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         report.rejected_unmeasurable,
         report.unmeasurable,
     );
+    if report.coverage_2u.is_finite() {
+        println!(
+            "  signed median {:+.3} px; uncertainty: median u {:.3} px, {:.1} % of the errors within ±2u",
+            report.median_signed_error_px,
+            report.median_u_px,
+            100.0 * report.coverage_2u
+        );
+    }
     if temporary {
         std::fs::remove_dir_all(&dir).with_context(|| format!("cannot remove {}", dir.display()))?;
         println!("(rerun with --out DIR to keep the frames, width.csv and overlays)");

@@ -21,8 +21,12 @@ use crate::base::check::Invalid;
 pub struct EkfParams {
     /// `V̂`, the process covariance added per step (eq. 5.13), rows of a 3×3 matrix in mm², mm·rad, rad².
     pub process_covariance: [[f64; 3]; 3],
-    /// `Ŵ`, the measurement covariance (eq. 5.14), same units.
-    pub measurement_covariance: [[f64; 3]; 3],
+    /// `Ŵ`, the measurement covariance (eq. 5.14), same units, when the config pins it. Unset,
+    /// `measure --ekf` takes each frame's x–y covariance from its centre's uncertainty
+    /// ([`Measurement::xy_variance_mm2`]) and the θ variance of
+    /// [`DISSERTATION_MEASUREMENT_COVARIANCE`]; the simulation and `beadscope ekf` use that
+    /// matrix whole.
+    pub measurement_covariance: Option<[[f64; 3]; 3]>,
     /// Discretisation of the unicycle.
     pub integrator: Integrator,
     /// Wire stick-out, mm: turns a wire-angle series into heading measurements (`measure --ekf --wire-angle`).
@@ -35,21 +39,29 @@ impl EkfParams {
     /// # Errors
     /// [`Invalid`] naming the first bad key.
     pub fn validate(&self) -> Result<(), Invalid> {
-        for (key, m) in
-            [("process_covariance", &self.process_covariance), ("measurement_covariance", &self.measurement_covariance)]
-        {
+        let pinned = self.measurement_covariance.iter().map(|m| ("measurement_covariance", m));
+        for (key, m) in std::iter::once(("process_covariance", &self.process_covariance)).chain(pinned) {
             check_covariance(m).map_err(|reason| Invalid::new(key, format!("{m:?}"), &reason.to_string()))?;
         }
         Ok(())
     }
+
+    /// `Ŵ`: the pinned matrix, or the dissertation's.
+    pub fn w_hat(&self) -> [[f64; 3]; 3] {
+        self.measurement_covariance.unwrap_or(DISSERTATION_MEASUREMENT_COVARIANCE)
+    }
 }
+
+/// The dissertation's `Ŵ = diag(0.21², 0.21², 0.0436²)` (eq. 5.14), mm² and rad².
+pub const DISSERTATION_MEASUREMENT_COVARIANCE: [[f64; 3]; 3] =
+    [[0.0441, 0.0, 0.0], [0.0, 0.0441, 0.0], [0.0, 0.0, 0.00190096]];
 
 impl Default for EkfParams {
     fn default() -> Self {
         EkfParams {
             // 0.087², 0.087², 0.0436² and 0.21², 0.21², 0.0436², written out as the config does.
             process_covariance: diag(0.007569, 0.007569, 0.00190096),
-            measurement_covariance: diag(0.0441, 0.0441, 0.00190096),
+            measurement_covariance: None,
             integrator: Integrator::Rk2,
             stick_out_mm: 50.0,
         }
@@ -87,6 +99,9 @@ pub struct Measurement {
     pub y_mm: Option<f64>,
     /// θ, rad.
     pub theta_rad: Option<f64>,
+    /// This measurement's own variance of x and of y (isotropic, uncorrelated with θ), mm²;
+    /// `None` takes `Ŵ`'s x–y block.
+    pub xy_variance_mm2: Option<f64>,
 }
 
 impl Measurement {
@@ -110,10 +125,17 @@ pub struct Ekf {
 impl Ekf {
     /// Starts at `x0` with `P = Ŵ` (the first measurement's own uncertainty).
     pub fn new(x0: Vector3<f64>, params: &EkfParams) -> Ekf {
-        let w_hat = Matrix3::from_fn(|r, c| params.measurement_covariance[r][c]);
+        let w = params.w_hat();
+        Ekf::with_covariance(x0, Matrix3::from_fn(|r, c| w[r][c]), params)
+    }
+
+    /// Starts at `x0` with covariance `p0`.
+    pub fn with_covariance(x0: Vector3<f64>, p0: Matrix3<f64>, params: &EkfParams) -> Ekf {
+        let w = params.w_hat();
+        let w_hat = Matrix3::from_fn(|r, c| w[r][c]);
         Ekf {
             x: Vector3::new(x0.x, x0.y, wrap_pi(x0.z)),
-            p: w_hat,
+            p: p0,
             v_hat: Matrix3::from_fn(|r, c| params.process_covariance[r][c]),
             w_hat,
             integrator: params.integrator,
@@ -139,7 +161,20 @@ impl Ekf {
         let m = comps.len();
         let h = DMatrix::from_fn(m, 3, |r, c| if comps[r].0 == c { 1.0 } else { 0.0 });
         let p = DMatrix::from_fn(3, 3, |r, c| self.p[(r, c)]);
-        let w = DMatrix::from_fn(m, m, |r, c| self.w_hat[(comps[r].0, comps[c].0)]);
+        let w = DMatrix::from_fn(m, m, |r, c| {
+            let (i, j) = (comps[r].0, comps[c].0);
+            match z.xy_variance_mm2 {
+                Some(v) if i < 2 && j < 2 => {
+                    if i == j {
+                        v
+                    } else {
+                        0.0
+                    }
+                }
+                Some(_) if (i < 2) != (j < 2) => 0.0,
+                _ => self.w_hat[(i, j)],
+            }
+        });
         let innovation = DVector::from_fn(m, |r, _| {
             let (i, v) = comps[r];
             let d = v - self.x[i];
@@ -171,7 +206,7 @@ mod tests {
     fn a_hand_computable_two_step_case() {
         let params = EkfParams {
             process_covariance: diag(0.5, 0.5, 0.1),
-            measurement_covariance: diag(1.0, 1.0, 0.2),
+            measurement_covariance: Some(diag(1.0, 1.0, 0.2)),
             integrator: Integrator::Euler,
             ..EkfParams::default()
         };
@@ -207,6 +242,25 @@ mod tests {
         assert!((f.x.x - 10.6).abs() < 1e-12, "x is uncorrelated with y and θ");
     }
 
+    /// A measurement's own x–y variance replaces `Ŵ`'s block: a precise one pulls the state
+    /// almost onto it, an imprecise one barely moves it; θ keeps `Ŵ`.
+    #[test]
+    fn own_xy_variance_weighs_the_update() {
+        let params = EkfParams { measurement_covariance: Some(diag(1.0, 1.0, 0.2)), ..EkfParams::default() };
+        let p0 = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.2));
+        let update = |v: f64| {
+            let mut f = Ekf::with_covariance(Vector3::zeros(), p0, &params);
+            f.update(&Measurement { x_mm: Some(1.0), theta_rad: Some(0.1), xy_variance_mm2: Some(v), ..Default::default() });
+            f.x
+        };
+        // K_x = P_xx / (P_xx + v); θ: 0.2 / (0.2 + 0.2) = 0.5 whatever v.
+        for v in [1e-4, 1.0, 1e4] {
+            let x = update(v);
+            assert!((x.x - 1.0 / (1.0 + v)).abs() < 1e-12, "{v}: {}", x.x);
+            assert!((x.z - 0.05).abs() < 1e-12, "{v}: {}", x.z);
+        }
+    }
+
     #[test]
     fn theta_innovations_wrap_across_pi() {
         let params = EkfParams::default();
@@ -220,6 +274,7 @@ mod tests {
     #[test]
     fn covariances_are_checked() {
         assert!(check_covariance(&EkfParams::default().process_covariance).is_ok());
+        assert!(check_covariance(&DISSERTATION_MEASUREMENT_COVARIANCE).is_ok());
         assert_eq!(check_covariance(&diag(1.0, -1.0, 1.0)), Err(CovarianceError::NotPositiveDefinite));
         assert_eq!(
             check_covariance(&[[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),

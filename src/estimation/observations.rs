@@ -69,7 +69,7 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, EstimationErro
         let first = row.row == 1;
         let (v, w) =
             if first { (cell(1)?.unwrap_or(0.0), cell(2)?.unwrap_or(0.0)) } else { (required(1)?, required(2)?) };
-        let z = Measurement { x_mm: cell(3)?, y_mm: cell(4)?, theta_rad: cell(5)? };
+        let z = Measurement { x_mm: cell(3)?, y_mm: cell(4)?, theta_rad: cell(5)?, xy_variance_mm2: None };
         if first && (z.x_mm.is_none() || z.y_mm.is_none() || z.theta_rad.is_none()) {
             return Err(EstimationError::FirstObservationIncomplete { path: path.to_path_buf() });
         }

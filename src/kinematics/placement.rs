@@ -400,6 +400,10 @@ pub struct PlacementRow {
     pub est_x_mm: Option<f64>,
     /// See `est_x_mm`.
     pub est_y_mm: Option<f64>,
+    /// Standard uncertainty of C across the bead on the substrate, mm (the width row's
+    /// `center_u_px` at its own px-to-mm scale); the EKF's measurement noise unless `Ŵ` is set.
+    #[serde(default)]
+    pub center_u_mm: Option<f64>,
 }
 
 /// The `reason` column of `placement.csv`, typed until the row is written.

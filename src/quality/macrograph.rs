@@ -225,6 +225,8 @@ mod tests {
             width_filtered_mm: Some(w),
             reason: None,
             bead: 1,
+            width_u_mm: None,
+            center_u_px: None,
         }
     }
 

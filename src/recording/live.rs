@@ -53,6 +53,10 @@ pub struct LiveRow {
     pub reason: Option<Reason>,
     /// Bead number (1-based), 0 with the arc off.
     pub bead: usize,
+    /// Standard uncertainty of `width_mm`, mm.
+    pub width_u_mm: Option<f64>,
+    /// Standard uncertainty of the centre across the bead, px.
+    pub center_u_px: Option<f64>,
     /// From the frame's file complete to its row written, ms.
     pub latency_ms: Option<f64>,
 }
@@ -72,6 +76,8 @@ impl LiveRow {
             width_filtered_mm: row.width_filtered_mm,
             reason: row.reason.clone(),
             bead: row.bead,
+            width_u_mm: row.width_u_mm,
+            center_u_px: row.center_u_px,
             latency_ms,
         }
     }
@@ -270,6 +276,8 @@ mod tests {
             width_filtered_mm: None,
             reason: Some(Reason::DecodeError("x".into())),
             bead: 0,
+            width_u_mm: None,
+            center_u_px: None,
         };
         {
             let mut sink = LineSink::new(&mut out, LineFormat::Csv, Path::new("stdout"));
@@ -283,6 +291,6 @@ mod tests {
         let (live, width) = (String::from_utf8(out).unwrap(), String::from_utf8(width).unwrap());
         let (live_head, width_head) = (live.lines().next().unwrap(), width.lines().next().unwrap());
         assert_eq!(live_head, format!("{width_head},latency_ms"));
-        assert!(live.ends_with("decode_error: x,0,1.5\n"), "{live}");
+        assert!(live.ends_with("decode_error: x,0,,,1.5\n"), "{live}");
     }
 }

@@ -36,6 +36,12 @@ pub struct WidthRow {
     /// Bead number in a layer recording (1-based), 0 between beads with the arc off.
     #[serde(default)]
     pub bead: usize,
+    /// Standard uncertainty of `width_mm`, mm (empty without a measurement).
+    #[serde(default)]
+    pub width_u_mm: Option<f64>,
+    /// Standard uncertainty of the centre C across the bead, px.
+    #[serde(default)]
+    pub center_u_px: Option<f64>,
 }
 
 /// Step 11 on one frame's outcome, and its row.
@@ -52,11 +58,15 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
         width_filtered_mm: None,
         reason: None,
         bead: 0,
+        width_u_mm: None,
+        center_u_px: None,
     };
     match &analysis.outcome {
         Ok(m) => {
             row.width_px = Some(m.width_px);
             row.width_mm = Some(m.width_mm);
+            row.width_u_mm = Some(m.width_u_mm());
+            row.center_u_px = Some(m.center_u_px);
             row.center_u = Some(m.center.x);
             row.center_v = Some(m.center.y);
             match filter.push(m.width_mm) {
@@ -99,6 +109,7 @@ pub fn placement_row(
         travel_direction_deg: None,
         est_x_mm: None,
         est_y_mm: None,
+        center_u_mm: None,
     };
     let kin = match kin {
         Ok(k) => k,
@@ -124,6 +135,10 @@ pub fn placement_row(
     let Some(p) = model.locate(&kin, crate::base::grid::PointPx::new(u, v)) else {
         row.reason = Some(PlacementReason::RayMissesSubstrate);
         return row;
+    };
+    row.center_u_mm = match (width.center_u_px, width.width_px, width.width_mm) {
+        (Some(u), Some(w_px), Some(w_mm)) if w_px > 0.0 => Some(u * w_mm / w_px),
+        _ => None,
     };
     row.x_mm = Some(p.x);
     row.y_mm = Some(p.y);

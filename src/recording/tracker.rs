@@ -5,11 +5,15 @@ use crate::estimation::wire::WireAngles;
 use crate::estimation::wrap_pi;
 use crate::kinematics::placement::PlacementRow;
 
+/// The smallest variance a frame's own centre uncertainty gives a measurement, mm²: (1 µm)².
+const MIN_VARIANCE_MM2: f64 = 1e-6;
+
 /// The placement EKF over a recording (`measure --ekf`): the TCP's speed and turn rate are the
 /// input `u = [v, ω]`, the placed centerline point the measurement (x and y; `H` is 2×3), and
 /// with a wire-angle series also the bead heading it implies ([`crate::estimation::wire`]). It
 /// starts at the first placed frame, heading along the TCP; frames without a placement only
-/// predict; frames without joints are skipped.
+/// predict; frames without joints are skipped. Unless the config pins `Ŵ`, each placed frame's
+/// x–y covariance is its centre's own uncertainty (`center_u_mm`, isotropic).
 pub(crate) struct PlacementTracker<'a> {
     params: EkfParams,
     wire: Option<&'a WireAngles>,
@@ -31,10 +35,23 @@ impl<'a> PlacementTracker<'a> {
             (1, Some(x), Some(y)) => Some((x, y)),
             _ => None,
         };
+        // Unless the config pins Ŵ, the frame's own uncertainty of its centre.
+        let own_variance = match self.params.measurement_covariance {
+            Some(_) => None,
+            None => row.center_u_mm.filter(|u| u.is_finite()).map(|u| (u * u).max(MIN_VARIANCE_MM2)),
+        };
         match (self.ekf.as_mut(), self.last) {
             (None, _) => {
                 if let Some((x, y)) = z {
-                    self.ekf = Some(Ekf::new(nalgebra::Vector3::new(x, y, heading), &self.params));
+                    let x0 = nalgebra::Vector3::new(x, y, heading);
+                    self.ekf = Some(match own_variance {
+                        Some(v) => {
+                            let theta = self.params.w_hat()[2][2];
+                            let p0 = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(v, v, theta));
+                            Ekf::with_covariance(x0, p0, &self.params)
+                        }
+                        None => Ekf::new(x0, &self.params),
+                    });
                 }
             }
             (Some(f), Some((t0, h0))) if t > t0 => {
@@ -45,7 +62,12 @@ impl<'a> PlacementTracker<'a> {
                 let theta =
                     self.wire.and_then(|w| w.bead_heading(t, dt.max(1e-3), v, heading, self.params.stick_out_mm));
                 match z {
-                    Some((x, y)) => f.update(&Measurement { x_mm: Some(x), y_mm: Some(y), theta_rad: theta }),
+                    Some((x, y)) => f.update(&Measurement {
+                        x_mm: Some(x),
+                        y_mm: Some(y),
+                        theta_rad: theta,
+                        xy_variance_mm2: own_variance,
+                    }),
                     None => f.update(&Measurement { theta_rad: theta, ..Measurement::default() }),
                 };
             }

@@ -25,6 +25,13 @@ pub struct AccuracyReport {
     pub mean_error_px: f64,
     /// Median distance between measured and true centerline point, px.
     pub median_center_error_px: f64,
+    /// Median signed width error (measured − truth), px.
+    pub median_signed_error_px: f64,
+    /// Share of the valid measurable frames with an uncertainty whose |width error| is within
+    /// twice the row's `width_u_mm` (NaN when no row carries one).
+    pub coverage_2u: f64,
+    /// Median of `width_u_mm` over those frames, px.
+    pub median_u_px: f64,
 }
 
 impl AccuracyReport {
@@ -48,6 +55,8 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let mut errors = Vec::new();
     let mut signed = 0.0;
     let mut center_errors = Vec::new();
+    let mut signed_errors = Vec::new();
+    let (mut covered, mut with_u) = (0usize, Vec::new());
     let (mut measurable, mut valid_measurable, mut unmeasurable, mut rejected) = (0, 0, 0, 0);
     for t in truth {
         let Some(row) = rows.get(t.frame).filter(|r| r.frame == t.frame) else {
@@ -60,6 +69,11 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
                 if let Some(w) = row.width_px {
                     errors.push((w - t.width_px).abs());
                     signed += w - t.width_px;
+                    signed_errors.push(w - t.width_px);
+                    if let Some(u_px) = row_u_px(row) {
+                        covered += usize::from((w - t.width_px).abs() <= 2.0 * u_px);
+                        with_u.push(u_px);
+                    }
                 }
                 if let (Some(u), Some(v)) = (row.center_u, row.center_v) {
                     center_errors.push((u - t.center_u).hypot(v - t.center_v));
@@ -75,6 +89,9 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let n = errors.len();
     errors.sort_by(f64::total_cmp);
     center_errors.sort_by(f64::total_cmp);
+    signed_errors.sort_by(f64::total_cmp);
+    let coverage_2u = if with_u.is_empty() { f64::NAN } else { covered as f64 / with_u.len() as f64 };
+    with_u.sort_by(f64::total_cmp);
     AccuracyReport {
         measurable,
         valid_measurable,
@@ -85,5 +102,14 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
         max_abs_error_px: errors.last().copied().unwrap_or(f64::NAN),
         mean_error_px: if n > 0 { signed / n as f64 } else { f64::NAN },
         median_center_error_px: quantile(&center_errors, 0.5),
+        median_signed_error_px: quantile(&signed_errors, 0.5),
+        coverage_2u,
+        median_u_px: quantile(&with_u, 0.5),
     }
+}
+
+/// A row's width uncertainty in px: `width_u_mm` at the row's own px-to-mm scale.
+fn row_u_px(row: &WidthRow) -> Option<f64> {
+    let (u, w_px, w_mm) = (row.width_u_mm?, row.width_px?, row.width_mm?);
+    (w_mm > 0.0 && u.is_finite()).then(|| u * w_px / w_mm)
 }

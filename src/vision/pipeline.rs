@@ -233,6 +233,22 @@ pub struct Measurement {
     pub center: PointPx,
     /// Whether both edges were refined to sub-pixel.
     pub refined: bool,
+    /// Standard uncertainty of `width_px`, px: the two edges' (independent) combined.
+    pub width_u_px: f64,
+    /// Standard uncertainty of the centre C across the bead, px (half of `width_u_px`).
+    pub center_u_px: f64,
+}
+
+impl Measurement {
+    /// Standard uncertainty of `width_mm`, mm: `width_u_px` at this measurement's own scale
+    /// (`width_mm / width_px`, the camera model's, or the substrate plane's once placed).
+    pub fn width_u_mm(&self) -> f64 {
+        if self.width_px > 0.0 {
+            self.width_u_px * self.width_mm / self.width_px
+        } else {
+            f64::INFINITY
+        }
+    }
 }
 
 /// Everything one frame produced: the measurement or its reason, and what an overlay draws.
@@ -472,8 +488,9 @@ impl Pipeline {
     /// worked (without, the line as it is).
     fn refine(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane) -> RefinedEdge {
         let c = &self.params;
+        let unrefined = RefinedEdge { line, refined: false, u_px: c.subpixel.unrefined_u_px };
         if !c.subpixel.enabled {
-            return (line, false);
+            return unrefined;
         }
         match subpixel::refine_edge(
             smoothed,
@@ -483,14 +500,14 @@ impl Pipeline {
             self.camera.mm_per_px(),
             &c.subpixel,
         ) {
-            Some(refined) => (refined, true),
-            None => (line, false),
+            Some(edge) => RefinedEdge { line: edge.line, refined: true, u_px: edge.offset_u_px },
+            None => unrefined,
         }
     }
 
     /// Steps 8 (width) and 10 on two refined edges, `line1` on the `−n` side.
     fn pair_outcome(&self, line1: RefinedEdge, line2: RefinedEdge, theta_c_rad: f64) -> PatternOutcome {
-        let pair = EdgePair { line1: line1.0, line2: line2.0 };
+        let pair = EdgePair { line1: line1.line, line2: line2.line };
         let sample =
             match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &self.params.width) {
                 Ok(s) => s,
@@ -505,7 +522,9 @@ impl Pipeline {
             p1,
             p2,
             center: self.roi.to_frame(sample.center),
-            refined: line1.1 && line2.1,
+            refined: line1.refined && line2.refined,
+            width_u_px: line1.u_px.hypot(line2.u_px),
+            center_u_px: 0.5 * line1.u_px.hypot(line2.u_px),
         };
         PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
     }
@@ -584,8 +603,14 @@ impl Pipeline {
     }
 }
 
-/// An edge line after step 9, and whether it was refined (else it is the line as found).
-type RefinedEdge = (EdgeLine, bool);
+/// An edge line after step 9: the line, whether it was refined (else it is the line as found)
+/// and the standard uncertainty of its place at the measuring line, px.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RefinedEdge {
+    line: EdgeLine,
+    refined: bool,
+    u_px: f64,
+}
 
 /// Buffers reused from frame to frame on one thread: allocating and faulting in a few MB of
 /// fresh pages per frame cost as much as a pipeline stage.

@@ -40,6 +40,12 @@ pub struct SubpixelParams {
     pub max_residual_px: f64,
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
+    /// Standard uncertainty of a refined edge's place that its fit residuals do not show (the
+    /// edge model's bias on profiles it does not fit exactly), px; combined with the fit's own.
+    pub model_u_px: f64,
+    /// Standard uncertainty of an edge left unrefined (a Hough line: its ρ bin and the
+    /// threshold level's distance from the bead's toe), px.
+    pub unrefined_u_px: f64,
 }
 
 impl SubpixelParams {
@@ -53,6 +59,10 @@ impl SubpixelParams {
         let s = self.search_px;
         check::require((1.0..=50.0).contains(&s), "search_px", s, "must be 1 to 50")?;
         check::positive("max_residual_px", self.max_residual_px)?;
+        let m = self.model_u_px;
+        check::require(m.is_finite() && m >= 0.0, "model_u_px", m, "must be 0 or positive")?;
+        let u = self.unrefined_u_px;
+        check::require(u.is_finite() && u > 0.0, "unrefined_u_px", u, "must be positive")?;
         Ok(())
     }
 }
@@ -66,13 +76,15 @@ impl Default for SubpixelParams {
             search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
+            model_u_px: 0.05,
+            unrefined_u_px: 1.0,
         }
     }
 }
 
 /// Refines `line` onto the intensity edge of `smoothed` (step 9). `c0` (ROI px) marks the bead
-/// interior side; `mm_per_px` converts `half_length_mm`. Returns `None` when too few edge
-/// points were found.
+/// interior side; `mm_per_px` converts `half_length_mm`. Returns the line with its
+/// uncertainty at C0's measuring line, or `None` when too few edge points were found.
 pub fn refine_edge(
     smoothed: &Plane,
     line: &EdgeLine,
@@ -80,7 +92,7 @@ pub fn refine_edge(
     polarity: Polarity,
     mm_per_px: f64,
     params: &SubpixelParams,
-) -> Option<EdgeLine> {
+) -> Option<SubpixelEdge> {
     let normal = line.normal();
     let along = line.direction();
     let foot = line.foot(c0);
@@ -153,7 +165,79 @@ pub fn refine_edge(
     if kept.len() < params.min_points.max(2) {
         return None;
     }
-    fit_line(&kept, line.theta_rad).map(|l| EdgeLine { votes: line.votes, ..l })
+    let fitted = fit_line(&kept, line.theta_rad)?;
+    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, params.model_u_px))
+}
+
+/// A refined edge (step 9) with how well its place is known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SubpixelEdge {
+    /// The fitted line, ROI px.
+    pub line: EdgeLine,
+    /// Standard uncertainty of the line's place across itself where the measuring line through
+    /// C0 crosses it, px: the fit's statistical part combined with `model_u_px`.
+    pub offset_u_px: f64,
+    /// Edge points the final fit used.
+    pub points: usize,
+    /// Root mean square of those points' distances from the line, px.
+    pub residual_rms_px: f64,
+}
+
+impl SubpixelEdge {
+    /// The uncertainty of `line`, fitted to `points`, at the foot of `c0` on it.
+    ///
+    /// The line's offset at along-line position `s = 0` (the measuring line) from a straight
+    /// fit of `n` points at positions `sᵢ` with residual variance `σ² = Σrᵢ²/(n − 2)` has the
+    /// variance `σ²(1/n + s̄²/Σ(sᵢ − s̄)²)`. Neighbouring points share image noise (the
+    /// Gaussian of step 3 and the bead's ripples span several samples), so `n` is the effective
+    /// count `n(1 − r₁)/(1 + r₁)`, `r₁` the lag-1 autocorrelation of the residuals in order
+    /// along the line (clamped to 0 to 0.95). `model_u_px` stands for what residuals cannot
+    /// show: the edge model's own bias on profiles it does not fit exactly.
+    pub fn of(line: EdgeLine, points: &[PointPx], c0: PointPx, model_u_px: f64) -> SubpixelEdge {
+        let foot = line.foot(c0);
+        let along = line.direction();
+        let mut samples: Vec<(f64, f64)> = points
+            .iter()
+            .map(|p| ((p.x - foot.x) * along.x + (p.y - foot.y) * along.y, line.signed_distance(*p)))
+            .collect();
+        samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let n = samples.len();
+        let residual_rms_px = (samples.iter().map(|(_, r)| r * r).sum::<f64>() / n.max(1) as f64).sqrt();
+        let statistical = offset_variance(&samples).sqrt();
+        let offset_u_px = statistical.hypot(model_u_px.max(0.0));
+        SubpixelEdge { line, offset_u_px, points: n, residual_rms_px }
+    }
+}
+
+/// Variance of a fitted line's offset at `s = 0`, px², from `(sᵢ, rᵢ)` in order of `s`:
+/// along-line positions and residuals. Infinite with fewer than 3 points or no spread.
+fn offset_variance(samples: &[(f64, f64)]) -> f64 {
+    let n = samples.len();
+    if n < 3 {
+        return f64::INFINITY;
+    }
+    let nf = n as f64;
+    let sigma2 = samples.iter().map(|(_, r)| r * r).sum::<f64>() / (nf - 2.0);
+    let s_mean = samples.iter().map(|(s, _)| s).sum::<f64>() / nf;
+    let sss: f64 = samples.iter().map(|(s, _)| (s - s_mean).powi(2)).sum();
+    if sss <= 0.0 {
+        return f64::INFINITY;
+    }
+    let r1 = lag1_autocorrelation(samples).clamp(0.0, 0.95);
+    let inflation = (1.0 + r1) / (1.0 - r1);
+    sigma2 * (1.0 / nf + s_mean * s_mean / sss) * inflation
+}
+
+/// Lag-1 autocorrelation of the residuals in `samples` (0 when they are all zero).
+fn lag1_autocorrelation(samples: &[(f64, f64)]) -> f64 {
+    let n = samples.len() as f64;
+    let mean = samples.iter().map(|(_, r)| r).sum::<f64>() / n;
+    let var: f64 = samples.iter().map(|(_, r)| (r - mean).powi(2)).sum();
+    if var <= 0.0 {
+        return 0.0;
+    }
+    let cov: f64 = samples.windows(2).map(|w| (w[0].1 - mean) * (w[1].1 - mean)).sum();
+    cov / var
 }
 
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.
@@ -207,7 +291,7 @@ mod tests {
         let c0 = PointPx::new(60.0, 50.0);
         for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
             let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
-            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap();
+            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap().line;
             let want = truth + 50.0 * tilt.sin();
             assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
             assert!((fine.theta_rad - tilt).abs() < 0.002);
