@@ -250,7 +250,12 @@ mod tests {
         let p0 = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.2));
         let update = |v: f64| {
             let mut f = Ekf::with_covariance(Vector3::zeros(), p0, &params);
-            f.update(&Measurement { x_mm: Some(1.0), theta_rad: Some(0.1), xy_variance_mm2: Some(v), ..Default::default() });
+            f.update(&Measurement {
+                x_mm: Some(1.0),
+                theta_rad: Some(0.1),
+                xy_variance_mm2: Some(v),
+                ..Default::default()
+            });
             f.x
         };
         // K_x = P_xx / (P_xx + v); θ: 0.2 / (0.2 + 0.2) = 0.5 whatever v.

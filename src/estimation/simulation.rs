@@ -528,7 +528,12 @@ impl Trackers {
                 self.pred = super::unicycle::step(&self.pred, &u_pred, p.dt_s, p.integrator);
                 let u = self.pp_est.control_behind(&f.x, &prev.point, prev.behind_mm, p.dt_s);
                 f.predict(&u, p.dt_s);
-                f.update(&Measurement { x_mm: Some(z.x), y_mm: Some(z.y), theta_rad: Some(z.z), xy_variance_mm2: None });
+                f.update(&Measurement {
+                    x_mm: Some(z.x),
+                    y_mm: Some(z.y),
+                    theta_rad: Some(z.z),
+                    xy_variance_mm2: None,
+                });
                 f.x
             }
         }

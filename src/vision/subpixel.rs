@@ -291,7 +291,8 @@ mod tests {
         let c0 = PointPx::new(60.0, 50.0);
         for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
             let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
-            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap().line;
+            let fine =
+                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap().line;
             let want = truth + 50.0 * tilt.sin();
             assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
             assert!((fine.theta_rad - tilt).abs() < 0.002);

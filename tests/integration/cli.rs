@@ -7,7 +7,8 @@ use predicates::str::contains;
 use super::util::{beadscope, measure, read_truth, read_width, synth};
 
 /// The width columns, then the `bead` column of layer recordings.
-const HEADER: &str = "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason,bead";
+const HEADER: &str =
+    "frame,file,time_s,valid,width_px,width_mm,center_u,center_v,width_filtered_mm,reason,bead,width_u_mm,center_u_px";
 
 fn nit(dir: &Path, frames: &str) {
     synth(dir, &["--camera", "nit", "--frames", frames, "--seed", "5"]);
@@ -35,6 +36,10 @@ fn width_csv_has_the_contract_columns_and_one_row_per_frame() {
         if r.valid == 0 {
             assert!(r.reason.is_some(), "invalid row without a reason: {r:?}");
         }
+        // A measured frame has its uncertainties, positive and finite; an unmeasured one none.
+        let measured = r.width_mm.is_some();
+        assert_eq!(r.width_u_mm.is_some_and(|u| u > 0.0 && u.is_finite()), measured, "{r:?}");
+        assert_eq!(r.center_u_px.is_some_and(|u| u > 0.0 && u.is_finite()), measured, "{r:?}");
     }
     assert!(!tmp.path().join("out/width.csv.partial").exists());
 }

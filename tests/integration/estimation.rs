@@ -179,6 +179,23 @@ fn measure_with_ekf_adds_estimates_to_placement() {
         }
     }
     assert!(rows[..first].iter().all(|r| r.est_x_mm.is_none()), "no estimate before the first placement");
+    // Each frame's own uncertainty as the measurement noise: the estimate is never further
+    // from the true centerline across the bead than the measurements it filters (median).
+    let lateral = |x: f64, y: f64, t: &beadscope::synth::deposition::DepositionTruth| {
+        ((x - t.center_x_mm) * t.normal_x + (y - t.center_y_mm) * t.normal_y).abs()
+    };
+    let (mut measured, mut estimated) = (Vec::new(), Vec::new());
+    for (row, truth) in rows.iter().zip(&rec.truth).filter(|(r, t)| r.valid == 1 && t.measurable == 1) {
+        measured.push(lateral(row.x_mm.unwrap(), row.y_mm.unwrap(), truth));
+        estimated.push(lateral(row.est_x_mm.unwrap(), row.est_y_mm.unwrap(), truth));
+        assert!(row.center_u_mm.is_some_and(|u| u > 0.0 && u < 0.05), "frame {}: {:?}", row.frame, row.center_u_mm);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (m, e) = (median(&mut measured), median(&mut estimated));
+    assert!(e <= m, "EKF median {e} mm across the bead, measurements {m} mm");
 
     // A wire-angle series adds heading measurements: a straight wire says "along the TCP",
     // every 10 ms over the whole recording.

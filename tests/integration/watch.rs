@@ -202,7 +202,7 @@ fn watch_measures_frames_as_they_are_written_and_stops_on_sigint() {
     assert_eq!(stream.headers().unwrap().iter().next_back(), Some("latency_ms"));
     let streamed: Vec<csv::StringRecord> = stream.records().map(|r| r.unwrap()).collect();
     assert_eq!(streamed.len(), 20);
-    assert!(streamed.iter().all(|r| r[11].parse::<f64>().is_ok_and(|ms| ms >= 0.0)));
+    assert!(streamed.iter().all(|r| r[13].parse::<f64>().is_ok_and(|ms| ms >= 0.0)));
     assert!(streamed.iter().zip(&rows).all(|(s, r)| s[1] == r.file));
     let latency = std::fs::read_to_string(out.join("latency.csv")).unwrap();
     assert_eq!(latency.lines().count(), 21);
@@ -284,6 +284,8 @@ fn watch_jsonl_stream_and_polling_fallback() {
         "width_filtered_mm",
         "reason",
         "bead",
+        "width_u_mm",
+        "center_u_px",
         "latency_ms",
     ];
     for (i, v) in lines.iter().enumerate() {
