@@ -289,8 +289,21 @@ pub struct SynthArgs {
     /// The arm for --path.
     #[arg(long, default_value = "kr90_r2700", requires = "path")]
     pub robot: String,
+    /// With --path: the camera's mount shaking, px (standard deviation along each axis of the
+    /// substrate plane); the joint log does not see it. 2.236 gives the dissertation's 5 px².
+    #[arg(long, value_name = "PX", requires = "path", value_parser = non_negative_px)]
+    pub camera_shake_px: Option<f64>,
     #[command(flatten)]
     pub scene: SceneArgs,
+}
+
+/// A finite length of 0 px or more.
+fn non_negative_px(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=100.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("{v} is not 0 to 100 px")),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// `synth --path`.

@@ -26,6 +26,7 @@ fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
     params.robot = args.robot.clone();
     params.seed = args.scene.seed;
     params.noise = !args.scene.no_noise;
+    params.camera_shake_px = args.camera_shake_px.unwrap_or(0.0);
     let scene = DepositionScene::new(params)?;
     let out = write_deposition(&scene, &args.out_dir)?;
     println!(

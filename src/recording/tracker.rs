@@ -5,6 +5,10 @@ use crate::estimation::wire::WireAngles;
 use crate::estimation::wrap_pi;
 use crate::kinematics::placement::PlacementRow;
 
+/// The weight of each new innovation in the running estimate of the excess placement noise
+/// (about the last ten placed frames).
+const EXCESS_GAIN: f64 = 0.1;
+
 /// The smallest variance a frame's own centre uncertainty gives a measurement, mm²: (1 µm)².
 const MIN_VARIANCE_MM2: f64 = 1e-6;
 
@@ -19,11 +23,13 @@ pub(crate) struct PlacementTracker<'a> {
     wire: Option<&'a WireAngles>,
     ekf: Option<Ekf>,
     last: Option<(f64, f64)>,
+    /// Running estimate of the placement noise the frames' own uncertainty does not hold, mm².
+    excess_mm2: f64,
 }
 
 impl<'a> PlacementTracker<'a> {
     pub(crate) fn new(params: &EkfParams, wire: Option<&'a WireAngles>) -> Self {
-        PlacementTracker { params: params.clone(), wire, ekf: None, last: None }
+        PlacementTracker { params: params.clone(), wire, ekf: None, last: None, excess_mm2: 0.0 }
     }
 
     /// Filters one frame (`speed_heading`: TCP speed in the substrate plane and heading) and
@@ -62,12 +68,19 @@ impl<'a> PlacementTracker<'a> {
                 let theta =
                     self.wire.and_then(|w| w.bead_heading(t, dt.max(1e-3), v, heading, self.params.stick_out_mm));
                 match z {
-                    Some((x, y)) => f.update(&Measurement {
-                        x_mm: Some(x),
-                        y_mm: Some(y),
-                        theta_rad: theta,
-                        xy_variance_mm2: own_variance,
-                    }),
+                    Some((x, y)) => {
+                        // What the innovations show beyond the prediction's own spread: noise
+                        // of the placement that no image shows (a shaking mount, joint-log
+                        // timing), learnt over the last frames and added to the frame's own.
+                        let spread = 0.5 * ((x - f.x.x).powi(2) + (y - f.x.y).powi(2) - f.p[(0, 0)] - f.p[(1, 1)]);
+                        self.excess_mm2 += EXCESS_GAIN * (spread - self.excess_mm2);
+                        f.update(&Measurement {
+                            x_mm: Some(x),
+                            y_mm: Some(y),
+                            theta_rad: theta,
+                            xy_variance_mm2: own_variance.map(|v| v.max(self.excess_mm2)),
+                        })
+                    }
                     None => f.update(&Measurement { theta_rad: theta, ..Measurement::default() }),
                 };
             }

@@ -50,6 +50,8 @@ const IK_ITERATIONS: usize = 500;
 const MIN_BEAD_BEHIND_C0_MM: f64 = 8.0;
 /// Salt of the sensor noise's per-frame seed.
 const SALT_NOISE: u64 = 0xDE90;
+/// Salt of the camera shake's random stream.
+const SALT_SHAKE: u64 = 0x5AC3;
 /// Spacing of the planned path's points in `path.csv`, mm (at most).
 const PATH_CSV_STEP_MM: f64 = 0.5;
 
@@ -98,6 +100,12 @@ pub struct DepositionParams {
     pub step_over_mm: f64,
     /// Arc off between passes, s: the TCP goes back to the next pass's start in a straight line.
     pub gap_s: f64,
+    /// The camera's mount shaking, px: each frame is rendered from a camera moved in the
+    /// substrate plane by a random offset of this standard deviation along each axis (in px
+    /// at the image centre), which the joint log does not see, so the placed centre scatters
+    /// around the truth by as much (a variance of 5 px² is the dissertation's camera 1). 0:
+    /// still.
+    pub camera_shake_px: f64,
 }
 
 impl DepositionParams {
@@ -124,6 +132,7 @@ impl DepositionParams {
             passes: 1,
             step_over_mm: 0.0,
             gap_s: 0.0,
+            camera_shake_px: 0.0,
         }
     }
 
@@ -466,7 +475,7 @@ impl DepositionScene {
         let t = self.time_s(index);
         // The pose stays apart from the frame's bead state: handed to the ray cast, it would
         // keep the optimiser from holding the path in registers.
-        let pose = self.camera_pose(t);
+        let pose = self.shaken(self.camera_pose(t), index);
         let frame = self.frame_at(t);
         let (w, h) = (self.frame_size.0 as usize, self.frame_size.1 as usize);
         let mut rng = Rng::new(hash2(p.seed ^ SALT_NOISE, index as u64));
@@ -488,6 +497,18 @@ impl DepositionScene {
             }
         }
         DynamicImage::ImageLuma8(GrayImage::from_raw(w as u32, h as u32, out).unwrap_or_default())
+    }
+
+    /// `pose` moved by frame `index`'s shake (`camera_shake_px`), in the substrate plane.
+    fn shaken(&self, pose: Isometry3<f64>, index: usize) -> Isometry3<f64> {
+        let shake = self.params.camera_shake_px;
+        if shake <= 0.0 || !shake.is_finite() {
+            return pose;
+        }
+        let mut rng = Rng::new(hash2(self.params.seed ^ SALT_SHAKE, index as u64));
+        let sigma_mm = shake * self.camera.mm_per_px();
+        let offset = Vector3::new(sigma_mm * rng.gaussian(), sigma_mm * rng.gaussian(), 0.0);
+        Isometry3::from_parts((pose.translation.vector + offset).into(), pose.rotation)
     }
 
     /// The deposition at `t`: the pass and how far its bead reaches, the earlier passes, the

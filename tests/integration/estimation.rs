@@ -2,6 +2,8 @@
 
 use std::path::Path;
 
+use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene, DepositionTruth};
+
 use crate::util::{beadscope, measure_with_joints, read_placement};
 
 fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
@@ -181,20 +183,10 @@ fn measure_with_ekf_adds_estimates_to_placement() {
     assert!(rows[..first].iter().all(|r| r.est_x_mm.is_none()), "no estimate before the first placement");
     // Each frame's own uncertainty as the measurement noise: the estimate is never further
     // from the true centerline across the bead than the measurements it filters (median).
-    let lateral = |x: f64, y: f64, t: &beadscope::synth::deposition::DepositionTruth| {
-        ((x - t.center_x_mm) * t.normal_x + (y - t.center_y_mm) * t.normal_y).abs()
-    };
-    let (mut measured, mut estimated) = (Vec::new(), Vec::new());
-    for (row, truth) in rows.iter().zip(&rec.truth).filter(|(r, t)| r.valid == 1 && t.measurable == 1) {
-        measured.push(lateral(row.x_mm.unwrap(), row.y_mm.unwrap(), truth));
-        estimated.push(lateral(row.est_x_mm.unwrap(), row.est_y_mm.unwrap(), truth));
+    for row in rows.iter().filter(|r| r.valid == 1) {
         assert!(row.center_u_mm.is_some_and(|u| u > 0.0 && u < 0.05), "frame {}: {:?}", row.frame, row.center_u_mm);
     }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let (m, e) = (median(&mut measured), median(&mut estimated));
+    let (m, e) = lateral_medians(&rows, &rec.truth);
     assert!(e <= m, "EKF median {e} mm across the bead, measurements {m} mm");
 
     // A wire-angle series adds heading measurements: a straight wire says "along the TCP",
@@ -223,4 +215,43 @@ fn measure_with_ekf_adds_estimates_to_placement() {
         .assert()
         .failure()
         .stderr(predicates::str::contains("row 2: time_s = 0 does not increase"));
+}
+
+/// Median distance across the bead from the true centerline of the placed centres and of the
+/// EKF's estimates in `placement.csv`, over the placed measurable frames.
+fn lateral_medians(rows: &[beadscope::kinematics::placement::PlacementRow], truth: &[DepositionTruth]) -> (f64, f64) {
+    let lateral = |x: f64, y: f64, t: &DepositionTruth| {
+        ((x - t.center_x_mm) * t.normal_x + (y - t.center_y_mm) * t.normal_y).abs()
+    };
+    let (mut measured, mut estimated) = (Vec::new(), Vec::new());
+    for (row, t) in rows.iter().zip(truth).filter(|(r, t)| r.valid == 1 && t.measurable == 1) {
+        if let (Some(x), Some(y), Some(ex), Some(ey)) = (row.x_mm, row.y_mm, row.est_x_mm, row.est_y_mm) {
+            measured.push(lateral(x, y, t));
+            estimated.push(lateral(ex, ey, t));
+        }
+    }
+    assert!(measured.len() > 20, "{} placed frames", measured.len());
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    (median(&mut measured), median(&mut estimated))
+}
+
+/// The camera's mount shaking by 5 px² (the dissertation's camera 1 noise), which no image
+/// shows: the placed centres scatter about 0.09 mm (median) around the centerline, and the
+/// EKF, learning that noise from its innovations, lies closer to the centerline than they do.
+#[test]
+fn ekf_filters_placement_noise_that_no_image_shows() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = DepositionParams { camera_shake_px: 5f64.sqrt(), ..DepositionParams::line() };
+    let rec = write_deposition(&DepositionScene::new(params).unwrap(), dir.path()).unwrap();
+    let out = dir.path().join("out");
+    measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
+        .args(["--ekf", "-q"])
+        .assert()
+        .success();
+    let (m, e) = lateral_medians(&read_placement(&out.join("placement.csv")), &rec.truth);
+    assert!(m > 0.04, "the shake shows in the placement: {m} mm");
+    assert!(e < 0.9 * m, "EKF median {e} mm across the bead, measurements {m} mm");
 }
