@@ -28,7 +28,8 @@ pub struct WidthRow {
     pub center_u: Option<f64>,
     /// Centerline point C, frame px.
     pub center_v: Option<f64>,
-    /// Output of the measurement filter, mm (holds its last value over invalid frames).
+    /// Output of the measurement filter, mm (holds its last value over invalid frames; empty
+    /// while the filter's warm-up holds it).
     pub width_filtered_mm: Option<f64>,
     /// Why the frame is not valid; empty when it is. `new_normal` marks a reading stored
     /// although an outlier, because the change was sustained.
@@ -66,6 +67,7 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
                     row.reason = Some(Reason::NewNormal);
                 }
                 Verdict::Outlier => row.reason = Some(Reason::Outlier),
+                Verdict::Held => row.reason = Some(Reason::WarmUp),
             }
         }
         Err(reason) => row.reason = Some(reason.clone()),

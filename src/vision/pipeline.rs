@@ -153,6 +153,8 @@ pub enum Reason {
     ImplausibleWidth,
     /// The measurement filter rejected the reading.
     Outlier,
+    /// The measurement filter holds its output: the bead's first readings do not agree yet.
+    WarmUp,
     /// The arc is off (between the beads of a layer): nothing to measure.
     ArcOff,
     /// Valid: the filter stored the reading although it was an outlier, because the change
@@ -182,6 +184,7 @@ impl Reason {
             Reason::NoEdgePair => "no_edge_pair",
             Reason::ImplausibleWidth => "implausible_width",
             Reason::Outlier => "outlier",
+            Reason::WarmUp => "warm_up",
             Reason::ArcOff => "arc_off",
             Reason::NewNormal => "new_normal",
         }
@@ -208,6 +211,7 @@ impl Reason {
             ("no_edge_pair", None) => Reason::NoEdgePair,
             ("implausible_width", None) => Reason::ImplausibleWidth,
             ("outlier", None) => Reason::Outlier,
+            ("warm_up", None) => Reason::WarmUp,
             ("arc_off", None) => Reason::ArcOff,
             ("new_normal", None) => Reason::NewNormal,
             _ => return None,
@@ -700,6 +704,7 @@ mod tests {
             Reason::NoEdgePair,
             Reason::ImplausibleWidth,
             Reason::Outlier,
+            Reason::WarmUp,
             Reason::ArcOff,
             Reason::NewNormal,
         ];
