@@ -15,9 +15,9 @@
 //!    `mean(S) = 0` (the last `n₂` readings were all outliers): the change is sustained (a
 //!    wire-feed step, specimens B, C, D of Table 6.3). With `track_steps`, when the `n₂`
 //!    readings of `R` agree among themselves (all within `outlier_tolerance_mm` of their
-//!    median), they replace `Q` as the new normal, so the output follows a step within the
-//!    SFilter window (`n₂` readings) instead of once `Q`'s median has moved; outliers that
-//!    do not agree stay dropped. Without `track_steps` (the dissertation's rule) the test is
+//!    median), those of them within `warmup_tolerance_mm` of `x` replace `Q` as the new
+//!    normal, so the output follows a step within the SFilter window (`n₂` readings) instead
+//!    of once `Q`'s median has moved; outliers that do not agree stay dropped. Without `track_steps` (the dissertation's rule) the test is
 //!    made on `S` before it records `x`, and `x` alone is stored as the new normal, still
 //!    recorded as 0, until `Q`'s median has moved to it.
 //! 4. **Output.** `mean(Q)`, or a first-order low-pass `y ← y + α(x − y)` of the stored
@@ -234,7 +234,10 @@ impl MeasurementFilter {
         if !sustained || !agree_around_median(&self.rejected, self.params.outlier_tolerance_mm) {
             return Verdict::Outlier;
         }
-        let set: Vec<Reading> = self.rejected.drain(..).collect();
+        // Of a ramp's outliers the latest are the nearest to the new width: only those within
+        // `warmup_tolerance_mm` of this reading start the new queue.
+        let tolerance = self.params.warmup_tolerance_mm;
+        let set: Vec<Reading> = self.rejected.drain(..).filter(|r| (r.x_mm - x_mm).abs() <= tolerance).collect();
         self.replace_queue(set);
         Verdict::NewNormal
     }
@@ -609,7 +612,9 @@ mod tests {
                     os.sort_by(f64::total_cmp);
                     let m = crate::base::stats::quantile(&os, 0.5);
                     if self.outliers.iter().all(|r| (r.0 - m).abs() <= self.p.outlier_tolerance_mm) {
+                        let tol = self.p.warmup_tolerance_mm;
                         self.queue = std::mem::take(&mut self.outliers);
+                        self.queue.retain(|r| (r.0 - x).abs() <= tol);
                         let extra = self.queue.len().saturating_sub(n1);
                         self.queue.drain(..extra);
                         return Verdict::NewNormal;

@@ -4,6 +4,7 @@ mod accuracy;
 mod bags;
 mod cli;
 mod estimation;
+mod filter;
 mod golden;
 mod layering;
 mod layers;

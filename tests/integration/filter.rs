@@ -1,0 +1,236 @@
+//! The measurement filter (step 11) on synthetic recordings, measured by the binary against
+//! the generator's truth. The error of the filtered output at a frame is
+//! `width_filtered_mm − truth width_mm` of that frame (the true width at C0 when the frame
+//! was taken), over the measurable frames whose reading reached the filter (valid, outlier
+//! or warm-up: the output at a rejected reading is what a user reads there) and that have a
+//! filtered value. Frames the pipeline could not measure hold the last output; the figure
+//! over every measurable frame is printed beside, not held to the target.
+//!
+//! Targets: on wire-feed steps (sharp and ramped, up and down, both cameras, several seeds)
+//! the 95th percentile of |filtered error| ≤ 0.3 mm; on a 3-bead layer whose beads start with
+//! a wild reading, every bead's `steady_mean_mm` within 0.02 mm of the truth. Each case also
+//! replays the binary's raw readings through the filter in the library: with the default
+//! `[filter]` the replay must give the binary's column exactly, and with the dissertation's
+//! rule (first readings stored whatever they are, one new-normal reading at a time) it gives
+//! the figure before step tracking, printed beside (`--nocapture`) for `docs/accuracy.md`.
+
+use std::path::Path;
+
+use beadscope::layer::beads::BeadRow;
+use beadscope::recording::WidthRow;
+use beadscope::synth::{write_recording, LayerPhase, SynthCamera, SynthParams, SynthScene, TruthRow};
+use beadscope::vision::filter::{FilterParams, MeasurementFilter, Verdict};
+
+use super::util::{measure, read_truth, read_width};
+
+/// The filter the dissertation describes: the first three readings stored unconditionally
+/// (a warm-up tolerance no reading exceeds), each further outlier stored once SFilter shows a
+/// sustained change.
+fn dissertation_rule() -> FilterParams {
+    FilterParams { warmup: 3, warmup_tolerance_mm: 1e6, track_steps: false, ..Default::default() }
+}
+
+/// `width_filtered_mm` of every row, from the rows' raw readings through `params`, the filter
+/// restarting at each bead as the recording stage does.
+fn replay(rows: &[WidthRow], params: &FilterParams) -> Vec<Option<f64>> {
+    replay_verdicts(rows, params).into_iter().map(|(f, _)| f).collect()
+}
+
+/// As [`replay`], with whether each row would be valid (stored by the filter).
+fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>, bool)> {
+    let mut f = MeasurementFilter::new(params.clone());
+    let mut bead = None;
+    rows.iter()
+        .map(|r| {
+            if r.bead != 0 && bead != Some(r.bead) {
+                f.reset();
+                bead = Some(r.bead);
+            }
+            let stored = match r.width_mm {
+                Some(w) => matches!(f.push(w), Verdict::Valid | Verdict::NewNormal),
+                None => false,
+            };
+            (f.output(), stored)
+        })
+        .collect()
+}
+
+/// `steady_mean_mm` as beads.csv forms it (the filtered width of the valid frames, leaving
+/// out `transient_s` at each end) of bead `b`, from a replay.
+fn replayed_steady_mean(rows: &[WidthRow], replayed: &[(Option<f64>, bool)], b: &BeadRow, transient_s: f64) -> f64 {
+    let steady: Vec<f64> = rows
+        .iter()
+        .zip(replayed)
+        .filter(|(r, _)| r.bead == b.bead && r.time_s >= b.start_s + transient_s && r.time_s <= b.end_s - transient_s)
+        .filter_map(|(_, (f, stored))| f.filter(|_| *stored))
+        .collect();
+    steady.iter().sum::<f64>() / steady.len().max(1) as f64
+}
+
+/// |filtered − truth|, mm, sorted: over the measurable frames whose reading reached the
+/// filter (`width_mm` given: valid, outlier, warm-up) and that have a filtered value, or with
+/// `all_frames` over every measurable frame with a filtered value (those without a reading
+/// hold the last output, whatever the pipeline missed).
+fn filtered_errors(filtered: &[Option<f64>], rows: &[WidthRow], truth: &[TruthRow], all_frames: bool) -> Vec<f64> {
+    let mut e: Vec<f64> = truth
+        .iter()
+        .zip(rows)
+        .zip(filtered)
+        .filter(|((t, r), _)| t.measurable == 1 && t.bead != 0 && (all_frames || r.width_mm.is_some()))
+        .filter_map(|((t, _), f)| f.map(|f| (f - t.width_mm).abs()))
+        .collect();
+    e.sort_by(f64::total_cmp);
+    e
+}
+
+fn p95(sorted: &[f64]) -> f64 {
+    beadscope::base::stats::quantile(sorted, 0.95)
+}
+
+/// Renders `params` into `dir` and measures it with the config synth wrote; the rows, the
+/// truth and `beads.csv`.
+fn render_and_measure(dir: &Path, scene: &SynthScene) -> (Vec<WidthRow>, Vec<TruthRow>, Vec<BeadRow>) {
+    write_recording(scene, dir).unwrap();
+    measure(dir, &["-q"]).success();
+    read_outputs(dir)
+}
+
+fn read_outputs(dir: &Path) -> (Vec<WidthRow>, Vec<TruthRow>, Vec<BeadRow>) {
+    let rows = read_width(&dir.join("out/width.csv"));
+    let truth = read_truth(&dir.join("truth.csv"));
+    assert_eq!(rows.len(), truth.len(), "every frame keeps its row");
+    let beads = csv::Reader::from_path(dir.join("out/beads.csv")).unwrap().deserialize().map(|b| b.unwrap()).collect();
+    (rows, truth, beads)
+}
+
+/// The binary's filtered column is the library filter's with the default `[filter]`.
+fn assert_replay_matches(rows: &[WidthRow], label: &str) {
+    for (r, f) in rows.iter().zip(replay(rows, &FilterParams::default())) {
+        match (r.width_filtered_mm, f) {
+            (Some(a), Some(b)) => assert!((a - b).abs() < 1e-9, "{label} frame {}: {a} vs {b}", r.frame),
+            (a, b) => assert_eq!(a, b, "{label} frame {}", r.frame),
+        }
+    }
+}
+
+/// Wire-feed steps: sharp and ramped, up and down, on both cameras and several seeds.
+/// Filtered p95 |error| ≤ 0.3 mm on every case, where the dissertation's rule lags the
+/// sharp Xiris step by more than that.
+#[test]
+fn the_filtered_width_follows_wire_feed_steps() {
+    // (camera, seed, frames, width before, after, ramp mm)
+    let cases = [
+        (SynthCamera::Xiris, 1, 110, 6.5, 7.5, 0.0),
+        (SynthCamera::Xiris, 2, 110, 7.5, 6.2, 2.0),
+        (SynthCamera::Nit, 3, 240, 6.5, 7.5, 0.0),
+        (SynthCamera::Nit, 4, 240, 6.5, 7.5, 8.0),
+        (SynthCamera::Nit, 5, 240, 7.0, 5.8, 1.0),
+    ];
+    for (camera, seed, frames, w0, w1, ramp) in cases {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut p = SynthParams::new(camera);
+        p.seed = seed;
+        p.frames = frames;
+        p.width_mm = w0;
+        p.step_width_mm = w1;
+        p.step_ramp_mm = ramp;
+        let (rows, truth, _) = render_and_measure(tmp.path(), &SynthScene::new(p));
+        let label = format!("{camera:?} seed {seed}, {w0} → {w1} mm over {ramp} mm");
+        assert_replay_matches(&rows, &label);
+        let filtered: Vec<Option<f64>> = rows.iter().map(|r| r.width_filtered_mm).collect();
+        let after = filtered_errors(&filtered, &rows, &truth, false);
+        let before = filtered_errors(&replay(&rows, &dissertation_rule()), &rows, &truth, false);
+        let after_all = filtered_errors(&filtered, &rows, &truth, true);
+        let mut raw: Vec<f64> = truth
+            .iter()
+            .zip(&rows)
+            .filter(|(t, r)| t.measurable == 1 && r.valid == 1)
+            .filter_map(|(t, r)| r.width_mm.map(|w| (w - t.width_mm).abs()))
+            .collect();
+        raw.sort_by(f64::total_cmp);
+        eprintln!(
+            "{label}: p95 |filtered error| {:.3} mm (dissertation's rule {:.3} mm; over every measurable frame {:.3} mm), \
+             raw valid {:.3} mm, {} of {} frames read",
+            p95(&after),
+            p95(&before),
+            p95(&after_all),
+            p95(&raw),
+            after.len(),
+            truth.iter().filter(|t| t.measurable == 1).count()
+        );
+        assert!(p95(&after) <= 0.3, "{label}: p95 {}", p95(&after));
+        let measurable = truth.iter().filter(|t| t.measurable == 1).count();
+        assert!(after.len() * 100 >= measurable * 90, "{label}: {} of {measurable} frames read", after.len());
+        if camera == SynthCamera::Xiris && ramp == 0.0 {
+            // A sharp step on the fine camera: the dissertation's rule lags it by more than the
+            // target, so the case can tell the two apart.
+            assert!(p95(&before) > 0.3, "{label}: the case does not tell the two rules apart ({})", p95(&before));
+        }
+    }
+}
+
+/// A 3-bead layer (`SynthParams::into_layer(3, 1)`, Xiris, constant 6.5 mm beads, 100 frames
+/// each at 30 frames/s, 12 arc-off frames between) whose every bead starts with one frame of
+/// a 6.88 mm bead: that frame is held (`warm_up`, no filtered value), no filtered value of
+/// the layer is further than 0.05 mm from the truth, and each bead's steady mean is within
+/// 0.02 mm of the truth.
+#[test]
+fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut p = SynthParams::new(SynthCamera::Xiris).into_layer(3, 1);
+    p.frames = 100;
+    p.fps = 30.0;
+    p.gap_frames = 12;
+    p.width_mm = 6.5;
+    p.step_width_mm = 6.5;
+    p.saturation_rate = 0.0;
+    let scene = SynthScene::new(p.clone());
+    write_recording(&scene, tmp.path()).unwrap();
+    // The first frame of each bead shows a wider bead.
+    let wide = SynthScene::new(SynthParams { width_mm: 6.88, step_width_mm: 6.88, ..p });
+    let firsts: Vec<usize> = (0..scene.params.total_frames())
+        .filter(|&i| matches!(scene.phase(i), LayerPhase::Bead { local: 0, .. }))
+        .collect();
+    assert_eq!(firsts.len(), 3);
+    for &i in &firsts {
+        wide.render(i).save(tmp.path().join("frames").join(scene.file_name(i))).unwrap();
+    }
+    measure(tmp.path(), &["-q"]).success();
+    let (rows, truth, beads) = read_outputs(tmp.path());
+    assert_replay_matches(&rows, "layer");
+    for &i in &firsts {
+        let w = rows[i].width_mm.unwrap_or_else(|| panic!("frame {i} not measured: {:?}", rows[i].reason));
+        assert!((w - 6.88).abs() < 0.05, "frame {i} reads {w} mm, the injected bead is 6.88 mm");
+        assert_eq!(rows[i].reason, Some(beadscope::vision::Reason::WarmUp), "frame {i}");
+        assert_eq!(rows[i].width_filtered_mm, None, "frame {i}");
+    }
+    let worst = truth
+        .iter()
+        .zip(&rows)
+        .filter(|(t, _)| t.bead != 0)
+        .filter_map(|(t, r)| r.width_filtered_mm.map(|f| (f - t.width_mm).abs()))
+        .fold(0.0, f64::max);
+    let replayed = replay_verdicts(&rows, &dissertation_rule());
+    let before: Vec<Option<f64>> = replayed.iter().map(|r| r.0).collect();
+    let worst_before = truth
+        .iter()
+        .zip(&before)
+        .filter(|(t, _)| t.bead != 0)
+        .filter_map(|(t, f)| f.map(|f| (f - t.width_mm).abs()))
+        .fold(0.0, f64::max);
+    eprintln!("layer: largest |filtered error| {worst:.3} mm (dissertation's rule {worst_before:.3} mm)");
+    assert!(worst <= 0.05, "largest |filtered error| {worst} mm");
+    assert_eq!(beads.len(), 3);
+    for b in &beads {
+        let steady = b.steady_mean_mm.unwrap_or_else(|| panic!("bead {}: no steady mean", b.bead));
+        let transient_s = beadscope::layer::beads::LayerParams::default().transient_s;
+        eprintln!(
+            "layer bead {}: steady mean {steady:.4} mm (dissertation's rule {:.4} mm), all frames {:.4} mm",
+            b.bead,
+            replayed_steady_mean(&rows, &replayed, b, transient_s),
+            b.mean_width_mm.unwrap()
+        );
+        assert!((steady - 6.5).abs() <= 0.02, "bead {}: steady mean {steady} mm", b.bead);
+        assert!((b.mean_width_mm.unwrap() - 6.5).abs() <= 0.02, "bead {}: mean {:?} mm", b.bead, b.mean_width_mm);
+    }
+}
