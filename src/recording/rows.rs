@@ -70,7 +70,7 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
             row.center_u_px = Some(m.center_u_px);
             row.center_u = Some(m.center.x);
             row.center_v = Some(m.center.y);
-            match filter.push(m.width_mm) {
+            match filter.push_weighted(m.width_mm, Some(m.width_u_mm())) {
                 Verdict::Valid => row.valid = 1,
                 Verdict::NewNormal => {
                     row.valid = 1;

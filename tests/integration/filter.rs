@@ -47,7 +47,7 @@ fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>
                 bead = Some(r.bead);
             }
             let stored = match r.width_mm {
-                Some(w) => matches!(f.push(w), Verdict::Valid | Verdict::NewNormal),
+                Some(w) => matches!(f.push_weighted(w, r.width_u_mm), Verdict::Valid | Verdict::NewNormal),
                 None => false,
             };
             (f.output(), stored)
