@@ -359,6 +359,11 @@ pub struct SceneArgs {
     /// Where a layer's earlier beads lie, as seen moving along the travel direction.
     #[arg(long, value_enum, default_value_t = SideArg::Right)]
     pub previous_side: SideArg,
+    /// One bead recorded on its own beside an earlier, still lit bead on --previous-side, at
+    /// 0.667 w: the earlier bead's brightness over the substrate as a share of the current
+    /// bead's, 0 to 1 (with its halo on the substrate and ripples on both beads).
+    #[arg(long)]
+    pub earlier_bead: Option<f64>,
 }
 
 /// A side of the bead, as seen moving along the travel direction.
@@ -422,6 +427,17 @@ impl SceneArgs {
             p = p.into_layer(self.beads, self.layers);
             p.gap_frames = self.gap_frames;
             p.previous_side = self.previous_side.to_lib();
+        }
+        if let Some(share) = self.earlier_bead {
+            anyhow::ensure!(
+                self.beads * self.layers == 1,
+                "--earlier-bead renders a single bead (no --beads, --layers)"
+            );
+            anyhow::ensure!(
+                share > 0.0 && share <= 1.5,
+                "--earlier-bead must be in (0, 1.5] (a share of the brightness)"
+            );
+            p = p.beside_earlier_bead(share, self.previous_side.to_lib());
         }
         if let Some(so) = self.step_over {
             anyhow::ensure!(so > 0.0 && so <= 2.0, "--step-over must be in (0, 2] (a share of the width)");

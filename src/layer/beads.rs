@@ -31,6 +31,10 @@ pub struct LayerParams {
     /// W2: the current bead's edge on the earlier bead's side is the first falling step,
     /// outwards from C0, of at least this share of the free edge's step.
     pub w2_min_step: f64,
+    /// W2: a weak step (falling or rising) of at least this share of the free edge's step,
+    /// inside that first falling step and with the earlier bead's plateau beyond it, is the
+    /// bead's own edge (an earlier bead about as bright as the current bead's toe).
+    pub w2_weak_step: f64,
     /// With joints: the torch deposits only while the TCP moves at least this fast, mm/s.
     pub min_speed_mm_s: f64,
     /// With joints: ... and within this angle of `measure.travel_direction_deg` in the image
@@ -48,7 +52,11 @@ impl LayerParams {
         check::require(a.is_finite() && a >= 0.0, "arc_on_level", a, "must be 0 or positive")?;
         let ok = self.min_off_s >= 0.0 && self.transient_s >= 0.0;
         check::require(ok, "min_off_s", self.min_off_s, "times must be 0 or positive")?;
-        for (key, v) in [("neighbour_contrast", self.neighbour_contrast), ("w2_min_step", self.w2_min_step)] {
+        for (key, v) in [
+            ("neighbour_contrast", self.neighbour_contrast),
+            ("w2_min_step", self.w2_min_step),
+            ("w2_weak_step", self.w2_weak_step),
+        ] {
             check::require(v > 0.0 && v < 1.0, key, v, "must be between 0 and 1")?;
         }
         Ok(())
@@ -58,7 +66,11 @@ impl LayerParams {
 impl LayerParams {
     /// The thresholds of the W2 stage (step 8b) that this table sets.
     pub fn w2(&self) -> W2Params {
-        W2Params { neighbour_contrast: self.neighbour_contrast, w2_min_step: self.w2_min_step }
+        W2Params {
+            neighbour_contrast: self.neighbour_contrast,
+            w2_min_step: self.w2_min_step,
+            w2_weak_step: self.w2_weak_step,
+        }
     }
 }
 
@@ -71,6 +83,7 @@ impl Default for LayerParams {
             previous_bead_side: PreviousBeadSide::Auto,
             neighbour_contrast: W2Params::default().neighbour_contrast,
             w2_min_step: W2Params::default().w2_min_step,
+            w2_weak_step: W2Params::default().w2_weak_step,
             min_speed_mm_s: 1.0,
             max_heading_off_deg: 60.0,
         }
@@ -211,9 +224,10 @@ impl BeadSplitter {
     }
 
     /// The earlier bead's side for the current frame, under `[layer] previous_bead_side`:
-    /// explicit sides hold for every bead; `auto` keeps bead 1 (and frames between beads) W1
-    /// and, from bead 2 on, takes the side most of the bead's frames so far showed, this
-    /// frame's `evidence` included (`Some(None)`: the profile showed no earlier bead; `None`:
+    /// explicit sides hold for every bead; `auto` keeps frames between beads W1 and, on every
+    /// bead (the first of a recording included: a bead recorded on its own can lie beside an
+    /// earlier one), takes the side most of the bead's frames so far showed, this frame's
+    /// `evidence` included (`Some(None)`: the profile showed no earlier bead; `None`:
     /// the frame was not measured and does not vote).
     pub fn previous_side(&mut self, evidence: Option<Option<BeadSide>>) -> Option<BeadSide> {
         let side = match self.params.previous_bead_side {
@@ -224,7 +238,7 @@ impl BeadSplitter {
                 let (current, Some(b)) = (self.current, self.beads.last_mut()) else {
                     return None;
                 };
-                if current < 2 {
+                if current == 0 {
                     return None;
                 }
                 if let Some(e) = evidence {

@@ -104,6 +104,14 @@ pub struct SynthParams {
     /// bead of a single-bead recording (25 visible, 8 infrared). A warm earlier bead (the W2
     /// contrast) reads above the adaptive threshold and merges with the current bead in the mask.
     pub neighbour_glow: Option<f64>,
+    /// The earlier bead's lit surface lifts the substrate beside it: the substrate beyond its
+    /// edges gains this share of its glow, falling off by 1/e every [`HALO_LENGTH_MM`]
+    /// (0: no halo).
+    pub neighbour_halo: f64,
+    /// Ripples on both beads (the solidified pool's arcs, [`RIPPLE_PITCH_MM`] apart along the
+    /// path, bowed back by [`RIPPLE_BOW_MM`] towards the toes): each bead's glow swings by
+    /// this share (0: smooth beads).
+    pub ripples: f64,
 }
 
 impl SynthParams {
@@ -132,6 +140,27 @@ impl SynthParams {
             step_over: 0.85,
             previous_side: crate::vision::previous_bead::BeadSide::Left,
             neighbour_glow: None,
+            neighbour_halo: 0.0,
+            ripples: 0.0,
+        }
+    }
+
+    /// These settings as one bead recorded on its own beside an earlier bead on `side`, at
+    /// step-over 0.667 w: the earlier bead still lit, its brightness over the substrate
+    /// `share` (0 to 1) of the current bead's at C0 ([`glow_at_c0`]), its light
+    /// lifting the substrate beside it (a halo of 0.3 of its glow), ripples of ±4 % on both
+    /// beads.
+    pub fn beside_earlier_bead(self, share: f64, side: crate::vision::previous_bead::BeadSide) -> Self {
+        SynthParams {
+            beads: 1,
+            layers: 1,
+            neighbour: true,
+            step_over: 0.667,
+            previous_side: side,
+            neighbour_glow: Some(share * glow_at_c0()),
+            neighbour_halo: 0.3,
+            ripples: 0.04,
+            ..self
         }
     }
 
@@ -175,6 +204,12 @@ impl SynthParams {
         let (_, j) = self.layer_position(bead);
         (self.neighbour && (single || j >= 1)).then_some(self.previous_side)
     }
+}
+
+/// The current bead's glow over the substrate on its centerline at C0, with the arc on and
+/// without noise, working units: what [`SynthParams::beside_earlier_bead`]'s share is of.
+pub fn glow_at_c0() -> f64 {
+    shading::HOT_GLOW * (-POOL_AHEAD_MM / shading::COOLING_LENGTH_MM).exp()
 }
 
 /// Where a frame falls in a layer recording.
@@ -302,6 +337,15 @@ const MIN_RAMP_MM: f64 = 1e-6;
 const NEIGHBOUR_WANDER_LEAD_MM: f64 = 11.0;
 /// See [`NEIGHBOUR_WANDER_LEAD_MM`].
 const NEIGHBOUR_WANDER_SHARE: f64 = 0.5;
+/// How far the earlier bead's halo ([`SynthParams::neighbour_halo`]) reaches over the
+/// substrate: it falls by 1/e over this distance from the bead's edge, mm.
+pub const HALO_LENGTH_MM: f64 = 1.5;
+/// Distance between ripples along the path ([`SynthParams::ripples`]), mm.
+pub const RIPPLE_PITCH_MM: f64 = 1.1;
+/// How far a ripple bows back along the path from a bead's crest to its toes, mm.
+pub const RIPPLE_BOW_MM: f64 = 0.8;
+/// The earlier bead's ripples lie this share of a pitch off the current bead's.
+const RIPPLE_PHASE_EARLIER: f64 = 0.37;
 /// Spacing of the bead profile tables along the travel direction, px.
 const PROFILE_STEP_PX: f64 = 0.25;
 /// The slow light variation: relative swing, period (s) and per-frame jitter (standard
@@ -405,6 +449,12 @@ struct BeadsBeside {
     cool_glow: f64,
     /// The earlier bead's glow over the substrate.
     neighbour_glow: f64,
+    /// [`SynthParams::neighbour_halo`].
+    halo: f64,
+    /// [`HALO_LENGTH_MM`], px.
+    halo_length_px: f64,
+    /// [`SynthParams::ripples`].
+    ripples: f64,
     /// Older beads of the layer beside the earlier one (cool).
     older: Vec<f64>,
     /// Crests of the earlier layer underneath, staggered half a step.
@@ -683,6 +733,9 @@ impl SynthScene {
             half_nominal: 0.5 * p.width_mm / gsd,
             cool_glow,
             neighbour_glow: p.neighbour_glow.unwrap_or(cool_glow),
+            halo: p.neighbour_halo,
+            halo_length_px: HALO_LENGTH_MM / gsd,
+            ripples: p.ripples,
             older,
             under,
         }
@@ -724,11 +777,8 @@ impl SynthScene {
         let mut v = lit * sh.substrate(x as f64, y as f64);
         // Earlier bead: cool and barely above the substrate in a single-bead recording;
         // warm in a layer (W2). It hides what lies beside it.
-        let e_n = if beside.neighbour {
-            sh.coverage(half_nominal, q - profile.lookup(&profile.neighbour_center_px, s))
-        } else {
-            0.0
-        };
+        let cn = profile.lookup(&profile.neighbour_center_px, s);
+        let e_n = if beside.neighbour { sh.coverage(half_nominal, q - cn) } else { 0.0 };
         // The earlier layer: bead crests (a dome each), the highest one shows.
         let mut crest = 0.0f64;
         for &qi in &beside.under {
@@ -742,6 +792,14 @@ impl SynthScene {
             v = shading::cover(v, lit * (shading::SUBSTRATE_LEVEL + beside.cool_glow), e);
         }
         v += lit * beside.neighbour_glow * e_n;
+        // Its lit surface: a halo on the substrate beyond it, ripples on it.
+        if beside.neighbour && (beside.halo > 0.0 || beside.ripples > 0.0) {
+            let off = q - cn;
+            let beyond = (off.abs() - half_nominal).max(0.0);
+            let halo = beside.halo * (-beyond / beside.halo_length_px).exp() * (1.0 - e_n);
+            let ripple = beside.ripples * e_n * self.ripple(light.t, s - travel.s_pool, off / half_nominal, true);
+            v += lit * beside.neighbour_glow * (halo + ripple);
+        }
         // The current bead, behind the pool.
         if s < travel.s_pool {
             let back = travel.s_pool - s;
@@ -749,8 +807,11 @@ impl SynthScene {
             let half = 0.5 * profile.lookup(&profile.width_px, s);
             let e = sh.coverage(half, q - c);
             if e > 0.0 {
-                let glow = sh.hot_glow(back, light.afterglow);
+                let mut glow = sh.hot_glow(back, light.afterglow);
                 let r = (q - c) / half;
+                if beside.ripples > 0.0 {
+                    glow *= 1.0 + beside.ripples * self.ripple(light.t, -back, r, false);
+                }
                 let bead = shading::bead_level(lit * shading::SUBSTRATE_LEVEL, glow, r);
                 v = shading::cover(v, bead, e);
             }
@@ -761,6 +822,15 @@ impl SynthScene {
             v *= fumes.transmission(x, y) * light.light;
         }
         v
+    }
+
+    /// The ripple pattern, −1 to 1, at bead time `t` on a point `ahead` px along the travel
+    /// from the pool (negative behind it) and `r` half widths off a bead's centerline; the
+    /// `earlier` bead's ripples lie [`RIPPLE_PHASE_EARLIER`] of a pitch off the current one's.
+    fn ripple(&self, t: f64, ahead: f64, r: f64, earlier: bool) -> f64 {
+        let xi = self.params.travel_speed_mm_s * t + ahead * self.gsd_mm + RIPPLE_BOW_MM * (r * r).min(1.0);
+        let phase = if earlier { RIPPLE_PHASE_EARLIER } else { 0.0 };
+        (2.0 * PI * (xi / RIPPLE_PITCH_MM + phase)).cos()
     }
 
     /// Spatter: short bright streaks flying out of the pool, drawn into `out` from `rng`.

@@ -471,18 +471,17 @@ impl Pipeline {
     /// Step 9 on one edge line: the line moved onto the intensity edge, and whether that
     /// worked (without, the line as it is).
     fn refine(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane) -> RefinedEdge {
+        self.refine_as(line, smoothed, self.params.measure.polarity)
+    }
+
+    /// [`Pipeline::refine`] of an edge whose inside is `polarity` (the bead's own, or the
+    /// opposite where an earlier bead is brighter than the current bead's toe).
+    fn refine_as(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane, polarity: Polarity) -> RefinedEdge {
         let c = &self.params;
         if !c.subpixel.enabled {
             return (line, false);
         }
-        match subpixel::refine_edge(
-            smoothed,
-            &line,
-            self.c0_roi,
-            c.measure.polarity,
-            self.camera.mm_per_px(),
-            &c.subpixel,
-        ) {
+        match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, self.camera.mm_per_px(), &c.subpixel) {
             Some(refined) => (refined, true),
             None => (line, false),
         }
@@ -537,9 +536,15 @@ impl Pipeline {
         let mut out = W2Analysis { evidence: profile.neighbour_side(&c.w2), left: None, right: None };
         let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
         for &side in sides {
-            let own = profile.w2_edge_t(side, &c.w2).map(|t| {
+            let own = profile.w2_edge(side, &c.w2).map(|(t, edge)| {
                 let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
-                self.refine(EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 }, smoothed)
+                let polarity = match (edge.rising, c.measure.polarity) {
+                    (false, p) => p,
+                    (true, Polarity::Bright) => Polarity::Dark,
+                    (true, Polarity::Dark) => Polarity::Bright,
+                };
+                let line = EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 };
+                self.refine_as(line, smoothed, polarity)
             });
             // line1 is on the −n side (right), line2 on the +n side (left).
             let pair = match (side, own, nearest) {

@@ -87,12 +87,28 @@ pub struct W2Params {
     /// The current bead's edge on the earlier bead's side is the first falling step,
     /// outwards from C0, of at least this share of the free edge's step, 0 to 1.
     pub w2_min_step: f64,
+    /// A weak step (falling or rising) of at least this share of the free edge's step, with
+    /// the earlier bead's plateau beyond it, is the current bead's edge when it lies inside
+    /// that first falling step, 0 to 1.
+    pub w2_weak_step: f64,
 }
 
 impl Default for W2Params {
     fn default() -> Self {
-        W2Params { neighbour_contrast: 0.3, w2_min_step: 0.2 }
+        W2Params { neighbour_contrast: 0.3, w2_min_step: 0.2, w2_weak_step: 0.06 }
     }
+}
+
+/// The current bead's edge on one side, as the cross profile places it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProfileEdge {
+    /// Distance from C0 along the side, px (≥ 1).
+    pub distance_px: i64,
+    /// The profile rises outwards there (an earlier bead brighter than the current bead's
+    /// toe); otherwise it falls.
+    pub rising: bool,
+    /// A weak step inside the first strong one (the boundary to an earlier bead).
+    pub weak: bool,
 }
 
 /// The smoothed image across the bead, along the measuring line, oriented so that the bead
@@ -220,27 +236,112 @@ impl CrossProfile {
         None
     }
 
-    /// The W2 edge on `side`: `t` (px along `n`, signed) of the first falling step of at least
-    /// `w2_min_step` × the free side's strongest step.
-    pub fn w2_edge_t(&self, side: BeadSide, params: &W2Params) -> Option<f64> {
+    /// The mean of the profile over `lo..=hi` px from C0 on `side` (`None`: none inside).
+    fn mean_over(&self, side: BeadSide, lo: i64, hi: i64) -> Option<f64> {
+        let s = side.sign_along_n() as i64;
+        let v: Vec<f64> = (lo..=hi).filter_map(|k| self.at(s * k)).collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    }
+
+    /// The current bead's edge on `side`, with `reference` the step (px⁻¹ gradient) that
+    /// the thresholds are shares of: the first falling step of `w2_min_step` × `reference`,
+    /// unless a weak step lies inside it with a plateau beyond ([`CrossProfile::weak_step`]).
+    /// Where the ROI cuts the earlier bead before its far edge, there is no strong step: the
+    /// weak step is then searched up to the profile's end.
+    pub fn own_edge(&self, side: BeadSide, reference: f64, params: &W2Params) -> Option<ProfileEdge> {
+        let Some(strong) = self.first_step(side, params.w2_min_step * reference) else {
+            return self.weak_step(side, self.reach(side), reference, params);
+        };
+        Some(self.weak_step(side, strong, reference, params).unwrap_or(ProfileEdge {
+            distance_px: strong,
+            rising: false,
+            weak: false,
+        }))
+    }
+
+    /// The last distance from C0 on `side` inside the profile, px.
+    fn reach(&self, side: BeadSide) -> i64 {
+        let last = self.first + self.values.len() as i64 - 1;
+        match side {
+            BeadSide::Left => last,
+            BeadSide::Right => -self.first,
+        }
+    }
+
+    /// A weak step on `side` inside the strong falling step at `strong` px: an earlier bead
+    /// about as bright as the current bead's toe makes the boundary between them a small step,
+    /// falling or rising, and the first strong step is then the earlier bead's far edge. The
+    /// candidate is the largest local extremum of the gradient between C0 and `strong`, at
+    /// least `w2_weak_step` × `reference`, with a plateau beyond it at least a quarter of
+    /// the bead's width long (the earlier bead's visible surface) whose level differs from
+    /// the bead's just inside by at least that share of the bead's step, and lies above the
+    /// substrate by `neighbour_contrast` of it.
+    fn weak_step(&self, side: BeadSide, strong: i64, reference: f64, params: &W2Params) -> Option<ProfileEdge> {
+        // The width so far: the strong step's distance plus the free side's.
+        let other = match side {
+            BeadSide::Left => BeadSide::Right,
+            BeadSide::Right => BeadSide::Left,
+        };
+        let free = self.first_step(other, params.w2_min_step * reference)?;
+        let plateau_min = ((strong.min(2 * free) + free) / 4).max(3);
+        // The level step of an edge spreads over the blur; the plateau windows stay 2 px off it.
+        let window = ((free / 6).max(2)).min(plateau_min);
+        let min_gradient = params.w2_weak_step * reference;
+        let (mut best, mut best_i) = (0.0f64, 0i64);
+        for i in 2..=strong - plateau_min {
+            let (Some(here), Some(before), Some(after)) =
+                (self.step_out(side, i), self.step_out(side, i - 1), self.step_out(side, i + 1))
+            else {
+                continue;
+            };
+            let extremum = (here >= before && here >= after) || (here <= before && here <= after);
+            if extremum && here.abs() >= min_gradient && here.abs() > best {
+                best = here.abs();
+                best_i = i;
+            }
+        }
+        if best_i == 0 {
+            return None;
+        }
+        let inside = self.mean_over(side, (best_i - 2 - window).max(0), best_i - 2)?;
+        let beyond = self.mean_over(side, best_i + 2, best_i + 2 + window)?;
+        let plateau = self.mean_over(side, best_i + 2, strong - 2)?;
+        let substrate = self.values.iter().copied().fold(f64::INFINITY, f64::min);
+        let bead = self.mean_over(side, 0, 2)?;
+        let contrast = bead - substrate;
+        let level_step = (inside - beyond).abs();
+        let ok = contrast > 0.0
+            && level_step >= 0.5 * params.w2_weak_step * contrast
+            && plateau - substrate >= params.neighbour_contrast * contrast;
+        ok.then_some(ProfileEdge { distance_px: best_i, rising: beyond > inside, weak: true })
+    }
+
+    /// The W2 edge on `side`: where the current bead ends there ([`CrossProfile::own_edge`],
+    /// the thresholds shares of the free side's strongest step), `t` (px along `n`, signed).
+    pub fn w2_edge(&self, side: BeadSide, params: &W2Params) -> Option<(f64, ProfileEdge)> {
         let free = match side {
             BeadSide::Left => BeadSide::Right,
             BeadSide::Right => BeadSide::Left,
         };
-        let min_step = params.w2_min_step * self.strongest_step(free);
-        self.first_step(side, min_step).map(|i| side.sign_along_n() * i as f64)
+        let edge = self.own_edge(side, self.strongest_step(free), params)?;
+        Some((side.sign_along_n() * edge.distance_px as f64, edge))
+    }
+
+    /// [`CrossProfile::w2_edge`]'s `t` alone.
+    pub fn w2_edge_t(&self, side: BeadSide, params: &W2Params) -> Option<f64> {
+        self.w2_edge(side, params).map(|(t, _)| t)
     }
 
     /// Which side, if either, holds an earlier bead (see the module documentation).
     pub fn neighbour_side(&self, params: &W2Params) -> SideEvidence {
         let none = SideEvidence { side: None, left_contrast: 0.0, right_contrast: 0.0 };
         let strongest = self.strongest_step(BeadSide::Left).max(self.strongest_step(BeadSide::Right));
-        let min_step = params.w2_min_step * strongest;
-        let (Some(il), Some(ir)) =
-            (self.first_step(BeadSide::Left, min_step), self.first_step(BeadSide::Right, min_step))
+        let (Some(el), Some(er)) =
+            (self.own_edge(BeadSide::Left, strongest, params), self.own_edge(BeadSide::Right, strongest, params))
         else {
             return none;
         };
+        let (il, ir) = (el.distance_px, er.distance_px);
         let width = (il + ir) as f64;
         // The bead: the middle half between the two edges; the substrate: the lowest level.
         let inner = |lo: i64, hi: i64| -> Vec<f64> { (lo..=hi).filter_map(|t| self.at(t)).collect() };
