@@ -461,6 +461,30 @@ mod tests {
     }
 
     #[test]
+    fn auto_decides_the_side_of_every_bead_the_first_included() {
+        let mut s = BeadSplitter::new(&LayerParams::default());
+        let mut sides = Vec::new();
+        // Bead 1 beside an earlier bead on the right (one frame voting otherwise, one not
+        // measured), then a gap, then bead 2 with no earlier bead.
+        let votes = [Some(Some(BeadSide::Right)), Some(None), None, Some(Some(BeadSide::Right))];
+        for (k, vote) in votes.iter().enumerate() {
+            s.push(k as f64 * 0.01, Some(80.0), None);
+            sides.push(s.previous_side(*vote));
+        }
+        assert_eq!(sides[0], Some(BeadSide::Right), "the first bead's first frame decides");
+        assert_eq!(sides[3], Some(BeadSide::Right));
+        for k in 0..30 {
+            s.push(0.1 + k as f64 * 0.01, Some(5.0), None);
+        }
+        s.push(0.5, Some(80.0), None);
+        assert_eq!(s.previous_side(Some(None)), None);
+        let d = s.side_decisions();
+        assert_eq!(d[0], SideDecision { side: Some(BeadSide::Right), agreeing: 2, voting: 3 });
+        assert_eq!(d[1], SideDecision { side: None, agreeing: 1, voting: 1 });
+        assert_eq!(s.rows()[0].previous_bead_side, Some(BeadSide::Right));
+    }
+
+    #[test]
     fn beads_split_at_long_dark_runs_only() {
         let mut s = BeadSplitter::new(&LayerParams { min_off_s: 0.2, transient_s: 0.5, ..LayerParams::default() });
         let mut beads = Vec::new();

@@ -952,6 +952,33 @@ mod tests {
     }
 
     #[test]
+    fn an_earlier_bead_lifts_the_substrate_beyond_it_and_both_beads_ripple() {
+        use crate::vision::previous_bead::BeadSide;
+        let mut p = SynthParams::new(SynthCamera::Nit).beside_earlier_bead(0.6, BeadSide::Right);
+        p.noise = false;
+        p.frames = 2;
+        let plain = SynthParams { neighbour_halo: 0.0, ripples: 0.0, ..p.clone() };
+        assert_eq!(p.neighbour_glow, Some(0.6 * glow_at_c0()));
+        let counts = |params: &SynthParams, x: u32, y: u32| match SynthScene::new(params.clone()).render(0) {
+            DynamicImage::ImageLuma16(img) => f64::from(img.get_pixel(x, y)[0]),
+            other => panic!("{other:?}"),
+        };
+        // On the measuring line (travel 93°, the earlier bead on −n, about 9.8 px from the
+        // centre, its far edge at 17 px): 20 px out is substrate, 3 px beyond that edge.
+        let (beyond, on_earlier, on_current) = ((44, 59), (53, 59), (64, 60));
+        let lift = (counts(&p, beyond.0, beyond.1) - counts(&plain, beyond.0, beyond.1)) / shading::NIT_COUNTS_PER_UNIT;
+        let expected = 0.3 * 0.6 * glow_at_c0() * (-3.0 * 0.445 / HALO_LENGTH_MM).exp();
+        assert!(lift > 0.5 * expected && lift < 1.5 * expected, "halo {lift:.2} units, about {expected:.2}");
+        for (x, y) in [on_earlier, on_current] {
+            let ripple = (counts(&p, x, y) - counts(&plain, x, y)).abs() / shading::NIT_COUNTS_PER_UNIT;
+            assert!(ripple > 0.0 && ripple <= 0.04 * glow_at_c0() + 1.0, "ripple at ({x}, {y}): {ripple:.2} units");
+        }
+        // The defaults draw neither.
+        let d = SynthParams::new(SynthCamera::Nit);
+        assert_eq!((d.neighbour_halo, d.ripples), (0.0, 0.0));
+    }
+
+    #[test]
     fn rendering_is_deterministic() {
         let mut p = SynthParams::new(SynthCamera::Nit);
         p.frames = 3;

@@ -9,8 +9,9 @@
 //! step-over). The current bead's own edge is still in the image, a weaker falling step.
 //!
 //! So on the earlier bead's side the edge comes from the **cross profile**: the smoothed
-//! image along the measuring line through C0, each point the mean of a stretch along travel
-//! (`support_half_length_px` of `[width]`, so spatter and noise average out). Outwards from
+//! image along the measuring line through C0, each point the median of a stretch along travel
+//! (`support_half_length_px` of `[width]`, so noise averages out and a spatter streak
+//! crossing the line does not make a step). Outwards from
 //! C0 on that side the current bead's edge is the *first* falling step (bright polarity;
 //! rising for dark) of at least `w2_min_step` × the free edge's step; the earlier bead's far
 //! edge lies further out and is never reached. Step 9 then refines that line like any other.
@@ -127,7 +128,7 @@ pub struct CrossProfile {
 const ALONG_STEP_PX: f64 = 5.0;
 
 /// The cross profile of `smoothed` through `c0` (ROI px) along `n = (cos θ_c, sin θ_c)`, each
-/// point the mean of samples within `half_length_px` along travel (nearest pixel: the profile
+/// point the median of samples within `half_length_px` along travel (nearest pixel: the profile
 /// only places the edge to a pixel, step 9 refines it); it ends where the measuring line
 /// leaves the ROI.
 pub fn cross_profile(
@@ -147,23 +148,28 @@ pub fn cross_profile(
         .map(|k| (k as f64 * ALONG_STEP_PX * d.x + 0.5, k as f64 * ALONG_STEP_PX * d.y + 0.5))
         .collect();
     let (w, h) = (smoothed.width, smoothed.height);
-    let at = |t: i64| -> Option<f64> {
+    let mut samples: Vec<f32> = Vec::with_capacity(offsets.len());
+    let mut at = |t: i64| -> Option<f64> {
         let (bx, by) = (c0.x + t as f64 * n.x, c0.y + t as f64 * n.y);
         if !(bx >= 0.0 && by >= 0.0 && bx <= (w - 1) as f64 && by <= (h - 1) as f64) {
             return None;
         }
-        let (mut sum, mut count) = (0.0f32, 0u32);
+        samples.clear();
         for &(ox, oy) in &offsets {
             let (x, y) = (bx + ox, by + oy);
             if x >= 0.0 && y >= 0.0 {
                 let (xi, yi) = (x as usize, y as usize);
                 if xi < w && yi < h {
-                    sum += smoothed.data[yi * w + xi];
-                    count += 1;
+                    samples.push(smoothed.data[yi * w + xi]);
                 }
             }
         }
-        Some(sign * f64::from(sum) / f64::from(count.max(1)))
+        if samples.is_empty() {
+            return None;
+        }
+        let middle = samples.len() / 2;
+        let (_, median, _) = samples.select_nth_unstable_by(middle, f32::total_cmp);
+        Some(sign * f64::from(*median))
     };
     let mut negative = Vec::new();
     let mut t = -1;
@@ -386,6 +392,11 @@ mod tests {
     /// A vertical-travel plane (θ_c = 0: n = +x) with a bead of `w` px at levels
     /// substrate 35, bead 140, earlier bead 105 overlapping it on `side` (or none).
     fn scene(w: f64, neighbour: Option<BeadSide>, step_over: f64) -> Plane {
+        scene_with(w, neighbour, step_over, 105.0)
+    }
+
+    /// [`scene`] with the earlier bead at level `earlier`.
+    fn scene_with(w: f64, neighbour: Option<BeadSide>, step_over: f64, earlier: f64) -> Plane {
         let (width, height) = (400usize, 60usize);
         let c = 200.0;
         let blur = |x: f64| 0.5 * (1.0 + crate::base::special::erf(x / (1.2 * std::f64::consts::SQRT_2)));
@@ -396,7 +407,7 @@ mod tests {
                 let mut v = 35.0;
                 if let Some(s) = neighbour {
                     let cn = s.sign_along_n() * step_over * w;
-                    v += 70.0 * blur(w / 2.0 - (q - cn).abs());
+                    v += (earlier - 35.0) * blur(w / 2.0 - (q - cn).abs());
                 }
                 let e = blur(w / 2.0 - q.abs());
                 v = v * (1.0 - e) + 140.0 * e;
@@ -422,6 +433,48 @@ mod tests {
         assert_eq!(prof.neighbour_side(&params).side, None);
         // On a W1 bead the rule finds the substrate edge.
         assert!((prof.w2_edge_t(BeadSide::Left, &params).unwrap() - 50.0).abs() <= 1.0);
+    }
+
+    #[test]
+    fn a_weak_step_to_an_earlier_bead_is_the_own_edge_falling_or_rising() {
+        let params = W2Params::default();
+        // The earlier bead 10 below and 10 above the current bead (a tenth of its contrast):
+        // the first strong step outwards is the earlier bead's far edge, 117 px out.
+        for (earlier, rising) in [(130.0, false), (150.0, true)] {
+            for side in [BeadSide::Left, BeadSide::Right] {
+                let plane = scene_with(100.0, Some(side), 0.667, earlier);
+                let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+                let free = if side == BeadSide::Left { BeadSide::Right } else { BeadSide::Left };
+                let strong = prof.first_step(side, params.w2_min_step * prof.strongest_step(free));
+                assert!(strong.is_some_and(|i| i > 100), "{earlier} {side:?}: the far edge at {strong:?}");
+                let (t, edge) = prof.w2_edge(side, &params).unwrap();
+                assert!((t - side.sign_along_n() * 50.0).abs() <= 1.0, "{earlier} {side:?}: {t}");
+                assert_eq!((edge.rising, edge.weak), (rising, true), "{earlier} {side:?}");
+                let ev = prof.neighbour_side(&params);
+                assert_eq!(ev.side, Some(side), "{earlier}: {ev:?}");
+            }
+        }
+        // No step at all between the beads: the own edge cannot be placed as weak.
+        let plane = scene_with(100.0, Some(BeadSide::Left), 0.667, 140.0);
+        let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+        assert!(prof.w2_edge(BeadSide::Left, &params).is_none_or(|(_, e)| !e.weak));
+    }
+
+    #[test]
+    fn a_w1_bead_has_no_weak_step_and_a_cut_earlier_bead_still_gives_the_edge() {
+        let params = W2Params::default();
+        let plane = scene(100.0, None, 0.667);
+        let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+        for side in [BeadSide::Left, BeadSide::Right] {
+            let (_, edge) = prof.w2_edge(side, &params).unwrap();
+            assert!(!edge.weak && !edge.rising, "{side:?}: {edge:?}");
+        }
+        // The earlier bead runs out of the plane before its far edge (160 px bead, its
+        // neighbour 0.9 w away reaches 424 px on a 400 px plane).
+        let plane = scene_with(160.0, Some(BeadSide::Left), 0.9, 130.0);
+        let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+        let (t, edge) = prof.w2_edge(BeadSide::Left, &params).unwrap();
+        assert!((t - 80.0).abs() <= 1.0 && edge.weak, "{t} {edge:?}");
     }
 
     #[test]

@@ -211,16 +211,14 @@ fn bead_accuracy(
         );
         errors.sort_by(f64::total_cmp);
         medians.push((b, errors[errors.len() / 2]));
-        // `auto` decides the earlier bead's side as the truth has it, on every bead after the first.
-        if b >= 2 {
-            assert_eq!(BeadSide::code_or_none(row.previous_bead_side), truth[frames[0]].previous_side, "bead {b}");
-        }
+        // `auto` decides the earlier bead's side as the truth has it, on every bead (the first W1).
+        assert_eq!(BeadSide::code_or_none(row.previous_bead_side), truth[frames[0]].previous_side, "bead {b}");
     }
     (medians, beads)
 }
 
 /// The layer targets on synth layers: each bead's width within 0.5 px (median |error|) of
-/// the truth, beads split within ±3 frames, `auto` right on every bead after the first. A pad
+/// the truth, beads split within ±3 frames, `auto` right on every bead (the first W1). A pad
 /// of two layers of five beads (NIT, earlier beads on the left; 10 beads of 60 frames, 20
 /// arc-off frames between them: 780 frames) and a layer of four (Xiris 1280×1024, on the
 /// right; 4 beads of 40 frames, 220 frames), at step-over 0.667 w with the W2 contrast; the

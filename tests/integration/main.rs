@@ -3,6 +3,7 @@
 mod accuracy;
 mod bags;
 mod cli;
+mod earlier_bead;
 mod estimation;
 mod golden;
 mod layering;
