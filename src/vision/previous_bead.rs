@@ -9,9 +9,8 @@
 //! step-over). The current bead's own edge is still in the image, a weaker falling step.
 //!
 //! So on the earlier bead's side the edge comes from the **cross profile**: the smoothed
-//! image along the measuring line through C0, each point the median of a stretch along travel
-//! (`support_half_length_px` of `[width]`, so noise averages out and a spatter streak
-//! crossing the line does not make a step). Outwards from
+//! image along the measuring line through C0, each point the mean of a stretch along travel
+//! (`support_half_length_px` of `[width]`, so spatter and noise average out). Outwards from
 //! C0 on that side the current bead's edge is the *first* falling step (bright polarity;
 //! rising for dark) of at least `w2_min_step` × the free edge's step; the earlier bead's far
 //! edge lies further out and is never reached. Step 9 then refines that line like any other.
@@ -128,7 +127,7 @@ pub struct CrossProfile {
 const ALONG_STEP_PX: f64 = 5.0;
 
 /// The cross profile of `smoothed` through `c0` (ROI px) along `n = (cos θ_c, sin θ_c)`, each
-/// point the median of samples within `half_length_px` along travel (nearest pixel: the profile
+/// point the mean of samples within `half_length_px` along travel (nearest pixel: the profile
 /// only places the edge to a pixel, step 9 refines it); it ends where the measuring line
 /// leaves the ROI.
 pub fn cross_profile(
@@ -148,28 +147,23 @@ pub fn cross_profile(
         .map(|k| (k as f64 * ALONG_STEP_PX * d.x + 0.5, k as f64 * ALONG_STEP_PX * d.y + 0.5))
         .collect();
     let (w, h) = (smoothed.width, smoothed.height);
-    let mut samples: Vec<f32> = Vec::with_capacity(offsets.len());
-    let mut at = |t: i64| -> Option<f64> {
+    let at = |t: i64| -> Option<f64> {
         let (bx, by) = (c0.x + t as f64 * n.x, c0.y + t as f64 * n.y);
         if !(bx >= 0.0 && by >= 0.0 && bx <= (w - 1) as f64 && by <= (h - 1) as f64) {
             return None;
         }
-        samples.clear();
+        let (mut sum, mut count) = (0.0f32, 0u32);
         for &(ox, oy) in &offsets {
             let (x, y) = (bx + ox, by + oy);
             if x >= 0.0 && y >= 0.0 {
                 let (xi, yi) = (x as usize, y as usize);
                 if xi < w && yi < h {
-                    samples.push(smoothed.data[yi * w + xi]);
+                    sum += smoothed.data[yi * w + xi];
+                    count += 1;
                 }
             }
         }
-        if samples.is_empty() {
-            return None;
-        }
-        let middle = samples.len() / 2;
-        let (_, median, _) = samples.select_nth_unstable_by(middle, f32::total_cmp);
-        Some(sign * f64::from(*median))
+        Some(sign * f64::from(sum) / f64::from(count.max(1)))
     };
     let mut negative = Vec::new();
     let mut t = -1;

@@ -3,8 +3,8 @@
 //! at C0, at step-over 0.667 w, its light lifting the substrate beyond it, ripples on both
 //! beads. The targets, with `previous_bead_side` explicit and `"auto"`: ≥ 95 % of measurable
 //! frames valid, median |width error| ≤ 0.5 px; `auto` takes the earlier bead's side on the
-//! bead (the recording's first and only one). Short recordings (16 Xiris frames, 40 NIT
-//! frames) keep each test to a few seconds; docs/measure-earlier-bead.sh measures the same
+//! bead (the recording's first and only one). Short recordings (30 Xiris frames, 40 NIT
+//! frames: one frame is 3 % of the valid share) keep each test to a few seconds; docs/measure-earlier-bead.sh measures the same
 //! cases over longer recordings for docs/accuracy.md.
 
 use beadscope::layer::beads::BeadRow;
@@ -86,31 +86,31 @@ fn check(camera: &str, frames: &str, share: &str, side: BeadSide) {
 /// 40 %: the boundary to the earlier bead is a strong falling step.
 #[test]
 fn earlier_bead_at_40_percent_both_sides() {
-    check("xiris", "16", "0.4", BeadSide::Left);
-    check("xiris", "16", "0.4", BeadSide::Right);
+    check("xiris", "30", "0.4", BeadSide::Left);
+    check("xiris", "30", "0.4", BeadSide::Right);
 }
 
 /// 60 %: as on the recording that motivated the case (earlier bead on the right).
 #[test]
 fn earlier_bead_at_60_percent_both_sides() {
-    check("xiris", "16", "0.6", BeadSide::Left);
-    check("xiris", "16", "0.6", BeadSide::Right);
+    check("xiris", "30", "0.6", BeadSide::Left);
+    check("xiris", "30", "0.6", BeadSide::Right);
 }
 
 /// 80 %: the boundary is a weak falling step (about a tenth of the bead's contrast); the
 /// first strong step outwards is the earlier bead's far edge.
 #[test]
 fn earlier_bead_at_80_percent_both_sides() {
-    check("xiris", "16", "0.8", BeadSide::Left);
-    check("xiris", "16", "0.8", BeadSide::Right);
+    check("xiris", "30", "0.8", BeadSide::Left);
+    check("xiris", "30", "0.8", BeadSide::Right);
 }
 
 /// 100 %: the earlier bead is brighter than the current bead's toe, the boundary a weak
 /// rising step.
 #[test]
 fn earlier_bead_at_100_percent_both_sides() {
-    check("xiris", "16", "1.0", BeadSide::Left);
-    check("xiris", "16", "1.0", BeadSide::Right);
+    check("xiris", "30", "1.0", BeadSide::Left);
+    check("xiris", "30", "1.0", BeadSide::Right);
 }
 
 /// The NIT camera (128×128, 0.445 mm/px: the bead 15 px wide), earlier bead at 60 % on the
@@ -126,7 +126,7 @@ fn nit_earlier_bead_at_60_percent() {
 fn auto_keeps_a_lone_bead_w1() {
     for args in [&["--no-neighbour"][..], &[][..]] {
         let dir = tempfile::tempdir().unwrap();
-        synth(dir.path(), &[&["--camera", "xiris", "--frames", "16", "--seed", "5"][..], args].concat());
+        synth(dir.path(), &[&["--camera", "xiris", "--frames", "30", "--seed", "5"][..], args].concat());
         let o = measure(dir.path(), "auto");
         assert_eq!(o.side, None, "{args:?}");
         assert!(o.valid_share >= 0.95 && o.median_abs_px <= 0.5, "{args:?}: {:.3} px", o.median_abs_px);
