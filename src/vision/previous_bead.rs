@@ -245,7 +245,7 @@ impl CrossProfile {
 
     /// The current bead's edge on `side`, with `reference` the step (px⁻¹ gradient) that
     /// the thresholds are shares of: the first falling step of `w2_min_step` × `reference`,
-    /// unless a weak step lies inside it with a plateau beyond ([`CrossProfile::weak_step`]).
+    /// unless a weak step lies inside it with a plateau beyond (see `weak_step`).
     /// Where the ROI cuts the earlier bead before its far edge, there is no strong step: the
     /// weak step is then searched up to the profile's end.
     pub fn own_edge(&self, side: BeadSide, reference: f64, params: &W2Params) -> Option<ProfileEdge> {
