@@ -536,7 +536,8 @@ impl Pipeline {
         let mut out = W2Analysis { evidence: profile.neighbour_side(&c.w2), left: None, right: None };
         let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
         for &side in sides {
-            let own = profile.w2_edge(side, &c.w2).map(|(t, edge)| {
+            let own = profile.w2_edge(side, &c.w2).map(|edge| {
+                let t = edge.t_px();
                 let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
                 let polarity = match (edge.rising, c.measure.polarity) {
                     (false, p) => p,

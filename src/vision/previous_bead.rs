@@ -102,6 +102,8 @@ impl Default for W2Params {
 /// The current bead's edge on one side, as the cross profile places it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProfileEdge {
+    /// The side it is on.
+    pub side: BeadSide,
     /// Distance from C0 along the side, px (≥ 1).
     pub distance_px: i64,
     /// The profile rises outwards there (an earlier bead brighter than the current bead's
@@ -109,6 +111,13 @@ pub struct ProfileEdge {
     pub rising: bool,
     /// A weak step inside the first strong one (the boundary to an earlier bead).
     pub weak: bool,
+}
+
+impl ProfileEdge {
+    /// Where the edge crosses the measuring line: `t` px along `n` from C0 (signed).
+    pub fn t_px(&self) -> f64 {
+        self.side.sign_along_n() * self.distance_px as f64
+    }
 }
 
 /// The smoothed image across the bead, along the measuring line, oriented so that the bead
@@ -253,6 +262,7 @@ impl CrossProfile {
             return self.weak_step(side, self.reach(side), reference, params);
         };
         Some(self.weak_step(side, strong, reference, params).unwrap_or(ProfileEdge {
+            side,
             distance_px: strong,
             rising: false,
             weak: false,
@@ -313,23 +323,22 @@ impl CrossProfile {
         let ok = contrast > 0.0
             && level_step >= 0.5 * params.w2_weak_step * contrast
             && plateau - substrate >= params.neighbour_contrast * contrast;
-        ok.then_some(ProfileEdge { distance_px: best_i, rising: beyond > inside, weak: true })
+        ok.then_some(ProfileEdge { side, distance_px: best_i, rising: beyond > inside, weak: true })
     }
 
     /// The W2 edge on `side`: where the current bead ends there ([`CrossProfile::own_edge`],
-    /// the thresholds shares of the free side's strongest step), `t` (px along `n`, signed).
-    pub fn w2_edge(&self, side: BeadSide, params: &W2Params) -> Option<(f64, ProfileEdge)> {
+    /// the thresholds shares of the free side's strongest step).
+    pub fn w2_edge(&self, side: BeadSide, params: &W2Params) -> Option<ProfileEdge> {
         let free = match side {
             BeadSide::Left => BeadSide::Right,
             BeadSide::Right => BeadSide::Left,
         };
-        let edge = self.own_edge(side, self.strongest_step(free), params)?;
-        Some((side.sign_along_n() * edge.distance_px as f64, edge))
+        self.own_edge(side, self.strongest_step(free), params)
     }
 
-    /// [`CrossProfile::w2_edge`]'s `t` alone.
+    /// [`CrossProfile::w2_edge`]'s `t` (px along `n`, signed) alone.
     pub fn w2_edge_t(&self, side: BeadSide, params: &W2Params) -> Option<f64> {
-        self.w2_edge(side, params).map(|(t, _)| t)
+        self.w2_edge(side, params).map(|e| e.t_px())
     }
 
     /// Which side, if either, holds an earlier bead (see the module documentation).
@@ -441,7 +450,8 @@ mod tests {
                 let free = if side == BeadSide::Left { BeadSide::Right } else { BeadSide::Left };
                 let strong = prof.first_step(side, params.w2_min_step * prof.strongest_step(free));
                 assert!(strong.is_some_and(|i| i > 100), "{earlier} {side:?}: the far edge at {strong:?}");
-                let (t, edge) = prof.w2_edge(side, &params).unwrap();
+                let edge = prof.w2_edge(side, &params).unwrap();
+                let t = edge.t_px();
                 assert!((t - side.sign_along_n() * 50.0).abs() <= 1.0, "{earlier} {side:?}: {t}");
                 assert_eq!((edge.rising, edge.weak), (rising, true), "{earlier} {side:?}");
                 let ev = prof.neighbour_side(&params);
@@ -451,7 +461,7 @@ mod tests {
         // No step at all between the beads: the own edge cannot be placed as weak.
         let plane = scene_with(100.0, Some(BeadSide::Left), 0.667, 140.0);
         let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
-        assert!(prof.w2_edge(BeadSide::Left, &params).is_none_or(|(_, e)| !e.weak));
+        assert!(prof.w2_edge(BeadSide::Left, &params).is_none_or(|e| !e.weak));
     }
 
     #[test]
@@ -460,15 +470,15 @@ mod tests {
         let plane = scene(100.0, None, 0.667);
         let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
         for side in [BeadSide::Left, BeadSide::Right] {
-            let (_, edge) = prof.w2_edge(side, &params).unwrap();
+            let edge = prof.w2_edge(side, &params).unwrap();
             assert!(!edge.weak && !edge.rising, "{side:?}: {edge:?}");
         }
         // The earlier bead runs out of the plane before its far edge (160 px bead, its
         // neighbour 0.9 w away reaches 424 px on a 400 px plane).
         let plane = scene_with(160.0, Some(BeadSide::Left), 0.9, 130.0);
         let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
-        let (t, edge) = prof.w2_edge(BeadSide::Left, &params).unwrap();
-        assert!((t - 80.0).abs() <= 1.0 && edge.weak, "{t} {edge:?}");
+        let edge = prof.w2_edge(BeadSide::Left, &params).unwrap();
+        assert!((edge.t_px() - 80.0).abs() <= 1.0 && edge.weak, "{edge:?}");
     }
 
     #[test]
