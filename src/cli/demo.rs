@@ -58,7 +58,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         );
     }
     println!(
-        "\naccuracy against the truth ({} measurable frames):\n  |width error| median {:.3} px, 95th percentile {:.3} px, max {:.3} px (1 px = {:.4} mm)\n  valid {:.1} % of measurable frames; {} of {} short-circuit flashes rejected",
+        "\naccuracy against the truth ({} measurable frames):\n  |width error| median {:.3} px, 95th percentile {:.3} px, max {:.3} px (1 px = {:.4} mm)\n  valid {:.1} % of measurable frames; {} of {} short-circuit flashes rejected\n  signed error (measured − truth): median {:+.3} px",
         report.measurable,
         report.median_abs_error_px,
         report.p95_abs_error_px,
@@ -67,6 +67,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         100.0 * report.valid_share(),
         report.rejected_unmeasurable,
         report.unmeasurable,
+        report.median_error_px,
     );
     if temporary {
         std::fs::remove_dir_all(&dir).with_context(|| format!("cannot remove {}", dir.display()))?;

@@ -359,6 +359,16 @@ pub struct SceneArgs {
     /// Where a layer's earlier beads lie, as seen moving along the travel direction.
     #[arg(long, value_enum, default_value_t = SideArg::Right)]
     pub previous_side: SideArg,
+    /// Edge profile: how the bead's brightness falls towards its toes, 0 (the flat dome) to 1
+    /// (a half-round cap, √(1 − r²), as dark as the substrate at the toe).
+    #[arg(long, default_value_t = 0.0)]
+    pub edge_rounding: f64,
+    /// Edge profile: the optics' blur of an edge, σ in px (default: the camera's own).
+    #[arg(long)]
+    pub edge_blur_px: Option<f64>,
+    /// Edge profile: image lag, the share (0 to 1) of the previous frame left in each frame.
+    #[arg(long, default_value_t = 0.0)]
+    pub image_lag: f64,
 }
 
 /// A side of the bead, as seen moving along the travel direction.
@@ -423,6 +433,16 @@ impl SceneArgs {
             p.gap_frames = self.gap_frames;
             p.previous_side = self.previous_side.to_lib();
         }
+        anyhow::ensure!((0.0..=1.0).contains(&self.edge_rounding), "--edge-rounding must be 0 to 1");
+        anyhow::ensure!((0.0..1.0).contains(&self.image_lag), "--image-lag must be 0 to less than 1");
+        if let Some(b) = self.edge_blur_px {
+            anyhow::ensure!(b > 0.0 && b <= 10.0, "--edge-blur-px must be in (0, 10]");
+        }
+        p.edge = beadscope::synth::SynthEdge {
+            rounding: self.edge_rounding,
+            blur_px: self.edge_blur_px,
+            lag: self.image_lag,
+        };
         if let Some(so) = self.step_over {
             anyhow::ensure!(so > 0.0 && so <= 2.0, "--step-over must be in (0, 2] (a share of the width)");
             p.step_over = so;

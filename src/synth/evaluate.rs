@@ -23,6 +23,8 @@ pub struct AccuracyReport {
     pub max_abs_error_px: f64,
     /// Mean signed width error (measured − truth), px.
     pub mean_error_px: f64,
+    /// Median signed width error (measured − truth), px: the bias of the edges.
+    pub median_error_px: f64,
     /// Median distance between measured and true centerline point, px.
     pub median_center_error_px: f64,
 }
@@ -47,6 +49,7 @@ impl AccuracyReport {
 pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let mut errors = Vec::new();
     let mut signed = 0.0;
+    let mut signed_errors = Vec::new();
     let mut center_errors = Vec::new();
     let (mut measurable, mut valid_measurable, mut unmeasurable, mut rejected) = (0, 0, 0, 0);
     for t in truth {
@@ -60,6 +63,7 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
                 if let Some(w) = row.width_px {
                     errors.push((w - t.width_px).abs());
                     signed += w - t.width_px;
+                    signed_errors.push(w - t.width_px);
                 }
                 if let (Some(u), Some(v)) = (row.center_u, row.center_v) {
                     center_errors.push((u - t.center_u).hypot(v - t.center_v));
@@ -75,6 +79,7 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let n = errors.len();
     errors.sort_by(f64::total_cmp);
     center_errors.sort_by(f64::total_cmp);
+    signed_errors.sort_by(f64::total_cmp);
     AccuracyReport {
         measurable,
         valid_measurable,
@@ -84,6 +89,7 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
         p95_abs_error_px: quantile(&errors, 0.95),
         max_abs_error_px: errors.last().copied().unwrap_or(f64::NAN),
         mean_error_px: if n > 0 { signed / n as f64 } else { f64::NAN },
+        median_error_px: quantile(&signed_errors, 0.5),
         median_center_error_px: quantile(&center_errors, 0.5),
     }
 }

@@ -15,6 +15,15 @@
 //! Each edge is a step blurred by the optics (Gaussian, `edge_blur_px`): the true edge is its
 //! inflection point.
 //!
+//! The edge profile ([`SynthEdge`], `SynthParams::edge`) varies how the bead's brightness
+//! falls towards its toes, from the flat dome (the default) to a half-round cap
+//! `√(1 − (off/h)²)` whose brightness meets the substrate's at the toe; how much the optics
+//! blur an edge; and the infrared camera's image lag, a share of the previous frame's reading
+//! left in each frame. Whatever the profile, the true edge (`truth.csv`) is the bead's toe,
+//! where the bead meets the substrate: `|off| = h` in the sharp image, before the blur. For
+//! the flat dome that is the blurred step's inflection point; for a rounded bead it lies
+//! outside the steepest point of the blurred profile.
+//!
 //! Noises: the bead glows and cools with distance from the pool; arc glare around the pool
 //! with CMT flicker; short-circuit flashes that saturate most of the frame (truth
 //! `measurable = 0`); spatter streaks; drifting fumes that dim the scene; a slow light
@@ -104,6 +113,31 @@ pub struct SynthParams {
     /// bead of a single-bead recording (25 visible, 8 infrared). A warm earlier bead (the W2
     /// contrast) reads above the adaptive threshold and merges with the current bead in the mask.
     pub neighbour_glow: Option<f64>,
+    /// The edge profile: rounding towards the toes, optics blur, image lag.
+    pub edge: SynthEdge,
+}
+
+/// The bead's edge profile. The default renders the generator's own profile (the flat dome,
+/// the camera's blur, no lag); the true edge is the toe whatever the profile.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SynthEdge {
+    /// How the bead's brightness falls towards its toes, 0 to 1: its glow times
+    /// `(1 − k) + k·√(1 − r²)` over the dome (`r` the offset over the half width): 0 is the
+    /// flat dome (a step at the toe), 1 a half-round cap whose brightness falls to the
+    /// substrate's at the toe, 0.5 half of each.
+    pub rounding: f64,
+    /// The optics' blur of an edge, σ, px; `None` is the camera's own (0.7 px Xiris, 0.6 px NIT).
+    pub blur_px: Option<f64>,
+    /// Image lag, 0 to 1: the share of the previous frame's reading (clipped to the sensor's
+    /// range, noise included) left in each frame, as a bolometer's slow response leaves it.
+    /// The first frame has none.
+    pub lag: f64,
+}
+
+impl Default for SynthEdge {
+    fn default() -> Self {
+        SynthEdge { rounding: 0.0, blur_px: None, lag: 0.0 }
+    }
 }
 
 impl SynthParams {
@@ -132,6 +166,7 @@ impl SynthParams {
             step_over: 0.85,
             previous_side: crate::vision::previous_bead::BeadSide::Left,
             neighbour_glow: None,
+            edge: SynthEdge::default(),
         }
     }
 
@@ -446,7 +481,7 @@ impl SynthScene {
         };
         let CameraLayout { frame_width, frame_height, camera, roi, c0, edge_blur_px } = layout;
         let gsd_mm = PinholeCamera::new(&camera, frame_width, frame_height).mm_per_px();
-        let shading = BeadShading::in_pixels(gsd_mm, edge_blur_px);
+        let shading = BeadShading::in_pixels(gsd_mm, params.edge.blur_px.unwrap_or(edge_blur_px));
         SynthScene { params, frame_width, frame_height, camera, roi, c0: PointPx::new(c0[0], c0[1]), gsd_mm, shading }
     }
 
@@ -553,6 +588,32 @@ impl SynthScene {
 
     /// Renders frame `index`.
     pub fn render(&self, index: usize) -> DynamicImage {
+        let lag = self.params.edge.lag.clamp(0.0, 1.0);
+        if lag > 0.0 && index > 0 {
+            // The sensor's reading, clipped to its range, lags: a share of the previous
+            // frame's stays.
+            let full = self.full_scale();
+            let (now, before) = (self.levels(index), self.levels(index - 1));
+            let mixed: Vec<f64> = now
+                .iter()
+                .zip(&before)
+                .map(|(a, b)| (1.0 - lag) * a.clamp(0.0, full) + lag * b.clamp(0.0, full))
+                .collect();
+            return self.encode(&mixed);
+        }
+        self.encode(&self.levels(index))
+    }
+
+    /// The sensor's full scale, working units.
+    fn full_scale(&self) -> f64 {
+        match self.params.camera {
+            SynthCamera::Xiris => 255.0,
+            SynthCamera::Nit => (shading::NIT_FULL_SCALE - shading::NIT_DARK_COUNTS) / shading::NIT_COUNTS_PER_UNIT,
+        }
+    }
+
+    /// The working levels of frame `index`, sensor noise included.
+    fn levels(&self, index: usize) -> Vec<f64> {
         let p = &self.params;
         let mut rng = Rng::new(hash2(p.seed, index as u64));
         // 1. The frame's light and the bead around C0.
@@ -579,7 +640,7 @@ impl SynthScene {
                 *v = shading::sensor_noise(*v, &mut rng);
             }
         }
-        self.encode(&out)
+        out
     }
 
     /// The travel direction, the measuring direction and the pool in the frame.
@@ -748,7 +809,15 @@ impl SynthScene {
             let c = profile.lookup(&profile.center_px, s);
             let half = 0.5 * profile.lookup(&profile.width_px, s);
             let e = sh.coverage(half, q - c);
-            if e > 0.0 {
+            let rounding = self.params.edge.rounding;
+            if rounding > 0.0 {
+                // The rounded bead's glow is blurred with its edge: the substrate under it
+                // covers the background, the glow adds the blurred cross-section.
+                let glow = sh.hot_glow(back, light.afterglow);
+                let u = half - (q - c).abs();
+                v = shading::cover(v, lit * shading::SUBSTRATE_LEVEL, e)
+                    + glow * shading::blurred_rounded_shape(u, half, sh.edge_blur, rounding);
+            } else if e > 0.0 {
                 let glow = sh.hot_glow(back, light.afterglow);
                 let r = (q - c) / half;
                 let bead = shading::bead_level(lit * shading::SUBSTRATE_LEVEL, glow, r);

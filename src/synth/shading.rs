@@ -134,6 +134,48 @@ pub fn dome(r: f64, falloff: f64) -> f64 {
     1.0 - falloff * (r * r).min(1.0)
 }
 
+/// A rounded bead's brightness across it, a share of its glow: the dome times
+/// `(1 − k) + k·√(1 − r²)` (`k` = `rounding`, 0 the dome alone, 1 a half-round cap whose
+/// brightness falls to the substrate's at the toes), 0 beyond the toes (`|r| > 1`).
+pub fn rounded_shape(r: f64, rounding: f64) -> f64 {
+    if r.abs() > 1.0 {
+        return 0.0;
+    }
+    dome(r, DOME_FALLOFF) * ((1.0 - rounding) + rounding * (1.0 - r * r).max(0.0).sqrt())
+}
+
+/// Nodes of the quadrature in [`blurred_rounded_shape`].
+const ROUNDED_NODES: usize = 48;
+/// Beyond this many σ from a toe the optics' blur is left out.
+const ROUNDED_REACH_SIGMA: f64 = 5.0;
+
+/// [`rounded_shape`] of a bead of half width `half`, seen through optics of blur `sigma` (a
+/// Gaussian across the edge), at `u` inside the nearer toe (negative outside; `u`, `half` and
+/// `sigma` in one unit): `∫ shape(t)·G_σ(u − t) dt` over the bead, `t` from the toe. Taken
+/// as `t = τ²` so that the `√t` onset at the toe integrates smoothly.
+pub fn blurred_rounded_shape(u: f64, half: f64, sigma: f64, rounding: f64) -> f64 {
+    let reach = ROUNDED_REACH_SIGMA * sigma;
+    let shape_at = |t: f64| rounded_shape(1.0 - t / half, rounding);
+    if u <= -reach {
+        return 0.0;
+    }
+    if u >= reach && u + reach <= 2.0 * half {
+        return shape_at(u);
+    }
+    let tau_min = (u - reach).max(0.0).sqrt();
+    let tau_max = (u + reach).min(2.0 * half).max(0.0).sqrt();
+    let d_tau = (tau_max - tau_min) / ROUNDED_NODES as f64;
+    let norm = 1.0 / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+    let mut sum = 0.0;
+    for i in 0..ROUNDED_NODES {
+        let tau = tau_min + (i as f64 + 0.5) * d_tau;
+        let t = tau * tau;
+        let z = (u - t) / sigma;
+        sum += shape_at(t) * (-0.5 * z * z).exp() * 2.0 * tau;
+    }
+    sum * d_tau * norm
+}
+
 /// The current bead's level: `base` (the substrate under it) plus its `glow` shaped by the
 /// dome at `r` (offset over half width), working units.
 pub fn bead_level(base: f64, glow: f64, r: f64) -> f64 {
@@ -186,6 +228,35 @@ mod tests {
         assert!((s.coverage(10.0, 10.0) - 0.5).abs() < 1e-6);
         assert!((s.coverage(10.0, -10.0) - 0.5).abs() < 1e-6);
         assert!(s.coverage(10.0, 0.0) > 0.999 && s.coverage(10.0, 20.0) < 0.001);
+    }
+
+    #[test]
+    fn a_rounded_bead_meets_the_substrate_at_its_toe() {
+        // Sharp: nothing beyond the toe, the cap's √ onset inside it.
+        assert_eq!(rounded_shape(1.0 + 1e-9, 1.0), 0.0);
+        assert!(rounded_shape(1.0 - 1e-9, 1.0) < 1e-3 && rounded_shape(0.9, 1.0) > 0.39);
+        assert_eq!(rounded_shape(0.5, 0.0), dome(0.5, DOME_FALLOFF));
+        // Blurred: a flat profile is half up on the toe (as the coverage is), and a blur
+        // only spreads the profile around the toe, symmetrically.
+        let flat_on_toe = blurred_rounded_shape(0.0, 60.0, 1.5, 0.0);
+        assert!((flat_on_toe - 0.5 * dome(1.0, DOME_FALLOFF)).abs() < 2e-3, "{flat_on_toe}");
+        for (u, sigma) in [(3.0, 0.5), (-2.0, 1.5), (0.5, 3.0)] {
+            // A fine midpoint sum of the same convolution, in t directly.
+            let n = 200_000;
+            let (lo, hi) = (0.0, u + 8.0 * sigma);
+            let dt = (hi - lo) / n as f64;
+            let direct: f64 = (0..n)
+                .map(|i| {
+                    let t = lo + (i as f64 + 0.5) * dt;
+                    let z = (u - t) / sigma;
+                    rounded_shape(1.0 - t / 60.0, 1.0) * (-0.5 * z * z).exp()
+                })
+                .sum::<f64>()
+                * dt
+                / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+            let got = blurred_rounded_shape(u, 60.0, sigma, 1.0);
+            assert!((got - direct).abs() < 2e-3, "u {u} σ {sigma}: {got} vs {direct}");
+        }
     }
 
     #[test]

@@ -13,7 +13,7 @@
 //! | 7 line filtering (Figure 5.3) | [`line_filter`] | [`line_filter::filter_lines`] |
 //! | 8 width and centerline (Figure 5.4) | [`width`] | [`width::measure_width`] |
 //! | 8b earlier bead beside (W2, Figure 5.5) | [`previous_bead`] | [`previous_bead::cross_profile`] |
-//! | 9 sub-pixel edges | [`subpixel`] | [`subpixel::refine_edge`] |
+//! | 9 sub-pixel edges | [`subpixel`], [`edge_model`] | [`subpixel::refine_edge`] |
 //! | 10 pixel to millimetre (section 4.2.1) | [`camera`] | [`camera::PinholeCamera`] |
 //! | 11 measurement filter (Figure 5.7) | [`filter`] | [`filter::MeasurementFilter`] |
 //!
@@ -24,6 +24,7 @@
 
 pub mod camera;
 pub mod canny;
+pub mod edge_model;
 mod error;
 pub mod filter;
 pub mod gaussian;

@@ -10,16 +10,25 @@
 //! 3. the strongest derivative within `search_px` of where the previous sample found the edge
 //!    (within 2 × `search_px` of the Hough line, for the first) is the edge; a parabola through it and its two
 //!    neighbours places it to a fraction of a pixel;
+//!    3b. with `edge = "toe"` (the default), the profiles across the edge at those points, each
+//!    read from its own point, are averaged and the bead's toe is fitted to the mean
+//!    ([`crate::vision::edge_model`]); every point moves by the toe's offset from the
+//!    gradient maximum;
 //! 4. fit a line to those points by total least squares, drop points more than
 //!    `max_residual_px` off it, fit again.
 //!
-//! The gradient maximum is the inflection of a blurred step: the edge itself, independent of
-//! the threshold level.
+//! The edge is the bead's toe, where the bead meets the substrate. The gradient maximum is the
+//! inflection of a blurred step, the toe of a bead whose brightness is level up to its edge;
+//! a bead whose brightness falls off towards its toes (a rounded cross-section) has its
+//! gradient maximum inside the toe, by up to the blur and more, which the fitted toe is not.
+//! The mean profile runs `outside_px` outside the edge and up to `inside_px` inside it
+//! (within 0.6 and 0.7 of the distance to C0), so a narrow bead's is short.
 
 use serde::{Deserialize, Serialize};
 
 use crate::base::check::{self, Invalid};
 use crate::base::grid::{Plane, PointPx};
+use crate::vision::edge_model::{self, PlateauTerms};
 use crate::vision::lines::EdgeLine;
 use crate::vision::threshold::Polarity;
 
@@ -40,6 +49,23 @@ pub struct SubpixelParams {
     pub max_residual_px: f64,
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
+    /// The edge model: the bead's toe fitted to the mean profile (`toe`), or the gradient
+    /// maximum (`gradient`).
+    pub edge: EdgeModel,
+    /// Length of the mean profile outside the edge, px (at most 0.6 of the distance to C0).
+    pub outside_px: f64,
+    /// Length of the mean profile inside the edge, px (at most 0.7 of the distance to C0).
+    pub inside_px: f64,
+}
+
+/// Where on the profile across an edge the edge is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeModel {
+    /// The bead's toe, fitted to the mean profile across the edge ([`edge_model::fit_toe`]).
+    Toe,
+    /// The gradient maximum (the inflection of a blurred step).
+    Gradient,
 }
 
 impl SubpixelParams {
@@ -53,6 +79,8 @@ impl SubpixelParams {
         let s = self.search_px;
         check::require((1.0..=50.0).contains(&s), "search_px", s, "must be 1 to 50")?;
         check::positive("max_residual_px", self.max_residual_px)?;
+        check::positive("outside_px", self.outside_px)?;
+        check::positive("inside_px", self.inside_px)?;
         Ok(())
     }
 }
@@ -66,6 +94,9 @@ impl Default for SubpixelParams {
             search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
+            edge: EdgeModel::Toe,
+            outside_px: 10.0,
+            inside_px: 30.0,
         }
     }
 }
@@ -96,6 +127,8 @@ pub fn refine_edge(
     // around the offset found at the previous one, so curved edges and gradual width
     // changes are followed.
     let mut points: Vec<PointPx> = Vec::new();
+    // (along, across) offsets from the foot of each point, for step 3b.
+    let mut located: Vec<(f64, f64)> = Vec::new();
     let mut buffer = vec![0f64; (4 * radius + 3) as usize];
     let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Option<f64> {
         let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
@@ -125,6 +158,7 @@ pub fn refine_edge(
     // The Hough line can be a few px off where the edge bends: the first search is twice as wide.
     let start = locate(&mut buffer, 0.0, 0.0, 2 * radius)?;
     points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
+    located.push((0.0, start));
     for dir in [1.0, -1.0] {
         let mut predicted = start;
         let mut misses = 0;
@@ -135,6 +169,7 @@ pub fn refine_edge(
                     predicted = o;
                     misses = 0;
                     points.push(PointPx::new(foot.x + s * along.x + o * normal.x, foot.y + s * along.y + o * normal.y));
+                    located.push((s, o));
                 }
                 None => {
                     misses += 1;
@@ -142,6 +177,17 @@ pub fn refine_edge(
                         break;
                     }
                 }
+            }
+        }
+    }
+
+    // 3b. The toe, from the mean profile across the edge.
+    if params.edge == EdgeModel::Toe {
+        let frame = ProfileFrame { foot, along, normal, inward, sign };
+        let to_c0 = line.signed_distance(c0).abs();
+        if let Some(shift) = toe_shift(smoothed, &located, &frame, to_c0, params) {
+            for p in points.iter_mut() {
+                *p = PointPx::new(p.x + shift * normal.x, p.y + shift * normal.y);
             }
         }
     }
@@ -154,6 +200,71 @@ pub fn refine_edge(
         return None;
     }
     fit_line(&kept, line.theta_rad).map(|l| EdgeLine { votes: line.votes, ..l })
+}
+
+/// Where the profiles across an edge are read: the foot of C0 on the line, the directions
+/// along it and across it, and the signs towards the interior and of a bright bead.
+struct ProfileFrame {
+    foot: PointPx,
+    along: PointPx,
+    normal: PointPx,
+    /// +1 if the interior is along `normal`, else −1.
+    inward: f64,
+    /// `inward`, negated for a dark bead: the profile's sign that makes the bead bright.
+    sign: f64,
+}
+
+/// Fewest points whose profiles make the mean profile.
+const MIN_PROFILES: usize = 3;
+/// Shortest mean profile on either side of the edge, px.
+const MIN_PROFILE_SIDE_PX: f64 = 3.0;
+/// A mean profile at least this long inside the edge shows the plateau's curvature
+/// ([`PlateauTerms::Full`]).
+const FULL_TERMS_INSIDE_PX: f64 = 12.0;
+
+/// Step 3b: the distance (px along `normal`) from the gradient maxima at `located` to the toe
+/// fitted to their mean profile; `None` (the points stay) with too few profiles or no fit.
+fn toe_shift(
+    smoothed: &Plane,
+    located: &[(f64, f64)],
+    f: &ProfileFrame,
+    to_c0_px: f64,
+    params: &SubpixelParams,
+) -> Option<f64> {
+    let outside = params.outside_px.min(0.6 * to_c0_px).floor();
+    let inside = params.inside_px.min(0.7 * to_c0_px).floor();
+    if outside < MIN_PROFILE_SIDE_PX || inside < MIN_PROFILE_SIDE_PX || located.len() < MIN_PROFILES {
+        return None;
+    }
+    // The mean profile, `j` px from each point towards the interior; a profile that leaves
+    // the ROI is left out.
+    let (lo, hi) = (-(outside as i64), inside as i64);
+    let n = (hi - lo + 1) as usize;
+    let mut sum = vec![0.0f64; n];
+    let mut profile = vec![0.0f64; n];
+    let mut count = 0usize;
+    'points: for &(s, o) in located {
+        let base = PointPx::new(f.foot.x + s * f.along.x, f.foot.y + s * f.along.y);
+        for (k, v) in profile.iter_mut().enumerate() {
+            let across = o + f.inward * (lo + k as i64) as f64;
+            match smoothed.bilinear(base.x + across * f.normal.x, base.y + across * f.normal.y) {
+                Some(level) => *v = f.sign * f.inward * level,
+                None => continue 'points,
+            }
+        }
+        for (a, v) in sum.iter_mut().zip(&profile) {
+            *a += v;
+        }
+        count += 1;
+    }
+    if count < MIN_PROFILES {
+        return None;
+    }
+    let x: Vec<f64> = (lo..=hi).map(|j| j as f64).collect();
+    let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
+    let terms = if inside >= FULL_TERMS_INSIDE_PX { PlateauTerms::Full } else { PlateauTerms::Short };
+    let fit = edge_model::fit_toe(&x, &mean, terms)?;
+    Some(f.inward * fit.toe_px)
 }
 
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.

@@ -1,0 +1,301 @@
+//! The edge model of step 9: where the bead's toe lies in the profile across an edge.
+//!
+//! The true edge is the bead's toe, where the bead meets the substrate. In the sharp image the
+//! profile across the edge, `x` px towards the bead interior, is the outside level `a` until
+//! the toe `x₀` and the bead's brightness beyond it, expanded in powers of the distance from
+//! the toe `t = x − x₀`:
+//!
+//! `B(t) = b₀ + b½·√t + b₁·t + b₃⁄₂·t^{3/2}` (t ≥ 0),
+//!
+//! which holds a flat bead (a step `b₀`, a sloped plateau `b₁`) and a rounded one whose
+//! brightness rises from the toe like `√t` (a cap `√(1 − r²)` seen from above), with its
+//! curvature `b₃⁄₂`. The optics and the pipeline's smoothing blur it with a Gaussian of σ:
+//!
+//! `I(x) = a + Σₚ bₚ·σᵖ·Fₚ((x − x₀)/σ)`,  `Fₚ(z) = ∫₀^∞ τᵖ·φ(z − τ) dτ`
+//!
+//! (`F₀ = Φ`, `F₁ = z·Φ + φ`; `F½` and `F₃⁄₂` are tabulated). [`fit_toe`] fits `x₀` and `σ`
+//! by a grid search refined twice, the levels `a, bₚ` by linear least squares at each trial
+//! (variable projection). The profile it is given is the mean of many profiles along the
+//! edge, so its noise is small.
+//!
+//! The gradient maximum of a flat bead's blurred step is its toe; for a rounded bead it lies
+//! inside the toe, by up to σ and more; the fitted toe does not.
+
+use std::sync::OnceLock;
+
+use crate::base::special::blurred_step;
+
+/// Table range of `Fₚ`: `|z| ≤ TABLE_Z`; beyond, 0 (outside) or the asymptote (inside).
+const TABLE_Z: f64 = 8.0;
+/// Table spacing in `z`.
+const TABLE_STEP: f64 = 0.005;
+/// Quadrature nodes of each table entry.
+const TABLE_NODES: usize = 800;
+/// The blur searched, σ px (the pipeline's own smoothing is about 1 px): least, most, coarse step.
+const SIGMA_RANGE_PX: (f64, f64, f64) = (0.8, 4.8, 0.4);
+/// The toe searched, px from the located edge point, towards the interior: least, most,
+/// coarse step. A rounded bead's toe lies outside its gradient maximum.
+const TOE_RANGE_PX: (f64, f64, f64) = (-4.5, 1.5, 0.25);
+
+/// The powers of `t` in the bead's brightness `B(t)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlateauTerms {
+    /// `1, √t, t, t^{3/2}`: a long profile inside the edge, which shows the curvature.
+    Full,
+    /// `1, √t, t`: a short one (a narrow bead in few pixels).
+    Short,
+}
+
+impl PlateauTerms {
+    fn powers(self) -> &'static [f64] {
+        match self {
+            PlateauTerms::Full => &[0.0, 0.5, 1.0, 1.5],
+            PlateauTerms::Short => &[0.0, 0.5, 1.0],
+        }
+    }
+}
+
+/// `F½` and `F₃⁄₂` on `z = −TABLE_Z … TABLE_Z`.
+struct Tables {
+    half: Vec<f64>,
+    three_halves: Vec<f64>,
+}
+
+fn tables() -> &'static Tables {
+    static TABLES: OnceLock<Tables> = OnceLock::new();
+    TABLES.get_or_init(|| {
+        let n = (2.0 * TABLE_Z / TABLE_STEP).round() as usize + 1;
+        let build = |p: f64| -> Vec<f64> { (0..n).map(|i| quadrature(p, -TABLE_Z + i as f64 * TABLE_STEP)).collect() };
+        Tables { half: build(0.5), three_halves: build(1.5) }
+    })
+}
+
+/// `Fₚ(z)` by the midpoint rule in `τ = s²` (smooth at the toe for `p = ½`).
+fn quadrature(p: f64, z: f64) -> f64 {
+    let hi = (z + TABLE_Z + 1.0).max(0.0).sqrt();
+    let d = hi / TABLE_NODES as f64;
+    let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
+    let mut sum = 0.0;
+    for i in 0..TABLE_NODES {
+        let s = (i as f64 + 0.5) * d;
+        let t = s * s;
+        sum += t.powf(p) * (-0.5 * (z - t) * (z - t)).exp() * 2.0 * s;
+    }
+    sum * d * norm
+}
+
+/// `Fₚ(z)`, `p` one of 0, ½, 1, 3⁄2.
+fn f_p(p: f64, z: f64) -> f64 {
+    if z <= -TABLE_Z {
+        return 0.0;
+    }
+    if p == 0.0 {
+        return blurred_step(z);
+    }
+    if p == 1.0 {
+        let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        return z * blurred_step(z) + phi;
+    }
+    if z >= TABLE_Z {
+        // E[(z − X)ᵖ] for X ~ N(0, 1), to second order.
+        return z.powf(p) * (1.0 + 0.5 * p * (p - 1.0) / (z * z));
+    }
+    let t = tables();
+    let table = if p == 0.5 { &t.half } else { &t.three_halves };
+    let f = (z + TABLE_Z) / TABLE_STEP;
+    let i = (f as usize).min(table.len() - 2);
+    let a = f - i as f64;
+    table[i] * (1.0 - a) + table[i + 1] * a
+}
+
+/// The toe fitted to a profile across an edge.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToeFit {
+    /// The toe, in the profile's coordinate (px, + towards the bead interior).
+    pub toe_px: f64,
+    /// The blur fitted, σ px.
+    pub sigma_px: f64,
+    /// Root-mean-square residual of the fit, in the profile's units.
+    pub rms: f64,
+}
+
+/// Fits the toe to `levels` sampled at `x` (px, + towards the bright bead interior; the bead
+/// brighter than what lies outside). Returns `None` with fewer samples than the model has
+/// parameters plus two, or when no trial fits.
+pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms) -> Option<ToeFit> {
+    let powers = terms.powers();
+    if x.len() != levels.len() || x.len() < powers.len() + 5 {
+        return None;
+    }
+    // 1. Coarse grid over (x₀, σ).
+    let (s_lo, s_hi, s_step) = SIGMA_RANGE_PX;
+    let (t_lo, t_hi, t_step) = TOE_RANGE_PX;
+    let mut best: Option<(f64, f64, f64)> = None;
+    let consider = |toe: f64, sigma: f64, best: &mut Option<(f64, f64, f64)>| {
+        if let Some(r) = residual(x, levels, toe, sigma, powers) {
+            if best.is_none_or(|b| r < b.0) {
+                *best = Some((r, toe, sigma));
+            }
+        }
+    };
+    let n_s = ((s_hi - s_lo) / s_step).round() as usize;
+    let n_t = ((t_hi - t_lo) / t_step).round() as usize;
+    for i in 0..=n_s {
+        for j in 0..=n_t {
+            consider(t_lo + j as f64 * t_step, s_lo + i as f64 * s_step, &mut best);
+        }
+    }
+    // 2. Two finer grids around the best trial.
+    for (ds, dt) in [(s_step / 4.0, t_step / 5.0), (s_step / 16.0, t_step / 25.0)] {
+        let (_, toe0, sigma0) = best?;
+        for i in -2i32..=2 {
+            for j in -5i32..=5 {
+                let sigma = sigma0 + i as f64 * ds;
+                let toe = toe0 + j as f64 * dt;
+                if sigma >= s_lo * 0.5 && (t_lo - t_step..=t_hi + t_step).contains(&toe) {
+                    consider(toe, sigma, &mut best);
+                }
+            }
+        }
+    }
+    let (r, toe_px, sigma_px) = best?;
+    Some(ToeFit { toe_px, sigma_px, rms: (r / x.len() as f64).sqrt() })
+}
+
+/// Most model columns: the outside level and four powers.
+const MAX_COLUMNS: usize = 5;
+
+/// The residual sum of squares of the best levels for a toe at `toe` blurred by `sigma`;
+/// `None` if the columns are degenerate.
+fn residual(x: &[f64], y: &[f64], toe: f64, sigma: f64, powers: &[f64]) -> Option<f64> {
+    let m = powers.len() + 1;
+    let mut ata = [[0.0f64; MAX_COLUMNS]; MAX_COLUMNS];
+    let mut aty = [0.0f64; MAX_COLUMNS];
+    let mut row = [0.0f64; MAX_COLUMNS];
+    let mut yy = 0.0;
+    // Columns scaled to about 1 at the inner end, for the conditioning of the normal equations.
+    let z_end = ((x[x.len() - 1] - toe) / sigma).max(1.0);
+    let mut scale = [1.0f64; MAX_COLUMNS];
+    for (k, &p) in powers.iter().enumerate() {
+        scale[k + 1] = 1.0 / f_p(p, z_end).max(1e-12);
+    }
+    for (&xi, &yi) in x.iter().zip(y) {
+        let z = (xi - toe) / sigma;
+        row[0] = 1.0;
+        for (k, &p) in powers.iter().enumerate() {
+            row[k + 1] = f_p(p, z) * scale[k + 1];
+        }
+        for a in 0..m {
+            aty[a] += row[a] * yi;
+            for b in a..m {
+                ata[a][b] += row[a] * row[b];
+            }
+        }
+        yy += yi * yi;
+    }
+    for a in 0..m {
+        for b in 0..a {
+            ata[a][b] = ata[b][a];
+        }
+    }
+    let aty0 = aty;
+    let coef = solve(&mut ata, &mut aty, m)?;
+    // ‖y − A·c‖² = yᵀy − cᵀAᵀy at the least-squares solution.
+    let r = yy - (0..m).map(|a| coef[a] * aty0[a]).sum::<f64>();
+    Some(r.max(0.0))
+}
+
+/// Solves `A·c = b` (`m` × `m`, symmetric positive definite) by Gaussian elimination with
+/// partial pivoting; `None` if singular.
+fn solve(
+    a: &mut [[f64; MAX_COLUMNS]; MAX_COLUMNS],
+    b: &mut [f64; MAX_COLUMNS],
+    m: usize,
+) -> Option<[f64; MAX_COLUMNS]> {
+    let norm = (0..m).map(|i| a[i][i].abs()).fold(0.0, f64::max);
+    for col in 0..m {
+        let pivot = (col..m).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() <= 1e-12 * norm.max(f64::MIN_POSITIVE) {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        for r in col + 1..m {
+            let f = a[r][col] / a[col][col];
+            for c in col..m {
+                a[r][c] -= f * a[col][c];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    let mut c = [0.0f64; MAX_COLUMNS];
+    for r in (0..m).rev() {
+        let s: f64 = (r + 1..m).map(|k| a[r][k] * c[k]).sum();
+        c[r] = (b[r] - s) / a[r][r];
+    }
+    Some(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tabulated_functions_match_their_closed_forms_and_asymptotes() {
+        // F₀ and F₁ have closed forms; the quadrature must reproduce them.
+        for z in [-3.0, -0.5, 0.0, 1.2, 4.0] {
+            assert!((quadrature(0.0, z) - blurred_step(z)).abs() < 1e-5, "F0({z})");
+            assert!((quadrature(1.0, z) - f_p(1.0, z)).abs() < 1e-5, "F1({z})");
+        }
+        // Continuous across the table's end.
+        for p in [0.5, 1.5] {
+            let (inside, outside) = (f_p(p, TABLE_Z - 1e-9), f_p(p, TABLE_Z + 1e-9));
+            assert!((inside - outside).abs() < 2e-3 * outside, "F{p}: {inside} vs {outside}");
+        }
+    }
+
+    /// A profile sampled every px: outside level 40, a toe at `toe`, the bead `b(t)` beyond
+    /// it, blurred by σ (a fine numerical convolution, independent of the tables).
+    fn profile(toe: f64, sigma: f64, b: impl Fn(f64) -> f64) -> (Vec<f64>, Vec<f64>) {
+        let x: Vec<f64> = (-10..=30).map(f64::from).collect();
+        let levels = x
+            .iter()
+            .map(|&xi| {
+                let n = 4000;
+                let (lo, hi) = (-6.0 * sigma, 6.0 * sigma);
+                let dv = (hi - lo) / n as f64;
+                let mut sum = 0.0;
+                for k in 0..n {
+                    let v = lo + (k as f64 + 0.5) * dv;
+                    let t = xi + v - toe;
+                    let level = if t > 0.0 { 40.0 + b(t) } else { 40.0 };
+                    sum += level * (-0.5 * (v / sigma).powi(2)).exp();
+                }
+                sum * dv / (sigma * (2.0 * std::f64::consts::PI).sqrt())
+            })
+            .collect();
+        (x, levels)
+    }
+
+    #[test]
+    fn the_toe_of_flat_and_rounded_beads_is_found() {
+        let cases: [(&str, fn(f64) -> f64); 3] = [
+            ("flat", |t| 120.0 - 0.05 * t),
+            ("half-rounded", |t| 60.0 + 60.0 * (2.0 * t / 58.0 - (t / 58.0).powi(2)).max(0.0).sqrt()),
+            ("rounded", |t| 120.0 * (2.0 * t / 58.0 - (t / 58.0).powi(2)).max(0.0).sqrt()),
+        ];
+        for (name, b) in cases {
+            for sigma in [1.1, 1.8, 3.2] {
+                let toe = -0.37;
+                let (x, levels) = profile(toe, sigma, b);
+                let fit = fit_toe(&x, &levels, PlateauTerms::Full).unwrap();
+                assert!((fit.toe_px - toe).abs() < 0.05, "{name} σ {sigma}: toe {} vs {toe}", fit.toe_px);
+            }
+        }
+    }
+
+    #[test]
+    fn too_short_a_profile_is_refused() {
+        assert!(fit_toe(&[0.0, 1.0, 2.0], &[1.0, 2.0, 3.0], PlateauTerms::Short).is_none());
+    }
+}
