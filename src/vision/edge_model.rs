@@ -5,15 +5,20 @@
 //! the toe `x₀` and the bead's brightness beyond it, expanded in powers of the distance from
 //! the toe `t = x − x₀`:
 //!
-//! `B(t) = b₀ + b½·√t + b₁·t + b₃⁄₂·t^{3/2}` (t ≥ 0),
+//! `B(t) = b₀ + b_c·√t·(1 − t/4h) + b₁·t` (t ≥ 0),
 //!
 //! which holds a flat bead (a step `b₀`, a sloped plateau `b₁`) and a rounded one whose
-//! brightness rises from the toe like `√t` (a cap `√(1 − r²)` seen from above), with its
-//! curvature `b₃⁄₂`. The optics and the pipeline's smoothing blur it with a Gaussian of σ:
+//! brightness rises from the toe like a cap `√(1 − r²)` seen from above:
+//! `√(1 − (1 − t/h)²) = √(2t/h)·(1 − t/4h − …)`, `h` the half width (the distance from the
+//! edge to C0). The cap's curvature is tied to its rise, so that one level `b_c` says how
+//! rounded the bead is; a free curvature would let the fit trade it against the blur and the
+//! toe. The optics and the pipeline's smoothing blur `B` with a Gaussian of σ:
 //!
-//! `I(x) = a + Σₚ bₚ·σᵖ·Fₚ((x − x₀)/σ)`,  `Fₚ(z) = ∫₀^∞ τᵖ·φ(z − τ) dτ`
+//! `I(x) = a + b₀·Φ(z) + b_c·(σ^½·F½(z) − σ^{3/2}·F₃⁄₂(z)/4h) + b₁·σ·F₁(z)`, `z = (x − x₀)/σ`,
+//! `Fₚ(z) = ∫₀^∞ τᵖ·φ(z − τ) dτ`
 //!
-//! (`F₀ = Φ`, `F₁ = z·Φ + φ`; `F½` and `F₃⁄₂` are tabulated). [`fit_toe`] fits `x₀` and `σ`
+//! (`F₀ = Φ`, `F₁ = z·Φ + φ`; `F½` and `F₃⁄₂` are tabulated). A profile shorter than
+//! [`PlateauTerms::Short`]'s leaves the slope `b₁` out. [`fit_toe`] fits `x₀` and `σ`
 //! by a grid search refined twice, the levels `a, bₚ` by linear least squares at each trial
 //! (variable projection). The profile it is given is the mean of many profiles along the
 //! edge, so its noise is small.
@@ -37,20 +42,22 @@ const SIGMA_RANGE_PX: (f64, f64, f64) = (0.8, 4.8, 0.4);
 /// coarse step. A rounded bead's toe lies outside its gradient maximum.
 const TOE_RANGE_PX: (f64, f64, f64) = (-4.5, 1.5, 0.25);
 
-/// The powers of `t` in the bead's brightness `B(t)`.
+/// The terms of the bead's brightness `B(t)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PlateauTerms {
-    /// `1, √t, t, t^{3/2}`: a long profile inside the edge, which shows the curvature.
+    /// Step, cap and slope: a long profile inside the edge.
     Full,
-    /// `1, √t, t`: a short one (a narrow bead in few pixels).
+    /// Step and cap: a short one (a narrow bead in few pixels), too short to tell a slope
+    /// from the rounding.
     Short,
 }
 
 impl PlateauTerms {
-    fn powers(self) -> &'static [f64] {
+    /// Model columns, the outside level included.
+    fn columns(self) -> usize {
         match self {
-            PlateauTerms::Full => &[0.0, 0.5, 1.0, 1.5],
-            PlateauTerms::Short => &[0.0, 0.5, 1.0],
+            PlateauTerms::Full => 4,
+            PlateauTerms::Short => 3,
         }
     }
 }
@@ -120,19 +127,19 @@ pub struct ToeFit {
 }
 
 /// Fits the toe to `levels` sampled at `x` (px, + towards the bright bead interior; the bead
-/// brighter than what lies outside). Returns `None` with fewer samples than the model has
-/// parameters plus two, or when no trial fits.
-pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms) -> Option<ToeFit> {
-    let powers = terms.powers();
-    if x.len() != levels.len() || x.len() < powers.len() + 5 {
+/// brighter than what lies outside), for a bead of half width `half_width_px`. Returns `None`
+/// with fewer samples than the model has parameters plus three, or when no trial fits.
+pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms, half_width_px: f64) -> Option<ToeFit> {
+    if x.len() != levels.len() || x.len() < terms.columns() + 5 || !(half_width_px > 0.0) {
         return None;
     }
+    let model = Model { terms, quarter_over_h: 0.25 / half_width_px };
     // 1. Coarse grid over (x₀, σ).
     let (s_lo, s_hi, s_step) = SIGMA_RANGE_PX;
     let (t_lo, t_hi, t_step) = TOE_RANGE_PX;
     let mut best: Option<(f64, f64, f64)> = None;
     let consider = |toe: f64, sigma: f64, best: &mut Option<(f64, f64, f64)>| {
-        if let Some(r) = residual(x, levels, toe, sigma, powers) {
+        if let Some(r) = residual(x, levels, toe, sigma, &model) {
             if best.is_none_or(|b| r < b.0) {
                 *best = Some((r, toe, sigma));
             }
@@ -162,29 +169,38 @@ pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms) -> Option<ToeFit>
     Some(ToeFit { toe_px, sigma_px, rms: (r / x.len() as f64).sqrt() })
 }
 
-/// Most model columns: the outside level and four powers.
-const MAX_COLUMNS: usize = 5;
+/// Most model columns: the outside level, the step, the cap and the slope.
+const MAX_COLUMNS: usize = 4;
+
+/// The model's terms and the cap's curvature `1/4h`.
+struct Model {
+    terms: PlateauTerms,
+    quarter_over_h: f64,
+}
+
+impl Model {
+    /// The columns at `x` for a toe at `toe` blurred by `sigma`.
+    fn row(&self, x: f64, toe: f64, sigma: f64) -> [f64; MAX_COLUMNS] {
+        let z = (x - toe) / sigma;
+        let cap = sigma.sqrt() * f_p(0.5, z) - sigma.powf(1.5) * f_p(1.5, z) * self.quarter_over_h;
+        let slope = if self.terms == PlateauTerms::Full { sigma * f_p(1.0, z) } else { 0.0 };
+        [1.0, f_p(0.0, z), cap, slope]
+    }
+}
 
 /// The residual sum of squares of the best levels for a toe at `toe` blurred by `sigma`;
 /// `None` if the columns are degenerate.
-fn residual(x: &[f64], y: &[f64], toe: f64, sigma: f64, powers: &[f64]) -> Option<f64> {
-    let m = powers.len() + 1;
+fn residual(x: &[f64], y: &[f64], toe: f64, sigma: f64, model: &Model) -> Option<f64> {
+    let m = model.terms.columns();
     let mut ata = [[0.0f64; MAX_COLUMNS]; MAX_COLUMNS];
     let mut aty = [0.0f64; MAX_COLUMNS];
-    let mut row = [0.0f64; MAX_COLUMNS];
     let mut yy = 0.0;
     // Columns scaled to about 1 at the inner end, for the conditioning of the normal equations.
-    let z_end = ((x[x.len() - 1] - toe) / sigma).max(1.0);
-    let mut scale = [1.0f64; MAX_COLUMNS];
-    for (k, &p) in powers.iter().enumerate() {
-        scale[k + 1] = 1.0 / f_p(p, z_end).max(1e-12);
-    }
+    let end = model.row(x[x.len() - 1], toe, sigma);
+    let scale: [f64; MAX_COLUMNS] = std::array::from_fn(|k| 1.0 / end[k].abs().max(1e-12));
     for (&xi, &yi) in x.iter().zip(y) {
-        let z = (xi - toe) / sigma;
-        row[0] = 1.0;
-        for (k, &p) in powers.iter().enumerate() {
-            row[k + 1] = f_p(p, z) * scale[k + 1];
-        }
+        let raw = model.row(xi, toe, sigma);
+        let row: [f64; MAX_COLUMNS] = std::array::from_fn(|k| raw[k] * scale[k]);
         for a in 0..m {
             aty[a] += row[a] * yi;
             for b in a..m {
@@ -288,7 +304,7 @@ mod tests {
             for sigma in [1.1, 1.8, 3.2] {
                 let toe = -0.37;
                 let (x, levels) = profile(toe, sigma, b);
-                let fit = fit_toe(&x, &levels, PlateauTerms::Full).unwrap();
+                let fit = fit_toe(&x, &levels, PlateauTerms::Full, 58.0).unwrap();
                 assert!((fit.toe_px - toe).abs() < 0.05, "{name} σ {sigma}: toe {} vs {toe}", fit.toe_px);
             }
         }
@@ -296,6 +312,6 @@ mod tests {
 
     #[test]
     fn too_short_a_profile_is_refused() {
-        assert!(fit_toe(&[0.0, 1.0, 2.0], &[1.0, 2.0, 3.0], PlateauTerms::Short).is_none());
+        assert!(fit_toe(&[0.0, 1.0, 2.0], &[1.0, 2.0, 3.0], PlateauTerms::Short, 7.0).is_none());
     }
 }

@@ -8,7 +8,7 @@
 //! 2. at each sample, read the profile across the line (bilinear) and take its derivative
 //!    towards the bead interior (the side C0 is on; rising for a bright bead);
 //! 3. the strongest derivative within `search_px` of where the previous sample found the edge
-//!    (within 2 × `search_px` of the Hough line, for the first) is the edge; a parabola through it and its two
+//!    (within 3 × `search_px` of the Hough line, for the first) is the edge; a parabola through it and its two
 //!    neighbours places it to a fraction of a pixel;
 //!    3b. with `edge = "toe"` (the default), the profiles across the edge at those points, each
 //!    read from its own point, are averaged and the bead's toe is fitted to the mean
@@ -129,7 +129,7 @@ pub fn refine_edge(
     let mut points: Vec<PointPx> = Vec::new();
     // (along, across) offsets from the foot of each point, for step 3b.
     let mut located: Vec<(f64, f64)> = Vec::new();
-    let mut buffer = vec![0f64; (4 * radius + 3) as usize];
+    let mut buffer = vec![0f64; (2 * FIRST_SEARCH_FACTOR * radius + 3) as usize];
     let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Option<f64> {
         let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
         let profile = &mut buffer[..(2 * radius + 3) as usize];
@@ -155,8 +155,9 @@ pub fn refine_edge(
         let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
         Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
     };
-    // The Hough line can be a few px off where the edge bends: the first search is twice as wide.
-    let start = locate(&mut buffer, 0.0, 0.0, 2 * radius)?;
+    // The Hough line can be a few px off where the edge bends, and inside the toe of a bead
+    // whose brightness falls off towards it: the first search is three times as wide.
+    let start = locate(&mut buffer, 0.0, 0.0, FIRST_SEARCH_FACTOR * radius)?;
     points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
     located.push((0.0, start));
     for dir in [1.0, -1.0] {
@@ -214,6 +215,8 @@ struct ProfileFrame {
     sign: f64,
 }
 
+/// The first sample's search range, in `search_px`.
+const FIRST_SEARCH_FACTOR: i64 = 3;
 /// Fewest points whose profiles make the mean profile.
 const MIN_PROFILES: usize = 3;
 /// Shortest mean profile on either side of the edge, px.
@@ -263,7 +266,7 @@ fn toe_shift(
     let x: Vec<f64> = (lo..=hi).map(|j| j as f64).collect();
     let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
     let terms = if inside >= FULL_TERMS_INSIDE_PX { PlateauTerms::Full } else { PlateauTerms::Short };
-    let fit = edge_model::fit_toe(&x, &mean, terms)?;
+    let fit = edge_model::fit_toe(&x, &mean, terms, to_c0_px)?;
     Some(f.inward * fit.toe_px)
 }
 

@@ -3,6 +3,7 @@
 mod accuracy;
 mod bags;
 mod cli;
+mod edges;
 mod estimation;
 mod golden;
 mod layering;
