@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Measures the width error over the family of edge profiles `beadscope synth` renders
 # (rounding of the bead's brightness towards its toes, edge blur, image lag), with the fitted
-# toe (the default edge model) and with the gradient maximum. Output: the lines of
+# toe (`[subpixel] edge = "toe"`) and with the gradient maximum (the default). Output: the lines of
 # docs/accuracy.md's "Edge profiles" tables. Run from the repository root.
 # FRAMES (default 30, Xiris) and NIT_FRAMES (default 100) set the recording lengths; constant 6.5 mm beads, 4 % flashes.
 set -euo pipefail
@@ -11,7 +11,7 @@ frames=${FRAMES:-30}
 nit_frames=${NIT_FRAMES:-100}
 row() { # camera rounding blur lag
   for model in toe gradient; do
-    flag=""; [ "$model" = gradient ] && flag="--gradient-edges"
+    flag=""; [ "$model" = toe ] && flag="--toe-edges"
     out=$($bin demo --camera "$1" --frames "$([ "$1" = nit ] && echo "$nit_frames" || echo "$frames")" --step-width-mm 6.5 --saturation-rate 0.04 \
       --edge-rounding "$2" --edge-blur-px "$3" --image-lag "$4" $flag)
     line=$(echo "$out" | grep -A2 "width error")

@@ -17,13 +17,13 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     };
     println!("rendering {} synthetic frames into {}", scene.params.frames, dir.display());
     let rec = write_recording(&scene, &dir)?;
-    if args.no_subpixel || args.gradient_edges {
+    if args.no_subpixel || args.toe_edges {
         let mut text = std::fs::read_to_string(&rec.config_path)
             .with_context(|| format!("cannot read {}", rec.config_path.display()))?;
         text.push_str(if args.no_subpixel {
             "\n[subpixel]\nenabled = false\n"
         } else {
-            "\n[subpixel]\nedge = \"gradient\"\n"
+            "\n[subpixel]\nedge = \"toe\"\n"
         });
         std::fs::write(&rec.config_path, text)
             .with_context(|| format!("cannot write {}", rec.config_path.display()))?;

@@ -399,10 +399,10 @@ pub struct DemoArgs {
     /// Measure without sub-pixel edges (the dissertation's pipeline), for comparison.
     #[arg(long)]
     pub no_subpixel: bool,
-    /// Measure with the gradient maximum as the edge (`[subpixel] edge = "gradient"`), for
-    /// comparison with the fitted toe.
+    /// Measure with the bead's toe fitted to the profile across the edge as the edge
+    /// (`[subpixel] edge = "toe"`) instead of the gradient maximum.
     #[arg(long, conflicts_with = "no_subpixel")]
-    pub gradient_edges: bool,
+    pub toe_edges: bool,
     #[command(flatten)]
     pub scene: SceneArgs,
 }

@@ -8,9 +8,9 @@
 //! 2. at each sample, read the profile across the line (bilinear) and take its derivative
 //!    towards the bead interior (the side C0 is on; rising for a bright bead);
 //! 3. the strongest derivative within `search_px` of where the previous sample found the edge
-//!    (within 3 × `search_px` of the Hough line, for the first) is the edge; a parabola through it and its two
+//!    (within 2 × `search_px` of the Hough line, 3 × with `edge = "toe"`, for the first) is the edge; a parabola through it and its two
 //!    neighbours places it to a fraction of a pixel;
-//!    3b. with `edge = "toe"` (the default), the profiles across the edge at those points, each
+//!    3b. with `edge = "toe"`, the profiles across the edge at those points, each
 //!    read from its own point, are averaged and the bead's toe is fitted to the mean
 //!    ([`crate::vision::edge_model`]); every point moves by the toe's offset from the
 //!    gradient maximum;
@@ -49,8 +49,9 @@ pub struct SubpixelParams {
     pub max_residual_px: f64,
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
-    /// The edge model: the bead's toe fitted to the mean profile (`toe`), or the gradient
-    /// maximum (`gradient`).
+    /// The edge model: the gradient maximum (`gradient`, the default), or the bead's toe
+    /// fitted to the mean profile (`toe`), for beads whose brightness falls off towards
+    /// their toes.
     pub edge: EdgeModel,
     /// Length of the mean profile outside the edge, px (at most 0.6 of the distance to C0).
     pub outside_px: f64,
@@ -94,7 +95,7 @@ impl Default for SubpixelParams {
             search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
-            edge: EdgeModel::Toe,
+            edge: EdgeModel::Gradient,
             outside_px: 10.0,
             inside_px: 30.0,
         }
@@ -129,7 +130,7 @@ pub fn refine_edge(
     let mut points: Vec<PointPx> = Vec::new();
     // (along, across) offsets from the foot of each point, for step 3b.
     let mut located: Vec<(f64, f64)> = Vec::new();
-    let mut buffer = vec![0f64; (2 * FIRST_SEARCH_FACTOR * radius + 3) as usize];
+    let mut buffer = vec![0f64; (2 * FIRST_SEARCH_FACTOR_TOE * radius + 3) as usize];
     let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Option<f64> {
         let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
         let profile = &mut buffer[..(2 * radius + 3) as usize];
@@ -155,9 +156,11 @@ pub fn refine_edge(
         let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
         Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
     };
-    // The Hough line can be a few px off where the edge bends, and inside the toe of a bead
-    // whose brightness falls off towards it: the first search is three times as wide.
-    let start = locate(&mut buffer, 0.0, 0.0, FIRST_SEARCH_FACTOR * radius)?;
+    // The Hough line can be a few px off where the edge bends: the first search is twice as
+    // wide; three times with the toe model, as the Hough line of a bead whose brightness falls
+    // off towards its toe lies far inside it.
+    let first_factor = if params.edge == EdgeModel::Toe { FIRST_SEARCH_FACTOR_TOE } else { 2 };
+    let start = locate(&mut buffer, 0.0, 0.0, first_factor * radius)?;
     points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
     located.push((0.0, start));
     for dir in [1.0, -1.0] {
@@ -215,8 +218,9 @@ struct ProfileFrame {
     sign: f64,
 }
 
-/// The first sample's search range, in `search_px`.
-const FIRST_SEARCH_FACTOR: i64 = 3;
+/// The first sample's search range with the toe model, in `search_px` (twice it with the
+/// gradient maximum).
+const FIRST_SEARCH_FACTOR_TOE: i64 = 3;
 /// Fewest points whose profiles make the mean profile.
 const MIN_PROFILES: usize = 3;
 /// Shortest mean profile on either side of the edge, px.
