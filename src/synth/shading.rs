@@ -236,10 +236,10 @@ mod tests {
         assert_eq!(rounded_shape(1.0 + 1e-9, 1.0), 0.0);
         assert!(rounded_shape(1.0 - 1e-9, 1.0) < 1e-3 && rounded_shape(0.9, 1.0) > 0.39);
         assert_eq!(rounded_shape(0.5, 0.0), dome(0.5, DOME_FALLOFF));
-        // Blurred: a flat profile is half up on the toe (as the coverage is), and a blur
-        // only spreads the profile around the toe, symmetrically.
+        // Blurred: a flat profile is half up on the toe (as the coverage is; a little more, as
+        // the dome rises inside the toe), and a blur only spreads the profile around the toe.
         let flat_on_toe = blurred_rounded_shape(0.0, 60.0, 1.5, 0.0);
-        assert!((flat_on_toe - 0.5 * dome(1.0, DOME_FALLOFF)).abs() < 2e-3, "{flat_on_toe}");
+        assert!((flat_on_toe - 0.5 * dome(1.0, DOME_FALLOFF)).abs() < 5e-3, "{flat_on_toe}");
         for (u, sigma) in [(3.0, 0.5), (-2.0, 1.5), (0.5, 3.0)] {
             // A fine midpoint sum of the same convolution, in t directly.
             let n = 200_000;

@@ -332,6 +332,43 @@ mod tests {
         }
     }
 
+    /// A bright band whose brightness rises from each toe like a half-round cap
+    /// `√(1 − r²)` (nothing of a step), blurred by σ = 1.5 px.
+    fn rounded_band(w: usize, h: usize, left: f64, right: f64) -> Plane {
+        let (centre, half, sigma) = (0.5 * (left + right), 0.5 * (right - left), 1.5);
+        let data = (0..w * h)
+            .map(|i| {
+                let x = (i % w) as f64;
+                // The blur across the edge, by a fine midpoint sum.
+                let n = 400;
+                let mut sum = 0.0;
+                for k in 0..n {
+                    let v = -6.0 * sigma + 12.0 * sigma * (k as f64 + 0.5) / n as f64;
+                    let r = (x + v - centre) / half;
+                    let cap = if r.abs() < 1.0 { (1.0 - r * r).sqrt() } else { 0.0 };
+                    sum += cap * (-0.5 * (v / sigma).powi(2)).exp();
+                }
+                let cap = sum * 12.0 * sigma / n as f64 / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                (40.0 + 160.0 * cap) as f32
+            })
+            .collect();
+        Plane::from_vec(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn the_toe_model_finds_a_rounded_beads_toe_where_the_gradient_does_not() {
+        let plane = gaussian_blur(&rounded_band(140, 80, 20.4, 119.6), &GaussianParams::default());
+        let c0 = PointPx::new(70.0, 40.0);
+        let toe = SubpixelParams { edge: EdgeModel::Toe, ..SubpixelParams::default() };
+        for (guess, truth) in [(24.0, 20.4), (116.0, 119.6)] {
+            let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
+            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &toe).unwrap();
+            assert!((fine.rho_px - truth).abs() < 0.15, "toe {} vs {}", fine.rho_px, truth);
+            let steepest = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap();
+            assert!((steepest.rho_px - truth).abs() > 0.5, "gradient {} vs {}", steepest.rho_px, truth);
+        }
+    }
+
     #[test]
     fn fit_line_recovers_a_line() {
         let pts: Vec<PointPx> = (0..20).map(|i| PointPx::new(10.0 + 0.1 * i as f64, i as f64)).collect();
