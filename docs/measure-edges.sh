@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Measures the width error over the family of edge profiles `beadscope synth` renders
 # (rounding of the bead's brightness towards its toes, edge blur, image lag), with the fitted
-# toe (`[subpixel] edge = "toe"`) and with the gradient maximum (the default). Output: the lines of
-# docs/accuracy.md's "Edge profiles" tables. Run from the repository root.
-# FRAMES (default 30, Xiris) and NIT_FRAMES (default 100) set the recording lengths; constant 6.5 mm beads, 4 % flashes.
+# toe (`[subpixel] edge = "toe"`) and with the gradient maximum (the default). Output: one line
+# per profile and model (docs/accuracy.md's "Edge profiles" tables put the two models side by
+# side). Run from the repository root. FRAMES (default 30, Xiris) and NIT_FRAMES (default 100)
+# set the recording lengths; constant 6.5 mm beads, 4 % flashes.
 set -euo pipefail
 cargo build --release -q
 bin=target/release/beadscope

@@ -130,7 +130,7 @@ pub struct ToeFit {
 /// brighter than what lies outside), for a bead of half width `half_width_px`. Returns `None`
 /// with fewer samples than the model has parameters plus three, or when no trial fits.
 pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms, half_width_px: f64) -> Option<ToeFit> {
-    if x.len() != levels.len() || x.len() < terms.columns() + 5 || !(half_width_px > 0.0) {
+    if x.len() != levels.len() || x.len() < terms.columns() + 5 || half_width_px.is_nan() || half_width_px <= 0.0 {
         return None;
     }
     let model = Model { terms, quarter_over_h: 0.25 / half_width_px };
@@ -209,9 +209,11 @@ fn residual(x: &[f64], y: &[f64], toe: f64, sigma: f64, model: &Model) -> Option
         }
         yy += yi * yi;
     }
-    for a in 0..m {
-        for b in 0..a {
-            ata[a][b] = ata[b][a];
+    // The lower triangle from the upper one.
+    let upper = ata;
+    for (a, row) in ata.iter_mut().enumerate().take(m) {
+        for (b, v) in row.iter_mut().enumerate().take(a) {
+            *v = upper[b][a];
         }
     }
     let aty0 = aty;
@@ -236,10 +238,11 @@ fn solve(
         }
         a.swap(col, pivot);
         b.swap(col, pivot);
+        let pivot_row = a[col];
         for r in col + 1..m {
-            let f = a[r][col] / a[col][col];
-            for c in col..m {
-                a[r][c] -= f * a[col][c];
+            let f = a[r][col] / pivot_row[col];
+            for (v, p) in a[r].iter_mut().zip(&pivot_row).take(m).skip(col) {
+                *v -= f * p;
             }
             b[r] -= f * b[col];
         }
@@ -298,7 +301,8 @@ mod tests {
     /// whose toe has no step (σ 1.1 and 1.8 px).
     #[test]
     fn the_toe_of_flat_and_rounded_beads_is_found() {
-        let cases: [(&str, fn(f64) -> f64, &[f64], f64); 3] = [
+        type Case = (&'static str, fn(f64) -> f64, &'static [f64], f64);
+        let cases: [Case; 3] = [
             ("flat", |t| 120.0 - 0.05 * t, &[1.1, 1.8, 3.2], 0.05),
             (
                 "half-rounded",
