@@ -17,10 +17,14 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     };
     println!("rendering {} synthetic frames into {}", scene.params.frames, dir.display());
     let rec = write_recording(&scene, &dir)?;
-    if args.no_subpixel {
+    if args.no_subpixel || args.toe_edges {
         let mut text = std::fs::read_to_string(&rec.config_path)
             .with_context(|| format!("cannot read {}", rec.config_path.display()))?;
-        text.push_str("\n[subpixel]\nenabled = false\n");
+        text.push_str(if args.no_subpixel {
+            "\n[subpixel]\nenabled = false\n"
+        } else {
+            "\n[subpixel]\nedge = \"toe\"\n"
+        });
         std::fs::write(&rec.config_path, text)
             .with_context(|| format!("cannot write {}", rec.config_path.display()))?;
     }
@@ -58,7 +62,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         );
     }
     println!(
-        "\naccuracy against the truth ({} measurable frames):\n  |width error| median {:.3} px, 95th percentile {:.3} px, max {:.3} px (1 px = {:.4} mm)\n  valid {:.1} % of measurable frames; {} of {} short-circuit flashes rejected",
+        "\naccuracy against the truth ({} measurable frames):\n  |width error| median {:.3} px, 95th percentile {:.3} px, max {:.3} px (1 px = {:.4} mm)\n  valid {:.1} % of measurable frames; {} of {} short-circuit flashes rejected\n  signed error (measured − truth): median {:+.3} px",
         report.measurable,
         report.median_abs_error_px,
         report.p95_abs_error_px,
@@ -67,11 +71,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         100.0 * report.valid_share(),
         report.rejected_unmeasurable,
         report.unmeasurable,
+        report.median_error_px,
     );
     if report.coverage_2u.is_finite() {
         println!(
-            "  signed median {:+.3} px; uncertainty: median u {:.3} px, {:.1} % of the errors within ±2u",
-            report.median_signed_error_px,
+            "  uncertainty: median u {:.3} px, {:.1} % of the errors within ±2u",
             report.median_u_px,
             100.0 * report.coverage_2u
         );

@@ -377,6 +377,16 @@ pub struct SceneArgs {
     /// bead's, 0 to 1 (with its halo on the substrate and ripples on both beads).
     #[arg(long)]
     pub earlier_bead: Option<f64>,
+    /// Edge profile: how the bead's brightness falls towards its toes, 0 (the flat dome) to 1
+    /// (a half-round cap, √(1 − r²), as dark as the substrate at the toe).
+    #[arg(long, default_value_t = 0.0)]
+    pub edge_rounding: f64,
+    /// Edge profile: the optics' blur of an edge, σ in px (default: the camera's own).
+    #[arg(long)]
+    pub edge_blur_px: Option<f64>,
+    /// Edge profile: image lag, the share (0 to 1) of the previous frame left in each frame.
+    #[arg(long, default_value_t = 0.0)]
+    pub image_lag: f64,
 }
 
 /// A side of the bead, as seen moving along the travel direction.
@@ -407,6 +417,10 @@ pub struct DemoArgs {
     /// Measure without sub-pixel edges (the dissertation's pipeline), for comparison.
     #[arg(long)]
     pub no_subpixel: bool,
+    /// Measure with the bead's toe fitted to the profile across the edge as the edge
+    /// (`[subpixel] edge = "toe"`) instead of the gradient maximum.
+    #[arg(long, conflicts_with = "no_subpixel")]
+    pub toe_edges: bool,
     #[command(flatten)]
     pub scene: SceneArgs,
 }
@@ -452,6 +466,16 @@ impl SceneArgs {
             );
             p = p.beside_earlier_bead(share, self.previous_side.to_lib());
         }
+        anyhow::ensure!((0.0..=1.0).contains(&self.edge_rounding), "--edge-rounding must be 0 to 1");
+        anyhow::ensure!((0.0..1.0).contains(&self.image_lag), "--image-lag must be 0 to less than 1");
+        if let Some(b) = self.edge_blur_px {
+            anyhow::ensure!(b > 0.0 && b <= 10.0, "--edge-blur-px must be in (0, 10]");
+        }
+        p.edge = beadscope::synth::SynthEdge {
+            rounding: self.edge_rounding,
+            blur_px: self.edge_blur_px,
+            lag: self.image_lag,
+        };
         if let Some(so) = self.step_over {
             anyhow::ensure!(so > 0.0 && so <= 2.0, "--step-over must be in (0, 2] (a share of the width)");
             p.step_over = so;

@@ -23,10 +23,10 @@ pub struct AccuracyReport {
     pub max_abs_error_px: f64,
     /// Mean signed width error (measured − truth), px.
     pub mean_error_px: f64,
+    /// Median signed width error (measured − truth), px: the bias of the edges.
+    pub median_error_px: f64,
     /// Median distance between measured and true centerline point, px.
     pub median_center_error_px: f64,
-    /// Median signed width error (measured − truth), px.
-    pub median_signed_error_px: f64,
     /// Share of the valid measurable frames with an uncertainty whose |width error| is within
     /// twice the row's `width_u_mm` (NaN when no row carries one).
     pub coverage_2u: f64,
@@ -54,8 +54,8 @@ impl AccuracyReport {
 pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let mut errors = Vec::new();
     let mut signed = 0.0;
-    let mut center_errors = Vec::new();
     let mut signed_errors = Vec::new();
+    let mut center_errors = Vec::new();
     let (mut covered, mut with_u) = (0usize, Vec::new());
     let (mut measurable, mut valid_measurable, mut unmeasurable, mut rejected) = (0, 0, 0, 0);
     for t in truth {
@@ -101,8 +101,8 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
         p95_abs_error_px: quantile(&errors, 0.95),
         max_abs_error_px: errors.last().copied().unwrap_or(f64::NAN),
         mean_error_px: if n > 0 { signed / n as f64 } else { f64::NAN },
+        median_error_px: quantile(&signed_errors, 0.5),
         median_center_error_px: quantile(&center_errors, 0.5),
-        median_signed_error_px: quantile(&signed_errors, 0.5),
         coverage_2u,
         median_u_px: quantile(&with_u, 0.5),
     }

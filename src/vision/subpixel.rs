@@ -8,18 +8,27 @@
 //! 2. at each sample, read the profile across the line (bilinear) and take its derivative
 //!    towards the bead interior (the side C0 is on; rising for a bright bead);
 //! 3. the strongest derivative within `search_px` of where the previous sample found the edge
-//!    (within 2 × `search_px` of the Hough line, for the first) is the edge; a parabola through it and its two
+//!    (within 2 × `search_px` of the Hough line, 3 × with `edge = "toe"`, for the first) is the edge; a parabola through it and its two
 //!    neighbours places it to a fraction of a pixel;
+//!    3b. with `edge = "toe"`, the profiles across the edge at those points, each
+//!    read from its own point, are averaged and the bead's toe is fitted to the mean
+//!    ([`crate::vision::edge_model`]); every point moves by the toe's offset from the
+//!    gradient maximum;
 //! 4. fit a line to those points by total least squares, drop points more than
 //!    `max_residual_px` off it, fit again.
 //!
-//! The gradient maximum is the inflection of a blurred step: the edge itself, independent of
-//! the threshold level.
+//! The edge is the bead's toe, where the bead meets the substrate. The gradient maximum is the
+//! inflection of a blurred step, the toe of a bead whose brightness is level up to its edge;
+//! a bead whose brightness falls off towards its toes (a rounded cross-section) has its
+//! gradient maximum inside the toe, by up to the blur and more, which the fitted toe is not.
+//! The mean profile runs `outside_px` outside the edge and up to `inside_px` inside it
+//! (within 0.6 and 0.7 of the distance to C0), so a narrow bead's is short.
 
 use serde::{Deserialize, Serialize};
 
 use crate::base::check::{self, Invalid};
 use crate::base::grid::{Plane, PointPx};
+use crate::vision::edge_model::{self, PlateauTerms};
 use crate::vision::lines::EdgeLine;
 use crate::vision::threshold::Polarity;
 
@@ -46,6 +55,24 @@ pub struct SubpixelParams {
     /// Standard uncertainty of an edge left unrefined (a Hough line: its ρ bin and the
     /// threshold level's distance from the bead's toe), px.
     pub unrefined_u_px: f64,
+    /// The edge model: the gradient maximum (`gradient`, the default), or the bead's toe
+    /// fitted to the mean profile (`toe`), for beads whose brightness falls off towards
+    /// their toes.
+    pub edge: EdgeModel,
+    /// Length of the mean profile outside the edge, px (at most 0.6 of the distance to C0).
+    pub outside_px: f64,
+    /// Length of the mean profile inside the edge, px (at most 0.7 of the distance to C0).
+    pub inside_px: f64,
+}
+
+/// Where on the profile across an edge the edge is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeModel {
+    /// The bead's toe, fitted to the mean profile across the edge ([`edge_model::fit_toe`]).
+    Toe,
+    /// The gradient maximum (the inflection of a blurred step).
+    Gradient,
 }
 
 impl SubpixelParams {
@@ -63,6 +90,8 @@ impl SubpixelParams {
         check::require(m.is_finite() && m >= 0.0, "model_u_px", m, "must be 0 or positive")?;
         let u = self.unrefined_u_px;
         check::require(u.is_finite() && u > 0.0, "unrefined_u_px", u, "must be positive")?;
+        check::positive("outside_px", self.outside_px)?;
+        check::positive("inside_px", self.inside_px)?;
         Ok(())
     }
 }
@@ -78,6 +107,9 @@ impl Default for SubpixelParams {
             min_points: 6,
             model_u_px: 0.05,
             unrefined_u_px: 1.0,
+            edge: EdgeModel::Gradient,
+            outside_px: 10.0,
+            inside_px: 30.0,
         }
     }
 }
@@ -108,7 +140,9 @@ pub fn refine_edge(
     // around the offset found at the previous one, so curved edges and gradual width
     // changes are followed.
     let mut points: Vec<PointPx> = Vec::new();
-    let mut buffer = vec![0f64; (4 * radius + 3) as usize];
+    // (along, across) offsets from the foot of each point, for step 3b.
+    let mut located: Vec<(f64, f64)> = Vec::new();
+    let mut buffer = vec![0f64; (2 * FIRST_SEARCH_FACTOR_TOE * radius + 3) as usize];
     let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Option<f64> {
         let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
         let profile = &mut buffer[..(2 * radius + 3) as usize];
@@ -134,9 +168,13 @@ pub fn refine_edge(
         let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
         Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
     };
-    // The Hough line can be a few px off where the edge bends: the first search is twice as wide.
-    let start = locate(&mut buffer, 0.0, 0.0, 2 * radius)?;
+    // The Hough line can be a few px off where the edge bends: the first search is twice as
+    // wide; three times with the toe model, as the Hough line of a bead whose brightness falls
+    // off towards its toe lies far inside it.
+    let first_factor = if params.edge == EdgeModel::Toe { FIRST_SEARCH_FACTOR_TOE } else { 2 };
+    let start = locate(&mut buffer, 0.0, 0.0, first_factor * radius)?;
     points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
+    located.push((0.0, start));
     for dir in [1.0, -1.0] {
         let mut predicted = start;
         let mut misses = 0;
@@ -147,6 +185,7 @@ pub fn refine_edge(
                     predicted = o;
                     misses = 0;
                     points.push(PointPx::new(foot.x + s * along.x + o * normal.x, foot.y + s * along.y + o * normal.y));
+                    located.push((s, o));
                 }
                 None => {
                     misses += 1;
@@ -154,6 +193,17 @@ pub fn refine_edge(
                         break;
                     }
                 }
+            }
+        }
+    }
+
+    // 3b. The toe, from the mean profile across the edge.
+    if params.edge == EdgeModel::Toe {
+        let frame = ProfileFrame { foot, along, normal, inward, sign };
+        let to_c0 = line.signed_distance(c0).abs();
+        if let Some(shift) = toe_shift(smoothed, &located, &frame, to_c0, params) {
+            for p in points.iter_mut() {
+                *p = PointPx::new(p.x + shift * normal.x, p.y + shift * normal.y);
             }
         }
     }
@@ -240,6 +290,74 @@ fn lag1_autocorrelation(samples: &[(f64, f64)]) -> f64 {
     cov / var
 }
 
+/// Where the profiles across an edge are read: the foot of C0 on the line, the directions
+/// along it and across it, and the signs towards the interior and of a bright bead.
+struct ProfileFrame {
+    foot: PointPx,
+    along: PointPx,
+    normal: PointPx,
+    /// +1 if the interior is along `normal`, else −1.
+    inward: f64,
+    /// `inward`, negated for a dark bead: the profile's sign that makes the bead bright.
+    sign: f64,
+}
+
+/// The first sample's search range with the toe model, in `search_px` (twice it with the
+/// gradient maximum).
+const FIRST_SEARCH_FACTOR_TOE: i64 = 3;
+/// Fewest points whose profiles make the mean profile.
+const MIN_PROFILES: usize = 3;
+/// Shortest mean profile on either side of the edge, px.
+const MIN_PROFILE_SIDE_PX: f64 = 3.0;
+/// A mean profile at least this long inside the edge shows the plateau's curvature
+/// ([`PlateauTerms::Full`]).
+const FULL_TERMS_INSIDE_PX: f64 = 12.0;
+
+/// Step 3b: the distance (px along `normal`) from the gradient maxima at `located` to the toe
+/// fitted to their mean profile; `None` (the points stay) with too few profiles or no fit.
+fn toe_shift(
+    smoothed: &Plane,
+    located: &[(f64, f64)],
+    f: &ProfileFrame,
+    to_c0_px: f64,
+    params: &SubpixelParams,
+) -> Option<f64> {
+    let outside = params.outside_px.min(0.6 * to_c0_px).floor();
+    let inside = params.inside_px.min(0.7 * to_c0_px).floor();
+    if outside < MIN_PROFILE_SIDE_PX || inside < MIN_PROFILE_SIDE_PX || located.len() < MIN_PROFILES {
+        return None;
+    }
+    // The mean profile, `j` px from each point towards the interior; a profile that leaves
+    // the ROI is left out.
+    let (lo, hi) = (-(outside as i64), inside as i64);
+    let n = (hi - lo + 1) as usize;
+    let mut sum = vec![0.0f64; n];
+    let mut profile = vec![0.0f64; n];
+    let mut count = 0usize;
+    'points: for &(s, o) in located {
+        let base = PointPx::new(f.foot.x + s * f.along.x, f.foot.y + s * f.along.y);
+        for (k, v) in profile.iter_mut().enumerate() {
+            let across = o + f.inward * (lo + k as i64) as f64;
+            match smoothed.bilinear(base.x + across * f.normal.x, base.y + across * f.normal.y) {
+                Some(level) => *v = f.sign * f.inward * level,
+                None => continue 'points,
+            }
+        }
+        for (a, v) in sum.iter_mut().zip(&profile) {
+            *a += v;
+        }
+        count += 1;
+    }
+    if count < MIN_PROFILES {
+        return None;
+    }
+    let x: Vec<f64> = (lo..=hi).map(|j| j as f64).collect();
+    let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
+    let terms = if inside >= FULL_TERMS_INSIDE_PX { PlateauTerms::Full } else { PlateauTerms::Short };
+    let fit = edge_model::fit_toe(&x, &mean, terms, to_c0_px)?;
+    Some(f.inward * fit.toe_px)
+}
+
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.
 pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
     if points.len() < 2 {
@@ -296,6 +414,44 @@ mod tests {
             let want = truth + 50.0 * tilt.sin();
             assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
             assert!((fine.theta_rad - tilt).abs() < 0.002);
+        }
+    }
+
+    /// A bright band whose brightness rises from each toe like a half-round cap
+    /// `√(1 − r²)` (nothing of a step), blurred by σ = 1.5 px.
+    fn rounded_band(w: usize, h: usize, left: f64, right: f64) -> Plane {
+        let (centre, half, sigma) = (0.5 * (left + right), 0.5 * (right - left), 1.5);
+        let data = (0..w * h)
+            .map(|i| {
+                let x = (i % w) as f64;
+                // The blur across the edge, by a fine midpoint sum.
+                let n = 400;
+                let mut sum = 0.0;
+                for k in 0..n {
+                    let v = -6.0 * sigma + 12.0 * sigma * (k as f64 + 0.5) / n as f64;
+                    let r = (x + v - centre) / half;
+                    let cap = if r.abs() < 1.0 { (1.0 - r * r).sqrt() } else { 0.0 };
+                    sum += cap * (-0.5 * (v / sigma).powi(2)).exp();
+                }
+                let cap = sum * 12.0 * sigma / n as f64 / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                (40.0 + 160.0 * cap) as f32
+            })
+            .collect();
+        Plane::from_vec(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn the_toe_model_finds_a_rounded_beads_toe_where_the_gradient_does_not() {
+        let plane = gaussian_blur(&rounded_band(140, 80, 20.4, 119.6), &GaussianParams::default());
+        let c0 = PointPx::new(70.0, 40.0);
+        let toe = SubpixelParams { edge: EdgeModel::Toe, ..SubpixelParams::default() };
+        for (guess, truth) in [(24.0, 20.4), (116.0, 119.6)] {
+            let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
+            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &toe).unwrap().line;
+            assert!((fine.rho_px - truth).abs() < 0.15, "toe {} vs {}", fine.rho_px, truth);
+            let steepest =
+                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap().line;
+            assert!((steepest.rho_px - truth).abs() > 0.5, "gradient {} vs {}", steepest.rho_px, truth);
         }
     }
 

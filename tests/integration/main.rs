@@ -4,6 +4,7 @@ mod accuracy;
 mod bags;
 mod cli;
 mod earlier_bead;
+mod edges;
 mod estimation;
 mod filter;
 mod golden;
