@@ -46,7 +46,14 @@ fn measure(
             lag,
         ],
     );
-    let config = config_with(&tmp.path().join("config.toml"), "toe.toml", "[subpixel]\nedge = \"toe\"\n");
+    // The bead's pattern pinned to W1: `auto` takes a rounded bead's inner falloff for the
+    // weak step to an earlier bead (docs/accuracy.md, "Edge profiles"), which is not what
+    // these tests measure.
+    let config = config_with(
+        &tmp.path().join("config.toml"),
+        "toe.toml",
+        "[subpixel]\nedge = \"toe\"\n\n[layer]\nprevious_bead_side = \"none\"\n",
+    );
     let out = tmp.path().join("out");
     measure_cmd(&tmp.path().join("frames"), &config, &out).arg("-q").assert().success();
     let rows = read_width(&out.join("width.csv"));
