@@ -73,7 +73,9 @@ impl<'a> PlacementTracker<'a> {
                         // of the placement that no image shows (a shaking mount, joint-log
                         // timing), learnt over the last frames and added to the frame's own.
                         let spread = 0.5 * ((x - f.x.x).powi(2) + (y - f.x.y).powi(2) - f.p[(0, 0)] - f.p[(1, 1)]);
-                        self.excess_mm2 += EXCESS_GAIN * (spread - self.excess_mm2);
+                        if spread.is_finite() {
+                            self.excess_mm2 += EXCESS_GAIN * (spread - self.excess_mm2);
+                        }
                         f.update(&Measurement {
                             x_mm: Some(x),
                             y_mm: Some(y),
