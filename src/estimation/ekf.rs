@@ -151,6 +151,19 @@ impl Ekf {
         self.p = f * self.p * f.transpose() + self.v_hat;
     }
 
+    /// `Ŵ` for `z`: with its own x–y variance, that in place of `Ŵ`'s x–y block (isotropic,
+    /// uncorrelated with θ).
+    fn measurement_covariance(&self, z: &Measurement) -> Matrix3<f64> {
+        let mut w = self.w_hat;
+        if let Some(v) = z.xy_variance_mm2 {
+            w.fixed_view_mut::<2, 3>(0, 0).fill(0.0);
+            w.fixed_view_mut::<3, 2>(0, 0).fill(0.0);
+            w[(0, 0)] = v;
+            w[(1, 1)] = v;
+        }
+        w
+    }
+
     /// Update with the components `z` has; none: nothing changes. Returns false (and leaves the
     /// state alone) if the innovation covariance cannot be inverted.
     pub fn update(&mut self, z: &Measurement) -> bool {
@@ -161,20 +174,8 @@ impl Ekf {
         let m = comps.len();
         let h = DMatrix::from_fn(m, 3, |r, c| if comps[r].0 == c { 1.0 } else { 0.0 });
         let p = DMatrix::from_fn(3, 3, |r, c| self.p[(r, c)]);
-        let w = DMatrix::from_fn(m, m, |r, c| {
-            let (i, j) = (comps[r].0, comps[c].0);
-            match z.xy_variance_mm2 {
-                Some(v) if i < 2 && j < 2 => {
-                    if i == j {
-                        v
-                    } else {
-                        0.0
-                    }
-                }
-                Some(_) if (i < 2) != (j < 2) => 0.0,
-                _ => self.w_hat[(i, j)],
-            }
-        });
+        let w_full = self.measurement_covariance(z);
+        let w = DMatrix::from_fn(m, m, |r, c| w_full[(comps[r].0, comps[c].0)]);
         let innovation = DVector::from_fn(m, |r, _| {
             let (i, v) = comps[r];
             let d = v - self.x[i];

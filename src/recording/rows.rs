@@ -45,6 +45,15 @@ pub struct WidthRow {
     pub center_u_px: Option<f64>,
 }
 
+impl WidthRow {
+    /// The measurement's own scale, `width_mm / width_px` (mm per px on the substrate), where
+    /// both are there: what turns this row's px uncertainties into mm.
+    pub fn mm_per_px(&self) -> Option<f64> {
+        let (w_px, w_mm) = (self.width_px?, self.width_mm?);
+        (w_px > 0.0).then(|| w_mm / w_px)
+    }
+}
+
 /// Step 11 on one frame's outcome, and its row.
 pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut MeasurementFilter) -> WidthRow {
     let mut row = WidthRow {
@@ -67,10 +76,10 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
             row.width_px = Some(m.width_px);
             row.width_mm = Some(m.width_mm);
             row.width_u_mm = Some(m.width_u_mm());
-            row.center_u_px = Some(m.center_u_px);
+            row.center_u_px = Some(m.center_u_px());
             row.center_u = Some(m.center.x);
             row.center_v = Some(m.center.y);
-            match filter.push_weighted(m.width_mm, Some(m.width_u_mm())) {
+            match filter.push_weighted(m.width_mm, row.width_u_mm) {
                 Verdict::Valid => row.valid = 1,
                 Verdict::NewNormal => {
                     row.valid = 1;
@@ -138,10 +147,7 @@ pub fn placement_row(
         row.reason = Some(PlacementReason::RayMissesSubstrate);
         return row;
     };
-    row.center_u_mm = match (width.center_u_px, width.width_px, width.width_mm) {
-        (Some(u), Some(w_px), Some(w_mm)) if w_px > 0.0 => Some(u * w_mm / w_px),
-        _ => None,
-    };
+    row.center_u_mm = width.center_u_px.zip(width.mm_per_px()).map(|(u, scale)| u * scale);
     row.x_mm = Some(p.x);
     row.y_mm = Some(p.y);
     row.z_mm = Some(p.z);

@@ -54,7 +54,6 @@ impl AccuracyReport {
 /// Compares rows with truth, matched by frame index.
 pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let mut errors = Vec::new();
-    let mut signed = 0.0;
     let mut signed_errors = Vec::new();
     let mut center_errors = Vec::new();
     let (mut covered, mut with_u) = (0usize, Vec::new());
@@ -69,7 +68,6 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
                 valid_measurable += 1;
                 if let Some(w) = row.width_px {
                     errors.push((w - t.width_px).abs());
-                    signed += w - t.width_px;
                     signed_errors.push(w - t.width_px);
                     if let Some(u_px) = row_u_px(row) {
                         covered += usize::from((w - t.width_px).abs() <= 2.0 * u_px);
@@ -90,6 +88,8 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
     let n = errors.len();
     errors.sort_by(f64::total_cmp);
     center_errors.sort_by(f64::total_cmp);
+    // Summed in frame order, before sorting.
+    let signed: f64 = signed_errors.iter().sum();
     signed_errors.sort_by(f64::total_cmp);
     let coverage_2u = if with_u.is_empty() { f64::NAN } else { covered as f64 / with_u.len() as f64 };
     with_u.sort_by(f64::total_cmp);
@@ -117,6 +117,6 @@ fn accepted(row: &WidthRow) -> bool {
 
 /// A row's width uncertainty in px: `width_u_mm` at the row's own px-to-mm scale.
 fn row_u_px(row: &WidthRow) -> Option<f64> {
-    let (u, w_px, w_mm) = (row.width_u_mm?, row.width_px?, row.width_mm?);
-    (w_mm > 0.0 && u.is_finite()).then(|| u * w_px / w_mm)
+    let (u, scale) = (row.width_u_mm?, row.mm_per_px()?);
+    (scale > 0.0 && u.is_finite()).then(|| u / scale)
 }

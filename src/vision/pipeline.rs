@@ -239,11 +239,15 @@ pub struct Measurement {
     pub refined: bool,
     /// Standard uncertainty of `width_px`, px: the two edges' (independent) combined.
     pub width_u_px: f64,
-    /// Standard uncertainty of the centre C across the bead, px (half of `width_u_px`).
-    pub center_u_px: f64,
 }
 
 impl Measurement {
+    /// Standard uncertainty of the centre C across the bead, px: the midpoint of the two
+    /// independent edges, half of `width_u_px`.
+    pub fn center_u_px(&self) -> f64 {
+        0.5 * self.width_u_px
+    }
+
     /// Standard uncertainty of `width_mm`, mm: `width_u_px` at this measurement's own scale
     /// (`width_mm / width_px`, the camera model's, or the substrate plane's once placed).
     pub fn width_u_mm(&self) -> f64 {
@@ -527,7 +531,6 @@ impl Pipeline {
             center: self.roi.to_frame(sample.center),
             refined: line1.refined && line2.refined,
             width_u_px: line1.u_px.hypot(line2.u_px),
-            center_u_px: 0.5 * line1.u_px.hypot(line2.u_px),
         };
         PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
     }

@@ -227,10 +227,6 @@ pub struct SubpixelEdge {
     /// Standard uncertainty of the line's place across itself where the measuring line through
     /// C0 crosses it, px: the fit's statistical part combined with `model_u_px`.
     pub offset_u_px: f64,
-    /// Edge points the final fit used.
-    pub points: usize,
-    /// Root mean square of those points' distances from the line, px.
-    pub residual_rms_px: f64,
 }
 
 impl SubpixelEdge {
@@ -251,11 +247,8 @@ impl SubpixelEdge {
             .map(|p| ((p.x - foot.x) * along.x + (p.y - foot.y) * along.y, line.signed_distance(*p)))
             .collect();
         samples.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let n = samples.len();
-        let residual_rms_px = (samples.iter().map(|(_, r)| r * r).sum::<f64>() / n.max(1) as f64).sqrt();
-        let statistical = offset_variance(&samples).sqrt();
-        let offset_u_px = statistical.hypot(model_u_px.max(0.0));
-        SubpixelEdge { line, offset_u_px, points: n, residual_rms_px }
+        let offset_u_px = offset_variance(&samples).sqrt().hypot(model_u_px.max(0.0));
+        SubpixelEdge { line, offset_u_px }
     }
 }
 
