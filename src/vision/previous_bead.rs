@@ -132,6 +132,10 @@ pub struct CrossProfile {
     strongest: [f64; 2],
 }
 
+/// A strong step on the earlier bead's side is its far edge only if it lies at least this
+/// many times as far from C0 as the free edge (see `CrossProfile::weak_step`).
+const FAR_EDGE_MIN_RATIO: f64 = 1.4;
+
 /// Along-travel samples are taken this far apart, px.
 const ALONG_STEP_PX: f64 = 5.0;
 
@@ -224,6 +228,19 @@ impl CrossProfile {
         }
     }
 
+    /// Distance from C0 (px) of the largest falling step outwards on `side` (0: none).
+    fn strongest_distance(&self, side: BeadSide) -> i64 {
+        let (mut best, mut at) = (0.0, 0);
+        let mut i = 1;
+        while let Some(g) = self.step_out(side, i) {
+            if g > best {
+                (best, at) = (g, i);
+            }
+            i += 1;
+        }
+        at
+    }
+
     fn scan_strongest(&self, side: BeadSide) -> f64 {
         (1..).map_while(|i| self.step_out(side, i)).fold(0.0, f64::max)
     }
@@ -293,6 +310,14 @@ impl CrossProfile {
             BeadSide::Right => BeadSide::Left,
         };
         let free = self.first_step(other, params.w2_min_step * reference)?;
+        // The earlier bead's far edge lies beyond the current bead's own half-width by the
+        // step-over (about 1.17 w from C0 against the free edge's 0.5 w at the flat model's
+        // 0.667 w). A strong step no further out than 1.4 times the free edge's distance is
+        // the current bead's own edge, and a falloff inside it (a bead rounded towards its
+        // toes) is no boundary to an earlier bead.
+        if strong < self.reach(side) && (strong as f64) < FAR_EDGE_MIN_RATIO * free as f64 {
+            return None;
+        }
         let plateau_min = ((strong.min(2 * free) + free) / 4).max(3);
         // The level step of an edge spreads over the blur; the plateau windows stay 2 px off it.
         let window = ((free / 6).max(2)).min(plateau_min);
@@ -365,18 +390,30 @@ impl CrossProfile {
         if contrast.is_nan() || contrast <= 0.0 {
             return none;
         }
-        // The plateau: a quarter width, starting 3 px beyond the edge.
+        // The plateau: a quarter width, starting 3 px beyond the edge and no nearer than
+        // FAR_EDGE_MIN_RATIO times the other side's half-width: an earlier bead reaches that
+        // far out (see `weak_step`), while an edge placed inside a falloff that rounds towards
+        // the toe leaves the bead's own outer part beyond it. Where the profile ends sooner,
+        // the plateau starts sooner.
         let reach = ((width / 4.0).round() as i64).max(3);
-        let plateau = |side: BeadSide, i: i64| -> f64 {
+        let plateau = |side: BeadSide, i: i64, other: i64| -> f64 {
             let s = side.sign_along_n() as i64;
-            let v: Vec<f64> = (i + 3..i + 3 + reach).filter_map(|k| self.at(s * k)).collect();
+            let beyond_bead = ((FAR_EDGE_MIN_RATIO * other as f64).round() as i64).min(self.reach(side) - reach);
+            let start = (i + 3).max(beyond_bead);
+            let v: Vec<f64> = (start..start + reach).filter_map(|k| self.at(s * k)).collect();
             if v.is_empty() {
                 0.0
             } else {
                 (v.iter().sum::<f64>() / v.len() as f64 - substrate) / contrast
             }
         };
-        let (left_contrast, right_contrast) = (plateau(BeadSide::Left, il), plateau(BeadSide::Right, ir));
+        // The other side's half-width: its strongest step where that lies beyond its own
+        // edge (the toe, where the brightness rounds off towards it).
+        let half_width = |side: BeadSide, own: i64| self.strongest_distance(side).max(own);
+        let (left_contrast, right_contrast) = (
+            plateau(BeadSide::Left, il, half_width(BeadSide::Right, ir)),
+            plateau(BeadSide::Right, ir, half_width(BeadSide::Left, il)),
+        );
         let side = if left_contrast.max(right_contrast) < params.neighbour_contrast {
             None
         } else if left_contrast >= right_contrast {
@@ -479,6 +516,57 @@ mod tests {
         let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
         let edge = prof.w2_edge(BeadSide::Left, &params).unwrap();
         assert!((edge.t_px() - 80.0).abs() <= 1.0 && edge.weak, "{edge:?}");
+    }
+
+    /// A W1 bead of `w` px whose brightness rounds off towards its toes
+    /// (`(1 − k) + k·√(1 − r²)` over the substrate, blurred by `sigma` px), with the noise
+    /// of a smoothed frame (σ 1 level).
+    fn rounded_scene(w: f64, k: f64, sigma: f64, seed: u64) -> Plane {
+        let (width, height) = (400usize, 60usize);
+        let c = 200.0;
+        let shape = |q: f64| -> f64 {
+            let r = q.abs() / (w / 2.0);
+            if r >= 1.0 {
+                0.0
+            } else {
+                (1.0 - k) + k * (1.0 - r * r).sqrt()
+            }
+        };
+        // The blur: 41 samples over ±4σ.
+        let taps: Vec<(f64, f64)> = (-20..=20)
+            .map(|i| {
+                let x = f64::from(i) * sigma / 5.0;
+                (x, (-x * x / (2.0 * sigma * sigma)).exp())
+            })
+            .collect();
+        let norm: f64 = taps.iter().map(|t| t.1).sum();
+        let mut rng = crate::base::rng::Rng::new(seed);
+        let mut p = Plane::new(width, height);
+        for y in 0..height {
+            for x in 0..width {
+                let q = x as f64 - c;
+                let e: f64 = taps.iter().map(|&(o, wt)| wt * shape(q + o)).sum::<f64>() / norm;
+                p.data[y * width + x] = (35.0 + 105.0 * e + 1.0 * rng.normal()) as f32;
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn a_bead_rounded_towards_its_toes_is_no_earlier_bead() {
+        let params = W2Params::default();
+        for (k, sigma) in [(0.5, 1.5), (0.5, 3.0), (1.0, 0.5), (1.0, 1.5)] {
+            for seed in 1..=8 {
+                let plane = rounded_scene(120.0, k, sigma, seed);
+                let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+                let ev = prof.neighbour_side(&params);
+                assert_eq!(ev.side, None, "rounding {k}, blur {sigma}, seed {seed}: {ev:?}");
+                for side in [BeadSide::Left, BeadSide::Right] {
+                    let edge = prof.w2_edge(side, &params).unwrap();
+                    assert!(!edge.weak, "{k} {sigma} {seed}: {edge:?}");
+                }
+            }
+        }
     }
 
     #[test]

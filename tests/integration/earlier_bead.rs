@@ -133,3 +133,37 @@ fn auto_keeps_a_lone_bead_w1() {
         assert!(o.valid_share >= 0.95 && o.median_abs_px <= 0.5, "{args:?}: {:.3} px", o.median_abs_px);
     }
 }
+
+/// A bead whose brightness rounds off towards its toes (`--edge-rounding`, soft edges) falls
+/// steadily from its crest to its toes; `auto` must not take that falloff for the weak step to
+/// an earlier bead (it read such beads 19 to 57 px narrow as W2). The width itself is the edge
+/// model's business (tests/integration/edges.rs): here only the side and a loose width check
+/// (within 3 px: the gradient maximum lies up to 1.6 px inside a half-rounded toe at σ = 3 px).
+#[test]
+fn auto_keeps_a_rounded_bead_w1() {
+    for (rounding, blur) in [("0.5", "3"), ("1", "0.5"), ("1", "3")] {
+        let dir = tempfile::tempdir().unwrap();
+        synth(
+            dir.path(),
+            &[
+                "--camera",
+                "xiris",
+                "--frames",
+                "12",
+                "--seed",
+                "3",
+                "--step-width-mm",
+                "6.5",
+                "--edge-rounding",
+                rounding,
+                "--edge-blur-px",
+                blur,
+            ],
+        );
+        let o = measure(dir.path(), "auto");
+        assert_eq!(o.side, None, "rounding {rounding}, blur {blur} px");
+        if rounding == "0.5" {
+            assert!(o.median_abs_px <= 3.0, "rounding {rounding}, blur {blur}: {:.3} px", o.median_abs_px);
+        }
+    }
+}
