@@ -1,5 +1,8 @@
 //! `beadscope demo`: render, measure, compare with the truth.
 
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
 use anyhow::Context;
 use beadscope::base::table::read_rows;
 use beadscope::recording::WidthRow;
@@ -7,6 +10,30 @@ use beadscope::synth::evaluate::compare;
 use beadscope::synth::{write_recording, SynthScene};
 
 use super::{DemoArgs, MeasureArgs};
+
+/// Encodes the frames in `frames_dir` at `fps` into `out` with ffmpeg's libx264 at `crf`.
+fn encode_h264(frames_dir: &Path, fps: f64, crf: u8, out: &Path) -> anyhow::Result<PathBuf> {
+    let pattern = frames_dir.join("frame_%06d.png");
+    let result = Command::new("ffmpeg")
+        .args(["-hide_banner", "-nostdin", "-loglevel", "error", "-y", "-framerate"])
+        .arg(format!("{fps}"))
+        .arg("-i")
+        .arg(&pattern)
+        .args(["-c:v", "libx264", "-crf"])
+        .arg(crf.to_string())
+        .args(["-pix_fmt", "yuv420p"])
+        .arg(out)
+        .output()
+        .context("cannot run ffmpeg (apt-get install ffmpeg) to encode the frames")?;
+    anyhow::ensure!(
+        result.status.success(),
+        "ffmpeg could not encode {}: {}",
+        pattern.display(),
+        String::from_utf8_lossy(&result.stderr).trim()
+    );
+    println!("encoded with libx264 at CRF {crf} into {}", out.display());
+    Ok(out.to_path_buf())
+}
 
 /// Runs the demo.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
@@ -28,9 +55,13 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         std::fs::write(&rec.config_path, text)
             .with_context(|| format!("cannot write {}", rec.config_path.display()))?;
     }
+    let input = match args.crf {
+        Some(crf) => encode_h264(&rec.frames_dir, scene.params.fps, crf, &dir.join(format!("crf{crf}.mp4")))?,
+        None => rec.frames_dir.clone(),
+    };
     let out = dir.join("measured");
     super::measure::run(&MeasureArgs {
-        input: rec.frames_dir.clone(),
+        input,
         config: rec.config_path.clone(),
         out: out.clone(),
         fps: None,

@@ -275,6 +275,8 @@ pub enum CameraArg {
     Xiris,
     /// NIT Tachyon 16k: 128×128, 14-bit in 16-bit PNG.
     Nit,
+    /// A 640×480 8-bit video camera (the Xiris' optics, pixels binned 2×2: 0.111 mm/px).
+    Vga,
 }
 
 /// Arguments of `beadscope synth`.
@@ -387,6 +389,18 @@ pub struct SceneArgs {
     /// Edge profile: image lag, the share (0 to 1) of the previous frame left in each frame.
     #[arg(long, default_value_t = 0.0)]
     pub image_lag: f64,
+    /// Look: the bead darker than its arc-lit surroundings (the scene's levels mirrored; the
+    /// config says `polarity = "dark"`).
+    #[arg(long)]
+    pub dark: bool,
+    /// Look: the share (0 to 1) of the bead's frames a fume plume crosses the ROI, in episodes
+    /// of 20 frames; frames whose plume hides a true edge are not measurable in the truth.
+    #[arg(long, default_value_t = 0.0)]
+    pub plume: f64,
+    /// Look: the contrast of the bead's right edge (seen along the travel), a share 0 to 1 of
+    /// the bead's glow (1: both edges alike).
+    #[arg(long, default_value_t = 1.0)]
+    pub faint_edge: f64,
 }
 
 /// A side of the bead, as seen moving along the travel direction.
@@ -421,6 +435,11 @@ pub struct DemoArgs {
     /// (`[subpixel] edge = "toe"`) instead of the gradient maximum.
     #[arg(long, conflicts_with = "no_subpixel")]
     pub toe_edges: bool,
+    /// Encode the rendered frames into an H.264 MP4 at this constant rate factor (ffmpeg's
+    /// libx264, yuv420p, at the recording's frame rate; 0 to 51, 23 is ffmpeg's default) and
+    /// measure the video instead of the frames; frames pair with the truth by index.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=51))]
+    pub crf: Option<u8>,
     #[command(flatten)]
     pub scene: SceneArgs,
 }
@@ -436,6 +455,7 @@ impl SceneArgs {
         let mut p = SynthParams::new(match self.camera {
             CameraArg::Xiris => SynthCamera::Xiris,
             CameraArg::Nit => SynthCamera::Nit,
+            CameraArg::Vga => SynthCamera::Vga,
         });
         p.frames = self.frames;
         p.seed = self.seed;
@@ -476,6 +496,16 @@ impl SceneArgs {
             blur_px: self.edge_blur_px,
             lag: self.image_lag,
         };
+        anyhow::ensure!((0.0..=1.0).contains(&self.plume), "--plume must be 0 to 1");
+        anyhow::ensure!(
+            self.faint_edge > 0.0 && self.faint_edge <= 1.0,
+            "--faint-edge must be in (0, 1] (a share of the contrast)"
+        );
+        anyhow::ensure!(
+            self.faint_edge == 1.0 || self.edge_rounding == 0.0,
+            "--faint-edge does not combine with --edge-rounding"
+        );
+        p.look = beadscope::synth::SynthLook { dark: self.dark, plume: self.plume, faint_edge: self.faint_edge };
         if let Some(so) = self.step_over {
             anyhow::ensure!(so > 0.0 && so <= 2.0, "--step-over must be in (0, 2] (a share of the width)");
             p.step_over = so;

@@ -19,7 +19,7 @@ mod summary;
 mod tracker;
 
 pub use error::RunError;
-pub use rows::{filter_row, placement_row, WidthRow};
+pub use rows::{filter_row, one_edge_row, placement_row, WidthRow};
 pub use summary::{HalfStats, RunSummary};
 
 use crate::estimation::ekf::EkfParams;
@@ -203,7 +203,15 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         // W1 or W2: the earlier bead's side, once the bead is known.
         let side = self.splitter.previous_side(analysis.side_vote());
         let analysis = analysis.with_previous_bead(side);
-        let mut row = if bead.arc_on {
+        let one_edge = match (&analysis.outcome, analysis.one_edge, self.filter.output()) {
+            (Err(Reason::FaintEdge), Some(edge), Some(w_mm)) => {
+                Some(edge.with_width(w_mm, self.pipeline.camera.mm_per_px()))
+            }
+            _ => None,
+        };
+        let mut row = if let (true, Some(m)) = (bead.arc_on, one_edge) {
+            one_edge_row(frame, &m, self.filter)
+        } else if bead.arc_on {
             filter_row(frame, &analysis, self.filter)
         } else {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)

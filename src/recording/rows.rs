@@ -95,6 +95,26 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
     row
 }
 
+/// The row of a frame read from its stronger edge and the filtered width (`m`, reason
+/// `one_edge`): valid, its width the filter's own output, which it does not feed.
+pub fn one_edge_row(frame: &FrameRef, m: &crate::vision::Measurement, filter: &MeasurementFilter) -> WidthRow {
+    WidthRow {
+        frame: frame.index,
+        file: frame.name.clone(),
+        time_s: frame.time_s,
+        valid: 1,
+        width_px: Some(m.width_px),
+        width_mm: Some(m.width_mm),
+        center_u: Some(m.center.x),
+        center_v: Some(m.center.y),
+        width_filtered_mm: filter.output(),
+        reason: Some(Reason::OneEdge),
+        bead: 0,
+        width_u_mm: Some(m.width_u_mm()),
+        center_u_px: Some(m.center_u_px()),
+    }
+}
+
 /// The `placement.csv` row of a frame: its width row placed through its kinematics.
 pub fn placement_row(
     model: &PlacementModel,

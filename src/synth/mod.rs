@@ -60,6 +60,9 @@ pub enum SynthCamera {
     Xiris,
     /// NIT Tachyon 16k: 128×128, 14-bit counts in 16-bit PNG.
     Nit,
+    /// A 640×480 8-bit video camera with the Xiris' optics and pixels binned 2×2 (13.6 µm,
+    /// 0.111 mm/px), the format of the dissertation's 30 frames/s recordings.
+    Vga,
 }
 
 /// What to render.
@@ -123,6 +126,35 @@ pub struct SynthParams {
     pub ripples: f64,
     /// The edge profile: rounding towards the toes, optics blur, image lag.
     pub edge: SynthEdge,
+    /// The scene's look beyond its geometry: the bead's polarity, a fume plume, a faint edge.
+    pub look: SynthLook,
+}
+
+/// How the scene looks beyond its geometry. The default renders the generator's own look (a
+/// bright bead, no plume, both edges alike).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SynthLook {
+    /// The bead darker than its arc-lit surroundings: every level of the scene mirrored,
+    /// `DARK_MIRROR_LEVEL − v` (the substrate about 145, the bead about 40), before the
+    /// arc's glare (so flashes still saturate), the fumes and the plume.
+    pub dark: bool,
+    /// Share of the bead's frames a fume plume crosses the ROI, 0 to 1: episodes of
+    /// [`PLUME_EPISODE_FRAMES`] frames, each with this probability, in which a gray blob of
+    /// radius [`PLUME_RADIUS_MM`] and opacity [`PLUME_OPACITY`] drifts across the bead at a
+    /// random place along the travel. A frame whose plume core (within
+    /// [`PLUME_COVER_SHARE`] of the radius) lies over a true edge point is not measurable
+    /// (truth `measurable = 0`).
+    pub plume: f64,
+    /// The contrast of the bead's edge on the `−n` side (its right, seen along the travel), a
+    /// share of the bead's glow, 0 to 1: the glow falls linearly from the centerline to that
+    /// share at the toe (1: both edges alike). Not combined with `edge.rounding`.
+    pub faint_edge: f64,
+}
+
+impl Default for SynthLook {
+    fn default() -> Self {
+        SynthLook { dark: false, plume: 0.0, faint_edge: 1.0 }
+    }
 }
 
 /// The bead's edge profile. The default renders the generator's own profile (the flat dome,
@@ -177,6 +209,7 @@ impl SynthParams {
             neighbour_halo: 0.0,
             ripples: 0.0,
             edge: SynthEdge::default(),
+            look: SynthLook::default(),
         }
     }
 
@@ -210,7 +243,7 @@ impl SynthParams {
             step_over: 0.667,
             previous_side: crate::vision::previous_bead::BeadSide::Right,
             neighbour_glow: Some(match self.camera {
-                SynthCamera::Xiris => 70.0,
+                SynthCamera::Xiris | SynthCamera::Vga => 70.0,
                 SynthCamera::Nit => 45.0,
             }),
             ..self
@@ -345,6 +378,37 @@ const NIT_LAYOUT: CameraLayout = CameraLayout {
     c0: [64.0, 60.0],
     edge_blur_px: 0.6,
 };
+
+/// The 640×480 video camera: the Xiris layout at half scale, cut to 480 rows.
+const VGA_LAYOUT: CameraLayout = CameraLayout {
+    frame_width: 640,
+    frame_height: 480,
+    camera: CameraParams { pixel_size_um: 13.6, ..CameraParams::XIRIS },
+    roi: [200, 190, 240, 180],
+    c0: [320.0, 280.0],
+    edge_blur_px: 0.6,
+};
+
+/// [`SynthLook::dark`]: a level `v` of the bright scene becomes `DARK_MIRROR_LEVEL − v`.
+pub const DARK_MIRROR_LEVEL: f64 = 180.0;
+/// [`SynthLook::plume`]: frames per plume episode.
+pub const PLUME_EPISODE_FRAMES: usize = 20;
+/// [`SynthLook::plume`]: the plume's radius, mm (its core; the opacity falls from
+/// [`PLUME_OPACITY`] to half of it there, over about [`PLUME_SOFT_SHARE`] of the radius).
+pub const PLUME_RADIUS_MM: f64 = 3.0;
+/// [`SynthLook::plume`]: the plume's opacity in its core.
+pub const PLUME_OPACITY: f64 = 0.92;
+/// See [`PLUME_RADIUS_MM`].
+pub const PLUME_SOFT_SHARE: f64 = 0.12;
+/// [`SynthLook::plume`]: a true edge point within this share of the plume's radius from its
+/// centre is hidden (opacity over 0.77 of the light: the edge keeps less than a quarter of
+/// its contrast), and its frame not measurable.
+pub const PLUME_COVER_SHARE: f64 = 0.8;
+/// [`SynthLook::plume`]: the plume's own gray level, working units (between the bead's and
+/// the substrate's either way round).
+pub const PLUME_LEVEL: f64 = 95.0;
+/// See [`SALT_TIME_JITTER`].
+const SALT_PLUME: u64 = 0x91_0E;
 
 /// The pool's distance ahead of C0 along the travel direction, mm.
 const POOL_AHEAD_MM: f64 = 16.6;
@@ -513,6 +577,24 @@ impl Fumes {
     }
 }
 
+/// A fume plume ([`SynthLook::plume`]) over one frame: its centre, frame px, and its core's
+/// radius, px.
+#[derive(Clone, Copy, Debug)]
+struct Plume {
+    x: f64,
+    y: f64,
+    radius_px: f64,
+}
+
+impl Plume {
+    /// The plume's opacity at `(x, y)`: [`PLUME_OPACITY`] in its core, half of it on the
+    /// core's radius, falling off over [`PLUME_SOFT_SHARE`] of the radius.
+    fn opacity(&self, x: f64, y: f64) -> f64 {
+        let rho = (x - self.x).hypot(y - self.y);
+        PLUME_OPACITY / (1.0 + ((rho - self.radius_px) / (PLUME_SOFT_SHARE * self.radius_px)).exp())
+    }
+}
+
 /// Everything one frame's pixels are shaded from.
 struct FrameScene {
     travel: Travel,
@@ -520,6 +602,7 @@ struct FrameScene {
     profile: BeadProfile,
     beside: BeadsBeside,
     fumes: Fumes,
+    plume: Option<Plume>,
 }
 
 impl SynthScene {
@@ -528,6 +611,7 @@ impl SynthScene {
         let layout = match params.camera {
             SynthCamera::Xiris => XIRIS_LAYOUT,
             SynthCamera::Nit => NIT_LAYOUT,
+            SynthCamera::Vga => VGA_LAYOUT,
         };
         let CameraLayout { frame_width, frame_height, camera, roi, c0, edge_blur_px } = layout;
         let gsd_mm = PinholeCamera::new(&camera, frame_width, frame_height).mm_per_px();
@@ -595,6 +679,30 @@ impl SynthScene {
         self.time_s(index) - self.time_s(first)
     }
 
+    /// The fume plume over frame `index` ([`SynthLook::plume`]), if one crosses it.
+    fn plume(&self, index: usize) -> Option<Plume> {
+        let p = &self.params;
+        if p.look.plume <= 0.0 || !matches!(self.phase(index), LayerPhase::Bead { .. }) {
+            return None;
+        }
+        let episode = index / PLUME_EPISODE_FRAMES;
+        let mut r = Rng::new(hash2(p.seed ^ SALT_PLUME, episode as u64));
+        if r.uniform() >= p.look.plume {
+            return None;
+        }
+        let radius_px = PLUME_RADIUS_MM / self.gsd_mm;
+        // Along the travel within 1.2 radii of the measuring line: most plumes cross it, some
+        // pass beside it over the ROI; across the bead from one side to the other.
+        let s_p = (r.uniform() - 0.5) * 2.4 * radius_px;
+        let sign = if r.uniform() < 0.5 { -1.0 } else { 1.0 };
+        let reach = 0.5 * p.width_mm.max(p.step_width_mm) / self.gsd_mm + 2.0 * radius_px;
+        let k = (index % PLUME_EPISODE_FRAMES) as f64 + 0.5;
+        let q_p = sign * reach * (2.0 * k / PLUME_EPISODE_FRAMES as f64 - 1.0);
+        let t = self.travel();
+        let (x, y) = (self.c0.x + s_p * t.d.0 + q_p * t.n.0, self.c0.y + s_p * t.d.1 + q_p * t.n.1);
+        Some(Plume { x, y, radius_px })
+    }
+
     /// The truth of frame `index`.
     pub fn truth(&self, index: usize) -> TruthRow {
         let (bead, measurable) = match self.phase(index) {
@@ -609,6 +717,15 @@ impl SynthScene {
         let c = self.center_mm(xi0) / self.gsd_mm;
         let phi = self.params.travel_direction_deg.to_radians();
         let n = (phi.sin(), -phi.cos());
+        // A plume whose core lies over a true edge point hides that edge.
+        let half = 0.5 * w / self.gsd_mm;
+        let covered = self.plume(index).is_some_and(|pl| {
+            [c - half, c + half].iter().any(|&q| {
+                let (x, y) = (self.c0.x + q * n.0, self.c0.y + q * n.1);
+                (x - pl.x).hypot(y - pl.y) <= PLUME_COVER_SHARE * pl.radius_px
+            })
+        });
+        let measurable = measurable && !covered;
         TruthRow {
             frame: index,
             file: self.file_name(index),
@@ -657,7 +774,7 @@ impl SynthScene {
     /// The sensor's full scale, working units.
     fn full_scale(&self) -> f64 {
         match self.params.camera {
-            SynthCamera::Xiris => 255.0,
+            SynthCamera::Xiris | SynthCamera::Vga => 255.0,
             SynthCamera::Nit => (shading::NIT_FULL_SCALE - shading::NIT_DARK_COUNTS) / shading::NIT_COUNTS_PER_UNIT,
         }
     }
@@ -672,7 +789,8 @@ impl SynthScene {
         let profile = self.bead_profile(light.t, &travel);
         let beside = self.beads_beside(index);
         let fumes = if p.noise { self.fumes(light.t) } else { Fumes { blobs: Vec::new() } };
-        let frame = FrameScene { travel, light, profile, beside, fumes };
+        let plume = self.plume(index);
+        let frame = FrameScene { travel, light, profile, beside, fumes, plume };
         // 2. Every pixel's level.
         let (w, h) = (self.frame_width as usize, self.frame_height as usize);
         let mut out = vec![0f64; w * h];
@@ -777,7 +895,7 @@ impl SynthScene {
         let (layer, place) = p.layer_position(bead);
         let side_n = p.previous_side.sign_along_n();
         let cool_glow = match p.camera {
-            SynthCamera::Xiris => shading::COOL_GLOW_VISIBLE,
+            SynthCamera::Xiris | SynthCamera::Vga => shading::COOL_GLOW_VISIBLE,
             SynthCamera::Nit => shading::COOL_GLOW_INFRARED,
         };
         let step_px = p.step_over * p.width_mm / gsd;
@@ -828,7 +946,7 @@ impl SynthScene {
     /// substrate, the beads beside and under, the current bead, then glare and fumes.
     #[inline]
     fn shade(&self, x: usize, y: usize, frame: &FrameScene) -> f64 {
-        let FrameScene { travel, light, profile, beside, fumes } = frame;
+        let FrameScene { travel, light, profile, beside, fumes, plume } = frame;
         let sh = &self.shading;
         let (d, n, lit) = (travel.d, travel.n, light.lit);
         let half_nominal = beside.half_nominal;
@@ -881,14 +999,25 @@ impl SynthScene {
                 if beside.ripples > 0.0 {
                     glow *= 1.0 + beside.ripples * self.ripple(light.t, -back, r, false);
                 }
+                let faint = self.params.look.faint_edge;
+                if faint < 1.0 && r < 0.0 {
+                    glow *= 1.0 - (1.0 - faint) * (-r).min(1.0);
+                }
                 let bead = shading::bead_level(lit * shading::SUBSTRATE_LEVEL, glow, r);
                 v = shading::cover(v, bead, e);
             }
+        }
+        if self.params.look.dark {
+            v = lit * DARK_MIRROR_LEVEL - v;
         }
         if self.params.noise {
             let (gx, gy) = (x as f64 - travel.pool.0, y as f64 - travel.pool.1);
             v += sh.glare(light.glare_amp, gx, gy);
             v *= fumes.transmission(x, y) * light.light;
+        }
+        if let Some(pl) = plume {
+            let a = pl.opacity(x as f64, y as f64);
+            v = v * (1.0 - a) + a * PLUME_LEVEL * light.light;
         }
         v
     }
@@ -931,7 +1060,7 @@ impl SynthScene {
     fn encode(&self, out: &[f64]) -> DynamicImage {
         let (w, h) = (self.frame_width, self.frame_height);
         match self.params.camera {
-            SynthCamera::Xiris => {
+            SynthCamera::Xiris | SynthCamera::Vga => {
                 let data = out.iter().map(|&v| shading::gray8(v)).collect();
                 DynamicImage::ImageLuma8(GrayImage::from_raw(w, h, data).unwrap_or_default())
             }
@@ -951,10 +1080,11 @@ impl SynthScene {
              # (`beadscope config` prints them all).\n\n\
              [camera]\nfocal_length_mm = {:?}\npixel_size_um = {:?}\ndistance_mm = {:?}\n\n\
              [roi]\nx = {x}\ny = {y}\nwidth = {rw}\nheight = {rh}\n\n\
-             [measure]\nc0_px = [{:?}, {:?}]\ntravel_direction_deg = {:?}\npolarity = \"bright\"\n",
+             [measure]\nc0_px = [{:?}, {:?}]\ntravel_direction_deg = {:?}\npolarity = \"{}\"\n",
             match p.camera {
                 SynthCamera::Xiris => "Xiris XVC-1000 (1280×1024, 8-bit)",
                 SynthCamera::Nit => "NIT Tachyon 16k (128×128, 14-bit)",
+                SynthCamera::Vga => "640×480 video camera (8-bit, Xiris optics, 2×2 binned pixels)",
             },
             self.camera.focal_length_mm,
             self.camera.pixel_size_um,
@@ -962,6 +1092,7 @@ impl SynthScene {
             self.c0.x,
             self.c0.y,
             p.travel_direction_deg,
+            if p.look.dark { "dark" } else { "bright" },
         );
         if p.camera == SynthCamera::Nit {
             s.push_str("\n[gray]\nsaturation_level = 16383   # 14-bit counts\n");

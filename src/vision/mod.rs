@@ -24,6 +24,7 @@
 
 pub mod camera;
 pub mod canny;
+pub mod contrast;
 pub mod edge_model;
 mod error;
 pub mod filter;

@@ -2,6 +2,7 @@
 //! and says why a frame has no measurement ([`Reason`]).
 
 use crate::vision::camera::{CameraParams, PinholeCamera};
+use crate::vision::contrast::{self, OneEdge};
 use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
 use crate::vision::roi::RoiParams;
 use crate::vision::threshold::Polarity;
@@ -32,6 +33,14 @@ pub struct MeasureParams {
     /// Frames whose ROI has a larger share of saturated pixels are rejected, 0 to 1.
     #[serde(default = "default_max_saturated_fraction")]
     pub max_saturated_fraction: f64,
+    /// A frame whose edge has less contrast at C0 than this share of its contrast along the
+    /// line is rejected as `obscured` (a plume over the measuring line), 0 to 1 (0: never).
+    #[serde(default = "default_min_local_contrast")]
+    pub min_local_contrast: f64,
+    /// A frame whose weaker edge has less contrast than this share of the stronger one's keeps
+    /// only the stronger edge, paired with the filtered width (`one_edge`), 0 to 1 (0: never).
+    #[serde(default = "default_faint_edge_ratio")]
+    pub faint_edge_ratio: f64,
 }
 
 impl MeasureParams {
@@ -45,12 +54,24 @@ impl MeasureParams {
         check::finite("travel_direction_deg", &[travel], travel)?;
         let f = self.max_saturated_fraction;
         check::require((0.0..=1.0).contains(&f), "max_saturated_fraction", f, "must be between 0 and 1")?;
+        let l = self.min_local_contrast;
+        check::require((0.0..=1.0).contains(&l), "min_local_contrast", l, "must be between 0 and 1")?;
+        let r = self.faint_edge_ratio;
+        check::require((0.0..=1.0).contains(&r), "faint_edge_ratio", r, "must be between 0 and 1")?;
         Ok(())
     }
 }
 
 fn default_max_saturated_fraction() -> f64 {
     0.2
+}
+
+fn default_min_local_contrast() -> f64 {
+    0.4
+}
+
+fn default_faint_edge_ratio() -> f64 {
+    0.3
 }
 
 impl Default for MeasureParams {
@@ -61,6 +82,8 @@ impl Default for MeasureParams {
             travel_direction_deg: 90.0,
             polarity: Polarity::Bright,
             max_saturated_fraction: default_max_saturated_fraction(),
+            min_local_contrast: default_min_local_contrast(),
+            faint_edge_ratio: default_faint_edge_ratio(),
         }
     }
 }
@@ -149,6 +172,14 @@ pub enum Reason {
     },
     /// No edge on one or both sides of C0.
     NoEdgePair,
+    /// Something (a plume of fumes) covers the measuring line: an edge has lost its contrast
+    /// there, though the rest of its line shows it.
+    Obscured,
+    /// One edge is too faint to place and the filter has no width yet to pair the other with.
+    FaintEdge,
+    /// Valid: one edge was too faint to place; the reading is the stronger edge and the
+    /// filtered width (its `width_u_mm` larger, the filter not fed).
+    OneEdge,
     /// The edge pair is narrower or wider than plausible.
     ImplausibleWidth,
     /// The measurement filter rejected the reading.
@@ -182,6 +213,9 @@ impl Reason {
             Reason::UnsupportedFormat(_) => "unsupported_format",
             Reason::Saturated { .. } => "saturated",
             Reason::NoEdgePair => "no_edge_pair",
+            Reason::Obscured => "obscured",
+            Reason::FaintEdge => "faint_edge",
+            Reason::OneEdge => "one_edge",
             Reason::ImplausibleWidth => "implausible_width",
             Reason::Outlier => "outlier",
             Reason::WarmUp => "warm_up",
@@ -209,6 +243,9 @@ impl Reason {
                 Reason::Saturated { fraction: percent / 100.0 }
             }
             ("no_edge_pair", None) => Reason::NoEdgePair,
+            ("obscured", None) => Reason::Obscured,
+            ("faint_edge", None) => Reason::FaintEdge,
+            ("one_edge", None) => Reason::OneEdge,
             ("implausible_width", None) => Reason::ImplausibleWidth,
             ("outlier", None) => Reason::Outlier,
             ("warm_up", None) => Reason::WarmUp,
@@ -275,6 +312,9 @@ pub struct FrameAnalysis {
     /// measures with the earlier bead on either side, and which side the image suggests.
     /// [`FrameAnalysis::with_previous_bead`] picks one once the bead is known.
     pub w2: Option<Box<W2Analysis>>,
+    /// With a faint edge (outcome [`Reason::FaintEdge`]): the stronger edge, which the
+    /// recording pairs with the filtered width.
+    pub one_edge: Option<OneEdge>,
 }
 
 /// One way of measuring a frame: the outcome and the edges it used.
@@ -300,7 +340,14 @@ pub struct W2Analysis {
 impl FrameAnalysis {
     /// An analysis with no lines, for frames that never reached the pipeline.
     pub fn failed(reason: Reason) -> Self {
-        FrameAnalysis { outcome: Err(reason), lines: FilteredLines::default(), edges: None, raw_level: None, w2: None }
+        FrameAnalysis {
+            outcome: Err(reason),
+            lines: FilteredLines::default(),
+            edges: None,
+            raw_level: None,
+            w2: None,
+            one_edge: None,
+        }
     }
 
     /// This frame's vote on where its bead's earlier neighbour lies: `Some(side)` (`side`
@@ -608,12 +655,71 @@ impl Pipeline {
         let nearest = (neg.map(|l| self.refine(l, smoothed)), pos.map(|l| self.refine(l, smoothed)));
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
         let w2 = self.w2_analysis(nearest, smoothed, theta_c_rad);
-        let w1 = match nearest {
+        let mut w1 = match nearest {
             (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
-        FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2 }
+        // 9b. What the frame shows of the two edges at C0.
+        let mut one_edge = None;
+        if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
+            match self.edge_visibility(line1, line2, smoothed, theta_c_rad) {
+                Visibility::Clear => {}
+                Visibility::Obscured => w1.outcome = Err(Reason::Obscured),
+                Visibility::Faint(strong) => {
+                    w1.outcome = Err(Reason::FaintEdge);
+                    one_edge = Some(strong);
+                }
+            }
+        }
+        FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2, one_edge }
     }
+
+    /// Step 9b on a W1 edge pair (`line1` on the `−n` side): whether the measuring line is
+    /// covered, one edge too faint (then the stronger edge), or both edges clear.
+    fn edge_visibility(
+        &self,
+        line1: RefinedEdge,
+        line2: RefinedEdge,
+        smoothed: &crate::base::grid::Plane,
+        theta_c_rad: f64,
+    ) -> Visibility {
+        let m = &self.params.measure;
+        if m.min_local_contrast <= 0.0 && m.faint_edge_ratio <= 0.0 {
+            return Visibility::Clear;
+        }
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        let (Some(c1), Some(c2)) = (
+            contrast::edge_contrast(smoothed, &line1.line, self.c0_roi, n),
+            contrast::edge_contrast(smoothed, &line2.line, self.c0_roi, n),
+        ) else {
+            return Visibility::Clear;
+        };
+        if c1.local_share() < m.min_local_contrast || c2.local_share() < m.min_local_contrast {
+            return Visibility::Obscured;
+        }
+        let (strong, weak, is_p1) = if c1.along >= c2.along { (line1, c2, true) } else { (line2, c1, false) };
+        let strong_along = c1.along.max(c2.along);
+        if weak.along >= m.faint_edge_ratio * strong_along {
+            return Visibility::Clear;
+        }
+        let Some(t) = width::intersect(&strong.line, self.c0_roi, n) else {
+            return Visibility::Clear;
+        };
+        let point = self.roi.to_frame(PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y));
+        // P1 lies on the −n side: the bead is towards +n from it.
+        let inward = if is_p1 { n } else { PointPx::new(-n.x, -n.y) };
+        Visibility::Faint(OneEdge { point, inward, is_p1, refined: strong.refined, u_px: strong.u_px })
+    }
+}
+
+/// What step 9b found of a frame's two edges.
+enum Visibility {
+    /// Both edges show at C0.
+    Clear,
+    /// An edge has lost its contrast at C0.
+    Obscured,
+    /// One edge is faint: the stronger one.
+    Faint(OneEdge),
 }
 
 /// An edge line after step 9: the line, whether it was refined (else it is the line as found)
@@ -736,6 +842,9 @@ mod tests {
             Reason::UnsupportedFormat("Rgba32F".into()),
             Reason::Saturated { fraction: 0.35 },
             Reason::NoEdgePair,
+            Reason::Obscured,
+            Reason::FaintEdge,
+            Reason::OneEdge,
             Reason::ImplausibleWidth,
             Reason::Outlier,
             Reason::WarmUp,
