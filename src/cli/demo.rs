@@ -55,6 +55,14 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         std::fs::write(&rec.config_path, text)
             .with_context(|| format!("cannot write {}", rec.config_path.display()))?;
     }
+    if let Some(share) = args.min_local_contrast {
+        anyhow::ensure!((0.0..=1.0).contains(&share), "--min-local-contrast must be 0 to 1");
+        let text = std::fs::read_to_string(&rec.config_path)
+            .with_context(|| format!("cannot read {}", rec.config_path.display()))?;
+        let text = text.replacen("[measure]\n", &format!("[measure]\nmin_local_contrast = {share:?}\n"), 1);
+        std::fs::write(&rec.config_path, text)
+            .with_context(|| format!("cannot write {}", rec.config_path.display()))?;
+    }
     let input = match args.crf {
         Some(crf) => encode_h264(&rec.frames_dir, scene.params.fps, crf, &dir.join(format!("crf{crf}.mp4")))?,
         None => rec.frames_dir.clone(),

@@ -440,6 +440,9 @@ pub struct DemoArgs {
     /// measure the video instead of the frames; frames pair with the truth by index.
     #[arg(long, value_parser = clap::value_parser!(u8).range(0..=51))]
     pub crf: Option<u8>,
+    /// Measure with this `[measure] min_local_contrast` (0 to 1; 0 leaves the check out).
+    #[arg(long)]
+    pub min_local_contrast: Option<f64>,
     #[command(flatten)]
     pub scene: SceneArgs,
 }

@@ -691,9 +691,9 @@ impl SynthScene {
             return None;
         }
         let radius_px = PLUME_RADIUS_MM / self.gsd_mm;
-        // Along the travel within 1.2 radii of the measuring line: most plumes cross it, some
-        // pass beside it over the ROI; across the bead from one side to the other.
-        let s_p = (r.uniform() - 0.5) * 2.4 * radius_px;
+        // Along the travel within 0.6 radii of the measuring line, across the bead from one
+        // side to the other.
+        let s_p = (r.uniform() - 0.5) * 1.2 * radius_px;
         let sign = if r.uniform() < 0.5 { -1.0 } else { 1.0 };
         let reach = 0.5 * p.width_mm.max(p.step_width_mm) / self.gsd_mm + 2.0 * radius_px;
         let k = (index % PLUME_EPISODE_FRAMES) as f64 + 0.5;

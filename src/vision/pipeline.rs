@@ -38,7 +38,8 @@ pub struct MeasureParams {
     #[serde(default = "default_min_local_contrast")]
     pub min_local_contrast: f64,
     /// A frame whose weaker edge has less contrast than this share of the stronger one's keeps
-    /// only the stronger edge, paired with the filtered width (`one_edge`), 0 to 1 (0: never).
+    /// only the stronger edge, paired with the filtered width (`one_edge`), 0 to 1 (0, the
+    /// default: never).
     #[serde(default = "default_faint_edge_ratio")]
     pub faint_edge_ratio: f64,
 }
@@ -71,7 +72,7 @@ fn default_min_local_contrast() -> f64 {
 }
 
 fn default_faint_edge_ratio() -> f64 {
-    0.3
+    0.0
 }
 
 impl Default for MeasureParams {
@@ -659,8 +660,14 @@ impl Pipeline {
             (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
-        // 9b. What the frame shows of the two edges at C0.
+        // 9b. What the frame shows of the two edges at C0: first on the lines as found (the
+        // whole ROI's votes place them where a plume over C0 hides the edge; a refined line
+        // can follow the plume's own rim there), then on the refined edges.
         let mut one_edge = None;
+        let hidden = [neg, pos].iter().flatten().any(|l| self.locally_obscured(l, smoothed, theta_c_rad));
+        if w1.outcome.is_ok() && hidden {
+            w1.outcome = Err(Reason::Obscured);
+        }
         if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
             match self.edge_visibility(line1, line2, smoothed, theta_c_rad) {
                 Visibility::Clear => {}
@@ -671,7 +678,19 @@ impl Pipeline {
                 }
             }
         }
+        // One side without an edge: obscured when the edge found on the other has lost its
+        // contrast at C0 too.
+        if let (Err(Reason::NoEdgePair), true) = (&w1.outcome, hidden) {
+            w1.outcome = Err(Reason::Obscured);
+        }
         FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2, one_edge }
+    }
+
+    /// Whether `edge` has less contrast at C0 than `min_local_contrast` of its line's.
+    fn locally_obscured(&self, edge: &EdgeLine, smoothed: &crate::base::grid::Plane, theta_c_rad: f64) -> bool {
+        let min = self.params.measure.min_local_contrast;
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        min > 0.0 && contrast::edge_contrast(smoothed, edge, self.c0_roi, n).is_some_and(|c| c.local_share() < min)
     }
 
     /// Step 9b on a W1 edge pair (`line1` on the `−n` side): whether the measuring line is

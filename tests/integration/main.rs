@@ -3,6 +3,7 @@
 mod accuracy;
 mod bags;
 mod cli;
+mod compressed_video;
 mod earlier_bead;
 mod edges;
 mod estimation;

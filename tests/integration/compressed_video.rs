@@ -1,0 +1,123 @@
+//! Compressed, low-rate video: a 640×480 recording at 30 frames/s of a dark bead with fume
+//! plumes crossing the measuring line, rendered by the library, encoded by ffmpeg's libx264 at
+//! CRF 23, 28 and 35 at run time, measured from the MP4 by the binary and compared with the
+//! truth frame by frame (docs/accuracy.md, "Compressed video").
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::sync::OnceLock;
+
+use crate::util::{measure_cmd, read_width};
+use beadscope::synth::evaluate::{compare, AccuracyReport};
+use beadscope::synth::{write_recording, SynthCamera, SynthLook, SynthParams, SynthScene, TruthRow};
+use beadscope::vision::Reason;
+
+const FRAMES: usize = 120;
+
+/// The recording, rendered once for every test here.
+struct Recording {
+    dir: tempfile::TempDir,
+    truth: Vec<TruthRow>,
+}
+
+fn recording() -> &'static Recording {
+    static R: OnceLock<Recording> = OnceLock::new();
+    R.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let mut p = SynthParams::new(SynthCamera::Vga);
+        p.frames = FRAMES;
+        p.fps = 30.0;
+        p.seed = 2;
+        p.look = SynthLook { dark: true, plume: 0.6, ..SynthLook::default() };
+        let out = write_recording(&SynthScene::new(p), dir.path()).unwrap();
+        Recording { dir, truth: out.truth }
+    })
+}
+
+/// Encodes the recording at `crf` into an MP4 beside it.
+fn h264(crf: u8) -> PathBuf {
+    let rec = recording().dir.path();
+    let out = rec.join(format!("crf{crf}.mp4"));
+    let pattern = rec.join("frames/frame_%06d.png");
+    let status = Command::new("ffmpeg")
+        .args(["-hide_banner", "-nostdin", "-loglevel", "error", "-y", "-framerate", "30", "-i"])
+        .arg(&pattern)
+        .args(["-c:v", "libx264", "-crf", &crf.to_string(), "-pix_fmt", "yuv420p"])
+        .arg(&out)
+        .status()
+        .expect("ffmpeg on the PATH (apt-get install ffmpeg)");
+    assert!(status.success(), "ffmpeg could not encode CRF {crf}");
+    out
+}
+
+/// The video at `crf` measured with the recording's config plus `extra` `[measure]` keys.
+fn measured(crf: u8, extra: &str) -> (AccuracyReport, Vec<beadscope::recording::WidthRow>) {
+    let rec = recording();
+    let video = h264(crf);
+    let config = rec.dir.path().join(format!("config-{crf}-{}.toml", extra.len()));
+    let text = std::fs::read_to_string(rec.dir.path().join("config.toml")).unwrap();
+    std::fs::write(&config, text.replacen("[measure]\n", &format!("[measure]\n{extra}"), 1)).unwrap();
+    let out = rec.dir.path().join(format!("out-{crf}-{}", extra.len()));
+    measure_cmd(&video, &config, &out).arg("-q").assert().success();
+    let rows = read_width(&out.join("width.csv"));
+    assert_eq!(rows.len(), FRAMES, "one row per frame, paired with the truth by index");
+    (compare(&rows, &rec.truth), rows)
+}
+
+fn covered(truth: &[TruthRow]) -> usize {
+    truth.iter().filter(|t| t.measurable == 0).count()
+}
+
+fn check(crf: u8, max_median_px: f64) {
+    let (report, rows) = measured(crf, "");
+    println!(
+        "CRF {crf}: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %, rejected {} of {}",
+        report.median_abs_error_px,
+        report.p95_abs_error_px,
+        report.median_error_px,
+        100.0 * report.valid_share(),
+        report.rejected_unmeasurable,
+        report.unmeasurable
+    );
+    let truth = &recording().truth;
+    assert!(covered(truth) >= 8, "the recording has plume-covered and saturated frames: {}", covered(truth));
+    assert!(report.valid_share() >= 0.95, "CRF {crf}: {:.3} of measurable frames valid", report.valid_share());
+    assert!(report.median_abs_error_px <= max_median_px, "CRF {crf}: median {:.3} px", report.median_abs_error_px);
+    assert!(
+        report.rejected_share() >= 0.9,
+        "CRF {crf}: {:.3} of unmeasurable frames rejected",
+        report.rejected_share()
+    );
+    // A plume over the measuring line says so.
+    let obscured = rows.iter().filter(|r| r.reason == Some(Reason::Obscured)).count();
+    assert!(obscured >= 3, "CRF {crf}: {obscured} frames obscured");
+}
+
+#[test]
+fn crf_23_dark_bead_with_plumes() {
+    check(23, 0.3);
+}
+
+#[test]
+fn crf_28_dark_bead_with_plumes() {
+    check(28, 0.5);
+}
+
+#[test]
+fn crf_35_dark_bead_with_plumes() {
+    check(35, 0.6);
+}
+
+#[test]
+fn without_the_contrast_check_plumes_are_measured_as_edges() {
+    // The same video with `min_local_contrast = 0`: the frames a plume hides read as valid
+    // widths, so fewer are rejected than with the check.
+    let (before, _) = measured(28, "min_local_contrast = 0.0\n");
+    let (after, _) = measured(28, "");
+    assert!(
+        before.rejected_unmeasurable < after.rejected_unmeasurable,
+        "rejected {} without the check, {} with it",
+        before.rejected_unmeasurable,
+        after.rejected_unmeasurable
+    );
+}
