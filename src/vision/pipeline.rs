@@ -655,7 +655,7 @@ impl Pipeline {
         // 9. Sub-pixel refinement of each edge, once (both patterns share the free edge).
         let nearest = (neg.map(|l| self.refine(l, smoothed)), pos.map(|l| self.refine(l, smoothed)));
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
-        let w2 = self.w2_analysis(nearest, smoothed, theta_c_rad);
+        let mut w2 = self.w2_analysis(nearest, smoothed, theta_c_rad);
         let mut w1 = match nearest {
             (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
@@ -667,6 +667,14 @@ impl Pipeline {
         let hidden = [neg, pos].iter().flatten().any(|l| self.locally_obscured(l, smoothed, theta_c_rad));
         if w1.outcome.is_ok() && hidden {
             w1.outcome = Err(Reason::Obscured);
+        }
+        // A covered measuring line hides the W2 alternatives' edges as well.
+        if let (true, Some(w)) = (hidden, w2.as_deref_mut()) {
+            for p in [w.left.as_mut(), w.right.as_mut()].into_iter().flatten() {
+                if matches!(p.outcome, Ok(_) | Err(Reason::NoEdgePair)) {
+                    p.outcome = Err(Reason::Obscured);
+                }
+            }
         }
         if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
             match self.edge_visibility(line1, line2, smoothed, theta_c_rad) {

@@ -110,9 +110,30 @@ fn crf_35_dark_bead_with_plumes() {
 
 #[test]
 fn without_the_contrast_check_plumes_are_measured_as_edges() {
-    // The same video with `min_local_contrast = 0`: the frames a plume hides read as valid
+    // The same videos with `min_local_contrast = 0`: the frames a plume hides read as valid
     // widths, so fewer are rejected than with the check.
+    for crf in [23, 35] {
+        let (before, _) = measured(crf, "min_local_contrast = 0.0\n");
+        println!(
+            "CRF {crf} without the check: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %, rejected {} of {}",
+            before.median_abs_error_px,
+            before.p95_abs_error_px,
+            before.median_error_px,
+            100.0 * before.valid_share(),
+            before.rejected_unmeasurable,
+            before.unmeasurable
+        );
+    }
     let (before, _) = measured(28, "min_local_contrast = 0.0\n");
+    println!(
+        "CRF 28 without the check: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %, rejected {} of {}",
+        before.median_abs_error_px,
+        before.p95_abs_error_px,
+        before.median_error_px,
+        100.0 * before.valid_share(),
+        before.rejected_unmeasurable,
+        before.unmeasurable
+    );
     let (after, _) = measured(28, "");
     assert!(
         before.rejected_unmeasurable < after.rejected_unmeasurable,
