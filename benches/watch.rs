@@ -195,7 +195,7 @@ fn run(s: &Scenario, poll: bool) -> bool {
     let verdict = |ok: bool| if ok { "met" } else { "MISSED" };
     println!("  no frame skipped: {}", verdict(complete));
     match s.camera {
-        SynthCamera::Xiris => {
+        SynthCamera::Xiris | SynthCamera::Vga => {
             println!("  median < 5 ms: {}", verdict(all.median_ms.is_some_and(|m| m < 5.0)));
             println!("  p99 < 20 ms: {}", verdict(all.p99_ms.is_some_and(|m| m < 20.0)));
         }
