@@ -124,11 +124,16 @@ pub struct ToeFit {
     pub sigma_px: f64,
     /// Root-mean-square residual of the fit, in the profile's units.
     pub rms: f64,
+    /// Standard uncertainty of `toe_px`, px: its variance from the fit's covariance (all
+    /// levels, the toe and the blur free), scaled by the residuals' own variance and by their
+    /// correlation along the profile, so that a misfit (smooth residuals) widens it.
+    pub toe_u_px: f64,
 }
 
-/// Fits the toe to `levels` sampled at `x` (px, + towards the bright bead interior; the bead
-/// brighter than what lies outside), for a bead of half width `half_width_px`. Returns `None`
-/// with fewer samples than the model has parameters plus three, or when no trial fits.
+/// Fits the toe to `levels` sampled at `x` (px, + towards the bright bead interior, in
+/// increasing order; the bead brighter than what lies outside), for a bead of half width
+/// `half_width_px`. Returns `None` with fewer samples than the model has parameters plus
+/// three, or when no trial fits.
 pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms, half_width_px: f64) -> Option<ToeFit> {
     if x.len() != levels.len() || x.len() < terms.columns() + 5 || half_width_px.is_nan() || half_width_px <= 0.0 {
         return None;
@@ -166,11 +171,15 @@ pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms, half_width_px: f6
         }
     }
     let (r, toe_px, sigma_px) = best?;
-    Some(ToeFit { toe_px, sigma_px, rms: (r / x.len() as f64).sqrt() })
+    // 3. The toe's uncertainty from the fit's covariance at the best trial.
+    let toe_u_px = toe_variance(x, levels, toe_px, sigma_px, &model).sqrt();
+    Some(ToeFit { toe_px, sigma_px, rms: (r / x.len() as f64).sqrt(), toe_u_px })
 }
 
 /// Most model columns: the outside level, the step, the cap and the slope.
 const MAX_COLUMNS: usize = 4;
+/// Most parameters of the covariance: the columns, the toe and the blur.
+const MAX_PARAMS: usize = MAX_COLUMNS + 2;
 
 /// The model's terms and the cap's curvature `1/4h`.
 struct Model {
@@ -179,61 +188,153 @@ struct Model {
 }
 
 impl Model {
-    /// The columns at `x` for a toe at `toe` blurred by `sigma`.
+    /// The columns at `x` for a toe at `toe` blurred by `sigma` (the slope's 0 when unused).
     fn row(&self, x: f64, toe: f64, sigma: f64) -> [f64; MAX_COLUMNS] {
         let z = (x - toe) / sigma;
         let cap = sigma.sqrt() * f_p(0.5, z) - sigma.powf(1.5) * f_p(1.5, z) * self.quarter_over_h;
         let slope = if self.terms == PlateauTerms::Full { sigma * f_p(1.0, z) } else { 0.0 };
         [1.0, f_p(0.0, z), cap, slope]
     }
+
+    /// The columns at every sample, scaled to about 1 at the inner end (for conditioning).
+    fn design(&self, x: &[f64], toe: f64, sigma: f64, a: &mut [[f64; MAX_COLUMNS]]) {
+        let end = self.row(x[x.len() - 1], toe, sigma);
+        let scale: [f64; MAX_COLUMNS] = std::array::from_fn(|k| 1.0 / end[k].abs().max(1e-12));
+        for (row, &xi) in a.iter_mut().zip(x) {
+            let raw = self.row(xi, toe, sigma);
+            *row = std::array::from_fn(|k| raw[k] * scale[k]);
+        }
+    }
 }
 
-/// The residual sum of squares of the best levels for a toe at `toe` blurred by `sigma`;
-/// `None` if the columns are degenerate.
-fn residual(x: &[f64], y: &[f64], toe: f64, sigma: f64, model: &Model) -> Option<f64> {
+/// Most samples of a profile the fit takes on the stack; longer ones are refused.
+const MAX_SAMPLES: usize = 128;
+
+/// The least-squares levels and residual sum of squares for a toe at `toe` blurred by
+/// `sigma`, by Householder QR of the design (the plateau's powers are nearly collinear);
+/// `None` if the columns are degenerate or the profile too long.
+fn levels_fit(x: &[f64], y: &[f64], toe: f64, sigma: f64, model: &Model) -> Option<([f64; MAX_COLUMNS], f64)> {
+    let n = x.len();
     let m = model.terms.columns();
-    let mut ata = [[0.0f64; MAX_COLUMNS]; MAX_COLUMNS];
-    let mut aty = [0.0f64; MAX_COLUMNS];
-    let mut yy = 0.0;
-    // Columns scaled to about 1 at the inner end, for the conditioning of the normal equations.
-    let end = model.row(x[x.len() - 1], toe, sigma);
-    let scale: [f64; MAX_COLUMNS] = std::array::from_fn(|k| 1.0 / end[k].abs().max(1e-12));
-    for (&xi, &yi) in x.iter().zip(y) {
-        let raw = model.row(xi, toe, sigma);
-        let row: [f64; MAX_COLUMNS] = std::array::from_fn(|k| raw[k] * scale[k]);
-        for a in 0..m {
-            aty[a] += row[a] * yi;
-            for b in a..m {
-                ata[a][b] += row[a] * row[b];
+    if n > MAX_SAMPLES || n <= m {
+        return None;
+    }
+    let mut a = [[0.0f64; MAX_COLUMNS]; MAX_SAMPLES];
+    model.design(x, toe, sigma, &mut a[..n]);
+    let mut b = [0.0f64; MAX_SAMPLES];
+    b[..n].copy_from_slice(y);
+    let mut diag = [0.0f64; MAX_COLUMNS];
+    for k in 0..m {
+        let norm = (k..n).map(|i| a[i][k] * a[i][k]).sum::<f64>().sqrt();
+        if norm <= 1e-12 {
+            return None;
+        }
+        let alpha = if a[k][k] > 0.0 { -norm } else { norm };
+        // v = a_k − α e_k, stored in place.
+        a[k][k] -= alpha;
+        let vv = (k..n).map(|i| a[i][k] * a[i][k]).sum::<f64>();
+        if vv <= 0.0 {
+            return None;
+        }
+        for j in k + 1..m {
+            let d = (k..n).map(|i| a[i][k] * a[i][j]).sum::<f64>() * 2.0 / vv;
+            for row in a.iter_mut().take(n).skip(k) {
+                row[j] -= d * row[k];
             }
         }
-        yy += yi * yi;
+        let d = (k..n).map(|i| a[i][k] * b[i]).sum::<f64>() * 2.0 / vv;
+        for (bi, row) in b.iter_mut().zip(a.iter()).take(n).skip(k) {
+            *bi -= d * row[k];
+        }
+        diag[k] = alpha;
     }
-    // The lower triangle from the upper one.
-    let upper = ata;
-    for (a, row) in ata.iter_mut().enumerate().take(m) {
-        for (b, v) in row.iter_mut().enumerate().take(a) {
-            *v = upper[b][a];
+    // R has `diag` on its diagonal and a[k][j] above it.
+    let norm = diag.iter().take(m).map(|d| d.abs()).fold(0.0, f64::max);
+    let mut c = [0.0f64; MAX_COLUMNS];
+    for k in (0..m).rev() {
+        if diag[k].abs() <= 1e-10 * norm {
+            return None;
+        }
+        let s: f64 = (k + 1..m).map(|j| a[k][j] * c[j]).sum();
+        c[k] = (b[k] - s) / diag[k];
+    }
+    let rss = b[m..n].iter().map(|v| v * v).sum::<f64>();
+    Some((c, rss))
+}
+
+/// The residual sum of squares of the best levels for a toe at `toe` blurred by `sigma`.
+fn residual(x: &[f64], y: &[f64], toe: f64, sigma: f64, model: &Model) -> Option<f64> {
+    levels_fit(x, y, toe, sigma, model).map(|(_, r)| r)
+}
+
+/// Variance of the fitted toe, px²: `s²·[(JᵀJ)⁻¹]ₓ₀ₓ₀`, `J` the Jacobian in all parameters
+/// (the scaled levels, the toe, the blur), `s²` the residual variance inflated by the
+/// residuals' lag-1 autocorrelation `r₁` as `(1 + r₁)/(1 − r₁)` (0 to 0.95): neighbouring
+/// samples share the smoothing's noise, and a model that misses the profile leaves smooth
+/// residuals. Infinite if the fit is degenerate.
+fn toe_variance(x: &[f64], y: &[f64], toe: f64, sigma: f64, model: &Model) -> f64 {
+    let n = x.len();
+    let m = model.terms.columns();
+    let p = m + 2;
+    let Some((c, _)) = levels_fit(x, y, toe, sigma, model) else {
+        return f64::INFINITY;
+    };
+    if n <= p || n > MAX_SAMPLES {
+        return f64::INFINITY;
+    }
+    // The scaled design of the best trial (the levels are its coefficients) and the model's
+    // derivatives in the toe and the blur, by central differences at fixed levels.
+    let mut a = [[0.0f64; MAX_COLUMNS]; MAX_SAMPLES];
+    model.design(x, toe, sigma, &mut a[..n]);
+    let end = model.row(x[n - 1], toe, sigma);
+    let scale: [f64; MAX_COLUMNS] = std::array::from_fn(|k| 1.0 / end[k].abs().max(1e-12));
+    let fitted = |toe: f64, sigma: f64, xi: f64| -> f64 {
+        let raw = model.row(xi, toe, sigma);
+        (0..m).map(|k| raw[k] * scale[k] * c[k]).sum()
+    };
+    let h = 1e-3;
+    let mut jt = [[0.0f64; MAX_PARAMS]; MAX_SAMPLES];
+    let mut resid = [0.0f64; MAX_SAMPLES];
+    for i in 0..n {
+        jt[i][..m].copy_from_slice(&a[i][..m]);
+        jt[i][m] = (fitted(toe + h, sigma, x[i]) - fitted(toe - h, sigma, x[i])) / (2.0 * h);
+        jt[i][m + 1] = (fitted(toe, sigma + h, x[i]) - fitted(toe, sigma - h, x[i])) / (2.0 * h);
+        resid[i] = y[i] - fitted(toe, sigma, x[i]);
+    }
+    let rss: f64 = resid[..n].iter().map(|r| r * r).sum();
+    let s2 = rss / (n - p) as f64;
+    let mean = resid[..n].iter().sum::<f64>() / n as f64;
+    let var: f64 = resid[..n].iter().map(|r| (r - mean).powi(2)).sum();
+    let r1 = if var > 0.0 {
+        (resid[..n].windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / var).clamp(0.0, 0.95)
+    } else {
+        0.0
+    };
+    let inflation = (1.0 + r1) / (1.0 - r1);
+    // JᵀJ and the toe's diagonal element of its inverse: solve (JᵀJ)·v = e_toe.
+    let mut normal = [[0.0f64; MAX_PARAMS]; MAX_PARAMS];
+    for row in jt.iter().take(n) {
+        for a in 0..p {
+            for b in 0..p {
+                normal[a][b] += row[a] * row[b];
+            }
         }
     }
-    let aty0 = aty;
-    let coef = solve(&mut ata, &mut aty, m)?;
-    // ‖y − A·c‖² = yᵀy − cᵀAᵀy at the least-squares solution.
-    let r = yy - (0..m).map(|a| coef[a] * aty0[a]).sum::<f64>();
-    Some(r.max(0.0))
+    let mut e = [0.0f64; MAX_PARAMS];
+    e[m] = 1.0;
+    match solve(&mut normal, &mut e, p) {
+        Some(v) if v[m] > 0.0 => s2 * inflation * v[m],
+        _ => f64::INFINITY,
+    }
 }
 
 /// Solves `A·c = b` (`m` × `m`, symmetric positive definite) by Gaussian elimination with
 /// partial pivoting; `None` if singular.
-fn solve(
-    a: &mut [[f64; MAX_COLUMNS]; MAX_COLUMNS],
-    b: &mut [f64; MAX_COLUMNS],
-    m: usize,
-) -> Option<[f64; MAX_COLUMNS]> {
+fn solve(a: &mut [[f64; MAX_PARAMS]; MAX_PARAMS], b: &mut [f64; MAX_PARAMS], m: usize) -> Option<[f64; MAX_PARAMS]> {
     let norm = (0..m).map(|i| a[i][i].abs()).fold(0.0, f64::max);
     for col in 0..m {
         let pivot = (col..m).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if a[pivot][col].abs() <= 1e-12 * norm.max(f64::MIN_POSITIVE) {
+        if a[pivot][col].abs() <= 1e-14 * norm.max(f64::MIN_POSITIVE) {
             return None;
         }
         a.swap(col, pivot);
@@ -247,7 +348,7 @@ fn solve(
             b[r] -= f * b[col];
         }
     }
-    let mut c = [0.0f64; MAX_COLUMNS];
+    let mut c = [0.0f64; MAX_PARAMS];
     for r in (0..m).rev() {
         let s: f64 = (r + 1..m).map(|k| a[r][k] * c[k]).sum();
         c[r] = (b[r] - s) / a[r][r];

@@ -13,7 +13,8 @@
 //!    3b. with `edge = "toe"`, the profiles across the edge at those points, each
 //!    read from its own point, are averaged and the bead's toe is fitted to the mean
 //!    ([`crate::vision::edge_model`]); every point moves by the toe's offset from the
-//!    gradient maximum;
+//!    gradient maximum; with `edge = "gradient"` the same fit only sizes the uncertainty's
+//!    model term (how far the gradient maximum lies from the toe);
 //! 4. fit a line to those points by total least squares, drop points more than
 //!    `max_residual_px` off it, fit again.
 //!
@@ -49,8 +50,9 @@ pub struct SubpixelParams {
     pub max_residual_px: f64,
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
-    /// Standard uncertainty of a refined edge's place that its fit residuals do not show (the
-    /// edge model's bias on profiles it does not fit exactly), px; combined with the fit's own.
+    /// Floor of the edge model's term in a refined edge's uncertainty, px, combined in
+    /// quadrature with the term the toe fit gives (its covariance with `edge = "toe"`; with
+    /// `edge = "gradient"` that and the distance from the gradient maximum to the toe).
     pub model_u_px: f64,
     /// Standard uncertainty of an edge left unrefined (a Hough line: its ρ bin and the
     /// threshold level's distance from the bead's toe), px.
@@ -59,10 +61,16 @@ pub struct SubpixelParams {
     /// fitted to the mean profile (`toe`), for beads whose brightness falls off towards
     /// their toes.
     pub edge: EdgeModel,
-    /// Length of the mean profile outside the edge, px (at most 0.6 of the distance to C0).
+    /// Length of the mean profile outside the edge, px (at most `outside_share` of the
+    /// distance to C0).
     pub outside_px: f64,
-    /// Length of the mean profile inside the edge, px (at most 0.7 of the distance to C0).
+    /// Length of the mean profile inside the edge, px (at most `inside_share` of the distance
+    /// to C0).
     pub inside_px: f64,
+    /// The mean profile outside the edge at most this share of the distance to C0.
+    pub outside_share: f64,
+    /// The mean profile inside the edge at most this share of the distance to C0.
+    pub inside_share: f64,
 }
 
 /// Where on the profile across an edge the edge is.
@@ -92,6 +100,10 @@ impl SubpixelParams {
         check::require(u.is_finite() && u > 0.0, "unrefined_u_px", u, "must be positive")?;
         check::positive("outside_px", self.outside_px)?;
         check::positive("inside_px", self.inside_px)?;
+        let o = self.outside_share;
+        check::require(o > 0.0 && o <= 2.0, "outside_share", o, "must be above 0 and at most 2")?;
+        let i = self.inside_share;
+        check::require(i > 0.0 && i <= 1.0, "inside_share", i, "must be above 0 and at most 1")?;
         Ok(())
     }
 }
@@ -105,11 +117,13 @@ impl Default for SubpixelParams {
             search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
-            model_u_px: 0.05,
+            model_u_px: 0.0,
             unrefined_u_px: 1.0,
             edge: EdgeModel::Gradient,
             outside_px: 10.0,
             inside_px: 30.0,
+            outside_share: 0.6,
+            inside_share: 0.7,
         }
     }
 }
@@ -197,16 +211,21 @@ pub fn refine_edge(
         }
     }
 
-    // 3b. The toe, from the mean profile across the edge.
-    if params.edge == EdgeModel::Toe {
-        let frame = ProfileFrame { foot, along, normal, inward, sign };
-        let to_c0 = line.signed_distance(c0).abs();
-        if let Some(shift) = toe_shift(smoothed, &located, &frame, to_c0, params) {
+    // 3b. The toe, from the mean profile across the edge. With the gradient maximum the toe
+    // fit only gives the model term of the uncertainty: how far the two models disagree.
+    let frame = ProfileFrame { foot, along, normal, inward, sign };
+    let to_c0 = line.signed_distance(c0).abs();
+    let toe = toe_shift(smoothed, &located, &frame, to_c0, params);
+    let model_u_px = match (params.edge, toe) {
+        (EdgeModel::Toe, Some(t)) => {
             for p in points.iter_mut() {
-                *p = PointPx::new(p.x + shift * normal.x, p.y + shift * normal.y);
+                *p = PointPx::new(p.x + t.shift_px * normal.x, p.y + t.shift_px * normal.y);
             }
+            t.u_px.hypot(params.model_u_px)
         }
-    }
+        (EdgeModel::Gradient, Some(t)) => t.u_px.hypot(t.shift_px).hypot(params.model_u_px),
+        (_, None) => params.model_u_px.max(UNFITTED_MODEL_U_PX),
+    };
 
     // 4. Fit, trim, fit again.
     let first = fit_line(&points, line.theta_rad)?;
@@ -216,7 +235,7 @@ pub fn refine_edge(
         return None;
     }
     let fitted = fit_line(&kept, line.theta_rad)?;
-    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, params.model_u_px))
+    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, model_u_px))
 }
 
 /// A refined edge (step 9) with how well its place is known.
@@ -225,7 +244,7 @@ pub struct SubpixelEdge {
     /// The fitted line, ROI px.
     pub line: EdgeLine,
     /// Standard uncertainty of the line's place across itself where the measuring line through
-    /// C0 crosses it, px: the fit's statistical part combined with `model_u_px`.
+    /// C0 crosses it, px: the line fit's statistical part combined with the edge model's term.
     pub offset_u_px: f64,
 }
 
@@ -237,8 +256,8 @@ impl SubpixelEdge {
     /// variance `σ²(1/n + s̄²/Σ(sᵢ − s̄)²)`. Neighbouring points share image noise (the
     /// Gaussian of step 3 and the bead's ripples span several samples), so `n` is the effective
     /// count `n(1 − r₁)/(1 + r₁)`, `r₁` the lag-1 autocorrelation of the residuals in order
-    /// along the line (clamped to 0 to 0.95). `model_u_px` stands for what residuals cannot
-    /// show: the edge model's own bias on profiles it does not fit exactly.
+    /// along the line (clamped to 0 to 0.95). `model_u_px` stands for what those residuals
+    /// cannot show: the edge model's own error on the mean profile (step 3b).
     pub fn of(line: EdgeLine, points: &[PointPx], c0: PointPx, model_u_px: f64) -> SubpixelEdge {
         let foot = line.foot(c0);
         let along = line.direction();
@@ -306,17 +325,30 @@ const MIN_PROFILE_SIDE_PX: f64 = 3.0;
 /// ([`PlateauTerms::Full`]).
 const FULL_TERMS_INSIDE_PX: f64 = 12.0;
 
+/// The model term of an edge whose toe could not be fitted (too short a profile), px.
+const UNFITTED_MODEL_U_PX: f64 = 0.25;
+
+/// The toe fitted to an edge's mean profile.
+#[derive(Clone, Copy, Debug)]
+struct ToeShift {
+    /// From the gradient maxima to the toe, px along `normal`.
+    shift_px: f64,
+    /// The toe's standard uncertainty from the fit, px.
+    u_px: f64,
+}
+
 /// Step 3b: the distance (px along `normal`) from the gradient maxima at `located` to the toe
-/// fitted to their mean profile; `None` (the points stay) with too few profiles or no fit.
+/// fitted to their mean profile, and its uncertainty; `None` (the points stay) with too few
+/// profiles or no fit.
 fn toe_shift(
     smoothed: &Plane,
     located: &[(f64, f64)],
     f: &ProfileFrame,
     to_c0_px: f64,
     params: &SubpixelParams,
-) -> Option<f64> {
-    let outside = params.outside_px.min(0.6 * to_c0_px).floor();
-    let inside = params.inside_px.min(0.7 * to_c0_px).floor();
+) -> Option<ToeShift> {
+    let outside = params.outside_px.min(params.outside_share * to_c0_px).floor();
+    let inside = params.inside_px.min(params.inside_share * to_c0_px).floor();
     if outside < MIN_PROFILE_SIDE_PX || inside < MIN_PROFILE_SIDE_PX || located.len() < MIN_PROFILES {
         return None;
     }
@@ -348,7 +380,7 @@ fn toe_shift(
     let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
     let terms = if inside >= FULL_TERMS_INSIDE_PX { PlateauTerms::Full } else { PlateauTerms::Short };
     let fit = edge_model::fit_toe(&x, &mean, terms, to_c0_px)?;
-    Some(f.inward * fit.toe_px)
+    Some(ToeShift { shift_px: f.inward * fit.toe_px, u_px: fit.toe_u_px })
 }
 
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.

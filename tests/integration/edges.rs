@@ -117,3 +117,55 @@ fn nit_edges_are_within_a_tenth_of_a_millimetre() {
         }
     }
 }
+
+/// The uncertainty is honest: pooled over a soft edge with image lag (60 Xiris frames), the
+/// NIT recording (200 frames, the dome's 0.12 px bias) and a half-rounded bead with the toe
+/// model (30 Xiris frames), 90 to 98 % of the valid measurable frames have |width error| ≤ 2u;
+/// each case on its own at least 85 % (60 frames and fewer are a coarse sample of 95 %).
+#[test]
+fn errors_lie_within_twice_the_uncertainty() {
+    let cases: [(&[&str], Option<&str>); 3] = [
+        (&["--camera", "xiris", "--frames", "60", "--seed", "3", "--edge-blur-px", "3", "--image-lag", "0.3"], None),
+        (&["--camera", "nit", "--frames", "200", "--seed", "3"], None),
+        (
+            &[
+                "--camera",
+                "xiris",
+                "--frames",
+                "30",
+                "--seed",
+                "3",
+                "--step-width-mm",
+                "6.5",
+                "--saturation-rate",
+                "0",
+                "--edge-rounding",
+                "0.5",
+                "--edge-blur-px",
+                "1.5",
+            ],
+            Some("[subpixel]\nedge = \"toe\"\n\n[layer]\nprevious_bead_side = \"none\"\n"),
+        ),
+    ];
+    let (mut covered, mut counted) = (0.0, 0.0);
+    for (args, toml) in cases {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut all: Vec<&str> = args.to_vec();
+        if !args.contains(&"--step-width-mm") {
+            all.extend(["--step-width-mm", "7.5"]);
+        }
+        synth(tmp.path(), &all);
+        let config = match toml {
+            Some(t) => config_with(&tmp.path().join("config.toml"), "case.toml", t),
+            None => tmp.path().join("config.toml"),
+        };
+        let out = tmp.path().join("out");
+        measure_cmd(&tmp.path().join("frames"), &config, &out).arg("-q").assert().success();
+        let r = compare(&read_width(&out.join("width.csv")), &read_truth(&tmp.path().join("truth.csv")));
+        assert!(r.coverage_2u >= 0.85, "{args:?}: {r:?}");
+        covered += r.coverage_2u * r.valid_measurable as f64;
+        counted += r.valid_measurable as f64;
+    }
+    let pooled = covered / counted;
+    assert!((0.90..=0.98).contains(&pooled), "pooled coverage {pooled:.3}");
+}
