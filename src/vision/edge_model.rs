@@ -62,19 +62,49 @@ impl PlateauTerms {
     }
 }
 
-/// `F½` and `F₃⁄₂` on `z = −TABLE_Z … TABLE_Z`.
+/// `F₀, F½, F₁, F₃⁄₂` on `z = −TABLE_Z … TABLE_Z`, one entry per node (one lookup for all four
+/// columns of a row).
 struct Tables {
-    half: Vec<f64>,
-    three_halves: Vec<f64>,
+    nodes: Vec<[f64; 4]>,
 }
 
 fn tables() -> &'static Tables {
     static TABLES: OnceLock<Tables> = OnceLock::new();
     TABLES.get_or_init(|| {
         let n = (2.0 * TABLE_Z / TABLE_STEP).round() as usize + 1;
-        let build = |p: f64| -> Vec<f64> { (0..n).map(|i| quadrature(p, -TABLE_Z + i as f64 * TABLE_STEP)).collect() };
-        Tables { half: build(0.5), three_halves: build(1.5) }
+        let nodes = (0..n)
+            .map(|i| {
+                let z = -TABLE_Z + i as f64 * TABLE_STEP;
+                [blurred_step(z), quadrature(0.5, z), f_one(z), quadrature(1.5, z)]
+            })
+            .collect();
+        Tables { nodes }
     })
+}
+
+/// `F₁(z) = z·Φ(z) + φ(z)`.
+fn f_one(z: f64) -> f64 {
+    let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    z * blurred_step(z) + phi
+}
+
+/// `[F₀, F½, F₁, F₃⁄₂](z)`: 0 below the table, the asymptotes above it, else interpolated.
+fn f_all(z: f64) -> [f64; 4] {
+    if z <= -TABLE_Z {
+        return [0.0; 4];
+    }
+    if z >= TABLE_Z {
+        // E[(z − X)ᵖ] for X ~ N(0, 1), to second order.
+        let root = z.sqrt();
+        let inv = 1.0 / (z * z);
+        return [1.0, root * (1.0 - 0.125 * inv), z, z * root * (1.0 + 0.375 * inv)];
+    }
+    let nodes = &tables().nodes;
+    let f = (z + TABLE_Z) / TABLE_STEP;
+    let i = (f as usize).min(nodes.len() - 2);
+    let a = f - i as f64;
+    let (lo, hi) = (nodes[i], nodes[i + 1]);
+    std::array::from_fn(|k| lo[k] * (1.0 - a) + hi[k] * a)
 }
 
 /// `Fₚ(z)` by the midpoint rule in `τ = s²` (smooth at the toe for `p = ½`).
@@ -92,27 +122,15 @@ fn quadrature(p: f64, z: f64) -> f64 {
 }
 
 /// `Fₚ(z)`, `p` one of 0, ½, 1, 3⁄2.
+#[cfg(test)]
 fn f_p(p: f64, z: f64) -> f64 {
-    if z <= -TABLE_Z {
-        return 0.0;
+    let f = f_all(z);
+    match p {
+        0.0 => f[0],
+        0.5 => f[1],
+        1.0 => f[2],
+        _ => f[3],
     }
-    if p == 0.0 {
-        return blurred_step(z);
-    }
-    if p == 1.0 {
-        let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
-        return z * blurred_step(z) + phi;
-    }
-    if z >= TABLE_Z {
-        // E[(z − X)ᵖ] for X ~ N(0, 1), to second order.
-        return z.powf(p) * (1.0 + 0.5 * p * (p - 1.0) / (z * z));
-    }
-    let t = tables();
-    let table = if p == 0.5 { &t.half } else { &t.three_halves };
-    let f = (z + TABLE_Z) / TABLE_STEP;
-    let i = (f as usize).min(table.len() - 2);
-    let a = f - i as f64;
-    table[i] * (1.0 - a) + table[i + 1] * a
 }
 
 /// The toe fitted to a profile across an edge.
@@ -191,9 +209,11 @@ impl Model {
     /// The columns at `x` for a toe at `toe` blurred by `sigma` (the slope's 0 when unused).
     fn row(&self, x: f64, toe: f64, sigma: f64) -> [f64; MAX_COLUMNS] {
         let z = (x - toe) / sigma;
-        let cap = sigma.sqrt() * f_p(0.5, z) - sigma.powf(1.5) * f_p(1.5, z) * self.quarter_over_h;
-        let slope = if self.terms == PlateauTerms::Full { sigma * f_p(1.0, z) } else { 0.0 };
-        [1.0, f_p(0.0, z), cap, slope]
+        let [f0, f_half, f1, f_three_halves] = f_all(z);
+        let root = sigma.sqrt();
+        let cap = root * f_half - sigma * root * f_three_halves * self.quarter_over_h;
+        let slope = if self.terms == PlateauTerms::Full { sigma * f1 } else { 0.0 };
+        [1.0, f0, cap, slope]
     }
 
     /// The columns at every sample, scaled to about 1 at the inner end (for conditioning).
@@ -365,7 +385,9 @@ mod tests {
         // F₀ and F₁ have closed forms; the quadrature must reproduce them.
         for z in [-3.0, -0.5, 0.0, 1.2, 4.0] {
             assert!((quadrature(0.0, z) - blurred_step(z)).abs() < 1e-5, "F0({z})");
-            assert!((quadrature(1.0, z) - f_p(1.0, z)).abs() < 1e-5, "F1({z})");
+            assert!((quadrature(1.0, z) - f_one(z)).abs() < 1e-5, "F1({z})");
+            assert!((f_p(0.0, z) - blurred_step(z)).abs() < 1e-5, "table F0({z})");
+            assert!((f_p(1.0, z) - f_one(z)).abs() < 1e-5, "table F1({z})");
         }
         // Continuous across the table's end.
         for p in [0.5, 1.5] {
@@ -425,6 +447,27 @@ mod tests {
             }
         }
         assert!(misses.is_empty(), "{misses:?}");
+    }
+
+    /// The toe's uncertainty is about nothing on a noise-free profile and grows with noise,
+    /// and the noisy toe lies within 3u of the truth (and a sampling allowance of 0.02 px).
+    #[test]
+    fn the_toes_uncertainty_follows_the_noise() {
+        let toe = -0.37;
+        let (x, clean) = profile(toe, 1.8, |t| 120.0 - 0.05 * t);
+        let quiet = fit_toe(&x, &clean, PlateauTerms::Full, 58.0).unwrap();
+        let mut state = 12345u64;
+        let noisy_levels: Vec<f64> = clean
+            .iter()
+            .map(|v| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                v + 8.0 * ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+            })
+            .collect();
+        let noisy = fit_toe(&x, &noisy_levels, PlateauTerms::Full, 58.0).unwrap();
+        assert!(quiet.toe_u_px < 0.01, "{quiet:?}");
+        assert!(noisy.toe_u_px > 5.0 * quiet.toe_u_px && noisy.toe_u_px < 1.0, "{noisy:?}");
+        assert!((noisy.toe_px - toe).abs() < 3.0 * noisy.toe_u_px + 0.02, "{noisy:?}");
     }
 
     #[test]

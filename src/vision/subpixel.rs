@@ -50,9 +50,9 @@ pub struct SubpixelParams {
     pub max_residual_px: f64,
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
-    /// Floor of the edge model's term in a refined edge's uncertainty, px, combined in
-    /// quadrature with the term the toe fit gives (its covariance with `edge = "toe"`; with
-    /// `edge = "gradient"` that and the distance from the gradient maximum to the toe).
+    /// The edge model's term in a refined edge's uncertainty, px, with `model_term = "fixed"`;
+    /// where the toe is fitted, combined in quadrature with the fit's own term on a short
+    /// profile (one whose few samples cannot show the model's misfit), else unused.
     pub model_u_px: f64,
     /// Standard uncertainty of an edge left unrefined (a Hough line: its ρ bin and the
     /// threshold level's distance from the bead's toe), px.
@@ -67,10 +67,26 @@ pub struct SubpixelParams {
     /// Length of the mean profile inside the edge, px (at most `inside_share` of the distance
     /// to C0).
     pub inside_px: f64,
+    /// How the edge model's term of a gradient edge's uncertainty is sized: `model_u_px` alone
+    /// (`fixed`, the default), or also from the toe fitted to its mean profile (`fit`: the
+    /// fit's uncertainty and the distance from the gradient maximum to the toe), at the cost of
+    /// a fit per edge (about as much as the rest of the frame's steps). A toe edge's term is
+    /// always its fit's.
+    pub model_term: ModelTerm,
     /// The mean profile outside the edge at most this share of the distance to C0.
     pub outside_share: f64,
     /// The mean profile inside the edge at most this share of the distance to C0.
     pub inside_share: f64,
+}
+
+/// How a gradient edge's model term is sized (`[subpixel] model_term`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelTerm {
+    /// `model_u_px`.
+    Fixed,
+    /// From the toe fit: its uncertainty and its distance from the gradient maximum.
+    Fit,
 }
 
 /// Where on the profile across an edge the edge is.
@@ -117,11 +133,12 @@ impl Default for SubpixelParams {
             search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
-            model_u_px: 0.0,
+            model_u_px: 0.05,
             unrefined_u_px: 1.0,
             edge: EdgeModel::Gradient,
             outside_px: 10.0,
             inside_px: 30.0,
+            model_term: ModelTerm::Fixed,
             outside_share: 0.6,
             inside_share: 0.7,
         }
@@ -215,16 +232,18 @@ pub fn refine_edge(
     // fit only gives the model term of the uncertainty: how far the two models disagree.
     let frame = ProfileFrame { foot, along, normal, inward, sign };
     let to_c0 = line.signed_distance(c0).abs();
-    let toe = toe_shift(smoothed, &located, &frame, to_c0, params);
+    let fitted_toe = params.edge == EdgeModel::Toe || params.model_term == ModelTerm::Fit;
+    let toe = if fitted_toe { toe_shift(smoothed, &located, &frame, to_c0, params) } else { None };
     let model_u_px = match (params.edge, toe) {
         (EdgeModel::Toe, Some(t)) => {
             for p in points.iter_mut() {
                 *p = PointPx::new(p.x + t.shift_px * normal.x, p.y + t.shift_px * normal.y);
             }
-            t.u_px.hypot(params.model_u_px)
+            t.model_u_px(params.model_u_px)
         }
-        (EdgeModel::Gradient, Some(t)) => t.u_px.hypot(t.shift_px).hypot(params.model_u_px),
-        (_, None) => params.model_u_px.max(UNFITTED_MODEL_U_PX),
+        (EdgeModel::Gradient, Some(t)) => t.model_u_px(params.model_u_px).hypot(t.shift_px),
+        (EdgeModel::Toe, None) => params.model_u_px.max(UNFITTED_MODEL_U_PX),
+        (EdgeModel::Gradient, None) => params.model_u_px,
     };
 
     // 4. Fit, trim, fit again.
@@ -325,7 +344,8 @@ const MIN_PROFILE_SIDE_PX: f64 = 3.0;
 /// ([`PlateauTerms::Full`]).
 const FULL_TERMS_INSIDE_PX: f64 = 12.0;
 
-/// The model term of an edge whose toe could not be fitted (too short a profile), px.
+/// The least model term of a toe edge whose toe could not be fitted (too short a profile:
+/// the points stay on the gradient maximum), px.
 const UNFITTED_MODEL_U_PX: f64 = 0.25;
 
 /// The toe fitted to an edge's mean profile.
@@ -335,6 +355,21 @@ struct ToeShift {
     shift_px: f64,
     /// The toe's standard uncertainty from the fit, px.
     u_px: f64,
+    /// Whether the profile was short ([`PlateauTerms::Short`]).
+    short: bool,
+}
+
+impl ToeShift {
+    /// The edge model's term, px: the fit's uncertainty, combined in quadrature with
+    /// `model_u_px` for a short profile, whose few samples beyond the model's parameters
+    /// cannot show its misfit.
+    fn model_u_px(&self, model_u_px: f64) -> f64 {
+        if self.short {
+            self.u_px.hypot(model_u_px)
+        } else {
+            self.u_px
+        }
+    }
 }
 
 /// Step 3b: the distance (px along `normal`) from the gradient maxima at `located` to the toe
@@ -380,7 +415,7 @@ fn toe_shift(
     let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
     let terms = if inside >= FULL_TERMS_INSIDE_PX { PlateauTerms::Full } else { PlateauTerms::Short };
     let fit = edge_model::fit_toe(&x, &mean, terms, to_c0_px)?;
-    Some(ToeShift { shift_px: f.inward * fit.toe_px, u_px: fit.toe_u_px })
+    Some(ToeShift { shift_px: f.inward * fit.toe_px, u_px: fit.toe_u_px, short: terms == PlateauTerms::Short })
 }
 
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.

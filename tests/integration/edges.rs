@@ -118,15 +118,16 @@ fn nit_edges_are_within_a_tenth_of_a_millimetre() {
     }
 }
 
-/// The uncertainty is honest: pooled over a soft edge with image lag (60 Xiris frames), the
-/// NIT recording (200 frames, the dome's 0.12 px bias) and a half-rounded bead with the toe
-/// model (30 Xiris frames), 90 to 98 % of the valid measurable frames have |width error| ≤ 2u;
+/// The uncertainty is honest: pooled over a soft edge with image lag (60 Xiris frames) and the
+/// NIT recording (200 frames, the dome's 0.12 px bias), gradient edges with
+/// `model_term = "fit"`, and a half-rounded bead with the toe model (30 Xiris frames), 90 to 98 % of the valid measurable frames have |width error| ≤ 2u;
 /// each case on its own at least 85 % (60 frames and fewer are a coarse sample of 95 %).
 #[test]
 fn errors_lie_within_twice_the_uncertainty() {
-    let cases: [(&[&str], Option<&str>); 3] = [
-        (&["--camera", "xiris", "--frames", "60", "--seed", "3", "--edge-blur-px", "3", "--image-lag", "0.3"], None),
-        (&["--camera", "nit", "--frames", "200", "--seed", "3"], None),
+    let fit = "[subpixel]\nmodel_term = \"fit\"\n";
+    let cases: [(&[&str], &str); 3] = [
+        (&["--camera", "xiris", "--frames", "60", "--seed", "3", "--edge-blur-px", "3", "--image-lag", "0.3"], fit),
+        (&["--camera", "nit", "--frames", "200", "--seed", "3"], fit),
         (
             &[
                 "--camera",
@@ -144,7 +145,7 @@ fn errors_lie_within_twice_the_uncertainty() {
                 "--edge-blur-px",
                 "1.5",
             ],
-            Some("[subpixel]\nedge = \"toe\"\n\n[layer]\nprevious_bead_side = \"none\"\n"),
+            "[subpixel]\nedge = \"toe\"\n\n[layer]\nprevious_bead_side = \"none\"\n",
         ),
     ];
     let (mut covered, mut counted) = (0.0, 0.0);
@@ -155,10 +156,7 @@ fn errors_lie_within_twice_the_uncertainty() {
             all.extend(["--step-width-mm", "7.5"]);
         }
         synth(tmp.path(), &all);
-        let config = match toml {
-            Some(t) => config_with(&tmp.path().join("config.toml"), "case.toml", t),
-            None => tmp.path().join("config.toml"),
-        };
+        let config = config_with(&tmp.path().join("config.toml"), "case.toml", toml);
         let out = tmp.path().join("out");
         measure_cmd(&tmp.path().join("frames"), &config, &out).arg("-q").assert().success();
         let r = compare(&read_width(&out.join("width.csv")), &read_truth(&tmp.path().join("truth.csv")));
