@@ -2,8 +2,8 @@
 # Measures the width error over the family of edge profiles `beadscope synth` renders
 # (rounding of the bead's brightness towards its toes, edge blur, image lag), with the fitted
 # toe (`[subpixel] edge = "toe"`) and with the gradient maximum (the default). Output: one line
-# per profile and model (docs/accuracy.md's "Edge profiles" tables put the two models side by
-# side). Run from the repository root. FRAMES (default 30, Xiris) and NIT_FRAMES (default 100)
+# per profile and model: median |error|, p95, signed median (px), valid %, share within ±2u
+# (docs/accuracy.md's "Edge profiles" tables put the two models side by side). Run from the repository root. FRAMES (default 30, Xiris) and NIT_FRAMES (default 100)
 # set the recording lengths; constant 6.5 mm beads, 4 % flashes.
 set -euo pipefail
 cargo build --release -q
@@ -20,7 +20,8 @@ row() { # camera rounding blur lag
     p95=$(echo "$line" | sed -n 's/.*percentile \([0-9.]*\) px.*/\1/p')
     valid=$(echo "$line" | sed -n 's/.*valid \([0-9.]*\) %.*/\1/p')
     signed=$(echo "$line" | sed -n 's/.*truth): median \([-+0-9.]*\) px.*/\1/p')
-    echo "| $1 | $2 | $3 | $4 | $model | $median | $p95 | $signed | $valid |"
+    coverage=$(echo "$out" | sed -n 's/.*uncertainty: .*, \([0-9.]*\) % of the errors within.*/\1/p')
+    echo "| $1 | $2 | $3 | $4 | $model | $median | $p95 | $signed | $valid | $coverage |"
   done
 }
 for rounding in 0 0.5 1; do

@@ -20,7 +20,10 @@
 //! (`F₀ = Φ`, `F₁ = z·Φ + φ`; `F½` and `F₃⁄₂` are tabulated). A profile shorter than
 //! [`PlateauTerms::Short`]'s leaves the slope `b₁` out. [`fit_toe`] fits `x₀` and `σ`
 //! by a grid search refined twice, the levels `a, bₚ` by linear least squares at each trial
-//! (variable projection). The profile it is given is the mean of many profiles along the
+//! (variable projection, Householder QR). The toe's standard uncertainty is
+//! `u(x₀)² = s²·[(JᵀJ)⁻¹]ₓ₀ₓ₀ · (1 + r₁)/(1 − r₁)`: `J` the Jacobian in every parameter at the
+//! fit, `s²` the residual variance, `r₁` the residuals' lag-1 autocorrelation (a misfit leaves
+//! smooth residuals and widens it). The profile it is given is the mean of many profiles along the
 //! edge, so its noise is small.
 //!
 //! The gradient maximum of a flat bead's blurred step is its toe; for a rounded bead it lies
