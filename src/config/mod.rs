@@ -6,6 +6,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::base::check::Invalid;
+
 use crate::estimation::ekf::EkfParams;
 use crate::kinematics::joints::JointParams;
 use crate::kinematics::placement::{PlacementParams, SubstrateParams};
@@ -27,6 +29,7 @@ use crate::vision::width::WidthParams;
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("default_config.toml");
 
 mod error;
+pub mod ranges;
 pub use error::ConfigError;
 
 /// A whole config file.
@@ -139,7 +142,7 @@ impl Config {
     pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
         let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
+            message: ranges::suggest_key(e.to_string().trim_end()),
         })?;
         config.validate(path)?;
         Ok(config)
@@ -177,6 +180,18 @@ impl Config {
     /// # Errors
     /// [`ConfigError::Invalid`] naming the first bad key.
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let invalid = |bad: Invalid| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            key: bad.key,
+            value: bad.value,
+            reason: bad.reason,
+        };
+        // Every numeric key against its documented range first, so that each bad value is
+        // named under its own key; then what one key bounds for another.
+        let whole = toml::Value::try_from(self)
+            .map_err(|e| ConfigError::Parse { path: path.to_path_buf(), message: e.to_string() })?;
+        ranges::check_ranges(&whole).map_err(invalid)?;
+        self.check_across_keys().map_err(invalid)?;
         let tables = [
             ("camera", self.camera.validate()),
             ("measure", self.measure.validate()),
@@ -205,6 +220,60 @@ impl Config {
     }
 }
 
+impl Config {
+    /// Checks between keys: widths in order, and the sizes that values set (the Hough
+    /// accumulator, the sub-pixel edge samples) within [`ranges::MAX_HOUGH_CELLS`] and
+    /// [`ranges::MAX_EDGE_SAMPLES`]. Keys are dotted.
+    fn check_across_keys(&self) -> Result<(), Invalid> {
+        let w = &self.width;
+        if w.max_width_px > 0.0 && w.min_width_px > w.max_width_px {
+            return Err(Invalid::new(
+                "width.min_width_px",
+                w.min_width_px,
+                &format!("must not exceed width.max_width_px = {}", w.max_width_px),
+            ));
+        }
+        let h = &self.hough;
+        let angles = (2.0 * h.theta_window_deg / h.theta_resolution_deg).floor() + 3.0;
+        let rhos = (2.0 * (f64::from(self.roi.width) + f64::from(self.roi.height)) + 1.0) / h.rho_resolution_px + 2.0;
+        let cells = angles * rhos;
+        if cells > ranges::MAX_HOUGH_CELLS {
+            // Name the resolution further below its default.
+            let (key, value) = if h.rho_resolution_px / 1.0 <= h.theta_resolution_deg / 0.5 {
+                ("hough.rho_resolution_px", h.rho_resolution_px)
+            } else {
+                ("hough.theta_resolution_deg", h.theta_resolution_deg)
+            };
+            return Err(Invalid::new(
+                key,
+                value,
+                &format!(
+                    "the Hough accumulator would hold {cells:.0} cells for this ROI and θ window, over the \
+                     {} allowed (128 MiB per worker): raise hough.rho_resolution_px or \
+                     hough.theta_resolution_deg, or narrow roi or hough.theta_window_deg",
+                    ranges::MAX_HOUGH_CELLS
+                ),
+            ));
+        }
+        let c = &self.camera;
+        let mm_per_px = c.pixel_size_um * 1e-3 * c.distance_mm / c.focal_length_mm;
+        let samples = self.subpixel.half_length_mm / mm_per_px / self.subpixel.step_px;
+        if self.subpixel.enabled && samples > ranges::MAX_EDGE_SAMPLES {
+            return Err(Invalid::new(
+                "subpixel.step_px",
+                self.subpixel.step_px,
+                &format!(
+                    "subpixel.half_length_mm = {} takes {samples:.0} edge samples a side at this step, over the {} \
+                     allowed: raise step_px or shorten half_length_mm",
+                    self.subpixel.half_length_mm,
+                    ranges::MAX_EDGE_SAMPLES
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The `[ekf]` table of a file that may hold only that table (`beadscope ekf --config`), or a
 /// whole config.
 ///
@@ -221,10 +290,22 @@ pub fn load_ekf(path: &Path) -> Result<EkfParams, ConfigError> {
     let ekf: EkfParams = match table.get("ekf") {
         Some(v) => v.clone().try_into().map_err(|e: toml::de::Error| ConfigError::Parse {
             path: path.to_path_buf(),
-            message: format!("[ekf]: {}", e.to_string().trim_end()),
+            message: format!("[ekf]: {}", ranges::suggest_key(e.to_string().trim_end())),
         })?,
         None => EkfParams::default(),
     };
+    let mut whole = toml::Table::new();
+    whole.insert(
+        "ekf".into(),
+        toml::Value::try_from(&ekf)
+            .map_err(|e| ConfigError::Parse { path: path.to_path_buf(), message: e.to_string() })?,
+    );
+    ranges::check_ranges(&toml::Value::Table(whole)).map_err(|bad| ConfigError::Invalid {
+        path: path.to_path_buf(),
+        key: bad.key,
+        value: bad.value,
+        reason: bad.reason,
+    })?;
     ekf.validate().map_err(|bad| ConfigError::invalid(path, "ekf", bad))?;
     Ok(ekf)
 }
@@ -298,5 +379,143 @@ mod tests {
         let text = DEFAULT_CONFIG_TOML.replace("kernel_size = 5", "kernel_size = 4");
         let e = Config::parse(&text, Path::new("x.toml")).unwrap_err().to_string();
         assert!(e.contains("gaussian.kernel_size") && e.contains('4'), "{e}");
+    }
+
+    /// A config that sets every optional key too, so that every numeric leaf is serialised.
+    fn every_key() -> String {
+        DEFAULT_CONFIG_TOML
+            .replace("[gray]\n", "[gray]\nsaturation_level = 4095\n")
+            .replace("[threshold]", "[threshold]\nfactor = 1.3\n#")
+            .replace("[hough]\n", "[hough]\nvote_threshold = 40\n")
+            .replace("distance_mm = 285.0", "distance_mm = 285.0\nprincipal_point_px = [640.0, 512.0]")
+            .replace("[substrate]\n", "[substrate]\npoint_mm = [0.0, 0.0, 0.0]\n")
+            .replace(
+                "[robot]",
+                "[[robot.dh]]\na_mm = 0.0\nalpha_deg = 90.0\nd_mm = 400.0\ntheta_offset_deg = 0.0\ntheta_sign = 1.0\n[robot_was]",
+            )
+            .replace("[robot_was]", "#")
+            .replace("stick_out_mm = 50.0", "stick_out_mm = 50.0\nmeasurement_covariance = [[0.04, 0.0, 0.0], [0.0, 0.04, 0.0], [0.0, 0.0, 0.002]]")
+    }
+
+    /// Every numeric leaf of `v` as a dotted key without indices.
+    fn numeric_keys(prefix: &str, v: &toml::Value, out: &mut Vec<String>) {
+        match v {
+            toml::Value::Integer(_) | toml::Value::Float(_) => out.push(prefix.to_string()),
+            toml::Value::Array(items) => items.iter().for_each(|i| numeric_keys(prefix, i, out)),
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    numeric_keys(&key, v, out);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn every_numeric_key_has_a_documented_range() {
+        let c = Config::parse(&every_key(), Path::new("all.toml")).unwrap();
+        let mut keys = Vec::new();
+        numeric_keys("", &toml::Value::try_from(&c).unwrap(), &mut keys);
+        for key in ["gray.saturation_level", "robot.dh.a_mm", "ekf.measurement_covariance", "hough.vote_threshold"] {
+            assert!(keys.iter().any(|k| k == key), "{key} not set by the test config");
+        }
+        for key in &keys {
+            assert!(ranges::RANGES.iter().any(|r| r.key == key), "{key} has no range");
+        }
+        for r in ranges::RANGES {
+            assert!(keys.iter().any(|k| k == r.key), "{} is in RANGES but not a key", r.key);
+        }
+        let doc = include_str!("../../docs/config.md");
+        let table = ranges::ranges_markdown();
+        assert!(
+            doc.contains(&table),
+            "docs/config.md's \"Valid ranges\" differs from RANGES; it should read:\n{table}"
+        );
+    }
+
+    /// The message of `key = value` written into the every-key config.
+    fn refused(key: &str, value: &str) -> String {
+        let (table, name) = key.split_once('.').unwrap();
+        let text = every_key();
+        let mut out = String::new();
+        let mut in_table = false;
+        let mut done = false;
+        for line in text.lines() {
+            let head = line.split('#').next().unwrap().trim();
+            if head.starts_with('[') {
+                in_table = head == format!("[{table}]");
+            }
+            if in_table && !done && head.split('=').next().unwrap().trim() == name {
+                out.push_str(&format!("{name} = {value}\n"));
+                done = true;
+                continue;
+            }
+            out.push_str(line);
+            out.push('\n');
+        }
+        assert!(done, "{key} not in the config");
+        Config::parse(&out, Path::new("bad.toml")).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn each_bad_value_is_named_under_its_own_key() {
+        for (key, value) in [
+            ("canny.high_threshold", "nan"),
+            ("canny.low_threshold", "inf"),
+            ("width.max_width_px", "nan"),
+            ("width.min_width_px", "inf"),
+            ("lines.merge_theta_deg", "nan"),
+            ("lines.merge_rho_px", "-inf"),
+            ("layer.min_speed_mm_s", "nan"),
+            ("layer.max_heading_off_deg", "nan"),
+            ("width.min_support", "nan"),
+            ("measure.travel_direction_deg", "1e308"),
+            ("layer.arc_on_level", "1e9"),
+            ("hough.rho_resolution_px", "1e-6"),
+            ("hough.theta_resolution_deg", "1e-9"),
+            ("gaussian.kernel_size", "99"),
+            ("filter.queue_size", "0"),
+            ("joints.max_gap_s", "nan"),
+            ("camera.distance_mm", "inf"),
+        ] {
+            let e = refused(key, value);
+            assert!(e.contains(&format!("`{key}`")) && e.contains("bad.toml"), "{key} = {value}: {e}");
+        }
+    }
+
+    #[test]
+    fn sizes_set_by_values_are_bounded() {
+        let fine = every_key().replace("rho_resolution_px = 1.0", "rho_resolution_px = 0.01");
+        assert!(Config::parse(&fine, Path::new("h.toml")).is_ok());
+        let text = fine.replace("theta_resolution_deg = 0.5", "theta_resolution_deg = 0.01");
+        let e = Config::parse(&text, Path::new("h.toml")).unwrap_err().to_string();
+        assert!(e.contains("`hough.rho_resolution_px`") && e.contains("accumulator"), "{e}");
+        let text = every_key().replace("theta_resolution_deg = 0.5", "theta_resolution_deg = 0.001");
+        let text = text.replace("rho_resolution_px = 1.0", "rho_resolution_px = 0.5");
+        let e = Config::parse(&text, Path::new("h.toml")).unwrap_err().to_string();
+        assert!(e.contains("`hough.theta_resolution_deg`") && e.contains("accumulator"), "{e}");
+        let text = every_key()
+            .replace("step_px = 1.0", "step_px = 0.01")
+            .replace("half_length_mm = 1.0", "half_length_mm = 100.0");
+        let e = Config::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
+        assert!(e.contains("`subpixel.step_px`") && e.contains("edge samples"), "{e}");
+        assert!(Config::parse(&every_key().replace("max_width_px = 0.0", "max_width_px = 20.0"), Path::new("w.toml"))
+            .is_ok());
+        let text = every_key()
+            .replace("max_width_px = 0.0", "max_width_px = 20.0")
+            .replace("min_width_px = 3.0", "min_width_px = 30.0");
+        let e = Config::parse(&text, Path::new("w.toml")).unwrap_err().to_string();
+        assert!(e.contains("`width.min_width_px`") && e.contains("max_width_px"), "{e}");
+    }
+
+    #[test]
+    fn typo_gets_the_nearest_key() {
+        let text = DEFAULT_CONFIG_TOML.replace("kernel_size = 5", "kernel_sise = 5");
+        let e = Config::parse(&text, Path::new("x.toml")).unwrap_err().to_string();
+        assert!(e.contains("did you mean `kernel_size`?"), "{e}");
+        let text = DEFAULT_CONFIG_TOML.replace("[gaussian]", "[gausian]");
+        let e = Config::parse(&text, Path::new("x.toml")).unwrap_err().to_string();
+        assert!(e.contains("did you mean `gaussian`?"), "{e}");
     }
 }
