@@ -115,6 +115,22 @@ pub enum FrameError {
     /// The source holds the frame but cannot deliver it.
     #[error("{0}")]
     Unreadable(String),
+    /// The frame's header declares another size than the recording's.
+    #[error("declared {width}×{height}, not the recording's size")]
+    SizeMismatch {
+        /// Declared width, px.
+        width: u32,
+        /// Declared height, px.
+        height: u32,
+    },
+    /// The frame alone declares more decoded bytes than all workers may hold together.
+    #[error("declares {declared} decoded bytes, over the decode budget of {budget} bytes")]
+    OverBudget {
+        /// Bytes its header declares (width × height × bytes per pixel).
+        declared: u64,
+        /// The budget, bytes.
+        budget: u64,
+    },
 }
 
 /// An output that cannot be written.

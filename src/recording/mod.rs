@@ -288,14 +288,19 @@ fn analyse(
     travel_rad: Option<f64>,
     overlay: Option<&OverlayWriter>,
 ) -> (FrameAnalysis, Option<image::DynamicImage>) {
-    let image = match frame.decode() {
-        Ok(img) => img,
+    // Within the decode budget: the workers together hold at most DECODE_BUDGET_BYTES of
+    // decoded pixels, however many there are.
+    let decoded = match frame.decode_within_budget() {
+        Ok(d) => d,
+        Err(crate::io::FrameError::SizeMismatch { width, height }) => {
+            return (FrameAnalysis::failed(Reason::SizeMismatch { width, height }), None)
+        }
         Err(e) => return (FrameAnalysis::failed(Reason::DecodeError(e.to_string())), None),
     };
     let analysis = match travel_rad {
-        Some(t) => pipeline.measure_along(&image, t),
-        None => pipeline.measure(&image),
+        Some(t) => pipeline.measure_along(&decoded.image, t),
+        None => pipeline.measure(&decoded.image),
     };
     let keep = overlay.is_some_and(|o| o.wants(frame.index));
-    (analysis, keep.then_some(image))
+    (analysis, keep.then(|| decoded.into_image()))
 }

@@ -28,15 +28,16 @@ pub enum FrameTiming {
 pub const TIMESTAMPS_FILE: &str = "timestamps.csv";
 
 impl FolderSource {
-    /// Lists `dir`, sorts the frames, reads their times and checks that all headers agree on
-    /// one frame size (frames whose header cannot be read are kept: their rows will say why).
+    /// Lists `dir`, sorts the frames, reads their times and finds the recording's frame size
+    /// from the headers. Every frame file is kept: one whose header cannot be read, or that
+    /// declares another size, or a link that cannot be followed, gets a row that says why.
     ///
     /// # Errors
-    /// [`SourceError`] for a missing folder, a folder without frames, a bad
-    /// `timestamps.csv`, frames of different sizes, or no readable frame at all.
+    /// [`SourceError`] for a missing folder, a folder without frame files, a bad
+    /// `timestamps.csv`, or no readable frame at all.
     pub fn open(dir: &Path, timing: FrameTiming) -> Result<FolderSource, SourceError> {
-        let (frames, _) = list(dir, timing)?;
-        let size = common_size(dir, &frames)?;
+        let (mut frames, _) = list(dir, timing)?;
+        let size = common_size(dir, &mut frames)?;
         Ok(FolderSource { frames, next: 0, size })
     }
 }
@@ -49,15 +50,28 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
         return Err(SourceError::Folder { path: dir.to_path_buf(), reason: "not a folder".into() });
     }
     let entries = std::fs::read_dir(dir).map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
-    let mut files: Vec<(String, PathBuf)> = Vec::new();
+    // Every frame file gets a row: names that are not UTF-8 are shown lossily, and a link
+    // that leads nowhere (dangling, a loop) is a frame that cannot be read, not a gap.
+    let mut files: Vec<(String, PathBuf, Option<String>)> = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
-        let path = entry.path();
-        let Some(name) = path.file_name().and_then(|n| n.to_str()).map(str::to_string) else {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name == TIMESTAMPS_FILE || !is_frame_name(&name) {
             continue;
-        };
-        if is_frame_name(&name) && path.is_file() {
-            files.push((name, path));
+        }
+        let path = entry.path();
+        match std::fs::metadata(&path) {
+            Ok(m) if m.is_file() => files.push((name, path, None)),
+            Ok(_) => {} // a folder named like a frame
+            Err(e) => {
+                let why = match std::fs::symlink_metadata(&path) {
+                    Ok(l) if l.file_type().is_symlink() => {
+                        format!("{name}: symbolic link that cannot be followed: {e}")
+                    }
+                    _ => format!("{name}: {e}"),
+                };
+                files.push((name, path, Some(why)));
+            }
         }
     }
     if files.is_empty() {
@@ -70,11 +84,25 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
         FrameTiming::TimestampsOr(_) if ts_path.is_file() => {
             let map = read_timestamps(&ts_path)?;
             let mut times = Vec::with_capacity(files.len());
-            for (name, _) in &files {
-                match map.get(name.as_str()) {
-                    Some(&t) => times.push(t),
-                    None => return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.clone() }),
+            let mut last: Option<(f64, usize, &str)> = None;
+            for (name, _, _) in &files {
+                let Some(&(t, row)) = map.get(name.as_str()) else {
+                    return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.clone() });
+                };
+                if let Some((t0, row0, name0)) = last {
+                    if t <= t0 {
+                        return Err(SourceError::Timestamps {
+                            path: ts_path.clone(),
+                            row,
+                            reason: format!(
+                                "frame {name} at {t} s is not after frame {name0} at {t0} s (row {row0}): \
+                                 times must increase in frame order"
+                            ),
+                        });
+                    }
                 }
+                last = Some((t, row, name.as_str()));
+                times.push(t);
             }
             (times, TIMESTAMPS_FILE.to_string())
         }
@@ -87,37 +115,46 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
         .into_iter()
         .zip(times)
         .enumerate()
-        .map(|(index, ((name, path), time_s))| FrameRef::new(index, name, time_s, FrameData::File(path)))
+        .map(|(index, ((name, path, unreadable), time_s))| {
+            let data = match unreadable {
+                Some(why) => FrameData::Unreadable(why),
+                None => FrameData::File(path),
+            };
+            FrameRef::new(index, name, time_s, data)
+        })
         .collect();
     Ok((frames, timing_name))
 }
 
-/// Reads every header in parallel; all readable ones must agree.
-fn common_size(dir: &Path, frames: &[FrameRef]) -> Result<(u32, u32), SourceError> {
+/// Reads every header in parallel. The recording's size is the one most frames declare (the
+/// earliest of equals); a frame that declares another is kept as
+/// [`FrameData::OtherSize`], never decoded: its row says `size_mismatch`.
+fn common_size(dir: &Path, frames: &mut [FrameRef]) -> Result<(u32, u32), SourceError> {
     use rayon::prelude::*;
     let sizes: Vec<Result<(u32, u32), crate::io::FrameError>> = frames.par_iter().map(FrameRef::dimensions).collect();
-    let Some((first_i, &first)) = sizes.iter().enumerate().find_map(|(i, s)| s.as_ref().ok().map(|s| (i, s))) else {
+    let mut counts: Vec<((u32, u32), usize)> = Vec::new();
+    for s in sizes.iter().flatten() {
+        match counts.iter_mut().find(|(size, _)| size == s) {
+            Some((_, n)) => *n += 1,
+            None => counts.push((*s, 1)),
+        }
+    }
+    // The first of the most common (max_by_key keeps the last of equals, so go backwards).
+    let Some(&(size, _)) = counts.iter().rev().max_by_key(|(_, n)| *n) else {
         let first = match sizes.first() {
             Some(Err(e)) => format!("{}: {e}", frames[0].name),
             _ => String::new(),
         };
         return Err(SourceError::NoReadableFrame { path: dir.to_path_buf(), count: frames.len(), first });
     };
-    for (i, s) in sizes.iter().enumerate() {
+    for (frame, s) in frames.iter_mut().zip(&sizes) {
         if let Ok(s) = s {
-            if *s != first {
-                return Err(SourceError::SizeMismatch {
-                    file: frames[i].name.clone(),
-                    width: s.0,
-                    height: s.1,
-                    first_file: frames[first_i].name.clone(),
-                    first_width: first.0,
-                    first_height: first.1,
-                });
+            if *s != size {
+                frame.data = FrameData::OtherSize { width: s.0, height: s.1 };
             }
         }
     }
-    Ok(first)
+    Ok(size)
 }
 
 impl FrameSource for FolderSource {
@@ -218,45 +255,43 @@ pub(crate) enum NaturalPart {
     Text(String),
 }
 
-/// `timestamps.csv`: `file,time_s` rows, with or without a header row.
-fn read_timestamps(path: &Path) -> Result<std::collections::HashMap<String, f64>, SourceError> {
-    let mut reader =
-        csv::ReaderBuilder::new()
-            .has_headers(false)
-            .flexible(true)
-            .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| SourceError::Timestamps { path: path.to_path_buf(), row: 0, reason: e.to_string() })?;
+/// Largest time a `timestamps.csv` may give, s (about 30 years: anything beyond is not a
+/// recording's clock).
+pub const MAX_TIME_S: f64 = 1e9;
+
+/// `timestamps.csv`: `file,time_s` rows, with or without a header row (a first row whose
+/// time is not a number at all); each frame's time and its row.
+fn read_timestamps(path: &Path) -> Result<std::collections::HashMap<String, (f64, usize)>, SourceError> {
+    let bad = |row: usize, reason: String| SourceError::Timestamps { path: path.to_path_buf(), row, reason };
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| bad(0, e.to_string()))?;
     let mut map = std::collections::HashMap::new();
-    for (i, rec) in reader.records().enumerate() {
+    for (i, rec) in reader.byte_records().enumerate() {
         let row = i + 1;
-        let rec = rec.map_err(|e| SourceError::Timestamps { path: path.to_path_buf(), row, reason: e.to_string() })?;
+        let rec = rec.map_err(|e| bad(row, e.to_string()))?;
         if rec.len() < 2 {
-            return Err(SourceError::Timestamps {
-                path: path.to_path_buf(),
-                row,
-                reason: format!("expected `file,time_s`, found {} field(s)", rec.len()),
-            });
+            return Err(bad(row, format!("expected `file,time_s`, found {} field(s)", rec.len())));
         }
-        let time: Result<f64, _> = rec[1].parse();
-        match time {
-            Ok(t) if t.is_finite() => {
-                if map.insert(rec[0].to_string(), t).is_some() {
-                    return Err(SourceError::Timestamps {
-                        path: path.to_path_buf(),
-                        row,
-                        reason: format!("frame {} listed twice", &rec[0]),
-                    });
+        let file = String::from_utf8_lossy(&rec[0]).into_owned();
+        let text = String::from_utf8_lossy(&rec[1]).into_owned();
+        match text.parse::<f64>() {
+            Ok(t) if t.is_finite() && t.abs() <= MAX_TIME_S => {
+                if map.insert(file.clone(), (t, row)).is_some() {
+                    return Err(bad(row, format!("frame {file} listed twice")));
                 }
             }
-            _ if row == 1 => {} // header
-            _ => {
-                return Err(SourceError::Timestamps {
-                    path: path.to_path_buf(),
+            Ok(t) => {
+                return Err(bad(
                     row,
-                    reason: format!("time `{}` is not a number of seconds", &rec[1]),
-                })
+                    format!("time_s `{text}` ({t}) is not a time: must be finite, within ±{MAX_TIME_S} s"),
+                ))
             }
+            Err(_) if row == 1 => {} // header
+            Err(_) => return Err(bad(row, format!("time_s `{text}` is not a number of seconds"))),
         }
     }
     Ok(map)
@@ -271,5 +306,81 @@ mod tests {
         let mut names = vec!["f10.png", "f9.png", "f0100.png", "f011.png", "a.png"];
         names.sort_by_key(|n| natural_key(n));
         assert_eq!(names, vec!["a.png", "f9.png", "f10.png", "f011.png", "f0100.png"]);
+    }
+
+    fn png(path: &Path, w: u32, h: u32) {
+        image::GrayImage::new(w, h).save(path).unwrap();
+    }
+
+    #[test]
+    fn every_frame_file_gets_a_row() {
+        use std::os::unix::ffi::OsStrExt;
+        let dir = tempfile::tempdir().unwrap();
+        for i in 0..3 {
+            png(&dir.path().join(format!("f{i}.png")), 8, 8);
+        }
+        let odd = std::ffi::OsStr::from_bytes(b"f3_\xff.png");
+        png(&dir.path().join(odd), 8, 8);
+        std::os::unix::fs::symlink(dir.path().join("missing.png"), dir.path().join("f4.png")).unwrap();
+        std::os::unix::fs::symlink(dir.path().join("f5.png"), dir.path().join("f5.png")).unwrap();
+        let mut src = FolderSource::open(dir.path(), FrameTiming::Fps(10.0)).unwrap();
+        let frames = src.next_batch(100).unwrap();
+        let names: Vec<&str> = frames.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["f0.png", "f1.png", "f2.png", "f3_\u{fffd}.png", "f4.png", "f5.png"]);
+        assert!(matches!(frames[3].data, FrameData::File(_)));
+        assert!(frames[3].decode().is_ok());
+        for f in &frames[4..] {
+            let FrameData::Unreadable(why) = &f.data else { panic!("{f:?}") };
+            assert!(why.contains(&f.name) && why.contains("symbolic link"), "{why}");
+        }
+        assert!((frames[5].time_s - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_folder_of_one_non_utf8_frame_is_not_empty() {
+        use std::os::unix::ffi::OsStrExt;
+        let dir = tempfile::tempdir().unwrap();
+        png(&dir.path().join(std::ffi::OsStr::from_bytes(b"\xfe.png")), 8, 8);
+        let src = FolderSource::open(dir.path(), FrameTiming::Fps(10.0)).unwrap();
+        assert_eq!(src.len_hint(), Some(1));
+    }
+
+    #[test]
+    fn a_frame_of_another_size_keeps_its_row() {
+        let dir = tempfile::tempdir().unwrap();
+        png(&dir.path().join("f0.png"), 20, 10);
+        png(&dir.path().join("f1.png"), 8, 8);
+        png(&dir.path().join("f2.png"), 8, 8);
+        let mut src = FolderSource::open(dir.path(), FrameTiming::Fps(10.0)).unwrap();
+        assert_eq!(src.frame_size(), (8, 8));
+        let frames = src.next_batch(10).unwrap();
+        assert_eq!(frames[0].data, FrameData::OtherSize { width: 20, height: 10 });
+        assert!(matches!(frames[1].data, FrameData::File(_)));
+    }
+
+    #[test]
+    fn timestamps_are_checked_row_by_row() {
+        let dir = tempfile::tempdir().unwrap();
+        for i in 0..3 {
+            png(&dir.path().join(format!("f{i}.png")), 8, 8);
+        }
+        let cases = [
+            ("f0.png,0.0\nf1.png,0.2\nf2.png,0.1\n", 3, "not after"),
+            ("f0.png,0.5\nf1.png,0.5\nf2.png,0.5\n", 2, "not after"),
+            ("f0.png,0.0\nf1.png,1e308\nf2.png,0.1\n", 2, "not a time"),
+            ("f0.png,nan\nf1.png,0.1\nf2.png,0.2\n", 1, "not a time"),
+            ("file,time_s\nf0.png,0.0\nf1.png,inf\nf2.png,0.2\n", 3, "not a time"),
+            ("f0.png,0.0\nf1.png,x\nf2.png,0.2\n", 2, "not a number"),
+        ];
+        for (text, row, what) in cases {
+            std::fs::write(dir.path().join(TIMESTAMPS_FILE), text).unwrap();
+            let e = FolderSource::open(dir.path(), FrameTiming::TimestampsOr(55.0)).unwrap_err();
+            let SourceError::Timestamps { row: r, reason, .. } = &e else { panic!("{e}") };
+            assert_eq!(*r, row, "{text}: {e}");
+            assert!(reason.contains(what), "{text}: {e}");
+        }
+        std::fs::write(dir.path().join(TIMESTAMPS_FILE), "file,time_s\nf0.png,0.0\nf1.png,0.1\nf2.png,0.3\n").unwrap();
+        let mut src = FolderSource::open(dir.path(), FrameTiming::TimestampsOr(55.0)).unwrap();
+        assert_eq!(src.next_batch(9).unwrap()[2].time_s, 0.3);
     }
 }

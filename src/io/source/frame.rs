@@ -37,6 +37,14 @@ pub enum FrameData {
     Raw(RawImage),
     /// The source holds the frame but cannot deliver its pixels: why.
     Unreadable(String),
+    /// A frame whose header declares another size than the recording's: never decoded, its
+    /// row says `size_mismatch`.
+    OtherSize {
+        /// Declared width, px.
+        width: u32,
+        /// Declared height, px.
+        height: u32,
+    },
 }
 
 /// Raw pixels in rows of `step` bytes.
@@ -112,6 +120,36 @@ impl FrameRef {
             FrameData::Encoded(bytes) => Ok(bytes_reader(bytes)?.decode()?),
             FrameData::Raw(raw) => raw.to_image(),
             FrameData::Unreadable(reason) => Err(FrameError::Unreadable(reason.clone())),
+            &FrameData::OtherSize { width, height } => Err(FrameError::SizeMismatch { width, height }),
+        }
+    }
+
+    /// Reads and decodes the frame within the decode budget shared by every worker
+    /// ([`DECODE_BUDGET_BYTES`]): the decoded size its header declares is reserved before
+    /// decoding and held while the returned [`Decoded`] lives, so that the workers together
+    /// never hold more decoded pixels than the budget, whatever their number. A frame that
+    /// alone declares more than the budget is refused without decoding.
+    ///
+    /// # Errors
+    /// As [`FrameRef::decode`], and [`FrameError::OverBudget`].
+    pub fn decode_within_budget(&self) -> Result<Decoded, FrameError> {
+        let from_decoder = |decoder: Box<dyn image::ImageDecoder + '_>| -> Result<Decoded, FrameError> {
+            let (w, h) = decoder.dimensions();
+            let declared = u64::from(w) * u64::from(h) * u64::from(decoder.color_type().bytes_per_pixel());
+            let permit = DECODE_BUDGET.reserve(declared)?;
+            let image = DynamicImage::from_decoder(decoder)?;
+            Ok(Decoded { image, _permit: permit })
+        };
+        match &self.data {
+            FrameData::File(path) => from_decoder(Box::new(file_reader(path)?.into_decoder()?)),
+            FrameData::Encoded(bytes) => from_decoder(Box::new(bytes_reader(bytes)?.into_decoder()?)),
+            FrameData::Raw(raw) => {
+                let declared = u64::from(raw.width) * u64::from(raw.height) * raw.encoding.bytes_per_pixel() as u64;
+                let permit = DECODE_BUDGET.reserve(declared)?;
+                Ok(Decoded { image: raw.to_image()?, _permit: permit })
+            }
+            FrameData::Unreadable(reason) => Err(FrameError::Unreadable(reason.clone())),
+            &FrameData::OtherSize { width, height } => Err(FrameError::SizeMismatch { width, height }),
         }
     }
 
@@ -125,7 +163,82 @@ impl FrameRef {
             FrameData::Encoded(bytes) => Ok(bytes_reader(bytes)?.into_dimensions()?),
             FrameData::Raw(raw) => Ok((raw.width, raw.height)),
             FrameData::Unreadable(reason) => Err(FrameError::Unreadable(reason.clone())),
+            &FrameData::OtherSize { width, height } => Ok((width, height)),
         }
+    }
+}
+
+/// The decoded pixels all workers may hold at once, bytes (512 MiB): also the most one frame
+/// may declare.
+pub const DECODE_BUDGET_BYTES: u64 = 512 * 1024 * 1024;
+
+/// The budget every decoding worker draws from.
+static DECODE_BUDGET: DecodeBudget = DecodeBudget::new(DECODE_BUDGET_BYTES);
+
+/// A decoded frame, holding its share of the decode budget until it is dropped.
+#[derive(Debug)]
+pub struct Decoded {
+    /// The pixels.
+    pub image: DynamicImage,
+    _permit: Permit<'static>,
+}
+
+impl Decoded {
+    /// The pixels, giving the budget back (for a frame kept beyond its measurement).
+    pub fn into_image(self) -> DynamicImage {
+        self.image
+    }
+}
+
+/// Bytes of decoded pixels shared by threads: a reservation waits until what others hold
+/// leaves room for it (a lone reservation always proceeds, so none waits forever).
+#[derive(Debug)]
+pub(crate) struct DecodeBudget {
+    limit: u64,
+    held: std::sync::Mutex<u64>,
+    freed: std::sync::Condvar,
+}
+
+/// A share of a [`DecodeBudget`], given back when dropped.
+#[derive(Debug)]
+pub(crate) struct Permit<'a> {
+    budget: &'a DecodeBudget,
+    bytes: u64,
+}
+
+impl DecodeBudget {
+    pub(crate) const fn new(limit: u64) -> DecodeBudget {
+        DecodeBudget { limit, held: std::sync::Mutex::new(0), freed: std::sync::Condvar::new() }
+    }
+
+    /// Waits until `bytes` fit beside what is held, and holds them.
+    ///
+    /// # Errors
+    /// [`FrameError::OverBudget`] when `bytes` alone exceed the limit.
+    pub(crate) fn reserve(&self, bytes: u64) -> Result<Permit<'_>, FrameError> {
+        if bytes > self.limit {
+            return Err(FrameError::OverBudget { declared: bytes, budget: self.limit });
+        }
+        let mut held = self.held.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        while *held > 0 && *held + bytes > self.limit {
+            held = self.freed.wait(held).unwrap_or_else(std::sync::PoisonError::into_inner);
+        }
+        *held += bytes;
+        Ok(Permit { budget: self, bytes })
+    }
+
+    /// Bytes held now.
+    #[cfg(test)]
+    fn held(&self) -> u64 {
+        *self.held.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+impl Drop for Permit<'_> {
+    fn drop(&mut self) {
+        let mut held = self.budget.held.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        *held = held.saturating_sub(self.bytes);
+        self.budget.freed.notify_all();
     }
 }
 
@@ -210,6 +323,37 @@ mod tests {
 
     fn raw(encoding: RawEncoding, width: u32, height: u32, step: usize, data: Vec<u8>) -> RawImage {
         RawImage { encoding, width, height, step, data }
+    }
+
+    #[test]
+    fn the_budget_bounds_what_threads_hold_together() {
+        let budget = std::sync::Arc::new(DecodeBudget::new(100));
+        let peak = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let threads: Vec<_> = (0..4)
+            .map(|_| {
+                let (budget, peak) = (budget.clone(), peak.clone());
+                std::thread::spawn(move || {
+                    for _ in 0..50 {
+                        let _p = budget.reserve(40).unwrap();
+                        peak.fetch_max(budget.held(), std::sync::atomic::Ordering::SeqCst);
+                        std::thread::yield_now();
+                    }
+                })
+            })
+            .collect();
+        threads.into_iter().for_each(|t| t.join().unwrap());
+        let peak = peak.load(std::sync::atomic::Ordering::SeqCst);
+        assert!(peak <= 100 && peak >= 40, "peak {peak}");
+        assert_eq!(budget.held(), 0);
+        assert!(matches!(budget.reserve(101), Err(FrameError::OverBudget { declared: 101, budget: 100 })));
+        let _whole = budget.reserve(100).unwrap();
+    }
+
+    #[test]
+    fn a_frame_of_another_size_is_not_decoded() {
+        let f = FrameRef::new(0, "a.png".into(), 0.0, FrameData::OtherSize { width: 100_000, height: 100_000 });
+        assert!(matches!(f.decode_within_budget(), Err(FrameError::SizeMismatch { width: 100_000, .. })));
+        assert_eq!(f.dimensions().unwrap(), (100_000, 100_000));
     }
 
     #[test]

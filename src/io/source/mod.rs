@@ -17,7 +17,7 @@ use std::path::Path;
 
 pub use folder::{FolderSource, FrameTiming, TIMESTAMPS_FILE};
 pub(crate) use frame::frame_label;
-pub use frame::{FrameData, FrameRef, RawEncoding, RawImage};
+pub use frame::{Decoded, FrameData, FrameRef, RawEncoding, RawImage, DECODE_BUDGET_BYTES};
 pub use info::{BagInfo, FolderInfo, FrameSizeCount, InputInfo, TopicInfo, VideoInfo};
 
 use crate::io::SourceError;
