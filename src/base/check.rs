@@ -57,6 +57,22 @@ pub fn require(ok: bool, key: &str, value: impl std::fmt::Display, reason: &str)
     }
 }
 
+/// Whether a value read from an input is finite and at most `limit` in magnitude: the bound of
+/// what its physical quantity can take, so that one absurd cell (`1e308`) is refused with its
+/// row instead of overflowing what is computed from it.
+pub fn within(v: f64, limit: f64) -> bool {
+    v.is_finite() && v.abs() <= limit
+}
+
+/// Largest time an input table may give, s (about 30 years).
+pub const MAX_TIME_S: f64 = 1e9;
+/// Largest length an input table may give, mm (10 km).
+pub const MAX_LENGTH_MM: f64 = 1e7;
+/// Largest speed an input table may give, mm/s (100 m/s).
+pub const MAX_SPEED_MM_S: f64 = 1e5;
+/// Largest angle an input table may give, degrees (a hundred turns).
+pub const MAX_ANGLE_DEG: f64 = 36_000.0;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -72,5 +88,7 @@ mod tests {
         assert_eq!(finite("p", &[1.0, 2.0], "[1, 2]"), Ok(()));
         assert_eq!(finite("p", &[1.0, f64::NAN], "[1, NaN]").unwrap_err().value, "[1, NaN]");
         assert!(require(false, "k", 3, "must be even").is_err());
+        assert!(within(1e3, MAX_TIME_S) && within(-1e3, MAX_TIME_S));
+        assert!(!within(1e308, MAX_SPEED_MM_S) && !within(f64::NAN, 1.0) && !within(f64::INFINITY, 1.0));
     }
 }

@@ -60,6 +60,9 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
     {
         println!("mean |error| {mae:.3} mm ({pct:.2} %), largest {:.3} mm at section {sec}", big.abs());
     }
+    for u in &summary.unmatched {
+        eprintln!("warning: {}: cut {} is not matched: {}", args.macro_csv.display(), u.section, u.why);
+    }
     if summary.without_frames > 0 {
         println!("{} cut(s) without valid frames in their window", summary.without_frames);
     }

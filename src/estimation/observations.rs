@@ -84,6 +84,28 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, EstimationErro
                 });
             }
         }
+        use crate::base::check::{within, MAX_ANGLE_DEG, MAX_LENGTH_MM, MAX_SPEED_MM_S, MAX_TIME_S};
+        let max_rad = MAX_ANGLE_DEG.to_radians();
+        let bounds = [
+            (0, Some(t), MAX_TIME_S, "seconds"),
+            (1, Some(v), MAX_SPEED_MM_S, "mm/s"),
+            (2, Some(w), max_rad, "rad/s"),
+            (3, z.x_mm, MAX_LENGTH_MM, "mm"),
+            (4, z.y_mm, MAX_LENGTH_MM, "mm"),
+            (5, z.theta_rad, max_rad, "rad"),
+        ];
+        for (i, value, limit, what) in bounds {
+            if let Some(value) = value.filter(|&x| !within(x, limit)) {
+                return Err(EstimationError::OutOfRange {
+                    path: path.to_path_buf(),
+                    row: row.row,
+                    column: OBS_COLUMNS[i],
+                    value,
+                    limit,
+                    what,
+                });
+            }
+        }
         out.push(Observation { t_s: t, v_mm_s: v, omega_rad_s: w, z });
         Ok(())
     })?;

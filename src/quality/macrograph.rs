@@ -67,6 +67,26 @@ pub struct ComparisonSummary {
     pub mean_abs_error_pct: Option<f64>,
     /// Cuts without valid frames in their window.
     pub without_frames: usize,
+    /// Cuts no frame matches, each with why: a time outside the recording or farther than a
+    /// frame period from every frame, a distance farther than half the window from every
+    /// frame. They get no vision width.
+    pub unmatched: Vec<UnmatchedCut>,
+}
+
+/// A cut that no frame of the recording matches.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnmatchedCut {
+    /// Its section.
+    pub section: String,
+    /// Why, e.g. `time_s 10 is outside the recording (0 to 0.35 s)`.
+    pub why: String,
+}
+
+/// The recording's typical frame period, s: the median of the intervals between rows.
+fn frame_period_s(width: &[WidthRow]) -> Option<f64> {
+    let mut gaps: Vec<f64> = width.windows(2).map(|w| w[1].time_s - w[0].time_s).filter(|g| *g > 0.0).collect();
+    gaps.sort_by(f64::total_cmp);
+    gaps.get(gaps.len() / 2).copied()
 }
 
 /// Reads `MACRO.csv`.
@@ -87,6 +107,18 @@ pub fn read_macro(path: &Path) -> Result<Vec<MacroCut>, QualityError> {
         let width = row.required(cw, "width_mm")?;
         let distance = cd.map(|c| row.number(c, "distance_mm")).transpose()?.flatten();
         let time = ct.map(|c| row.number(c, "time_s")).transpose()?.flatten();
+        use crate::base::check::{within, MAX_LENGTH_MM, MAX_TIME_S};
+        let bounds = [
+            ("width_mm", Some(width), MAX_LENGTH_MM, "mm"),
+            ("distance_mm", distance, MAX_LENGTH_MM, "mm"),
+            ("time_s", time, MAX_TIME_S, "seconds"),
+        ];
+        for (column, value, limit, what) in bounds {
+            if let Some(value) = value.filter(|&x| !within(x, limit)) {
+                let path = path.to_path_buf();
+                return Err(QualityError::OutOfRange { path, row: row.row, column, value, limit, what });
+            }
+        }
         let at = match (distance, time) {
             (Some(d), _) => CutPosition::Distance(d),
             (None, Some(t)) => CutPosition::Time(t),
@@ -149,16 +181,47 @@ pub fn compare(
     window_mm: f64,
 ) -> (Vec<ComparisonRow>, ComparisonSummary) {
     let mut rows = Vec::with_capacity(cuts.len());
+    let mut unmatched = Vec::new();
+    let period = frame_period_s(width).unwrap_or(0.0);
+    let (first_s, last_s) = (width.first().map_or(0.0, |r| r.time_s), width.last().map_or(0.0, |r| r.time_s));
     for cut in cuts {
+        let mut why = None;
         let at = match cut.at {
-            CutPosition::Distance(d) => Some(d),
-            CutPosition::Time(t) => width
-                .iter()
-                .zip(distances)
-                .filter_map(|(r, d)| d.map(|d| ((r.time_s - t).abs(), d)))
-                .min_by(|a, b| a.0.total_cmp(&b.0))
-                .map(|(_, d)| d),
+            CutPosition::Distance(d) => {
+                let nearest = distances.iter().flatten().map(|f| (f - d).abs()).min_by(f64::total_cmp);
+                if !nearest.is_some_and(|g| g <= window_mm / 2.0) {
+                    why = Some(format!("distance_mm {d} is farther than {} mm from every frame", window_mm / 2.0));
+                }
+                Some(d)
+            }
+            CutPosition::Time(t) => {
+                let nearest = width
+                    .iter()
+                    .zip(distances)
+                    .filter_map(|(r, d)| d.map(|d| ((r.time_s - t).abs(), d)))
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                match nearest {
+                    _ if t < first_s - period || t > last_s + period => {
+                        why = Some(format!("time_s {t} is outside the recording ({first_s} to {last_s} s)"));
+                        None
+                    }
+                    Some((gap, d)) if gap <= period.max(1e-9) => Some(d),
+                    Some((gap, _)) => {
+                        why = Some(format!(
+                            "time_s {t} is {gap:.3} s from the nearest placed frame, over a frame period"
+                        ));
+                        None
+                    }
+                    None => {
+                        why = Some(format!("time_s {t}: no frame has a distance along the bead"));
+                        None
+                    }
+                }
+            }
         };
+        if let Some(why) = why {
+            unmatched.push(UnmatchedCut { section: cut.section.clone(), why });
+        }
         let values: Vec<f64> = match at {
             Some(at) => width
                 .iter()
@@ -204,6 +267,7 @@ pub fn compare(
             .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())),
         mean_abs_error_pct: (k > 0.0).then(|| with.iter().filter_map(|r| r.error_pct).map(f64::abs).sum::<f64>() / k),
         without_frames: rows.len() - with.len(),
+        unmatched,
     };
     (rows, summary)
 }
@@ -253,5 +317,18 @@ mod tests {
         assert_eq!(s.without_frames, 1);
         assert_eq!(s.largest_error.as_ref().unwrap().0, "A");
         assert!((s.mean_abs_error_mm.unwrap() - 0.05).abs() < 1e-9);
+    }
+
+    #[test]
+    fn cuts_outside_the_recording_are_unmatched() {
+        let rows: Vec<WidthRow> = (0..8).map(|i| width_row(i, i as f64 * 0.05, 1, 6.0)).collect();
+        let d = frame_distances(&rows, None, Some(10.0));
+        let cut = |s: &str, t: f64| MacroCut { section: s.into(), width_mm: 6.0, at: CutPosition::Time(t) };
+        let (out, s) = compare(&rows, &d, &[cut("early", -1.0), cut("late", 10.0), cut("in", 0.2)], 2.0);
+        assert_eq!((out[0].n_frames, out[1].n_frames), (0, 0));
+        assert!(out[2].n_frames > 0);
+        let named: Vec<&str> = s.unmatched.iter().map(|u| u.section.as_str()).collect();
+        assert_eq!(named, ["early", "late"]);
+        assert!(s.unmatched[1].why.contains("outside the recording"), "{:?}", s.unmatched);
     }
 }
