@@ -4,12 +4,16 @@ mod cli;
 
 use std::process::ExitCode;
 
+/// Exit codes, the same for every command: 0 all good; 1 some frames or other items failed
+/// (or the run failed once work had begun); 2 a usage or config error before any work (clap's
+/// own usage errors exit 2 as well).
 fn main() -> ExitCode {
     match cli::run() {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(cli::Status::AllGood) => ExitCode::SUCCESS,
+        Ok(cli::Status::SomeFailed) => ExitCode::from(1),
         Err(err) => {
             eprintln!("error: {}", message(&err));
-            ExitCode::from(2)
+            ExitCode::from(if err.is::<cli::RunFailed>() { 1 } else { 2 })
         }
     }
 }

@@ -8,7 +8,7 @@ use beadscope::recording::WidthRow;
 use super::CompareArgs;
 
 /// Writes comparison.csv beside width.csv and prints a summary.
-pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
+pub fn run(args: &CompareArgs) -> anyhow::Result<super::Status> {
     anyhow::ensure!(
         args.window_mm > 0.0 && args.window_mm.is_finite(),
         "--window-mm {}: must be positive",
@@ -67,5 +67,5 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<()> {
         println!("{} cut(s) without valid frames in their window", summary.without_frames);
     }
     println!("wrote {}", out.display());
-    Ok(())
+    Ok(if summary.unmatched.is_empty() { super::Status::AllGood } else { super::Status::SomeFailed })
 }

@@ -147,12 +147,48 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     };
     let outputs = measure_into_folder(source.as_mut(), &pipeline, &config, &args.out, &run, &mut |done| {
         bar.set_position(done as u64)
-    })?;
+    })
+    .map_err(|e| super::RunFailed(format!("measuring {}: {e}", args.input.display())))?;
     bar.finish_and_clear();
     if !args.quiet {
         print_outputs(&outputs, &config);
     }
+    warn(args, placement.as_ref(), &outputs.summary);
     Ok(outputs.summary)
+}
+
+/// Frames whose input could not be read: their rows say `decode_error` or `size_mismatch`.
+fn unreadable_frames(summary: &RunSummary) -> usize {
+    ["decode_error", "size_mismatch"].iter().map(|k| summary.reasons.get(k).copied().unwrap_or(0)).sum()
+}
+
+/// Exit 1 when some frames could not be read.
+pub(super) fn status(summary: &RunSummary) -> super::Status {
+    if unreadable_frames(summary) > 0 {
+        super::Status::SomeFailed
+    } else {
+        super::Status::AllGood
+    }
+}
+
+/// Warnings on stderr, even with `--quiet`: unreadable frames, and the joint log's trouble
+/// (its coverage of the recording, duplicates, a time column in milliseconds).
+fn warn(args: &MeasureArgs, placement: Option<&PlacementModel>, summary: &RunSummary) {
+    let bad = unreadable_frames(summary);
+    if bad > 0 {
+        eprintln!(
+            "warning: {} of {} frames of {} could not be read (their rows in width.csv say why)",
+            bad,
+            summary.frames,
+            args.input.display()
+        );
+    }
+    let (Some(model), Some((first, last))) = (placement, summary.time_span_s) else { return };
+    let outside = summary.joint_reasons.get("joints_outside_log").copied().unwrap_or(0);
+    let log = args.joints.as_deref().map_or_else(|| "joint topic".to_string(), |p| p.display().to_string());
+    for w in model.joints().warnings(first, last, outside) {
+        eprintln!("warning: joint log {log}: {w}");
+    }
 }
 
 /// A progress bar on a terminal, hidden otherwise or with `--quiet`.
@@ -238,6 +274,10 @@ fn print_summary(s: &RunSummary, csv_path: &std::path::Path) {
     if !s.reasons.is_empty() {
         let list: Vec<String> = s.reasons.iter().map(|(k, v)| format!("{k} {v}")).collect();
         println!("  not valid: {}", list.join(", "));
+    }
+    if !s.joint_reasons.is_empty() {
+        let list: Vec<String> = s.joint_reasons.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        println!("  without joints (placement.csv): {}", list.join(", "));
     }
     println!("wrote {}", csv_path.display());
 }

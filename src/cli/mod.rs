@@ -484,11 +484,36 @@ impl SceneArgs {
     }
 }
 
+/// How a command that did its work ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Everything was measured or done (exit 0).
+    AllGood,
+    /// Some frames could not be read, or some items not matched; the output says which (exit 1).
+    SomeFailed,
+}
+
+/// A failure once work had begun (outputs being written): exit 1, not 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct RunFailed(pub String);
+
 /// Parses the command line and runs the command.
-pub fn run() -> anyhow::Result<()> {
+pub fn run() -> anyhow::Result<Status> {
     let cli = Cli::parse();
+    let done = |r: anyhow::Result<()>| r.map(|()| Status::AllGood);
     match cli.command {
-        Command::Measure(args) => measure::run(&args).map(|_| ()),
+        Command::Measure(args) => measure::run(&args).map(|s| measure::status(&s)),
+        Command::Compare(args) => compare::run(&args),
+        Command::Report(args) => done(report::run(&args)),
+        command => done(run_other(command)),
+    }
+}
+
+/// The commands whose success is all or nothing.
+fn run_other(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Measure(_) | Command::Compare(_) | Command::Report(_) => Ok(()),
         Command::Inspect(args) => inspect::run(&args),
         Command::Watch(args) => watch::run(&args),
         Command::Config => {
@@ -501,7 +526,5 @@ pub fn run() -> anyhow::Result<()> {
         Command::Ekf(args) => estimate::run_ekf(&args),
         Command::Simulate(args) => estimate::run_simulate(&args),
         Command::Geometry(args) => geometry::run(&args),
-        Command::Compare(args) => compare::run(&args),
-        Command::Report(args) => report::run(&args),
     }
 }

@@ -187,7 +187,12 @@ pub struct JointLog {
     dof: usize,
     bad: Vec<BadSpan>,
     params: JointParams,
+    duplicates: usize,
 }
+
+/// Largest joint angle a log may give, degrees (ten turns): beyond it a value is a corrupt
+/// cell, not a pose.
+pub const MAX_JOINT_DEG: f64 = 3600.0;
 
 /// One row as read: its time and joints, or why it is bad.
 enum RawSample {
@@ -273,6 +278,19 @@ impl JointLog {
         let time_col = header.iter().position(|h| h == "time_s").unwrap_or(0);
         let candidates: Vec<(usize, &String)> = header.iter().enumerate().filter(|(i, _)| *i != time_col).collect();
         let picked: Vec<(usize, String)> = if params.names.is_empty() {
+            if candidates.len() > dof {
+                let columns: Vec<&str> = candidates.iter().map(|(_, n)| n.as_str()).collect();
+                return Err(parse_error(
+                    path,
+                    "header",
+                    format!(
+                        "{} columns besides time_s ({}) for a robot of {dof} joints: say which are the joints \
+                         with [joints] names = [..] (by the header's names)",
+                        columns.len(),
+                        columns.join(", ")
+                    ),
+                ));
+            }
             candidates.iter().take(dof).map(|(i, n)| (*i, (*n).clone())).collect()
         } else {
             let missing: Vec<String> = params.names.iter().filter(|n| !header.contains(n)).cloned().collect();
@@ -406,6 +424,7 @@ impl JointLog {
         };
         let mut times_s = Vec::with_capacity(raw.len());
         let mut q_rad = Vec::with_capacity(raw.len() * dof);
+        let mut duplicates = 0;
         // Bad samples, resolved to spans once the good neighbours are known: (reason, its time,
         // index of the next good sample at the time it was met).
         let mut pending: Vec<(JointReason, Option<f64>, usize)> = Vec::new();
@@ -414,6 +433,26 @@ impl JointLog {
             match r {
                 RawSample::Good(t, q) => {
                     let t = t - origin;
+                    let limit = MAX_JOINT_DEG.to_radians();
+                    if let Some((k, v)) = q.iter().enumerate().find(|(_, v)| !check::within(**v * scale, limit)) {
+                        return Err(parse_error(
+                            path,
+                            &format!("sample at {t} s"),
+                            format!(
+                                "joint {} = {v} is outside ±{MAX_JOINT_DEG}° (the log's unit: {} per unit)",
+                                names.get(k).map_or("?", String::as_str),
+                                if scale == 1.0 { "rad" } else { "deg" }
+                            ),
+                        ));
+                    }
+                    // A sample written twice (same time, same joints) is one sample.
+                    let previous = q_rad.len().checked_sub(dof).map(|s| &q_rad[s..]);
+                    if times_s.last() == Some(&t)
+                        && previous.is_some_and(|p: &[f64]| p.iter().zip(&q).all(|(a, b)| *a == b * scale))
+                    {
+                        duplicates += 1;
+                        continue;
+                    }
                     if let Some(&last) = times_s.last() {
                         if t <= last {
                             bad.push(BadSpan { from_s: t, to_s: last, reason: JointReason::NonMonotonic });
@@ -443,7 +482,46 @@ impl JointLog {
             };
             bad.push(BadSpan { from_s: from, to_s: to, reason });
         }
-        Ok(JointLog { layout, names, times_s, q_rad, dof, bad, params: params.clone() })
+        Ok(JointLog { layout, names, times_s, q_rad, dof, bad, params: params.clone(), duplicates })
+    }
+
+    /// Samples dropped because they repeat the one before exactly (same time, same joints).
+    pub fn duplicates(&self) -> usize {
+        self.duplicates
+    }
+
+    /// The span of frame time the log covers, s: its first and last good sample.
+    pub fn frame_time_span_s(&self) -> (f64, f64) {
+        let first = self.times_s.first().copied().unwrap_or(0.0);
+        let last = self.times_s.last().copied().unwrap_or(0.0);
+        (self.frame_time(first), self.frame_time(last))
+    }
+
+    /// What to tell the user about a log against the frames' times `first_s..last_s`: its
+    /// duplicates dropped, its coverage of the recording, and a time column that looks like
+    /// milliseconds (a log span about a thousand times the recording's).
+    pub fn warnings(&self, first_s: f64, last_s: f64, frames_outside: usize) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.duplicates > 0 {
+            out.push(format!("{} sample(s) written twice (same time, same joints) dropped", self.duplicates));
+        }
+        let (a, b) = self.frame_time_span_s();
+        let (log_span, rec_span) = (b - a, last_s - first_s);
+        if rec_span > 0.0 && (300.0..=3000.0).contains(&(log_span / rec_span)) {
+            out.push(format!(
+                "time_s looks like milliseconds: the log spans {log_span:.3} s for a recording of {rec_span:.3} s; \
+                 write seconds"
+            ));
+        }
+        if frames_outside > 0 {
+            let covered = (b.min(last_s) - a.max(first_s)).max(0.0);
+            let share = if rec_span > 0.0 { 100.0 * covered / rec_span } else { 0.0 };
+            out.push(format!(
+                "the log covers {a:.3}–{b:.3} s of the recording's {first_s:.3}–{last_s:.3} s ({share:.0} %): \
+                 {frames_outside} frame(s) joints_outside_log"
+            ));
+        }
+        out
     }
 
     /// Joints per sample.

@@ -236,6 +236,11 @@ impl Polyline {
 }
 
 impl PlacementModel {
+    /// The joint log the frames are placed with.
+    pub fn joints(&self) -> &JointLog {
+        &self.joints
+    }
+
     /// Sets up placement for a recording: `c0_px` is C0 in frame pixels, `camera` the pinhole
     /// model of the frames.
     ///

@@ -212,6 +212,9 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         if let (1, Some(w)) = (row.valid, row.width_filtered_mm) {
             self.splitter.record(frame.time_s, w);
         }
+        if let Some(Err(reason)) = &kin {
+            self.summary.push_joint_reason(reason);
+        }
         let placement = match (self.options.placement, kin) {
             (Some(model), Some(kin)) => Some(self.place(model, &row, kin)),
             _ => None,

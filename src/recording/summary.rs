@@ -27,6 +27,11 @@ pub struct RunSummary {
     pub halves: [HalfStats; 2],
     /// Count of each reason of the frames that are not valid, by [`Reason::kind`].
     pub reasons: std::collections::BTreeMap<&'static str, usize>,
+    /// With placement: frames without joints, by the joint reason's kind
+    /// (`joints_outside_log`, `joints_gap`, …), the reasons `placement.csv` gives them.
+    pub joint_reasons: std::collections::BTreeMap<String, usize>,
+    /// Time of the first and of the last frame, s.
+    pub time_span_s: Option<(f64, f64)>,
     /// One row per bead (`beads.csv`).
     pub beads: Vec<BeadRow>,
     /// What `[layer] previous_bead_side` decided for each bead.
@@ -91,6 +96,15 @@ impl SummaryBuilder {
             *self.summary.reasons.entry(kind).or_default() += 1;
         }
         self.summary.frames += 1;
+        let (first, _) = self.summary.time_span_s.unwrap_or((row.time_s, row.time_s));
+        self.summary.time_span_s = Some((first, row.time_s));
+    }
+
+    /// A placed frame whose joints the log cannot give.
+    pub(crate) fn push_joint_reason(&mut self, reason: &crate::kinematics::joints::JointReason) {
+        let code = reason.code();
+        let kind = code.split(':').next().unwrap_or_default().to_string();
+        *self.summary.joint_reasons.entry(kind).or_default() += 1;
     }
 
     /// Rows counted so far.
