@@ -1,6 +1,7 @@
 //! Integration tests: the real binary (assert_cmd) and the library against references.
 
 mod accuracy;
+mod bad_input;
 mod bags;
 mod cli;
 mod earlier_bead;
