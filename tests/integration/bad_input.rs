@@ -296,11 +296,7 @@ fn crc32(bytes: &[u8]) -> u32 {
 fn joint_logs_say_what_is_wrong() {
     let robot = ["--robot", "kr90_r2700", "--joint-unit", "deg", "--joints", "j.csv"];
     let cases: &[(&str, String, Expect)] = &[
-        (
-            "a column before the joints",
-            joints(0.0, 0.01, 20).replace("time_s,", "time_s,seq,").replace("\n0", "\n0,7").replacen("\n", "\n", 1),
-            expect(2, "seq", None),
-        ),
+        ("a column before the joints", joints(0.0, 0.01, 20).replace("time_s,", "time_s,seq,"), expect(2, "seq", None)),
         ("a joint at 1e308", joints(0.0, 0.01, 20).replacen(",45,", ",1e308,", 3), expect(2, "outside ±3600", None)),
         ("no time column", joints(0.0, 0.01, 20).replace("time_s", "t"), expect(2, "j.csv", None)),
         ("too few joints", "time_s,a1,a2\n0,1,2\n".to_string(), expect(2, "j.csv", None)),

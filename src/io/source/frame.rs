@@ -343,7 +343,7 @@ mod tests {
             .collect();
         threads.into_iter().for_each(|t| t.join().unwrap());
         let peak = peak.load(std::sync::atomic::Ordering::SeqCst);
-        assert!(peak <= 100 && peak >= 40, "peak {peak}");
+        assert!((40..=100).contains(&peak), "peak {peak}");
         assert_eq!(budget.held(), 0);
         assert!(matches!(budget.reserve(101), Err(FrameError::OverBudget { declared: 101, budget: 100 })));
         let _whole = budget.reserve(100).unwrap();
