@@ -220,6 +220,9 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         if let (1, Some(w)) = (row.valid, row.width_filtered_mm) {
             self.splitter.record(frame.time_s, w);
         }
+        if let Some(Err(reason)) = &kin {
+            self.summary.push_joint_reason(reason);
+        }
         let placement = match (self.options.placement, kin) {
             (Some(model), Some(kin)) => Some(self.place(model, &row, kin)),
             _ => None,
@@ -296,14 +299,19 @@ fn analyse(
     travel_rad: Option<f64>,
     overlay: Option<&OverlayWriter>,
 ) -> (FrameAnalysis, Option<image::DynamicImage>) {
-    let image = match frame.decode() {
-        Ok(img) => img,
+    // Within the decode budget: the workers together hold at most DECODE_BUDGET_BYTES of
+    // decoded pixels, however many there are.
+    let decoded = match frame.decode_within_budget() {
+        Ok(d) => d,
+        Err(crate::io::FrameError::SizeMismatch { width, height }) => {
+            return (FrameAnalysis::failed(Reason::SizeMismatch { width, height }), None)
+        }
         Err(e) => return (FrameAnalysis::failed(Reason::DecodeError(e.to_string())), None),
     };
     let analysis = match travel_rad {
-        Some(t) => pipeline.measure_along(&image, t),
-        None => pipeline.measure(&image),
+        Some(t) => pipeline.measure_along(&decoded.image, t),
+        None => pipeline.measure(&decoded.image),
     };
     let keep = overlay.is_some_and(|o| o.wants(frame.index));
-    (analysis, keep.then_some(image))
+    (analysis, keep.then(|| decoded.into_image()))
 }
