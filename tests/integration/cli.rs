@@ -60,7 +60,8 @@ fn corrupt_frame_keeps_its_row_and_the_run_goes_on() {
     let victim = tmp.path().join("frames/frame_000005.png");
     let bytes = std::fs::read(&victim).unwrap();
     std::fs::write(&victim, &bytes[..bytes.len() / 3]).unwrap();
-    measure(tmp.path(), &["-q"]).success();
+    // Exit 1: a frame could not be read (its row says why), the others are measured.
+    measure(tmp.path(), &["-q"]).code(1).stderr(contains("1 of 12 frames"));
     let rows = read_width(&tmp.path().join("out/width.csv"));
     assert_eq!(rows.len(), 12);
     assert_eq!(rows[5].valid, 0);
@@ -106,10 +107,15 @@ fn frames_of_different_sizes_are_named() {
     nit(tmp.path(), "3");
     image::GrayImage::new(64, 48).save(tmp.path().join("frames/frame_000003.png")).unwrap();
     measure(tmp.path(), &[]).code(2).stderr(contains("no time for frame frame_000003.png"));
-    measure(tmp.path(), &["--fps", "10"])
-        .code(2)
-        .stderr(contains("frame_000003.png is 64×48"))
-        .stderr(contains("128×128"));
+    // A frame of another size keeps its row with the reason; the others are measured.
+    measure(tmp.path(), &["--fps", "10"]).code(1).stderr(contains("1 of 4 frames"));
+    let rows = read_width(&tmp.path().join("out/width.csv"));
+    assert_eq!(rows.len(), 4);
+    assert_eq!(rows[3].file, "frame_000003.png");
+    assert!(matches!(&rows[3].reason, Some(beadscope::vision::Reason::SizeMismatch { .. })), "{:?}", rows[3]);
+    assert!(rows[..3]
+        .iter()
+        .all(|r| r.reason.as_ref().is_none_or(|x| !matches!(x, beadscope::vision::Reason::SizeMismatch { .. }))));
 }
 
 #[test]

@@ -77,7 +77,9 @@ fn compare_against_macrograph_cuts() {
         .arg("--macro")
         .arg(&macro_csv)
         .assert()
-        .success()
+        // Exit 1: cut D lies beyond every frame, named on stderr; the others are compared.
+        .code(1)
+        .stderr(predicates::str::contains("cut D is not matched"))
         .stdout(predicates::str::contains("largest").and(predicates::str::contains("without valid frames")));
     let mut r = csv::Reader::from_path(out.join("comparison.csv")).unwrap();
     assert_eq!(
@@ -112,7 +114,8 @@ fn compare_against_macrograph_cuts() {
         .arg("--macro")
         .arg(&macro_csv)
         .assert()
-        .success();
+        .code(1)
+        .stderr(predicates::str::contains("cut D is not matched"));
     let bad = dir.path().join("bad.csv");
     std::fs::write(&bad, "section,width\nA,6.4\n").unwrap();
     beadscope()

@@ -156,7 +156,9 @@ fn the_report_is_self_contained_and_draws_every_plot() {
         .arg("--macro")
         .arg(&macro_csv)
         .assert()
-        .success();
+        // Exit 1: cut C lies outside the recording, named on stderr; the others are compared.
+        .code(1)
+        .stderr(predicates::str::contains("cut C is not matched"));
     beadscope().arg("report").arg(&out).assert().success().stdout(predicates::str::contains("report.html"));
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert_self_contained(&html);

@@ -275,7 +275,8 @@ fn truncated_videos_give_rows_or_a_clear_error_never_a_panic_or_a_hang() {
                     assert!(rows.iter().enumerate().all(|(i, r)| r.frame == i));
                     outcomes.push(rows.len());
                 }
-                Some(2) => {
+                // 2: refused before any frame; 1: no frame decoded (the recording failed).
+                Some(1 | 2) => {
                     assert!(err.contains(cut.file_name().unwrap().to_str().unwrap()), "{err}");
                     outcomes.push(0);
                 }

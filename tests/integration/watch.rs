@@ -239,7 +239,8 @@ fn watch_gives_the_rows_measure_gives_for_the_same_frames() {
     crate::util::measure_cmd(&live, &config, &dir.path().join("measured"))
         .args(["--fps", "55", "-q"])
         .assert()
-        .success();
+        // Exit 1: the broken frame keeps its row with the reason.
+        .code(1);
     let watched = read_width(&out.join("width.csv"));
     let measured = read_width(&dir.path().join("measured/width.csv"));
     assert_eq!(watched.len(), 40);
