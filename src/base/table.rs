@@ -57,6 +57,22 @@ pub enum TableError {
         /// The column's name.
         column: &'static str,
     },
+    /// A cell outside the range its quantity can take.
+    #[error("{path}, row {row}, column {column}: {value} is outside ±{limit} ({what})")]
+    OutOfRange {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// The column.
+        column: &'static str,
+        /// The value.
+        value: f64,
+        /// Largest magnitude allowed.
+        limit: f64,
+        /// What the limit stands for.
+        what: &'static str,
+    },
 }
 
 /// `what` and a space, before the file's name.
@@ -174,6 +190,17 @@ impl Row<'_> {
             row: self.row,
             column: name,
         })
+    }
+
+    /// `value` of `column` checked against `±limit` (`what`: the limit's unit or meaning).
+    ///
+    /// # Errors
+    /// [`TableError::OutOfRange`] naming the file, row and column.
+    pub fn bounded(&self, column: &'static str, value: f64, limit: f64, what: &'static str) -> Result<(), TableError> {
+        if crate::base::check::within(value, limit) {
+            return Ok(());
+        }
+        Err(TableError::OutOfRange { path: self.path.to_path_buf(), row: self.row, column, value, limit, what })
     }
 }
 

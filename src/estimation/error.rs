@@ -12,22 +12,6 @@ pub enum EstimationError {
     /// The file, a row or a cell of an input table.
     #[error(transparent)]
     Table(#[from] TableError),
-    /// A cell outside the range its quantity can take.
-    #[error("{path}, row {row}, column {column}: {value} is outside ±{limit} ({what})")]
-    OutOfRange {
-        /// The file.
-        path: PathBuf,
-        /// 1-based data row.
-        row: usize,
-        /// The column.
-        column: &'static str,
-        /// The value.
-        value: f64,
-        /// Largest magnitude allowed.
-        limit: f64,
-        /// What the limit stands for.
-        what: &'static str,
-    },
     /// `OBS.csv` without some of its columns.
     #[error("{path}: missing column(s) {} (needs {})", .missing.join(", "), super::observations::OBS_COLUMNS.join(","))]
     ObservationColumns {

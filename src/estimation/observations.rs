@@ -84,7 +84,7 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, EstimationErro
                 });
             }
         }
-        use crate::base::check::{within, MAX_ANGLE_DEG, MAX_LENGTH_MM, MAX_SPEED_MM_S, MAX_TIME_S};
+        use crate::base::check::{MAX_ANGLE_DEG, MAX_LENGTH_MM, MAX_SPEED_MM_S, MAX_TIME_S};
         let max_rad = MAX_ANGLE_DEG.to_radians();
         let bounds = [
             (0, Some(t), MAX_TIME_S, "seconds"),
@@ -95,15 +95,8 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, EstimationErro
             (5, z.theta_rad, max_rad, "rad"),
         ];
         for (i, value, limit, what) in bounds {
-            if let Some(value) = value.filter(|&x| !within(x, limit)) {
-                return Err(EstimationError::OutOfRange {
-                    path: path.to_path_buf(),
-                    row: row.row,
-                    column: OBS_COLUMNS[i],
-                    value,
-                    limit,
-                    what,
-                });
+            if let Some(value) = value {
+                row.bounded(OBS_COLUMNS[i], value, limit, what)?;
             }
         }
         out.push(Observation { t_s: t, v_mm_s: v, omega_rad_s: w, z });

@@ -31,14 +31,11 @@ impl WireAngles {
         let mut out = WireAngles { times_s: Vec::new(), angles_rad: Vec::new() };
         table.for_each_row(|row| -> Result<(), EstimationError> {
             let (t, a) = (row.required(ct, "time_s")?, row.required(ca, "wire_angle_deg")?);
-            use crate::base::check::{within, MAX_ANGLE_DEG, MAX_TIME_S};
+            use crate::base::check::{MAX_ANGLE_DEG, MAX_TIME_S};
             for (column, value, limit, what) in
                 [("time_s", t, MAX_TIME_S, "seconds"), ("wire_angle_deg", a, MAX_ANGLE_DEG, "degrees")]
             {
-                if !within(value, limit) {
-                    let path = path.to_path_buf();
-                    return Err(EstimationError::OutOfRange { path, row: row.row, column, value, limit, what });
-                }
+                row.bounded(column, value, limit, what)?;
             }
             if out.times_s.last().is_some_and(|&last| t <= last) {
                 return Err(EstimationError::WireAngleTime { path: path.to_path_buf(), row: row.row, time_s: t });

@@ -10,22 +10,6 @@ pub enum QualityError {
     /// The file, a row or a cell.
     #[error(transparent)]
     Table(#[from] TableError),
-    /// A cell outside the range its quantity can take.
-    #[error("{path}, row {row}, column {column}: {value} is outside ±{limit} ({what})")]
-    OutOfRange {
-        /// The file.
-        path: PathBuf,
-        /// 1-based data row.
-        row: usize,
-        /// The column.
-        column: &'static str,
-        /// The value.
-        value: f64,
-        /// Largest magnitude allowed.
-        limit: f64,
-        /// What the limit stands for.
-        what: &'static str,
-    },
     /// No `section` or `width_mm` column.
     #[error("{path}: needs columns section,width_mm and time_s or distance_mm, has {has:?}")]
     MacroColumns {

@@ -107,16 +107,15 @@ pub fn read_macro(path: &Path) -> Result<Vec<MacroCut>, QualityError> {
         let width = row.required(cw, "width_mm")?;
         let distance = cd.map(|c| row.number(c, "distance_mm")).transpose()?.flatten();
         let time = ct.map(|c| row.number(c, "time_s")).transpose()?.flatten();
-        use crate::base::check::{within, MAX_LENGTH_MM, MAX_TIME_S};
+        use crate::base::check::{MAX_LENGTH_MM, MAX_TIME_S};
         let bounds = [
             ("width_mm", Some(width), MAX_LENGTH_MM, "mm"),
             ("distance_mm", distance, MAX_LENGTH_MM, "mm"),
             ("time_s", time, MAX_TIME_S, "seconds"),
         ];
         for (column, value, limit, what) in bounds {
-            if let Some(value) = value.filter(|&x| !within(x, limit)) {
-                let path = path.to_path_buf();
-                return Err(QualityError::OutOfRange { path, row: row.row, column, value, limit, what });
+            if let Some(value) = value {
+                row.bounded(column, value, limit, what)?;
             }
         }
         let at = match (distance, time) {
