@@ -128,8 +128,9 @@ pub struct CrossProfile {
     values: Vec<f64>,
     /// `t` of `values[0]` (0 or negative).
     first: i64,
-    /// The largest falling step outwards on the left and on the right, found once.
-    strongest: [f64; 2],
+    /// The largest falling step outwards on the left and on the right, and its distance from
+    /// C0 (px; 0 where the profile never falls), found once.
+    strongest: [(f64, i64); 2],
 }
 
 /// A strong step on the earlier bead's side is its far edge only if it lies at least this
@@ -191,7 +192,7 @@ pub fn cross_profile(
         values.push(v);
         t += 1;
     }
-    let mut profile = CrossProfile { values, first, strongest: [0.0; 2] };
+    let mut profile = CrossProfile { values, first, strongest: [(0.0, 0); 2] };
     profile.strongest = [profile.scan_strongest(BeadSide::Left), profile.scan_strongest(BeadSide::Right)];
     profile
 }
@@ -222,27 +223,30 @@ impl CrossProfile {
 
     /// The largest falling step outwards on `side`.
     pub fn strongest_step(&self, side: BeadSide) -> f64 {
+        self.strongest_of(side).0
+    }
+
+    /// Distance from C0 (px) of the largest falling step outwards on `side` (0: none).
+    fn strongest_distance(&self, side: BeadSide) -> i64 {
+        self.strongest_of(side).1
+    }
+
+    fn strongest_of(&self, side: BeadSide) -> (f64, i64) {
         match side {
             BeadSide::Left => self.strongest[0],
             BeadSide::Right => self.strongest[1],
         }
     }
 
-    /// Distance from C0 (px) of the largest falling step outwards on `side` (0: none).
-    fn strongest_distance(&self, side: BeadSide) -> i64 {
-        let (mut best, mut at) = (0.0, 0);
-        let mut i = 1;
-        while let Some(g) = self.step_out(side, i) {
-            if g > best {
-                (best, at) = (g, i);
+    /// The largest falling step outwards on `side` and its distance from C0, the first of equals.
+    fn scan_strongest(&self, side: BeadSide) -> (f64, i64) {
+        (1..).map_while(|i| self.step_out(side, i).map(|g| (g, i))).fold((0.0, 0), |best, (g, i)| {
+            if g > best.0 {
+                (g, i)
+            } else {
+                best
             }
-            i += 1;
-        }
-        at
-    }
-
-    fn scan_strongest(&self, side: BeadSide) -> f64 {
-        (1..).map_while(|i| self.step_out(side, i)).fold(0.0, f64::max)
+        })
     }
 
     /// Distance from C0 (px, ≥ 1) of the first falling step on `side` that reaches `min_step`
