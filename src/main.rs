@@ -12,25 +12,15 @@ fn main() -> ExitCode {
         Ok(cli::Status::AllGood) => ExitCode::SUCCESS,
         Ok(cli::Status::SomeFailed) => ExitCode::from(1),
         Err(err) => {
-            eprintln!("error: {}", message(&err));
-            ExitCode::from(if err.is::<cli::RunFailed>() { 1 } else { 2 })
+            eprintln!("error: {}", cli::error_message(&err));
+            let code = if err.is::<cli::Interrupted>() {
+                130
+            } else if err.is::<cli::RunFailed>() {
+                1
+            } else {
+                2
+            };
+            ExitCode::from(code)
         }
     }
-}
-
-/// The error and its causes, each cause once: the library's errors already name their
-/// source in their own message ("cannot read config X: <the I/O error>").
-fn message(err: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in err.chain() {
-        let part = cause.to_string();
-        if text.contains(&part) {
-            continue;
-        }
-        if !text.is_empty() {
-            text.push_str(": ");
-        }
-        text.push_str(&part);
-    }
-    text
 }

@@ -83,6 +83,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         path: None,
         ekf: false,
         wire_angle: None,
+        resume: false,
     })?;
     let rows: Vec<WidthRow> = read_rows(&out.join("width.csv"))?;
     let report = compare(&rows, &rec.truth);

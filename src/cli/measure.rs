@@ -4,6 +4,7 @@ use std::io::IsTerminal;
 
 use anyhow::Context;
 use beadscope::config::Config;
+use beadscope::io::sink::set::{fnv1a64, InputStamp, RunInfo};
 use beadscope::io::source::{self, InputKind, InputOptions};
 use beadscope::kinematics::joints::{JointLog, JointParams, JointUnit};
 use beadscope::kinematics::placement::{PlacementModel, Polyline};
@@ -136,6 +137,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         Some(p) => Some(beadscope::estimation::wire::WireAngles::read(p)?),
         None => None,
     };
+    let stop = super::interrupt_flag()?;
     let total = source.len_hint().unwrap_or(0) as u64;
     let bar = progress_bar(total, args.quiet);
     let run = FolderRun {
@@ -144,11 +146,22 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         planned_path: planned_path.as_ref(),
         ekf: args.ekf,
         wire_angles: wire_angles.as_ref(),
+        resume: args.resume,
+        stop: Some(stop.as_ref()),
     };
-    let outputs = measure_into_folder(source.as_mut(), &pipeline, &config, &args.out, &run, &mut |done| {
+    let info = run_info(args)?;
+    let outputs = measure_into_folder(source.as_mut(), &pipeline, &config, &args.out, &run, info, &mut |done| {
         bar.set_position(done as u64)
     })
-    .map_err(|e| super::RunFailed(format!("measuring {}: {e}", args.input.display())))?;
+    .map_err(|e| match e {
+        beadscope::recording::RunError::Interrupted { .. } => anyhow::Error::new(super::Interrupted(format!(
+            "measuring {}: {e} (the run is kept in {})",
+            args.input.display(),
+            args.out.display()
+        ))),
+        beadscope::recording::RunError::Resume { .. } => anyhow::Error::new(e),
+        e => anyhow::Error::new(super::RunFailed(format!("measuring {}: {e}", args.input.display()))),
+    })?;
     bar.finish_and_clear();
     if !args.quiet {
         print_outputs(&outputs, &config);
@@ -157,9 +170,42 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     Ok(outputs.summary)
 }
 
+/// What the run's manifest records of its inputs and options.
+pub(super) fn run_info(args: &MeasureArgs) -> anyhow::Result<RunInfo> {
+    let mut inputs = vec![InputStamp::of("recording", &args.input)?, InputStamp::of("config", &args.config)?];
+    let optional = [("joints", &args.joints), ("path", &args.path), ("wire_angles", &args.wire_angle)];
+    for (role, path) in optional {
+        if let Some(p) = path {
+            inputs.push(InputStamp::of(role, p)?);
+        }
+    }
+    let config_bytes =
+        std::fs::read(&args.config).with_context(|| format!("cannot read config {}", args.config.display()))?;
+    let mut options = std::collections::BTreeMap::new();
+    let mut put = |k: &str, v: Option<String>| {
+        if let Some(v) = v {
+            options.insert(k.to_string(), v);
+        }
+    };
+    put("fps", args.fps.map(|f| f.to_string()));
+    put("image_topic", args.image_topic.clone());
+    put("joint_topic", args.joint_topic.clone());
+    put("overlay", args.overlay.map(|n| n.to_string()));
+    put("robot", args.robot.clone());
+    put("joint_unit", args.joint_unit.map(|u| format!("{u:?}").to_lowercase()));
+    put("ekf", args.ekf.then(|| "true".to_string()));
+    Ok(RunInfo {
+        command: "measure".to_string(),
+        inputs,
+        config_fnv1a64: Some(format!("{:016x}", fnv1a64(&config_bytes))),
+        options,
+        summary: serde_json::Value::Null,
+    })
+}
+
 /// Frames whose input could not be read: their rows say `decode_error` or `size_mismatch`.
 fn unreadable_frames(summary: &RunSummary) -> usize {
-    ["decode_error", "size_mismatch"].iter().map(|k| summary.reasons.get(k).copied().unwrap_or(0)).sum()
+    ["decode_error", "size_mismatch"].iter().map(|k| summary.reasons.get(*k).copied().unwrap_or(0)).sum()
 }
 
 /// Exit 1 when some frames could not be read.

@@ -1,5 +1,6 @@
 //! Arguments (clap derive) and the commands they run. Nothing here is part of the library.
 
+mod batch;
 mod compare;
 mod demo;
 mod estimate;
@@ -52,6 +53,9 @@ enum Command {
     Compare(CompareArgs),
     /// One self-contained HTML report of a measured folder (plots also as SVG and PNG).
     Report(ReportArgs),
+    /// Measure every recording under ROOT (a folder with beadscope.toml beside its frames,
+    /// video or bag), in parallel; writes OUT_ROOT/<recording>/ and OUT_ROOT/batch.csv.
+    Batch(batch::BatchArgs),
 }
 
 /// Arguments of `beadscope inspect`.
@@ -74,6 +78,9 @@ pub struct ReportArgs {
     /// The planned path (CSV x_mm,y_mm[,z_mm]) to draw under the placement.
     #[arg(long)]
     pub path: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// Arguments of `beadscope compare`.
@@ -91,6 +98,9 @@ pub struct CompareArgs {
     /// Travel speed for the distances when there is no placement.csv, mm/s.
     #[arg(long)]
     pub travel_speed_mm_s: Option<f64>,
+    /// Print nothing but errors and warnings.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// Arguments of `beadscope geometry`.
@@ -240,6 +250,10 @@ pub struct MeasureArgs {
     /// Wire-angle series (CSV time_s,wire_angle_deg, the frames' clock): heading measurements for --ekf.
     #[arg(long, value_name = "W.csv", requires = "ekf")]
     pub wire_angle: Option<PathBuf>,
+    /// Go on with the run a Ctrl-C or a kill interrupted in OUT (same input, config and
+    /// options), from its saved rows: no frame is measured twice or lost.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// `--joint-unit`.
@@ -539,6 +553,7 @@ pub fn run() -> anyhow::Result<Status> {
         Command::Measure(args) => measure::run(&args).map(|s| measure::status(&s)),
         Command::Compare(args) => compare::run(&args),
         Command::Report(args) => done(report::run(&args)),
+        Command::Batch(args) => batch::run(&args),
         command => done(run_other(command)),
     }
 }
@@ -546,7 +561,7 @@ pub fn run() -> anyhow::Result<Status> {
 /// The commands whose success is all or nothing.
 fn run_other(command: Command) -> anyhow::Result<()> {
     match command {
-        Command::Measure(_) | Command::Compare(_) | Command::Report(_) => Ok(()),
+        Command::Measure(_) | Command::Compare(_) | Command::Report(_) | Command::Batch(_) => Ok(()),
         Command::Inspect(args) => inspect::run(&args),
         Command::Watch(args) => watch::run(&args),
         Command::Config => {
@@ -560,4 +575,47 @@ fn run_other(command: Command) -> anyhow::Result<()> {
         Command::Simulate(args) => estimate::run_simulate(&args),
         Command::Geometry(args) => geometry::run(&args),
     }
+}
+
+/// The process's interrupt flag, its handler installed on first use: the first Ctrl-C, SIGINT
+/// or SIGTERM sets it, and the command stops cleanly (`watch` completes its files, `measure`
+/// keeps its run to be resumed); a second one ends the process at once (exit 130).
+pub fn interrupt_flag() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, OnceLock};
+    static FLAG: OnceLock<Result<Arc<AtomicBool>, String>> = OnceLock::new();
+    let flag = FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let set = flag.clone();
+        ctrlc::set_handler(move || {
+            if set.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        })
+        .map(|()| flag)
+        .map_err(|e| format!("cannot catch Ctrl-C and SIGTERM: {e}"))
+    });
+    flag.clone().map_err(anyhow::Error::msg)
+}
+
+/// A run stopped by Ctrl-C, kept to be resumed: exit 130.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);
+
+/// The error and its causes on one line, each cause once: the library's errors already name
+/// their source in their own message ("cannot read config X: <the I/O error>").
+pub fn error_message(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain() {
+        let part = cause.to_string();
+        if text.contains(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text
 }

@@ -8,6 +8,9 @@ use super::ReportArgs;
 pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     let data = ReportData::load(&args.out_dir, args.path.as_deref())?;
     let out = write_report(&data)?;
+    if args.quiet {
+        return Ok(());
+    }
     for (svg, png) in &out.plots {
         println!("plot {} and {}", svg.display(), png.display());
     }

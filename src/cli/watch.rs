@@ -2,7 +2,7 @@
 //! its file is complete.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -84,9 +84,9 @@ pub struct WatchArgs {
 
 /// Follows the folder until it is idle or interrupted.
 pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
-    let options = watch_options(args)?;
+    let mut options = watch_options(args)?;
     let config = Config::load(&args.config)?;
-    stop_on_signals(options.stop.clone())?;
+    options.stop = super::interrupt_flag()?;
     eprintln!("watching {} ... (Ctrl-C to stop)", args.dir.display());
     let mut source = WatchSource::open(&args.dir, options)?;
     eprintln!("completion by {}", source.detection());
@@ -149,17 +149,6 @@ fn watch_options(args: &WatchArgs) -> anyhow::Result<WatchOptions> {
         force_polling: args.poll,
         stop: Arc::new(AtomicBool::new(false)),
     })
-}
-
-/// The first Ctrl-C, SIGINT or SIGTERM asks the watch to stop (the files are then completed);
-/// a second one ends the process at once.
-fn stop_on_signals(flag: Arc<AtomicBool>) -> anyhow::Result<()> {
-    ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-    })
-    .context("cannot catch Ctrl-C and SIGTERM")
 }
 
 /// The robot, joint log and camera mounting for `--joints`.

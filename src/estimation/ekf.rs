@@ -110,16 +110,51 @@ impl Measurement {
     }
 }
 
-/// The filter's state.
-#[derive(Clone, Debug, PartialEq)]
+/// The filter's state (serialisable: a resumed run carries it on).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Ekf {
     /// State `[x, y, θ]`, mm, mm, rad.
+    #[serde(with = "vector3")]
     pub x: Vector3<f64>,
     /// Covariance `P`.
+    #[serde(with = "matrix3")]
     pub p: Matrix3<f64>,
+    #[serde(with = "matrix3")]
     v_hat: Matrix3<f64>,
+    #[serde(with = "matrix3")]
     w_hat: Matrix3<f64>,
     integrator: Integrator,
+}
+
+/// A 3-vector as `[x, y, z]`.
+mod vector3 {
+    use nalgebra::Vector3;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Vector3<f64>, s: S) -> Result<S::Ok, S::Error> {
+        [v.x, v.y, v.z].serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vector3<f64>, D::Error> {
+        let [x, y, z] = <[f64; 3]>::deserialize(d)?;
+        Ok(Vector3::new(x, y, z))
+    }
+}
+
+/// A 3×3 matrix as its rows.
+mod matrix3 {
+    use nalgebra::Matrix3;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(m: &Matrix3<f64>, s: S) -> Result<S::Ok, S::Error> {
+        let rows: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
+        rows.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Matrix3<f64>, D::Error> {
+        let rows = <[[f64; 3]; 3]>::deserialize(d)?;
+        Ok(Matrix3::from_fn(|r, c| rows[r][c]))
+    }
 }
 
 impl Ekf {

@@ -169,3 +169,48 @@ pub enum SinkError {
         source: image::ImageError,
     },
 }
+
+/// A run's output set cannot be trusted or read.
+#[derive(Debug, thiserror::Error)]
+pub enum SetError {
+    /// The folder holds no manifest: no complete run wrote it.
+    #[error(
+        "{out_dir} holds no run.json: it is not the complete output of a run (measure the recording into it again)"
+    )]
+    NoManifest {
+        /// The output folder.
+        out_dir: PathBuf,
+    },
+    /// The manifest cannot be parsed.
+    #[error("{path}: not a beadscope manifest: {why}")]
+    Manifest {
+        /// `run.json`.
+        path: PathBuf,
+        /// The parser's message.
+        why: String,
+    },
+    /// A file the manifest names is missing or differs from what it says.
+    #[error("{path} is missing or changed since its run wrote it ({manifest} says otherwise): measure again")]
+    Changed {
+        /// The file.
+        path: PathBuf,
+        /// `run.json`.
+        manifest: PathBuf,
+    },
+    /// An input or output file cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Input {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// An interrupted commit cannot be finished.
+    #[error("cannot finish the interrupted commit in {out_dir}: {source}")]
+    Commit {
+        /// The output folder.
+        out_dir: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}

@@ -5,4 +5,4 @@ mod error;
 pub mod sink;
 pub mod source;
 
-pub use error::{BagError, FrameError, SinkError, SourceError, VideoError, WatchError};
+pub use error::{BagError, FrameError, SetError, SinkError, SourceError, VideoError, WatchError};

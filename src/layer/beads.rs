@@ -140,8 +140,9 @@ mod side_cell {
     }
 }
 
-/// The arc state machine of a recording, in frame order.
-#[derive(Clone, Debug)]
+/// The arc state machine of a recording, in frame order (serialisable: a resumed run carries
+/// its state on).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BeadSplitter {
     params: LayerParams,
     count: usize,
@@ -150,7 +151,7 @@ pub struct BeadSplitter {
     beads: Vec<BeadStats>,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct BeadStats {
     start_s: f64,
     end_s: f64,

@@ -19,4 +19,18 @@ pub enum RunError {
     /// Output failure.
     #[error(transparent)]
     Sink(#[from] SinkError),
+    /// The run was stopped from outside (Ctrl-C); its state is kept to be resumed.
+    #[error("interrupted after {frames} frames; go on with the same command and --resume")]
+    Interrupted {
+        /// Frames done.
+        frames: usize,
+    },
+    /// An interrupted run cannot be resumed.
+    #[error("cannot resume the run in {out_dir}: {why}")]
+    Resume {
+        /// The output folder.
+        out_dir: std::path::PathBuf,
+        /// Why not.
+        why: String,
+    },
 }

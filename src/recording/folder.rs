@@ -1,6 +1,6 @@
 //! A run's output folder: `width.csv`, `beads.csv`, with placement `placement.csv` and
-//! `layer.csv`, and the overlays, each CSV written under a temporary name and renamed into
-//! place when complete (`docs/csv.md` has their columns).
+//! `layer.csv`, and the overlays, written as one set with its manifest `run.json`
+//! (`docs/csv.md` has their columns, `docs/reliability.md` the set).
 
 use std::path::{Path, PathBuf};
 
@@ -8,11 +8,14 @@ use crate::config::Config;
 use crate::estimation::wire::WireAngles;
 use crate::io::sink::csv::{write_all, AtomicCsvSink};
 use crate::io::sink::overlay::OverlayWriter;
+use crate::io::sink::set::{RunInfo, Staging};
 use crate::io::sink::RowSink;
 use crate::io::source::FrameSource;
 use crate::io::SinkError;
 use crate::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
-use crate::recording::{measure_recording, MeasureOptions, RunError, RunSummary, WidthRow};
+use crate::recording::{
+    measure_resumable, Ended, MeasureOptions, RunControl, RunError, RunState, RunSummary, WidthRow,
+};
 use crate::vision::filter::MeasurementFilter;
 use crate::vision::Pipeline;
 
@@ -29,7 +32,32 @@ pub struct FolderRun<'a> {
     pub ekf: bool,
     /// A wire-angle series: heading measurements for the EKF.
     pub wire_angles: Option<&'a WireAngles>,
+    /// Go on with the interrupted run kept in the folder instead of starting anew (it must
+    /// have the same inputs, config and options).
+    pub resume: bool,
+    /// Set from outside (Ctrl-C) to stop the run after the batch in hand, kept to be resumed.
+    pub stop: Option<&'a std::sync::atomic::AtomicBool>,
 }
+
+/// The saved state of a run being written: what `--resume` goes on from. Written beside the
+/// staged files after each batch (at most once a second) and when the run is stopped.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Checkpoint {
+    /// The inputs, config and options of the run: a resume must be given the same.
+    inputs: Vec<crate::io::sink::set::InputStamp>,
+    config_fnv1a64: Option<String>,
+    options: std::collections::BTreeMap<String, String>,
+    /// Bytes of `width.csv.partial` (and `placement.csv.partial`) holding the rows of the
+    /// frames done; rows after them were written after the state was saved and are redone.
+    width_bytes: u64,
+    placement_bytes: Option<u64>,
+    state: RunState,
+}
+
+/// The checkpoint's file name in the staging folder.
+pub const CHECKPOINT: &str = "resume.json";
+/// Checkpoints are saved at most this often, s.
+const CHECKPOINT_EVERY_S: f64 = 1.0;
 
 /// The files a run wrote and its summary.
 #[derive(Clone, Debug)]
@@ -47,32 +75,59 @@ pub struct FolderOutputs {
 }
 
 /// Measures `source` with `config`'s filter and `[layer]` settings and writes every output
-/// of the run into `out_dir` (created if missing). `progress` is called with the number of
-/// frames done after each batch.
+/// of the run into `out_dir` (created if missing) as one set with its manifest (`run.json`,
+/// [`crate::io::sink::set`]): the earlier set in `out_dir` stays whole until this one is
+/// complete, and is then replaced, its files this run does not write removed. `progress` is
+/// called with the number of frames done after each batch.
 ///
 /// # Errors
-/// [`RunError`] when the folder, the source or an output fails; bad frames are rows.
+/// [`RunError`] when the folder, the source or an output fails (nothing of this run is left
+/// behind then); bad frames are rows.
 pub fn measure_into_folder(
     source: &mut dyn FrameSource,
     pipeline: &Pipeline,
     config: &Config,
     out_dir: &Path,
     run: &FolderRun<'_>,
+    info: RunInfo,
     progress: &mut dyn FnMut(usize),
 ) -> Result<FolderOutputs, RunError> {
-    std::fs::create_dir_all(out_dir)
-        .map_err(|source| SinkError::CreateFolder { path: out_dir.to_path_buf(), source })?;
+    let (mut staging, start) = if run.resume {
+        let staging = Staging::resume(out_dir).map_err(|_| RunError::Resume {
+            out_dir: out_dir.to_path_buf(),
+            why: "no interrupted run is kept there".into(),
+        })?;
+        match read_checkpoint(&staging, &info) {
+            Ok(checkpoint) => (staging, Some(checkpoint)),
+            Err(e) => {
+                // Not this run's: kept for the command that can resume it.
+                staging.keep_for_resume();
+                return Err(e);
+            }
+        }
+    } else {
+        (Staging::begin(out_dir)?, None)
+    };
     let overlay = match run.overlay_every {
-        Some(n) => Some(OverlayWriter::new(&out_dir.join("overlay"), n)?),
+        Some(n) => Some(OverlayWriter::new(&staging.path("overlay"), n)?),
         None => None,
     };
-    let placement_csv = run.placement.map(|_| out_dir.join("placement.csv"));
-    let mut placement_sink = match &placement_csv {
-        Some(path) => Some(AtomicCsvSink::create(path)?),
-        None => None,
+    let (width_path, placement_path) = (staging.path("width.csv"), staging.path("placement.csv"));
+    let mut placement_sink = match (run.placement, start.as_ref().map(|c| c.placement_bytes)) {
+        (None, _) => None,
+        (Some(_), None) => Some(AtomicCsvSink::create(&placement_path)?),
+        (Some(_), Some(Some(bytes))) => Some(AtomicCsvSink::resume(&placement_path, bytes)?),
+        (Some(_), Some(None)) => {
+            return Err(RunError::Resume {
+                out_dir: out_dir.to_path_buf(),
+                why: "the interrupted run was not placed".into(),
+            })
+        }
     };
-    let width_csv = out_dir.join("width.csv");
-    let mut width_sink = Box::new(AtomicCsvSink::create(&width_csv)?);
+    let mut width_sink = Box::new(match &start {
+        None => AtomicCsvSink::create(&width_path)?,
+        Some(c) => AtomicCsvSink::resume(&width_path, c.width_bytes)?,
+    });
     let mut filter = MeasurementFilter::new(config.filter.clone());
     let options = MeasureOptions {
         batch_size: 0,
@@ -83,21 +138,71 @@ pub fn measure_into_folder(
         wire_angles: run.wire_angles,
         layer: Some(&config.layer),
     };
-    let summary = measure_recording(
+    let checkpoint_path = staging.path(CHECKPOINT);
+    let placed = run.placement.is_some();
+    let save = |state: RunState| -> Result<(), RunError> {
+        let checkpoint = Checkpoint {
+            inputs: info.inputs.clone(),
+            config_fnv1a64: info.config_fnv1a64.clone(),
+            options: info.options.clone(),
+            width_bytes: file_len(&AtomicCsvSink::partial_path(&width_path))?,
+            placement_bytes: if placed { Some(file_len(&AtomicCsvSink::partial_path(&placement_path))?) } else { None },
+            state,
+        };
+        write_checkpoint(&checkpoint_path, &checkpoint)
+    };
+    let mut last_save = std::time::Instant::now();
+    let mut after_batch = |state: &dyn Fn() -> RunState| -> Result<(), RunError> {
+        if last_save.elapsed().as_secs_f64() >= CHECKPOINT_EVERY_S {
+            save(state())?;
+            last_save = std::time::Instant::now();
+        }
+        Ok(())
+    };
+    let control =
+        RunControl { start: start.map(|c| c.state), stop: run.stop, after_batch: Some(&mut after_batch), progress };
+    let ended = measure_resumable(
         source,
         pipeline,
         &mut filter,
         width_sink.as_mut(),
         &options,
         placement_sink.as_mut().map(|s| s as &mut dyn RowSink<PlacementRow>),
-        progress,
+        control,
     )?;
+    let summary = match ended {
+        Ended::Finished(summary) => *summary,
+        Ended::Stopped { frames, state } => {
+            save(*state)?;
+            staging.keep_for_resume();
+            return Err(RunError::Interrupted { frames });
+        }
+    };
+    let rows = summary.frames as u64;
     RowSink::<WidthRow>::finish(width_sink)?;
+    staging.add("width.csv", Some(rows))?;
     if let Some(sink) = placement_sink {
         RowSink::<PlacementRow>::finish(Box::new(sink))?;
+        staging.add("placement.csv", Some(rows))?;
     }
-    let (beads_csv, layer_csv) = write_summary_files(out_dir, &summary, run.placement.is_some())?;
-    Ok(FolderOutputs { summary, width_csv, beads_csv, placement_csv, layer_csv })
+    write_all(&staging.path("beads.csv"), &summary.beads)?;
+    staging.add("beads.csv", Some(summary.beads.len() as u64))?;
+    if run.placement.is_some() {
+        write_all(&staging.path("layer.csv"), &summary.layer)?;
+        staging.add("layer.csv", Some(summary.layer.len() as u64))?;
+    }
+    if overlay.is_some() {
+        staging.add("overlay", None)?;
+    }
+    let info = RunInfo { summary: summary.to_json(), ..info };
+    staging.commit(info, &[])?;
+    Ok(FolderOutputs {
+        summary,
+        width_csv: out_dir.join("width.csv"),
+        beads_csv: out_dir.join("beads.csv"),
+        placement_csv: run.placement.map(|_| out_dir.join("placement.csv")),
+        layer_csv: run.placement.map(|_| out_dir.join("layer.csv")),
+    })
 }
 
 /// The files a run writes once it has ended: `beads.csv` and, when the frames were placed,
@@ -117,4 +222,41 @@ pub(crate) fn write_summary_files(
         write_all(path, &summary.layer)?;
     }
     Ok((beads_csv, layer_csv))
+}
+
+fn file_len(path: &Path) -> Result<u64, RunError> {
+    std::fs::metadata(path).map(|m| m.len()).map_err(|source| SinkError::Io { path: path.to_path_buf(), source }.into())
+}
+
+/// Writes the checkpoint under a temporary name and renames it into place: a kill leaves the
+/// earlier one or this one.
+fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), RunError> {
+    let err = |source| RunError::Sink(SinkError::Io { path: path.to_path_buf(), source });
+    let text = serde_json::to_vec(checkpoint).map_err(|e| err(std::io::Error::other(e.to_string())))?;
+    let tmp = AtomicCsvSink::partial_path(path);
+    std::fs::write(&tmp, text).map_err(err)?;
+    std::fs::rename(&tmp, path).map_err(err)
+}
+
+/// The checkpoint of the interrupted run kept in `staging`, if it was made from the very
+/// inputs, config and options of this one.
+fn read_checkpoint(staging: &Staging, info: &RunInfo) -> Result<Checkpoint, RunError> {
+    let out_dir = staging.out_dir().to_path_buf();
+    let refuse = |why: String| RunError::Resume { out_dir: out_dir.clone(), why };
+    let path = staging.path(CHECKPOINT);
+    let text = std::fs::read(&path).map_err(|e| {
+        refuse(format!(
+            "{} cannot be read ({e}): the run saved no state yet; run it again without --resume",
+            path.display()
+        ))
+    })?;
+    let checkpoint: Checkpoint =
+        serde_json::from_slice(&text).map_err(|e| refuse(format!("{}: {e}", path.display())))?;
+    if checkpoint.inputs != info.inputs {
+        return Err(refuse("its inputs differ from these (or changed since); run again without --resume".into()));
+    }
+    if checkpoint.config_fnv1a64 != info.config_fnv1a64 || checkpoint.options != info.options {
+        return Err(refuse("its config or options differ from these; run again without --resume".into()));
+    }
+    Ok(checkpoint)
 }

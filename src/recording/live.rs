@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
 use crate::io::sink::lines::{LineFormat, LineSink};
+use crate::io::sink::set::RunInfo;
 use crate::io::sink::RowSink;
 use crate::io::source::watch::ReadyTimes;
 use crate::io::source::FrameSource;
@@ -204,8 +205,7 @@ pub fn measure_live(
     run: &LiveRun<'_>,
     stream: &mut dyn RowSink<LiveRow>,
 ) -> Result<LiveOutputs, RunError> {
-    std::fs::create_dir_all(out_dir)
-        .map_err(|source| SinkError::CreateFolder { path: out_dir.to_path_buf(), source })?;
+    crate::io::sink::set::begin_in_place(out_dir)?;
     let width_csv = out_dir.join("width.csv");
     let latency_csv = out_dir.join("latency.csv");
     let mut sink = Box::new(LiveWidthSink {
@@ -246,6 +246,15 @@ pub fn measure_live(
     }
     let (beads_csv, layer_csv) =
         crate::recording::folder::write_summary_files(out_dir, &summary, run.placement.is_some())?;
+    let frames = Some(summary.frames as u64);
+    let mut files =
+        vec![("width.csv", frames), ("latency.csv", frames), ("beads.csv", Some(summary.beads.len() as u64))];
+    if run.placement.is_some() {
+        files.push(("placement.csv", frames));
+        files.push(("layer.csv", Some(summary.layer.len() as u64)));
+    }
+    let info = RunInfo { command: "watch".to_string(), summary: summary.to_json(), ..RunInfo::default() };
+    crate::io::sink::set::commit_in_place(out_dir, &files, info)?;
     Ok(LiveOutputs { summary, latencies_ms, width_csv, latency_csv, beads_csv, placement_csv, layer_csv })
 }
 

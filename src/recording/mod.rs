@@ -11,6 +11,7 @@
 //! [`measure_recording`] writes to any [`RowSink`]s; [`folder::measure_into_folder`] is the
 //! `measure` command's job: every output file of a run in one folder.
 
+pub mod batch;
 mod error;
 pub mod folder;
 pub mod live;
@@ -66,13 +67,94 @@ pub fn measure_recording(
     filter: &mut MeasurementFilter,
     sink: &mut dyn RowSink<WidthRow>,
     options: &MeasureOptions<'_>,
-    mut placement_sink: Option<&mut dyn RowSink<PlacementRow>>,
+    placement_sink: Option<&mut dyn RowSink<PlacementRow>>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<RunSummary, RunError> {
+    let control = RunControl { start: None, stop: None, after_batch: None, progress };
+    match measure_resumable(source, pipeline, filter, sink, options, placement_sink, control)? {
+        Ended::Finished(summary) => Ok(*summary),
+        // Without a stop flag the run is never stopped.
+        Ended::Stopped { .. } => Ok(RunSummary::default()),
+    }
+}
+
+/// The state of a run between two frames: the filter, the bead splitter, the placement EKF,
+/// the beads' centerlines and the summary so far. Saved by an interrupted run, it lets the run
+/// go on where it stopped and end exactly as an uninterrupted run ends.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct RunState {
+    filter: MeasurementFilter,
+    splitter: BeadSplitter,
+    tracker: Option<tracker::TrackerState>,
+    centerlines: Vec<Vec<[f64; 3]>>,
+    summary: SummaryBuilder,
+}
+
+impl RunState {
+    /// Frames the run has done.
+    pub fn frames(&self) -> usize {
+        self.summary.frames()
+    }
+}
+
+/// How a run is steered from outside: where it starts, when it stops, what it reports.
+pub struct RunControl<'c> {
+    /// The state of an interrupted run to go on from: its frames are skipped in the source.
+    pub start: Option<RunState>,
+    /// Set from outside (Ctrl-C) to stop the run after the batch in hand.
+    pub stop: Option<&'c std::sync::atomic::AtomicBool>,
+    /// Called after each batch's rows are flushed, with a way to take the state after them.
+    pub after_batch: Option<AfterBatch<'c>>,
+    /// Called with the number of frames done after each batch.
+    pub progress: &'c mut dyn FnMut(usize),
+}
+
+/// What a run calls after each batch: it is given a way to take the run's state (taken only
+/// when it saves it).
+pub type AfterBatch<'c> = &'c mut dyn FnMut(&dyn Fn() -> RunState) -> Result<(), RunError>;
+
+/// How a run ended.
+#[derive(Debug)]
+pub enum Ended {
+    /// Every frame measured.
+    Finished(Box<RunSummary>),
+    /// Stopped from outside after `frames` frames, in this state.
+    Stopped {
+        /// Frames done.
+        frames: usize,
+        /// The state to go on from.
+        state: Box<RunState>,
+    },
+}
+
+/// [`measure_recording`], steered by `control`: started from a saved state, stopped from
+/// outside, its state offered after each batch.
+///
+/// # Errors
+/// [`RunError`] when the source, the sink or `after_batch` fails; bad frames are rows.
+pub fn measure_resumable(
+    source: &mut dyn FrameSource,
+    pipeline: &Pipeline,
+    filter: &mut MeasurementFilter,
+    sink: &mut dyn RowSink<WidthRow>,
+    options: &MeasureOptions<'_>,
+    mut placement_sink: Option<&mut dyn RowSink<PlacementRow>>,
+    control: RunControl<'_>,
+) -> Result<Ended, RunError> {
     use rayon::prelude::*;
+    let RunControl { start, stop, mut after_batch, progress } = control;
     let batch = if options.batch_size > 0 { options.batch_size } else { 16 * rayon::current_num_threads() };
-    let mut ordered = OrderedStage::new(pipeline, filter, options, source.len_hint());
+    let mut ordered = match start {
+        None => OrderedStage::new(pipeline, filter, options, source.len_hint()),
+        Some(state) => {
+            skip_frames(source, state.frames(), batch)?;
+            OrderedStage::resumed(pipeline, filter, options, state)
+        }
+    };
     loop {
+        if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst)) {
+            return Ok(Ended::Stopped { frames: ordered.frames(), state: Box::new(ordered.state()) });
+        }
         let frames = source.next_batch(batch)?;
         if frames.is_empty() {
             break;
@@ -97,9 +179,25 @@ pub fn measure_recording(
         if let Some(psink) = placement_sink.as_deref_mut() {
             psink.flush()?;
         }
+        if let Some(save) = after_batch.as_deref_mut() {
+            save(&|| ordered.state())?;
+        }
         progress(ordered.frames());
     }
-    Ok(ordered.finish())
+    Ok(Ended::Finished(Box::new(ordered.finish())))
+}
+
+/// Takes the first `n` frames out of `source` unmeasured (a resumed run's frames done).
+fn skip_frames(source: &mut dyn FrameSource, n: usize, batch: usize) -> Result<(), RunError> {
+    let mut left = n;
+    while left > 0 {
+        let got = source.next_batch(left.min(batch))?.len();
+        if got == 0 {
+            break;
+        }
+        left -= got;
+    }
+    Ok(())
 }
 
 /// A frame of the parallel stage: its kinematics (with placement) and its analysis, with the
@@ -181,6 +279,45 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             tracker: None,
             centerlines: Vec::new(),
             summary: SummaryBuilder::new(total),
+        }
+    }
+
+    /// The stage of an interrupted run, from its saved state.
+    fn resumed(
+        pipeline: &'a Pipeline,
+        filter: &'f mut MeasurementFilter,
+        options: &'a MeasureOptions<'a>,
+        state: RunState,
+    ) -> Self {
+        *filter = state.filter;
+        let tracker = match (options.ekf, state.tracker) {
+            (Some(params), Some(t)) => Some(PlacementTracker::resumed(params, options.wire_angles, t)),
+            _ => None,
+        };
+        let centerlines = state
+            .centerlines
+            .iter()
+            .map(|b| b.iter().map(|p| nalgebra::Point3::new(p[0], p[1], p[2])).collect())
+            .collect();
+        OrderedStage {
+            pipeline,
+            filter,
+            options,
+            splitter: state.splitter,
+            tracker,
+            centerlines,
+            summary: state.summary,
+        }
+    }
+
+    /// The state to go on from.
+    fn state(&self) -> RunState {
+        RunState {
+            filter: self.filter.clone(),
+            splitter: self.splitter.clone(),
+            tracker: self.tracker.as_ref().map(|t| t.state().clone()),
+            centerlines: self.centerlines.iter().map(|b| b.iter().map(|p| [p.x, p.y, p.z]).collect()).collect(),
+            summary: self.summary.clone(),
         }
     }
 

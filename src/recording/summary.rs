@@ -26,7 +26,7 @@ pub struct RunSummary {
     /// First and second half (by frame index), as Table 7.1 reports.
     pub halves: [HalfStats; 2],
     /// Count of each reason of the frames that are not valid, by [`Reason::kind`].
-    pub reasons: std::collections::BTreeMap<&'static str, usize>,
+    pub reasons: std::collections::BTreeMap<String, usize>,
     /// With placement: frames without joints, by the joint reason's kind
     /// (`joints_outside_log`, `joints_gap`, …), the reasons `placement.csv` gives them.
     pub joint_reasons: std::collections::BTreeMap<String, usize>,
@@ -40,7 +40,7 @@ pub struct RunSummary {
     pub layer: Vec<LayerRow>,
 }
 
-#[derive(Default, Clone, Copy)]
+#[derive(Debug, Default, Clone, Copy, serde::Serialize, serde::Deserialize)]
 struct Welford {
     n: usize,
     mean: f64,
@@ -64,10 +64,15 @@ impl Welford {
     }
 }
 
-/// Adds frame rows up into a [`RunSummary`], in frame order.
-#[derive(Default)]
+/// Adds frame rows up into a [`RunSummary`], in frame order (serialisable: a resumed run
+/// carries it on).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct SummaryBuilder {
-    summary: RunSummary,
+    frames: usize,
+    valid: usize,
+    reasons: std::collections::BTreeMap<String, usize>,
+    joint_reasons: std::collections::BTreeMap<String, usize>,
+    time_span_s: Option<(f64, f64)>,
     halves: [Welford; 2],
     /// Frames in the recording, when the source knows: the halves split there.
     total: Option<usize>,
@@ -90,31 +95,90 @@ impl SummaryBuilder {
             if let Some(v) = row.width_filtered_mm {
                 self.halves[half].push(v);
             }
-            self.summary.valid += 1;
+            self.valid += 1;
         } else {
             let kind = row.reason.as_ref().map_or("not_valid", Reason::kind);
-            *self.summary.reasons.entry(kind).or_default() += 1;
+            *self.reasons.entry(kind.to_string()).or_default() += 1;
         }
-        self.summary.frames += 1;
-        let (first, _) = self.summary.time_span_s.unwrap_or((row.time_s, row.time_s));
-        self.summary.time_span_s = Some((first, row.time_s));
+        self.frames += 1;
+        let (first, _) = self.time_span_s.unwrap_or((row.time_s, row.time_s));
+        self.time_span_s = Some((first, row.time_s));
     }
 
     /// A placed frame whose joints the log cannot give.
     pub(crate) fn push_joint_reason(&mut self, reason: &crate::kinematics::joints::JointReason) {
         let code = reason.code();
         let kind = code.split(':').next().unwrap_or_default().to_string();
-        *self.summary.joint_reasons.entry(kind).or_default() += 1;
+        *self.joint_reasons.entry(kind).or_default() += 1;
     }
 
     /// Rows counted so far.
     pub(crate) fn frames(&self) -> usize {
-        self.summary.frames
+        self.frames
     }
 
     /// The summary of the rows counted, without its beads.
-    pub(crate) fn finish(mut self) -> RunSummary {
-        self.summary.halves = [self.halves[0].stats(), self.halves[1].stats()];
-        self.summary
+    pub(crate) fn finish(self) -> RunSummary {
+        RunSummary {
+            frames: self.frames,
+            valid: self.valid,
+            halves: [self.halves[0].stats(), self.halves[1].stats()],
+            reasons: self.reasons,
+            joint_reasons: self.joint_reasons,
+            time_span_s: self.time_span_s,
+            ..RunSummary::default()
+        }
+    }
+}
+
+impl RunSummary {
+    /// Mean and sample standard deviation of `width_filtered_mm` over all valid frames (the
+    /// two halves pooled).
+    pub fn filtered_width(&self) -> HalfStats {
+        let [a, b] = self.halves;
+        let n = a.valid + b.valid;
+        let (ma, mb) = (a.mean_mm.unwrap_or(0.0), b.mean_mm.unwrap_or(0.0));
+        let mean = (n > 0).then(|| (a.valid as f64 * ma + b.valid as f64 * mb) / n as f64);
+        let ss = |h: HalfStats| h.std_mm.map_or(0.0, |s| s * s * (h.valid as f64 - 1.0));
+        let std = (n > 1).then(|| {
+            let between = a.valid as f64 * b.valid as f64 / n as f64 * (ma - mb).powi(2);
+            ((ss(a) + ss(b) + between) / (n - 1) as f64).sqrt()
+        });
+        HalfStats { valid: n, mean_mm: mean, std_mm: std }
+    }
+
+    /// The figures a manifest keeps of the run: frames, valid, the filtered width, the reasons.
+    pub fn to_json(&self) -> serde_json::Value {
+        let w = self.filtered_width();
+        serde_json::json!({
+            "frames": self.frames,
+            "valid": self.valid,
+            "width_filtered_mean_mm": w.mean_mm,
+            "width_filtered_std_mm": w.std_mm,
+            "reasons": self.reasons,
+            "joint_reasons": self.joint_reasons,
+            "beads": self.beads.len(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pooled_halves_equal_the_whole() {
+        let xs = [6.1, 6.3, 5.9, 6.4, 6.0, 6.2, 6.6];
+        let mut h = [Welford::default(); 2];
+        for (i, x) in xs.iter().enumerate() {
+            h[usize::from(i >= 3)].push(*x);
+        }
+        let mut all = Welford::default();
+        xs.iter().for_each(|x| all.push(*x));
+        let s = RunSummary { halves: [h[0].stats(), h[1].stats()], ..RunSummary::default() };
+        let (p, w) = (s.filtered_width(), all.stats());
+        assert_eq!(p.valid, 7);
+        assert!((p.mean_mm.unwrap() - w.mean_mm.unwrap()).abs() < 1e-12);
+        assert!((p.std_mm.unwrap() - w.std_mm.unwrap()).abs() < 1e-12);
     }
 }

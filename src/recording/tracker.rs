@@ -21,6 +21,12 @@ const MIN_VARIANCE_MM2: f64 = 1e-6;
 pub(crate) struct PlacementTracker<'a> {
     params: EkfParams,
     wire: Option<&'a WireAngles>,
+    state: TrackerState,
+}
+
+/// What the tracker carries from frame to frame (serialisable: a resumed run carries it on).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub(crate) struct TrackerState {
     ekf: Option<Ekf>,
     last: Option<(f64, f64)>,
     /// Running estimate of the placement noise the frames' own uncertainty does not hold, mm².
@@ -29,7 +35,17 @@ pub(crate) struct PlacementTracker<'a> {
 
 impl<'a> PlacementTracker<'a> {
     pub(crate) fn new(params: &EkfParams, wire: Option<&'a WireAngles>) -> Self {
-        PlacementTracker { params: params.clone(), wire, ekf: None, last: None, excess_mm2: 0.0 }
+        PlacementTracker::resumed(params, wire, TrackerState::default())
+    }
+
+    /// The tracker of an interrupted run, from its saved state.
+    pub(crate) fn resumed(params: &EkfParams, wire: Option<&'a WireAngles>, state: TrackerState) -> Self {
+        PlacementTracker { params: params.clone(), wire, state }
+    }
+
+    /// Its state, to be saved.
+    pub(crate) fn state(&self) -> &TrackerState {
+        &self.state
     }
 
     /// Filters one frame (`speed_heading`: TCP speed in the substrate plane and heading) and
@@ -46,11 +62,11 @@ impl<'a> PlacementTracker<'a> {
             Some(_) => None,
             None => row.center_u_mm.filter(|u| u.is_finite()).map(|u| (u * u).max(MIN_VARIANCE_MM2)),
         };
-        match (self.ekf.as_mut(), self.last) {
+        match (self.state.ekf.as_mut(), self.state.last) {
             (None, _) => {
                 if let Some((x, y)) = z {
                     let x0 = nalgebra::Vector3::new(x, y, heading);
-                    self.ekf = Some(match own_variance {
+                    self.state.ekf = Some(match own_variance {
                         Some(v) => {
                             let theta = self.params.w_hat()[2][2];
                             let p0 = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(v, v, theta));
@@ -74,13 +90,13 @@ impl<'a> PlacementTracker<'a> {
                         // timing), learnt over the last frames and added to the frame's own.
                         let spread = 0.5 * ((x - f.x.x).powi(2) + (y - f.x.y).powi(2) - f.p[(0, 0)] - f.p[(1, 1)]);
                         if spread.is_finite() {
-                            self.excess_mm2 += EXCESS_GAIN * (spread - self.excess_mm2);
+                            self.state.excess_mm2 += EXCESS_GAIN * (spread - self.state.excess_mm2);
                         }
                         f.update(&Measurement {
                             x_mm: Some(x),
                             y_mm: Some(y),
                             theta_rad: theta,
-                            xy_variance_mm2: own_variance.map(|v| v.max(self.excess_mm2)),
+                            xy_variance_mm2: own_variance.map(|v| v.max(self.state.excess_mm2)),
                         })
                     }
                     None => f.update(&Measurement { theta_rad: theta, ..Measurement::default() }),
@@ -88,8 +104,8 @@ impl<'a> PlacementTracker<'a> {
             }
             _ => {}
         }
-        self.last = Some((t, heading));
-        if let Some(f) = &self.ekf {
+        self.state.last = Some((t, heading));
+        if let Some(f) = &self.state.ekf {
             row.est_x_mm = Some(f.x.x);
             row.est_y_mm = Some(f.x.y);
         }

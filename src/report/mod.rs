@@ -23,6 +23,8 @@ mod plots;
 use std::path::{Path, PathBuf};
 
 use crate::base::table::{read_rows, TableError};
+use crate::io::sink::set::Manifest;
+use crate::io::{SetError, SinkError};
 use crate::kinematics::placement::{PlacementRow, Polyline};
 use crate::kinematics::PlannedPathError;
 use crate::layer::beads::{BeadRow, LayerRow};
@@ -41,6 +43,12 @@ pub enum ReportError {
     /// An output CSV that cannot be read: the file and the row.
     #[error(transparent)]
     Table(#[from] TableError),
+    /// The folder's set is incomplete or changed since its run (`run.json`).
+    #[error(transparent)]
+    Set(#[from] SetError),
+    /// The report could not be added to the folder's set.
+    #[error(transparent)]
+    Sink(#[from] SinkError),
     /// The planned path cannot be read.
     #[error(transparent)]
     PlannedPath(#[from] PlannedPathError),
@@ -106,6 +114,8 @@ pub struct ReportData {
     pub planned_path: Option<Polyline>,
     /// Overlay frames: index and file.
     pub overlays: Vec<(usize, PathBuf)>,
+    /// The set's manifest, when read from a folder: the report is added to the set.
+    pub manifest: Option<Manifest>,
 }
 
 impl ReportData {
@@ -115,21 +125,29 @@ impl ReportData {
     /// [`ReportError::NoWidth`] without `width.csv`; [`ReportError::Table`] or
     /// [`ReportError::PlannedPath`] naming the file (and row) that cannot be read.
     pub fn load(out_dir: &Path, planned_path: Option<&Path>) -> Result<ReportData, ReportError> {
-        let width_path = out_dir.join("width.csv");
-        if !width_path.is_file() {
+        let manifest = match Manifest::open(out_dir) {
+            Err(SetError::NoManifest { .. }) if !out_dir.join("width.csv").is_file() => {
+                return Err(ReportError::NoWidth { out_dir: out_dir.to_path_buf() })
+            }
+            other => other?,
+        };
+        let Some(width_path) = manifest.trusted(out_dir, "width.csv")? else {
             return Err(ReportError::NoWidth { out_dir: out_dir.to_path_buf() });
-        }
-        // A CSV that may be missing: no rows then.
-        fn rows<T: serde::de::DeserializeOwned>(out_dir: &Path, name: &str) -> Result<Vec<T>, ReportError> {
-            let path = out_dir.join(name);
-            if path.is_file() {
-                Ok(read_rows(&path)?)
-            } else {
-                Ok(Vec::new())
+        };
+        // A CSV of the set, or no rows when the set has none.
+        fn rows<T: serde::de::DeserializeOwned>(
+            m: &Manifest,
+            out_dir: &Path,
+            name: &str,
+        ) -> Result<Vec<T>, ReportError> {
+            match m.trusted(out_dir, name)? {
+                Some(path) => Ok(read_rows(&path)?),
+                None => Ok(Vec::new()),
             }
         }
-        let mut overlays: Vec<(usize, PathBuf)> = match std::fs::read_dir(out_dir.join("overlay")) {
-            Ok(dir) => dir
+        let mut overlays: Vec<(usize, PathBuf)> = match manifest.trusted(out_dir, "overlay")? {
+            Some(dir) => std::fs::read_dir(dir)
+                .map_err(|source| ReportError::Io { path: out_dir.join("overlay"), source })?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter_map(|p| {
                     let name = p.file_name()?.to_str()?;
@@ -137,18 +155,19 @@ impl ReportData {
                     Some((index, p))
                 })
                 .collect(),
-            Err(_) => Vec::new(),
+            None => Vec::new(),
         };
         overlays.sort();
         Ok(ReportData {
             out_dir: out_dir.to_path_buf(),
             width: read_rows(&width_path)?,
-            beads: rows(out_dir, "beads.csv")?,
-            placement: rows(out_dir, "placement.csv")?,
-            layer: rows(out_dir, "layer.csv")?,
-            comparison: rows(out_dir, "comparison.csv")?,
+            beads: rows(&manifest, out_dir, "beads.csv")?,
+            placement: rows(&manifest, out_dir, "placement.csv")?,
+            layer: rows(&manifest, out_dir, "layer.csv")?,
+            comparison: rows(&manifest, out_dir, "comparison.csv")?,
             planned_path: planned_path.map(Polyline::read_csv).transpose()?,
             overlays,
+            manifest: Some(manifest),
         })
     }
 }
@@ -167,21 +186,33 @@ pub struct ReportOutput {
 /// # Errors
 /// [`ReportError`] when a plot cannot be drawn or a file written.
 pub fn write_report(data: &ReportData) -> Result<ReportOutput, ReportError> {
-    let dir = data.out_dir.join("report");
-    std::fs::create_dir_all(&dir).map_err(|source| ReportError::Io { path: dir.clone(), source })?;
     let rendered = plots::render_all(data)?;
-    let mut files = Vec::new();
-    for plot in &rendered {
-        let svg = dir.join(format!("{}.svg", plot.name));
-        let png = dir.join(format!("{}.png", plot.name));
-        write_file(&svg, plot.svg.as_bytes())?;
-        write_file(&png, &plot.png)?;
-        files.push((svg, png));
-    }
     let page = html::page(data, &rendered)?;
-    let html_path = data.out_dir.join("report.html");
-    write_file(&html_path, page.as_bytes())?;
-    Ok(ReportOutput { html: html_path, plots: files })
+    let names: Vec<&str> = rendered.iter().map(|p| p.name).collect();
+    let files = names
+        .iter()
+        .map(|n| (data.out_dir.join(format!("report/{n}.svg")), data.out_dir.join(format!("report/{n}.png"))))
+        .collect();
+    let write = |at: &dyn Fn(&str) -> PathBuf| -> Result<(), ReportError> {
+        let dir = at("report");
+        std::fs::create_dir_all(&dir).map_err(|source| ReportError::Io { path: dir.clone(), source })?;
+        for plot in &rendered {
+            write_file(&dir.join(format!("{}.svg", plot.name)), plot.svg.as_bytes())?;
+            write_file(&dir.join(format!("{}.png", plot.name)), &plot.png)?;
+        }
+        write_file(&at("report.html"), page.as_bytes())
+    };
+    match &data.manifest {
+        Some(manifest) => {
+            manifest.amend(&data.out_dir, |staging| {
+                write(&|name| staging.path(name))?;
+                staging.add("report", None)?;
+                staging.add("report.html", None).map_err(ReportError::from)
+            })?;
+        }
+        None => write(&|name| data.out_dir.join(name))?,
+    }
+    Ok(ReportOutput { html: data.out_dir.join("report.html"), plots: files })
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {

@@ -121,14 +121,14 @@ pub enum Verdict {
 }
 
 /// One reading: width and optional standard uncertainty (floored), mm.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 struct Reading {
     x_mm: f64,
     u_mm: Option<f64>,
 }
 
-/// The running filter of Figure 5.7.
-#[derive(Clone, Debug)]
+/// The running filter of Figure 5.7 (serialisable: a resumed run carries its state on).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct MeasurementFilter {
     params: FilterParams,
     /// `Q`, newest first.

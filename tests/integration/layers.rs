@@ -99,7 +99,9 @@ fn compare_against_macrograph_cuts() {
     assert_eq!(rows[3].get(7), Some(""), "a cut outside the recording has no time");
     assert_eq!(rows[2].get(7), Some("6.0"), "a cut by time is plotted at its time");
     // Without placement.csv a travel speed is needed.
-    std::fs::remove_file(out.join("placement.csv")).unwrap();
+    let out = dir.path().join("out_without_joints");
+    crate::util::measure_cmd(&rec.frames_dir, &rec.config_path, &out).arg("-q").assert().success();
+    let width = out.join("width.csv");
     beadscope()
         .args(["compare", "--width"])
         .arg(&width)

@@ -3,6 +3,7 @@
 mod accuracy;
 mod bad_input;
 mod bags;
+mod batch;
 mod cli;
 mod compressed_video;
 mod earlier_bead;
@@ -15,6 +16,7 @@ mod layers;
 mod opencv;
 mod placement;
 mod report;
+mod resume;
 mod util;
 mod video;
 mod watch;

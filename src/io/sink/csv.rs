@@ -24,15 +24,43 @@ impl AtomicCsvSink {
     /// # Errors
     /// [`SinkError::Io`] if the temporary file cannot be created.
     pub fn create(path: &Path) -> Result<AtomicCsvSink, SinkError> {
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".partial");
-        let tmp_path = PathBuf::from(tmp);
+        let tmp_path = Self::partial_path(path);
         let file = File::create(&tmp_path).map_err(|source| SinkError::Io { path: tmp_path.clone(), source })?;
         Ok(AtomicCsvSink {
             final_path: path.to_path_buf(),
             tmp_path,
             writer: csv::Writer::from_writer(BufWriter::new(file)),
         })
+    }
+
+    /// Goes on with the unfinished `path.partial` of an interrupted run: its first
+    /// `keep_bytes` (whole rows, the header among them) are kept, anything after them is cut
+    /// off, and rows are appended without a second header.
+    ///
+    /// # Errors
+    /// [`SinkError::Io`] if the temporary file is missing, shorter than `keep_bytes`, or
+    /// cannot be cut.
+    pub fn resume(path: &Path, keep_bytes: u64) -> Result<AtomicCsvSink, SinkError> {
+        let tmp_path = Self::partial_path(path);
+        let err = |source| SinkError::Io { path: tmp_path.clone(), source };
+        let file = std::fs::OpenOptions::new().write(true).open(&tmp_path).map_err(err)?;
+        let len = file.metadata().map_err(err)?.len();
+        if len < keep_bytes {
+            let why = format!("holds {len} bytes, the saved state says {keep_bytes}");
+            return Err(err(std::io::Error::new(std::io::ErrorKind::InvalidData, why)));
+        }
+        file.set_len(keep_bytes).map_err(err)?;
+        let mut file = file;
+        std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0)).map_err(err)?;
+        let writer = csv::WriterBuilder::new().has_headers(false).from_writer(BufWriter::new(file));
+        Ok(AtomicCsvSink { final_path: path.to_path_buf(), tmp_path, writer })
+    }
+
+    /// `path.partial`: where the rows go until the file is finished.
+    pub fn partial_path(path: &Path) -> PathBuf {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".partial");
+        PathBuf::from(tmp)
     }
 
     /// The path the file will have when finished.

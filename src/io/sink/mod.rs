@@ -7,6 +7,7 @@
 pub mod csv;
 pub mod lines;
 pub mod overlay;
+pub mod set;
 
 use crate::io::SinkError;
 

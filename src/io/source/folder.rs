@@ -217,7 +217,7 @@ pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::Fol
 }
 
 /// Whether a file name is a frame's: `.png`, `.tif` or `.tiff`, in any case.
-pub(crate) fn is_frame_name(name: &str) -> bool {
+pub fn is_frame_name(name: &str) -> bool {
     let ext = Path::new(name).extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     matches!(ext.as_deref(), Some("png" | "tif" | "tiff"))
 }

@@ -1,0 +1,106 @@
+//! `measure --resume`: a run stopped by Ctrl-C or killed goes on from its saved rows and ends
+//! exactly as an uninterrupted run ends, no frame measured twice or lost.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::util::synth;
+
+/// `beadscope measure` of `rec` (a synth folder) into `out`, with `extra` flags.
+fn measure(rec: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("beadscope"));
+    cmd.arg("measure").arg(rec.join("frames")).arg("--config").arg(rec.join("config.toml")).arg("--out").arg(out);
+    cmd.arg("-q").args(extra).stdout(Stdio::null()).stderr(Stdio::piped());
+    cmd
+}
+
+/// The files of a finished run that must equal the uninterrupted run's.
+fn outputs(out: &Path, names: &[&str]) -> Vec<(String, Vec<u8>)> {
+    names.iter().map(|n| (n.to_string(), std::fs::read(out.join(n)).unwrap_or_else(|e| panic!("{n}: {e}")))).collect()
+}
+
+fn staged_checkpoint(out: &Path) -> PathBuf {
+    out.join(beadscope::io::sink::set::STAGING).join(beadscope::recording::folder::CHECKPOINT)
+}
+
+/// Waits until the run has saved its state at least once (it does so about every second).
+fn wait_for_checkpoint(child: &mut Child, out: &Path) {
+    let started = Instant::now();
+    while !staged_checkpoint(out).is_file() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before saving its state: make it longer");
+        assert!(started.elapsed() < Duration::from_secs(60), "no state saved in 60 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A NIT recording long enough to be interrupted mid-run: about 3 s of measuring here.
+fn long_recording(dir: &Path) -> PathBuf {
+    let rec = dir.join("rec");
+    synth(&rec, &["--camera", "nit", "--frames", "3000", "--seed", "4", "--step-width-mm", "7.5"]);
+    rec
+}
+
+#[test]
+fn ctrl_c_keeps_the_run_and_resume_ends_it_as_if_never_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = long_recording(dir.path());
+    let reference = dir.path().join("reference");
+    assert!(measure(&rec, &reference, &[]).status().unwrap().success());
+    let out = dir.path().join("out");
+    let mut child = measure(&rec, &out, &[]).spawn().unwrap();
+    wait_for_checkpoint(&mut child, &out);
+    // SIGINT, as Ctrl-C sends it.
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let ended = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&ended.stderr);
+    if ended.status.success() {
+        // The run finished before the signal reached it: nothing to resume, and no test.
+        panic!("the run ended before Ctrl-C: make the recording longer ({stderr})");
+    }
+    assert_eq!(ended.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted after") && stderr.contains("--resume"), "{stderr}");
+    assert!(!out.join("width.csv").exists(), "an interrupted run committed a set");
+    // Another config or option refuses to resume, and keeps the run.
+    let refused = measure(&rec, &out, &["--resume", "--overlay", "5"]).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("options differ"), "{:?}", refused);
+    assert!(staged_checkpoint(&out).is_file());
+    // The resumed run ends as the uninterrupted one did, byte for byte.
+    let resumed = measure(&rec, &out, &["--resume"]).output().unwrap();
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let names = ["width.csv", "beads.csv"];
+    assert_eq!(outputs(&out, &names), outputs(&reference, &names));
+    assert!(!out.join(beadscope::io::sink::set::STAGING).exists());
+    // Nothing left to resume now.
+    let again = measure(&rec, &out, &["--resume"]).output().unwrap();
+    assert_eq!(again.status.code(), Some(2), "{}", String::from_utf8_lossy(&again.stderr));
+}
+
+#[test]
+fn a_killed_placed_run_resumes_with_its_filter_and_ekf_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = crate::util::line_deposition();
+    let run = |out: &Path, extra: &[&str]| {
+        let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("beadscope"));
+        cmd.arg("measure").arg(&rec.frames_dir).arg("--config").arg(&rec.config_path);
+        cmd.arg("--joints").arg(&rec.joints_path).arg("--ekf").arg("--out").arg(out).arg("-q").args(extra);
+        // One frame per batch and one thread: the run is slow enough to be killed mid-way.
+        cmd.env("RAYON_NUM_THREADS", "1").stdout(Stdio::null()).stderr(Stdio::piped());
+        cmd
+    };
+    let reference = dir.path().join("reference");
+    assert!(run(&reference, &[]).status().unwrap().success());
+    let out = dir.path().join("out");
+    let mut child = run(&out, &[]).spawn().unwrap();
+    wait_for_checkpoint(&mut child, &out);
+    std::thread::sleep(Duration::from_millis(150));
+    let _ = child.kill();
+    let killed = child.wait().unwrap();
+    assert!(!killed.success(), "the run ended before the kill");
+    let resumed = run(&out, &["--resume"]).output().unwrap();
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let names = ["width.csv", "beads.csv", "placement.csv", "layer.csv"];
+    assert_eq!(outputs(&out, &names), outputs(&reference, &names));
+}
