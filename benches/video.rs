@@ -24,16 +24,12 @@ use beadscope::synth::{write_recording, SynthCamera, SynthParams, SynthScene};
 use beadscope::vision::filter::MeasurementFilter;
 use beadscope::vision::Pipeline;
 
+#[path = "common/mod.rs"]
+mod common;
+use common::arg;
+
 /// Frames rendered; the video loops them.
 const RENDERED: usize = 10;
-
-fn arg(name: &str, default: usize) -> usize {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map_or(default, |v| v.parse().unwrap_or_else(|_| panic!("{name} {v}: not a number")))
-}
 
 fn ffmpeg(args: &[&str]) {
     let out = Command::new("ffmpeg")

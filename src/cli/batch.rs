@@ -2,7 +2,6 @@
 //! reported where its files allow), recordings in parallel, one failing never stopping the
 //! others; `--plan` prints the work for another scheduler instead.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -30,6 +29,9 @@ pub struct BatchArgs {
     /// Redo recordings whose outputs are complete and newer than their inputs.
     #[arg(long)]
     pub force: bool,
+    /// Measure (and compare) only; no report per recording.
+    #[arg(long)]
+    pub no_report: bool,
     /// Print one `beadscope measure …` command per recording and do nothing else.
     #[arg(long)]
     pub plan: bool,
@@ -111,7 +113,11 @@ fn run_all(recordings: &[Recording], args: &BatchArgs, stop: &AtomicBool) -> Vec
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let rows: Mutex<Vec<Option<BatchRow>>> = Mutex::new(vec![None; recordings.len()]);
-    let bar = progress_bar(recordings.len() as u64, args.quiet);
+    let bar = super::progress_bar(
+        recordings.len() as u64,
+        args.quiet,
+        "{spinner} {pos}/{len} recordings [{bar:40}] eta {eta}",
+    );
     let jobs = usize::from(args.jobs).min(recordings.len());
     std::thread::scope(|scope| {
         for _ in 0..jobs {
@@ -123,7 +129,7 @@ fn run_all(recordings: &[Recording], args: &BatchArgs, stop: &AtomicBool) -> Vec
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(rec) = recordings.get(i) else { break };
                 let started = Instant::now();
-                let row = one(rec, args.force);
+                let row = one(rec, args.force, !args.no_report);
                 let n = done.fetch_add(1, Ordering::SeqCst) + 1;
                 if !args.quiet {
                     let line = finished_line(n, recordings.len(), &row, started.elapsed().as_secs_f64());
@@ -162,7 +168,7 @@ fn kind_code(kind: InputKind) -> &'static str {
 
 /// One recording: skipped when its set is current, else measured, then compared and reported
 /// where its files allow.
-fn one(rec: &Recording, force: bool) -> BatchRow {
+fn one(rec: &Recording, force: bool, report: bool) -> BatchRow {
     let kind = InputKind::detect(&rec.input).ok().map(kind_code);
     let measure = MeasureArgs {
         input: rec.input.clone(),
@@ -185,7 +191,7 @@ fn one(rec: &Recording, force: bool) -> BatchRow {
     // lacks (a comparison, the report: a plan's jobs only measure) is added.
     let current = if force { None } else { current_set(rec, &measure) };
     if let Some(manifest) = &current {
-        if derived_done(rec, manifest) {
+        if derived_done(rec, manifest, report) {
             return BatchRow::from_summary(rec, kind, &manifest.summary, BatchStatus::Skipped);
         }
     }
@@ -217,9 +223,11 @@ fn one(rec: &Recording, force: bool) -> BatchRow {
             Err(e) => problems.push(format!("compare: {}", super::error_message(&e))),
         }
     }
-    let report = ReportArgs { out_dir: rec.out.clone(), path: rec.path.clone(), quiet: true };
-    if let Err(e) = super::report::run(&report) {
-        problems.push(format!("report: {}", super::error_message(&e)));
+    let report_args = ReportArgs { out_dir: rec.out.clone(), path: rec.path.clone(), quiet: true };
+    if report {
+        if let Err(e) = super::report::run(&report_args) {
+            problems.push(format!("report: {}", super::error_message(&e)));
+        }
     }
     if !problems.is_empty() {
         status = BatchStatus::SomeFailed;
@@ -258,8 +266,8 @@ fn current_set(rec: &Recording, measure: &MeasureArgs) -> Option<Manifest> {
 }
 
 /// Whether the set holds what the batch adds after measuring: the comparison with the
-/// macrograph beside the recording, and the report.
-fn derived_done(rec: &Recording, manifest: &Manifest) -> bool {
+/// macrograph beside the recording, and (with `report`) the report.
+fn derived_done(rec: &Recording, manifest: &Manifest, report: bool) -> bool {
     let compared = match &rec.macro_csv {
         None => true,
         // Committed after the macrograph was last changed.
@@ -272,7 +280,7 @@ fn derived_done(rec: &Recording, manifest: &Manifest) -> bool {
             manifest.entry("comparison.csv").is_some() && changed_s <= manifest.committed_unix_s
         }
     };
-    compared && manifest.entry("report.html").is_some()
+    compared && (!report || manifest.entry("report.html").is_some())
 }
 
 fn finished_line(n: usize, total: usize, row: &BatchRow, seconds: f64) -> String {
@@ -316,18 +324,4 @@ fn print_table(rows: &[BatchRow]) {
             f(w),
         );
     }
-}
-
-/// One bar for the batch on a terminal, hidden otherwise or with `--quiet`.
-fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} recordings [{bar:40}] eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar
 }

@@ -1,7 +1,5 @@
 //! `beadscope measure`.
 
-use std::io::IsTerminal;
-
 use anyhow::Context;
 use beadscope::config::Config;
 use beadscope::io::sink::set::{fnv1a64, InputStamp, RunInfo};
@@ -139,7 +137,7 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
     };
     let stop = super::interrupt_flag()?;
     let total = source.len_hint().unwrap_or(0) as u64;
-    let bar = progress_bar(total, args.quiet);
+    let bar = super::progress_bar(total, args.quiet, "{spinner} {pos}/{len} frames [{bar:40}] {per_sec} eta {eta}");
     let run = FolderRun {
         overlay_every: args.overlay,
         placement: placement.as_ref(),
@@ -235,20 +233,6 @@ fn warn(args: &MeasureArgs, placement: Option<&PlacementModel>, summary: &RunSum
     for w in model.joints().warnings(first, last, outside) {
         eprintln!("warning: joint log {log}: {w}");
     }
-}
-
-/// A progress bar on a terminal, hidden otherwise or with `--quiet`.
-fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {pos}/{len} frames [{bar:40}] {per_sec} eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar
 }
 
 /// The summary, the beads and the step-over, and the files written.

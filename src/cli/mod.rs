@@ -619,3 +619,18 @@ pub fn error_message(err: &anyhow::Error) -> String {
     }
     text
 }
+
+/// A progress bar drawn with `template` on a terminal, hidden otherwise or when `quiet`.
+pub fn progress_bar(total: u64, quiet: bool, template: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar
+}
