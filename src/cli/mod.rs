@@ -554,6 +554,7 @@ pub fn run() -> anyhow::Result<Status> {
         Command::Compare(args) => compare::run(&args),
         Command::Report(args) => done(report::run(&args)),
         Command::Batch(args) => batch::run(&args),
+        Command::Watch(args) => watch::run(&args),
         command => done(run_other(command)),
     }
 }
@@ -561,9 +562,11 @@ pub fn run() -> anyhow::Result<Status> {
 /// The commands whose success is all or nothing.
 fn run_other(command: Command) -> anyhow::Result<()> {
     match command {
-        Command::Measure(_) | Command::Compare(_) | Command::Report(_) | Command::Batch(_) => Ok(()),
+        Command::Measure(_) | Command::Compare(_) | Command::Report(_) | Command::Batch(_) | Command::Watch(_) => {
+            Ok(())
+        }
         Command::Inspect(args) => inspect::run(&args),
-        Command::Watch(args) => watch::run(&args),
+
         Command::Config => {
             print!("{}", beadscope::config::DEFAULT_CONFIG_TOML);
             Ok(())

@@ -82,8 +82,9 @@ pub struct WatchArgs {
     pub joint_unit: Option<JointUnitArg>,
 }
 
-/// Follows the folder until it is idle or interrupted.
-pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
+/// Follows the folder until it is idle or interrupted; exit 1 when some frames could not be
+/// read, as for `measure`.
+pub fn run(args: &WatchArgs) -> anyhow::Result<super::Status> {
     let mut options = watch_options(args)?;
     let config = Config::load(&args.config)?;
     options.stop = super::interrupt_flag()?;
@@ -117,7 +118,11 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<()> {
         }
     }
     print_outputs(&outputs);
-    Ok(())
+    let status = super::measure::status(&outputs.summary);
+    if status == super::Status::SomeFailed {
+        eprintln!("warning: some frames could not be read (their rows in width.csv say why)");
+    }
+    Ok(status)
 }
 
 /// The library's options from the flags, each checked with a message naming it.

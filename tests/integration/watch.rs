@@ -96,7 +96,12 @@ impl Watch {
     }
 
     /// Waits for the process to end (successfully); its stdout and stderr.
-    fn finish(mut self) -> (String, String) {
+    fn finish(self) -> (String, String) {
+        self.finish_with(0)
+    }
+
+    /// Waits for the process to end with exit code `code`; its stdout and stderr.
+    fn finish_with(mut self, code: i32) -> (String, String) {
         let deadline = Instant::now() + Duration::from_secs(20);
         let status = loop {
             if let Some(status) = self.child.try_wait().unwrap() {
@@ -112,7 +117,7 @@ impl Watch {
         std::thread::sleep(Duration::from_millis(50));
         self.stderr.extend(self.stderr_lines.try_iter());
         let stderr = self.stderr.join("\n");
-        assert!(status.success(), "watch failed: {status}; stderr:\n{stderr}");
+        assert_eq!(status.code(), Some(code), "watch ended with {status}; stderr:\n{stderr}");
         (stdout, stderr)
     }
 }
@@ -184,7 +189,8 @@ fn watch_measures_frames_as_they_are_written_and_stops_on_sigint() {
     }
     watch.wait_for_rows(&out, 20);
     watch.interrupt();
-    let (stdout, stderr) = watch.finish();
+    // Exit 1: two frames could not be read (their rows say why).
+    let (stdout, stderr) = watch.finish_with(1);
     assert!(stderr.contains("stopped: interrupted"), "{stderr}");
 
     // Every frame one row, in name order, with its reason.
@@ -234,7 +240,7 @@ fn watch_gives_the_rows_measure_gives_for_the_same_frames() {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let (_, stderr) = watch.finish();
+    let (_, stderr) = watch.finish_with(1);
     assert!(stderr.contains("stopped: no new frame for 1 s"), "{stderr}");
     crate::util::measure_cmd(&live, &config, &dir.path().join("measured"))
         .args(["--fps", "55", "-q"])
