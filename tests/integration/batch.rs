@@ -139,6 +139,7 @@ fn a_sigkill_at_any_moment_leaves_the_old_set_or_the_new_one() {
             old_seen += 1;
         }
     }
+    eprintln!("40 kills over {full_ms} ms runs: {old_seen} left the earlier set, {new_seen} the new one, none a mix");
     // Both outcomes were met: the kills fell before and after the commit.
     assert!(old_seen > 0 && new_seen > 0, "old {old_seen}, new {new_seen} (run {full_ms} ms)");
 }
