@@ -129,7 +129,17 @@ fn run_all(recordings: &[Recording], args: &BatchArgs, stop: &AtomicBool) -> Vec
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(rec) = recordings.get(i) else { break };
                 let started = Instant::now();
-                let row = one(rec, args.force, !args.no_report);
+                // A panic in one recording is that recording's failure, not the batch's.
+                let row =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| one(rec, args.force, !args.no_report)))
+                        .unwrap_or_else(|panic| {
+                            let what = panic
+                                .downcast_ref::<&str>()
+                                .map(|s| s.to_string())
+                                .or_else(|| panic.downcast_ref::<String>().cloned())
+                                .unwrap_or_default();
+                            BatchRow::failed(rec, None, format!("internal error (a bug, please report it): {what}"))
+                        });
                 let n = done.fetch_add(1, Ordering::SeqCst) + 1;
                 if !args.quiet {
                     let line = finished_line(n, recordings.len(), &row, started.elapsed().as_secs_f64());

@@ -105,6 +105,9 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         "--fps with --joint-topic: the joints keep the bag's clock while --fps would re-time the frames; \
          leave --fps out so both share the bag's stamps"
     );
+    // The inputs stamped before any is read: a change while the run reads them makes the set
+    // look older than its inputs, never newer.
+    let info = run_info(args)?;
     let config = Config::load(&args.config)?;
     let inputs = InputOptions { fps: args.fps, image_topic: args.image_topic.clone(), ..InputOptions::default() };
     let mut source = source::open(&args.input, &inputs)?;
@@ -147,7 +150,6 @@ pub fn run(args: &MeasureArgs) -> anyhow::Result<RunSummary> {
         resume: args.resume,
         stop: Some(stop.as_ref()),
     };
-    let info = run_info(args)?;
     let outputs = measure_into_folder(source.as_mut(), &pipeline, &config, &args.out, &run, info, &mut |done| {
         bar.set_position(done as u64)
     })

@@ -160,6 +160,12 @@ pub enum SinkError {
         /// The CSV error.
         source: csv::Error,
     },
+    /// Another process is writing the output folder.
+    #[error("{out_dir} is being written by another beadscope run (its .beadscope-lock is held): wait for it, or use another --out")]
+    Busy {
+        /// The output folder.
+        out_dir: PathBuf,
+    },
     /// An image could not be encoded.
     #[error("cannot write {path}: {source}")]
     Image {

@@ -112,6 +112,9 @@ pub fn measure_into_folder(
         Some(n) => Some(OverlayWriter::new(&staging.path("overlay"), n)?),
         None => None,
     };
+    if start.is_some() {
+        remove_partial_overlays(&staging.path("overlay"))?;
+    }
     let (width_path, placement_path) = (staging.path("width.csv"), staging.path("placement.csv"));
     let mut placement_sink = match (run.placement, start.as_ref().map(|c| c.placement_bytes)) {
         (None, _) => None,
@@ -178,6 +181,13 @@ pub fn measure_into_folder(
             return Err(RunError::Interrupted { frames });
         }
     };
+    // From here the rows are final: a kill before the commit leaves nothing to resume.
+    match std::fs::remove_file(&checkpoint_path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(SinkError::Io { path: checkpoint_path, source: e }.into())
+        }
+        _ => {}
+    }
     let rows = summary.frames as u64;
     RowSink::<WidthRow>::finish(width_sink)?;
     staging.add("width.csv", Some(rows))?;
@@ -259,4 +269,17 @@ fn read_checkpoint(staging: &Staging, info: &RunInfo) -> Result<Checkpoint, RunE
         return Err(refuse("its config or options differ from these; run again without --resume".into()));
     }
     Ok(checkpoint)
+}
+
+/// Removes the overlays a killed run left half written (`*.partial`): their frames are
+/// drawn again.
+fn remove_partial_overlays(dir: &Path) -> Result<(), RunError> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.extension().is_some_and(|e| e == "partial") {
+            std::fs::remove_file(&path).map_err(|source| SinkError::Io { path: path.clone(), source })?;
+        }
+    }
+    Ok(())
 }

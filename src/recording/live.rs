@@ -205,7 +205,7 @@ pub fn measure_live(
     run: &LiveRun<'_>,
     stream: &mut dyn RowSink<LiveRow>,
 ) -> Result<LiveOutputs, RunError> {
-    crate::io::sink::set::begin_in_place(out_dir)?;
+    let _lock = crate::io::sink::set::begin_in_place(out_dir)?;
     let width_csv = out_dir.join("width.csv");
     let latency_csv = out_dir.join("latency.csv");
     let mut sink = Box::new(LiveWidthSink {

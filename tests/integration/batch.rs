@@ -69,7 +69,8 @@ fn a_reused_output_folder_holds_only_the_new_run() {
     assert!(out.join("mine.txt").exists(), "a file beadscope did not write was removed");
     let names: Vec<String> =
         std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    assert!(!names.iter().any(|n| n.ends_with(".partial") || n.starts_with(".beadscope")), "{names:?}");
+    let leftover = |n: &String| n.ends_with(".partial") || (n.starts_with(".beadscope") && n != ".beadscope-lock");
+    assert!(!names.iter().any(leftover), "{names:?}");
     // A reader refuses a file changed since: the manifest no longer vouches for it.
     std::fs::write(out.join("width.csv"), "frame\n").unwrap();
     let err = beadscope().args(["report", "-q"]).arg(&out).assert().failure().get_output().stderr.clone();

@@ -52,7 +52,8 @@ impl AtomicCsvSink {
         file.set_len(keep_bytes).map_err(err)?;
         let mut file = file;
         std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0)).map_err(err)?;
-        let writer = csv::WriterBuilder::new().has_headers(false).from_writer(BufWriter::new(file));
+        // A run stopped before its first row wrote no header yet.
+        let writer = csv::WriterBuilder::new().has_headers(keep_bytes == 0).from_writer(BufWriter::new(file));
         Ok(AtomicCsvSink { final_path: path.to_path_buf(), tmp_path, writer })
     }
 

@@ -33,6 +33,11 @@ pub const MANIFEST: &str = "run.json";
 pub const STAGING: &str = ".beadscope-staging";
 /// The folder a set is committed from.
 const COMMITTING: &str = ".beadscope-commit";
+/// The staging folder of a command that adds files to a set (`compare`, `report`): apart
+/// from [`STAGING`], so that it never touches a run kept to be resumed.
+const AMENDING: &str = ".beadscope-amend";
+/// The lock file: one writer at a time in an output folder.
+const LOCK: &str = ".beadscope-lock";
 /// What beadscope writes into an output folder: removed when a set is committed into a folder
 /// that has no manifest (written by hand or by a version without manifests), so that no stale
 /// output of an earlier run stays beside the new set.
@@ -51,7 +56,38 @@ const KNOWN_OUTPUTS: &[&str] = &[
     "placement.csv.partial",
     "layer.csv.partial",
     "comparison.csv.partial",
+    "latency.csv.partial",
+    "run.json.partial",
 ];
+
+/// The output folder held for one writer: while it is held, no other beadscope process
+/// stages, commits or rolls a commit forward there.
+#[derive(Debug)]
+pub struct OutputLock {
+    _file: std::fs::File,
+}
+
+impl OutputLock {
+    /// Takes the lock of `out_dir` (which must exist).
+    ///
+    /// # Errors
+    /// [`SinkError::Busy`] when another process holds it; [`SinkError::Io`] when the lock file
+    /// cannot be opened.
+    pub fn take(out_dir: &Path) -> Result<OutputLock, SinkError> {
+        let path = out_dir.join(LOCK);
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|source| SinkError::Io { path: path.clone(), source })?;
+        match file.try_lock() {
+            Ok(()) => Ok(OutputLock { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => Err(SinkError::Busy { out_dir: out_dir.to_path_buf() }),
+            Err(std::fs::TryLockError::Error(source)) => Err(SinkError::Io { path, source }),
+        }
+    }
+}
 
 /// One input of a run as it was when the run read it.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -241,7 +277,11 @@ impl Manifest {
     /// [`SetError::NoManifest`] when the folder holds no complete set;
     /// [`SetError::Manifest`] when `run.json` cannot be read.
     pub fn open(out_dir: &Path) -> Result<Manifest, SetError> {
-        roll_forward(out_dir).map_err(|e| SetError::Commit { out_dir: out_dir.to_path_buf(), source: e })?;
+        // Only when no writer holds the folder (a writer finishes its own commit); where the
+        // lock cannot be taken at all (a read-only folder) the set is read as it is.
+        if let Ok(_lock) = OutputLock::take(out_dir) {
+            roll_forward(out_dir).map_err(|e| SetError::Commit { out_dir: out_dir.to_path_buf(), source: e })?;
+        }
         Manifest::read_at(out_dir)
     }
 
@@ -268,7 +308,7 @@ impl Manifest {
     /// # Errors
     /// [`SetError::Changed`] when the file is named but missing or changed since.
     pub fn trusted(&self, out_dir: &Path, name: &str) -> Result<Option<PathBuf>, SetError> {
-        let Some(entry) = self.entry(name) else { return Ok(None) };
+        let Some(entry) = self.entry(name).filter(|e| is_plain_name(e.rel())) else { return Ok(None) };
         let path = out_dir.join(entry.rel());
         if entry.matches(&path) {
             Ok(Some(path))
@@ -300,7 +340,7 @@ impl Manifest {
         out_dir: &Path,
         write: impl FnOnce(&mut Staging) -> Result<(), E>,
     ) -> Result<Manifest, E> {
-        let mut staging = Staging::begin(out_dir)?;
+        let mut staging = Staging::begin_at(out_dir, AMENDING)?;
         write(&mut staging)?;
         Ok(staging.commit(self.info(), &self.files)?)
     }
@@ -322,6 +362,8 @@ pub struct Staging {
     files: Vec<FileEntry>,
     /// Kept on drop (an interrupted run, to be resumed) rather than removed.
     keep: bool,
+    /// Held from the start to the commit.
+    _lock: OutputLock,
 }
 
 impl Staging {
@@ -331,22 +373,46 @@ impl Staging {
     /// # Errors
     /// [`SinkError`] when the folders cannot be created or cleared.
     pub fn begin(out_dir: &Path) -> Result<Staging, SinkError> {
+        Staging::begin_at(out_dir, STAGING)
+    }
+
+    fn begin_at(out_dir: &Path, name: &str) -> Result<Staging, SinkError> {
         let created_out = !out_dir.exists();
         std::fs::create_dir_all(out_dir)
             .map_err(|source| SinkError::CreateFolder { path: out_dir.to_path_buf(), source })?;
+        let lock = match OutputLock::take(out_dir) {
+            Ok(lock) => lock,
+            Err(e) => {
+                if created_out {
+                    let _ = std::fs::remove_file(out_dir.join(LOCK));
+                    let _ = std::fs::remove_dir(out_dir);
+                }
+                return Err(e);
+            }
+        };
+        let staging = Staging {
+            out_dir: out_dir.to_path_buf(),
+            dir: out_dir.join(name),
+            created_out,
+            files: Vec::new(),
+            keep: false,
+            _lock: lock,
+        };
         roll_forward(out_dir).map_err(|source| SinkError::Io { path: out_dir.join(COMMITTING), source })?;
-        let dir = out_dir.join(STAGING);
-        if dir.exists() {
-            std::fs::remove_dir_all(&dir).map_err(|source| SinkError::Io { path: dir.clone(), source })?;
+        if staging.dir.exists() {
+            std::fs::remove_dir_all(&staging.dir)
+                .map_err(|source| SinkError::Io { path: staging.dir.clone(), source })?;
         }
-        std::fs::create_dir(&dir).map_err(|source| SinkError::CreateFolder { path: dir.clone(), source })?;
-        Ok(Staging { out_dir: out_dir.to_path_buf(), dir, created_out, files: Vec::new(), keep: false })
+        std::fs::create_dir(&staging.dir)
+            .map_err(|source| SinkError::CreateFolder { path: staging.dir.clone(), source })?;
+        Ok(staging)
     }
 
     /// Continues the staging folder an interrupted run kept in `out_dir`.
     ///
     /// # Errors
     /// [`SinkError::Io`] when there is none.
+    /// The staging folder is kept if the resumed run fails too: it can be resumed again.
     pub fn resume(out_dir: &Path) -> Result<Staging, SinkError> {
         let dir = out_dir.join(STAGING);
         if !dir.is_dir() {
@@ -355,7 +421,15 @@ impl Staging {
                 source: std::io::Error::new(std::io::ErrorKind::NotFound, "no interrupted run to resume here"),
             });
         }
-        Ok(Staging { out_dir: out_dir.to_path_buf(), dir, created_out: false, files: Vec::new(), keep: false })
+        let lock = OutputLock::take(out_dir)?;
+        Ok(Staging {
+            out_dir: out_dir.to_path_buf(),
+            dir,
+            created_out: false,
+            files: Vec::new(),
+            keep: true,
+            _lock: lock,
+        })
     }
 
     /// Where the file `name` of the set is written while the run lasts.
@@ -418,20 +492,21 @@ impl Staging {
 ///
 /// # Errors
 /// [`SinkError`] when the folder cannot be created or cleared.
-pub fn begin_in_place(out_dir: &Path) -> Result<(), SinkError> {
+pub fn begin_in_place(out_dir: &Path) -> Result<OutputLock, SinkError> {
     std::fs::create_dir_all(out_dir)
         .map_err(|source| SinkError::CreateFolder { path: out_dir.to_path_buf(), source })?;
+    let lock = OutputLock::take(out_dir)?;
     let io = |path: PathBuf| move |source| SinkError::Io { path, source };
     roll_forward(out_dir).map_err(io(out_dir.join(COMMITTING)))?;
     let stale: Vec<String> = match Manifest::read_at(out_dir) {
-        Ok(old) => old.files.iter().map(|f| f.rel().to_string()).collect(),
+        Ok(old) => old.files.iter().map(|f| f.rel().to_string()).filter(|n| is_plain_name(n)).collect(),
         Err(_) => KNOWN_OUTPUTS.iter().map(|s| s.to_string()).collect(),
     };
     remove_any(&out_dir.join(MANIFEST)).map_err(io(out_dir.join(MANIFEST)))?;
     for name in stale {
         remove_any(&out_dir.join(&name)).map_err(io(out_dir.join(&name)))?;
     }
-    Ok(())
+    Ok(lock)
 }
 
 /// Ends a live run: its files, written in place, named with their rows in a manifest written
@@ -466,8 +541,14 @@ impl Drop for Staging {
         }
         let _ = std::fs::remove_dir_all(&self.dir);
         if self.created_out {
-            // Only if empty: nothing of the user's is removed.
-            let _ = std::fs::remove_dir(&self.out_dir);
+            // Only if nothing else is there: nothing of the user's is removed.
+            let only_lock = std::fs::read_dir(&self.out_dir)
+                .map(|d| d.filter_map(Result::ok).all(|e| e.file_name() == LOCK))
+                .unwrap_or(false);
+            if only_lock {
+                let _ = std::fs::remove_file(self.out_dir.join(LOCK));
+                let _ = std::fs::remove_dir(&self.out_dir);
+            }
         }
     }
 }
@@ -484,9 +565,12 @@ fn roll_forward(out_dir: &Path) -> Result<(), std::io::Error> {
         return std::fs::remove_dir_all(&committing);
     };
     let new: Manifest = serde_json::from_str(&text).map_err(|e| std::io::Error::other(e.to_string()))?;
+    if let Some(bad) = new.files.iter().find(|f| !is_plain_name(f.rel())) {
+        return Err(std::io::Error::other(format!("run.json names {:?}, not a file of the folder", bad.name)));
+    }
     let keep: BTreeSet<&str> = new.files.iter().map(FileEntry::rel).collect();
     let stale: Vec<String> = match Manifest::read_at(out_dir) {
-        Ok(old) => old.files.iter().map(|f| f.rel().to_string()).collect(),
+        Ok(old) => old.files.iter().map(|f| f.rel().to_string()).filter(|n| is_plain_name(n)).collect(),
         Err(_) => KNOWN_OUTPUTS.iter().map(|s| s.to_string()).collect(),
     };
     for name in stale.iter().filter(|n| !keep.contains(n.as_str())) {
@@ -506,6 +590,12 @@ fn roll_forward(out_dir: &Path) -> Result<(), std::io::Error> {
     std::fs::rename(&new_manifest, out_dir.join(MANIFEST))?;
     sync_dir(out_dir)?;
     std::fs::remove_dir_all(&committing)
+}
+
+/// Whether a manifest's name is one plain entry of the output folder (no separator, not `..`).
+fn is_plain_name(name: &str) -> bool {
+    let mut parts = Path::new(name).components();
+    matches!((parts.next(), parts.next()), (Some(std::path::Component::Normal(_)), None))
 }
 
 /// Removes a file or a folder; nothing if it is not there.
@@ -629,6 +719,30 @@ mod tests {
         stage(&out, &[("width.csv", "a\n")]).commit(info(), &[]).unwrap();
         assert!(!out.join("placement.csv").exists() && !out.join("overlay").exists());
         assert!(out.join("frame_0001.png").exists());
+    }
+
+    #[test]
+    fn a_second_writer_is_refused_and_a_kept_run_survives_an_amend() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        let m = stage(&out, &[("width.csv", "a\n")]).commit(info(), &[]).unwrap();
+        let first = Staging::begin(&out).unwrap();
+        assert!(matches!(Staging::begin(&out), Err(SinkError::Busy { .. })));
+        std::fs::write(first.path("resume.json"), "{}").unwrap();
+        first.keep_for_resume();
+        m.amend(&out, |s: &mut Staging| {
+            std::fs::write(s.path("comparison.csv"), "c\n").unwrap();
+            s.add("comparison.csv", Some(0))
+        })
+        .unwrap();
+        assert!(out.join(STAGING).join("resume.json").is_file(), "an amend discarded the kept run");
+        assert!(Manifest::open(&out).unwrap().entry("comparison.csv").is_some());
+    }
+
+    #[test]
+    fn a_manifest_naming_a_path_outside_the_folder_is_refused() {
+        assert!(is_plain_name("width.csv") && is_plain_name("overlay"));
+        assert!(!is_plain_name("../x") && !is_plain_name("/etc/passwd") && !is_plain_name("a/b") && !is_plain_name(""));
     }
 
     #[test]
