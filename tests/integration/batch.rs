@@ -123,11 +123,15 @@ fn a_sigkill_at_any_moment_leaves_the_old_set_or_the_new_one() {
     let mut now_a = false;
     let (mut old_seen, mut new_seen) = (0, 0);
     let mut rng = beadscope::base::rng::Rng::new(7);
-    for i in 0..40 {
+    // At least 40 kills, and on until both outcomes were met (at most 200).
+    let mut kills = 0;
+    while kills < 40 || (old_seen == 0 || new_seen == 0) && kills < 200 {
+        let i = kills;
+        kills += 1;
         let (rec, new, old) = if now_a { (&b, &set_b, &set_a) } else { (&a, &set_a, &set_b) };
         let mut child = run(rec, &out).spawn().unwrap();
-        // Anywhere from the start to a little past the run's usual length.
-        let wait_ms = (rng.uniform() * 1.2 * full_ms as f64) as u64;
+        // Anywhere from the start to half again the run's usual length.
+        let wait_ms = (rng.uniform() * 1.5 * full_ms as f64) as u64;
         std::thread::sleep(std::time::Duration::from_millis(wait_ms));
         let _ = child.kill();
         let _ = child.wait();
@@ -140,7 +144,9 @@ fn a_sigkill_at_any_moment_leaves_the_old_set_or_the_new_one() {
             old_seen += 1;
         }
     }
-    eprintln!("40 kills over {full_ms} ms runs: {old_seen} left the earlier set, {new_seen} the new one, none a mix");
+    eprintln!(
+        "{kills} kills over {full_ms} ms runs: {old_seen} left the earlier set, {new_seen} the new one, none a mix"
+    );
     // Both outcomes were met: the kills fell before and after the commit.
     assert!(old_seen > 0 && new_seen > 0, "old {old_seen}, new {new_seen} (run {full_ms} ms)");
 }

@@ -86,7 +86,9 @@ fn a_killed_placed_run_resumes_with_its_filter_and_ekf_state() {
         let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("beadscope"));
         cmd.arg("measure").arg(&rec.frames_dir).arg("--config").arg(&rec.config_path);
         cmd.arg("--joints").arg(&rec.joints_path).arg("--ekf").arg("--out").arg(out).arg("-q").args(extra);
-        // One frame per batch and one thread: the run is slow enough to be killed mid-way.
+        // Every frame drawn, on one thread: the run lasts seconds, long enough to be killed
+        // after its first save; the overlays must come out the same too.
+        cmd.arg("--overlay").arg("1");
         cmd.env("RAYON_NUM_THREADS", "1").stdout(Stdio::null()).stderr(Stdio::piped());
         cmd
     };
@@ -101,6 +103,8 @@ fn a_killed_placed_run_resumes_with_its_filter_and_ekf_state() {
     assert!(!killed.success(), "the run ended before the kill");
     let resumed = run(&out, &["--resume"]).output().unwrap();
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
-    let names = ["width.csv", "beads.csv", "placement.csv", "layer.csv"];
+    let names = ["width.csv", "beads.csv", "placement.csv", "layer.csv", "overlay/overlay_000095.png"];
     assert_eq!(outputs(&out, &names), outputs(&reference, &names));
+    let count = |d: &Path| std::fs::read_dir(d.join("overlay")).unwrap().count();
+    assert_eq!(count(&out), count(&reference));
 }

@@ -94,15 +94,18 @@ impl OutputLock {
 pub struct InputStamp {
     /// What the input is (`recording`, `config`, `joints`, `path`, `wire_angles`, `macro`, …).
     pub role: String,
-    /// Its path as given.
+    /// Its absolute path (as given where it cannot be resolved).
     pub path: String,
     /// Its size in bytes; for a folder, the total of its files.
     pub bytes: u64,
     /// For a folder, the number of files in it (not recursive); 1 for a file.
     pub files: u64,
     /// The latest modification time, in nanoseconds since the Unix epoch (for a folder, of
-    /// the folder and its files).
+    /// its files: an output folder made inside it does not count).
     pub mtime_unix_ns: u64,
+    /// For a folder, FNV-1a 64 of its files' names in order, in hex: a frame renamed or
+    /// replaced by one of the same size and time still changes it.
+    pub names_fnv1a64: Option<String>,
 }
 
 impl InputStamp {
@@ -113,26 +116,34 @@ impl InputStamp {
     pub fn of(role: &str, path: &Path) -> Result<InputStamp, SetError> {
         let err = |source| SetError::Input { path: path.to_path_buf(), source };
         let meta = std::fs::metadata(path).map_err(err)?;
-        let (mut bytes, mut files, mut mtime) = (0, 0, mtime_ns(&meta));
+        let (mut bytes, mut files, mut mtime, mut names) = (0, 0, 0, None);
         if meta.is_dir() {
+            let mut listed: Vec<Vec<u8>> = Vec::new();
             for entry in std::fs::read_dir(path).map_err(err)? {
-                let Ok(m) = entry.and_then(|e| e.metadata()) else { continue };
+                let Ok(entry) = entry else { continue };
+                let Ok(m) = entry.metadata() else { continue };
                 if m.is_file() {
                     bytes += m.len();
                     files += 1;
                     mtime = mtime.max(mtime_ns(&m));
+                    listed.push(entry.file_name().as_encoded_bytes().to_vec());
                 }
             }
+            listed.sort();
+            names = Some(format!("{:016x}", fnv1a64(&listed.join(&0u8))));
         } else {
             bytes = meta.len();
             files = 1;
+            mtime = mtime_ns(&meta);
         }
+        let absolute = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
         Ok(InputStamp {
             role: role.to_string(),
-            path: path.to_string_lossy().into_owned(),
+            path: absolute.to_string_lossy().into_owned(),
             bytes,
             files,
             mtime_unix_ns: mtime,
+            names_fnv1a64: names,
         })
     }
 
