@@ -194,6 +194,9 @@ pub(super) fn run_info(args: &MeasureArgs) -> anyhow::Result<RunInfo> {
     put("robot", args.robot.clone());
     put("joint_unit", args.joint_unit.map(|u| format!("{u:?}").to_lowercase()));
     put("ekf", args.ekf.then(|| "true".to_string()));
+    // The width correction the run applies, so that `calibrate` can take it off again.
+    let config = Config::load(&args.config)?;
+    options.extend(config.calibration.to_options());
     Ok(RunInfo {
         command: "measure".to_string(),
         inputs,
@@ -254,6 +257,9 @@ fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
 /// The summary, the beads and the step-over, and the files written.
 fn print_outputs(outputs: &FolderOutputs, config: &Config) {
     let summary = &outputs.summary;
+    if !config.calibration.is_identity() {
+        println!("{}", config.calibration.summary());
+    }
     print_summary(summary, &outputs.width_csv);
     if let Some(path) = &outputs.placement_csv {
         println!("wrote {}", path.display());

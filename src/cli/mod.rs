@@ -1,6 +1,7 @@
 //! Arguments (clap derive) and the commands they run. Nothing here is part of the library.
 
 mod batch;
+mod calibrate;
 mod compare;
 mod demo;
 mod estimate;
@@ -51,6 +52,9 @@ enum Command {
     Geometry(GeometryArgs),
     /// Compare vision widths with macrograph cuts; writes comparison.csv beside width.csv.
     Compare(CompareArgs),
+    /// Fit the width correction (scale, offset) of vision widths to reference widths
+    /// (macrograph cuts, a gauge) and print its [calibration] table.
+    Calibrate(CalibrateArgs),
     /// One self-contained HTML report of a measured folder (plots also as SVG and PNG).
     Report(ReportArgs),
     /// Measure every recording under ROOT (a folder with beadscope.toml beside its frames,
@@ -101,6 +105,47 @@ pub struct CompareArgs {
     /// Print nothing but errors and warnings.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// Arguments of `beadscope calibrate`.
+#[derive(clap::Args, Debug)]
+pub struct CalibrateArgs {
+    /// A width.csv from `beadscope measure` (placement.csv beside it gives the distances).
+    #[arg(long, value_name = "OUT_DIR/width.csv")]
+    pub width: PathBuf,
+    /// Reference widths: section,width_mm and time_s or distance_mm (macrograph cuts, or
+    /// a gauge of known width filmed as a recording).
+    #[arg(long = "macro", value_name = "MACRO.csv")]
+    pub macro_csv: PathBuf,
+    /// The correction fitted: offset (scale 1), scale (offset 0) or both.
+    #[arg(long, value_enum, default_value_t = CalibrationModelArg::Affine)]
+    pub model: CalibrationModelArg,
+    /// Frames within this length around a cut are averaged, mm.
+    #[arg(long, default_value_t = 2.0)]
+    pub window_mm: f64,
+    /// Travel speed for the distances when there is no placement.csv, mm/s.
+    #[arg(long)]
+    pub travel_speed_mm_s: Option<f64>,
+    /// Standard uncertainty of every reference width, mm.
+    #[arg(long, default_value_t = 0.01)]
+    pub ref_u_mm: f64,
+    /// Add (or replace) the [calibration] table in this config file, keeping the rest of it.
+    #[arg(long, value_name = "CONFIG")]
+    pub write: Option<PathBuf>,
+    /// Print nothing but errors and warnings.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `calibrate --model`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CalibrationModelArg {
+    /// `width = uncalibrated + offset_mm`.
+    Offset,
+    /// `width = scale · uncalibrated`.
+    Scale,
+    /// `width = scale · uncalibrated + offset_mm`.
+    Affine,
 }
 
 /// Arguments of `beadscope geometry`.
@@ -552,6 +597,7 @@ pub fn run() -> anyhow::Result<Status> {
     match cli.command {
         Command::Measure(args) => measure::run(&args).map(|s| measure::status(&s)),
         Command::Compare(args) => compare::run(&args),
+        Command::Calibrate(args) => done(calibrate::run(&args)),
         Command::Report(args) => done(report::run(&args)),
         Command::Batch(args) => batch::run(&args),
         command => done(run_other(command)),
@@ -561,7 +607,9 @@ pub fn run() -> anyhow::Result<Status> {
 /// The commands whose success is all or nothing.
 fn run_other(command: Command) -> anyhow::Result<()> {
     match command {
-        Command::Measure(_) | Command::Compare(_) | Command::Report(_) | Command::Batch(_) => Ok(()),
+        Command::Measure(_) | Command::Compare(_) | Command::Calibrate(_) | Command::Report(_) | Command::Batch(_) => {
+            Ok(())
+        }
         Command::Inspect(args) => inspect::run(&args),
         Command::Watch(args) => watch::run(&args),
         Command::Config => {

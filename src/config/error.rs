@@ -15,6 +15,14 @@ pub enum ConfigError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// The file could not be written.
+    #[error("cannot write config {path}: {source}")]
+    Write {
+        /// The config file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// TOML syntax, an unknown key, a missing key or a value of the wrong type.
     #[error("config {path}: {message}")]
     Parse {

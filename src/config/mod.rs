@@ -28,6 +28,7 @@ use crate::vision::width::WidthParams;
 /// The commented default config that `beadscope config` prints.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("default_config.toml");
 
+pub mod calibration;
 mod error;
 pub mod ranges;
 pub use error::ConfigError;
@@ -93,6 +94,9 @@ pub struct Config {
     /// Beads of a layer recording.
     #[serde(default)]
     pub layer: crate::layer::beads::LayerParams,
+    /// The width correction fitted by `beadscope calibrate` (default: none).
+    #[serde(default)]
+    pub calibration: calibration::WidthCalibration,
 }
 
 impl Default for Config {
@@ -119,6 +123,7 @@ impl Default for Config {
             placement: PlacementParams::default(),
             ekf: EkfParams::default(),
             layer: crate::layer::beads::LayerParams::default(),
+            calibration: calibration::WidthCalibration::default(),
         }
     }
 }
@@ -212,6 +217,7 @@ impl Config {
             ("ekf", self.ekf.validate()),
             ("layer", self.layer.validate()),
             ("filter", self.filter.validate()),
+            ("calibration", self.calibration.validate()),
         ];
         for (table, checked) in tables {
             checked.map_err(|bad| ConfigError::invalid(path, table, bad))?;

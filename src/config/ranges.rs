@@ -122,6 +122,10 @@ pub const RANGES: &[KeyRange] = &[
     r("layer.max_heading_off_deg", C(0.0), C(180.0)),
     r("layer.w2_min_step", O(0.0), O(1.0)),
     r("layer.w2_weak_step", O(0.0), O(1.0)),
+    r("calibration.scale", O(0.0), C(10.0)),
+    r("calibration.offset_mm", C(-100.0), C(100.0)),
+    r("calibration.scale_u", C(0.0), C(10.0)),
+    r("calibration.offset_u_mm", C(0.0), C(100.0)),
 ];
 
 /// Most cells of one Hough accumulator (4 bytes each, one per decoding worker): 128 MiB.

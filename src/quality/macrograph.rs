@@ -171,18 +171,25 @@ pub fn frame_distances(
     width.iter().map(|r| speed_mm_s.map(|v| v * (r.time_s - t0))).collect()
 }
 
-/// Compares each cut with the filtered widths of the valid frames within `window_mm / 2` of it.
-/// A cut given by time is placed at the distance of the frame nearest that time.
-pub fn compare(
-    width: &[WidthRow],
-    distances: &[Option<f64>],
-    cuts: &[MacroCut],
-    window_mm: f64,
-) -> (Vec<ComparisonRow>, ComparisonSummary) {
-    let mut rows = Vec::with_capacity(cuts.len());
-    let mut unmatched = Vec::new();
+/// Which frames a cut takes: the valid frames with a filtered width within `window_mm / 2` of
+/// it along the bead (indices into the width rows), its time, and why it is not matched when
+/// no frame is near it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CutMatch {
+    /// Indices of the frames averaged for the cut, in order.
+    pub frames: Vec<usize>,
+    /// When the cut's place passed under C0 (the frame nearest it), s.
+    pub time_s: Option<f64>,
+    /// Why no frame matches the cut, e.g. `time_s 10 is outside the recording (0 to 0.35 s)`.
+    pub why: Option<String>,
+}
+
+/// The frames of each cut: those valid frames with a filtered width within `window_mm / 2`
+/// of it. A cut given by time is placed at the distance of the frame nearest that time.
+pub fn match_cuts(width: &[WidthRow], distances: &[Option<f64>], cuts: &[MacroCut], window_mm: f64) -> Vec<CutMatch> {
     let period = frame_period_s(width).unwrap_or(0.0);
     let (first_s, last_s) = (width.first().map_or(0.0, |r| r.time_s), width.last().map_or(0.0, |r| r.time_s));
+    let mut out = Vec::with_capacity(cuts.len());
     for cut in cuts {
         let mut why = None;
         let at = match cut.at {
@@ -218,15 +225,17 @@ pub fn compare(
                 }
             }
         };
-        if let Some(why) = why {
-            unmatched.push(UnmatchedCut { section: cut.section.clone(), why });
-        }
-        let values: Vec<f64> = match at {
+        let frames: Vec<usize> = match at {
             Some(at) => width
                 .iter()
                 .zip(distances)
-                .filter(|(r, d)| r.valid == 1 && d.is_some_and(|d| (d - at).abs() <= window_mm / 2.0))
-                .filter_map(|(r, _)| r.width_filtered_mm)
+                .enumerate()
+                .filter(|(_, (r, d))| {
+                    r.valid == 1
+                        && r.width_filtered_mm.is_some()
+                        && d.is_some_and(|d| (d - at).abs() <= window_mm / 2.0)
+                })
+                .map(|(i, _)| i)
                 .collect(),
             None => Vec::new(),
         };
@@ -242,6 +251,26 @@ pub fn compare(
                     .map(|(_, t)| t)
             }),
         };
+        out.push(CutMatch { frames, time_s, why });
+    }
+    out
+}
+
+/// Compares each cut with the filtered widths of the valid frames within `window_mm / 2` of it
+/// ([`match_cuts`]).
+pub fn compare(
+    width: &[WidthRow],
+    distances: &[Option<f64>],
+    cuts: &[MacroCut],
+    window_mm: f64,
+) -> (Vec<ComparisonRow>, ComparisonSummary) {
+    let mut rows = Vec::with_capacity(cuts.len());
+    let mut unmatched = Vec::new();
+    for (cut, matched) in cuts.iter().zip(match_cuts(width, distances, cuts, window_mm)) {
+        if let Some(why) = matched.why {
+            unmatched.push(UnmatchedCut { section: cut.section.clone(), why });
+        }
+        let values: Vec<f64> = matched.frames.iter().filter_map(|&i| width[i].width_filtered_mm).collect();
         let n = values.len();
         let (mean, std) = crate::base::stats::mean_std(&values);
         let error = mean.map(|m| m - cut.width_mm);
@@ -253,7 +282,7 @@ pub fn compare(
             n_frames: n,
             error_mm: error,
             error_pct: error.map(|e| 100.0 * e / cut.width_mm),
-            time_s,
+            time_s: matched.time_s,
         });
     }
     let with: Vec<&ComparisonRow> = rows.iter().filter(|r| r.error_mm.is_some()).collect();

@@ -137,6 +137,7 @@ pub fn measure_into_folder(
         ekf: run.ekf.then_some(&config.ekf),
         wire_angles: run.wire_angles,
         layer: Some(&config.layer),
+        calibration: Some(&config.calibration),
     };
     let checkpoint_path = staging.path(CHECKPOINT);
     let placed = run.placement.is_some();

@@ -228,6 +228,7 @@ pub fn measure_live(
         batch_size,
         placement: run.placement,
         layer: Some(&config.layer),
+        calibration: Some(&config.calibration),
         ..MeasureOptions::default()
     };
     let summary = measure_recording(

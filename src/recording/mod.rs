@@ -23,6 +23,7 @@ pub use error::RunError;
 pub use rows::{filter_row, one_edge_row, placement_row, WidthRow};
 pub use summary::{HalfStats, RunSummary};
 
+use crate::config::calibration::WidthCalibration;
 use crate::estimation::ekf::EkfParams;
 use crate::estimation::wire::WireAngles;
 use crate::io::sink::overlay::OverlayWriter;
@@ -54,6 +55,9 @@ pub struct MeasureOptions<'a> {
     pub wire_angles: Option<&'a WireAngles>,
     /// How beads are told apart (default: `[layer]` defaults).
     pub layer: Option<&'a LayerParams>,
+    /// The width correction of `[calibration]`, applied to every frame's width before the
+    /// measurement filter (default: none).
+    pub calibration: Option<&'a WidthCalibration>,
 }
 
 /// Measures every frame of `source` and writes one row per frame to `sink`, in order.
@@ -215,6 +219,9 @@ fn analyse_batch(frames: Vec<FrameRef>, pipeline: &Pipeline, options: &MeasureOp
         if let (Some(model), Some(Ok(k))) = (options.placement, kin.as_ref()) {
             widths_on_substrate_plane(model, k, &mut analysis.0);
         }
+        if let Some(calibration) = options.calibration.filter(|c| !c.is_identity()) {
+            calibrated_widths(calibration, &mut analysis.0);
+        }
         (f, kin, analysis)
     };
     // A live source hands out single frames: measured here, without waking the pool.
@@ -224,17 +231,31 @@ fn analyse_batch(frames: Vec<FrameRef>, pipeline: &Pipeline, options: &MeasureOp
     frames.into_par_iter().map(one).collect()
 }
 
+/// Every measurement of a frame's analysis: its outcome's and both W2 alternatives'.
+fn measurements(analysis: &mut FrameAnalysis) -> impl Iterator<Item = &mut crate::vision::Measurement> {
+    let w2 = analysis.w2.as_deref_mut();
+    let alternatives = w2.into_iter().flat_map(|w| [w.left.as_mut(), w.right.as_mut()]).flatten();
+    std::iter::once(&mut analysis.outcome).chain(alternatives.map(|p| &mut p.outcome)).filter_map(|o| o.as_mut().ok())
+}
+
 /// A tilted camera: every outcome's width (W1 and both W2 alternatives) becomes the distance
 /// of P1 and P2 on the substrate plane.
 fn widths_on_substrate_plane(model: &PlacementModel, kin: &FrameKinematics, analysis: &mut FrameAnalysis) {
-    let w2 = analysis.w2.as_deref_mut();
-    let alternatives = w2.into_iter().flat_map(|w| [w.left.as_mut(), w.right.as_mut()]).flatten();
-    for outcome in std::iter::once(&mut analysis.outcome).chain(alternatives.map(|p| &mut p.outcome)) {
-        if let Ok(m) = outcome.as_mut() {
-            if let Some(w) = model.distance_on_plane_mm(kin, m.p1, m.p2) {
-                m.width_mm = w;
-            }
+    for m in measurements(analysis) {
+        if let Some(w) = model.distance_on_plane_mm(kin, m.p1, m.p2) {
+            m.width_mm = w;
         }
+    }
+}
+
+/// `[calibration]`: every outcome's width (W1 and both W2 alternatives), once in mm on the
+/// substrate, becomes `scale · width + offset_mm`. Here, in the parallel stage before the
+/// ordered one, the filter, the bead splitter, the one-edge rows and every output see
+/// calibrated widths only. The width's uncertainty follows the measurement's own scale
+/// (`width_mm / width_px`), so it is scaled with it.
+fn calibrated_widths(calibration: &WidthCalibration, analysis: &mut FrameAnalysis) {
+    for m in measurements(analysis) {
+        m.width_mm = calibration.apply(m.width_mm);
     }
 }
 
