@@ -144,13 +144,16 @@ pub enum CalibrationError {
         /// Its section label.
         section: String,
     },
-    /// The cuts' vision widths are all the same: scale and offset cannot be told apart.
-    #[error("{path}: the affine model needs cuts of different widths{without}; all have vision width {width_mm:.4} mm (fit offset or scale instead)")]
+    /// The cuts' vision widths lie within their uncertainty of one another: scale and offset
+    /// cannot be told apart.
+    #[error("{path}: the affine model needs cuts of different widths{without}: their vision widths span {span_mm:.4} mm, within 4 σ ({limit_mm:.4} mm) of one another; fit offset or scale instead")]
     NoSpread {
         /// The reference table.
         path: PathBuf,
-        /// The width they share, mm.
-        width_mm: f64,
+        /// Largest minus smallest vision width, mm.
+        span_mm: f64,
+        /// Four times the largest cut's `σᵢ`, mm.
+        limit_mm: f64,
         /// Which cut was left out, when it was the leave-one-out that found it.
         without: String,
     },
@@ -321,9 +324,10 @@ pub fn calibrate(
     for (i, left_out) in points.iter().enumerate() {
         let others: Vec<CalibrationPoint> =
             points.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, q)| q.clone()).collect();
-        let fit = fit_points(&others, model).map_err(|width_mm| CalibrationError::NoSpread {
+        let fit = fit_points(&others, model).map_err(|(span_mm, limit_mm)| CalibrationError::NoSpread {
             path: macro_path.to_path_buf(),
-            width_mm,
+            span_mm,
+            limit_mm,
             without: format!(" (leaving out cut {}, row {})", left_out.section, left_out.row),
         })?;
         after_mm.push(fit.calibration.apply(left_out.vision_mm) - left_out.ref_mm);
@@ -342,15 +346,30 @@ pub fn fit(
     model: CalibrationModel,
     macro_path: &Path,
 ) -> Result<CalibrationFit, CalibrationError> {
-    fit_points(points, model).map_err(|width_mm| CalibrationError::NoSpread {
+    fit_points(points, model).map_err(|(span_mm, limit_mm)| CalibrationError::NoSpread {
         path: macro_path.to_path_buf(),
-        width_mm,
+        span_mm,
+        limit_mm,
         without: String::new(),
     })
 }
 
-/// [`fit`]; the error is the width every cut shares when the affine model is singular.
-fn fit_points(points: &[CalibrationPoint], model: CalibrationModel) -> Result<CalibrationFit, f64> {
+/// The span of the vision widths and 4 σ of the least certain cut, mm: an affine fit needs
+/// the first above the second.
+fn spread(points: &[CalibrationPoint]) -> (f64, f64) {
+    let widths = points.iter().map(|q| q.vision_mm);
+    let span = widths.clone().fold(f64::NEG_INFINITY, f64::max) - widths.fold(f64::INFINITY, f64::min);
+    let sigma = points.iter().map(|q| (q.ref_u_mm.powi(2) + q.vision_u_mm.powi(2)).sqrt()).fold(0.0, f64::max);
+    (span, 4.0 * sigma)
+}
+
+/// [`fit`]; the error is the span of the vision widths and its limit when the affine model
+/// cannot tell scale from offset.
+fn fit_points(points: &[CalibrationPoint], model: CalibrationModel) -> Result<CalibrationFit, (f64, f64)> {
+    let (span, limit) = spread(points);
+    if model == CalibrationModel::Affine && !(span > limit) {
+        return Err((span, limit));
+    }
     // 1. A first pass with the vision errors at scale 1, then one with the fitted scale.
     let first = solve(points, model, 1.0)?;
     let (beta, cov) = solve(points, model, first.0.scale)?;
@@ -378,7 +397,7 @@ fn solve(
     points: &[CalibrationPoint],
     model: CalibrationModel,
     scale: f64,
-) -> Result<(WidthCalibration, [[f64; 2]; 2]), f64> {
+) -> Result<(WidthCalibration, [[f64; 2]; 2]), (f64, f64)> {
     let p = model.parameters();
     let n = points.len();
     // Whitened design matrix and target: each row divided by σᵢ.
@@ -402,7 +421,7 @@ fn solve(
             }
         }
     }
-    let shared = points.first().map_or(0.0, |q| q.vision_mm);
+    let shared = spread(points);
     let svd = a.clone().svd(true, true);
     let largest = svd.singular_values.max();
     // A singular value this far below the largest: the columns are (numerically) dependent.
@@ -543,7 +562,15 @@ mod tests {
             let spread = points.iter().map(|q| q.vision_mm).fold(f64::NEG_INFINITY, f64::max)
                 - points.iter().map(|q| q.vision_mm).fold(f64::INFINITY, f64::min);
             prop_assume!(spread > 0.1);
-            let fit = fit(&points, model, Path::new("m.csv")).unwrap();
+            let fit = match fit(&points, model, Path::new("m.csv")) {
+                Ok(fit) => fit,
+                Err(e) => {
+                    // Only the affine model refuses, and only cuts within 4 σ of one another.
+                    let (span, limit) = super::spread(&points);
+                    prop_assert!(model == CalibrationModel::Affine && span <= limit, "{e}");
+                    return Ok(());
+                }
+            };
             // The naive solve at the scale the fit's second pass weighed with.
             let (_, s1, _, _) = naive(&points, model, 1.0);
             let (o, s, var_s, var_o) = naive(&points, model, s1);

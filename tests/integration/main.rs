@@ -4,6 +4,7 @@ mod accuracy;
 mod bad_input;
 mod bags;
 mod batch;
+mod calibrate;
 mod cli;
 mod compressed_video;
 mod earlier_bead;
