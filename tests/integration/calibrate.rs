@@ -104,7 +104,8 @@ fn printed_table(stdout: &str) -> toml::Table {
     let start = stdout.find("[calibration]").unwrap_or_else(|| panic!("no table in {stdout}"));
     let end = stdout[start..].find("\n\n").map_or(stdout.len(), |e| start + e);
     let body: String = stdout[start..end].lines().take(5).map(|l| format!("{l}\n")).collect();
-    toml::from_str(&body).unwrap_or_else(|e| panic!("{e}: {body}"))
+    let whole: toml::Table = toml::from_str(&body).unwrap_or_else(|e| panic!("{e}: {body}"));
+    whole["calibration"].as_table().cloned().unwrap_or_else(|| panic!("{body}"))
 }
 
 fn number(table: &toml::Table, key: &str) -> f64 {
@@ -179,13 +180,16 @@ fn recovers_a_scale_error_and_an_edge_bias_then_measure_applies_them() {
         }
     }
     assert!(checked >= 40, "{checked} plateau frames");
-    // 5. Calibrating the calibrated run fits on its uncalibrated widths: the same correction.
+    // 5. Calibrating the calibrated run fits on its uncalibrated widths: the same correction
+    // (within a tenth of its uncertainty: the filter's floor on each reading's uncertainty is
+    // in mm, so its weights, and the filtered widths, move a little with the scale), not a
+    // second one of about 1 on top.
     let again = calibrate(&out_dir.join("width.csv"), &cuts, &["--ref-u-mm", "0.002"]).success();
     let again = String::from_utf8(again.get_output().stdout.clone()).unwrap();
     assert!(again.contains("the run was measured calibrated"), "{again}");
     let table = printed_table(&again);
-    assert!((number(&table, "scale") - s).abs() < 1e-6, "{again}");
-    assert!((number(&table, "offset_mm") - o).abs() < 1e-5, "{again}");
+    assert!((number(&table, "scale") - s).abs() <= 0.1 * su, "{again}");
+    assert!((number(&table, "offset_mm") - o).abs() <= 0.1 * ou, "{again}");
 }
 
 #[test]
@@ -235,7 +239,7 @@ fn bad_references_are_named_with_their_file_and_row() {
     calibrate(&width, &one_width, &[])
         .failure()
         .stderr(predicates::str::contains("flat.csv").and(predicates::str::contains("different widths")));
-    calibrate(&width, &two, &["--ref-u-mm", "-1"]).failure().stderr(predicates::str::contains("--ref-u-mm -1"));
+    calibrate(&width, &two, &["--ref-u-mm=-1"]).failure().stderr(predicates::str::contains("--ref-u-mm -1"));
     // A config that --write cannot edit is left as it was.
     let bad_config = write("bad.toml", "[camera\n");
     let cuts = cuts_from_truth(rec, "ok.csv", 0.0);
