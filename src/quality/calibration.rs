@@ -324,10 +324,10 @@ pub fn calibrate(
     for (i, left_out) in points.iter().enumerate() {
         let others: Vec<CalibrationPoint> =
             points.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, q)| q.clone()).collect();
-        let fit = fit_points(&others, model).map_err(|(span_mm, limit_mm)| CalibrationError::NoSpread {
+        let fit = fit_points(&others, model).map_err(|spread| CalibrationError::NoSpread {
             path: macro_path.to_path_buf(),
-            span_mm,
-            limit_mm,
+            span_mm: spread.span_mm,
+            limit_mm: spread.limit_mm,
             without: format!(" (leaving out cut {}, row {})", left_out.section, left_out.row),
         })?;
         after_mm.push(fit.calibration.apply(left_out.vision_mm) - left_out.ref_mm);
@@ -346,34 +346,54 @@ pub fn fit(
     model: CalibrationModel,
     macro_path: &Path,
 ) -> Result<CalibrationFit, CalibrationError> {
-    fit_points(points, model).map_err(|(span_mm, limit_mm)| CalibrationError::NoSpread {
+    fit_points(points, model).map_err(|spread| CalibrationError::NoSpread {
         path: macro_path.to_path_buf(),
-        span_mm,
-        limit_mm,
+        span_mm: spread.span_mm,
+        limit_mm: spread.limit_mm,
         without: String::new(),
     })
 }
 
-/// The span of the vision widths and 4 σ of the least certain cut, mm: an affine fit needs
-/// the first above the second.
-fn spread(points: &[CalibrationPoint]) -> (f64, f64) {
-    let widths = points.iter().map(|q| q.vision_mm);
-    let span = widths.clone().fold(f64::NEG_INFINITY, f64::max) - widths.fold(f64::INFINITY, f64::min);
-    let sigma = points.iter().map(|q| (q.ref_u_mm.powi(2) + q.vision_u_mm.powi(2)).sqrt()).fold(0.0, f64::max);
-    (span, 4.0 * sigma)
+/// How far apart the cuts' vision widths are, against what an affine fit needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Spread {
+    /// Largest minus smallest vision width, mm.
+    span_mm: f64,
+    /// 4 σ of the least certain cut, mm: the span an affine fit needs to exceed.
+    limit_mm: f64,
+}
+
+impl Spread {
+    fn of(points: &[CalibrationPoint]) -> Spread {
+        let widths = points.iter().map(|q| q.vision_mm);
+        let span_mm = widths.clone().fold(f64::NEG_INFINITY, f64::max) - widths.fold(f64::INFINITY, f64::min);
+        let sigma = points.iter().map(|q| (q.ref_u_mm.powi(2) + q.vision_u_mm.powi(2)).sqrt()).fold(0.0, f64::max);
+        Spread { span_mm, limit_mm: 4.0 * sigma }
+    }
+
+    /// Whether scale and offset can be told apart (false for NaN widths too).
+    fn enough(&self) -> bool {
+        self.span_mm > self.limit_mm
+    }
+}
+
+/// One weighted solve: the parameters (without uncertainties) and their covariance from the
+/// stated uncertainties.
+struct Solved {
+    calibration: WidthCalibration,
+    covariance: [[f64; 2]; 2],
 }
 
 /// [`fit`]; the error is the span of the vision widths and its limit when the affine model
 /// cannot tell scale from offset.
-fn fit_points(points: &[CalibrationPoint], model: CalibrationModel) -> Result<CalibrationFit, (f64, f64)> {
-    let (span, limit) = spread(points);
-    if model == CalibrationModel::Affine && !(span > limit) {
-        return Err((span, limit));
+fn fit_points(points: &[CalibrationPoint], model: CalibrationModel) -> Result<CalibrationFit, Spread> {
+    let spread = Spread::of(points);
+    if model == CalibrationModel::Affine && !spread.enough() {
+        return Err(spread);
     }
     // 1. A first pass with the vision errors at scale 1, then one with the fitted scale.
     let first = solve(points, model, 1.0)?;
-    let (beta, cov) = solve(points, model, first.0.scale)?;
-    let calibration = beta;
+    let Solved { calibration, covariance: cov } = solve(points, model, first.calibration.scale)?;
     // 2. χ² and the degrees of freedom at the solution.
     let sigma2 = |q: &CalibrationPoint| q.ref_u_mm.powi(2) + (calibration.scale * q.vision_u_mm).powi(2);
     let residuals_mm: Vec<f64> = points.iter().map(|q| calibration.apply(q.vision_mm) - q.ref_mm).collect();
@@ -393,11 +413,7 @@ fn fit_points(points: &[CalibrationPoint], model: CalibrationModel) -> Result<Ca
 
 /// One weighted solve with the vision errors seen through `scale`: the parameters (as a
 /// calibration without uncertainties) and their covariance from the stated uncertainties.
-fn solve(
-    points: &[CalibrationPoint],
-    model: CalibrationModel,
-    scale: f64,
-) -> Result<(WidthCalibration, [[f64; 2]; 2]), (f64, f64)> {
+fn solve(points: &[CalibrationPoint], model: CalibrationModel, scale: f64) -> Result<Solved, Spread> {
     let p = model.parameters();
     let n = points.len();
     // Whitened design matrix and target: each row divided by σᵢ.
@@ -421,30 +437,24 @@ fn solve(
             }
         }
     }
-    let shared = spread(points);
+    let shared = Spread::of(points);
     let svd = a.clone().svd(true, true);
     let largest = svd.singular_values.max();
-    // A singular value this far below the largest: the columns are (numerically) dependent.
-    if !(largest > 0.0) || svd.singular_values.min() <= 1e-9 * largest {
+    // No singular value, or one this far below the largest: the columns are (numerically)
+    // dependent.
+    let independent = largest > 0.0 && svd.singular_values.min() > 1e-9 * largest;
+    if !independent {
         return Err(shared);
     }
     let beta = svd.solve(&y, 0.0).map_err(|_| shared)?;
     let normal = a.transpose() * &a;
     let inv = normal.try_inverse().ok_or(shared)?;
-    Ok(match model {
-        CalibrationModel::Offset => (
-            WidthCalibration { scale: 1.0, offset_mm: beta[0], ..WidthCalibration::default() },
-            [[0.0, 0.0], [0.0, inv[(0, 0)]]],
-        ),
-        CalibrationModel::Scale => (
-            WidthCalibration { scale: beta[0], offset_mm: 0.0, ..WidthCalibration::default() },
-            [[inv[(0, 0)], 0.0], [0.0, 0.0]],
-        ),
-        CalibrationModel::Affine => (
-            WidthCalibration { scale: beta[0], offset_mm: beta[1], ..WidthCalibration::default() },
-            [[inv[(0, 0)], inv[(0, 1)]], [inv[(1, 0)], inv[(1, 1)]]],
-        ),
-    })
+    let (scale, offset_mm, covariance) = match model {
+        CalibrationModel::Offset => (1.0, beta[0], [[0.0, 0.0], [0.0, inv[(0, 0)]]]),
+        CalibrationModel::Scale => (beta[0], 0.0, [[inv[(0, 0)], 0.0], [0.0, 0.0]]),
+        CalibrationModel::Affine => (beta[0], beta[1], [[inv[(0, 0)], inv[(0, 1)]], [inv[(1, 0)], inv[(1, 1)]]]),
+    };
+    Ok(Solved { calibration: WidthCalibration { scale, offset_mm, ..WidthCalibration::default() }, covariance })
 }
 
 /// The lens-to-substrate distance that makes a scale calibration 1, mm: the pinhole model's
@@ -566,8 +576,7 @@ mod tests {
                 Ok(fit) => fit,
                 Err(e) => {
                     // Only the affine model refuses, and only cuts within 4 σ of one another.
-                    let (span, limit) = super::spread(&points);
-                    prop_assert!(model == CalibrationModel::Affine && span <= limit, "{e}");
+                    prop_assert!(model == CalibrationModel::Affine && !Spread::of(&points).enough(), "{e}");
                     return Ok(());
                 }
             };
