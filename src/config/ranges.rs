@@ -55,6 +55,7 @@ pub const RANGES: &[KeyRange] = &[
     r("measure.max_saturated_fraction", C(0.0), C(1.0)),
     r("measure.min_local_contrast", C(0.0), C(1.0)),
     r("measure.faint_edge_ratio", C(0.0), C(1.0)),
+    r("measure.local_half_length_px", O(0.0), C(1_000.0)),
     r("gray.percentile", C(0.0), C(100.0)),
     r("gray.linear_range", C(0.0), C(65_535.0)),
     int("gray.saturation_level", 1.0, 65_535.0),

@@ -4,15 +4,25 @@
 //!
 //! An edge's step height at a point `p` of its line is `|I(p + r·n̂) − I(p − r·n̂)|` on the
 //! smoothed ROI (`n̂` the line's normal, `r` = [`STEP_REACH_PX`]). Along the line, within the
-//! ROI, the median step height is the edge's contrast; the mean over
-//! [`LOCAL_HALF_LENGTH_PX`] either side of the measuring line is its contrast at C0.
+//! ROI, the median step height is the edge's contrast; the mean over `local_half_length_px`
+//! ([`DEFAULT_LOCAL_HALF_LENGTH_PX`]) either side of the measuring line is its contrast at C0.
 //!
-//! - **Obscured**: an edge whose contrast at C0 is below `min_local_contrast` of its contrast
-//!   along the line: something covers the measuring line (reason `obscured`).
-//! - **Faint**: the weaker edge's contrast below `faint_edge_ratio` of the stronger one's: the
-//!   weaker edge's place is not trusted. The frame keeps the stronger edge ([`OneEdge`]);
-//!   the recording pairs it with the filtered width (reason `one_edge`) once the filter has
-//!   an output, else the frame is `faint_edge`.
+//! [`pair_visibility`] judges the two edges of one way of measuring a frame (the W1 pair, or
+//! a W2 alternative of step 8b), each edge as found (step 8's line, or the cross profile's
+//! step laid along θ_c) and as refined (step 9):
+//!
+//! - **Obscured**: an edge, as found or as refined, whose contrast at C0 is below
+//!   `min_local_contrast` of its contrast along the line: something covers the measuring
+//!   line (reason `obscured`). The line as found is placed by the whole ROI's votes (or by
+//!   the cross profile at C0) where a plume hides the edge; the refined line, fitted near C0
+//!   only, can follow the plume's own rim there, and the found line cannot, so both are
+//!   judged.
+//! - **Faint** (W1 only): the weaker edge's contrast below `faint_edge_ratio` of the stronger
+//!   one's: the weaker edge's place is not trusted. The frame keeps the stronger edge
+//!   ([`OneEdge`]); the recording pairs it with the filtered width (reason `one_edge`) once
+//!   the filter has an output, else the frame is `faint_edge`. A W2 alternative's own edge
+//!   (against a warm earlier bead) is weak by nature, so the W2 alternatives are only judged
+//!   for cover.
 
 use crate::base::grid::{Plane, PointPx};
 use crate::base::stats::quantile;
@@ -22,8 +32,9 @@ use crate::vision::Measurement;
 
 /// Distance either side of an edge line at which its step height is taken, px.
 pub const STEP_REACH_PX: f64 = 3.0;
-/// Half the length of line over which the contrast at C0 is averaged, px.
-pub const LOCAL_HALF_LENGTH_PX: f64 = 4.0;
+/// The default `measure.local_half_length_px`: half the length of line over which the
+/// contrast at C0 is averaged, px.
+pub const DEFAULT_LOCAL_HALF_LENGTH_PX: f64 = 4.0;
 /// Spacing of the step samples along an edge line, px.
 const SAMPLE_STEP_PX: f64 = 1.0;
 /// The width uncertainty of a [`OneEdge`] reading, px: the filtered width stands in for the
@@ -33,7 +44,7 @@ pub const ONE_EDGE_WIDTH_U_PX: f64 = 1.0;
 /// An edge's contrast, gray levels of the smoothed ROI.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EdgeContrast {
-    /// Mean step height within [`LOCAL_HALF_LENGTH_PX`] of the measuring line.
+    /// Mean step height within the local half-length of the measuring line.
     pub at_c0: f64,
     /// Median step height along the line, within the ROI.
     pub along: f64,
@@ -52,9 +63,16 @@ impl EdgeContrast {
 }
 
 /// The contrast of `line` (ROI px) in `smoothed`, at its crossing with the measuring line
-/// through `c0` along `n` (unit) and along the line; `None` when the line misses the
-/// measuring line or no sample lies inside the ROI.
-pub fn edge_contrast(smoothed: &Plane, line: &EdgeLine, c0: PointPx, n: PointPx) -> Option<EdgeContrast> {
+/// through `c0` along `n` (unit), averaged over `local_half_length_px` either side of it, and
+/// along the line; `None` when the line misses the measuring line or no sample lies inside
+/// the ROI.
+pub fn edge_contrast(
+    smoothed: &Plane,
+    line: &EdgeLine,
+    c0: PointPx,
+    n: PointPx,
+    local_half_length_px: f64,
+) -> Option<EdgeContrast> {
     let t = intersect(line, c0, n)?;
     let at = PointPx::new(c0.x + t * n.x, c0.y + t * n.y);
     let (dir, normal) = (line.direction(), line.normal());
@@ -67,7 +85,7 @@ pub fn edge_contrast(smoothed: &Plane, line: &EdgeLine, c0: PointPx, n: PointPx)
     let reach = (smoothed.width as f64).hypot(smoothed.height as f64);
     let count = (reach / SAMPLE_STEP_PX) as i64;
     let mut along: Vec<f64> = (-count..=count).filter_map(|k| step(k as f64 * SAMPLE_STEP_PX)).collect();
-    let local_count = (LOCAL_HALF_LENGTH_PX / SAMPLE_STEP_PX) as i64;
+    let local_count = (local_half_length_px.max(0.0) / SAMPLE_STEP_PX) as i64;
     let local: Vec<f64> = (-local_count..=local_count).filter_map(|k| step(k as f64 * SAMPLE_STEP_PX)).collect();
     if along.is_empty() || local.is_empty() {
         return None;
@@ -75,6 +93,143 @@ pub fn edge_contrast(smoothed: &Plane, line: &EdgeLine, c0: PointPx, n: PointPx)
     along.sort_by(f64::total_cmp);
     let at_c0 = local.iter().sum::<f64>() / local.len() as f64;
     Some(EdgeContrast { at_c0, along: quantile(&along, 0.5) })
+}
+
+/// The `[measure]` keys of step 9b.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VisibilityParams {
+    /// An edge with less contrast at C0 than this share of its contrast along its line is
+    /// covered there, 0 to 1 (0: never; `measure.min_local_contrast`).
+    pub min_local_contrast: f64,
+    /// The weaker edge of a W1 pair with less contrast along its line than this share of the
+    /// stronger one's is faint, 0 to 1 (0: never; `measure.faint_edge_ratio`).
+    pub faint_edge_ratio: f64,
+    /// Half the length of line over which the contrast at C0 is averaged, px
+    /// (`measure.local_half_length_px`).
+    pub local_half_length_px: f64,
+}
+
+/// One edge of a pair as step 9b sees it, ROI px.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeEvidence {
+    /// The line as found: step 8's Hough line, or the cross profile's step along θ_c.
+    pub found: EdgeLine,
+    /// The line after step 9 (the found line where refinement failed).
+    pub refined: EdgeLine,
+}
+
+/// Which way of measuring a frame a pair belongs to: the faint-edge test is for W1 only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PairKind {
+    /// Both edges are the nearest supported lines (W1).
+    W1,
+    /// One edge is the cross profile's step towards an earlier bead (W2, step 8b).
+    W2,
+}
+
+/// What step 9b found of a pair's two edges.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Visibility {
+    /// Both edges show at C0.
+    Clear,
+    /// An edge has lost its contrast at C0.
+    Obscured,
+    /// One edge is faint; the stronger is the `−n` edge (P1) when `strong_is_p1`.
+    Faint {
+        /// Whether the stronger edge is the `−n` one.
+        strong_is_p1: bool,
+    },
+}
+
+/// The contrasts of one frame's edge lines, each computed once: W1 and the W2 alternatives
+/// share edges, and each line's contrast costs a scan along the whole ROI.
+pub struct ContrastMemo<'a> {
+    smoothed: &'a Plane,
+    c0: PointPx,
+    n: PointPx,
+    local_half_length_px: f64,
+    known: Vec<(EdgeLine, Option<EdgeContrast>)>,
+}
+
+impl<'a> ContrastMemo<'a> {
+    /// The lines of `smoothed` (ROI px) against the measuring line through `c0` along `n`
+    /// (unit), their contrast at C0 averaged over `local_half_length_px` either side of it.
+    pub fn new(smoothed: &'a Plane, c0: PointPx, n: PointPx, local_half_length_px: f64) -> Self {
+        ContrastMemo { smoothed, c0, n, local_half_length_px, known: Vec::new() }
+    }
+
+    /// [`edge_contrast`] of `line`.
+    pub fn contrast(&mut self, line: &EdgeLine) -> Option<EdgeContrast> {
+        if let Some((_, c)) = self.known.iter().find(|(l, _)| l == line) {
+            return *c;
+        }
+        let c = edge_contrast(self.smoothed, line, self.c0, self.n, self.local_half_length_px);
+        self.known.push((*line, c));
+        c
+    }
+
+    /// Whether `line` has less contrast at C0 than `min_share` of its contrast along the line
+    /// (never when `min_share` is 0).
+    pub fn covered(&mut self, line: &EdgeLine, min_share: f64) -> bool {
+        min_share > 0.0 && self.contrast(line).is_some_and(|c| c.local_share() < min_share)
+    }
+
+    /// Whether `edge` is covered at C0: its line as found or its refined line has less
+    /// contrast there than `min_share` of its own contrast along the line.
+    pub fn edge_covered(&mut self, edge: &EdgeEvidence, min_share: f64) -> bool {
+        self.covered(&edge.found, min_share) || self.covered(&edge.refined, min_share)
+    }
+}
+
+/// Step 9b on one pair: `edges[0]` on the `−n` side of the measuring line (P1), `edges[1]` on
+/// the `+n` side, their contrasts from `memo`.
+///
+/// ```
+/// use beadscope::base::grid::{Plane, PointPx};
+/// use beadscope::vision::contrast::{pair_visibility, ContrastMemo, EdgeEvidence, PairKind, Visibility, VisibilityParams};
+/// use beadscope::vision::lines::EdgeLine;
+/// // A band 100 on 20 between x = 10 and 30; its right half covered by 60 on rows 13 to 27.
+/// let data = (0..40 * 40)
+///     .map(|i| {
+///         let (x, y) = (i % 40, i / 40);
+///         if x >= 20 && (13..28).contains(&y) { 60.0 } else if (10..30).contains(&x) { 100.0 } else { 20.0 }
+///     })
+///     .collect();
+/// let plane = Plane::from_vec(40, 40, data).unwrap();
+/// let edge = |x: f64| {
+///     let line = EdgeLine { rho_px: x, theta_rad: 0.0, votes: 0 };
+///     EdgeEvidence { found: line, refined: line }
+/// };
+/// let n = PointPx::new(1.0, 0.0);
+/// let p = VisibilityParams { min_local_contrast: 0.4, faint_edge_ratio: 0.0, local_half_length_px: 4.0 };
+/// let mut covered = ContrastMemo::new(&plane, PointPx::new(20.0, 20.0), n, 4.0);
+/// let v = pair_visibility(&mut covered, [edge(9.5), edge(29.5)], PairKind::W1, &p);
+/// assert_eq!(v, Visibility::Obscured);
+/// let mut clear = ContrastMemo::new(&plane, PointPx::new(20.0, 5.0), n, 4.0);
+/// assert_eq!(pair_visibility(&mut clear, [edge(9.5), edge(29.5)], PairKind::W1, &p), Visibility::Clear);
+/// ```
+pub fn pair_visibility(
+    memo: &mut ContrastMemo<'_>,
+    edges: [EdgeEvidence; 2],
+    kind: PairKind,
+    params: &VisibilityParams,
+) -> Visibility {
+    let min = params.min_local_contrast;
+    let faint = if kind == PairKind::W1 { params.faint_edge_ratio } else { 0.0 };
+    // 1. Cover: each edge, as found and as refined, keeps its contrast at C0.
+    if edges.iter().any(|e| memo.edge_covered(e, min)) {
+        return Visibility::Obscured;
+    }
+    if faint <= 0.0 {
+        return Visibility::Clear;
+    }
+    // 2. Faint: the weaker refined edge's contrast along its line against the stronger's.
+    match (memo.contrast(&edges[0].refined), memo.contrast(&edges[1].refined)) {
+        (Some(c1), Some(c2)) if c1.along.min(c2.along) < faint * c1.along.max(c2.along) => {
+            Visibility::Faint { strong_is_p1: c1.along >= c2.along }
+        }
+        _ => Visibility::Clear,
+    }
 }
 
 /// The stronger edge of a frame whose other edge is faint: where it crosses the measuring
@@ -145,16 +300,60 @@ mod tests {
     #[test]
     fn a_covered_measuring_line_loses_its_local_contrast() {
         let (c0, n) = (PointPx::new(30.0, 30.0), PointPx::new(1.0, 0.0));
-        let clear = edge_contrast(&plane(1.0, false), &line_at(39.5), c0, n).unwrap();
+        let clear = edge_contrast(&plane(1.0, false), &line_at(39.5), c0, n, 4.0).unwrap();
         assert!((clear.along - 80.0).abs() < 1.0 && (clear.local_share() - 1.0).abs() < 0.02, "{clear:?}");
-        let covered = edge_contrast(&plane(1.0, true), &line_at(39.5), c0, n).unwrap();
+        let covered = edge_contrast(&plane(1.0, true), &line_at(39.5), c0, n, 4.0).unwrap();
         assert!((covered.along - 80.0).abs() < 1.0 && covered.local_share() < 0.05, "{covered:?}");
         // A faint edge is faint all along: its local share stays 1.
-        let faint = edge_contrast(&plane(0.2, false), &line_at(19.5), c0, n).unwrap();
+        let faint = edge_contrast(&plane(0.2, false), &line_at(19.5), c0, n, 4.0).unwrap();
         assert!((faint.along - 16.0).abs() < 1.0 && (faint.local_share() - 1.0).abs() < 0.05, "{faint:?}");
         // A line parallel to the measuring line never crosses it.
         let across = EdgeLine { rho_px: 30.0, theta_rad: std::f64::consts::FRAC_PI_2, votes: 0 };
-        assert_eq!(edge_contrast(&plane(1.0, false), &across, c0, n), None);
+        assert_eq!(edge_contrast(&plane(1.0, false), &across, c0, n, 4.0), None);
+    }
+
+    fn evidence(found: f64, refined: f64) -> EdgeEvidence {
+        EdgeEvidence { found: line_at(found), refined: line_at(refined) }
+    }
+
+    const PARAMS: VisibilityParams =
+        VisibilityParams { min_local_contrast: 0.4, faint_edge_ratio: 0.0, local_half_length_px: 4.0 };
+
+    #[test]
+    fn a_pair_is_obscured_when_an_edge_as_found_or_as_refined_is_covered() {
+        let (c0, n) = (PointPx::new(30.0, 30.0), PointPx::new(1.0, 0.0));
+        let clear = plane(1.0, false);
+        let mut memo = ContrastMemo::new(&clear, c0, n, 4.0);
+        let pair = [evidence(19.5, 19.5), evidence(39.5, 39.5)];
+        assert_eq!(pair_visibility(&mut memo, pair, PairKind::W2, &PARAMS), Visibility::Clear);
+        // A plume over C0. The right edge's refined line moved to 30.5, where the band has no
+        // step anywhere (its own share is 1): the line as found still shows the cover.
+        let covered = plane(1.0, true);
+        let mut memo = ContrastMemo::new(&covered, c0, n, 4.0);
+        let refined_away = [evidence(19.5, 19.5), evidence(39.5, 30.5)];
+        assert!(!memo.covered(&line_at(30.5), PARAMS.min_local_contrast));
+        assert_eq!(pair_visibility(&mut memo, refined_away, PairKind::W2, &PARAMS), Visibility::Obscured);
+        // And the other way round: found away from the edge, refined onto the covered edge.
+        let found_away = [evidence(19.5, 19.5), evidence(30.5, 39.5)];
+        assert_eq!(pair_visibility(&mut memo, found_away, PairKind::W1, &PARAMS), Visibility::Obscured);
+        // With the check off nothing is obscured.
+        let off = VisibilityParams { min_local_contrast: 0.0, ..PARAMS };
+        assert_eq!(pair_visibility(&mut memo, refined_away, PairKind::W2, &off), Visibility::Clear);
+    }
+
+    #[test]
+    fn only_w1_pairs_are_tested_for_a_faint_edge() {
+        // The left edge at 0.2 of the right one's contrast.
+        let p = plane(0.2, false);
+        let (c0, n) = (PointPx::new(30.0, 10.0), PointPx::new(1.0, 0.0));
+        let mut memo = ContrastMemo::new(&p, c0, n, 4.0);
+        let pair = [evidence(19.5, 19.5), evidence(39.5, 39.5)];
+        let faint = VisibilityParams { faint_edge_ratio: 0.5, ..PARAMS };
+        assert_eq!(pair_visibility(&mut memo, pair, PairKind::W1, &faint), Visibility::Faint { strong_is_p1: false });
+        assert_eq!(pair_visibility(&mut memo, pair, PairKind::W2, &faint), Visibility::Clear);
+        assert_eq!(pair_visibility(&mut memo, pair, PairKind::W1, &PARAMS), Visibility::Clear);
+        // The memo gives what a fresh computation gives.
+        assert_eq!(memo.contrast(&line_at(19.5)), edge_contrast(&p, &line_at(19.5), c0, n, 4.0));
     }
 
     #[test]

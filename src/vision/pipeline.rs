@@ -2,7 +2,7 @@
 //! and says why a frame has no measurement ([`Reason`]).
 
 use crate::vision::camera::{CameraParams, PinholeCamera};
-use crate::vision::contrast::{self, OneEdge};
+use crate::vision::contrast::{self, ContrastMemo, EdgeEvidence, OneEdge, PairKind, Visibility, VisibilityParams};
 use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
 use crate::vision::roi::RoiParams;
 use crate::vision::threshold::Polarity;
@@ -42,6 +42,10 @@ pub struct MeasureParams {
     /// default: never).
     #[serde(default = "default_faint_edge_ratio")]
     pub faint_edge_ratio: f64,
+    /// Half the length of edge line, either side of the measuring line, over which step 9b
+    /// averages an edge's contrast at C0, px (more than 0).
+    #[serde(default = "default_local_half_length_px")]
+    pub local_half_length_px: f64,
 }
 
 impl MeasureParams {
@@ -59,6 +63,7 @@ impl MeasureParams {
         check::require((0.0..=1.0).contains(&l), "min_local_contrast", l, "must be between 0 and 1")?;
         let r = self.faint_edge_ratio;
         check::require((0.0..=1.0).contains(&r), "faint_edge_ratio", r, "must be between 0 and 1")?;
+        check::positive("local_half_length_px", self.local_half_length_px)?;
         Ok(())
     }
 }
@@ -75,6 +80,10 @@ fn default_faint_edge_ratio() -> f64 {
     0.0
 }
 
+fn default_local_half_length_px() -> f64 {
+    contrast::DEFAULT_LOCAL_HALF_LENGTH_PX
+}
+
 impl Default for MeasureParams {
     /// C0 and travel of the default config (the Xiris camera of the second experiment).
     fn default() -> Self {
@@ -85,6 +94,7 @@ impl Default for MeasureParams {
             max_saturated_fraction: default_max_saturated_fraction(),
             min_local_contrast: default_min_local_contrast(),
             faint_edge_ratio: default_faint_edge_ratio(),
+            local_half_length_px: default_local_half_length_px(),
         }
     }
 }
@@ -550,12 +560,12 @@ impl Pipeline {
     /// opposite where an earlier bead is brighter than the current bead's toe).
     fn refine_as(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane, polarity: Polarity) -> RefinedEdge {
         let c = &self.params;
-        let unrefined = RefinedEdge { line, refined: false, u_px: c.subpixel.unrefined_u_px };
+        let unrefined = RefinedEdge { line, found: line, refined: false, u_px: c.subpixel.unrefined_u_px };
         if !c.subpixel.enabled {
             return unrefined;
         }
         match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, self.camera.mm_per_px(), &c.subpixel) {
-            Some(edge) => RefinedEdge { line: edge.line, refined: true, u_px: edge.offset_u_px },
+            Some(edge) => RefinedEdge { line: edge.line, found: line, refined: true, u_px: edge.offset_u_px },
             None => unrefined,
         }
     }
@@ -586,12 +596,13 @@ impl Pipeline {
     /// Step 8b: the frame as a W2 bead with the earlier bead on each possible side; the edge
     /// on the other side is the nearest supported line there (`nearest`, refined: on the `−n`
     /// side, on the `+n` side), the edge on the earlier bead's side the cross profile's first
-    /// step.
+    /// step. Each alternative measured gets step 9b's cover test (`memo`).
     fn w2_analysis(
         &self,
         nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
         smoothed: &crate::base::grid::Plane,
         theta_c_rad: f64,
+        memo: &mut ContrastMemo<'_>,
     ) -> Option<Box<W2Analysis>> {
         let c = &self.params;
         let sides: &[BeadSide] = match c.previous_bead_side {
@@ -628,7 +639,13 @@ impl Pipeline {
                 _ => None,
             };
             let result = match pair {
-                Some((line1, line2)) => self.pair_outcome(line1, line2, theta_c_rad),
+                Some((line1, line2)) => {
+                    let mut p = self.pair_outcome(line1, line2, theta_c_rad);
+                    if p.outcome.is_ok() && self.visibility(memo, line1, line2, PairKind::W2) != Visibility::Clear {
+                        p.outcome = Err(Reason::Obscured);
+                    }
+                    p
+                }
                 None => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
             };
             match side {
@@ -654,21 +671,23 @@ impl Pipeline {
         let (neg, pos) = width::nearest_edges(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width);
         // 9. Sub-pixel refinement of each edge, once (both patterns share the free edge).
         let nearest = (neg.map(|l| self.refine(l, smoothed)), pos.map(|l| self.refine(l, smoothed)));
+        // 9b. What the frame shows of the edges at C0 (`contrast::pair_visibility`), each
+        // line's contrast computed once for all patterns. A nearest line as found that has
+        // lost its contrast at C0 means a covered measuring line: it hides the W2
+        // alternatives' edges too, and a side without an edge makes the frame `obscured`.
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        let mut memo = ContrastMemo::new(smoothed, self.c0_roi, n, c.measure.local_half_length_px);
+        let hidden = [neg, pos].iter().flatten().any(|l| memo.covered(l, c.measure.min_local_contrast));
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
-        let mut w2 = self.w2_analysis(nearest, smoothed, theta_c_rad);
+        let mut w2 = self.w2_analysis(nearest, smoothed, theta_c_rad, &mut memo);
         let mut w1 = match nearest {
             (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
-        // 9b. What the frame shows of the two edges at C0: first on the lines as found (the
-        // whole ROI's votes place them where a plume over C0 hides the edge; a refined line
-        // can follow the plume's own rim there), then on the refined edges.
         let mut one_edge = None;
-        let hidden = [neg, pos].iter().flatten().any(|l| self.locally_obscured(l, smoothed, theta_c_rad));
         if w1.outcome.is_ok() && hidden {
             w1.outcome = Err(Reason::Obscured);
         }
-        // A covered measuring line hides the W2 alternatives' edges as well.
         if let (true, Some(w)) = (hidden, w2.as_deref_mut()) {
             for p in [w.left.as_mut(), w.right.as_mut()].into_iter().flatten() {
                 if matches!(p.outcome, Ok(_) | Err(Reason::NoEdgePair)) {
@@ -677,76 +696,48 @@ impl Pipeline {
             }
         }
         if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
-            match self.edge_visibility(line1, line2, smoothed, theta_c_rad) {
+            match self.visibility(&mut memo, line1, line2, PairKind::W1) {
                 Visibility::Clear => {}
                 Visibility::Obscured => w1.outcome = Err(Reason::Obscured),
-                Visibility::Faint(strong) => {
+                Visibility::Faint { strong_is_p1 } => {
                     w1.outcome = Err(Reason::FaintEdge);
-                    one_edge = Some(strong);
+                    one_edge = self.one_edge(if strong_is_p1 { line1 } else { line2 }, strong_is_p1, n);
                 }
             }
         }
-        // One side without an edge: obscured when the edge found on the other has lost its
-        // contrast at C0 too.
         if let (Err(Reason::NoEdgePair), true) = (&w1.outcome, hidden) {
             w1.outcome = Err(Reason::Obscured);
         }
         FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2, one_edge }
     }
 
-    /// Whether `edge` has less contrast at C0 than `min_local_contrast` of its line's.
-    fn locally_obscured(&self, edge: &EdgeLine, smoothed: &crate::base::grid::Plane, theta_c_rad: f64) -> bool {
-        let min = self.params.measure.min_local_contrast;
-        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
-        min > 0.0 && contrast::edge_contrast(smoothed, edge, self.c0_roi, n).is_some_and(|c| c.local_share() < min)
-    }
-
-    /// Step 9b on a W1 edge pair (`line1` on the `−n` side): whether the measuring line is
-    /// covered, one edge too faint (then the stronger edge), or both edges clear.
-    fn edge_visibility(
+    /// Step 9b on a pair of refined edges, `line1` on the `−n` side.
+    fn visibility(
         &self,
+        memo: &mut ContrastMemo<'_>,
         line1: RefinedEdge,
         line2: RefinedEdge,
-        smoothed: &crate::base::grid::Plane,
-        theta_c_rad: f64,
+        kind: PairKind,
     ) -> Visibility {
         let m = &self.params.measure;
-        if m.min_local_contrast <= 0.0 && m.faint_edge_ratio <= 0.0 {
-            return Visibility::Clear;
-        }
-        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
-        let (Some(c1), Some(c2)) = (
-            contrast::edge_contrast(smoothed, &line1.line, self.c0_roi, n),
-            contrast::edge_contrast(smoothed, &line2.line, self.c0_roi, n),
-        ) else {
-            return Visibility::Clear;
+        let params = VisibilityParams {
+            min_local_contrast: m.min_local_contrast,
+            faint_edge_ratio: m.faint_edge_ratio,
+            local_half_length_px: m.local_half_length_px,
         };
-        if c1.local_share() < m.min_local_contrast || c2.local_share() < m.min_local_contrast {
-            return Visibility::Obscured;
-        }
-        let (strong, weak, is_p1) = if c1.along >= c2.along { (line1, c2, true) } else { (line2, c1, false) };
-        let strong_along = c1.along.max(c2.along);
-        if weak.along >= m.faint_edge_ratio * strong_along {
-            return Visibility::Clear;
-        }
-        let Some(t) = width::intersect(&strong.line, self.c0_roi, n) else {
-            return Visibility::Clear;
-        };
+        let evidence = |e: RefinedEdge| EdgeEvidence { found: e.found, refined: e.line };
+        contrast::pair_visibility(memo, [evidence(line1), evidence(line2)], kind, &params)
+    }
+
+    /// The stronger edge of a pair whose other edge is faint, where it crosses the measuring
+    /// line (along `n`, unit) in the frame; `None` when it does not cross it.
+    fn one_edge(&self, strong: RefinedEdge, is_p1: bool, n: PointPx) -> Option<OneEdge> {
+        let t = width::intersect(&strong.line, self.c0_roi, n)?;
         let point = self.roi.to_frame(PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y));
         // P1 lies on the −n side: the bead is towards +n from it.
         let inward = if is_p1 { n } else { PointPx::new(-n.x, -n.y) };
-        Visibility::Faint(OneEdge { point, inward, is_p1, refined: strong.refined, u_px: strong.u_px })
+        Some(OneEdge { point, inward, is_p1, refined: strong.refined, u_px: strong.u_px })
     }
-}
-
-/// What step 9b found of a frame's two edges.
-enum Visibility {
-    /// Both edges show at C0.
-    Clear,
-    /// An edge has lost its contrast at C0.
-    Obscured,
-    /// One edge is faint: the stronger one.
-    Faint(OneEdge),
 }
 
 /// An edge line after step 9: the line, whether it was refined (else it is the line as found)
@@ -754,6 +745,8 @@ enum Visibility {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct RefinedEdge {
     line: EdgeLine,
+    /// The line before step 9.
+    found: EdgeLine,
     refined: bool,
     u_px: f64,
 }

@@ -67,12 +67,17 @@ fn covered(truth: &[TruthRow]) -> usize {
     truth.iter().filter(|t| t.measurable == 0).count()
 }
 
-/// Measured on this recording: rejected 13, 14 and 15 of the 19 unmeasurable frames (4
-/// flashes, 15 plume-covered) at CRF 23, 28 and 35. The target is 90 %; step 9b does not reach
-/// it yet (docs/accuracy.md, "Compressed video"), so the floor held here is the measured share.
-const MIN_REJECTED_SHARE: f64 = 0.65;
+/// The target share of the unmeasurable frames (4 flashes, 15 plume-covered) rejected.
+/// Measured on this recording: 19, 18 and 16 of 19 at CRF 23, 28 and 35 (docs/accuracy.md,
+/// "Compressed video"); CRF 35 holds [`MIN_REJECTED_SHARE_CRF_35`] instead.
+const MIN_REJECTED_SHARE: f64 = 0.9;
 
-fn check(crf: u8, max_median_px: f64) {
+/// At CRF 35 the target is not met: two plume-covered frames show the edge the encoder
+/// carried over from the frame before, and one a line 3 px inside the edge whose contrast at C0
+/// is above the threshold. The floor is the measured 16 of 19 less one frame.
+const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
+
+fn check(crf: u8, max_median_px: f64, min_rejected_share: f64) {
     let (report, _) = measured(crf, "");
     println!(
         "CRF {crf}: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %, rejected {} of {}",
@@ -88,7 +93,7 @@ fn check(crf: u8, max_median_px: f64) {
     assert!(report.valid_share() >= 0.95, "CRF {crf}: {:.3} of measurable frames valid", report.valid_share());
     assert!(report.median_abs_error_px <= max_median_px, "CRF {crf}: median {:.3} px", report.median_abs_error_px);
     assert!(
-        report.rejected_share() >= MIN_REJECTED_SHARE,
+        report.rejected_share() >= min_rejected_share,
         "CRF {crf}: {:.3} of unmeasurable frames rejected",
         report.rejected_share()
     );
@@ -96,23 +101,25 @@ fn check(crf: u8, max_median_px: f64) {
 
 #[test]
 fn crf_23_dark_bead_with_plumes() {
-    check(23, 0.3);
+    check(23, 0.3, MIN_REJECTED_SHARE);
 }
 
 #[test]
 fn crf_28_dark_bead_with_plumes() {
-    check(28, 0.5);
+    check(28, 0.5, MIN_REJECTED_SHARE);
 }
 
 #[test]
 fn crf_35_dark_bead_with_plumes() {
-    check(35, 0.6);
+    check(35, 0.6, MIN_REJECTED_SHARE_CRF_35);
 }
 
 #[test]
-fn the_contrast_check_costs_no_valid_frame() {
-    // The same video with `min_local_contrast = 0` (no step 9b): the check rejects no frame
-    // the pipeline measured right, and the accuracy is the same.
+fn the_contrast_check_rejects_plume_covered_frames_at_almost_no_cost() {
+    // The same video with `min_local_contrast = 0` (no step 9b). Measured: the check rejects
+    // 18 of 19 unmeasurable frames against 14, and costs one measurable frame (its plume's
+    // core 0.93 radii from the edge, just outside the truth's 0.8: about 40 % of the edge's
+    // contrast left at C0); the median error stays within 0.01 px.
     let (before, _) = measured(28, "min_local_contrast = 0.0\n");
     let (after, _) = measured(28, "");
     println!(
@@ -125,11 +132,16 @@ fn the_contrast_check_costs_no_valid_frame() {
         before.unmeasurable
     );
     assert!(
-        after.valid_measurable >= before.valid_measurable,
+        after.valid_measurable + 1 >= before.valid_measurable,
         "{} against {}",
         after.valid_measurable,
         before.valid_measurable
     );
-    assert!(after.rejected_unmeasurable >= before.rejected_unmeasurable);
-    assert!(after.median_abs_error_px <= before.median_abs_error_px + 1e-9);
+    assert!(
+        after.rejected_unmeasurable >= before.rejected_unmeasurable + 3,
+        "{} against {}",
+        after.rejected_unmeasurable,
+        before.rejected_unmeasurable
+    );
+    assert!(after.median_abs_error_px <= before.median_abs_error_px + 0.01);
 }
