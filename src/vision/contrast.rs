@@ -25,7 +25,6 @@
 //!   for cover.
 
 use crate::base::grid::{Plane, PointPx};
-use crate::base::stats::quantile;
 use crate::vision::lines::EdgeLine;
 use crate::vision::width::intersect;
 use crate::vision::Measurement;
@@ -82,17 +81,59 @@ pub fn edge_contrast(
         let b = smoothed.bilinear(p.x - STEP_REACH_PX * normal.x, p.y - STEP_REACH_PX * normal.y)?;
         Some((a - b).abs())
     };
+    // The samples whose step can lie inside the ROI: the line clipped to the ROI grown by the
+    // reach (the step's own lookups still refuse points outside).
     let reach = (smoothed.width as f64).hypot(smoothed.height as f64);
     let count = (reach / SAMPLE_STEP_PX) as i64;
-    let mut along: Vec<f64> = (-count..=count).filter_map(|k| step(k as f64 * SAMPLE_STEP_PX)).collect();
+    let (s_lo, s_hi) = inside_range(at, dir, smoothed.width, smoothed.height, STEP_REACH_PX + 1.0);
+    let k_lo = ((s_lo / SAMPLE_STEP_PX).ceil() as i64).max(-count);
+    let k_hi = ((s_hi / SAMPLE_STEP_PX).floor() as i64).min(count);
+    let mut along: Vec<f64> = (k_lo..=k_hi).filter_map(|k| step(k as f64 * SAMPLE_STEP_PX)).collect();
     let local_count = (local_half_length_px.max(0.0) / SAMPLE_STEP_PX) as i64;
-    let local: Vec<f64> = (-local_count..=local_count).filter_map(|k| step(k as f64 * SAMPLE_STEP_PX)).collect();
-    if along.is_empty() || local.is_empty() {
+    let (mut local_sum, mut local_n) = (0.0, 0usize);
+    for v in (-local_count..=local_count).filter_map(|k| step(k as f64 * SAMPLE_STEP_PX)) {
+        local_sum += v;
+        local_n += 1;
+    }
+    if along.is_empty() || local_n == 0 {
         return None;
     }
-    along.sort_by(f64::total_cmp);
-    let at_c0 = local.iter().sum::<f64>() / local.len() as f64;
-    Some(EdgeContrast { at_c0, along: quantile(&along, 0.5) })
+    Some(EdgeContrast { at_c0: local_sum / local_n as f64, along: median(&mut along) })
+}
+
+/// The range of `s` for which `at + s·dir` lies within `margin` px of a `width × height`
+/// plane; empty (`lo > hi`) when the line misses it.
+fn inside_range(at: PointPx, dir: PointPx, width: usize, height: usize, margin: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for (a, d, size) in [(at.x, dir.x, width), (at.y, dir.y, height)] {
+        let (min, max) = (-margin, size as f64 - 1.0 + margin);
+        if d.abs() < 1e-12 {
+            if a < min || a > max {
+                return (1.0, 0.0);
+            }
+            continue;
+        }
+        let (s1, s2) = ((min - a) / d, (max - a) / d);
+        lo = lo.max(s1.min(s2));
+        hi = hi.min(s1.max(s2));
+    }
+    (lo, hi)
+}
+
+/// The median of `values` (reordered), as [`crate::base::stats::quantile`]`(sorted, 0.5)` gives it: the middle
+/// value, or the mean of the two middle ones.
+fn median(values: &mut [f64]) -> f64 {
+    let len = values.len();
+    if len == 0 {
+        return f64::NAN;
+    }
+    let (lower, mid, _) = values.select_nth_unstable_by(len / 2, f64::total_cmp);
+    let mid = *mid;
+    if len % 2 == 1 {
+        return mid;
+    }
+    let below = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    below * 0.5 + mid * 0.5
 }
 
 /// The `[measure]` keys of step 9b.
@@ -272,6 +313,7 @@ impl OneEdge {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::base::stats::quantile;
 
     /// A vertical band from x = 20 to 40 of level 100 on 20, its left edge at `left` contrast
     /// share, covered at rows 25 to 35 by a gray of 60 where `covered`.
@@ -354,6 +396,37 @@ mod tests {
         assert_eq!(pair_visibility(&mut memo, pair, PairKind::W1, &PARAMS), Visibility::Clear);
         // The memo gives what a fresh computation gives.
         assert_eq!(memo.contrast(&line_at(19.5)), edge_contrast(&p, &line_at(19.5), c0, n, 4.0));
+    }
+
+    #[test]
+    fn the_median_is_the_sorted_quantile() {
+        for len in 1..40usize {
+            let values: Vec<f64> = (0..len).map(|i| ((i * 37 + 11) % 23) as f64 * 0.7 - 3.0).collect();
+            let mut sorted = values.clone();
+            sorted.sort_by(f64::total_cmp);
+            let mut scratch = values.clone();
+            assert_eq!(median(&mut scratch), quantile(&sorted, 0.5), "{len}");
+        }
+    }
+
+    #[test]
+    fn the_clipped_scan_sees_what_the_whole_scan_sees() {
+        // Lines at several angles through a plane; the clipped range keeps every sample whose
+        // step lies inside.
+        let p = plane(1.0, false);
+        for (x, theta) in [(39.5, 0.0), (20.0, 0.3), (10.0, -0.8), (59.0, 0.05), (30.0, 1.5)] {
+            let line = EdgeLine { rho_px: x, theta_rad: theta, votes: 0 };
+            let at = PointPx::new(x * theta.cos(), x * theta.sin());
+            let (lo, hi) = inside_range(at, line.direction(), p.width, p.height, STEP_REACH_PX + 1.0);
+            for k in -200..=200 {
+                let s = k as f64;
+                let q = PointPx::new(at.x + s * line.direction().x, at.y + s * line.direction().y);
+                let n = line.normal();
+                let inside = p.bilinear(q.x + STEP_REACH_PX * n.x, q.y + STEP_REACH_PX * n.y).is_some()
+                    && p.bilinear(q.x - STEP_REACH_PX * n.x, q.y - STEP_REACH_PX * n.y).is_some();
+                assert!(!inside || (lo..=hi).contains(&s), "line {x} {theta}: sample {s} outside [{lo}, {hi}]");
+            }
+        }
     }
 
     #[test]
