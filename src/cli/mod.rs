@@ -613,9 +613,7 @@ fn run_other(command: Command) -> anyhow::Result<()> {
         | Command::Calibrate(_)
         | Command::Report(_)
         | Command::Batch(_)
-        | Command::Watch(_) => {
-            Ok(())
-        }
+        | Command::Watch(_) => Ok(()),
         Command::Inspect(args) => inspect::run(&args),
 
         Command::Config => {
