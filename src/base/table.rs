@@ -102,7 +102,7 @@ pub fn read_rows<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, 
 pub struct Table {
     path: PathBuf,
     header: csv::StringRecord,
-    reader: csv::Reader<std::fs::File>,
+    reader: csv::Reader<Box<dyn std::io::Read>>,
 }
 
 /// One data row.
@@ -120,10 +120,22 @@ impl Table {
     /// [`TableError::Open`] when the file cannot be read, [`TableError::Header`] when its
     /// header cannot be parsed.
     pub fn open(path: &Path, what: &'static str) -> Result<Table, TableError> {
-        let mut reader = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|source| TableError::Open { what: Some(what), path: path.to_path_buf(), source })?;
+        let file = std::fs::File::open(path).map_err(|e| TableError::Open {
+            what: Some(what),
+            path: path.to_path_buf(),
+            source: csv::Error::from(e),
+        })?;
+        Table::from_reader(file, path)
+    }
+
+    /// [`Table::open`] from any reader (bytes in memory, a pipe); `path` only names the
+    /// source in errors.
+    ///
+    /// # Errors
+    /// [`TableError::Header`] when the header cannot be parsed.
+    pub fn from_reader(reader: impl std::io::Read + 'static, path: &Path) -> Result<Table, TableError> {
+        let reader: Box<dyn std::io::Read> = Box::new(reader);
+        let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(reader);
         let header =
             reader.headers().map_err(|source| TableError::Header { path: path.to_path_buf(), source })?.clone();
         Ok(Table { path: path.to_path_buf(), header, reader })

@@ -1,25 +1,11 @@
 //! `beadscope geometry`.
 
-use anyhow::Context;
 use beadscope::layer::bead_geometry::{
     deposited_area_mm2, model_error_pct, MeasuredProfile, Profile, FLAT_STEP_OVER, PROFILES, TANGENT_STEP_OVER,
 };
 use serde_json::{json, Map, Value};
 
 use super::GeometryArgs;
-
-fn read_profile(path: &std::path::Path) -> anyhow::Result<MeasuredProfile> {
-    let mut table = beadscope::base::table::Table::open(path, "profile")?;
-    let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
-        anyhow::bail!("profile {}: needs columns x_mm,y_mm, has {:?}", path.display(), table.header());
-    };
-    let mut pts = Vec::new();
-    table.for_each_row(|row| -> anyhow::Result<()> {
-        pts.push((row.required(cx, "x_mm")?, row.required(cy, "y_mm")?));
-        Ok(())
-    })?;
-    MeasuredProfile::from_points(&pts).with_context(|| format!("profile {}", path.display()))
-}
 
 /// Prints the chapter 3 models for the given parameters as JSON.
 pub fn run(args: &GeometryArgs) -> anyhow::Result<()> {
@@ -41,7 +27,7 @@ pub fn run(args: &GeometryArgs) -> anyhow::Result<()> {
         json!({"wfs_m_min": args.wfs_m_min, "ts_mm_s": args.ts_mm_s, "wire_mm": args.wire_mm, "efficiency": args.efficiency, "width_mm": args.width_mm}),
     );
     out.insert("deposited_area_mm2".into(), json!(area));
-    let profile = args.profile.as_deref().map(read_profile).transpose()?;
+    let profile = args.profile.as_deref().map(MeasuredProfile::read_csv).transpose()?;
     // The width for the models: given, else the measured profile's.
     let width = args.width_mm.or(profile.as_ref().map(|p| p.width_mm));
     if let Some(w) = width {

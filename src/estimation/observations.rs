@@ -55,7 +55,22 @@ pub const OBS_COLUMNS: [&str; 6] = ["t_s", "v_mm_s", "omega_rad_s", "z_x_mm", "z
 /// column: missing columns, a cell that is not a number (NaN included), an empty time or
 /// input, a time that does not increase, a first row without all three measurements.
 pub fn read_observations(path: &Path) -> Result<Vec<Observation>, EstimationError> {
-    let mut table = crate::base::table::Table::open(path, "observations")?;
+    observations_of(crate::base::table::Table::open(path, "observations")?, path)
+}
+
+/// [`read_observations`] from any reader; `path` only names the source in errors.
+///
+/// # Errors
+/// As [`read_observations`].
+pub fn read_observations_from(
+    reader: impl std::io::Read + 'static,
+    path: &Path,
+) -> Result<Vec<Observation>, EstimationError> {
+    observations_of(crate::base::table::Table::from_reader(reader, path)?, path)
+}
+
+/// The observations of an open `OBS.csv` table.
+fn observations_of(mut table: crate::base::table::Table, path: &Path) -> Result<Vec<Observation>, EstimationError> {
     let missing: Vec<&'static str> = OBS_COLUMNS.iter().copied().filter(|c| table.column(c).is_none()).collect();
     if !missing.is_empty() {
         return Err(EstimationError::ObservationColumns { path: path.to_path_buf(), missing });

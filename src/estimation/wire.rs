@@ -24,7 +24,19 @@ impl WireAngles {
     /// # Errors
     /// [`EstimationError`] naming the file, and the row and column where there is one.
     pub fn read(path: &Path) -> Result<WireAngles, EstimationError> {
-        let mut table = crate::base::table::Table::open(path, "wire angles")?;
+        Self::from_table(crate::base::table::Table::open(path, "wire angles")?, path)
+    }
+
+    /// [`WireAngles::read`] from any reader; `path` only names the source in errors.
+    ///
+    /// # Errors
+    /// As [`WireAngles::read`].
+    pub fn from_reader(reader: impl std::io::Read + 'static, path: &Path) -> Result<WireAngles, EstimationError> {
+        Self::from_table(crate::base::table::Table::from_reader(reader, path)?, path)
+    }
+
+    /// The series of an open table.
+    fn from_table(mut table: crate::base::table::Table, path: &Path) -> Result<WireAngles, EstimationError> {
         let (Some(ct), Some(ca)) = (table.column("time_s"), table.column("wire_angle_deg")) else {
             return Err(EstimationError::WireAngleColumns { path: path.to_path_buf(), has: table.header() });
         };

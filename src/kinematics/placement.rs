@@ -214,7 +214,22 @@ impl Polyline {
     /// # Errors
     /// [`PlannedPathError`] naming the file, and the row and column of a bad cell.
     pub fn read_csv(path: &std::path::Path) -> Result<Polyline, PlannedPathError> {
-        let mut table = crate::base::table::Table::open(path, "path")?;
+        Self::from_table(crate::base::table::Table::open(path, "path")?, path)
+    }
+
+    /// [`Polyline::read_csv`] from any reader; `path` only names the source in errors.
+    ///
+    /// # Errors
+    /// As [`Polyline::read_csv`].
+    pub fn read_csv_from(
+        reader: impl std::io::Read + 'static,
+        path: &std::path::Path,
+    ) -> Result<Polyline, PlannedPathError> {
+        Self::from_table(crate::base::table::Table::from_reader(reader, path)?, path)
+    }
+
+    /// The planned path of an open table.
+    fn from_table(mut table: crate::base::table::Table, path: &std::path::Path) -> Result<Polyline, PlannedPathError> {
         let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
             return Err(PlannedPathError::Columns { path: path.to_path_buf(), has: table.header() });
         };

@@ -18,9 +18,11 @@
 //! (the parabola's area is `2wh/3` as written on its right), and Table 3.1's arc area lacks
 //! the `a²` factor (`A = a²·acos(−b/a) + b·sqrt(a² − b²)` for `y = sqrt(a² − x²) + b`).
 
+use std::path::Path;
+
 use serde::Serialize;
 
-use super::LayerError;
+use super::{LayerError, ProfileError};
 
 /// The three profile models.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -148,6 +150,37 @@ impl MeasuredProfile {
         let left = if first > 0 { p[first - 1].0 } else { p[first].0 };
         let right = if last + 1 < p.len() { p[last + 1].0 } else { p[last].0 };
         Ok(MeasuredProfile { width_mm: right - left, height_mm: height, area_mm2: area })
+    }
+
+    /// Reads a profile CSV with columns `x_mm,y_mm` (others ignored), one point a row.
+    ///
+    /// # Errors
+    /// [`ProfileError`] naming the file, and the row and column of a bad cell; too few points
+    /// above the substrate.
+    pub fn read_csv(path: &Path) -> Result<MeasuredProfile, ProfileError> {
+        Self::from_table(crate::base::table::Table::open(path, "profile")?, path)
+    }
+
+    /// [`MeasuredProfile::read_csv`] from any reader; `path` only names the source in errors.
+    ///
+    /// # Errors
+    /// As [`MeasuredProfile::read_csv`].
+    pub fn read_csv_from(reader: impl std::io::Read + 'static, path: &Path) -> Result<MeasuredProfile, ProfileError> {
+        Self::from_table(crate::base::table::Table::from_reader(reader, path)?, path)
+    }
+
+    /// The profile of an open table.
+    fn from_table(mut table: crate::base::table::Table, path: &Path) -> Result<MeasuredProfile, ProfileError> {
+        let (Some(cx), Some(cy)) = (table.column("x_mm"), table.column("y_mm")) else {
+            return Err(ProfileError::Columns { path: path.to_path_buf(), has: table.header() });
+        };
+        let mut points = Vec::new();
+        table.for_each_row(|row| -> Result<(), ProfileError> {
+            points.push((row.required(cx, "x_mm")?, row.required(cy, "y_mm")?));
+            Ok(())
+        })?;
+        MeasuredProfile::from_points(&points)
+            .map_err(|source| ProfileError::Unusable { path: path.to_path_buf(), source })
     }
 }
 

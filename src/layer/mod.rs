@@ -7,4 +7,4 @@ pub mod bead_geometry;
 pub mod beads;
 mod error;
 
-pub use error::LayerError;
+pub use error::{LayerError, ProfileError};

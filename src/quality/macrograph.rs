@@ -94,7 +94,19 @@ fn frame_period_s(width: &[WidthRow]) -> Option<f64> {
 /// # Errors
 /// [`QualityError`] naming the file, and the row and column where there is one.
 pub fn read_macro(path: &Path) -> Result<Vec<MacroCut>, QualityError> {
-    let mut table = crate::base::table::Table::open(path, "macrograph cuts")?;
+    cuts_of(crate::base::table::Table::open(path, "macrograph cuts")?, path)
+}
+
+/// [`read_macro`] from any reader; `path` only names the source in errors.
+///
+/// # Errors
+/// As [`read_macro`].
+pub fn read_macro_from(reader: impl std::io::Read + 'static, path: &Path) -> Result<Vec<MacroCut>, QualityError> {
+    cuts_of(crate::base::table::Table::from_reader(reader, path)?, path)
+}
+
+/// The cuts of an open `MACRO.csv` table.
+fn cuts_of(mut table: crate::base::table::Table, path: &Path) -> Result<Vec<MacroCut>, QualityError> {
     let (Some(cs), Some(cw)) = (table.column("section"), table.column("width_mm")) else {
         return Err(QualityError::MacroColumns { path: path.to_path_buf(), has: table.header() });
     };

@@ -14,6 +14,7 @@ mod layering;
 mod layers;
 mod opencv;
 mod placement;
+mod properties;
 mod report;
 mod util;
 mod video;

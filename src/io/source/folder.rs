@@ -261,14 +261,28 @@ pub const MAX_TIME_S: f64 = 1e9;
 
 /// `timestamps.csv`: `file,time_s` rows, with or without a header row (a first row whose
 /// time is not a number at all); each frame's time and its row.
-fn read_timestamps(path: &Path) -> Result<std::collections::HashMap<String, (f64, usize)>, SourceError> {
+fn read_timestamps(path: &Path) -> Result<FrameTimes, SourceError> {
+    let file = std::fs::File::open(path).map_err(|e| SourceError::Timestamps {
+        path: path.to_path_buf(),
+        row: 0,
+        reason: csv::Error::from(e).to_string(),
+    })?;
+    read_timestamps_from(file, path)
+}
+
+/// Each frame file's time, s, and its 1-based row in `timestamps.csv`.
+pub type FrameTimes = std::collections::HashMap<String, (f64, usize)>;
+
+/// A `timestamps.csv` read from any reader (`file,time_s` rows, with or without a header
+/// row); `path` only names the source in errors.
+///
+/// # Errors
+/// [`SourceError::Timestamps`] naming the file and the row: a row of fewer than two fields,
+/// a time that is not a number or beyond ±[`MAX_TIME_S`], a frame listed twice.
+pub fn read_timestamps_from(reader: impl std::io::Read, path: &Path) -> Result<FrameTimes, SourceError> {
     let bad = |row: usize, reason: String| SourceError::Timestamps { path: path.to_path_buf(), row, reason };
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| bad(0, e.to_string()))?;
+    let mut reader =
+        csv::ReaderBuilder::new().has_headers(false).flexible(true).trim(csv::Trim::All).from_reader(reader);
     let mut map = std::collections::HashMap::new();
     for (i, rec) in reader.byte_records().enumerate() {
         let row = i + 1;

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Runs fuzz targets one at a time at the lowest priority, each for SECONDS, from seeds made by
+# make_seeds.py, and prints per target: executions, exec/s and whether it crashed.
+#
+# Usage, from the repository root:  fuzz/run.sh SECONDS [TARGET...]   (all targets by default)
+# A crash leaves its input in fuzz/artifacts/TARGET/ and the log in fuzz/logs/TARGET.log;
+# replay it with  fuzz/target/x86_64-unknown-linux-gnu/release/TARGET fuzz/artifacts/TARGET/crash-…
+set -u
+cd "$(dirname "$0")"
+seconds=${1:?usage: fuzz/run.sh SECONDS [TARGET...]}
+shift
+targets=("$@")
+if [ ${#targets[@]} -eq 0 ]; then
+    targets=(config joints_plain joints_rostopic timestamps macrograph planned_path observations
+             wire_angles profile ros1_bag mcap decode_pipeline)
+fi
+python3 make_seeds.py
+export RUSTC_BOOTSTRAP=1
+cargo fuzz build -s none -O >/dev/null 2>&1 || { echo "cargo fuzz build -s none -O failed"; exit 2; }
+mkdir -p logs
+for t in "${targets[@]}"; do
+    mkdir -p "artifacts/$t"
+    nice -n 19 cargo fuzz run -s none -O "$t" -- -max_total_time="$seconds" -print_final_stats=1 \
+        >"logs/$t.log" 2>&1
+    rc=$?
+    runs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "logs/$t.log" | grep -o '[0-9]*$')
+    time=$(grep -o 'Done [0-9]* runs in [0-9]* second' "logs/$t.log" | grep -o 'in [0-9]*' | grep -o '[0-9]*')
+    if [ $rc -eq 0 ]; then status="no crash"; else status="CRASH (exit $rc): see logs/$t.log"; fi
+    echo "$t: ${runs:-?} executions in ${time:-?} s ($(( ${runs:-0} / ${time:-1} )) exec/s), $status"
+done
