@@ -15,16 +15,20 @@ if [ ${#targets[@]} -eq 0 ]; then
              wire_angles profile ros1_bag mcap decode_pipeline)
 fi
 python3 make_seeds.py
-export RUSTC_BOOTSTRAP=1
-cargo fuzz build -s none -O >/dev/null 2>&1 || { echo "cargo fuzz build -s none -O failed"; exit 2; }
+RUSTC_BOOTSTRAP=1 cargo fuzz build -s none -O >/dev/null 2>&1 || { echo "cargo fuzz build -s none -O failed"; exit 2; }
 mkdir -p logs
 for t in "${targets[@]}"; do
     mkdir -p "artifacts/$t"
-    nice -n 19 cargo fuzz run -s none -O "$t" -- -max_total_time="$seconds" -print_final_stats=1 \
-        >"logs/$t.log" 2>&1
+    # The binary `cargo fuzz run -s none -O TARGET` runs, started directly so that a source
+    # edited meanwhile does not rebuild at the lowest priority.
+    mkdir -p "corpus/$t"
+    nice -n 19 target/x86_64-unknown-linux-gnu/release/"$t" -artifact_prefix="artifacts/$t/" \
+        -max_total_time="$seconds" -print_final_stats=1 "corpus/$t" >"logs/$t.log" 2>&1
     rc=$?
     runs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "logs/$t.log" | grep -o '[0-9]*$')
     time=$(grep -o 'Done [0-9]* runs in [0-9]* second' "logs/$t.log" | grep -o 'in [0-9]*' | grep -o '[0-9]*')
     if [ $rc -eq 0 ]; then status="no crash"; else status="CRASH (exit $rc): see logs/$t.log"; fi
-    echo "$t: ${runs:-?} executions in ${time:-?} s ($(( ${runs:-0} / ${time:-1} )) exec/s), $status"
+    rate=$(grep -o 'exec/s: [0-9]*' "logs/$t.log" | tail -1 | grep -o '[0-9]*$')
+    [ -z "$runs" ] && runs=$(grep -o '^#[0-9]*' "logs/$t.log" | tail -1 | tr -d '#')
+    echo "$t: ${runs:-?} executions in ${time:-?} s (${rate:-?} exec/s), $status"
 done

@@ -194,6 +194,11 @@ pub struct JointLog {
 /// cell, not a pose.
 pub const MAX_JOINT_DEG: f64 = 3600.0;
 
+/// Largest time a joint log's row may give, s (about 30 000 years: seconds since the epoch
+/// fit, with room): a row beyond it is unreadable (`joints_bad_row`), as one whose time is no
+/// number.
+pub const MAX_LOG_TIME_S: f64 = 1e12;
+
 /// One row as read: its time and joints, or why it is bad.
 enum RawSample {
     Good(f64, Vec<f64>),
@@ -603,6 +608,9 @@ fn detect_layout(header: &[String], path: &Path) -> Result<JointLayout, JointLog
 
 /// A row's sample from its time and joint cells.
 fn sample<'a>(row: usize, t: Option<f64>, cells: impl Iterator<Item = Option<&'a str>>) -> RawSample {
+    // A time beyond the bound is a corrupt cell, as one that is no number: the log's times are
+    // taken from one another, which must stay finite.
+    let t = t.filter(|t| check::within(*t, MAX_LOG_TIME_S));
     let mut q = Vec::new();
     let mut nan = false;
     for c in cells {
@@ -644,6 +652,21 @@ mod tests {
         assert!((q[1] - 10f64.to_radians()).abs() < 1e-12, "{q:?}");
         assert_eq!(log.at(0.2), Err(JointReason::OutsideLog));
         assert_eq!(log.at(-0.01), Err(JointReason::OutsideLog));
+    }
+
+    #[test]
+    fn a_time_beyond_the_bound_is_a_bad_row_not_an_infinite_sample() {
+        // The first row's time would be the origin, the second's minus it infinite.
+        let text = "time_s,j1,j2,j3,j4,j5,j6\n1e308,,0,0,0,0,0\n-1e308,0,0,0,0,0,0\n\
+                    0.0,0,0,0,0,0,0\n0.1,10,10,10,10,10,10\n";
+        let log = plain(text, &deg()).unwrap();
+        let times: Vec<f64> = log.samples().map(|(t, _)| t).collect();
+        assert_eq!(times, [0.0, 0.1]);
+        let q = log.at(0.05).unwrap();
+        assert!(q.iter().all(|v| (v - 5f64.to_radians()).abs() < 1e-12), "{q:?}");
+        let log =
+            plain("time_s,j1,j2,j3,j4,j5,j6\n0,0,0,0,0,0,0\n2e12,0,0,0,0,0,0\n0.1,0,0,0,0,0,0\n", &deg()).unwrap();
+        assert_eq!(log.at(0.05), Err(JointReason::BadRow { row: 2 }));
     }
 
     #[test]
