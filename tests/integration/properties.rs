@@ -24,7 +24,7 @@ const SOURCE: &str = "property-input.csv";
 
 /// Cases per property: enough to vary every mutation, few enough that each property runs in
 /// well under two seconds in release.
-const CASES: u32 = 128;
+const CASES: u32 = 256;
 
 /// Every reader of a named-column table, run on `bytes`: the error's message, if any.
 fn read_table(reader: Table, bytes: &[u8]) -> Result<(), String> {
@@ -376,7 +376,7 @@ fn band(w: u32, h: u32, left: u32, width: u32, ground: u8, bright: u8, noise: &[
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
 
     #[test]
     fn the_pipeline_on_random_frames_stays_in_range(
@@ -423,7 +423,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
     #[test]
     fn bags_of_random_bytes_never_panic_and_errors_name_the_file(
@@ -444,4 +444,15 @@ proptest! {
             prop_assert!(e.to_string().contains(name), "{}", e);
         }
     }
+}
+
+#[test]
+fn a_clear_band_is_measured_so_the_range_checks_see_readings() {
+    // The properties above check readings only when there are some: a clean band must give one.
+    let frame = band(64, 48, 24, 16, 30, 200, &[0]);
+    let p = pipeline(64, 48);
+    let a = p.measure(&frame);
+    let m = a.outcome.as_ref().unwrap_or_else(|r| panic!("{r:?}"));
+    assert!((m.width_px - 16.0).abs() < 2.0, "{m:?}");
+    assert_eq!(in_range(&p, &a), Ok(()));
 }

@@ -255,18 +255,20 @@ fn bytes_reader(bytes: &[u8]) -> Result<image::ImageReader<Cursor<&[u8]>>, image
 }
 
 impl RawImage {
-    /// The pixels as an image: gray stays gray (8 or 16 bits), colour becomes RGB.
+    /// Whether the pixels fit the declared layout: a size of at least 1×1, rows of at least
+    /// `width × bytes per pixel`, and data for `height` of them.
     ///
     /// # Errors
-    /// [`FrameError::RawLayout`] when `step` or the data are too short for the size.
-    pub fn to_image(&self) -> Result<DynamicImage, FrameError> {
-        let bpp = self.encoding.bytes_per_pixel();
-        let row = self.width as usize * bpp;
-        let needed = match self.height as usize {
-            0 => 0,
-            h => self.step * (h - 1) + row,
+    /// [`FrameError::RawLayout`] when they do not.
+    pub fn check_layout(&self) -> Result<(), FrameError> {
+        let row = (self.width as usize).checked_mul(self.encoding.bytes_per_pixel());
+        let needed = match (self.height as usize, row) {
+            (0, _) => Some(0),
+            (h, Some(row)) => self.step.checked_mul(h - 1).and_then(|n| n.checked_add(row)),
+            (_, None) => None,
         };
-        if self.step < row || self.data.len() < needed || self.width == 0 || self.height == 0 {
+        let fits = row.is_some_and(|row| self.step >= row) && needed.is_some_and(|n| self.data.len() >= n);
+        if !fits || self.width == 0 || self.height == 0 {
             return Err(FrameError::RawLayout {
                 encoding: self.encoding.ros_name(),
                 width: self.width,
@@ -275,6 +277,16 @@ impl RawImage {
                 found: self.data.len(),
             });
         }
+        Ok(())
+    }
+
+    /// The pixels as an image: gray stays gray (8 or 16 bits), colour becomes RGB.
+    ///
+    /// # Errors
+    /// [`FrameError::RawLayout`] when `step` or the data are too short for the size.
+    pub fn to_image(&self) -> Result<DynamicImage, FrameError> {
+        self.check_layout()?;
+        let row = self.width as usize * self.encoding.bytes_per_pixel();
         let (w, h) = (self.width, self.height);
         // Row by row into buffers of the exact size: a decoded video frame passes here on every
         // frame, so no per-byte iterator chain.

@@ -97,15 +97,21 @@ impl<'a> Image<'a> {
 
     /// The frame's pixels (copied out of the message), or why they cannot be used.
     pub fn frame_data(&self) -> FrameData {
-        match self.raw_encoding() {
-            Some(encoding) => FrameData::Raw(RawImage {
-                encoding,
-                width: self.width,
-                height: self.height,
-                step: self.step as usize,
-                data: self.data.to_vec(),
-            }),
-            None => FrameData::Unreadable(unsupported_encoding(self.encoding)),
+        let Some(encoding) = self.raw_encoding() else {
+            return FrameData::Unreadable(unsupported_encoding(self.encoding));
+        };
+        // Checked here, not only when decoded: the source takes the recording's frame size from
+        // the first frame that has one, which must be a frame that can be decoded.
+        let raw = RawImage {
+            encoding,
+            width: self.width,
+            height: self.height,
+            step: self.step as usize,
+            data: self.data.to_vec(),
+        };
+        match raw.check_layout() {
+            Ok(()) => FrameData::Raw(raw),
+            Err(e) => FrameData::Unreadable(e.to_string()),
         }
     }
 }
@@ -193,6 +199,16 @@ mod tests {
             FrameData::Unreadable(r) => assert!(r.contains("bayer_rggb8"), "{r}"),
             other => panic!("{other:?}"),
         }
+        // A layout the data cannot fill is unreadable at once, so it never sets the frame size
+        // (an MCAP image declaring 0×268435468 px once did).
+        for (width, height, step) in [(0, 268_435_468, 0), (1, 2, 2), (2, 1, 1)] {
+            let raw = Image { width, height, step, ..img("mono8", false) };
+            match raw.frame_data() {
+                FrameData::Unreadable(r) => assert!(r.contains(&format!("{width}×{height}")), "{r}"),
+                other => panic!("{width}×{height}: {other:?}"),
+            }
+        }
+        assert!(matches!(img("mono8", false).frame_data(), FrameData::Raw(_)));
         assert_eq!(MessageKind::of("sensor_msgs/msg/CompressedImage"), Some(MessageKind::CompressedImage));
         assert_eq!(MessageKind::of("std_msgs/String"), None);
         assert_eq!(Header::new(0, 0, "").stamp_ns, None);
