@@ -26,9 +26,7 @@ for t in "${targets[@]}"; do
         -max_total_time="$seconds" -print_final_stats=1 "corpus/$t" >"logs/$t.log" 2>&1
     rc=$?
     runs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "logs/$t.log" | grep -o '[0-9]*$')
-    time=$(grep -o 'Done [0-9]* runs in [0-9]* second' "logs/$t.log" | grep -o 'in [0-9]*' | grep -o '[0-9]*')
+    rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "logs/$t.log" | grep -o '[0-9]*$')
     if [ $rc -eq 0 ]; then status="no crash"; else status="CRASH (exit $rc): see logs/$t.log"; fi
-    rate=$(grep -o 'exec/s: [0-9]*' "logs/$t.log" | tail -1 | grep -o '[0-9]*$')
-    [ -z "$runs" ] && runs=$(grep -o '^#[0-9]*' "logs/$t.log" | tail -1 | tr -d '#')
-    echo "$t: ${runs:-?} executions in ${time:-?} s (${rate:-?} exec/s), $status"
+    echo "$t: ${runs:-?} executions (${rate:-?} exec/s), $status"
 done

@@ -98,6 +98,9 @@ impl McapStream {
                     self.reader.notify_read(n);
                     self.pos += n as u64;
                 }
+                // Attachments are never read: mcap 0.26 slices an attachment shorter than its
+                // header and CRC out of bounds (a panic) instead of refusing it.
+                LinearReadEvent::Record { opcode: mcap::records::op::ATTACHMENT, .. } => {}
                 LinearReadEvent::Record { data, opcode } => {
                     let record = mcap::parse_record(opcode, data);
                     let record = match record {
@@ -238,4 +241,30 @@ fn summary_catalog(path: &Path) -> Result<Option<Catalog>, BagError> {
     }
     topics.sort_by(|a, b| a.topic.cmp(&b.topic));
     Ok(Some(Catalog { topics }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_attachment_shorter_than_its_crc_is_skipped_not_a_panic() {
+        let record = |op: u8, body: &[u8]| [&[op][..], &(body.len() as u64).to_le_bytes(), body].concat();
+        let text = |t: &str| [&(t.len() as u32).to_le_bytes()[..], t.as_bytes()].concat();
+        let magic: &[u8] = b"\x89MCAP0\r\n";
+        // Two times, two empty strings and a zero data length: 32 bytes, no room for the CRC.
+        let attachment = record(mcap::records::op::ATTACHMENT, &[0u8; 32]);
+        let header = record(mcap::records::op::HEADER, &[text("ros2"), text("")].concat());
+        let end = record(mcap::records::op::DATA_END, &[0; 4]);
+        let footer = record(mcap::records::op::FOOTER, &[0; 20]);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("attachment.mcap");
+        std::fs::write(&path, [magic, &header, &attachment, &end, &footer, magic].concat()).unwrap();
+        for with_counts in [false, true] {
+            match catalog(&path, with_counts) {
+                Ok(c) => assert!(c.topics.is_empty()),
+                Err(e) => assert!(!matches!(e, BagError::Panicked { .. }), "{e}"),
+            }
+        }
+    }
 }
