@@ -16,6 +16,7 @@ mod layering;
 mod layers;
 mod opencv;
 mod placement;
+mod properties;
 mod report;
 mod resume;
 mod util;
