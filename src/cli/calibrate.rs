@@ -3,16 +3,13 @@
 use std::path::Path;
 
 use anyhow::Context;
-use beadscope::base::table::read_rows;
 use beadscope::config::calibration::{write_into, WidthCalibration};
 use beadscope::config::Config;
 use beadscope::io::sink::set::Manifest;
-use beadscope::kinematics::placement::PlacementRow;
 use beadscope::quality::calibration::{
     calibrate, cut_points, distance_for_unit_scale_mm, uncalibrated, Calibration, CalibrationModel, CovarianceBasis,
 };
-use beadscope::quality::macrograph::{frame_distances, match_cuts, read_macro};
-use beadscope::recording::WidthRow;
+use beadscope::quality::macrograph::match_cuts;
 
 use super::{CalibrateArgs, CalibrationModelArg};
 
@@ -20,14 +17,6 @@ use super::{CalibrateArgs, CalibrationModelArg};
 /// the table to a config file.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     // 1. Flags.
-    anyhow::ensure!(
-        args.window_mm > 0.0 && args.window_mm.is_finite(),
-        "--window-mm {}: must be positive",
-        args.window_mm
-    );
-    if let Some(v) = args.travel_speed_mm_s {
-        anyhow::ensure!(v > 0.0 && v.is_finite(), "--travel-speed-mm-s {v}: must be positive");
-    }
     anyhow::ensure!(
         args.ref_u_mm >= 0.0 && args.ref_u_mm.is_finite(),
         "--ref-u-mm {}: must be 0 or more (mm)",
@@ -38,36 +27,15 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         CalibrationModelArg::Scale => CalibrationModel::Scale,
         CalibrationModelArg::Affine => CalibrationModel::Affine,
     };
-    // 2. The run's set, as its manifest names it, its widths back to uncalibrated.
-    let out_dir = match args.width.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let manifest = Manifest::open(out_dir)?;
-    anyhow::ensure!(
-        args.width.file_name().is_some_and(|n| n == "width.csv") && manifest.entry("width.csv").is_some(),
-        "{}: --width must be the width.csv of a run's output folder",
-        args.width.display()
-    );
-    let width_path = manifest.trusted(out_dir, "width.csv")?.unwrap_or_else(|| args.width.clone());
-    let mut width: Vec<WidthRow> = read_rows(&width_path)?;
+    // 2. The run's set, as its manifest names it (the cuts' frames as `compare` takes
+    // them), its widths back to uncalibrated.
+    let super::compare::CutInputs { out_dir, manifest, mut width, placed, distances, cuts } =
+        super::compare::cut_inputs(&args.width, &args.macro_csv, args.window_mm, args.travel_speed_mm_s)?;
     let applied = WidthCalibration::from_options(&manifest.options).map_err(|bad| {
         anyhow::anyhow!("{}: option {} = {}: {}", out_dir.join("run.json").display(), bad.key, bad.value, bad.reason)
     })?;
     uncalibrated(&mut width, &applied);
-    let placement: Option<Vec<PlacementRow>> = match manifest.trusted(out_dir, "placement.csv")? {
-        Some(path) => Some(read_rows(&path)?),
-        None => None,
-    };
-    let cuts = read_macro(&args.macro_csv)?;
-    anyhow::ensure!(
-        placement.is_some() || args.travel_speed_mm_s.is_some(),
-        "the {} mm window needs distances along the bead: {} (measure --joints) or --travel-speed-mm-s",
-        args.window_mm,
-        out_dir.join("placement.csv").display()
-    );
-    // 3. The cuts' frames, as `compare` takes them, and the fit.
-    let distances = frame_distances(&width, placement.as_deref(), args.travel_speed_mm_s);
+    // 3. The fit.
     let matches = match_cuts(&width, &distances, &cuts, args.window_mm);
     let points = cut_points(&width, &cuts, &matches, args.ref_u_mm, &args.macro_csv)?;
     let cal = calibrate(points, model, &args.macro_csv)?;
@@ -77,7 +45,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             println!("the run was measured {}; fitted on its widths without it", applied.summary());
         }
         print_calibration(&cal);
-        if model == CalibrationModel::Scale && placement.is_none() {
+        if model == CalibrationModel::Scale && !placed {
             print_distance_hint(&manifest, args.write.as_deref(), cal.fit.calibration.scale);
         }
     }

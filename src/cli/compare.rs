@@ -3,48 +3,80 @@
 use beadscope::base::table::read_rows;
 use beadscope::io::sink::set::Manifest;
 use beadscope::kinematics::placement::PlacementRow;
-use beadscope::quality::macrograph::{compare, frame_distances, read_macro};
+use beadscope::quality::macrograph::{compare, frame_distances, read_macro, MacroCut};
 use beadscope::recording::WidthRow;
 
 use super::CompareArgs;
 
-/// Writes comparison.csv beside width.csv and prints a summary.
-pub fn run(args: &CompareArgs) -> anyhow::Result<super::Status> {
-    anyhow::ensure!(
-        args.window_mm > 0.0 && args.window_mm.is_finite(),
-        "--window-mm {}: must be positive",
-        args.window_mm
-    );
-    if let Some(v) = args.travel_speed_mm_s {
+/// A run's widths with each frame's distance along the bead, and the macrograph cuts: what
+/// `compare` and `calibrate` take.
+pub(super) struct CutInputs {
+    /// The run's output folder.
+    pub out_dir: std::path::PathBuf,
+    /// Its set.
+    pub manifest: Manifest,
+    /// `width.csv`.
+    pub width: Vec<WidthRow>,
+    /// Whether the distances come from `placement.csv`.
+    pub placed: bool,
+    /// Each frame's distance along the bead, mm.
+    pub distances: Vec<Option<f64>>,
+    /// The cuts.
+    pub cuts: Vec<MacroCut>,
+}
+
+/// Checks `--window-mm` and `--travel-speed-mm-s`, opens the set of `width` (a run's
+/// `width.csv`), reads its widths and placement as the manifest names them, and the cuts.
+pub(super) fn cut_inputs(
+    width: &std::path::Path,
+    macro_csv: &std::path::Path,
+    window_mm: f64,
+    travel_speed_mm_s: Option<f64>,
+) -> anyhow::Result<CutInputs> {
+    anyhow::ensure!(window_mm > 0.0 && window_mm.is_finite(), "--window-mm {window_mm}: must be positive");
+    if let Some(v) = travel_speed_mm_s {
         anyhow::ensure!(v > 0.0 && v.is_finite(), "--travel-speed-mm-s {v}: must be positive");
     }
-    let out_dir = match args.width.parent() {
+    let out_dir = match width.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => std::path::Path::new("."),
     };
     // Only the files of the run's set, as its manifest names them.
     let manifest = Manifest::open(out_dir)?;
     anyhow::ensure!(
-        args.width.file_name().is_some_and(|n| n == "width.csv") && manifest.entry("width.csv").is_some(),
+        width.file_name().is_some_and(|n| n == "width.csv") && manifest.entry("width.csv").is_some(),
         "{}: --width must be the width.csv of a run's output folder",
-        args.width.display()
+        width.display()
     );
-    let width_path = manifest.trusted(out_dir, "width.csv")?.unwrap_or_else(|| args.width.clone());
-    let width: Vec<WidthRow> = read_rows(&width_path)?;
-    let placement_path = out_dir.join("placement.csv");
+    let width_path = manifest.trusted(out_dir, "width.csv")?.unwrap_or_else(|| width.to_path_buf());
+    let rows: Vec<WidthRow> = read_rows(&width_path)?;
     let placement: Option<Vec<PlacementRow>> = match manifest.trusted(out_dir, "placement.csv")? {
         Some(path) => Some(read_rows(&path)?),
         None => None,
     };
-    let cuts = read_macro(&args.macro_csv)?;
+    let cuts = read_macro(macro_csv)?;
     // The window is a length along the bead, for cuts given by time as well.
     anyhow::ensure!(
-        placement.is_some() || args.travel_speed_mm_s.is_some(),
-        "the {} mm window needs distances along the bead: {} (measure --joints) or --travel-speed-mm-s",
-        args.window_mm,
-        placement_path.display()
+        placement.is_some() || travel_speed_mm_s.is_some(),
+        "the {window_mm} mm window needs distances along the bead: {} (measure --joints) or --travel-speed-mm-s",
+        out_dir.join("placement.csv").display()
     );
-    let distances = frame_distances(&width, placement.as_deref(), args.travel_speed_mm_s);
+    let distances = frame_distances(&rows, placement.as_deref(), travel_speed_mm_s);
+    Ok(CutInputs {
+        out_dir: out_dir.to_path_buf(),
+        manifest,
+        width: rows,
+        placed: placement.is_some(),
+        distances,
+        cuts,
+    })
+}
+
+/// Writes comparison.csv beside width.csv and prints a summary.
+pub fn run(args: &CompareArgs) -> anyhow::Result<super::Status> {
+    let CutInputs { out_dir, manifest, width, distances, cuts, .. } =
+        cut_inputs(&args.width, &args.macro_csv, args.window_mm, args.travel_speed_mm_s)?;
+    let out_dir = out_dir.as_path();
     let (rows, summary) = compare(&width, &distances, &cuts, args.window_mm);
     let out = out_dir.join("comparison.csv");
     manifest.amend(out_dir, |staging| {
