@@ -76,7 +76,12 @@ pub fn run(args: &BatchArgs) -> anyhow::Result<Status> {
         ))
         .into());
     }
-    let bad = rows.iter().filter(|r| matches!(r.status, BatchStatus::Failed | BatchStatus::SomeFailed)).count();
+    let failed = |r: &&BatchRow| match r.status {
+        BatchStatus::Failed | BatchStatus::SomeFailed => true,
+        BatchStatus::Skipped => !r.error.is_empty(),
+        BatchStatus::Ok => false,
+    };
+    let bad = rows.iter().filter(failed).count();
     if bad > 0 {
         eprintln!("warning: {bad} of {} recordings failed in part or whole (batch.csv says which)", rows.len());
         return Ok(Status::SomeFailed);
@@ -202,7 +207,16 @@ fn one(rec: &Recording, force: bool, report: bool) -> BatchRow {
     let current = if force { None } else { current_set(rec, &measure) };
     if let Some(manifest) = &current {
         if derived_done(rec, manifest, report) {
-            return BatchRow::from_summary(rec, kind, &manifest.summary, BatchStatus::Skipped);
+            let mut row = BatchRow::from_summary(rec, kind, &manifest.summary, BatchStatus::Skipped);
+            // What failed when it was measured still counts: a second run exits as the first.
+            let unread: u64 = ["decode_error", "size_mismatch"]
+                .iter()
+                .filter_map(|k| manifest.summary.get("reasons")?.get(k)?.as_u64())
+                .sum();
+            if unread > 0 {
+                row.error = format!("{unread} frames could not be read when it was measured (width.csv says which)");
+            }
+            return row;
         }
     }
     let mut status = BatchStatus::Ok;

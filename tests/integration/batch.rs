@@ -228,6 +228,26 @@ fn a_batch_measures_every_recording_and_skips_current_ones() {
 }
 
 #[test]
+fn a_skipped_recording_keeps_its_unread_frames_in_the_exit_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, _) = two_recordings(dir.path(), "8");
+    let root = dir.path().join("root");
+    std::fs::create_dir_all(root.join("r")).unwrap();
+    for e in std::fs::read_dir(a.join("frames")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, root.join("r").join(p.file_name().unwrap())).unwrap();
+    }
+    std::fs::write(root.join("r/frame_000003.png"), b"not a png").unwrap();
+    std::fs::copy(a.join("config.toml"), root.join("r/beadscope.toml")).unwrap();
+    for expected in ["some_failed", "skipped"] {
+        beadscope().arg("batch").arg(&root).arg("-q").assert().code(1);
+        let rows = read_batch(&root.join("beadscope-out/batch.csv"));
+        assert_eq!(rows[0]["status"], expected);
+        assert!(rows[0]["error"].contains("could not be read"), "{:?}", rows[0]);
+    }
+}
+
+#[test]
 fn a_batch_without_recordings_is_a_usage_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = beadscope().arg("batch").arg(dir.path()).assert().code(2).get_output().stderr.clone();
