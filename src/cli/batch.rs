@@ -209,7 +209,7 @@ fn one(rec: &Recording, force: bool, report: bool) -> BatchRow {
         if derived_done(rec, manifest, report) {
             let mut row = BatchRow::from_summary(rec, kind, &manifest.summary, BatchStatus::Skipped);
             // What failed when it was measured still counts: a second run exits as the first.
-            let unread: u64 = ["decode_error", "size_mismatch"]
+            let unread: u64 = beadscope::recording::UNREAD_REASONS
                 .iter()
                 .filter_map(|k| manifest.summary.get("reasons")?.get(k)?.as_u64())
                 .sum();

@@ -206,14 +206,9 @@ pub(super) fn run_info(args: &MeasureArgs) -> anyhow::Result<RunInfo> {
     })
 }
 
-/// Frames whose input could not be read: their rows say `decode_error` or `size_mismatch`.
-fn unreadable_frames(summary: &RunSummary) -> usize {
-    ["decode_error", "size_mismatch"].iter().map(|k| summary.reasons.get(*k).copied().unwrap_or(0)).sum()
-}
-
 /// Exit 1 when some frames could not be read.
 pub(super) fn status(summary: &RunSummary) -> super::Status {
-    if unreadable_frames(summary) > 0 {
+    if summary.unread_frames() > 0 {
         super::Status::SomeFailed
     } else {
         super::Status::AllGood
@@ -223,7 +218,7 @@ pub(super) fn status(summary: &RunSummary) -> super::Status {
 /// Warnings on stderr, even with `--quiet`: unreadable frames, and the joint log's trouble
 /// (its coverage of the recording, duplicates, a time column in milliseconds).
 fn warn(args: &MeasureArgs, placement: Option<&PlacementModel>, summary: &RunSummary) {
-    let bad = unreadable_frames(summary);
+    let bad = summary.unread_frames();
     if bad > 0 {
         eprintln!(
             "warning: {} of {} frames of {} could not be read (their rows in width.csv say why)",

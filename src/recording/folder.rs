@@ -189,18 +189,13 @@ pub fn measure_into_folder(
         }
         _ => {}
     }
-    let rows = summary.frames as u64;
     RowSink::<WidthRow>::finish(width_sink)?;
-    staging.add("width.csv", Some(rows))?;
     if let Some(sink) = placement_sink {
         RowSink::<PlacementRow>::finish(Box::new(sink))?;
-        staging.add("placement.csv", Some(rows))?;
     }
-    write_all(&staging.path("beads.csv"), &summary.beads)?;
-    staging.add("beads.csv", Some(summary.beads.len() as u64))?;
-    if run.placement.is_some() {
-        write_all(&staging.path("layer.csv"), &summary.layer)?;
-        staging.add("layer.csv", Some(summary.layer.len() as u64))?;
+    write_summary_files(staging.dir(), &summary, placed)?;
+    for (name, rows) in csv_files(&summary, placed) {
+        staging.add(name, rows)?;
     }
     if overlay.is_some() {
         staging.add("overlay", None)?;
@@ -214,6 +209,18 @@ pub fn measure_into_folder(
         placement_csv: run.placement.map(|_| out_dir.join("placement.csv")),
         layer_csv: run.placement.map(|_| out_dir.join("layer.csv")),
     })
+}
+
+/// The CSVs of a run's set with their rows: `width.csv`, `beads.csv` and, when the frames
+/// were placed, `placement.csv` and `layer.csv`.
+pub(crate) fn csv_files(summary: &RunSummary, placed: bool) -> Vec<(&'static str, Option<u64>)> {
+    let frames = Some(summary.frames as u64);
+    let mut files = vec![("width.csv", frames), ("beads.csv", Some(summary.beads.len() as u64))];
+    if placed {
+        files.push(("placement.csv", frames));
+        files.push(("layer.csv", Some(summary.layer.len() as u64)));
+    }
+    files
 }
 
 /// The files a run writes once it has ended: `beads.csv` and, when the frames were placed,

@@ -247,13 +247,8 @@ pub fn measure_live(
     }
     let (beads_csv, layer_csv) =
         crate::recording::folder::write_summary_files(out_dir, &summary, run.placement.is_some())?;
-    let frames = Some(summary.frames as u64);
-    let mut files =
-        vec![("width.csv", frames), ("latency.csv", frames), ("beads.csv", Some(summary.beads.len() as u64))];
-    if run.placement.is_some() {
-        files.push(("placement.csv", frames));
-        files.push(("layer.csv", Some(summary.layer.len() as u64)));
-    }
+    let mut files = crate::recording::folder::csv_files(&summary, run.placement.is_some());
+    files.push(("latency.csv", Some(summary.frames as u64)));
     let info = RunInfo { command: "watch".to_string(), summary: summary.to_json(), ..RunInfo::default() };
     crate::io::sink::set::commit_in_place(out_dir, &files, info)?;
     Ok(LiveOutputs { summary, latencies_ms, width_csv, latency_csv, beads_csv, placement_csv, layer_csv })

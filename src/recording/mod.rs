@@ -21,7 +21,7 @@ mod tracker;
 
 pub use error::RunError;
 pub use rows::{filter_row, one_edge_row, placement_row, WidthRow};
-pub use summary::{HalfStats, RunSummary};
+pub use summary::{HalfStats, RunSummary, UNREAD_REASONS};
 
 use crate::config::calibration::WidthCalibration;
 use crate::estimation::ekf::EkfParams;

@@ -131,7 +131,16 @@ impl SummaryBuilder {
     }
 }
 
+/// The reasons of frames whose input could not be read (not measurements: the run failed in
+/// part).
+pub const UNREAD_REASONS: [&str; 2] = ["decode_error", "size_mismatch"];
+
 impl RunSummary {
+    /// Frames whose input could not be read (their rows say one of [`UNREAD_REASONS`]).
+    pub fn unread_frames(&self) -> usize {
+        UNREAD_REASONS.iter().map(|k| self.reasons.get(*k).copied().unwrap_or(0)).sum()
+    }
+
     /// Mean and sample standard deviation of `width_filtered_mm` over all valid frames (the
     /// two halves pooled).
     pub fn filtered_width(&self) -> HalfStats {

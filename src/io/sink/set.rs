@@ -448,6 +448,11 @@ impl Staging {
         self.dir.join(name)
     }
 
+    /// The staging folder itself.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
     /// The output folder the set is committed into.
     pub fn out_dir(&self) -> &Path {
         &self.out_dir
@@ -509,10 +514,7 @@ pub fn begin_in_place(out_dir: &Path) -> Result<OutputLock, SinkError> {
     let lock = OutputLock::take(out_dir)?;
     let io = |path: PathBuf| move |source| SinkError::Io { path, source };
     roll_forward(out_dir).map_err(io(out_dir.join(COMMITTING)))?;
-    let stale: Vec<String> = match Manifest::read_at(out_dir) {
-        Ok(old) => old.files.iter().map(|f| f.rel().to_string()).filter(|n| is_plain_name(n)).collect(),
-        Err(_) => KNOWN_OUTPUTS.iter().map(|s| s.to_string()).collect(),
-    };
+    let stale = earlier_outputs(out_dir);
     remove_any(&out_dir.join(MANIFEST)).map_err(io(out_dir.join(MANIFEST)))?;
     for name in stale {
         remove_any(&out_dir.join(&name)).map_err(io(out_dir.join(&name)))?;
@@ -580,10 +582,7 @@ fn roll_forward(out_dir: &Path) -> Result<(), std::io::Error> {
         return Err(std::io::Error::other(format!("run.json names {:?}, not a file of the folder", bad.name)));
     }
     let keep: BTreeSet<&str> = new.files.iter().map(FileEntry::rel).collect();
-    let stale: Vec<String> = match Manifest::read_at(out_dir) {
-        Ok(old) => old.files.iter().map(|f| f.rel().to_string()).filter(|n| is_plain_name(n)).collect(),
-        Err(_) => KNOWN_OUTPUTS.iter().map(|s| s.to_string()).collect(),
-    };
+    let stale = earlier_outputs(out_dir);
     for name in stale.iter().filter(|n| !keep.contains(n.as_str())) {
         remove_any(&out_dir.join(name))?;
     }
@@ -601,6 +600,15 @@ fn roll_forward(out_dir: &Path) -> Result<(), std::io::Error> {
     std::fs::rename(&new_manifest, out_dir.join(MANIFEST))?;
     sync_dir(out_dir)?;
     std::fs::remove_dir_all(&committing)
+}
+
+/// The outputs of the set now in `out_dir`: the files its manifest names, or, without a
+/// manifest, every name beadscope writes.
+fn earlier_outputs(out_dir: &Path) -> Vec<String> {
+    match Manifest::read_at(out_dir) {
+        Ok(old) => old.files.iter().map(|f| f.rel().to_string()).filter(|n| is_plain_name(n)).collect(),
+        Err(_) => KNOWN_OUTPUTS.iter().map(|s| s.to_string()).collect(),
+    }
 }
 
 /// Whether a manifest's name is one plain entry of the output folder (no separator, not `..`).
