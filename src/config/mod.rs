@@ -31,6 +31,7 @@ pub const DEFAULT_CONFIG_TOML: &str = include_str!("default_config.toml");
 pub mod calibration;
 mod error;
 pub mod ranges;
+pub mod spec;
 pub use error::ConfigError;
 
 /// A whole config file.
@@ -97,6 +98,9 @@ pub struct Config {
     /// The width correction fitted by `beadscope calibrate` (default: none).
     #[serde(default)]
     pub calibration: calibration::WidthCalibration,
+    /// The tolerances the part is judged by (default: none, nothing checked).
+    #[serde(default, skip_serializing_if = "spec::SpecParams::is_empty")]
+    pub spec: spec::SpecParams,
 }
 
 impl Default for Config {
@@ -124,6 +128,7 @@ impl Default for Config {
             ekf: EkfParams::default(),
             layer: crate::layer::beads::LayerParams::default(),
             calibration: calibration::WidthCalibration::default(),
+            spec: spec::SpecParams::default(),
         }
     }
 }
@@ -218,6 +223,7 @@ impl Config {
             ("layer", self.layer.validate()),
             ("filter", self.filter.validate()),
             ("calibration", self.calibration.validate()),
+            ("spec", self.spec.validate()),
         ];
         for (table, checked) in tables {
             checked.map_err(|bad| ConfigError::invalid(path, table, bad))?;
@@ -344,6 +350,7 @@ mod tests {
             ("robot".into(), "dh".into()),
             ("substrate".into(), "point_mm".into()),
         ];
+        keys.extend(spec::KEYS.iter().map(|k| ("spec".to_string(), k.to_string())));
         for (section, value) in &table {
             for key in value.as_table().unwrap().keys() {
                 keys.push((section.clone(), key.clone()));
@@ -401,6 +408,7 @@ mod tests {
             )
             .replace("[robot_was]", "#")
             .replace("stick_out_mm = 50.0", "stick_out_mm = 50.0\nmeasurement_covariance = [[0.04, 0.0, 0.0], [0.0, 0.04, 0.0], [0.0, 0.0, 0.002]]")
+            + "\n[spec]\nwidth_nominal_mm = 6.5\nwidth_tolerance_mm = 0.3\nmax_width_rate = 0.2\nmax_deviation_mm = 0.5\nmin_valid_share = 0.9\nmin_length_mm = 1.0\nmin_frames = 3\n"
     }
 
     /// Every numeric leaf of `v` as a dotted key without indices.

@@ -127,6 +127,13 @@ pub const RANGES: &[KeyRange] = &[
     r("calibration.offset_mm", C(-100.0), C(100.0)),
     r("calibration.scale_u", C(0.0), C(10.0)),
     r("calibration.offset_u_mm", C(0.0), C(100.0)),
+    r("spec.width_nominal_mm", O(0.0), C(10_000.0)),
+    r("spec.width_tolerance_mm", C(0.0), C(10_000.0)),
+    r("spec.max_width_rate", O(0.0), C(1_000.0)),
+    r("spec.max_deviation_mm", O(0.0), C(10_000.0)),
+    r("spec.min_valid_share", C(0.0), C(1.0)),
+    r("spec.min_length_mm", C(0.0), C(1_000_000.0)),
+    int("spec.min_frames", 1.0, 1_000_000.0),
 ];
 
 /// Most cells of one Hough accumulator (4 bytes each, one per decoding worker): 128 MiB.
