@@ -197,6 +197,8 @@ pub(super) fn run_info(args: &MeasureArgs) -> anyhow::Result<RunInfo> {
     // The width correction the run applies, so that `calibrate` can take it off again.
     let config = Config::load(&args.config)?;
     options.extend(config.calibration.to_options());
+    // The spec it judged by, so that `check` and `report` judge by the same.
+    options.extend(config.spec.to_options());
     Ok(RunInfo {
         command: "measure".to_string(),
         inputs,
@@ -265,6 +267,34 @@ fn print_outputs(outputs: &FolderOutputs, config: &Config) {
     if let Some(path) = &outputs.layer_csv {
         println!("wrote {}", path.display());
     }
+    if let Some(findings) = &outputs.spec {
+        print_spec(findings, &outputs.width_csv);
+    }
+}
+
+/// The verdict against `[spec]` in one line, and where the segments are.
+fn print_spec(findings: &beadscope::recording::defects::SpecFindings, width_csv: &std::path::Path) {
+    let mut by_kind = std::collections::BTreeMap::new();
+    for d in &findings.defects {
+        *by_kind.entry(d.kind.code()).or_insert(0) += 1;
+    }
+    let kinds: Vec<String> = by_kind.iter().map(|(k, n)| format!("{k} {n}")).collect();
+    let bad = findings.beads.iter().filter(|b| !b.in_spec).count();
+    if findings.in_spec() {
+        println!("spec: in spec ({} beads, no defect)", findings.beads.len());
+    } else {
+        println!(
+            "spec: OUT OF SPEC: {} of {} beads, {} defects{}",
+            bad,
+            findings.beads.len(),
+            findings.defects.len(),
+            if kinds.is_empty() { String::new() } else { format!(" ({})", kinds.join(", ")) }
+        );
+    }
+    for key in &findings.unchecked {
+        eprintln!("warning: spec.{key} not checked: it needs placement (measure --joints)");
+    }
+    println!("wrote {}", width_csv.with_file_name("defects.csv").display());
 }
 
 /// One line per bead: its span, valid share, steady width and pattern (W1 or W2, and with

@@ -2,6 +2,7 @@
 
 mod batch;
 mod calibrate;
+mod check;
 mod compare;
 mod demo;
 mod estimate;
@@ -55,6 +56,9 @@ enum Command {
     /// Fit the width correction (scale, offset) of vision widths to reference widths
     /// (macrograph cuts, a gauge) and print its [calibration] table.
     Calibrate(CalibrateArgs),
+    /// Judge a run's outputs against a [spec] (the run's config's, or --spec): a verdict per
+    /// bead and for the layer; exit 0 in spec, 1 out of spec, 3 outputs incomplete.
+    Check(check::CheckArgs),
     /// One self-contained HTML report of a measured folder (plots also as SVG and PNG).
     Report(ReportArgs),
     /// Measure every recording under ROOT (a folder with beadscope.toml beside its frames,
@@ -354,8 +358,56 @@ pub struct SynthArgs {
     /// substrate plane); the joint log does not see it. 2.236 gives the dissertation's 5 px².
     #[arg(long, value_name = "PX", requires = "path", value_parser = non_negative_px)]
     pub camera_shake_px: Option<f64>,
+    /// With --path: the camera's frame rate, frames/s (default 12).
+    #[arg(long, value_name = "FPS", requires = "path", value_parser = path_fps)]
+    pub path_fps: Option<f64>,
+    /// With --path: plant a defect on every pass, KIND:FROM_MM:TO_MM[:AMOUNT_MM] along the
+    /// path from the pass's start: `narrow` and `wide` change the width by the amount,
+    /// `wander` moves the centerline left by it (negative: right), `fumes` covers the
+    /// measuring line with a dense cloud. Repeatable.
+    #[arg(long, value_name = "KIND:FROM:TO[:AMOUNT]", requires = "path", value_parser = planted_defect)]
+    pub defect: Vec<beadscope::synth::deposition::PlantedDefect>,
     #[command(flatten)]
     pub scene: SceneArgs,
+}
+
+/// A frame rate of 1 to 1000 frames/s.
+fn path_fps(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && (1.0..=1000.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("{v} is not 1 to 1000 frames/s")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// `KIND:FROM_MM:TO_MM[:AMOUNT_MM]` of `synth --defect`.
+fn planted_defect(text: &str) -> Result<beadscope::synth::deposition::PlantedDefect, String> {
+    use beadscope::synth::deposition::{PlantedDefect, PlantedKind};
+    let parts: Vec<&str> = text.split(':').collect();
+    let kind = match parts.first().copied() {
+        Some("narrow") => PlantedKind::Narrow,
+        Some("wide") => PlantedKind::Wide,
+        Some("wander") => PlantedKind::Wander,
+        Some("fumes") => PlantedKind::Fumes,
+        other => return Err(format!("{}: the kind is narrow, wide, wander or fumes", other.unwrap_or(""))),
+    };
+    let number = |i: usize, what: &str| -> Result<f64, String> {
+        let cell = parts.get(i).ok_or(format!("{text}: needs {what} (KIND:FROM:TO[:AMOUNT])"))?;
+        match cell.parse::<f64>() {
+            Ok(v) if v.is_finite() && v.abs() <= 10_000.0 => Ok(v),
+            _ => Err(format!("{text}: {what} `{cell}` is not a number within ±10000 mm")),
+        }
+    };
+    let (from_mm, to_mm) = (number(1, "FROM")?, number(2, "TO")?);
+    if from_mm >= to_mm {
+        return Err(format!("{text}: FROM must be before TO"));
+    }
+    let amount_mm = match (kind, parts.len()) {
+        (PlantedKind::Fumes, 3) => 0.0,
+        (_, 4) => number(3, "AMOUNT")?,
+        _ => return Err(format!("{text}: KIND:FROM:TO:AMOUNT (fumes: KIND:FROM:TO)")),
+    };
+    Ok(PlantedDefect { kind, from_mm, to_mm, amount_mm })
 }
 
 /// A finite length of 0 px or more.
@@ -585,6 +637,8 @@ pub enum Status {
     SomeFailed,
 }
 
+pub use check::Incomplete;
+
 /// A failure once work had begun (outputs being written): exit 1, not 2.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -598,6 +652,7 @@ pub fn run() -> anyhow::Result<Status> {
         Command::Measure(args) => measure::run(&args).map(|s| measure::status(&s)),
         Command::Compare(args) => compare::run(&args),
         Command::Calibrate(args) => done(calibrate::run(&args)),
+        Command::Check(args) => check::run(&args),
         Command::Report(args) => done(report::run(&args)),
         Command::Batch(args) => batch::run(&args),
         Command::Watch(args) => watch::run(&args),
@@ -611,6 +666,7 @@ fn run_other(command: Command) -> anyhow::Result<()> {
         Command::Measure(_)
         | Command::Compare(_)
         | Command::Calibrate(_)
+        | Command::Check(_)
         | Command::Report(_)
         | Command::Batch(_)
         | Command::Watch(_) => Ok(()),

@@ -27,6 +27,10 @@ fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
     params.seed = args.scene.seed;
     params.noise = !args.scene.no_noise;
     params.camera_shake_px = args.camera_shake_px.unwrap_or(0.0);
+    if let Some(fps) = args.path_fps {
+        params.fps = fps;
+    }
+    params.defects = args.defect.clone();
     let scene = DepositionScene::new(params)?;
     let out = write_deposition(&scene, &args.out_dir)?;
     println!(

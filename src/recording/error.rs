@@ -19,6 +19,9 @@ pub enum RunError {
     /// Output failure.
     #[error(transparent)]
     Sink(#[from] SinkError),
+    /// A run's own output that cannot be read back (to judge it against the spec).
+    #[error(transparent)]
+    Table(#[from] crate::base::table::TableError),
     /// The run was stopped from outside (Ctrl-C); its state is kept to be resumed.
     #[error("interrupted after {frames} frames; go on with the same command and --resume")]
     Interrupted {

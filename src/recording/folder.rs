@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::config::spec::SpecParams;
 use crate::config::Config;
 use crate::estimation::wire::WireAngles;
 use crate::io::sink::csv::{write_all, AtomicCsvSink};
@@ -13,6 +14,7 @@ use crate::io::sink::RowSink;
 use crate::io::source::FrameSource;
 use crate::io::SinkError;
 use crate::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
+use crate::recording::defects::{judge_files, SpecFindings};
 use crate::recording::{
     measure_resumable, Ended, MeasureOptions, RunControl, RunError, RunState, RunSummary, WidthRow,
 };
@@ -72,6 +74,8 @@ pub struct FolderOutputs {
     pub placement_csv: Option<PathBuf>,
     /// `layer.csv`, with placement.
     pub layer_csv: Option<PathBuf>,
+    /// The run judged against the config's `[spec]` (`defects.csv`), when it has one.
+    pub spec: Option<SpecFindings>,
 }
 
 /// Measures `source` with `config`'s filter and `[layer]` settings and writes every output
@@ -197,12 +201,21 @@ pub fn measure_into_folder(
     for (name, rows) in csv_files(&summary, placed) {
         staging.add(name, rows)?;
     }
+    let spec = write_defects(&staging, &config.spec, placed)?;
+    if let Some(findings) = &spec {
+        staging.add(DEFECTS_CSV, Some(findings.defects.len() as u64))?;
+    }
     if overlay.is_some() {
         staging.add("overlay", None)?;
     }
-    let info = RunInfo { summary: summary.to_json(), ..info };
+    let mut summary_json = summary.to_json();
+    if let (Some(findings), Some(object)) = (&spec, summary_json.as_object_mut()) {
+        object.insert("spec".into(), findings.to_json());
+    }
+    let info = RunInfo { summary: summary_json, ..info };
     staging.commit(info, &[])?;
     Ok(FolderOutputs {
+        spec,
         summary,
         width_csv: out_dir.join("width.csv"),
         beads_csv: out_dir.join("beads.csv"),
@@ -241,6 +254,21 @@ pub(crate) fn write_summary_files(
     }
     Ok((beads_csv, layer_csv))
 }
+
+/// With a `[spec]`: the staged rows judged against it, `defects.csv` written and added to the
+/// set.
+fn write_defects(staging: &Staging, spec: &SpecParams, placed: bool) -> Result<Option<SpecFindings>, RunError> {
+    if spec.is_empty() {
+        return Ok(None);
+    }
+    let placement = placed.then(|| staging.path("placement.csv"));
+    let findings = judge_files(&staging.path("width.csv"), placement.as_deref(), *spec)?;
+    write_all(&staging.path(DEFECTS_CSV), &findings.defects)?;
+    Ok(Some(findings))
+}
+
+/// The file of a run's out-of-spec segments.
+pub const DEFECTS_CSV: &str = "defects.csv";
 
 fn file_len(path: &Path) -> Result<u64, RunError> {
     std::fs::metadata(path).map(|m| m.len()).map_err(|source| SinkError::Io { path: path.to_path_buf(), source }.into())

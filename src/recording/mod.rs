@@ -12,6 +12,7 @@
 //! `measure` command's job: every output file of a run in one folder.
 
 pub mod batch;
+pub mod defects;
 mod error;
 pub mod folder;
 pub mod live;

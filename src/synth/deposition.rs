@@ -106,9 +106,79 @@ pub struct DepositionParams {
     /// around the truth by as much (a variance of 5 px² is the dissertation's camera 1). 0:
     /// still.
     pub camera_shake_px: f64,
+    /// Defects planted along every pass (a narrow stretch, a bulge, a wandering stretch of
+    /// centerline, a stretch under fumes): what `measure`'s `[spec]` must find.
+    pub defects: Vec<PlantedDefect>,
 }
 
+/// What a planted defect changes along its stretch of the bead.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlantedKind {
+    /// The bead narrower by the amount, mm.
+    Narrow,
+    /// The bead wider by the amount, mm.
+    Wide,
+    /// The centerline moved to the left by the amount (negative: right), mm.
+    Wander,
+    /// A dense fume cloud over the measuring line while it passes the stretch (the amount is
+    /// not used): those frames are not measurable.
+    Fumes,
+}
+
+/// A defect planted on the stretch `from_mm..to_mm` of path arc length ξ (from the pass's
+/// start), sharp at both ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantedDefect {
+    /// What it changes.
+    pub kind: PlantedKind,
+    /// Where it starts along the pass, mm.
+    pub from_mm: f64,
+    /// Where it ends, mm.
+    pub to_mm: f64,
+    /// By how much, mm.
+    pub amount_mm: f64,
+}
+
+impl PlantedDefect {
+    fn covers(&self, kind: PlantedKind, xi: f64) -> bool {
+        self.kind == kind && xi >= self.from_mm && xi <= self.to_mm
+    }
+
+    /// The share (0 to 1) of the amount at arc length `xi`: it rises over [`PLANTED_RAMP_MM`]
+    /// (a smooth step, at most half the stretch) after `from_mm` and falls as long before
+    /// `to_mm`, as a bead's width or placement changes along it.
+    fn share(&self, kind: PlantedKind, xi: f64) -> f64 {
+        if !self.covers(kind, xi) {
+            return 0.0;
+        }
+        let ramp = PLANTED_RAMP_MM.min(0.5 * (self.to_mm - self.from_mm));
+        let x = ((xi - self.from_mm).min(self.to_mm - xi) / ramp).clamp(0.0, 1.0);
+        x * x * (3.0 - 2.0 * x)
+    }
+}
+
+/// How long a planted width or wander defect takes to reach its amount, mm.
+pub const PLANTED_RAMP_MM: f64 = 2.0;
+
+/// [`PlantedKind::Fumes`]: the cloud's radius around C0's substrate point, mm, and its opacity.
+const FUMES_RADIUS_MM: f64 = 12.0;
+/// See [`FUMES_RADIUS_MM`].
+const FUMES_OPACITY: f64 = 0.97;
+
 impl DepositionParams {
+    /// The bead's width at arc length `xi` of a pass, mm (the planted narrow and wide
+    /// stretches included).
+    pub fn width_at_mm(&self, xi: f64) -> f64 {
+        self.defects.iter().fold(self.width_mm, |w, d| {
+            w + d.amount_mm * (d.share(PlantedKind::Wide, xi) - d.share(PlantedKind::Narrow, xi))
+        })
+    }
+
+    /// Whether the planted fumes hide arc length `xi` of a pass.
+    pub fn fumes_at(&self, xi: f64) -> bool {
+        self.defects.iter().any(|d| d.covers(PlantedKind::Fumes, xi))
+    }
+
     /// A straight 80 mm bead at 10 mm/s on the KR90 R2700, torch turned 20° off the path.
     pub fn line() -> Self {
         DepositionParams {
@@ -133,6 +203,7 @@ impl DepositionParams {
             step_over_mm: 0.0,
             gap_s: 0.0,
             camera_shake_px: 0.0,
+            defects: Vec::new(),
         }
     }
 
@@ -414,7 +485,15 @@ impl DepositionScene {
     /// Centerline offset from the path at arc length `xi`, mm.
     pub fn wander_mm(&self, xi: f64) -> f64 {
         let p = &self.params;
-        p.wander_mm * (2.0 * PI * xi / p.wander_period_mm.max(1.0)).sin()
+        let planted: f64 = p.defects.iter().map(|d| d.amount_mm * d.share(PlantedKind::Wander, xi)).sum();
+        p.wander_mm * (2.0 * PI * xi / p.wander_period_mm.max(1.0)).sin() + planted
+    }
+
+    /// C0's substrate point at time `t` and its arc length along the pass's path, mm.
+    fn c0_on_substrate(&self, pose: &Isometry3<f64>, path: &PathShape) -> (Point3<f64>, f64) {
+        let substrate = Point3::new(0.0, 0.0, self.params.substrate_z_mm);
+        let at_c0 = self.camera.onto_plane(pose, self.c0, &substrate, &Vector3::z()).unwrap_or(substrate);
+        (at_c0, path.coords(at_c0.x, at_c0.y).along_mm)
     }
 
     /// The truth of frame `index`.
@@ -427,9 +506,7 @@ impl DepositionScene {
         let xi_tcp = p.travel_speed_mm_s * local;
         let ([tx, ty], _) = p.tcp_at(t);
         // C0's substrate point, then the nearest centerline point (ξ fixed by C0, q by the wander).
-        let substrate = Point3::new(0.0, 0.0, p.substrate_z_mm);
-        let at_c0 = self.camera.onto_plane(&pose, self.c0, &substrate, &Vector3::z()).unwrap_or(substrate);
-        let xi = path.coords(at_c0.x, at_c0.y).along_mm;
+        let (_, xi) = self.c0_on_substrate(&pose, &path);
         let c = self.wander_mm(xi);
         let [px, py] = path.point(xi);
         let h = path.heading_rad(xi);
@@ -447,7 +524,7 @@ impl DepositionScene {
             (Some(a), Some(b)) => (b.y - a.y).atan2(b.x - a.x).to_degrees(),
             _ => f64::NAN,
         };
-        let measurable = u8::from(in_pass && xi > MIN_BEAD_BEHIND_C0_MM && xi < xi_tcp);
+        let measurable = u8::from(in_pass && xi > MIN_BEAD_BEHIND_C0_MM && xi < xi_tcp && !p.fumes_at(xi));
         DepositionTruth {
             frame: index,
             time_s: t,
@@ -461,7 +538,7 @@ impl DepositionScene {
             normal_x: left.0,
             normal_y: left.1,
             deviation_mm: c,
-            width_mm: p.width_mm,
+            width_mm: p.width_at_mm(xi),
             travel_direction_deg,
             bead: if in_pass { pass + 1 } else { 0 },
         }
@@ -477,6 +554,9 @@ impl DepositionScene {
         // keep the optimiser from holding the path in registers.
         let pose = self.shaken(self.camera_pose(t), index);
         let frame = self.frame_at(t);
+        // Planted fumes: a dense cloud around C0's substrate point while it passes them.
+        let (c0_point, c0_xi) = self.c0_on_substrate(&pose, &frame.path);
+        let fumes = (frame.in_pass && p.fumes_at(c0_xi)).then_some(c0_point);
         let (w, h) = (self.frame_size.0 as usize, self.frame_size.1 as usize);
         let mut rng = Rng::new(hash2(p.seed ^ SALT_NOISE, index as u64));
         let o = pose.translation.vector;
@@ -487,6 +567,11 @@ impl DepositionScene {
                 let hit = self.camera.onto_plane(&pose, PointPx::new(x as f64, y as f64), &substrate, &up);
                 let (sx, sy) = hit.map_or((o.x, o.y), |h| (h.x, h.y));
                 let mut v = self.shade(sx, sy, &frame);
+                if let Some(c) = fumes {
+                    let r = ((sx - c.x).powi(2) + (sy - c.y).powi(2)).sqrt() / FUMES_RADIUS_MM;
+                    let a = FUMES_OPACITY / (1.0 + ((r - 1.0) / 0.1).exp());
+                    v = v * (1.0 - a) + a * super::PLUME_LEVEL * frame.lit;
+                }
                 if p.noise {
                     if frame.in_pass {
                         v += self.shading.glare(shading::STEADY_GLARE, sx - frame.tcp[0], sy - frame.tcp[1]);
@@ -536,16 +621,16 @@ impl DepositionScene {
     fn shade(&self, sx: f64, sy: f64, frame: &DepositionFrame) -> f64 {
         let p = &self.params;
         let sh = &self.shading;
-        let half = p.width_mm / 2.0;
         let mut v = sh.substrate(sx, sy);
         for (earlier_path, glow) in &frame.earlier {
             let PathCoords { along_mm: xi, left_mm: q } = earlier_path.coords(sx, sy);
             if (0.0..=p.length_mm).contains(&xi) {
-                v += glow * sh.coverage(half, q - self.wander_mm(xi));
+                v += glow * sh.coverage(p.width_at_mm(xi) / 2.0, q - self.wander_mm(xi));
             }
         }
         let PathCoords { along_mm: xi, left_mm: q } = frame.path.coords(sx, sy);
         if frame.in_pass && xi >= 0.0 && xi <= frame.xi_tcp {
+            let half = p.width_at_mm(xi) / 2.0;
             let off = q - self.wander_mm(xi);
             let e = sh.coverage(half, off);
             if e > 0.0 {

@@ -19,6 +19,7 @@ mod placement;
 mod properties;
 mod report;
 mod resume;
+mod spec;
 mod util;
 mod video;
 mod watch;
