@@ -274,23 +274,7 @@ fn print_outputs(outputs: &FolderOutputs, config: &Config) {
 
 /// The verdict against `[spec]` in one line, and where the segments are.
 fn print_spec(findings: &beadscope::recording::defects::SpecFindings, width_csv: &std::path::Path) {
-    let mut by_kind = std::collections::BTreeMap::new();
-    for d in &findings.defects {
-        *by_kind.entry(d.kind.code()).or_insert(0) += 1;
-    }
-    let kinds: Vec<String> = by_kind.iter().map(|(k, n)| format!("{k} {n}")).collect();
-    let bad = findings.beads.iter().filter(|b| !b.in_spec).count();
-    if findings.in_spec() {
-        println!("spec: in spec ({} beads, no defect)", findings.beads.len());
-    } else {
-        println!(
-            "spec: OUT OF SPEC: {} of {} beads, {} defects{}",
-            bad,
-            findings.beads.len(),
-            findings.defects.len(),
-            if kinds.is_empty() { String::new() } else { format!(" ({})", kinds.join(", ")) }
-        );
-    }
+    println!("{}", super::check::verdict_line(findings));
     for key in &findings.unchecked {
         eprintln!("warning: spec.{key} not checked: it needs placement (measure --joints)");
     }

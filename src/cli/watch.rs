@@ -195,4 +195,8 @@ fn print_outputs(outputs: &LiveOutputs) {
     {
         eprintln!("wrote {}", path.display());
     }
+    if let Some(findings) = &outputs.spec {
+        eprintln!("{}", super::check::verdict_line(findings));
+        eprintln!("wrote {}", outputs.width_csv.with_file_name("defects.csv").display());
+    }
 }

@@ -18,6 +18,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
+use crate::io::sink::csv::write_all;
 use crate::io::sink::lines::{LineFormat, LineSink};
 use crate::io::sink::set::RunInfo;
 use crate::io::sink::RowSink;
@@ -25,6 +26,8 @@ use crate::io::source::watch::ReadyTimes;
 use crate::io::source::FrameSource;
 use crate::io::SinkError;
 use crate::kinematics::placement::{PlacementModel, PlacementRow};
+use crate::recording::defects::{judge_files, DefectEvent, DefectSample, DefectTracker, SpecFindings};
+use crate::recording::folder::DEFECTS_CSV;
 use crate::recording::{measure_recording, MeasureOptions, RunError, RunSummary, WidthRow};
 use crate::vision::filter::MeasurementFilter;
 use crate::vision::{Pipeline, Reason};
@@ -60,6 +63,10 @@ pub struct LiveRow {
     pub center_u_px: Option<f64>,
     /// From the frame's file complete to its row written, ms.
     pub latency_ms: Option<f64>,
+    /// With a `[spec]`: the kinds of the segments that began to count at this frame
+    /// (`too_narrow`, `unmeasured`, …, `;` between several), empty otherwise.
+    #[serde(default)]
+    pub alarm: Option<String>,
 }
 
 impl LiveRow {
@@ -80,6 +87,7 @@ impl LiveRow {
             width_u_mm: row.width_u_mm,
             center_u_px: row.center_u_px,
             latency_ms,
+            alarm: None,
         }
     }
 }
@@ -145,6 +153,8 @@ pub struct LiveOutputs {
     pub placement_csv: Option<PathBuf>,
     /// `layer.csv`, with placement.
     pub layer_csv: Option<PathBuf>,
+    /// The run judged against the config's `[spec]` (`defects.csv`), when it has one.
+    pub spec: Option<SpecFindings>,
 }
 
 impl LiveOutputs {
@@ -162,6 +172,8 @@ struct LiveWidthSink<'s> {
     stream: &'s mut dyn RowSink<LiveRow>,
     ready: ReadyTimes,
     latencies_ms: Vec<Option<f64>>,
+    /// The spec's segments found as the rows come (with a `[spec]`).
+    spec: Option<DefectTracker>,
 }
 
 impl RowSink<WidthRow> for LiveWidthSink<'_> {
@@ -173,8 +185,12 @@ impl RowSink<WidthRow> for LiveWidthSink<'_> {
         let latency_ms =
             self.ready.take(row.frame).map(|r| (written.duration_since(r).as_secs_f64() * 1e6).round() / 1e3);
         self.latencies_ms.push(latency_ms);
-        // 2. The stream and the latency log.
-        self.stream.write_row(&LiveRow::new(row, latency_ms))?;
+        // 2. The spec's alarms, the stream and the latency log.
+        let mut live = LiveRow::new(row, latency_ms);
+        if let Some(tracker) = &mut self.spec {
+            live.alarm = alarms(tracker.push(&DefectSample::of(row, None)));
+        }
+        self.stream.write_row(&live)?;
         self.latency.write_row(&LatencyRow { frame: row.frame, file: row.file.clone(), latency_ms })
     }
 
@@ -187,6 +203,22 @@ impl RowSink<WidthRow> for LiveWidthSink<'_> {
     fn finish(mut self: Box<Self>) -> Result<(), SinkError> {
         self.flush()
     }
+}
+
+/// The alarms among `events`: each on stderr the moment it comes, their kinds for the row.
+fn alarms(events: Vec<DefectEvent>) -> Option<String> {
+    let mut kinds = Vec::new();
+    for e in events {
+        if let DefectEvent::Alarm { bead, kind, start_frame, frame, time_s, worst } = e {
+            let worst = worst.map_or(String::new(), |w| format!(", worst {w:.3}"));
+            eprintln!(
+                "ALARM frame {frame} ({time_s:.3} s): bead {bead} {} since frame {start_frame}{worst}",
+                kind.code()
+            );
+            kinds.push(kind.code());
+        }
+    }
+    (!kinds.is_empty()).then(|| kinds.join(";"))
 }
 
 /// Measures `source` as it hands out frames, with `config`'s filter and `[layer]` settings,
@@ -214,6 +246,7 @@ pub fn measure_live(
         stream,
         ready: ready.clone(),
         latencies_ms: Vec::new(),
+        spec: (!config.spec.is_empty()).then(|| DefectTracker::new(config.spec)),
     });
     let placement_csv = run.placement.map(|_| out_dir.join("placement.csv"));
     let mut placement_sink = match &placement_csv {
@@ -249,9 +282,23 @@ pub fn measure_live(
         crate::recording::folder::write_summary_files(out_dir, &summary, run.placement.is_some())?;
     let mut files = crate::recording::folder::csv_files(&summary, run.placement.is_some());
     files.push(("latency.csv", Some(summary.frames as u64)));
-    let info = RunInfo { command: "watch".to_string(), summary: summary.to_json(), ..RunInfo::default() };
+    let mut summary_json = summary.to_json();
+    let spec = if config.spec.is_empty() {
+        None
+    } else {
+        // The whole rows judged once more, with placement where there is one: as `measure`.
+        let findings = judge_files(&width_csv, placement_csv.as_deref(), config.spec)?;
+        write_all(&out_dir.join(DEFECTS_CSV), &findings.defects)?;
+        files.push((DEFECTS_CSV, Some(findings.defects.len() as u64)));
+        if let Some(object) = summary_json.as_object_mut() {
+            object.insert("spec".into(), findings.to_json());
+        }
+        Some(findings)
+    };
+    let options = config.spec.to_options().into_iter().collect();
+    let info = RunInfo { command: "watch".to_string(), summary: summary_json, options, ..RunInfo::default() };
     crate::io::sink::set::commit_in_place(out_dir, &files, info)?;
-    Ok(LiveOutputs { summary, latencies_ms, width_csv, latency_csv, beads_csv, placement_csv, layer_csv })
+    Ok(LiveOutputs { summary, latencies_ms, width_csv, latency_csv, beads_csv, placement_csv, layer_csv, spec })
 }
 
 #[cfg(test)]
@@ -295,7 +342,7 @@ mod tests {
         }
         let (live, width) = (String::from_utf8(out).unwrap(), String::from_utf8(width).unwrap());
         let (live_head, width_head) = (live.lines().next().unwrap(), width.lines().next().unwrap());
-        assert_eq!(live_head, format!("{width_head},latency_ms"));
+        assert_eq!(live_head, format!("{width_head},latency_ms,alarm"));
         assert!(live.ends_with("decode_error: x,0,,,1.5\n"), "{live}");
     }
 }

@@ -203,9 +203,11 @@ fn watch_measures_frames_as_they_are_written_and_stops_on_sigint() {
     for (i, r) in rows.iter().enumerate().filter(|(i, _)| ![13, 14].contains(i)) {
         assert!(r.width_mm.is_some(), "frame {i} {} not measured: {:?}", r.file, r.reason);
     }
-    // The stream: the same rows with latency_ms; beads.csv and latency.csv complete.
+    // The stream: the same rows with latency_ms (and the spec's alarm, empty without a spec);
+    // beads.csv and latency.csv complete.
     let mut stream = csv::Reader::from_reader(stdout.as_bytes());
-    assert_eq!(stream.headers().unwrap().iter().next_back(), Some("latency_ms"));
+    let head: Vec<String> = stream.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(head[head.len() - 2..], ["latency_ms", "alarm"]);
     let streamed: Vec<csv::StringRecord> = stream.records().map(|r| r.unwrap()).collect();
     assert_eq!(streamed.len(), 20);
     assert!(streamed.iter().all(|r| r[13].parse::<f64>().is_ok_and(|ms| ms >= 0.0)));
@@ -294,6 +296,7 @@ fn watch_jsonl_stream_and_polling_fallback() {
         "width_u_mm",
         "center_u_px",
         "latency_ms",
+        "alarm",
     ];
     for (i, v) in lines.iter().enumerate() {
         let object = v.as_object().unwrap();
@@ -371,4 +374,37 @@ fn watch_refuses_bad_durations_naming_the_flag() {
             .failure()
             .stderr(predicates::str::contains(flag));
     }
+}
+
+#[test]
+fn watch_raises_an_alarm_the_moment_a_segment_goes_out_of_spec() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = recording(dir.path());
+    let (live, out) = (dir.path().join("live"), dir.path().join("out"));
+    std::fs::create_dir(&live).unwrap();
+    // The recording's bead steps from 6.5 mm to 7.5 mm: beyond a 6.5 ± 0.4 mm band.
+    let config = crate::util::config_with(
+        &dir.path().join("rec/config.toml"),
+        "spec.toml",
+        "[spec]\nwidth_nominal_mm = 6.5\nwidth_tolerance_mm = 0.4\nmin_frames = 3\n",
+    );
+    let mut watch = Watch::start(&live, &config, &out, &["--format", "jsonl", "--idle-timeout", "1"]);
+    watch.wait_for_stderr("watching");
+    for f in &frames {
+        put(f, &live);
+    }
+    let (stdout, stderr) = watch.finish();
+    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let alarmed: Vec<&serde_json::Value> = lines.iter().filter(|v| !v["alarm"].is_null()).collect();
+    assert_eq!(alarmed.len(), 1, "one alarm, when the wide segment starts to count: {alarmed:?}");
+    assert_eq!(alarmed[0]["alarm"], "too_wide");
+    let frame = alarmed[0]["frame"].as_u64().unwrap();
+    assert!(stderr.contains("ALARM frame") && stderr.contains("too_wide since frame"), "{stderr}");
+    // The first wide reading is three frames before the one that made the segment count; the
+    // row that carries the alarm is two readings after that (the running median's lag).
+    let first_wide = lines.iter().position(|v| v["width_mm"].as_f64().is_some_and(|w| w > 6.9)).unwrap() as u64;
+    assert!(frame >= first_wide + 2 && frame <= first_wide + 8, "alarm at {frame}, first wide frame {first_wide}");
+    let defects = std::fs::read_to_string(out.join("defects.csv")).unwrap();
+    assert_eq!(defects.lines().filter(|l| l.contains("too_wide")).count(), 1, "{defects}");
+    assert!(stderr.contains("spec: OUT OF SPEC"), "{stderr}");
 }
