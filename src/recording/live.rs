@@ -314,7 +314,7 @@ mod tests {
     }
 
     #[test]
-    fn live_row_has_the_width_columns_then_latency() {
+    fn live_row_has_the_width_columns_then_latency_and_alarm() {
         let mut out = Vec::new();
         let row = WidthRow {
             frame: 0,
@@ -343,6 +343,6 @@ mod tests {
         let (live, width) = (String::from_utf8(out).unwrap(), String::from_utf8(width).unwrap());
         let (live_head, width_head) = (live.lines().next().unwrap(), width.lines().next().unwrap());
         assert_eq!(live_head, format!("{width_head},latency_ms,alarm"));
-        assert!(live.ends_with("decode_error: x,0,,,1.5\n"), "{live}");
+        assert!(live.ends_with("decode_error: x,0,,,1.5,\n"), "{live}");
     }
 }
