@@ -278,9 +278,12 @@ fn file_len(path: &Path) -> Result<u64, RunError> {
 /// earlier one or this one.
 fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), RunError> {
     let err = |source| RunError::Sink(SinkError::Io { path: path.to_path_buf(), source });
-    let text = serde_json::to_vec(checkpoint).map_err(|e| err(std::io::Error::other(e.to_string())))?;
     let tmp = AtomicCsvSink::partial_path(path);
-    std::fs::write(&tmp, text).map_err(err)?;
+    // Straight into the file: the state's text is never held whole in memory.
+    let mut out = std::io::BufWriter::new(std::fs::File::create(&tmp).map_err(err)?);
+    serde_json::to_writer(&mut out, checkpoint).map_err(|e| err(std::io::Error::other(e.to_string())))?;
+    std::io::Write::flush(&mut out).map_err(err)?;
+    drop(out);
     std::fs::rename(&tmp, path).map_err(err)
 }
 

@@ -194,14 +194,8 @@ impl FileEntry {
                 fnv1a64: None,
             });
         }
-        let bytes = std::fs::read(path)?;
-        Ok(FileEntry {
-            name: name.to_string(),
-            rows,
-            bytes: bytes.len() as u64,
-            files: None,
-            fnv1a64: Some(format!("{:016x}", fnv1a64(&bytes))),
-        })
+        let (bytes, hash) = fnv1a64_file(path)?;
+        Ok(FileEntry { name: name.to_string(), rows, bytes, files: None, fnv1a64: Some(format!("{hash:016x}")) })
     }
 
     /// The entry's path relative to the output folder.
@@ -228,9 +222,35 @@ fn folder_size(dir: &Path) -> Result<(u64, u64), std::io::Error> {
     Ok((files, bytes))
 }
 
+/// FNV-1a's start value.
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a, 64 bits, going on from `h`.
+fn fnv1a64_from(h: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
 /// FNV-1a, 64 bits.
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+    fnv1a64_from(FNV_OFFSET, bytes)
+}
+
+/// A file's length and FNV-1a hash, read a block at a time (memory does not grow with it).
+fn fnv1a64_file(path: &Path) -> Result<(u64, u64), std::io::Error> {
+    use std::io::Read;
+    let mut file = std::fs::File::open(path)?;
+    let mut block = vec![0u8; 64 * 1024];
+    let (mut len, mut h) = (0u64, FNV_OFFSET);
+    loop {
+        let n = match file.read(&mut block) {
+            Ok(0) => return Ok((len, h)),
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        len += n as u64;
+        h = fnv1a64_from(h, &block[..n]);
+    }
 }
 
 /// `run.json`: what made a set and what it holds.

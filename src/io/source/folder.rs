@@ -10,9 +10,44 @@ use crate::io::SourceError;
 /// times from `timestamps.csv` beside them or from a frame rate.
 #[derive(Debug)]
 pub struct FolderSource {
-    frames: Vec<FrameRef>,
+    frames: FrameList,
     next: usize,
     size: (u32, u32),
+}
+
+/// A folder's frames in order, compactly: their names in one string, their times, and the
+/// few frames that are not plain files to read by their name (a link that leads nowhere,
+/// another size, a name that is not UTF-8). A
+/// frame costs its name's bytes and 12 bytes beside it; its [`FrameRef`] (with its path) is made
+/// when the source hands it out.
+#[derive(Debug)]
+struct FrameList {
+    dir: PathBuf,
+    names: String,
+    ends: Vec<u32>,
+    times_s: Vec<f64>,
+    special: std::collections::BTreeMap<usize, FrameData>,
+}
+
+impl FrameList {
+    fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    fn name(&self, index: usize) -> &str {
+        let start = if index == 0 { 0 } else { self.ends[index - 1] as usize };
+        &self.names[start..self.ends[index] as usize]
+    }
+
+    /// Frame `index` as the pipeline takes it.
+    fn frame(&self, index: usize) -> FrameRef {
+        let name = self.name(index);
+        let data = match self.special.get(&index) {
+            Some(data) => data.clone(),
+            None => FrameData::File(self.dir.join(name)),
+        };
+        FrameRef::new(index, name.to_string(), self.times_s[index], data)
+    }
 }
 
 /// How frame times are found.
@@ -43,7 +78,7 @@ impl FolderSource {
 }
 
 /// The folder's frames in order with their times, and where the times came from.
-fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), SourceError> {
+fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceError> {
     let meta =
         std::fs::metadata(dir).map_err(|e| SourceError::Folder { path: dir.to_path_buf(), reason: e.to_string() })?;
     if !meta.is_dir() {
@@ -52,16 +87,19 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
     let entries = std::fs::read_dir(dir).map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
     // Every frame file gets a row: names that are not UTF-8 are shown lossily, and a link
     // that leads nowhere (dangling, a loop) is a frame that cannot be read, not a gap.
-    let mut files: Vec<(String, PathBuf, Option<String>)> = Vec::new();
+    // A name that is not UTF-8 keeps its real path (its shown name is lossy); a frame that
+    // cannot be followed, why.
+    let mut files: Vec<(String, Option<FrameData>)> = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
-        let name = entry.file_name().to_string_lossy().into_owned();
+        let raw = entry.file_name();
+        let name = raw.to_string_lossy().into_owned();
         if name == TIMESTAMPS_FILE || !is_frame_name(&name) {
             continue;
         }
         let path = entry.path();
         match std::fs::metadata(&path) {
-            Ok(m) if m.is_file() => files.push((name, path, None)),
+            Ok(m) if m.is_file() => files.push((name, raw.to_str().is_none().then(|| FrameData::File(path)))),
             Ok(_) => {} // a folder named like a frame
             Err(e) => {
                 let why = match std::fs::symlink_metadata(&path) {
@@ -70,14 +108,14 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
                     }
                     _ => format!("{name}: {e}"),
                 };
-                files.push((name, path, Some(why)));
+                files.push((name, Some(FrameData::Unreadable(why))));
             }
         }
     }
     if files.is_empty() {
         return Err(SourceError::NoFrames(dir.to_path_buf()));
     }
-    files.sort_by_cached_key(|f| natural_key(&f.0));
+    files.sort_by(|a, b| natural_cmp(&a.0, &b.0));
 
     let ts_path = dir.join(TIMESTAMPS_FILE);
     let (times, timing_name): (Vec<f64>, String) = match timing {
@@ -85,7 +123,7 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
             let map = read_timestamps(&ts_path)?;
             let mut times = Vec::with_capacity(files.len());
             let mut last: Option<(f64, usize, &str)> = None;
-            for (name, _, _) in &files {
+            for (name, _) in &files {
                 let Some(&(t, row)) = map.get(name.as_str()) else {
                     return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.clone() });
                 };
@@ -111,27 +149,35 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(Vec<FrameRef>, String), Sour
         }
     };
 
-    let frames: Vec<FrameRef> = files
-        .into_iter()
-        .zip(times)
-        .enumerate()
-        .map(|(index, ((name, path, unreadable), time_s))| {
-            let data = match unreadable {
-                Some(why) => FrameData::Unreadable(why),
-                None => FrameData::File(path),
-            };
-            FrameRef::new(index, name, time_s, data)
-        })
-        .collect();
+    let mut frames = FrameList {
+        dir: dir.to_path_buf(),
+        names: String::new(),
+        ends: Vec::with_capacity(files.len()),
+        times_s: times,
+        special: std::collections::BTreeMap::new(),
+    };
+    for (index, (name, special)) in files.into_iter().enumerate() {
+        frames.names.push_str(&name);
+        let end = u32::try_from(frames.names.len()).map_err(|_| SourceError::Folder {
+            path: dir.to_path_buf(),
+            reason: "its frame names take more than 4 GiB".into(),
+        })?;
+        frames.ends.push(end);
+        if let Some(data) = special {
+            frames.special.insert(index, data);
+        }
+    }
+    frames.names.shrink_to_fit();
     Ok((frames, timing_name))
 }
 
 /// Reads every header in parallel. The recording's size is the one most frames declare (the
 /// earliest of equals); a frame that declares another is kept as
 /// [`FrameData::OtherSize`], never decoded: its row says `size_mismatch`.
-fn common_size(dir: &Path, frames: &mut [FrameRef]) -> Result<(u32, u32), SourceError> {
+fn common_size(dir: &Path, frames: &mut FrameList) -> Result<(u32, u32), SourceError> {
     use rayon::prelude::*;
-    let sizes: Vec<Result<(u32, u32), crate::io::FrameError>> = frames.par_iter().map(FrameRef::dimensions).collect();
+    let sizes: Vec<Result<(u32, u32), crate::io::FrameError>> =
+        (0..frames.len()).into_par_iter().map(|i| frames.frame(i).dimensions()).collect();
     let mut counts: Vec<((u32, u32), usize)> = Vec::new();
     for s in sizes.iter().flatten() {
         match counts.iter_mut().find(|(size, _)| size == s) {
@@ -142,15 +188,15 @@ fn common_size(dir: &Path, frames: &mut [FrameRef]) -> Result<(u32, u32), Source
     // The first of the most common (max_by_key keeps the last of equals, so go backwards).
     let Some(&(size, _)) = counts.iter().rev().max_by_key(|(_, n)| *n) else {
         let first = match sizes.first() {
-            Some(Err(e)) => format!("{}: {e}", frames[0].name),
+            Some(Err(e)) => format!("{}: {e}", frames.name(0)),
             _ => String::new(),
         };
         return Err(SourceError::NoReadableFrame { path: dir.to_path_buf(), count: frames.len(), first });
     };
-    for (frame, s) in frames.iter_mut().zip(&sizes) {
+    for (index, s) in sizes.iter().enumerate() {
         if let Ok(s) = s {
             if *s != size {
-                frame.data = FrameData::OtherSize { width: s.0, height: s.1 };
+                frames.special.insert(index, FrameData::OtherSize { width: s.0, height: s.1 });
             }
         }
     }
@@ -168,7 +214,7 @@ impl FrameSource for FolderSource {
 
     fn next_batch(&mut self, max: usize) -> Result<Vec<FrameRef>, SourceError> {
         let end = (self.next + max.max(1)).min(self.frames.len());
-        let batch = self.frames[self.next..end].to_vec();
+        let batch = (self.next..end).map(|i| self.frames.frame(i)).collect();
         self.next = end;
         Ok(batch)
     }
@@ -182,9 +228,10 @@ impl FrameSource for FolderSource {
 pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::FolderInfo, SourceError> {
     use rayon::prelude::*;
     let (frames, timing_name) = list(dir, timing)?;
-    let kinds: Vec<Option<(u32, u32, String)>> = frames
-        .par_iter()
-        .map(|f| {
+    let kinds: Vec<Option<(u32, u32, String)>> = (0..frames.len())
+        .into_par_iter()
+        .map(|i| {
+            let f = frames.frame(i);
             let FrameData::File(path) = &f.data else { return None };
             let reader = image::ImageReader::open(path).ok()?.with_guessed_format().ok()?;
             let decoder = reader.into_decoder().ok()?;
@@ -210,8 +257,8 @@ pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::Fol
         frames: frames.len(),
         unreadable: kinds.iter().filter(|k| k.is_none()).count(),
         sizes,
-        first_time_s: frames.first().map_or(0.0, |f| f.time_s),
-        last_time_s: frames.last().map_or(0.0, |f| f.time_s),
+        first_time_s: frames.times_s.first().copied().unwrap_or(0.0),
+        last_time_s: frames.times_s.last().copied().unwrap_or(0.0),
         timing: timing_name,
     })
 }
@@ -245,6 +292,49 @@ pub(crate) fn natural_key(name: &str) -> Vec<NaturalPart> {
         }
     }
     parts
+}
+
+/// [`natural_key`]'s order without building the keys: `a` against `b` part by part.
+pub(crate) fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    use std::cmp::Ordering;
+    let (mut a, mut b) = (a, b);
+    loop {
+        match (next_part(a), next_part(b)) {
+            (None, None) => return Ordering::Equal,
+            (None, Some(_)) => return Ordering::Less,
+            (Some(_), None) => return Ordering::Greater,
+            (Some((pa, ra)), Some((pb, rb))) => {
+                let order = match (pa, pb) {
+                    (Part::Number(x), Part::Number(y)) => {
+                        let (tx, ty) = (x.trim_start_matches('0'), y.trim_start_matches('0'));
+                        tx.len().cmp(&ty.len()).then(tx.cmp(ty)).then(x.len().cmp(&y.len()))
+                    }
+                    (Part::Number(_), Part::Text(_)) => Ordering::Less,
+                    (Part::Text(_), Part::Number(_)) => Ordering::Greater,
+                    (Part::Text(x), Part::Text(y)) => x.cmp(y),
+                };
+                if order != Ordering::Equal {
+                    return order;
+                }
+                (a, b) = (ra, rb);
+            }
+        }
+    }
+}
+
+/// A part of a name for [`natural_cmp`]: a run of ASCII digits or of other characters.
+enum Part<'a> {
+    Number(&'a str),
+    Text(&'a str),
+}
+
+/// The first part of `s` and the rest.
+fn next_part(s: &str) -> Option<(Part<'_>, &str)> {
+    let first = s.chars().next()?;
+    let digit = first.is_ascii_digit();
+    let end = s.find(|c: char| c.is_ascii_digit() != digit).unwrap_or(s.len());
+    let (part, rest) = s.split_at(end);
+    Some((if digit { Part::Number(part) } else { Part::Text(part) }, rest))
 }
 
 /// One part of a [`natural_key`]: a run of digits or of other characters.
@@ -314,6 +404,38 @@ pub fn read_timestamps_from(reader: impl std::io::Read, path: &Path) -> Result<F
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn natural_cmp_orders_as_the_keys_do() {
+        let names = [
+            "f10.png",
+            "f9.png",
+            "f0100.png",
+            "f011.png",
+            "a.png",
+            "f010.png",
+            "f10a.png",
+            "f10.tif",
+            "10",
+            "010",
+            "",
+            "a",
+            "a1b2",
+            "a01b2",
+            "a1b02",
+            "ä1.png",
+            "f",
+            "f0",
+            "f00",
+            "1a",
+            "a1",
+        ];
+        for a in names {
+            for b in names {
+                assert_eq!(natural_cmp(a, b), natural_key(a).cmp(&natural_key(b)), "{a:?} vs {b:?}");
+            }
+        }
+    }
 
     #[test]
     fn natural_order() {
