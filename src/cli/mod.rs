@@ -9,6 +9,7 @@ mod fk;
 mod geometry;
 mod inspect;
 mod measure;
+mod plan_next;
 mod report;
 mod synth;
 mod watch;
@@ -57,6 +58,9 @@ enum Command {
     Calibrate(CalibrateArgs),
     /// One self-contained HTML report of a measured folder (plots also as SVG and PNG).
     Report(ReportArgs),
+    /// Plan the next pass of a layer from a measured bead: its centerline offset by the
+    /// optimum step-over of its width; writes OUT/next_path.csv.
+    PlanNext(plan_next::PlanNextArgs),
     /// Measure every recording under ROOT (a folder with beadscope.toml beside its frames,
     /// video or bag), in parallel; writes OUT_ROOT/<recording>/ and OUT_ROOT/batch.csv.
     Batch(batch::BatchArgs),
@@ -626,6 +630,7 @@ fn run_other(command: Command) -> anyhow::Result<()> {
         Command::Ekf(args) => estimate::run_ekf(&args),
         Command::Simulate(args) => estimate::run_simulate(&args),
         Command::Geometry(args) => geometry::run(&args),
+        Command::PlanNext(args) => plan_next::run(&args),
     }
 }
 

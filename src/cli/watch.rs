@@ -8,12 +8,12 @@ use std::time::Duration;
 
 use anyhow::Context;
 use beadscope::config::Config;
-use beadscope::io::sink::lines::{LineFormat, LineSink};
+use beadscope::io::sink::lines::LineFormat;
 use beadscope::io::source::watch::{WatchOptions, WatchSource, MAX_DURATION};
 use beadscope::io::source::FrameSource;
 use beadscope::kinematics::joints::JointLog;
 use beadscope::kinematics::placement::PlacementModel;
-use beadscope::recording::live::{measure_live, LiveOutputs, LiveRun};
+use beadscope::recording::live::{measure_live, LiveOutputs, LiveRun, LiveStream};
 use beadscope::vision::Pipeline;
 
 use super::JointUnitArg;
@@ -103,7 +103,7 @@ pub fn run(args: &WatchArgs) -> anyhow::Result<super::Status> {
         FormatArg::Csv => LineFormat::Csv,
         FormatArg::Jsonl => LineFormat::JsonLines,
     };
-    let mut stream = LineSink::new(std::io::stdout().lock(), format, std::path::Path::new("stdout"));
+    let mut stream = LiveStream::new(std::io::stdout().lock(), format, std::path::Path::new("stdout"));
     let run = LiveRun { placement: placement.as_ref(), batch_size: 0 };
     let ready = source.ready_times();
     let outputs = measure_live(&mut source, &ready, &pipeline, &config, &args.out, &run, &mut stream)?;

@@ -424,6 +424,18 @@ pub struct PlacementRow {
     /// `center_u_px` at its own px-to-mm scale); the EKF's measurement noise unless `Ŵ` is set.
     #[serde(default)]
     pub center_u_mm: Option<f64>,
+    /// The lateral correction that would bring C onto the path, mm: `−deviation_mm`, across
+    /// the travel direction in the substrate plane, + to the left looking along the path from
+    /// the substrate's `normal` side (move the bead that way); empty where `deviation_mm` is.
+    #[serde(default)]
+    pub correction_mm: Option<f64>,
+    /// Standard uncertainty of `correction_mm`, mm: C's own across the bead (`center_u_mm`).
+    #[serde(default)]
+    pub correction_u_mm: Option<f64>,
+    /// `width_filtered_mm − [spec] width_nominal_mm`, mm; empty without a nominal width or a
+    /// filtered width.
+    #[serde(default)]
+    pub width_error_mm: Option<f64>,
 }
 
 /// The `reason` column of `placement.csv`, typed until the row is written.

@@ -44,6 +44,60 @@ pub const FLAT_STEP_OVER: f64 = 0.667;
 /// Tangent overlapping model's optimum step-over, as a share of the width (Ding).
 pub const TANGENT_STEP_OVER: f64 = 0.738;
 
+/// The overlapping models of section 3.2.2: each sets the optimum step-over as a share of
+/// the bead width.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OverlapModel {
+    /// Flat overlapping model (Xiong): `d* = 0.667·w`.
+    Flat,
+    /// Tangent overlapping model (Ding): `d* = 0.738·w`.
+    Tangent,
+}
+
+impl OverlapModel {
+    /// The optimum step-over as a share of the width: [`FLAT_STEP_OVER`] or [`TANGENT_STEP_OVER`].
+    pub fn step_over_share(self) -> f64 {
+        match self {
+            OverlapModel::Flat => FLAT_STEP_OVER,
+            OverlapModel::Tangent => TANGENT_STEP_OVER,
+        }
+    }
+}
+
+/// Flat overlapping model (Xiong; two parabola beads, eq. 3.4, `w` wide, `h` high, centerlines
+/// `d` apart): the area both cover, mm², `h·[(w − d) − (w³ − d³)/(3w²)]` for `0 ≤ d < w`, 0
+/// from `d = w` on.
+pub fn flat_overlap_mm2(width_mm: f64, height_mm: f64, step_over_mm: f64) -> f64 {
+    let (w, h, d) = (width_mm, height_mm, step_over_mm.max(0.0));
+    if !(w > 0.0) || d >= w {
+        return 0.0;
+    }
+    h * ((w - d) - (w.powi(3) - d.powi(3)) / (3.0 * w * w))
+}
+
+/// Flat overlapping model: the valley between the two crests, the area under the line
+/// joining them and above both profiles, mm², `h·d³/(3w²)` for `d ≤ w`, `h·d − 2wh/3` beyond.
+/// It equals [`flat_overlap_mm2`] at `d = 2w/3` ([`FLAT_STEP_OVER`]): the overlap fills the
+/// valley and the layer is flat.
+pub fn flat_valley_mm2(width_mm: f64, height_mm: f64, step_over_mm: f64) -> f64 {
+    let (w, h, d) = (width_mm, height_mm, step_over_mm.max(0.0));
+    if !(w > 0.0) {
+        return 0.0;
+    }
+    if d <= w {
+        h * d.powi(3) / (3.0 * w * w)
+    } else {
+        h * d - 2.0 * w * h / 3.0
+    }
+}
+
+/// [`flat_overlap_mm2`] as a share of one bead's cross-section (`2wh/3`, eq. 3.5), which does
+/// not depend on the height: `1.5·(1 − r) − 0.5·(1 − r³)` for `r = d/w < 1`.
+pub fn flat_overlap_share(width_mm: f64, step_over_mm: f64) -> f64 {
+    flat_overlap_mm2(width_mm, 1.0, step_over_mm) / Profile::Parabola.area_mm2(width_mm, 1.0)
+}
+
 /// Eq. 3.11: deposited area, mm², for wire feed speed `wfs_m_min` (m/min), travel speed
 /// `ts_mm_s` (mm/s), wire diameter `wire_mm` and deposition efficiency `efficiency` (0 to 1).
 pub fn deposited_area_mm2(wfs_m_min: f64, ts_mm_s: f64, wire_mm: f64, efficiency: f64) -> f64 {
@@ -214,6 +268,34 @@ mod tests {
         let r = (h * h + w * w / 4.0) / (2.0 * h);
         let eq310 = r * r * (w / (2.0 * r)).asin() + w * (r * r - w * w / 4.0).sqrt() / 2.0 + w * (h - r);
         assert!((Profile::Arc.area_mm2(w, h) - eq310).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_flat_models_overlap_fills_its_valley_at_two_thirds_of_the_width() {
+        let (w, h) = (6.5, 2.0);
+        // Numerically: the two parabolas' common area and the valley between their crests.
+        let n = 200_000;
+        let y = |x: f64| Profile::Parabola.height_at(w, h, x);
+        for d in [0.3 * w, 0.5 * w, FLAT_STEP_OVER * w, TANGENT_STEP_OVER * w, 0.95 * w, 1.2 * w] {
+            let (a, b) = (-w / 2.0, d + w / 2.0);
+            let dx = (b - a) / n as f64;
+            let (mut overlap, mut under) = (0.0, 0.0);
+            for i in 0..n {
+                let x = a + (i as f64 + 0.5) * dx;
+                let (y1, y2) = (y(x), y(x - d));
+                overlap += y1.min(y2) * dx;
+                if (0.0..=d).contains(&x) {
+                    under += y1.max(y2) * dx;
+                }
+            }
+            let valley = h * d - under;
+            assert!((flat_overlap_mm2(w, h, d) - overlap).abs() < 1e-4, "d {d}: {overlap}");
+            assert!((flat_valley_mm2(w, h, d) - valley).abs() < 1e-4, "d {d}: {valley}");
+        }
+        let d = 2.0 * w / 3.0;
+        assert!((flat_overlap_mm2(w, h, d) - flat_valley_mm2(w, h, d)).abs() < 1e-12);
+        assert!((flat_overlap_share(w, d) - 12.0 / 81.0).abs() < 1e-12);
+        assert_eq!(OverlapModel::Tangent.step_over_share(), TANGENT_STEP_OVER);
     }
 
     #[test]

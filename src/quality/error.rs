@@ -33,3 +33,49 @@ pub enum QualityError {
         row: usize,
     },
 }
+
+/// A next pass that cannot be planned from a run's rows.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// `width.csv` has no bead (every frame arc-off or unmeasured).
+    #[error("the run has no bead (width.csv's bead column is 0 on every frame)")]
+    NoBeads,
+    /// The bead asked for is not in the run.
+    #[error("bead {bead} is not in the run (its beads: {beads:?})")]
+    NoSuchBead {
+        /// The bead asked for.
+        bead: usize,
+        /// The run's beads.
+        beads: Vec<usize>,
+    },
+    /// The joint log has no TCP motion over the bead's frames.
+    #[error("bead {bead}: the joint log gives no TCP path from {start_s:.3} s to {end_s:.3} s")]
+    NoTcpPath {
+        /// The bead.
+        bead: usize,
+        /// Its first frame's time, s.
+        start_s: f64,
+        /// Its last frame's time, s.
+        end_s: f64,
+    },
+    /// Fewer than three placed centerline points along the bead's TCP path.
+    #[error("bead {bead}: {points} placed centerline point(s) along its TCP path (valid placement.csv rows), at least 3 needed")]
+    TooFewPoints {
+        /// The bead.
+        bead: usize,
+        /// Its usable points.
+        points: usize,
+    },
+    /// No other bead says which side the next pass goes to.
+    #[error("bead {bead} has no neighbour in the run to tell which side the next pass goes to: give --side left|right")]
+    NeedsSide {
+        /// The bead.
+        bead: usize,
+    },
+    /// The earlier beads lie on both sides of the bead.
+    #[error("bead {bead}: earlier beads lie on both sides of it: give --side left|right")]
+    BeadsOnBothSides {
+        /// The bead.
+        bead: usize,
+    },
+}

@@ -141,6 +141,7 @@ pub fn measure_into_folder(
         wire_angles: run.wire_angles,
         layer: Some(&config.layer),
         calibration: Some(&config.calibration),
+        width_nominal_mm: config.spec.width_nominal_mm,
     };
     let checkpoint_path = staging.path(CHECKPOINT);
     let placed = run.placement.is_some();

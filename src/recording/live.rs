@@ -60,10 +60,96 @@ pub struct LiveRow {
     pub center_u_px: Option<f64>,
     /// From the frame's file complete to its row written, ms.
     pub latency_ms: Option<f64>,
+    /// The signals from the image for a controller: in the JSON lines, not in CSV.
+    #[serde(skip)]
+    pub signals: LiveSignals,
+}
+
+/// What a live row gives a controller besides `width.csv`'s columns, from the image alone:
+/// the JSON lines' `width_error_mm` and `correction_mm` (docs/watch.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiveSignals {
+    /// `width_filtered_mm − [spec] width_nominal_mm`, mm; `None` without a nominal width.
+    pub width_error_mm: Option<f64>,
+    /// The correction that brings the centre C onto C0 across the configured travel
+    /// direction, mm ([`WidthRow::image_correction_mm`]); `None` for a row that is not valid.
+    pub correction_mm: Option<f64>,
+}
+
+/// What the live signals are computed against: `[measure]` C0 and travel direction, and
+/// `[spec] width_nominal_mm`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SignalParams {
+    /// C0, frame px.
+    pub c0_px: crate::base::grid::PointPx,
+    /// The configured travel direction in the image, rad (0 = +u, π/2 = +v).
+    pub travel_direction_rad: f64,
+    /// Nominal bead width, mm.
+    pub width_nominal_mm: Option<f64>,
+}
+
+impl SignalParams {
+    /// The params of `config`.
+    pub fn of(config: &Config) -> SignalParams {
+        let [u, v] = config.measure.c0_px;
+        SignalParams {
+            c0_px: crate::base::grid::PointPx::new(u, v),
+            travel_direction_rad: config.measure.travel_direction_deg.to_radians(),
+            width_nominal_mm: config.spec.width_nominal_mm,
+        }
+    }
+
+    /// The signals of `row`.
+    pub fn signals(&self, row: &WidthRow) -> LiveSignals {
+        LiveSignals {
+            width_error_mm: row.width_error_mm(self.width_nominal_mm),
+            correction_mm: row.image_correction_mm(self.c0_px, self.travel_direction_rad),
+        }
+    }
+}
+
+/// The stream a live run prints its rows to: CSV (`width.csv`'s columns and `latency_ms`) or
+/// JSON lines (those and the [`LiveSignals`]), each row flushed as it is written.
+pub struct LiveStream<W: std::io::Write> {
+    sink: LineSink<W>,
+    format: LineFormat,
+}
+
+impl<W: std::io::Write> LiveStream<W> {
+    /// Rows to `writer` in `format`; `name` says where they go in messages.
+    pub fn new(writer: W, format: LineFormat, name: &Path) -> Self {
+        LiveStream { sink: LineSink::new(writer, format, name), format }
+    }
+}
+
+/// A JSON line: the row's columns, then its signals.
+#[derive(Serialize)]
+struct LiveJsonRow<'a> {
+    #[serde(flatten)]
+    row: &'a LiveRow,
+    #[serde(flatten)]
+    signals: &'a LiveSignals,
+}
+
+impl<W: std::io::Write> RowSink<LiveRow> for LiveStream<W> {
+    fn write_row(&mut self, row: &LiveRow) -> Result<(), SinkError> {
+        match self.format {
+            LineFormat::Csv => self.sink.write_row(row),
+            LineFormat::JsonLines => self.sink.write_row(&LiveJsonRow { row, signals: &row.signals }),
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), SinkError> {
+        RowSink::<LiveRow>::flush(&mut self.sink)
+    }
+
+    fn finish(mut self: Box<Self>) -> Result<(), SinkError> {
+        RowSink::<LiveRow>::flush(&mut self.sink)
+    }
 }
 
 impl LiveRow {
-    /// The width row with its latency.
+    /// The width row with its latency (no signals: [`LiveRow::with_signals`] adds them).
     pub fn new(row: &WidthRow, latency_ms: Option<f64>) -> LiveRow {
         LiveRow {
             frame: row.frame,
@@ -80,7 +166,13 @@ impl LiveRow {
             width_u_mm: row.width_u_mm,
             center_u_px: row.center_u_px,
             latency_ms,
+            signals: LiveSignals::default(),
         }
+    }
+
+    /// The row with its signals.
+    pub fn with_signals(self, signals: LiveSignals) -> LiveRow {
+        LiveRow { signals, ..self }
     }
 }
 
@@ -162,6 +254,7 @@ struct LiveWidthSink<'s> {
     stream: &'s mut dyn RowSink<LiveRow>,
     ready: ReadyTimes,
     latencies_ms: Vec<Option<f64>>,
+    signals: SignalParams,
 }
 
 impl RowSink<WidthRow> for LiveWidthSink<'_> {
@@ -174,7 +267,7 @@ impl RowSink<WidthRow> for LiveWidthSink<'_> {
             self.ready.take(row.frame).map(|r| (written.duration_since(r).as_secs_f64() * 1e6).round() / 1e3);
         self.latencies_ms.push(latency_ms);
         // 2. The stream and the latency log.
-        self.stream.write_row(&LiveRow::new(row, latency_ms))?;
+        self.stream.write_row(&LiveRow::new(row, latency_ms).with_signals(self.signals.signals(row)))?;
         self.latency.write_row(&LatencyRow { frame: row.frame, file: row.file.clone(), latency_ms })
     }
 
@@ -214,6 +307,7 @@ pub fn measure_live(
         stream,
         ready: ready.clone(),
         latencies_ms: Vec::new(),
+        signals: SignalParams::of(config),
     });
     let placement_csv = run.placement.map(|_| out_dir.join("placement.csv"));
     let mut placement_sink = match &placement_csv {
@@ -229,6 +323,7 @@ pub fn measure_live(
         placement: run.placement,
         layer: Some(&config.layer),
         calibration: Some(&config.calibration),
+        width_nominal_mm: config.spec.width_nominal_mm,
         ..MeasureOptions::default()
     };
     let summary = measure_recording(
@@ -297,5 +392,51 @@ mod tests {
         let (live_head, width_head) = (live.lines().next().unwrap(), width.lines().next().unwrap());
         assert_eq!(live_head, format!("{width_head},latency_ms"));
         assert!(live.ends_with("decode_error: x,0,,,1.5\n"), "{live}");
+    }
+
+    #[test]
+    fn json_lines_carry_the_signals_and_csv_does_not() {
+        // Travel +v (90°): n = (1, 0), the bead's left is +u. C 4 px right of C0 in u at
+        // 0.05 mm/px: 0.2 mm to the left, so the correction is −0.2 mm.
+        let row = WidthRow {
+            frame: 3,
+            file: "f.png".into(),
+            time_s: 0.1,
+            valid: 1,
+            width_px: Some(130.0),
+            width_mm: Some(6.5),
+            center_u: Some(644.0),
+            center_v: Some(300.0),
+            width_filtered_mm: Some(6.6),
+            reason: None,
+            bead: 1,
+            width_u_mm: Some(0.01),
+            center_u_px: Some(0.1),
+        };
+        let params = SignalParams {
+            c0_px: crate::base::grid::PointPx::new(640.0, 310.0),
+            travel_direction_rad: std::f64::consts::FRAC_PI_2,
+            width_nominal_mm: Some(6.5),
+        };
+        let signals = params.signals(&row);
+        assert!((signals.correction_mm.unwrap() + 0.2).abs() < 1e-12, "{signals:?}");
+        assert!((signals.width_error_mm.unwrap() - 0.1).abs() < 1e-12);
+        let invalid = WidthRow { valid: 0, ..row.clone() };
+        assert_eq!(params.signals(&invalid).correction_mm, None);
+        let live = LiveRow::new(&row, Some(2.0)).with_signals(signals);
+        let write = |format| {
+            let mut out = Vec::new();
+            {
+                let mut sink = LiveStream::new(&mut out, format, Path::new("stdout"));
+                sink.write_row(&live).unwrap();
+            }
+            String::from_utf8(out).unwrap()
+        };
+        let json: serde_json::Value = serde_json::from_str(write(LineFormat::JsonLines).trim()).unwrap();
+        assert_eq!(json["latency_ms"], 2.0);
+        assert!((json["correction_mm"].as_f64().unwrap() + 0.2).abs() < 1e-12, "{json}");
+        assert!(json["width_error_mm"].is_number() && json.as_object().unwrap().len() == 16, "{json}");
+        let csv = write(LineFormat::Csv);
+        assert!(csv.lines().next().unwrap().ends_with(",center_u_px,latency_ms"), "{csv}");
     }
 }

@@ -58,6 +58,9 @@ pub struct MeasureOptions<'a> {
     /// The width correction of `[calibration]`, applied to every frame's width before the
     /// measurement filter (default: none).
     pub calibration: Option<&'a WidthCalibration>,
+    /// The nominal bead width of `[spec]`, mm: `placement.csv`'s `width_error_mm` is the
+    /// filtered width less it (default: none, the column empty).
+    pub width_nominal_mm: Option<f64>,
 }
 
 /// Measures every frame of `source` and writes one row per frame to `sink`, in order.
@@ -399,7 +402,8 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
     ) -> PlacementRow {
         let speed_heading =
             kin.as_ref().ok().and_then(|k| k.tcp_velocity_mm_s).map(|v| (v.xy().norm(), v.y.atan2(v.x)));
-        let mut prow = placement_row(model, self.options.planned_path, row, kin, self.pipeline);
+        let mut prow =
+            placement_row(model, self.options.planned_path, row, kin, self.pipeline, self.options.width_nominal_mm);
         if let Some(params) = self.options.ekf {
             let wire = self.options.wire_angles;
             self.tracker.get_or_insert_with(|| PlacementTracker::new(params, wire)).push(&mut prow, speed_heading);

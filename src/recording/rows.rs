@@ -52,6 +52,27 @@ impl WidthRow {
         let (w_px, w_mm) = (self.width_px?, self.width_mm?);
         (w_px > 0.0).then(|| w_mm / w_px)
     }
+
+    /// The lateral correction that would bring a valid row's centre C onto C0, from the image
+    /// alone (no joints), mm: C's offset from `c0_px` across `travel_direction_rad` (the image
+    /// travel direction, 0 = +u, π/2 = +v), on the measuring direction `n = (sin φ, −cos φ)`
+    /// (the bead's left as seen along travel, as displayed), negated and at the row's own
+    /// scale ([`WidthRow::mm_per_px`]): positive means C lies right of C0 and must move left.
+    /// `None` for a row that is not valid or has no centre.
+    pub fn image_correction_mm(&self, c0_px: crate::base::grid::PointPx, travel_direction_rad: f64) -> Option<f64> {
+        if self.valid != 1 {
+            return None;
+        }
+        let (u, v, scale) = (self.center_u?, self.center_v?, self.mm_per_px()?);
+        let (nx, ny) = (travel_direction_rad.sin(), -travel_direction_rad.cos());
+        let across_px = (u - c0_px.x) * nx + (v - c0_px.y) * ny;
+        Some(-across_px * scale)
+    }
+
+    /// `width_filtered_mm − width_nominal_mm`, mm, where both are there.
+    pub fn width_error_mm(&self, width_nominal_mm: Option<f64>) -> Option<f64> {
+        self.width_filtered_mm.zip(width_nominal_mm).map(|(w, nominal)| w - nominal)
+    }
 }
 
 /// Step 11 on one frame's outcome, and its row.
@@ -115,13 +136,15 @@ pub fn one_edge_row(frame: &FrameRef, m: &crate::vision::Measurement, filter: &M
     }
 }
 
-/// The `placement.csv` row of a frame: its width row placed through its kinematics.
+/// The `placement.csv` row of a frame: its width row placed through its kinematics, its
+/// correction back onto the path, and its width against `width_nominal_mm` (`[spec]`).
 pub fn placement_row(
     model: &PlacementModel,
     planned_path: Option<&Polyline>,
     width: &WidthRow,
     kin: Result<FrameKinematics, JointReason>,
     pipeline: &Pipeline,
+    width_nominal_mm: Option<f64>,
 ) -> PlacementRow {
     let mut row = PlacementRow {
         frame: width.frame,
@@ -141,6 +164,9 @@ pub fn placement_row(
         est_x_mm: None,
         est_y_mm: None,
         center_u_mm: None,
+        correction_mm: None,
+        correction_u_mm: None,
+        width_error_mm: width.width_error_mm(width_nominal_mm),
     };
     let kin = match kin {
         Ok(k) => k,
@@ -175,6 +201,8 @@ pub fn placement_row(
         Some(path) => path.deviation_mm(&p, &model.up(), None),
         None => model.tcp_path().deviation_mm(&p, &model.up(), Some(model.path_window(width.time_s))),
     };
+    row.correction_mm = row.deviation_mm.map(|d| -d);
+    row.correction_u_mm = row.correction_mm.and(row.center_u_mm);
     row.valid = 1;
     if width.reason == Some(Reason::NewNormal) {
         row.reason = Some(PlacementReason::Width(Reason::NewNormal));

@@ -48,6 +48,7 @@ const KNOWN_OUTPUTS: &[&str] = &[
     "placement.csv",
     "layer.csv",
     "comparison.csv",
+    "next_path.csv",
     "report.html",
     "report",
     "overlay",
@@ -56,6 +57,7 @@ const KNOWN_OUTPUTS: &[&str] = &[
     "placement.csv.partial",
     "layer.csv.partial",
     "comparison.csv.partial",
+    "next_path.csv.partial",
     "latency.csv.partial",
     "run.json.partial",
 ];
