@@ -91,7 +91,10 @@ pub fn run(args: &PlanNextArgs) -> anyhow::Result<()> {
         .trusted(out_dir, "width.csv")?
         .with_context(|| format!("{}: not in the run's set", out_dir.join("width.csv").display()))?;
     let placement_path = manifest.trusted(out_dir, "placement.csv")?.with_context(|| {
-        format!("{}: not in the run's set (measure with --joints places the beads)", out_dir.join("placement.csv").display())
+        format!(
+            "{}: not in the run's set (measure with --joints places the beads)",
+            out_dir.join("placement.csv").display()
+        )
     })?;
     let width: Vec<WidthRow> = read_rows(&width_path)?;
     let placement: Vec<PlacementRow> = read_rows(&placement_path)?;
@@ -117,7 +120,12 @@ pub fn run(args: &PlanNextArgs) -> anyhow::Result<()> {
     let plan = plan_next(&PlanInputs { width: &width, placement: &placement, tcp: &tcp, up }, &params)?;
     let written = write_path(args, out_dir, &manifest, &plan)?;
     if let Some(l) = plan.layer_side {
-        eprintln!("warning: the layer grows to the {} of bead {}; planned to the {} as --side says", code(l), plan.bead, code(plan.side));
+        eprintln!(
+            "warning: the layer grows to the {} of bead {}; planned to the {} as --side says",
+            code(l),
+            plan.bead,
+            code(plan.side)
+        );
     }
     if args.json {
         let mut v = serde_json::to_value(&plan)?;
@@ -188,14 +196,11 @@ fn run_config(manifest: &Manifest, out_dir: &Path) -> anyhow::Result<(PathBuf, C
 /// Warns when `joints` is not the log the run was placed with.
 fn check_joints(manifest: &Manifest, joints: &Path) {
     let Some(recorded) = manifest.inputs.iter().find(|i| i.role == "joints") else { return };
-    let same = InputStamp::of("joints", joints)
-        .is_ok_and(|now| now.path == recorded.path || (now.bytes == recorded.bytes && now.mtime_unix_ns == recorded.mtime_unix_ns));
+    let same = InputStamp::of("joints", joints).is_ok_and(|now| {
+        now.path == recorded.path || (now.bytes == recorded.bytes && now.mtime_unix_ns == recorded.mtime_unix_ns)
+    });
     if !same {
-        eprintln!(
-            "warning: {} is not the joint log the run was placed with ({})",
-            joints.display(),
-            recorded.path
-        );
+        eprintln!("warning: {} is not the joint log the run was placed with ({})", joints.display(), recorded.path);
     }
 }
 
@@ -267,7 +272,8 @@ fn print_plan(plan: &NextPass, written: &Path) {
         "  flat model: overlap {:.1} % of a bead's cross-section{}",
         100.0 * o.overlap_share,
         match (o.overlap_mm2, o.valley_mm2, o.bead_height_mm) {
-            (Some(a), Some(v), Some(h)) => format!(", {a:.3} mm² against a valley of {v:.3} mm² (bead height {h:.3} mm)"),
+            (Some(a), Some(v), Some(h)) =>
+                format!(", {a:.3} mm² against a valley of {v:.3} mm² (bead height {h:.3} mm)"),
             _ => String::new(),
         }
     );

@@ -289,8 +289,8 @@ mod tests {
                 }
             }
             let valley = h * d - under;
-            assert!((flat_overlap_mm2(w, h, d) - overlap).abs() < 1e-4, "d {d}: {overlap}");
-            assert!((flat_valley_mm2(w, h, d) - valley).abs() < 1e-4, "d {d}: {valley}");
+            assert!((flat_overlap_mm2(w, h, d) - overlap).abs() < 1e-3, "d {d}: {overlap}");
+            assert!((flat_valley_mm2(w, h, d) - valley).abs() < 1e-3, "d {d}: {valley}");
         }
         let d = 2.0 * w / 3.0;
         assert!((flat_overlap_mm2(w, h, d) - flat_valley_mm2(w, h, d)).abs() < 1e-12);

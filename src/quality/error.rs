@@ -67,7 +67,9 @@ pub enum PlanError {
         points: usize,
     },
     /// No other bead says which side the next pass goes to.
-    #[error("bead {bead} has no neighbour in the run to tell which side the next pass goes to: give --side left|right")]
+    #[error(
+        "bead {bead} has no neighbour in the run to tell which side the next pass goes to: give --side left|right"
+    )]
     NeedsSide {
         /// The bead.
         bead: usize,

@@ -387,11 +387,8 @@ pub fn plan_next(inputs: &PlanInputs<'_>, params: &PlanParams) -> Result<NextPas
     let grid: Vec<f64> = (0..=steps).map(|i| s_first + (s_last - s_first) * i as f64 / steps as f64).collect();
 
     // 4 (first half). The other beads across bead K, which set the side.
-    let other_beads: Vec<BeadOffset> = beads
-        .iter()
-        .filter(|&&b| b != k)
-        .filter_map(|&b| bead_offset(b, &placed(b), &track, &smooth))
-        .collect();
+    let other_beads: Vec<BeadOffset> =
+        beads.iter().filter(|&&b| b != k).filter_map(|&b| bead_offset(b, &placed(b), &track, &smooth)).collect();
     let (side, side_from, layer_side) = match (params.side, layer_side(k, &other_beads)) {
         (Some(s), found) => {
             let differs = found.ok().flatten().map(|(l, _)| l).filter(|&l| l != s);
@@ -410,7 +407,9 @@ pub fn plan_next(inputs: &PlanInputs<'_>, params: &PlanParams) -> Result<NextPas
             let (t, n) = track.at(s);
             let width_mm = smooth.width(s);
             let step_over_mm = share * width_mm;
-            let p = t + n * (smooth.fit(s, |x| x.q_mm) + side.sign() * step_over_mm) + inputs.up.into_inner() * smooth.fit(s, |x| x.h_mm);
+            let p = t
+                + n * (smooth.fit(s, |x| x.q_mm) + side.sign() * step_over_mm)
+                + inputs.up.into_inner() * smooth.fit(s, |x| x.h_mm);
             PathPoint { x_mm: p.x, y_mm: p.y, z_mm: p.z, distance_mm: s - s_first, width_mm, step_over_mm }
         })
         .collect();
@@ -526,7 +525,12 @@ impl Smoothed<'_> {
 }
 
 /// Bead `b`'s median offset across bead `K`'s smoothed centerline, over its points beside it.
-fn bead_offset(b: usize, points: &[(Point3<f64>, f64)], track: &Track<'_>, smooth: &Smoothed<'_>) -> Option<BeadOffset> {
+fn bead_offset(
+    b: usize,
+    points: &[(Point3<f64>, f64)],
+    track: &Track<'_>,
+    smooth: &Smoothed<'_>,
+) -> Option<BeadOffset> {
     let (s_first, s_last) = (smooth.samples[0].s_mm, smooth.samples[smooth.samples.len() - 1].s_mm);
     let mut offsets = Vec::new();
     let mut widths = Vec::new();
@@ -642,4 +646,145 @@ fn densified(path: Vec<PathPoint>, spacing_mm: f64) -> Vec<PathPoint> {
         out.push(p);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEADING_RAD: f64 = 0.5;
+    const SPEED_MM_S: f64 = 10.0;
+    const FPS: f64 = 12.0;
+
+    /// Bead 1 along a straight TCP path from (100, 50, 20) at 10 mm/s for 5 s, filmed 20 mm
+    /// behind the torch: its centerline wanders `0.5·sin(2πξ/50)` off the path, its width is
+    /// `6.5 + 0.3·sin(2πξ/40)`; bead 2 (frames after it) lies 4.3 mm to its left.
+    fn layer() -> (Vec<WidthRow>, Vec<PlacementRow>, Polyline) {
+        let (t, n) = (
+            Vector3::new(HEADING_RAD.cos(), HEADING_RAD.sin(), 0.0),
+            Vector3::new(-HEADING_RAD.sin(), HEADING_RAD.cos(), 0.0),
+        );
+        let origin = Point3::new(100.0, 50.0, 20.0);
+        // Pass 1 for 5 s, then pass 2 4.3 mm to its left.
+        let tcp_at = |i: usize| {
+            let (k, j) = (i / 250, (i % 250) as f64);
+            (i as f64 * 0.02, origin + n * (4.3 * k as f64) + t * (j * 0.2))
+        };
+        let tcp = Polyline::thinned((0..500).map(tcp_at), 0.1);
+        let (mut width, mut placement) = (Vec::new(), Vec::new());
+        for frame in 0..120 {
+            let time_s = frame as f64 / FPS;
+            let (bead, local_s, left_mm) = if frame < 60 { (1, time_s, 0.0) } else { (2, time_s - 5.0, 4.3) };
+            let xi = SPEED_MM_S * local_s - 20.0;
+            let valid = (5.0..30.0).contains(&xi);
+            let w_mm = width_at(xi);
+            let p = center_at(xi) + n * left_mm;
+            width.push(WidthRow {
+                frame,
+                file: format!("f{frame}.png"),
+                time_s,
+                valid: u8::from(valid),
+                width_px: None,
+                width_mm: Some(w_mm),
+                center_u: None,
+                center_v: None,
+                width_filtered_mm: Some(w_mm),
+                reason: None,
+                bead,
+                width_u_mm: None,
+                center_u_px: None,
+            });
+            placement.push(PlacementRow {
+                frame,
+                time_s,
+                valid: u8::from(valid),
+                x_mm: valid.then_some(p.x),
+                y_mm: valid.then_some(p.y),
+                z_mm: valid.then_some(p.z),
+                tcp_x_mm: None,
+                tcp_y_mm: None,
+                tcp_z_mm: None,
+                travel_speed_mm_s: Some(SPEED_MM_S),
+                manipulability: None,
+                reason: None,
+                deviation_mm: None,
+                travel_direction_deg: None,
+                est_x_mm: None,
+                est_y_mm: None,
+                center_u_mm: None,
+                correction_mm: None,
+                correction_u_mm: None,
+                width_error_mm: None,
+            });
+        }
+        (width, placement, tcp)
+    }
+
+    fn width_at(xi: f64) -> f64 {
+        6.5 + 0.3 * (2.0 * std::f64::consts::PI * xi / 40.0).sin()
+    }
+
+    fn center_at(xi: f64) -> Point3<f64> {
+        let (t, n) = (
+            Vector3::new(HEADING_RAD.cos(), HEADING_RAD.sin(), 0.0),
+            Vector3::new(-HEADING_RAD.sin(), HEADING_RAD.cos(), 0.0),
+        );
+        Point3::new(100.0, 50.0, 20.0) + t * xi + n * (0.5 * (2.0 * std::f64::consts::PI * xi / 50.0).sin())
+    }
+
+    #[test]
+    fn the_plan_follows_the_wandering_centerline_at_the_local_step_over() {
+        let (width, placement, tcp) = layer();
+        let inputs = PlanInputs { width: &width, placement: &placement, tcp: &tcp, up: Vector3::z_axis() };
+        let params = PlanParams { bead: Some(1), ..PlanParams::default() };
+        let plan = plan_next(&inputs, &params).unwrap();
+        assert_eq!((plan.side, plan.side_from), (PassSide::Left, SideSource::LaterBeads));
+        let n = Vector3::new(-HEADING_RAD.sin(), HEADING_RAD.cos(), 0.0);
+        let length = plan.path.last().unwrap().distance_mm;
+        let mut worst = 0.0f64;
+        for p in plan.path.iter().filter(|p| p.distance_mm > 2.0 && p.distance_mm < length - 2.0) {
+            // The optimum at the point's own ξ (distance from the first point, at ξ = 5 mm).
+            let xi = 5.0 + p.distance_mm;
+            let optimum = center_at(xi) + n * (FLAT_STEP_OVER_FOR_TEST * width_at(xi));
+            worst = worst.max((Point3::new(p.x_mm, p.y_mm, p.z_mm) - optimum).norm());
+        }
+        assert!(worst < 0.02, "{worst}");
+        assert!(plan.path.windows(2).all(|w| w[1].distance_mm > w[0].distance_mm));
+        assert_eq!(plan.other_beads.len(), 1);
+        assert!((plan.other_beads[0].offset_mm - 4.3).abs() < 0.01, "{:?}", plan.other_beads);
+        // From bead 2: away from bead 1, the layer two beads wide.
+        let plan2 = plan_next(&inputs, &PlanParams { width_nominal_mm: Some(6.5), ..PlanParams::default() });
+        let plan2 = plan2.unwrap();
+        assert_eq!((plan2.bead, plan2.side, plan2.side_from), (2, PassSide::Left, SideSource::EarlierBeads));
+        let design = plan2.layer.design.as_ref().unwrap();
+        assert!((design.width_mm - 6.5 * 1.667).abs() < 1e-9);
+        assert!((plan2.layer.step_over_mm.unwrap() - 4.3).abs() < 0.01);
+    }
+
+    /// `0.667`, written out: the test's optimum does not lean on the constant it checks.
+    const FLAT_STEP_OVER_FOR_TEST: f64 = 0.667;
+
+    #[test]
+    fn heights_from_the_deposited_area_and_the_refusals() {
+        let (width, placement, tcp) = layer();
+        let inputs = PlanInputs { width: &width, placement: &placement, tcp: &tcp, up: Vector3::z_axis() };
+        let deposition = Deposition { wfs_m_min: 6.0, wire_mm: 1.2, efficiency: 1.0, travel_speed_mm_s: None };
+        let plan = plan_next(&inputs, &PlanParams { deposition: Some(deposition), ..PlanParams::default() }).unwrap();
+        let area = deposited_area_mm2(6.0, SPEED_MM_S, 1.2, 1.0);
+        assert_eq!(plan.travel_speed_mm_s, Some(SPEED_MM_S));
+        assert!((plan.deposited_area_mm2.unwrap() - area).abs() < 1e-12);
+        // At the flat optimum (0.667, 2/3 rounded) the overlap fills the valley to 0.4 %; the layer's height is A
+        // over its step-over.
+        let o = &plan.overlap;
+        assert!((o.overlap_mm2.unwrap() - o.valley_mm2.unwrap()).abs() < 5e-3 * o.overlap_mm2.unwrap());
+        assert!((plan.layer.height_mm.unwrap() - area / plan.layer.step_over_mm.unwrap()).abs() < 1e-12);
+        // A bead that is not there; a bead alone with no side.
+        let err = plan_next(&inputs, &PlanParams { bead: Some(3), ..PlanParams::default() }).unwrap_err();
+        assert_eq!(err, PlanError::NoSuchBead { bead: 3, beads: vec![1, 2] });
+        let alone: Vec<WidthRow> = width.iter().filter(|w| w.bead == 1).cloned().collect();
+        let inputs = PlanInputs { width: &alone, ..inputs };
+        assert_eq!(plan_next(&inputs, &PlanParams::default()).unwrap_err(), PlanError::NeedsSide { bead: 1 });
+        let right = plan_next(&inputs, &PlanParams { side: Some(PassSide::Right), ..PlanParams::default() }).unwrap();
+        assert_eq!((right.side, right.side_from), (PassSide::Right, SideSource::Given));
+    }
 }

@@ -16,6 +16,7 @@ mod layering;
 mod layers;
 mod opencv;
 mod placement;
+mod plan_next;
 mod properties;
 mod report;
 mod resume;

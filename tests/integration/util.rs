@@ -127,7 +127,7 @@ struct Shared<T> {
 /// rendered again on every run, since the renderer may have changed since the last one. The
 /// lock on `shared-NAME.lock` makes a second run of the tests at the same time wait instead
 /// of rendering over frames this run is measuring.
-fn shared_dir(name: &str) -> (PathBuf, File) {
+pub fn shared_dir(name: &str) -> (PathBuf, File) {
     let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
     let lock_path = tmp.join(format!("shared-{name}.lock"));
     let lock = File::create(&lock_path).unwrap_or_else(|e| panic!("{}: {e}", lock_path.display()));

@@ -265,7 +265,9 @@ fn watch_jsonl_stream_and_polling_fallback() {
     for f in &frames[..4] {
         put(f, &live);
     }
-    let config = dir.path().join("rec/config.toml");
+    let nominal_mm = 7.0;
+    let spec = format!("[spec]\nwidth_nominal_mm = {nominal_mm}\nwidth_tolerance_mm = 0.3\n");
+    let config = crate::util::config_with(&dir.path().join("rec/config.toml"), "spec.toml", &spec);
     let args = ["--format", "jsonl", "--poll", "--idle-timeout", "1"];
     let mut watch = Watch::start(&live, &config, &out, &args);
     watch.wait_for_stderr("completion by polling");
@@ -294,7 +296,30 @@ fn watch_jsonl_stream_and_polling_fallback() {
         "width_u_mm",
         "center_u_px",
         "latency_ms",
+        "width_error_mm",
+        "correction_mm",
     ];
+    // The correction toward C0 across the configured travel direction, from the true centre.
+    let cfg = beadscope::config::Config::load(&config).unwrap();
+    let ([c0_u, c0_v], phi) = (cfg.measure.c0_px, cfg.measure.travel_direction_deg.to_radians());
+    let truth = crate::util::read_truth(&dir.path().join("rec/truth.csv"));
+    let mut worst: f64 = 0.0;
+    for (i, v) in lines.iter().enumerate() {
+        match v["width_filtered_mm"].as_f64() {
+            Some(f) => assert!((v["width_error_mm"].as_f64().unwrap() - (f - nominal_mm)).abs() < 1e-9, "{v}"),
+            None => assert!(v["width_error_mm"].is_null(), "{v}"),
+        }
+        if v["valid"] == 1 {
+            let scale = v["width_mm"].as_f64().unwrap() / v["width_px"].as_f64().unwrap();
+            let t = &truth[i];
+            let across_px = (t.center_u - c0_u) * phi.sin() - (t.center_v - c0_v) * phi.cos();
+            worst = worst.max((v["correction_mm"].as_f64().unwrap() + across_px * scale).abs());
+        } else {
+            assert!(v["correction_mm"].is_null(), "{v}");
+        }
+    }
+    eprintln!("watch: correction_mm within {worst:.4} mm of the true centre's offset from C0");
+    assert!(worst < 0.05, "correction_mm off the truth by up to {worst} mm");
     for (i, v) in lines.iter().enumerate() {
         let object = v.as_object().unwrap();
         assert_eq!(object.len(), columns.len());
