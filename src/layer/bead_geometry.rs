@@ -70,7 +70,7 @@ impl OverlapModel {
 /// from `d = w` on.
 pub fn flat_overlap_mm2(width_mm: f64, height_mm: f64, step_over_mm: f64) -> f64 {
     let (w, h, d) = (width_mm, height_mm, step_over_mm.max(0.0));
-    if !(w > 0.0) || d >= w {
+    if w.is_nan() || w <= 0.0 || d >= w {
         return 0.0;
     }
     h * ((w - d) - (w.powi(3) - d.powi(3)) / (3.0 * w * w))
@@ -82,7 +82,7 @@ pub fn flat_overlap_mm2(width_mm: f64, height_mm: f64, step_over_mm: f64) -> f64
 /// valley and the layer is flat.
 pub fn flat_valley_mm2(width_mm: f64, height_mm: f64, step_over_mm: f64) -> f64 {
     let (w, h, d) = (width_mm, height_mm, step_over_mm.max(0.0));
-    if !(w > 0.0) {
+    if w.is_nan() || w <= 0.0 {
         return 0.0;
     }
     if d <= w {

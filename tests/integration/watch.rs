@@ -313,13 +313,14 @@ fn watch_jsonl_stream_and_polling_fallback() {
             let scale = v["width_mm"].as_f64().unwrap() / v["width_px"].as_f64().unwrap();
             let t = &truth[i];
             let across_px = (t.center_u - c0_u) * phi.sin() - (t.center_v - c0_v) * phi.cos();
-            worst = worst.max((v["correction_mm"].as_f64().unwrap() + across_px * scale).abs());
+            worst = worst.max((v["correction_mm"].as_f64().unwrap() + across_px * scale).abs() / scale);
         } else {
             assert!(v["correction_mm"].is_null(), "{v}");
         }
     }
-    eprintln!("watch: correction_mm within {worst:.4} mm of the true centre's offset from C0");
-    assert!(worst < 0.05, "correction_mm off the truth by up to {worst} mm");
+    // The centre's own accuracy on the NIT's 128×128 frames: within half a pixel.
+    eprintln!("watch: correction_mm within {worst:.3} px of the true centre's offset from C0");
+    assert!(worst < 0.5, "correction_mm off the truth by up to {worst} px");
     for (i, v) in lines.iter().enumerate() {
         let object = v.as_object().unwrap();
         assert_eq!(object.len(), columns.len());
