@@ -11,6 +11,7 @@ use beadscope::kinematics::joints::JointLog;
 use beadscope::kinematics::placement::PlacementRow;
 use beadscope::layer::bead_geometry::OverlapModel;
 use beadscope::quality::plan::{plan_next, tcp_path, Deposition, NextPass, PassSide, PlanInputs, PlanParams};
+use beadscope::quality::PlanError;
 use beadscope::recording::WidthRow;
 
 use super::JointUnitArg;
@@ -117,7 +118,14 @@ pub fn run(args: &PlanNextArgs) -> anyhow::Result<()> {
     let up = nalgebra::Unit::new_normalize(nalgebra::Vector3::from(config.substrate.normal));
     let spec = spec_of(&manifest, &config);
     let params = PlanParams { width_nominal_mm: spec.width_nominal_mm, ..params };
-    let plan = plan_next(&PlanInputs { width: &width, placement: &placement, tcp: &tcp, up }, &params)?;
+    let plan =
+        plan_next(&PlanInputs { width: &width, placement: &placement, tcp: &tcp, up }, &params).map_err(|e| {
+            // The points a bead lacks are rows of placement.csv: the message names the file.
+            match e {
+                PlanError::TooFewPoints { .. } => anyhow::Error::new(e).context(placement_path.display().to_string()),
+                e => anyhow::Error::new(e),
+            }
+        })?;
     let written = write_path(args, out_dir, &manifest, &plan)?;
     if let Some(l) = plan.layer_side {
         eprintln!(
