@@ -33,7 +33,7 @@ pub const MANIFEST: &str = "run.json";
 pub const STAGING: &str = ".beadscope-staging";
 /// The folder a set is committed from.
 const COMMITTING: &str = ".beadscope-commit";
-/// The staging folder of a command that adds files to a set (`compare`, `report`): apart
+/// The staging folder of a command that adds files to a set (`compare`, `report`, `plan-next`): apart
 /// from [`STAGING`], so that it never touches a run kept to be resumed.
 const AMENDING: &str = ".beadscope-amend";
 /// The lock file: one writer at a time in an output folder.
