@@ -99,7 +99,7 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceEr
         }
         let path = entry.path();
         match std::fs::metadata(&path) {
-            Ok(m) if m.is_file() => files.push((name, raw.to_str().is_none().then(|| FrameData::File(path)))),
+            Ok(m) if m.is_file() => files.push((name, raw.to_str().is_none().then_some(FrameData::File(path)))),
             Ok(_) => {} // a folder named like a frame
             Err(e) => {
                 let why = match std::fs::symlink_metadata(&path) {
