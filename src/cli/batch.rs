@@ -247,7 +247,7 @@ fn one(rec: &Recording, force: bool, report: bool) -> BatchRow {
             Err(e) => problems.push(format!("compare: {}", super::error_message(&e))),
         }
     }
-    let report_args = ReportArgs { out_dir: rec.out.clone(), path: rec.path.clone(), quiet: true };
+    let report_args = ReportArgs { out_dir: rec.out.clone(), path: rec.path.clone(), spec: None, quiet: true };
     if report {
         if let Err(e) = super::report::run(&report_args) {
             problems.push(format!("report: {}", super::error_message(&e)));

@@ -86,6 +86,10 @@ pub struct ReportArgs {
     /// The planned path (CSV x_mm,y_mm[,z_mm]) to draw under the placement.
     #[arg(long)]
     pub path: Option<PathBuf>,
+    /// A TOML file with a `[spec]` table (a config file will do) to judge the run by; without
+    /// it, the spec of the config the run used (recorded in its run.json), if any.
+    #[arg(long, value_name = "S.toml")]
+    pub spec: Option<PathBuf>,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,

@@ -3,8 +3,10 @@
 
 use std::fmt::Write as _;
 
-use super::plots::Rendered;
-use super::{ReportData, ReportError};
+use super::plots::{defect_mark, DefectMark, Rendered};
+use super::{ReportData, ReportError, SpecSource, SpecVerdict};
+use crate::config::spec::SpecParams;
+use crate::recording::defects::{DefectKind, DefectRow};
 use crate::vision::previous_bead::BeadSide;
 use crate::vision::Reason;
 
@@ -27,6 +29,9 @@ pub(super) fn page(data: &ReportData, plots: &[Rendered]) -> Result<String, Repo
          {beads}</p>\n",
         beads = if data.beads.len() > 1 { format!(" · {} beads", data.beads.len()) } else { String::new() },
     );
+    if let Some(verdict) = &data.spec {
+        verdict_section(&mut h, data, verdict);
+    }
     for plot in plots {
         let svg = plot.svg.trim_start_matches(|c| c != '<');
         let svg = match svg.strip_prefix("<?xml") {
@@ -54,7 +59,9 @@ h1{font-size:22px;margin:0 0 4px}h2{font-size:17px;margin:28px 0 8px}.meta{color
 figure{margin:0 0 24px}figcaption{font-size:13px;color:#444;margin-top:4px}\
 table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}\
 th{background:#f3f3f3}.strip{display:flex;flex-wrap:wrap;gap:8px}.strip figure{margin:0;width:320px}\
-.strip img{width:320px;display:block}";
+.strip img{width:320px;display:block}td.out{color:#fff;background:#c0004f;font-weight:bold}\
+td.in{color:#fff;background:#1d7a4f;font-weight:bold}td.text{text-align:left}.verdict{font-size:15px;margin:0 0 8px}\
+.verdict b.out{color:#c0004f}.verdict b.in{color:#1d7a4f}.note{font-size:13px;color:#555}";
 
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
@@ -78,6 +85,154 @@ fn table(h: &mut String, heading: &str, columns: &[&str], rows: impl Iterator<It
         h.push_str("</tr>\n");
     }
     h.push_str("</table>\n");
+}
+
+/// The verdict by the spec, at the top: the layer's, each bead's, and every out-of-spec segment.
+fn verdict_section(h: &mut String, data: &ReportData, verdict: &SpecVerdict) {
+    let SpecVerdict { spec, source, findings } = verdict;
+    let from = match source {
+        SpecSource::Run => "the run's config (run.json)".to_string(),
+        SpecSource::File(path) => path.display().to_string(),
+    };
+    let out = findings.beads.iter().filter(|b| !b.in_spec).count();
+    let (class, word) = if findings.in_spec() {
+        ("in", "in spec")
+    } else if out == 0 && findings.defects.is_empty() {
+        ("out", "NOT JUDGED")
+    } else {
+        ("out", "OUT OF SPEC")
+    };
+    let _ = write!(
+        h,
+        "<section id=\"verdict\">\n<h2>Spec verdict</h2>\n<p class=\"verdict\">Layer ({} beads): \
+         <b class=\"{class}\">{word}</b> · {out} beads out of spec · {} out-of-spec segments</p>\n\
+         <p class=\"note\">Spec from {}: {}</p>\n",
+        findings.beads.len(),
+        findings.defects.len(),
+        escape(&from),
+        escape(&describe_spec(spec)),
+    );
+    if !findings.unchecked.is_empty() {
+        let keys: Vec<String> = findings.unchecked.iter().map(|k| format!("spec.{k}")).collect();
+        let _ = writeln!(
+            h,
+            "<p class=\"note\">Not checked (the outputs lack what they need: placement.csv, measure --joints): {}</p>",
+            escape(&keys.join(", "))
+        );
+    }
+    // Each bead: its verdict, valid share and defects by kind.
+    h.push_str(
+        "<table id=\"verdict-beads\">\n<tr><th>bead</th><th>verdict</th><th>frames judged</th><th>valid (%)</th>",
+    );
+    for kind in DefectKind::ALL {
+        let _ = write!(h, "<th>{}</th>", kind.code());
+    }
+    h.push_str("</tr>\n");
+    for b in &findings.beads {
+        let (class, word) = if b.in_spec { ("in", "in spec") } else { ("out", "OUT OF SPEC") };
+        let share = b.valid_share.map_or("–".to_string(), |s| format!("{:.1}", 100.0 * s));
+        let _ =
+            write!(h, "<tr><td>{}</td><td class=\"{class}\">{word}</td><td>{}</td><td>{share}</td>", b.bead, b.frames);
+        for kind in DefectKind::ALL {
+            let _ = write!(h, "<td>{}</td>", b.defects.get(&kind).copied().unwrap_or(0));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n");
+    if findings.defects.is_empty() {
+        h.push_str("<p class=\"note\">No out-of-spec segment.</p>\n</section>\n");
+        return;
+    }
+    // Each segment: where along the bead, how bad, where on the part.
+    let columns = [
+        "bead",
+        "kind",
+        "along the bead",
+        "time (s)",
+        "frames",
+        "worst",
+        "limit",
+        "worst frame",
+        "on the part (x, y, z mm)",
+    ];
+    h.push_str("<h2>Out-of-spec segments</h2>\n<table id=\"verdict-defects\">\n<tr>");
+    for c in columns {
+        let _ = write!(h, "<th>{}</th>", escape(c));
+    }
+    h.push_str("</tr>\n");
+    let mut unplaced = Vec::new();
+    for d in &findings.defects {
+        let cells = defect_cells(d);
+        h.push_str("<tr>");
+        for (k, cell) in cells.iter().enumerate() {
+            let class = if k == 1 || k == 8 { " class=\"text\"" } else { "" };
+            let _ = write!(h, "<td{class}>{}</td>", escape(cell));
+        }
+        h.push_str("</tr>\n");
+        if !data.placement.is_empty() && defect_mark(data, d) == DefectMark::Unplaced {
+            unplaced.push(format!("{} of bead {} at frames {}–{}", d.kind.code(), d.bead, d.start_frame, d.end_frame));
+        }
+    }
+    h.push_str("</table>\n");
+    if !unplaced.is_empty() {
+        let _ = writeln!(
+            h,
+            "<p class=\"note\">Not drawn on the placement (no placed point): {}</p>",
+            escape(&unplaced.join("; "))
+        );
+    }
+    h.push_str("</section>\n");
+}
+
+/// The spec's keys as a line of text.
+fn describe_spec(spec: &SpecParams) -> String {
+    let mut parts = Vec::new();
+    if let (Some(n), Some(t)) = (spec.width_nominal_mm, spec.width_tolerance_mm) {
+        parts.push(format!("width {n:.3} ± {t:.3} mm"));
+    }
+    if let Some(v) = spec.max_width_rate {
+        parts.push(format!("width rate ≤ {v} mm/mm"));
+    }
+    if let Some(v) = spec.max_deviation_mm {
+        parts.push(format!("deviation ≤ {v} mm"));
+    }
+    if let Some(v) = spec.min_valid_share {
+        parts.push(format!("valid share ≥ {:.1} %", 100.0 * v));
+    }
+    if let Some(v) = spec.min_length_mm {
+        parts.push(format!("a violation counts from {v} mm"));
+    }
+    if let Some(v) = spec.min_frames {
+        parts.push(format!("or {v} frames"));
+    }
+    parts.join(", ")
+}
+
+/// A segment's cells, in the order of [`verdict_section`]'s columns.
+fn defect_cells(d: &DefectRow) -> Vec<String> {
+    let along = match (d.start_mm, d.end_mm) {
+        (Some(a), Some(b)) => format!("{a:.1}–{b:.1} mm"),
+        _ => format!("frames {}–{}", d.start_frame, d.end_frame),
+    };
+    let unit = |v: f64| match d.kind {
+        DefectKind::WidthRate => format!("{v:.3} mm/mm"),
+        _ => format!("{v:.3} mm"),
+    };
+    let place = match (d.worst_x_mm, d.worst_y_mm, d.worst_z_mm) {
+        (Some(x), Some(y), Some(z)) => format!("{x:.1}, {y:.1}, {z:.1}"),
+        _ => d.reason.as_ref().map_or("–".to_string(), |r| format!("– (mostly {r})")),
+    };
+    vec![
+        d.bead.to_string(),
+        d.kind.code().to_string(),
+        along,
+        format!("{:.2}–{:.2}", d.start_s, d.end_s),
+        d.frames.to_string(),
+        d.worst.map_or("–".to_string(), unit),
+        d.limit.map_or("–".to_string(), unit),
+        d.worst_frame.map_or("–".to_string(), |f| f.to_string()),
+        place,
+    ]
 }
 
 fn beads_table(h: &mut String, data: &ReportData) {

@@ -9,10 +9,16 @@
 //!
 //! | plot | shows | dissertation |
 //! |---|---|---|
+//! | `width_spec` | with a spec: width against distance along each bead (or time), the spec's band, the out-of-spec segments | |
 //! | `width_time` | raw and filtered width against time, per bead, macrograph cuts, bead boundaries | Figures 7.5, 7.8 to 7.12 |
 //! | `valid_share` | share of valid frames over a sliding second, per bead | |
-//! | `placement_xy` | placed centerline in the x–y plane, planned path, EKF estimate | Figures 7.21, 7.22 |
+//! | `placement_xy` | placed centerline in the x–y plane, planned path, EKF estimate, defects where they lie | Figures 7.21, 7.22 |
 //! | `deviation` | centerline off the path against distance along it | |
+//!
+//! With a spec (the one the run's config held, recorded in `run.json`'s `spec.*` options, or a
+//! spec file given to the report) the page opens with the verdict: each bead's and the layer's,
+//! judged by [`judge_files`] on the set's `width.csv` and `placement.csv` as `beadscope check`
+//! judges them, and the out-of-spec segments listed.
 //!
 //! Text in the PNGs is drawn with a bundled font (DejaVu Sans, `assets/fonts/`), so no system
 //! font library is needed.
@@ -23,12 +29,15 @@ mod plots;
 use std::path::{Path, PathBuf};
 
 use crate::base::table::{read_rows, TableError};
+use crate::config::spec::SpecParams;
+use crate::config::ConfigError;
 use crate::io::sink::set::Manifest;
 use crate::io::{SetError, SinkError};
 use crate::kinematics::placement::{PlacementRow, Polyline};
 use crate::kinematics::PlannedPathError;
 use crate::layer::beads::{BeadRow, LayerRow};
 use crate::quality::macrograph::ComparisonRow;
+use crate::recording::defects::{judge_files, SpecFindings};
 use crate::recording::WidthRow;
 
 /// Why the report could not be made.
@@ -49,6 +58,15 @@ pub enum ReportError {
     /// The report could not be added to the folder's set.
     #[error(transparent)]
     Sink(#[from] SinkError),
+    /// The spec file given to the report cannot be read or is not a valid `[spec]` table.
+    #[error(transparent)]
+    Spec(#[from] ConfigError),
+    /// The run's manifest records a spec (`spec.*` options) that does not read back.
+    #[error("{path}: its spec.* options do not read back as a [spec] table")]
+    RunSpec {
+        /// The manifest, `OUT_DIR/run.json`.
+        path: PathBuf,
+    },
     /// The planned path cannot be read.
     #[error(transparent)]
     PlannedPath(#[from] PlannedPathError),
@@ -116,15 +134,48 @@ pub struct ReportData {
     pub overlays: Vec<(usize, PathBuf)>,
     /// The set's manifest, when read from a folder: the report is added to the set.
     pub manifest: Option<Manifest>,
+    /// The spec the run is judged by and its verdict, when there is a spec.
+    pub spec: Option<SpecVerdict>,
+}
+
+/// Where the report's spec comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SpecSource {
+    /// The run's config, as its manifest records it (`run.json` `spec.*` options).
+    Run,
+    /// A spec file given to the report.
+    File(PathBuf),
+}
+
+/// A spec and the run's verdict by it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpecVerdict {
+    /// The spec (not empty).
+    pub spec: SpecParams,
+    /// Where it comes from.
+    pub source: SpecSource,
+    /// Every out-of-spec segment and each bead's verdict ([`judge_files`]).
+    pub findings: SpecFindings,
 }
 
 impl ReportData {
-    /// Reads `out_dir`'s CSVs and overlay list; `planned_path` is a path CSV (`x_mm,y_mm`).
+    /// Reads `out_dir`'s CSVs and overlay list; `planned_path` is a path CSV (`x_mm,y_mm`);
+    /// `spec_file` a TOML file with a `[spec]` table ([`SpecParams::load`]) to judge the run
+    /// by instead of the spec its config held.
     ///
     /// # Errors
     /// [`ReportError::NoWidth`] without `width.csv`; [`ReportError::Table`] or
-    /// [`ReportError::PlannedPath`] naming the file (and row) that cannot be read.
-    pub fn load(out_dir: &Path, planned_path: Option<&Path>) -> Result<ReportData, ReportError> {
+    /// [`ReportError::PlannedPath`] naming the file (and row) that cannot be read;
+    /// [`ReportError::Spec`] for a spec file that is not a valid `[spec]` table,
+    /// [`ReportError::RunSpec`] when the run's recorded spec does not read back.
+    pub fn load(
+        out_dir: &Path,
+        planned_path: Option<&Path>,
+        spec_file: Option<&Path>,
+    ) -> Result<ReportData, ReportError> {
+        // The spec file first: a bad one is an error whatever the outputs.
+        let given =
+            spec_file.map(|p| SpecParams::load(p).map(|s| (s, SpecSource::File(p.to_path_buf())))).transpose()?;
         let manifest = match Manifest::open(out_dir) {
             Err(SetError::NoManifest { .. }) if !out_dir.join("width.csv").is_file() => {
                 return Err(ReportError::NoWidth { out_dir: out_dir.to_path_buf() })
@@ -158,6 +209,23 @@ impl ReportData {
             None => Vec::new(),
         };
         overlays.sort();
+        let spec = match given {
+            Some(given) => Some(given),
+            None => {
+                let options = manifest.options.iter().map(|(k, v)| (k.as_str(), v.as_str()));
+                let spec = SpecParams::from_options(options)
+                    .ok_or_else(|| ReportError::RunSpec { path: out_dir.join("run.json") })?;
+                Some((spec, SpecSource::Run))
+            }
+        };
+        let spec = match spec.filter(|(s, _)| !s.is_empty()) {
+            Some((spec, source)) => {
+                let placement = manifest.trusted(out_dir, "placement.csv")?;
+                let findings = judge_files(&width_path, placement.as_deref(), spec)?;
+                Some(SpecVerdict { spec, source, findings })
+            }
+            None => None,
+        };
         Ok(ReportData {
             out_dir: out_dir.to_path_buf(),
             width: read_rows(&width_path)?,
@@ -168,6 +236,7 @@ impl ReportData {
             planned_path: planned_path.map(Polyline::read_csv).transpose()?,
             overlays,
             manifest: Some(manifest),
+            spec,
         })
     }
 }

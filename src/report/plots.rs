@@ -5,7 +5,8 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{ReportData, ReportError};
+use super::{ReportData, ReportError, SpecVerdict};
+use crate::recording::defects::{DefectKind, DefectRow};
 use crate::vision::Reason;
 
 /// Plot size, px.
@@ -36,6 +37,16 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
 ];
+
+/// The spec's band: a light translucent green between its limits ([`BAND_ALPHA`]), its
+/// nominal and limits drawn in it solid. Away from the palette, so that a test can find it.
+pub(super) const BAND: RGBColor = RGBColor(0, 170, 110);
+/// Opacity of the band's fill: over white it reads (204, 238, 226).
+pub(super) const BAND_ALPHA: f64 = 0.2;
+/// Out-of-spec segments and defect marks: a crimson away from the palette's red.
+pub(super) const DEFECT: RGBColor = RGBColor(220, 0, 120);
+/// Opacity of a segment's span over the width plot: over white it reads (247, 199, 225).
+pub(super) const DEFECT_ALPHA: f64 = 0.22;
 
 fn bead_colour(bead: usize) -> RGBColor {
     PALETTE[bead.saturating_sub(1) % PALETTE.len()]
@@ -88,11 +99,16 @@ fn render<P: Plot>(plot: &P, data: &ReportData) -> Result<Rendered, ReportError>
     Ok(Rendered { name: P::NAME, title: P::TITLE, svg, png })
 }
 
-/// Every plot the data allows: the width and the valid share always, placement and
-/// deviation with `placement.csv`.
+/// Every plot the data allows: the width against the spec with a spec, the width and the
+/// valid share always, placement and deviation with `placement.csv`.
 pub(super) fn render_all(data: &ReportData) -> Result<Vec<Rendered>, ReportError> {
     register_font()?;
-    let mut out = vec![render(&WidthTime, data)?, render(&ValidShare, data)?];
+    let mut out = Vec::new();
+    if let Some(verdict) = &data.spec {
+        out.push(render(&WidthSpec(verdict), data)?);
+    }
+    out.push(render(&WidthTime, data)?);
+    out.push(render(&ValidShare, data)?);
     if data.placement.iter().any(|p| p.valid == 1) {
         out.push(render(&PlacementXy, data)?);
         out.push(render(&Deviation, data)?);
@@ -343,6 +359,9 @@ impl Plot for PlacementXy {
                 .label("EKF estimate")
                 .legend(line_key(BLACK.stroke_width(2)));
         }
+        if let Some(verdict) = &data.spec {
+            draw_defect_marks(&mut chart, data, verdict)?;
+        }
         legend(&mut chart)
     }
 }
@@ -388,5 +407,284 @@ impl Plot for Deviation {
                 .legend(line_key(colour.stroke_width(2)));
         }
         legend(&mut chart)
+    }
+}
+
+/// Distance along its bead of every width row, mm, as the spec judges it (`defects.csv`'s
+/// origin): the TCP's travel over the bead's frames, from its first valid frame; `None`
+/// before that frame, between beads and without a TCP.
+fn bead_distances(data: &ReportData) -> Vec<Option<f64>> {
+    let tcp = |i: usize, frame: usize| -> Option<[f64; 3]> {
+        let p = data.placement.get(i).filter(|p| p.frame == frame)?;
+        Some([p.tcp_x_mm?, p.tcp_y_mm?, p.tcp_z_mm?])
+    };
+    let mut out = Vec::with_capacity(data.width.len());
+    let (mut bead, mut travel, mut started) = (0, 0.0, false);
+    let (mut last, mut origin): (Option<[f64; 3]>, Option<f64>) = (None, None);
+    for (i, r) in data.width.iter().enumerate() {
+        if r.bead != bead {
+            (bead, travel, last, origin, started) = (r.bead, 0.0, None, None, false);
+        }
+        let here = tcp(i, r.frame);
+        if let (Some(a), Some(b)) = (last, here) {
+            let [dx, dy, dz]: [f64; 3] = std::array::from_fn(|k| b[k] - a[k]);
+            travel += (dx * dx + dy * dy + dz * dz).sqrt();
+        }
+        if here.is_some() {
+            last = here;
+        }
+        if r.bead > 0 && !started && r.valid == 1 {
+            started = true;
+            origin = here.map(|_| travel);
+        }
+        out.push(match (started, here, origin) {
+            (true, Some(_), Some(o)) if r.bead > 0 => Some(travel - o),
+            _ => None,
+        });
+    }
+    out
+}
+
+/// The width against the spec: along each bead from its first valid frame (the origin of
+/// `defects.csv`) where the run has TCP distances, else against time; the band of
+/// `width_nominal_mm ± width_tolerance_mm` shaded with its nominal line, each out-of-spec
+/// segment a translucent span labelled by its kind.
+struct WidthSpec<'a>(&'a SpecVerdict);
+
+impl Plot for WidthSpec<'_> {
+    const NAME: &'static str = "width_spec";
+    const TITLE: &'static str =
+        "Bead width against the spec: the width band (green) and the out-of-spec segments (crimson), per bead";
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, data: &ReportData) -> DrawResult<(), DB> {
+        let SpecVerdict { spec, findings, .. } = self.0;
+        let distances = bead_distances(data);
+        let by_distance = distances.iter().any(Option::is_some);
+        // Each row's x: its distance along the bead, or its time.
+        let x_of = |i: usize| if by_distance { distances[i] } else { data.width.get(i).map(|r| r.time_s) };
+        let span_of = |d: &DefectRow| -> Option<(f64, f64)> {
+            if by_distance {
+                let index = |frame| data.width.iter().position(|r| r.frame == frame);
+                let at = |mm: Option<f64>, frame| mm.or_else(|| index(frame).and_then(x_of));
+                Some((at(d.start_mm, d.start_frame)?, at(d.end_mm, d.end_frame)?))
+            } else {
+                Some((d.start_s, d.end_s))
+            }
+        };
+        let band = spec.width_band_mm();
+        let xs = (0..data.width.len()).filter_map(x_of);
+        let x = padded(xs).unwrap_or((0.0, 1.0));
+        let widths = data.width.iter().enumerate().filter(|(i, _)| x_of(*i).is_some()).filter_map(|(_, r)| r.width_mm);
+        let y = padded(widths.chain(band.iter().flat_map(|&(lo, hi)| [lo, hi]))).unwrap_or((0.0, 1.0));
+        let x_desc = if by_distance { "distance along the bead (mm)" } else { "time (s)" };
+        let mut chart = chart(root, "Bead width against the spec", x, y, (x_desc, "width (mm)"), 64)?;
+        // 1. The band, under everything.
+        if let (Some((lo, hi)), Some(nominal)) = (band, spec.width_nominal_mm) {
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(x.0, lo), (x.1, hi)], BAND.mix(BAND_ALPHA).filled())))?
+                .label(format!("spec band {lo:.2}–{hi:.2} mm"))
+                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], BAND.mix(BAND_ALPHA).filled()));
+            for limit in [lo, hi] {
+                chart.draw_series(LineSeries::new(vec![(x.0, limit), (x.1, limit)], BAND.stroke_width(1)))?;
+            }
+            chart
+                .draw_series(DashedLineSeries::new(vec![(x.0, nominal), (x.1, nominal)], 8, 5, BAND.stroke_width(2)))?
+                .label(format!("nominal {nominal:.2} mm"))
+                .legend(line_key(BAND.stroke_width(2)));
+        }
+        // 2. The out-of-spec segments: at least 0.4 % of the axis wide, so that one frame shows.
+        let min_half = 0.002 * (x.1 - x.0);
+        let spans: Vec<(&DefectRow, f64, f64)> = findings
+            .defects
+            .iter()
+            .filter_map(|d| span_of(d).map(|(a, b)| (d, a.min(b), a.max(b))))
+            .map(|(d, a, b)| {
+                let mid = 0.5 * (a + b);
+                (d, a.min(mid - min_half), b.max(mid + min_half))
+            })
+            .collect();
+        if !spans.is_empty() {
+            chart
+                .draw_series(
+                    spans
+                        .iter()
+                        .map(|&(_, a, b)| Rectangle::new([(a, y.0), (b, y.1)], DEFECT.mix(DEFECT_ALPHA).filled())),
+                )?
+                .label("out of spec")
+                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], DEFECT.mix(DEFECT_ALPHA).filled()));
+        }
+        // 3. The widths, per bead.
+        if !by_distance {
+            draw_bead_boundaries(&mut chart, &bead_spans(data), y)?;
+        }
+        for bead in beads_in(data) {
+            let colour = bead_colour(bead.max(1));
+            let rows = || data.width.iter().enumerate().filter(|(_, r)| r.bead == bead || bead == 0);
+            let raw: Vec<(f64, f64)> = rows().filter_map(|(i, r)| Some((x_of(i)?, r.width_mm?))).collect();
+            chart.draw_series(raw.iter().map(|&p| Circle::new(p, 2, colour.mix(0.35).filled())))?;
+            let filtered: Vec<(f64, f64)> = rows()
+                .filter(|(_, r)| r.valid == 1)
+                .filter_map(|(i, r)| Some((x_of(i)?, r.width_filtered_mm?)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(filtered, colour.stroke_width(2)))?
+                .label(if bead == 0 { "width (dots raw, line filtered)".to_string() } else { format!("bead {bead}") })
+                .legend(line_key(colour.stroke_width(2)));
+        }
+        // 4. Each segment's kind over it, stacked where segments overlap.
+        let several = findings.beads.len() > 1;
+        for (k, &(d, a, _)) in spans.iter().enumerate() {
+            let text = if several { format!("{} (bead {})", d.kind.code(), d.bead) } else { d.kind.code().to_string() };
+            let at = (a, y.1 - (y.1 - y.0) * (0.06 + 0.05 * (k % 3) as f64));
+            chart.draw_series(std::iter::once(Text::new(text, at, ("sans-serif", 13).into_font().color(&DEFECT))))?;
+        }
+        legend(&mut chart)
+    }
+}
+
+/// Where a defect is drawn on the part (the placement plot's x–y plane, mm).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum DefectMark {
+    /// Its worst point, C of the worst frame.
+    Point(f64, f64),
+    /// An `unmeasured` stretch: from the placed point nearest its first frame to the one
+    /// nearest its last, of the same bead.
+    Segment((f64, f64), (f64, f64)),
+    /// Nowhere: no worst point and no placed frame of its bead.
+    Unplaced,
+}
+
+/// Where `d` is drawn on the part.
+pub(super) fn defect_mark(data: &ReportData, d: &DefectRow) -> DefectMark {
+    if let (Some(x), Some(y)) = (d.worst_x_mm, d.worst_y_mm) {
+        return DefectMark::Point(x, y);
+    }
+    if d.kind != DefectKind::Unmeasured {
+        return DefectMark::Unplaced;
+    }
+    let bead_of = |frame: usize| data.width.iter().find(|r| r.frame == frame).map(|r| r.bead);
+    let placed = || {
+        data.placement
+            .iter()
+            .filter(|p| p.valid == 1 && bead_of(p.frame) == Some(d.bead))
+            .filter_map(|p| Some((p.frame, (p.x_mm?, p.y_mm?))))
+    };
+    let nearest = |frame: usize| placed().min_by_key(|(f, _)| f.abs_diff(frame)).map(|(_, xy)| xy);
+    match (nearest(d.start_frame), nearest(d.end_frame)) {
+        (Some(a), Some(b)) => DefectMark::Segment(a, b),
+        _ => DefectMark::Unplaced,
+    }
+}
+
+/// The spec's defects where they lie on the part: a crimson cross in a circle at each worst
+/// point, a thick crimson line over each unmeasured stretch, each labelled by its kind.
+fn draw_defect_marks<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    data: &ReportData,
+    verdict: &SpecVerdict,
+) -> DrawResult<(), DB> {
+    let style = DEFECT.stroke_width(3);
+    let (mut point_keyed, mut segment_keyed) = (false, false);
+    for d in &verdict.findings.defects {
+        let label_at = match defect_mark(data, d) {
+            DefectMark::Point(x, y) => {
+                let marker = EmptyElement::at((x, y)) + Circle::new((0, 0), 9, style) + Cross::new((0, 0), 6, style);
+                let drawn = chart.draw_series(std::iter::once(marker))?;
+                if !std::mem::replace(&mut point_keyed, true) {
+                    drawn.label("out of spec (worst point)").legend(move |(x, y)| {
+                        EmptyElement::at((x + 9, y)) + Circle::new((0, 0), 6, style) + Cross::new((0, 0), 4, style)
+                    });
+                }
+                (x, y)
+            }
+            DefectMark::Segment(a, b) => {
+                let drawn = chart.draw_series(LineSeries::new(vec![a, b], DEFECT.stroke_width(5)))?;
+                if !std::mem::replace(&mut segment_keyed, true) {
+                    drawn.label("unmeasured stretch").legend(line_key(DEFECT.stroke_width(5)));
+                }
+                a
+            }
+            DefectMark::Unplaced => continue,
+        };
+        let text = format!("{} (bead {})", d.kind.code(), d.bead);
+        let label =
+            EmptyElement::at(label_at) + Text::new(text, (12, -22), ("sans-serif", 13).into_font().color(&DEFECT));
+        chart.draw_series(std::iter::once(label))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ten frames of bead 1, 1 mm apart along x: frame 0 before the first valid one, frames
+    /// 4 to 6 unmeasured (their TCP known, their centerline not placed).
+    fn data() -> ReportData {
+        let unmeasured = |i: usize| i == 0 || (4..=6).contains(&i);
+        let width = (0..10)
+            .map(|i| {
+                serde_json::from_value(serde_json::json!({
+                    "frame": i, "file": format!("f{i}.png"), "time_s": 0.1 * i as f64,
+                    "valid": u8::from(!unmeasured(i)), "bead": 1,
+                    "width_mm": (!unmeasured(i)).then_some(6.5),
+                }))
+                .unwrap()
+            })
+            .collect();
+        let placement = (0..10)
+            .map(|i| {
+                let placed = !unmeasured(i);
+                serde_json::from_value(serde_json::json!({
+                    "frame": i, "time_s": 0.1 * i as f64, "valid": u8::from(placed),
+                    "x_mm": placed.then_some(i as f64), "y_mm": placed.then_some(0.0),
+                    "tcp_x_mm": i as f64, "tcp_y_mm": 0.0, "tcp_z_mm": 0.0,
+                }))
+                .unwrap()
+            })
+            .collect();
+        ReportData { width, placement, ..ReportData::default() }
+    }
+
+    fn defect(kind: DefectKind, frames: (usize, usize), worst_xy: Option<(f64, f64)>) -> DefectRow {
+        DefectRow {
+            bead: 1,
+            kind,
+            start_s: 0.1 * frames.0 as f64,
+            end_s: 0.1 * frames.1 as f64,
+            start_frame: frames.0,
+            end_frame: frames.1,
+            start_mm: None,
+            end_mm: None,
+            length_mm: None,
+            frames: frames.1 - frames.0 + 1,
+            worst: None,
+            worst_frame: None,
+            worst_x_mm: worst_xy.map(|p| p.0),
+            worst_y_mm: worst_xy.map(|p| p.1),
+            worst_z_mm: worst_xy.map(|_| 0.0),
+            limit: None,
+            reason: None,
+        }
+    }
+
+    #[test]
+    fn distances_start_at_the_first_valid_frame_as_the_spec_judges() {
+        let d = bead_distances(&data());
+        assert_eq!(d[0], None);
+        assert_eq!(d[1], Some(0.0));
+        assert_eq!(d[5], Some(4.0), "an unmeasured frame with a TCP has its distance");
+        assert_eq!(d[9], Some(8.0));
+    }
+
+    #[test]
+    fn defects_are_marked_at_their_worst_point_or_over_their_stretch() {
+        let data = data();
+        let narrow = defect(DefectKind::TooNarrow, (2, 3), Some((2.5, 0.1)));
+        assert_eq!(defect_mark(&data, &narrow), DefectMark::Point(2.5, 0.1));
+        let gap = defect(DefectKind::Unmeasured, (4, 6), None);
+        assert_eq!(defect_mark(&data, &gap), DefectMark::Segment((3.0, 0.0), (7.0, 0.0)));
+        let unplaced = defect(DefectKind::TooWide, (4, 6), None);
+        assert_eq!(defect_mark(&data, &unplaced), DefectMark::Unplaced);
     }
 }
