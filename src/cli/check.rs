@@ -102,7 +102,11 @@ fn print_verdict(out: &Path, f: &SpecFindings) {
     }
     let verdict = if f.in_spec() { "in spec" } else { "OUT OF SPEC" };
     let bad = f.beads.iter().filter(|b| !b.in_spec).count();
-    println!("layer ({} beads): {verdict}{}", f.beads.len(), if bad > 0 { format!(", {bad} beads out") } else { String::new() });
+    println!(
+        "layer ({} beads): {verdict}{}",
+        f.beads.len(),
+        if bad > 0 { format!(", {bad} beads out") } else { String::new() }
+    );
 }
 
 /// One line of a defect: bead, kind, where and how bad.
@@ -112,7 +116,9 @@ fn describe(d: &DefectRow) -> String {
         _ => format!("frames {}–{}", d.start_frame, d.end_frame),
     };
     let worst = match (d.worst, d.limit) {
-        (Some(w), Some(l)) => format!(", worst {w:.3} (limit {l:.3}) at frame {}", d.worst_frame.unwrap_or(d.start_frame)),
+        (Some(w), Some(l)) => {
+            format!(", worst {w:.3} (limit {l:.3}) at frame {}", d.worst_frame.unwrap_or(d.start_frame))
+        }
         _ => d.reason.as_ref().map(|r| format!(", mostly {r}")).unwrap_or_default(),
     };
     let place = match (d.worst_x_mm, d.worst_y_mm, d.worst_z_mm) {

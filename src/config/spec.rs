@@ -93,8 +93,8 @@ impl SpecParams {
     /// # Errors
     /// [`ConfigError`] naming the file and the key; a file without `[spec]` is an error.
     pub fn load(path: &std::path::Path) -> Result<SpecParams, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
         SpecParams::parse(&text, path)
     }
 

@@ -61,8 +61,13 @@ pub enum DefectKind {
 
 impl DefectKind {
     /// Every kind, in `defects.csv`'s order of documentation.
-    pub const ALL: [DefectKind; 5] =
-        [DefectKind::TooNarrow, DefectKind::TooWide, DefectKind::WidthRate, DefectKind::OffPath, DefectKind::Unmeasured];
+    pub const ALL: [DefectKind; 5] = [
+        DefectKind::TooNarrow,
+        DefectKind::TooWide,
+        DefectKind::WidthRate,
+        DefectKind::OffPath,
+        DefectKind::Unmeasured,
+    ];
 
     /// The name written to `defects.csv`, e.g. `too_narrow`.
     pub fn code(self) -> &'static str {
@@ -314,6 +319,7 @@ impl KindTracker {
     }
 
     /// A judged reading: `worse(a, b)` says whether `a` is worse than `b`.
+    #[allow(clippy::too_many_arguments)] // a reading, how it is judged, and where its events go
     fn reading(
         &mut self,
         bead: usize,
@@ -443,7 +449,8 @@ impl DefectTracker {
         // Distances: the TCP's travel, from the first valid frame.
         if let Some(tcp) = sample.tcp_mm {
             if let Some(last) = state.last_tcp {
-                state.travel_mm += ((tcp[0] - last[0]).powi(2) + (tcp[1] - last[1]).powi(2) + (tcp[2] - last[2]).powi(2)).sqrt();
+                state.travel_mm +=
+                    ((tcp[0] - last[0]).powi(2) + (tcp[1] - last[1]).powi(2) + (tcp[2] - last[2]).powi(2)).sqrt();
             }
             state.last_tcp = Some(tcp);
         }
@@ -534,7 +541,8 @@ impl DefectTracker {
             judge_deviation(&mut state, at, d, min, events);
         }
         let bead = state.bead;
-        for tracker in [&mut state.narrow, &mut state.wide, &mut state.rate, &mut state.off_path].into_iter().flatten() {
+        for tracker in [&mut state.narrow, &mut state.wide, &mut state.rate, &mut state.off_path].into_iter().flatten()
+        {
             tracker.close(bead, min, events);
         }
         // A stretch after the last valid frame is the bead's tail, not a gap in it.
@@ -676,7 +684,7 @@ impl SpecFindings {
 
     /// After the last frame: the rows in bead and start order, the keys left unchecked.
     pub fn close(&mut self, tracker: &DefectTracker) {
-        self.defects.sort_by(|a, b| (a.bead, a.start_frame, a.kind).cmp(&(b.bead, b.start_frame, b.kind)));
+        self.defects.sort_by_key(|d| (d.bead, d.start_frame, d.kind));
         self.unchecked = tracker.unchecked();
     }
 }
@@ -698,7 +706,11 @@ pub fn judge(mut tracker: DefectTracker, samples: impl IntoIterator<Item = Defec
 /// # Errors
 /// [`TableError`] naming the file and the row that cannot be read, or the `placement.csv`
 /// row whose frame differs from `width.csv`'s.
-pub fn judge_files(width_csv: &Path, placement_csv: Option<&Path>, spec: SpecParams) -> Result<SpecFindings, TableError> {
+pub fn judge_files(
+    width_csv: &Path,
+    placement_csv: Option<&Path>,
+    spec: SpecParams,
+) -> Result<SpecFindings, TableError> {
     let open = |path: &Path| {
         csv::Reader::from_path(path).map_err(|source| TableError::Open { what: None, path: path.to_path_buf(), source })
     };
@@ -780,7 +792,8 @@ mod tests {
     #[test]
     fn a_narrow_stretch_gives_one_row_where_it_lies() {
         // Frames 60..=99 (30 to 49.5 mm) 1 mm narrow; one spurious narrow reading elsewhere.
-        let rows = samples(200, |i| Some(if (60..100).contains(&i) || i == 150 { 5.5 } else { 6.5 } + wobble(i)), |_| None);
+        let rows =
+            samples(200, |i| Some(if (60..100).contains(&i) || i == 150 { 5.5 } else { 6.5 } + wobble(i)), |_| None);
         let spec = SpecParams { max_width_rate: None, max_deviation_mm: None, ..spec() };
         let f = judge(DefectTracker::new(spec), rows);
         assert_eq!(f.defects.len(), 1, "{:?}", f.defects);
@@ -813,7 +826,8 @@ mod tests {
             |i| (!(120..140).contains(&i)).then(|| if (40..70).contains(&i) { -0.8 } else { 0.0 }),
         );
         let f = judge(DefectTracker::new(spec()), rows);
-        let kinds: Vec<(DefectKind, usize, usize)> = f.defects.iter().map(|d| (d.kind, d.start_frame, d.end_frame)).collect();
+        let kinds: Vec<(DefectKind, usize, usize)> =
+            f.defects.iter().map(|d| (d.kind, d.start_frame, d.end_frame)).collect();
         assert_eq!(kinds, [(DefectKind::OffPath, 40, 69), (DefectKind::Unmeasured, 120, 139)]);
         assert_eq!(f.defects[0].worst, Some(-0.8));
         assert_eq!(f.defects[1].reason.as_deref(), Some("obscured"));
@@ -824,7 +838,11 @@ mod tests {
     #[test]
     fn short_violations_do_not_count_and_the_tail_is_no_gap() {
         // Two narrow readings (the median drops them), a 1-frame gap, an unmeasured tail.
-        let rows = samples(100, |i| if i >= 90 || i == 50 { None } else { Some(if i == 20 || i == 21 { 5.0 } else { 6.5 }) }, |_| None);
+        let rows = samples(
+            100,
+            |i| if i >= 90 || i == 50 { None } else { Some(if i == 20 || i == 21 { 5.0 } else { 6.5 }) },
+            |_| None,
+        );
         let f = judge(DefectTracker::new(spec()), rows);
         assert!(f.defects.is_empty(), "{:?}", f.defects);
         assert_eq!(f.beads[0].frames, 90);
@@ -846,7 +864,9 @@ mod tests {
         // The median lags by two readings: frame 43 (the 4th narrow one) is judged at frame 45.
         assert_eq!(alarm_at, Some((40, 43)));
         let end = t.finish();
-        assert!(end.iter().any(|e| matches!(e, DefectEvent::Defect(d) if d.kind == DefectKind::TooNarrow && d.end_frame == 99)));
+        assert!(end
+            .iter()
+            .any(|e| matches!(e, DefectEvent::Defect(d) if d.kind == DefectKind::TooNarrow && d.end_frame == 99)));
     }
 
     #[test]
