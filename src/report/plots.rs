@@ -577,7 +577,8 @@ pub(super) fn defect_mark(data: &ReportData, d: &DefectRow) -> DefectMark {
 }
 
 /// The spec's defects where they lie on the part: a crimson cross in a circle at each worst
-/// point, a thick crimson line over each unmeasured stretch, each labelled by its kind.
+/// point, a thick crimson line over each unmeasured stretch, each labelled by its kind (above a
+/// point, below a stretch, where a rising centerline does not cross it).
 fn draw_defect_marks<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     data: &ReportData,
@@ -586,7 +587,7 @@ fn draw_defect_marks<'a, DB: DrawingBackend + 'a>(
     let style = DEFECT.stroke_width(3);
     let (mut point_keyed, mut segment_keyed) = (false, false);
     for d in &verdict.findings.defects {
-        let label_at = match defect_mark(data, d) {
+        let (label_at, offset) = match defect_mark(data, d) {
             DefectMark::Point(x, y) => {
                 let marker = EmptyElement::at((x, y)) + Circle::new((0, 0), 9, style) + Cross::new((0, 0), 6, style);
                 let drawn = chart.draw_series(std::iter::once(marker))?;
@@ -595,20 +596,19 @@ fn draw_defect_marks<'a, DB: DrawingBackend + 'a>(
                         EmptyElement::at((x + 9, y)) + Circle::new((0, 0), 6, style) + Cross::new((0, 0), 4, style)
                     });
                 }
-                (x, y)
+                ((x, y), (12, -22))
             }
             DefectMark::Segment(a, b) => {
                 let drawn = chart.draw_series(LineSeries::new(vec![a, b], DEFECT.stroke_width(5)))?;
                 if !std::mem::replace(&mut segment_keyed, true) {
                     drawn.label("unmeasured stretch").legend(line_key(DEFECT.stroke_width(5)));
                 }
-                a
+                (a, (12, 6))
             }
             DefectMark::Unplaced => continue,
         };
         let text = format!("{} (bead {})", d.kind.code(), d.bead);
-        let label =
-            EmptyElement::at(label_at) + Text::new(text, (12, -22), ("sans-serif", 13).into_font().color(&DEFECT));
+        let label = EmptyElement::at(label_at) + Text::new(text, offset, ("sans-serif", 13).into_font().color(&DEFECT));
         chart.draw_series(std::iter::once(label))?;
     }
     Ok(())
