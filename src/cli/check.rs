@@ -92,21 +92,16 @@ fn print_verdict(out: &Path, f: &SpecFindings) {
         let share = b.valid_share.map_or("no valid frame".to_string(), |s| format!("{:.1} % valid", 100.0 * s));
         let defects: Vec<String> = b.defects.iter().map(|(k, n)| format!("{} {n}", k.code())).collect();
         let what = if defects.is_empty() { String::new() } else { format!(": {}", defects.join(", ")) };
-        let unmeasured = f.defects.iter().filter(|d| d.bead == b.bead && d.kind.code() == "unmeasured").count();
-        let gaps = if unmeasured > 0 { format!(", unmeasured {unmeasured}") } else { String::new() };
         let verdict = if b.in_spec { "in spec" } else { "OUT OF SPEC" };
-        println!("  bead {}: {verdict} ({share}, {} frames){what}{gaps}", b.bead, b.frames);
+        println!("  bead {}: {verdict} ({share}, {} frames){what}", b.bead, b.frames);
     }
     for d in &f.defects {
         println!("    {}", describe(d));
     }
     let verdict = if f.in_spec() { "in spec" } else { "OUT OF SPEC" };
     let bad = f.beads.iter().filter(|b| !b.in_spec).count();
-    println!(
-        "layer ({} beads): {verdict}{}",
-        f.beads.len(),
-        if bad > 0 { format!(", {bad} beads out") } else { String::new() }
-    );
+    let out = if bad > 0 { format!(", {} out", beads(bad)) } else { String::new() };
+    println!("layer ({}): {verdict}{out}", beads(f.beads.len()));
 }
 
 /// The verdict in one line: in spec, or how many beads and defects of each kind are not.
@@ -118,16 +113,21 @@ pub(super) fn verdict_line(findings: &SpecFindings) -> String {
     let kinds: Vec<String> = by_kind.iter().map(|(k, n)| format!("{k} {n}")).collect();
     let bad = findings.beads.iter().filter(|b| !b.in_spec).count();
     if findings.in_spec() {
-        format!("spec: in spec ({} beads, no defect)", findings.beads.len())
+        format!("spec: in spec ({}, no defect)", beads(findings.beads.len()))
     } else {
         format!(
-            "spec: OUT OF SPEC: {} of {} beads, {} defects{}",
+            "spec: OUT OF SPEC: {} of {}, {} defects{}",
             bad,
-            findings.beads.len(),
+            beads(findings.beads.len()),
             findings.defects.len(),
             if kinds.is_empty() { String::new() } else { format!(" ({})", kinds.join(", ")) }
         )
     }
+}
+
+/// `1 bead`, `3 beads`.
+pub(super) fn beads(n: usize) -> String {
+    format!("{n} bead{}", if n == 1 { "" } else { "s" })
 }
 
 /// One line of a defect: bead, kind, where and how bad.

@@ -159,7 +159,7 @@ fn planted_defects_are_found_where_they_lie_and_a_clean_bead_has_none() {
             assert!(defects.is_empty(), "{}: {defects:?}", case.name);
             assert_eq!(code, Some(0), "{}: check on the clean deposition", case.name);
             let stdout = String::from_utf8_lossy(&check.get_output().stdout).to_string();
-            assert!(stdout.contains("bead 1: in spec") && stdout.contains("layer (1 beads): in spec"), "{stdout}");
+            assert!(stdout.contains("bead 1: in spec") && stdout.contains("layer (1 bead): in spec"), "{stdout}");
             continue;
         };
         assert_eq!(code, Some(1), "{}: check on a defective deposition", case.name);
