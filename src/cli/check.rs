@@ -41,8 +41,11 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<super::Status> {
     };
     anyhow::ensure!(
         !spec.is_empty(),
-        "nothing to check: {} has no [spec] table; give --spec S.toml (keys: {})",
-        args.spec.as_deref().map_or_else(|| "the run's config".to_string(), |p| p.display().to_string()),
+        "nothing to check: {} (keys: {})",
+        args.spec.as_deref().map_or_else(
+            || "the run's config has no [spec] table; give --spec S.toml".to_string(),
+            |p| format!("the [spec] table of {} names no key", p.display())
+        ),
         beadscope::config::spec::KEYS.join(", ")
     );
     let trusted = |name: &str| manifest.trusted(out, name).map_err(|e| Incomplete(e.to_string()));
@@ -50,6 +53,9 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<super::Status> {
         .ok_or_else(|| Incomplete(format!("{}: the run's set holds no width.csv", out.display())))?;
     let placement = trusted("placement.csv")?;
     let findings = judge_files(&width, placement.as_deref(), spec)?;
+    if findings.beads.is_empty() {
+        return Err(Incomplete(format!("{}: width.csv holds no bead to judge", width.display())).into());
+    }
     if !findings.unchecked.is_empty() {
         return Err(Incomplete(format!(
             "{}: the outputs lack what the spec checks: {} (they need placement.csv: measure --joints)",
@@ -106,14 +112,13 @@ fn print_verdict(out: &Path, f: &SpecFindings) {
 
 /// The verdict in one line: in spec, or how many beads and defects of each kind are not.
 pub(super) fn verdict_line(findings: &SpecFindings) -> String {
-    let mut by_kind = std::collections::BTreeMap::new();
-    for d in &findings.defects {
-        *by_kind.entry(d.kind.code()).or_insert(0) += 1;
-    }
-    let kinds: Vec<String> = by_kind.iter().map(|(k, n)| format!("{k} {n}")).collect();
+    let kinds: Vec<String> = findings.by_kind().iter().map(|(k, n)| format!("{k} {n}")).collect();
     let bad = findings.beads.iter().filter(|b| !b.in_spec).count();
     if findings.in_spec() {
         format!("spec: in spec ({}, no defect)", beads(findings.beads.len()))
+    } else if bad == 0 && findings.defects.is_empty() {
+        let keys: Vec<String> = findings.unchecked.iter().map(|k| format!("spec.{k}")).collect();
+        format!("spec: not judged: {} need placement (--joints)", keys.join(", "))
     } else {
         format!(
             "spec: OUT OF SPEC: {} of {}, {} defects{}",

@@ -369,11 +369,11 @@ pub struct SynthArgs {
     /// With --path: the camera's frame rate, frames/s (default 12).
     #[arg(long, value_name = "FPS", requires = "path", value_parser = path_fps)]
     pub path_fps: Option<f64>,
-    /// With --path: plant a defect on every pass, KIND:FROM_MM:TO_MM[:AMOUNT_MM] along the
-    /// path from the pass's start: `narrow` and `wide` change the width by the amount,
-    /// `wander` moves the centerline left by it (negative: right), `fumes` covers the
+    /// With --path: plant a defect on every pass, KIND:FROM_MM:TO_MM:AMOUNT_MM along the path
+    /// from the pass's start: `narrow` and `wide` change the width by the amount, `wander`
+    /// moves the centerline left by it (negative: right); `fumes:FROM_MM:TO_MM` covers the
     /// measuring line with a dense cloud. Repeatable.
-    #[arg(long, value_name = "KIND:FROM:TO[:AMOUNT]", requires = "path", value_parser = planted_defect)]
+    #[arg(long, value_name = "KIND:FROM:TO:AMOUNT", requires = "path", value_parser = planted_defect)]
     pub defect: Vec<beadscope::synth::deposition::PlantedDefect>,
     #[command(flatten)]
     pub scene: SceneArgs,
@@ -412,9 +412,13 @@ fn planted_defect(text: &str) -> Result<beadscope::synth::deposition::PlantedDef
     }
     let amount_mm = match (kind, parts.len()) {
         (PlantedKind::Fumes, 3) => 0.0,
+        (PlantedKind::Fumes, _) => return Err(format!("{text}: fumes takes no amount (fumes:FROM:TO)")),
         (_, 4) => number(3, "AMOUNT")?,
-        _ => return Err(format!("{text}: KIND:FROM:TO:AMOUNT (fumes: KIND:FROM:TO)")),
+        _ => return Err(format!("{text}: {}:FROM:TO:AMOUNT", parts[0])),
     };
+    if matches!(kind, PlantedKind::Narrow | PlantedKind::Wide) && amount_mm < 0.0 {
+        return Err(format!("{text}: the amount is how much narrower or wider, 0 mm or more"));
+    }
     Ok(PlantedDefect { kind, from_mm, to_mm, amount_mm })
 }
 

@@ -226,8 +226,21 @@ fn spec_of(manifest: &Manifest, config: &Config) -> SpecParams {
 fn write_path(args: &PlanNextArgs, out_dir: &Path, manifest: &Manifest, plan: &NextPass) -> anyhow::Result<PathBuf> {
     let default = out_dir.join(NEXT_PATH);
     let failed = |e: beadscope::io::SinkError| anyhow::Error::new(super::RunFailed(format!("writing the path: {e}")));
+    // Where --out lands, whatever way it is written (`OUT/./next_path.csv`, a link to OUT).
+    let resolved = |p: &Path| -> Option<PathBuf> {
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        Some(parent.canonicalize().ok()?.join(p.file_name()?))
+    };
+    let in_set = |p: &Path| -> Option<String> {
+        let (p, out) = (resolved(p)?, out_dir.canonicalize().ok()?);
+        let name = p.file_name()?.to_string_lossy().into_owned();
+        (p.parent()? == out).then_some(name)
+    };
     match &args.out {
-        Some(path) if *path != default => {
+        Some(path) if in_set(path).as_deref() != Some(NEXT_PATH) => {
+            if let Some(name) = in_set(path).filter(|n| manifest.entry(n).is_some() || n == "run.json") {
+                anyhow::bail!("--out {}: {name} is a file of the run's set; give another name", path.display());
+            }
             beadscope::io::sink::csv::write_all(path, &plan.path).map_err(failed)?;
             Ok(path.clone())
         }

@@ -5,7 +5,7 @@ use beadscope::synth::{write_recording, SynthScene};
 use super::{PathArg, SynthArgs};
 
 fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
-    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene};
+    use beadscope::synth::deposition::{write_deposition, DepositionParams, DepositionScene, PlantedKind};
     let scene_args = &args.scene;
     let mut params = match (path, scene_args.beads) {
         (PathArg::Line, 1) => DepositionParams::line(),
@@ -31,6 +31,13 @@ fn deposition(args: &SynthArgs, path: PathArg) -> anyhow::Result<()> {
         params.fps = fps;
     }
     params.defects = args.defect.clone();
+    let narrowest = params.defects.iter().filter(|d| d.kind == PlantedKind::Narrow).map(|d| d.amount_mm).sum::<f64>();
+    anyhow::ensure!(
+        params.width_mm - narrowest >= 0.5,
+        "--defect: the narrow stretches leave {:.2} mm of the {} mm bead (at least 0.5 mm)",
+        params.width_mm - narrowest,
+        params.width_mm
+    );
     let scene = DepositionScene::new(params)?;
     let out = write_deposition(&scene, &args.out_dir)?;
     println!(

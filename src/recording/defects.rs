@@ -162,8 +162,10 @@ impl DefectSample {
             reason: width.reason.as_ref().map(Reason::code),
             width_mm: width.width_mm.filter(|w| own_width && w.is_finite()),
             deviation_mm: placed.and_then(|p| p.deviation_mm).filter(|d| d.is_finite()),
-            tcp_mm: placement.and_then(|p| xyz(p.tcp_x_mm, p.tcp_y_mm, p.tcp_z_mm)),
-            point_mm: placed.and_then(|p| xyz(p.x_mm, p.y_mm, p.z_mm)),
+            tcp_mm: placement
+                .and_then(|p| xyz(p.tcp_x_mm, p.tcp_y_mm, p.tcp_z_mm))
+                .filter(|t| t.iter().all(|v| v.is_finite())),
+            point_mm: placed.and_then(|p| xyz(p.x_mm, p.y_mm, p.z_mm)).filter(|t| t.iter().all(|v| v.is_finite())),
         }
     }
 }
@@ -451,10 +453,14 @@ impl DefectTracker {
         if sample.bead == 0 {
             return events;
         }
+        // Only what this frame brings counts for this bead (not the ended bead's rows).
+        let ended = events.len();
         let spec = self.spec;
         let state = self.bead.get_or_insert_with(|| new_bead(sample.bead, &spec));
-        // Distances: the TCP's travel, from the first valid frame.
-        if let Some(tcp) = sample.tcp_mm {
+        // Distances: the TCP's travel, from the first valid frame (a TCP that is no number is
+        // none).
+        let tcp_mm = sample.tcp_mm.filter(|t| t.iter().all(|v| v.is_finite()));
+        if let Some(tcp) = tcp_mm {
             if let Some(last) = state.last_tcp {
                 state.travel_mm +=
                     ((tcp[0] - last[0]).powi(2) + (tcp[1] - last[1]).powi(2) + (tcp[2] - last[2]).powi(2)).sqrt();
@@ -466,14 +472,14 @@ impl DefectTracker {
         }
         if !state.started {
             state.started = true;
-            state.origin_mm = sample.tcp_mm.map(|_| state.travel_mm);
+            state.origin_mm = tcp_mm.map(|_| state.travel_mm);
         }
-        let s_mm = match (sample.tcp_mm, state.origin_mm) {
+        let s_mm = match (tcp_mm, state.origin_mm) {
             (Some(_), Some(origin)) => Some(state.travel_mm - origin),
             _ => None,
         };
         self.saw_distances |= s_mm.is_some();
-        self.saw_placement |= sample.tcp_mm.is_some();
+        self.saw_placement |= tcp_mm.is_some();
         let at = At { frame: sample.frame, time_s: sample.time_s, s_mm, point_mm: sample.point_mm };
         let min = self.min;
         let bead = sample.bead;
@@ -481,9 +487,21 @@ impl DefectTracker {
         if sample.valid {
             state.valid += 1;
             state.frames_at_last_valid = state.frames;
+        }
+        if sample.valid || sample.width_mm.is_some() {
+            // A reading of its own ends a gap (a frame the filter rejected was measured); the
+            // gap counts only now, when it is known not to be the bead's tail.
             if let Some(gap) = state.gap.take() {
                 if min.counts(&gap) {
                     *state.defects.entry(DefectKind::Unmeasured).or_default() += 1;
+                    events.push(DefectEvent::Alarm {
+                        bead,
+                        kind: DefectKind::Unmeasured,
+                        start_frame: gap.start.frame,
+                        frame: at.frame,
+                        time_s: at.time_s,
+                        worst: None,
+                    });
                     events.push(DefectEvent::Defect(defect_row(bead, DefectKind::Unmeasured, None, &gap)));
                 }
             }
@@ -491,17 +509,6 @@ impl DefectTracker {
             let gap = state.gap.get_or_insert_with(|| Run::new(at, None));
             gap.end = at;
             *gap.reasons.entry(sample.reason.clone().unwrap_or_default()).or_default() += 1;
-            if !gap.alarmed && min.counts(gap) {
-                gap.alarmed = true;
-                events.push(DefectEvent::Alarm {
-                    bead,
-                    kind: DefectKind::Unmeasured,
-                    start_frame: gap.start.frame,
-                    frame: at.frame,
-                    time_s: at.time_s,
-                    worst: None,
-                });
-            }
         }
         if let Some(w) = sample.width_mm {
             if let Some((at, w)) = state.width.push(at, w) {
@@ -513,7 +520,7 @@ impl DefectTracker {
                 judge_deviation(state, at, d, min, &mut events);
             }
         }
-        count_defects(state, &events);
+        count_defects(state, &events[ended..]);
         events
     }
 
@@ -656,17 +663,22 @@ impl SpecFindings {
     /// The verdict as JSON (`run.json` `summary.spec`, `check --json`): `in_spec`, the defects
     /// by kind, each bead's verdict and the keys left unchecked.
     pub fn to_json(&self) -> serde_json::Value {
-        let mut by_kind = BTreeMap::new();
-        for d in &self.defects {
-            *by_kind.entry(d.kind.code()).or_insert(0usize) += 1;
-        }
         serde_json::json!({
             "in_spec": self.in_spec(),
             "defects": self.defects.len(),
-            "defects_by_kind": by_kind,
+            "defects_by_kind": self.by_kind(),
             "beads": self.beads,
             "unchecked": self.unchecked,
         })
+    }
+
+    /// How many defects of each kind, by their codes.
+    pub fn by_kind(&self) -> BTreeMap<&'static str, usize> {
+        let mut by_kind = BTreeMap::new();
+        for d in &self.defects {
+            *by_kind.entry(d.kind.code()).or_insert(0) += 1;
+        }
+        by_kind
     }
 
     /// Whether every bead is within the spec and every key was checked.
@@ -730,7 +742,22 @@ pub fn judge_files(
             (Some(rows), Some(path)) => {
                 let bad = |source| TableError::Record { path: path.to_path_buf(), row: k + 1, source };
                 match rows.next() {
-                    Some(p) => Some(p.map_err(bad)?).filter(|p: &PlacementRow| p.frame == row.frame),
+                    Some(p) => {
+                        let p: PlacementRow = p.map_err(bad)?;
+                        if p.frame != row.frame {
+                            return Err(TableError::Record {
+                                path: path.to_path_buf(),
+                                row: k + 1,
+                                source: csv::Error::from(std::io::Error::other(format!(
+                                    "frame {} where width.csv's row {} is frame {}",
+                                    p.frame,
+                                    k + 1,
+                                    row.frame
+                                ))),
+                            });
+                        }
+                        Some(p)
+                    }
                     None => None,
                 }
             }
@@ -841,6 +868,25 @@ mod tests {
     }
 
     #[test]
+    fn a_frame_the_filter_rejected_is_measured_not_a_gap_and_a_nan_tcp_is_no_distance() {
+        // Frames 50..=59 rejected by the filter (their own readings, not valid): no gap. Frames
+        // 100..=109 unread, with frame 104 measured: two gaps of 2 mm and 2.5 mm.
+        let mut rows = samples(160, |i| (!(100..110).contains(&i) || i == 104).then_some(6.5), |_| None);
+        for r in &mut rows[50..60] {
+            r.valid = false;
+            r.reason = Some("outlier".into());
+        }
+        rows[104].valid = false;
+        rows[104].reason = Some("outlier".into());
+        rows[120].tcp_mm = Some([f64::NAN, 0.0, 0.0]);
+        let spec = SpecParams { min_length_mm: Some(1.5), ..spec() };
+        let f = judge(DefectTracker::new(spec), rows);
+        let gaps: Vec<(usize, usize)> = f.defects.iter().map(|d| (d.start_frame, d.end_frame)).collect();
+        assert_eq!(gaps, [(100, 103), (105, 109)], "{:?}", f.defects);
+        assert!(f.defects.iter().all(|d| d.kind == DefectKind::Unmeasured && d.length_mm.is_some()));
+    }
+
+    #[test]
     fn short_violations_do_not_count_and_the_tail_is_no_gap() {
         // Two narrow readings (the median drops them), a 1-frame gap, an unmeasured tail.
         let rows = samples(
@@ -862,12 +908,13 @@ mod tests {
         for s in &rows {
             for e in t.push(s) {
                 if let DefectEvent::Alarm { kind: DefectKind::TooNarrow, start_frame, frame, .. } = e {
-                    alarm_at = Some((start_frame, frame));
+                    alarm_at = Some((start_frame, frame, s.frame));
                 }
             }
         }
-        // The median lags by two readings: frame 43 (the 4th narrow one) is judged at frame 45.
-        assert_eq!(alarm_at, Some((40, 43)));
+        // The median lags by two readings: frame 43 (the 4th narrow one) is judged when frame 45
+        // comes.
+        assert_eq!(alarm_at, Some((40, 43, 45)));
         let end = t.finish();
         assert!(end
             .iter()
@@ -896,9 +943,19 @@ mod tests {
             r.bead = 2;
             r.frame += 70;
         }
-        rows.extend(second);
-        let f = judge(DefectTracker::new(SpecParams { max_width_rate: None, max_deviation_mm: None, ..spec() }), rows);
+        rows.extend(second.clone());
+        let spec = SpecParams { max_width_rate: None, max_deviation_mm: None, ..spec() };
+        let f = judge(DefectTracker::new(spec), rows);
         assert_eq!(f.beads.iter().map(|b| b.in_spec).collect::<Vec<_>>(), [true, false]);
+        // A bad bead right before a clean one (no arc-off row between): its rows stay its own.
+        let mut first: Vec<DefectSample> = second.into_iter().map(|r| DefectSample { bead: 1, ..r }).collect();
+        first.extend(samples(60, |_| Some(6.5), |_| None).into_iter().map(|r| DefectSample {
+            bead: 2,
+            frame: r.frame + 200,
+            ..r
+        }));
+        let f = judge(DefectTracker::new(spec), first);
+        assert_eq!(f.beads.iter().map(|b| b.in_spec).collect::<Vec<_>>(), [false, true], "{:?}", f.beads);
         assert_eq!(f.defects.len(), 1);
         assert_eq!((f.defects[0].bead, f.defects[0].start_frame, f.defects[0].end_frame), (2, 101, 129));
     }

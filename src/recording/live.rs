@@ -266,6 +266,8 @@ struct LiveWidthSink<'s> {
     latencies_ms: Vec<Option<f64>>,
     /// The spec's segments found as the rows come (with a `[spec]`).
     spec: Option<DefectTracker>,
+    /// The frame's placement row, written just before its width row (with placement).
+    placed: LastPlacement,
     signals: SignalParams,
 }
 
@@ -281,7 +283,9 @@ impl RowSink<WidthRow> for LiveWidthSink<'_> {
         // 2. The spec's alarms, the stream (with the signals) and the latency log.
         let mut live = LiveRow::new(row, latency_ms).with_signals(self.signals.signals(row));
         if let Some(tracker) = &mut self.spec {
-            live.alarm = alarms(tracker.push(&DefectSample::of(row, None)));
+            let placed = self.placed.borrow();
+            let placement = placed.as_ref().filter(|p| p.frame == row.frame);
+            live.alarm = alarms(tracker.push(&DefectSample::of(row, placement)));
         }
         self.stream.write_row(&live)?;
         self.latency.write_row(&LatencyRow { frame: row.frame, file: row.file.clone(), latency_ms })
@@ -295,6 +299,31 @@ impl RowSink<WidthRow> for LiveWidthSink<'_> {
 
     fn finish(mut self: Box<Self>) -> Result<(), SinkError> {
         self.flush()
+    }
+}
+
+/// The last placement row written, shared by the placement sink and the width sink.
+type LastPlacement = std::rc::Rc<std::cell::RefCell<Option<PlacementRow>>>;
+
+/// `placement.csv` row by row, each row also kept for the width sink's spec tracker.
+struct PlacementTap {
+    sink: LineSink<BufWriter<File>>,
+    last: LastPlacement,
+}
+
+impl RowSink<PlacementRow> for PlacementTap {
+    fn write_row(&mut self, row: &PlacementRow) -> Result<(), SinkError> {
+        self.sink.write_row(row)?;
+        *self.last.borrow_mut() = Some(row.clone());
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), SinkError> {
+        RowSink::<PlacementRow>::flush(&mut self.sink)
+    }
+
+    fn finish(mut self: Box<Self>) -> Result<(), SinkError> {
+        RowSink::<PlacementRow>::flush(&mut self.sink)
     }
 }
 
@@ -333,6 +362,7 @@ pub fn measure_live(
     let _lock = crate::io::sink::set::begin_in_place(out_dir)?;
     let width_csv = out_dir.join("width.csv");
     let latency_csv = out_dir.join("latency.csv");
+    let placed = LastPlacement::default();
     let mut sink = Box::new(LiveWidthSink {
         width: LineSink::create(&width_csv, LineFormat::Csv)?,
         latency: LineSink::create(&latency_csv, LineFormat::Csv)?,
@@ -340,11 +370,12 @@ pub fn measure_live(
         ready: ready.clone(),
         latencies_ms: Vec::new(),
         spec: (!config.spec.is_empty()).then(|| DefectTracker::new(config.spec)),
+        placed: placed.clone(),
         signals: SignalParams::of(config),
     });
     let placement_csv = run.placement.map(|_| out_dir.join("placement.csv"));
     let mut placement_sink = match &placement_csv {
-        Some(path) => Some(LineSink::create(path, LineFormat::Csv)?),
+        Some(path) => Some(PlacementTap { sink: LineSink::create(path, LineFormat::Csv)?, last: placed }),
         None => None,
     };
     let mut filter = MeasurementFilter::new(config.filter.clone());
@@ -369,6 +400,10 @@ pub fn measure_live(
         &mut |_| {},
     )?;
     let latencies_ms = std::mem::take(&mut sink.latencies_ms);
+    // A segment still open at the last frame: its alarm now (its row is in defects.csv).
+    if let Some(tracker) = &mut sink.spec {
+        alarms(tracker.finish());
+    }
     RowSink::<WidthRow>::finish(sink)?;
     if let Some(sink) = placement_sink {
         RowSink::<PlacementRow>::finish(Box::new(sink))?;

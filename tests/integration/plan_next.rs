@@ -252,4 +252,11 @@ fn plan_next_refuses_bad_input() {
         .code(2)
         .stderr(predicates::str::contains("missing.csv"));
     assert!(!out.join("next_path.csv").exists());
+    // --out onto a file of the run's set is refused, however the path is written.
+    let width = std::fs::read(out.join("width.csv")).unwrap();
+    for target in [out.join("width.csv"), out.join(".").join("placement.csv")] {
+        let target = target.to_string_lossy().into_owned();
+        plan(&out, &["--out", &target]).code(2).stderr(predicates::str::contains("a file of the run's set"));
+    }
+    assert_eq!(std::fs::read(out.join("width.csv")).unwrap(), width);
 }
