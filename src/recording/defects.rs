@@ -947,6 +947,8 @@ mod tests {
         let spec = SpecParams { max_width_rate: None, max_deviation_mm: None, ..spec() };
         let f = judge(DefectTracker::new(spec), rows);
         assert_eq!(f.beads.iter().map(|b| b.in_spec).collect::<Vec<_>>(), [true, false]);
+        assert_eq!(f.defects.len(), 1);
+        assert_eq!((f.defects[0].bead, f.defects[0].start_frame, f.defects[0].end_frame), (2, 101, 129));
         // A bad bead right before a clean one (no arc-off row between): its rows stay its own.
         let mut first: Vec<DefectSample> = second.into_iter().map(|r| DefectSample { bead: 1, ..r }).collect();
         first.extend(samples(60, |_| Some(6.5), |_| None).into_iter().map(|r| DefectSample {
@@ -956,7 +958,8 @@ mod tests {
         }));
         let f = judge(DefectTracker::new(spec), first);
         assert_eq!(f.beads.iter().map(|b| b.in_spec).collect::<Vec<_>>(), [false, true], "{:?}", f.beads);
+        assert_eq!(f.beads[1].defects.len(), 0);
         assert_eq!(f.defects.len(), 1);
-        assert_eq!((f.defects[0].bead, f.defects[0].start_frame, f.defects[0].end_frame), (2, 101, 129));
+        assert_eq!((f.defects[0].bead, f.defects[0].start_frame, f.defects[0].end_frame), (1, 101, 129));
     }
 }
