@@ -15,7 +15,7 @@
 //! Frames: the robot base frame (mm), `tool0` (ROS-Industrial, z out of the flange) and the
 //! camera frame {C} (x along +u, y along +v, z along the optical axis).
 
-use nalgebra::{Isometry3, Point3, Unit, Vector3};
+use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::base::check::{self, Invalid};
@@ -121,6 +121,8 @@ pub struct FrameKinematics {
     pub manipulability: f64,
     /// Travel direction in the image, rad (`None`: the torch stands still).
     pub travel_direction_rad: Option<f64>,
+    /// The tool frame's orientation in the base frame (`T_06·T_6T`'s rotation).
+    pub tool_rotation: UnitQuaternion<f64>,
 }
 
 /// A polyline of points with times, mm and s.
@@ -200,13 +202,23 @@ impl Polyline {
         up: &Unit<Vector3<f64>>,
         time_window: Option<(f64, f64)>,
     ) -> Option<f64> {
-        let near = self.nearest(p, time_window)?;
-        let d = near.direction.into_inner();
-        let r = p - near.point;
-        // Drop the out-of-plane part.
-        let r = r - up.into_inner() * r.dot(up);
+        let (r, d) = self.offset_mm(p, up, time_window)?;
         let side = d.cross(&r).dot(up);
         Some(r.norm().copysign(side))
+    }
+
+    /// The offset of `p` from the polyline in the plane normal to `up` (from the nearest point
+    /// to `p`, mm), and the polyline's direction there.
+    pub fn offset_mm(
+        &self,
+        p: &Point3<f64>,
+        up: &Unit<Vector3<f64>>,
+        time_window: Option<(f64, f64)>,
+    ) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let near = self.nearest(p, time_window)?;
+        let r = p - near.point;
+        // Drop the out-of-plane part.
+        Some((r - up.into_inner() * r.dot(up), near.direction.into_inner()))
     }
 
     /// Reads a planned path: CSV with `x_mm,y_mm` and optionally `z_mm` (base frame).
@@ -327,7 +339,8 @@ impl PlacementModel {
         let flange = self.chain.pose(&q).map_err(|_| JointReason::Nan)?;
         let manipulability = self.chain.manipulability(&q).map_err(|_| JointReason::Nan)?;
         let camera_pose = flange * self.hand_eye;
-        let tcp_mm = Point3::from((flange * self.tcp).translation.vector);
+        let tool = flange * self.tcp;
+        let tcp_mm = Point3::from(tool.translation.vector);
         let h = self.params.velocity_window_s / 2.0;
         let velocity = [(t - h, t + h), (t, t + 2.0 * h), (t - 2.0 * h, t)]
             .into_iter()
@@ -339,6 +352,7 @@ impl PlacementModel {
             tcp_velocity_mm_s: velocity,
             manipulability,
             travel_direction_rad: None,
+            tool_rotation: tool.rotation,
         };
         kin.travel_direction_rad = self.travel_direction(&kin, t);
         Ok(kin)
@@ -436,6 +450,13 @@ pub struct PlacementRow {
     /// filtered width.
     #[serde(default)]
     pub width_error_mm: Option<f64>,
+    /// `correction_mm` as a vector in the tool frame (the TCP's axes, `[tcp]`), its x
+    /// component, mm: what a controller adds to the torch's position in tool coordinates.
+    #[serde(default)]
+    pub correction_tool_x_mm: Option<f64>,
+    /// See `correction_tool_x_mm`: its y component, mm.
+    #[serde(default)]
+    pub correction_tool_y_mm: Option<f64>,
 }
 
 /// The `reason` column of `placement.csv`, typed until the row is written.

@@ -715,6 +715,8 @@ mod tests {
                 correction_mm: None,
                 correction_u_mm: None,
                 width_error_mm: None,
+                correction_tool_x_mm: None,
+                correction_tool_y_mm: None,
             });
         }
         (width, placement, tcp)

@@ -166,6 +166,8 @@ pub fn placement_row(
         center_u_mm: None,
         correction_mm: None,
         correction_u_mm: None,
+        correction_tool_x_mm: None,
+        correction_tool_y_mm: None,
         width_error_mm: width.width_error_mm(width_nominal_mm),
     };
     let kin = match kin {
@@ -197,11 +199,18 @@ pub fn placement_row(
     row.x_mm = Some(p.x);
     row.y_mm = Some(p.y);
     row.z_mm = Some(p.z);
-    row.deviation_mm = match planned_path {
-        Some(path) => path.deviation_mm(&p, &model.up(), None),
-        None => model.tcp_path().deviation_mm(&p, &model.up(), Some(model.path_window(width.time_s))),
+    let (path, window) = match planned_path {
+        Some(path) => (path, None),
+        None => (model.tcp_path(), Some(model.path_window(width.time_s))),
     };
+    row.deviation_mm = path.deviation_mm(&p, &model.up(), window);
     row.correction_mm = row.deviation_mm.map(|d| -d);
+    // The same correction as a vector (C back onto the path), in the tool's axes.
+    if let Some((offset, _)) = path.offset_mm(&p, &model.up(), window) {
+        let in_tool = kin.tool_rotation.inverse() * -offset;
+        row.correction_tool_x_mm = Some(in_tool.x);
+        row.correction_tool_y_mm = Some(in_tool.y);
+    }
     row.correction_u_mm = row.correction_mm.and(row.center_u_mm);
     row.valid = 1;
     if width.reason == Some(Reason::NewNormal) {

@@ -196,7 +196,8 @@ fn placement_gives_the_correction_back_onto_the_path() {
     assert_eq!(
         header.lines().next().unwrap(),
         "frame,time_s,valid,x_mm,y_mm,z_mm,tcp_x_mm,tcp_y_mm,tcp_z_mm,travel_speed_mm_s,manipulability,reason,\
-         deviation_mm,travel_direction_deg,est_x_mm,est_y_mm,center_u_mm,correction_mm,correction_u_mm,width_error_mm"
+         deviation_mm,travel_direction_deg,est_x_mm,est_y_mm,center_u_mm,correction_mm,correction_u_mm,width_error_mm,\
+         correction_tool_x_mm,correction_tool_y_mm"
     );
     let (rows, width, truth) =
         (read_placement(&out.join("placement.csv")), read_width(&out.join("width.csv")), truth());
@@ -216,6 +217,17 @@ fn placement_gives_the_correction_back_onto_the_path() {
         assert_eq!(c, -row.deviation_mm.unwrap());
         assert_eq!(row.correction_u_mm, row.center_u_mm);
         assert!(row.correction_u_mm.is_some_and(|u| u > 0.0 && u < 0.05));
+        // In the tool's axes: the torch is turned 20° off the path, so the correction across
+        // the path lies 70° from the tool's x axis, its length kept.
+        let (x, y) = (row.correction_tool_x_mm.unwrap(), row.correction_tool_y_mm.unwrap());
+        assert!((x.hypot(y) - c.abs()).abs() < 1e-9, "frame {}: ({x}, {y}) for {c}", row.frame);
+        if c.abs() > 0.05 {
+            assert!(
+                (x.abs() / c.abs() - 70f64.to_radians().cos()).abs() < 0.01,
+                "frame {}: ({x}, {y}) for {c}",
+                row.frame
+            );
+        }
         worst = worst.max((c + t.deviation_mm).abs());
         widest = widest.max(t.deviation_mm.abs());
     }
