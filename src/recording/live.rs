@@ -81,6 +81,9 @@ pub struct LiveSignals {
     /// The correction that brings the centre C onto C0 across the configured travel
     /// direction, mm ([`WidthRow::image_correction_mm`]); `None` for a row that is not valid.
     pub correction_mm: Option<f64>,
+    /// Standard uncertainty of `correction_mm`, mm: the centre's own across the bead
+    /// (`center_u_px` at the row's mm per px).
+    pub correction_u_mm: Option<f64>,
 }
 
 /// What the live signals are computed against: `[measure]` C0 and travel direction, and
@@ -111,6 +114,9 @@ impl SignalParams {
         LiveSignals {
             width_error_mm: row.width_error_mm(self.width_nominal_mm),
             correction_mm: row.image_correction_mm(self.c0_px, self.travel_direction_rad),
+            correction_u_mm: row
+                .image_correction_mm(self.c0_px, self.travel_direction_rad)
+                .and(row.center_u_px.zip(row.mm_per_px()).map(|(u, scale)| u * scale)),
         }
     }
 }
@@ -517,7 +523,7 @@ mod tests {
         let json: serde_json::Value = serde_json::from_str(write(LineFormat::JsonLines).trim()).unwrap();
         assert_eq!(json["latency_ms"], 2.0);
         assert!((json["correction_mm"].as_f64().unwrap() + 0.2).abs() < 1e-12, "{json}");
-        assert!(json["width_error_mm"].is_number() && json.as_object().unwrap().len() == 17, "{json}");
+        assert!(json["width_error_mm"].is_number() && json.as_object().unwrap().len() == 18, "{json}");
         let csv = write(LineFormat::Csv);
         assert!(csv.lines().next().unwrap().ends_with(",center_u_px,latency_ms,alarm"), "{csv}");
     }

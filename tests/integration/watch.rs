@@ -301,6 +301,7 @@ fn watch_jsonl_stream_and_polling_fallback() {
         "alarm",
         "width_error_mm",
         "correction_mm",
+        "correction_u_mm",
     ];
     // The correction toward C0 across the configured travel direction, from the true centre.
     let cfg = beadscope::config::Config::load(&config).unwrap();
