@@ -104,11 +104,13 @@ fn verdict_section(h: &mut String, data: &ReportData, verdict: &SpecVerdict) {
     };
     let _ = write!(
         h,
-        "<section id=\"verdict\">\n<h2>Spec verdict</h2>\n<p class=\"verdict\">Layer ({} beads): \
-         <b class=\"{class}\">{word}</b> · {out} beads out of spec · {} out-of-spec segments</p>\n\
+        "<section id=\"verdict\">\n<h2>Spec verdict</h2>\n<p class=\"verdict\">Layer ({}): \
+         <b class=\"{class}\">{word}</b> · {} out of spec · {} out-of-spec segment{}</p>\n\
          <p class=\"note\">Spec from {}: {}</p>\n",
-        findings.beads.len(),
+        count(findings.beads.len(), "bead"),
+        count(out, "bead"),
         findings.defects.len(),
+        if findings.defects.len() == 1 { "" } else { "s" },
         escape(&from),
         escape(&describe_spec(spec)),
     );
@@ -379,6 +381,11 @@ fn base64(bytes: &[u8]) -> String {
         }
     }
     out
+}
+
+/// `1 bead`, `3 beads`.
+fn count(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }
 
 #[cfg(test)]
