@@ -22,6 +22,22 @@ enum JointInput<'a> {
     Topic(&'a str),
 }
 
+/// The URDF file the arm comes from (`--robot FILE.urdf`, or the config's `[robot] urdf`,
+/// relative to the config's folder), if it comes from one.
+fn urdf_of(config_path: &std::path::Path, robot: Option<&str>, config: &Config) -> Option<std::path::PathBuf> {
+    match robot {
+        Some(r) => match r.parse::<RobotChoice>().ok()? {
+            RobotChoice::Urdf(path) => Some(path),
+            RobotChoice::Preset(_) => None,
+        },
+        None => {
+            let path = config.robot.urdf.as_ref()?;
+            let dir = config_path.parent().unwrap_or(std::path::Path::new("."));
+            Some(if path.is_relative() { dir.join(path) } else { path.clone() })
+        }
+    }
+}
+
 /// The arm (`--robot` or the config's `[robot]`) and the `[joints]` settings with
 /// `--joint-unit` applied: what any joint source needs.
 pub(super) fn arm_and_joint_params(
@@ -181,6 +197,13 @@ pub(super) fn run_info(args: &MeasureArgs) -> anyhow::Result<RunInfo> {
     }
     let config_bytes =
         std::fs::read(&args.config).with_context(|| format!("cannot read config {}", args.config.display()))?;
+    let config = Config::load(&args.config)?;
+    // The arm's URDF, when the frames are placed with one: a changed file changes the run.
+    if args.joints.is_some() || args.joint_topic.is_some() {
+        if let Some(urdf) = urdf_of(&args.config, args.robot.as_deref(), &config) {
+            inputs.push(InputStamp::of("urdf", &urdf)?);
+        }
+    }
     let mut options = std::collections::BTreeMap::new();
     let mut put = |k: &str, v: Option<String>| {
         if let Some(v) = v {
@@ -195,7 +218,6 @@ pub(super) fn run_info(args: &MeasureArgs) -> anyhow::Result<RunInfo> {
     put("joint_unit", args.joint_unit.map(|u| format!("{u:?}").to_lowercase()));
     put("ekf", args.ekf.then(|| "true".to_string()));
     // The width correction the run applies, so that `calibrate` can take it off again.
-    let config = Config::load(&args.config)?;
     options.extend(config.calibration.to_options());
     // The spec it judged by, so that `check` and `report` judge by the same.
     options.extend(config.spec.to_options());

@@ -207,3 +207,21 @@ fn tilted_camera_places_through_the_substrate_plane() {
     let dir = tempfile::tempdir().unwrap();
     check_deposition("tilted line", &render(params, dir.path()));
 }
+
+#[test]
+fn a_run_placed_through_a_urdf_stamps_the_file() {
+    let rec = line_deposition();
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = dir.path().join("arm.urdf");
+    std::fs::copy(root().join("fixtures/robots/kr90_r2700.urdf"), &urdf).unwrap();
+    let out = dir.path().join("out");
+    measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
+        .args(["--robot", urdf.to_str().unwrap(), "-q"])
+        .assert()
+        .success();
+    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let inputs = run["inputs"].as_array().unwrap();
+    let stamp = inputs.iter().find(|i| i["role"] == "urdf").unwrap_or_else(|| panic!("no urdf among {inputs:?}"));
+    assert_eq!(stamp["bytes"].as_u64(), Some(std::fs::metadata(&urdf).unwrap().len()));
+    assert!(stamp["path"].as_str().unwrap().ends_with("arm.urdf"), "{stamp}");
+}

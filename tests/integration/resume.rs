@@ -34,12 +34,33 @@ fn wait_for_checkpoint(child: &mut Child, out: &Path) {
     }
 }
 
-/// A NIT recording long enough to be interrupted mid-run: about 3 s of measuring here.
+/// A NIT recording long enough to be interrupted mid-run, also on a fast machine: 3000
+/// rendered frames hard-linked in turn into a folder of [`LONG_FRAMES`] (3 s of measuring at
+/// 4000 frames/s; the run saves its state every second), with its `timestamps.csv` and config.
 fn long_recording(dir: &Path) -> PathBuf {
+    let rendered = dir.join("rendered");
+    synth(&rendered, &["--camera", "nit", "--frames", "3000", "--seed", "4", "--step-width-mm", "7.5"]);
+    let mut frames: Vec<PathBuf> = std::fs::read_dir(rendered.join("frames"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    frames.sort();
     let rec = dir.join("rec");
-    synth(&rec, &["--camera", "nit", "--frames", "3000", "--seed", "4", "--step-width-mm", "7.5"]);
+    std::fs::create_dir_all(rec.join("frames")).unwrap();
+    let mut times = String::from("file,time_s\n");
+    for i in 0..LONG_FRAMES {
+        let name = format!("frame_{i:06}.png");
+        std::fs::hard_link(&frames[i % frames.len()], rec.join("frames").join(&name)).unwrap();
+        times.push_str(&format!("{name},{}\n", i as f64 / 1000.0));
+    }
+    std::fs::write(rec.join("frames/timestamps.csv"), times).unwrap();
+    std::fs::copy(rendered.join("config.toml"), rec.join("config.toml")).unwrap();
     rec
 }
+
+/// Frames of [`long_recording`].
+const LONG_FRAMES: usize = 12_000;
 
 #[test]
 fn ctrl_c_keeps_the_run_and_resume_ends_it_as_if_never_stopped() {
