@@ -16,8 +16,8 @@
 //! either the old complete set or the new one. Readers trust only files the manifest names,
 //! and only while their size and fingerprint still match it.
 //!
-//! A run that fails removes its staging folder (and the output folder, if the run created it
-//! and it stays empty): no partial files are left behind. A run that is interrupted on
+//! A run that fails removes its staging folder (and the output folder and the folders above
+//! it that the run created, as long as they stay empty): no partial files are left behind. A run that is interrupted on
 //! purpose (Ctrl-C) keeps it, to be resumed.
 
 use std::collections::BTreeSet;
@@ -394,6 +394,8 @@ pub struct Staging {
     dir: PathBuf,
     /// The output folder did not exist before: removed again if the run fails and it is empty.
     created_out: bool,
+    /// The folders above it the run created, deepest first: removed too when left empty.
+    created_parents: Vec<PathBuf>,
     files: Vec<FileEntry>,
     /// Kept on drop (an interrupted run, to be resumed) rather than removed.
     keep: bool,
@@ -413,6 +415,12 @@ impl Staging {
 
     fn begin_at(out_dir: &Path, name: &str) -> Result<Staging, SinkError> {
         let created_out = !out_dir.exists();
+        let created_parents: Vec<PathBuf> = out_dir
+            .ancestors()
+            .skip(1)
+            .take_while(|p| !p.as_os_str().is_empty() && !p.exists())
+            .map(Path::to_path_buf)
+            .collect();
         std::fs::create_dir_all(out_dir)
             .map_err(|source| SinkError::CreateFolder { path: out_dir.to_path_buf(), source })?;
         let lock = match OutputLock::take(out_dir) {
@@ -421,6 +429,7 @@ impl Staging {
                 if created_out {
                     let _ = std::fs::remove_file(out_dir.join(LOCK));
                     let _ = std::fs::remove_dir(out_dir);
+                    remove_empty(&created_parents);
                 }
                 return Err(e);
             }
@@ -429,6 +438,7 @@ impl Staging {
             out_dir: out_dir.to_path_buf(),
             dir: out_dir.join(name),
             created_out,
+            created_parents,
             files: Vec::new(),
             keep: false,
             _lock: lock,
@@ -461,6 +471,7 @@ impl Staging {
             out_dir: out_dir.to_path_buf(),
             dir,
             created_out: false,
+            created_parents: Vec::new(),
             files: Vec::new(),
             keep: true,
             _lock: lock,
@@ -585,7 +596,18 @@ impl Drop for Staging {
             if only_lock {
                 let _ = std::fs::remove_file(self.out_dir.join(LOCK));
                 let _ = std::fs::remove_dir(&self.out_dir);
+                remove_empty(&self.created_parents);
             }
+        }
+    }
+}
+
+/// Removes `dirs` (deepest first) while each is empty: a folder holding anything stays, and
+/// so do the ones above it.
+fn remove_empty(dirs: &[PathBuf]) {
+    for dir in dirs {
+        if std::fs::remove_dir(dir).is_err() {
+            return;
         }
     }
 }
@@ -749,6 +771,15 @@ mod tests {
         let out = dir.path().join("new_out");
         drop(stage(&out, &[("width.csv", "a\n")]));
         assert!(!out.exists(), "an empty output folder was left");
+        // Folders it made above the output folder go too; one that holds something stays.
+        let nested = dir.path().join("runs/2026/out");
+        drop(stage(&nested, &[("width.csv", "a\n")]));
+        assert!(!dir.path().join("runs").exists(), "empty parent folders were left");
+        let kept = dir.path().join("kept/deeper/out");
+        std::fs::create_dir(dir.path().join("kept")).unwrap();
+        std::fs::write(dir.path().join("kept/note.txt"), "mine").unwrap();
+        drop(stage(&kept, &[("width.csv", "a\n")]));
+        assert!(!dir.path().join("kept/deeper").exists() && dir.path().join("kept/note.txt").exists());
     }
 
     #[test]
