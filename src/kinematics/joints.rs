@@ -396,7 +396,14 @@ impl JointLog {
             } else {
                 names
                     .iter()
-                    .map(|n| name_cols.iter().position(|&c| rec.get(c) == Some(n.as_str())).map(|k| pos_cols[k]))
+                    // A name without its position column (more names than positions) is
+                    // a joint this row does not give.
+                    .map(|n| {
+                        name_cols
+                            .iter()
+                            .position(|&c| rec.get(c) == Some(n.as_str()))
+                            .and_then(|k| pos_cols.get(k).copied())
+                    })
                     .collect()
             };
             if cols.iter().any(Option::is_none) {
@@ -721,5 +728,21 @@ mod tests {
         let e = r(&JointParams { names: vec!["a1".into(); 6], ..JointParams::default() }).unwrap_err().to_string();
         assert!(e.contains("a1") && e.contains("joint_a2"), "{e}");
         assert!(r(&deg()).is_err(), "a rostopic log is radians");
+    }
+
+    #[test]
+    fn a_named_joint_beyond_the_position_columns_is_a_bad_row_not_a_panic() {
+        // Found by fuzzing (joints_plain): seven names, six positions, the seventh name asked
+        // for. Its rows are bad rows (the joint is not in them), the log has no good sample.
+        let text = "%time,field.name0,field.name1,field.name2,field.name3,field.name4,field.name5,field.name6,field.position0,field.position1,field.position2,field.position3,field.position4,field.position5\n\
+            1700000000000000000,a,b,c,d,e,f,g,0.1,0.2,0.3,0.4,0.5,0.6\n\
+            1700000000004000000,a,b,c,d,e,f,g,0.1,0.2,0.3,0.4,0.5,0.6\n";
+        let names: Vec<String> = ["a", "b", "c", "d", "e", "g"].iter().map(|n| n.to_string()).collect();
+        let params = JointParams { names, ..JointParams::default() };
+        let result = JointLog::from_reader(text.as_bytes(), Path::new("js.csv"), &params, 6);
+        match result {
+            Ok(log) => assert!(log.at(0.002).is_err()),
+            Err(e) => assert!(e.to_string().contains("js.csv"), "{e}"),
+        }
     }
 }
