@@ -74,8 +74,7 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<super::Status> {
 
 /// The spec the run's config held, from its manifest.
 fn run_spec(manifest: &Manifest, out: &Path) -> anyhow::Result<SpecParams> {
-    let options = manifest.options.iter().map(|(k, v)| (k.as_str(), v.as_str()));
-    SpecParams::from_options(options).ok_or_else(|| {
+    SpecParams::from_options(&manifest.options).ok_or_else(|| {
         Incomplete(format!("{}: run.json's spec.* options do not read back", out.join("run.json").display())).into()
     })
 }

@@ -215,7 +215,7 @@ fn check_joints(manifest: &Manifest, joints: &Path) {
 /// The spec the run recorded in its manifest, else its config's.
 fn spec_of(manifest: &Manifest, config: &Config) -> SpecParams {
     let recorded = manifest.options.iter().any(|(k, _)| k.starts_with("spec."));
-    let from_manifest = SpecParams::from_options(manifest.options.iter().map(|(k, v)| (k.as_str(), v.as_str())));
+    let from_manifest = SpecParams::from_options(&manifest.options);
     match (recorded, from_manifest) {
         (true, Some(spec)) => spec,
         _ => config.spec,

@@ -150,7 +150,7 @@ impl SpecParams {
 
     /// The spec a manifest's options record ([`SpecParams::to_options`]); `None` when a value
     /// does not read back.
-    pub fn from_options<'a>(options: impl IntoIterator<Item = (&'a str, &'a str)>) -> Option<SpecParams> {
+    pub fn from_options(options: &std::collections::BTreeMap<String, String>) -> Option<SpecParams> {
         let mut spec = SpecParams::default();
         for (key, value) in options {
             let Some(key) = key.strip_prefix("spec.") else { continue };
@@ -183,7 +183,7 @@ mod tests {
         assert_eq!(SpecParams::parse(&spec.to_table(), Path::new("s.toml")).unwrap(), spec);
         let options = spec.to_options();
         assert_eq!(options.len(), 3);
-        let back = SpecParams::from_options(options.iter().map(|(k, v)| (k.as_str(), v.as_str()))).unwrap();
+        let back = SpecParams::from_options(&options.into_iter().collect()).unwrap();
         assert_eq!(back, spec);
     }
 

@@ -162,9 +162,7 @@ impl DefectSample {
             reason: width.reason.as_ref().map(Reason::code),
             width_mm: width.width_mm.filter(|w| own_width && w.is_finite()),
             deviation_mm: placed.and_then(|p| p.deviation_mm).filter(|d| d.is_finite()),
-            tcp_mm: placement
-                .and_then(|p| xyz(p.tcp_x_mm, p.tcp_y_mm, p.tcp_z_mm))
-                .filter(|t| t.iter().all(|v| v.is_finite())),
+            tcp_mm: placement.and_then(|p| xyz(p.tcp_x_mm, p.tcp_y_mm, p.tcp_z_mm)),
             point_mm: placed.and_then(|p| xyz(p.x_mm, p.y_mm, p.z_mm)).filter(|t| t.iter().all(|v| v.is_finite())),
         }
     }

@@ -202,18 +202,14 @@ pub fn measure_into_folder(
     for (name, rows) in csv_files(&summary, placed) {
         staging.add(name, rows)?;
     }
-    let spec = write_defects(&staging, &config.spec, placed)?;
+    let spec = write_defects(staging.dir(), &config.spec, placed)?;
     if let Some(findings) = &spec {
         staging.add(DEFECTS_CSV, Some(findings.defects.len() as u64))?;
     }
     if overlay.is_some() {
         staging.add("overlay", None)?;
     }
-    let mut summary_json = summary.to_json();
-    if let (Some(findings), Some(object)) = (&spec, summary_json.as_object_mut()) {
-        object.insert("spec".into(), findings.to_json());
-    }
-    let info = RunInfo { summary: summary_json, ..info };
+    let info = RunInfo { summary: summary_json(&summary, spec.as_ref()), ..info };
     staging.commit(info, &[])?;
     Ok(FolderOutputs {
         spec,
@@ -256,16 +252,27 @@ pub(crate) fn write_summary_files(
     Ok((beads_csv, layer_csv))
 }
 
-/// With a `[spec]`: the staged rows judged against it, `defects.csv` written and added to the
-/// set.
-fn write_defects(staging: &Staging, spec: &SpecParams, placed: bool) -> Result<Option<SpecFindings>, RunError> {
+/// With a `[spec]`: the rows written in `dir` (`width.csv`, with placement `placement.csv`)
+/// judged against it, and `defects.csv` written beside them (a recorded run's staging folder, a
+/// live run's output folder).
+pub(crate) fn write_defects(dir: &Path, spec: &SpecParams, placed: bool) -> Result<Option<SpecFindings>, RunError> {
     if spec.is_empty() {
         return Ok(None);
     }
-    let placement = placed.then(|| staging.path("placement.csv"));
-    let findings = judge_files(&staging.path("width.csv"), placement.as_deref(), *spec)?;
-    write_all(&staging.path(DEFECTS_CSV), &findings.defects)?;
+    let placement = placed.then(|| dir.join("placement.csv"));
+    let findings = judge_files(&dir.join("width.csv"), placement.as_deref(), *spec)?;
+    write_all(&dir.join(DEFECTS_CSV), &findings.defects)?;
     Ok(Some(findings))
+}
+
+/// The manifest's summary of a run: its [`RunSummary`] and, judged against a spec, the verdict
+/// under `spec`.
+pub(crate) fn summary_json(summary: &RunSummary, spec: Option<&SpecFindings>) -> serde_json::Value {
+    let mut json = summary.to_json();
+    if let (Some(findings), Some(object)) = (spec, json.as_object_mut()) {
+        object.insert("spec".into(), findings.to_json());
+    }
+    json
 }
 
 /// The file of a run's out-of-spec segments.

@@ -18,7 +18,6 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
-use crate::io::sink::csv::write_all;
 use crate::io::sink::lines::{LineFormat, LineSink};
 use crate::io::sink::set::RunInfo;
 use crate::io::sink::RowSink;
@@ -26,8 +25,8 @@ use crate::io::source::watch::ReadyTimes;
 use crate::io::source::FrameSource;
 use crate::io::SinkError;
 use crate::kinematics::placement::{PlacementModel, PlacementRow};
-use crate::recording::defects::{judge_files, DefectEvent, DefectSample, DefectTracker, SpecFindings};
-use crate::recording::folder::DEFECTS_CSV;
+use crate::recording::defects::{DefectEvent, DefectSample, DefectTracker, SpecFindings};
+use crate::recording::folder::{summary_json, write_defects, DEFECTS_CSV};
 use crate::recording::{measure_recording, MeasureOptions, RunError, RunSummary, WidthRow};
 use crate::vision::filter::MeasurementFilter;
 use crate::vision::{Pipeline, Reason};
@@ -418,20 +417,13 @@ pub fn measure_live(
         crate::recording::folder::write_summary_files(out_dir, &summary, run.placement.is_some())?;
     let mut files = crate::recording::folder::csv_files(&summary, run.placement.is_some());
     files.push(("latency.csv", Some(summary.frames as u64)));
-    let mut summary_json = summary.to_json();
-    let spec = if config.spec.is_empty() {
-        None
-    } else {
-        // The whole rows judged once more, with placement where there is one: as `measure`.
-        let findings = judge_files(&width_csv, placement_csv.as_deref(), config.spec)?;
-        write_all(&out_dir.join(DEFECTS_CSV), &findings.defects)?;
+    // The whole rows judged once more, with placement where there is one: as `measure`.
+    let spec = write_defects(out_dir, &config.spec, run.placement.is_some())?;
+    if let Some(findings) = &spec {
         files.push((DEFECTS_CSV, Some(findings.defects.len() as u64)));
-        if let Some(object) = summary_json.as_object_mut() {
-            object.insert("spec".into(), findings.to_json());
-        }
-        Some(findings)
-    };
+    }
     let options = config.spec.to_options().into_iter().collect();
+    let summary_json = summary_json(&summary, spec.as_ref());
     let info = RunInfo { command: "watch".to_string(), summary: summary_json, options, ..RunInfo::default() };
     crate::io::sink::set::commit_in_place(out_dir, &files, info)?;
     Ok(LiveOutputs { summary, latencies_ms, width_csv, latency_csv, beads_csv, placement_csv, layer_csv, spec })

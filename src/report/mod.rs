@@ -212,8 +212,7 @@ impl ReportData {
         let spec = match given {
             Some(given) => Some(given),
             None => {
-                let options = manifest.options.iter().map(|(k, v)| (k.as_str(), v.as_str()));
-                let spec = SpecParams::from_options(options)
+                let spec = SpecParams::from_options(&manifest.options)
                     .ok_or_else(|| ReportError::RunSpec { path: out_dir.join("run.json") })?;
                 Some((spec, SpecSource::Run))
             }
