@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use beadscope::config::spec::SpecParams;
 use beadscope::io::sink::set::Manifest;
-use beadscope::recording::defects::{judge_files, DefectRow, SpecFindings};
+use beadscope::recording::defects::{judge_files, DefectRow, SpecFindings, Verdict};
 
 /// Arguments of `beadscope check`.
 #[derive(clap::Args, Debug)]
@@ -113,19 +113,19 @@ fn print_verdict(out: &Path, f: &SpecFindings) {
 pub(super) fn verdict_line(findings: &SpecFindings) -> String {
     let kinds: Vec<String> = findings.by_kind().iter().map(|(k, n)| format!("{k} {n}")).collect();
     let bad = findings.beads.iter().filter(|b| !b.in_spec).count();
-    if findings.in_spec() {
-        format!("spec: in spec ({}, no defect)", beads(findings.beads.len()))
-    } else if bad == 0 && findings.defects.is_empty() {
-        let keys: Vec<String> = findings.unchecked.iter().map(|k| format!("spec.{k}")).collect();
-        format!("spec: not judged: {} need placement (--joints)", keys.join(", "))
-    } else {
-        format!(
+    match findings.verdict() {
+        Verdict::InSpec => format!("spec: in spec ({}, no defect)", beads(findings.beads.len())),
+        Verdict::NotJudged => {
+            let keys: Vec<String> = findings.unchecked.iter().map(|k| format!("spec.{k}")).collect();
+            format!("spec: not judged: {} need placement (--joints)", keys.join(", "))
+        }
+        Verdict::OutOfSpec => format!(
             "spec: OUT OF SPEC: {} of {}, {} defects{}",
             bad,
             beads(findings.beads.len()),
             findings.defects.len(),
             if kinds.is_empty() { String::new() } else { format!(" ({})", kinds.join(", ")) }
-        )
+        ),
     }
 }
 

@@ -646,6 +646,17 @@ fn judge_deviation(state: &mut BeadState, at: At, d: f64, min: MinLength, events
     }
 }
 
+/// The verdict of a whole recording ([`SpecFindings::verdict`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Every bead within the spec, every key checked.
+    InSpec,
+    /// Some bead out of spec.
+    OutOfSpec,
+    /// No bead out of spec, but some key could not be checked.
+    NotJudged,
+}
+
 /// Every segment and verdict of a whole recording's rows.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SpecFindings {
@@ -677,6 +688,18 @@ impl SpecFindings {
             *by_kind.entry(d.kind.code()).or_insert(0) += 1;
         }
         by_kind
+    }
+
+    /// The verdict of the whole: in spec, out of spec (a bead is out), or not judged (nothing
+    /// is out, but a key could not be checked).
+    pub fn verdict(&self) -> Verdict {
+        if self.in_spec() {
+            Verdict::InSpec
+        } else if self.defects.is_empty() && self.beads.iter().all(|b| b.in_spec) {
+            Verdict::NotJudged
+        } else {
+            Verdict::OutOfSpec
+        }
     }
 
     /// Whether every bead is within the spec and every key was checked.

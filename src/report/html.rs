@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use super::plots::{defect_mark, DefectMark, Rendered};
 use super::{ReportData, ReportError, SpecSource, SpecVerdict};
 use crate::config::spec::SpecParams;
-use crate::recording::defects::{DefectKind, DefectRow};
+use crate::recording::defects::{DefectKind, DefectRow, Verdict};
 use crate::vision::previous_bead::BeadSide;
 use crate::vision::Reason;
 
@@ -95,12 +95,10 @@ fn verdict_section(h: &mut String, data: &ReportData, verdict: &SpecVerdict) {
         SpecSource::File(path) => path.display().to_string(),
     };
     let out = findings.beads.iter().filter(|b| !b.in_spec).count();
-    let (class, word) = if findings.in_spec() {
-        ("in", "in spec")
-    } else if out == 0 && findings.defects.is_empty() {
-        ("out", "NOT JUDGED")
-    } else {
-        ("out", "OUT OF SPEC")
+    let (class, word) = match findings.verdict() {
+        Verdict::InSpec => ("in", "in spec"),
+        Verdict::NotJudged => ("out", "NOT JUDGED"),
+        Verdict::OutOfSpec => ("out", "OUT OF SPEC"),
     };
     let _ = write!(
         h,
