@@ -130,8 +130,11 @@ fn a_sigkill_at_any_moment_leaves_the_old_set_or_the_new_one() {
         kills += 1;
         let (rec, new, old) = if now_a { (&b, &set_b, &set_a) } else { (&a, &set_a, &set_b) };
         let mut child = run(rec, &out).spawn().unwrap();
-        // Anywhere from the start to half again the run's usual length.
-        let wait_ms = (rng.uniform() * 1.5 * full_ms as f64) as u64;
+        // Anywhere from the start to half again the run's usual length; on a loaded machine
+        // runs last longer than the one timed, so every 40 kills without a new set stretch
+        // the range by that much again.
+        let stretch = if new_seen == 0 { 1.5 * (1 + kills / 40) as f64 } else { 1.5 };
+        let wait_ms = (rng.uniform() * stretch * full_ms as f64) as u64;
         std::thread::sleep(std::time::Duration::from_millis(wait_ms));
         let _ = child.kill();
         let _ = child.wait();
