@@ -149,14 +149,26 @@ pub struct BeadSplitter {
     current: usize,
     off_since: Option<f64>,
     beads: Vec<BeadStats>,
+    /// Whether the valid frames' widths are kept for [`BeadSplitter::rows`] (else the run
+    /// replays them from its rows, [`BeadSplitter::rows_from`]: memory flat in a
+    /// recording's length).
+    #[serde(default)]
+    keep_widths: bool,
 }
+
+/// A pass over a run's valid frames in frame order: it calls the visitor with each one's
+/// bead (from 1), time (s) and filtered width (mm).
+pub type WidthPass<'p, E> = dyn FnMut(&mut dyn FnMut(usize, f64, f64)) -> Result<(), E> + 'p;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct BeadStats {
     start_s: f64,
     end_s: f64,
     frames: usize,
-    /// (time, filtered width) of the valid frames.
+    /// Valid frames.
+    valid: usize,
+    /// (time, filtered width) of the valid frames, kept only by a splitter that cannot be
+    /// given them back at the end ([`BeadSplitter::keeping_widths`]).
     widths: Vec<(f64, f64)>,
     /// Frames whose cross profile showed no earlier bead, one on the left, one on the right.
     votes: [usize; 3],
@@ -189,7 +201,20 @@ pub struct FrameBead {
 impl BeadSplitter {
     /// A splitter before the first frame.
     pub fn new(params: &LayerParams) -> Self {
-        BeadSplitter { params: params.clone(), count: 0, current: 0, off_since: None, beads: Vec::new() }
+        BeadSplitter {
+            params: params.clone(),
+            count: 0,
+            current: 0,
+            off_since: None,
+            beads: Vec::new(),
+            keep_widths: false,
+        }
+    }
+
+    /// A splitter that keeps every valid frame's width for [`BeadSplitter::rows`] (16 bytes a
+    /// frame), for runs whose rows cannot be read back.
+    pub fn keeping_widths(params: &LayerParams) -> Self {
+        BeadSplitter { keep_widths: true, ..BeadSplitter::new(params) }
     }
 
     /// The frame at `time_s` with raw brightness `level` (`None`: not decoded) and, with
@@ -269,41 +294,111 @@ impl BeadSplitter {
     pub fn record(&mut self, time_s: f64, width_filtered_mm: f64) {
         if self.current != 0 {
             if let Some(b) = self.beads.last_mut() {
-                b.widths.push((time_s, width_filtered_mm));
+                b.valid += 1;
+                if self.keep_widths {
+                    b.widths.push((time_s, width_filtered_mm));
+                }
             }
         }
     }
 
-    /// The `beads.csv` rows.
+    /// The `beads.csv` rows from the widths kept ([`BeadSplitter::keeping_widths`]; a
+    /// splitter that kept none gives rows without widths).
     pub fn rows(&self) -> Vec<BeadRow> {
-        use crate::base::stats::mean_std;
-        self.beads
-            .iter()
-            .enumerate()
-            .map(|(i, b)| {
-                let all: Vec<f64> = b.widths.iter().map(|w| w.1).collect();
-                let mid = (b.start_s + b.end_s) / 2.0;
-                let first: Vec<f64> = b.widths.iter().filter(|w| w.0 < mid).map(|w| w.1).collect();
-                let second: Vec<f64> = b.widths.iter().filter(|w| w.0 >= mid).map(|w| w.1).collect();
-                let tr = self.params.transient_s;
-                let steady: Vec<f64> =
-                    b.widths.iter().filter(|w| w.0 >= b.start_s + tr && w.0 <= b.end_s - tr).map(|w| w.1).collect();
-                let (mean, std) = mean_std(&all);
-                BeadRow {
-                    bead: i + 1,
-                    start_s: b.start_s,
-                    end_s: b.end_s,
-                    frames: b.frames,
-                    valid_frac: all.len() as f64 / b.frames.max(1) as f64,
-                    mean_width_mm: mean,
-                    std_width_mm: std,
-                    first_half_mm: mean_std(&first).0,
-                    second_half_mm: mean_std(&second).0,
-                    steady_mean_mm: mean_std(&steady).0,
-                    previous_bead_side: b.side,
+        let mut kept = |visit: &mut dyn FnMut(usize, f64, f64)| -> Result<(), std::convert::Infallible> {
+            for (i, b) in self.beads.iter().enumerate() {
+                for &(t, w) in &b.widths {
+                    visit(i + 1, t, w);
                 }
+            }
+            Ok(())
+        };
+        match self.rows_from(&mut kept) {
+            Ok(rows) => rows,
+            Err(never) => match never {},
+        }
+    }
+
+    /// The `beads.csv` rows from two passes over the run's valid frames (`pass`, e.g. reading
+    /// back the `width.csv` written): the means in the first, the spread about them in the
+    /// second, in frame order, as [`crate::base::stats::mean_std`] sums them. Nothing is kept
+    /// per frame.
+    ///
+    /// # Errors
+    /// Whatever `pass` returns.
+    pub fn rows_from<E>(&self, pass: &mut WidthPass<'_, E>) -> Result<Vec<BeadRow>, E> {
+        let tr = self.params.transient_s;
+        let mut sums = vec![BeadSums::default(); self.beads.len()];
+        pass(&mut |bead, t, w| {
+            let i = bead.wrapping_sub(1);
+            if let (Some(b), Some(s)) = (self.beads.get(i), sums.get_mut(i)) {
+                let mid = (b.start_s + b.end_s) / 2.0;
+                s.all.add(w);
+                if t < mid {
+                    s.first.add(w);
+                } else {
+                    s.second.add(w);
+                }
+                if t >= b.start_s + tr && t <= b.end_s - tr {
+                    s.steady.add(w);
+                }
+            }
+        })?;
+        let means: Vec<Option<f64>> = sums.iter().map(|s| s.all.mean()).collect();
+        pass(&mut |bead, _, w| {
+            let i = bead.wrapping_sub(1);
+            if let (Some(s), Some(Some(m))) = (sums.get_mut(i), means.get(i)) {
+                s.squares += (w - m).powi(2);
+            }
+        })?;
+        Ok(self
+            .beads
+            .iter()
+            .zip(&sums)
+            .enumerate()
+            .map(|(i, (b, s))| BeadRow {
+                bead: i + 1,
+                start_s: b.start_s,
+                end_s: b.end_s,
+                frames: b.frames,
+                valid_frac: b.valid as f64 / b.frames.max(1) as f64,
+                mean_width_mm: s.all.mean(),
+                std_width_mm: (s.all.n > 1).then(|| (s.squares / (s.all.n - 1) as f64).sqrt()),
+                first_half_mm: s.first.mean(),
+                second_half_mm: s.second.mean(),
+                steady_mean_mm: s.steady.mean(),
+                previous_bead_side: b.side,
             })
-            .collect()
+            .collect())
+    }
+}
+
+/// A bead's sums over its valid frames: all of them, each half of its time, its steady part.
+#[derive(Clone, Default)]
+struct BeadSums {
+    all: Sum,
+    first: Sum,
+    second: Sum,
+    steady: Sum,
+    /// Σ (w − mean)², the second pass's.
+    squares: f64,
+}
+
+/// A running sum and count, summed in order as `Iterator::sum` does.
+#[derive(Clone, Copy, Default)]
+struct Sum {
+    total: f64,
+    n: usize,
+}
+
+impl Sum {
+    fn add(&mut self, w: f64) {
+        self.total += w;
+        self.n += 1;
+    }
+
+    fn mean(&self) -> Option<f64> {
+        (self.n > 0).then(|| self.total / self.n as f64)
     }
 }
 
@@ -487,7 +582,8 @@ mod tests {
 
     #[test]
     fn beads_split_at_long_dark_runs_only() {
-        let mut s = BeadSplitter::new(&LayerParams { min_off_s: 0.2, transient_s: 0.5, ..LayerParams::default() });
+        let mut s =
+            BeadSplitter::keeping_widths(&LayerParams { min_off_s: 0.2, transient_s: 0.5, ..LayerParams::default() });
         let mut beads = Vec::new();
         // 1 s on, 0.05 s dark (a glitch), 1 s on, 0.5 s dark, 1 s on; 100 frames/s.
         let mut t = 0.0;
@@ -510,5 +606,40 @@ mod tests {
         assert!((rows[0].steady_mean_mm.unwrap() - 6.5).abs() < 1e-12);
         assert!((rows[1].valid_frac - 1.0).abs() < 1e-12);
         assert!(s.push(t, None, None).arc_on, "an undecoded frame is not taken for arc off");
+    }
+
+    /// The rows from two passes over the frames (nothing kept) are bit for bit the rows from
+    /// the widths kept, on beads of uneven widths, gaps and several beads.
+    #[test]
+    fn rows_from_a_pass_equal_the_rows_from_kept_widths() {
+        let params = LayerParams { min_off_s: 0.1, transient_s: 0.3, ..LayerParams::default() };
+        let (mut kept, mut streamed) = (BeadSplitter::keeping_widths(&params), BeadSplitter::new(&params));
+        let mut frames: Vec<(usize, f64, f64)> = Vec::new();
+        let mut state = 7u64;
+        for k in 0..900 {
+            let t = k as f64 / 97.0;
+            let on = (k / 200) % 2 == 0 || k % 200 < 50;
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let w = 5.0 + 3.0 * ((state >> 11) as f64 / (1u64 << 53) as f64);
+            for (keeps, s) in [(true, &mut kept), (false, &mut streamed)] {
+                let f = s.push(t, Some(if on { 80.0 } else { 5.0 }), None);
+                if f.arc_on && k % 7 != 3 {
+                    s.record(t, w);
+                    if !keeps {
+                        frames.push((f.bead, t, w));
+                    }
+                }
+            }
+        }
+        let mut pass = |visit: &mut dyn FnMut(usize, f64, f64)| -> Result<(), ()> {
+            frames.iter().for_each(|&(b, t, w)| visit(b, t, w));
+            Ok(())
+        };
+        let from_pass = streamed.rows_from(&mut pass).unwrap();
+        let from_kept = kept.rows();
+        assert!(from_kept.len() >= 2, "{from_kept:?}");
+        assert_eq!(format!("{from_pass:?}"), format!("{from_kept:?}"));
+        // Without widths kept or a pass, the rows have no widths.
+        assert!(streamed.rows().iter().all(|r| r.mean_width_mm.is_none()));
     }
 }

@@ -168,8 +168,14 @@ pub fn measure_into_folder(
         }
         Ok(())
     };
-    let control =
-        RunControl { start: start.map(|c| c.state), stop: run.stop, after_batch: Some(&mut after_batch), progress };
+    let mut replay = valid_widths(AtomicCsvSink::partial_path(&width_path));
+    let control = RunControl {
+        start: start.map(|c| c.state),
+        stop: run.stop,
+        after_batch: Some(&mut after_batch),
+        progress,
+        replay: Some(&mut replay),
+    };
     let ended = measure_resumable(
         source,
         pipeline,
@@ -219,6 +225,30 @@ pub fn measure_into_folder(
         placement_csv: run.placement.map(|_| out_dir.join("placement.csv")),
         layer_csv: run.placement.map(|_| out_dir.join("layer.csv")),
     })
+}
+
+/// A pass over the valid frames of the `width.csv` at `path` (flushed, not yet final): each
+/// one's bead, time and filtered width, in frame order. The floats read back are the ones
+/// written (`width.csv` holds each in its shortest exact form).
+fn valid_widths(path: PathBuf) -> impl FnMut(&mut dyn FnMut(usize, f64, f64)) -> Result<(), RunError> {
+    #[derive(serde::Deserialize)]
+    struct Valid {
+        time_s: f64,
+        valid: u8,
+        width_filtered_mm: Option<f64>,
+        bead: usize,
+    }
+    move |visit| {
+        let err = |source| SinkError::ReadBack { path: path.clone(), source };
+        let mut reader = csv::Reader::from_path(&path).map_err(err)?;
+        for row in reader.deserialize::<Valid>() {
+            let row = row.map_err(err)?;
+            if let (1, Some(w), 1..) = (row.valid, row.width_filtered_mm, row.bead) {
+                visit(row.bead, row.time_s, w);
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The CSVs of a run's set with their rows: `width.csv`, `beads.csv` and, when the frames

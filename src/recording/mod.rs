@@ -32,7 +32,7 @@ use crate::io::sink::RowSink;
 use crate::io::source::{FrameRef, FrameSource};
 use crate::kinematics::joints::JointReason;
 use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
-use crate::layer::beads::{BeadSplitter, LayerParams};
+use crate::layer::beads::{BeadSplitter, LayerParams, WidthPass};
 use crate::vision::filter::MeasurementFilter;
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
 use summary::SummaryBuilder;
@@ -78,7 +78,7 @@ pub fn measure_recording(
     placement_sink: Option<&mut dyn RowSink<PlacementRow>>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<RunSummary, RunError> {
-    let control = RunControl { start: None, stop: None, after_batch: None, progress };
+    let control = RunControl { start: None, stop: None, after_batch: None, progress, replay: None };
     match measure_resumable(source, pipeline, filter, sink, options, placement_sink, control)? {
         Ended::Finished(summary) => Ok(*summary),
         // Without a stop flag the run is never stopped.
@@ -115,6 +115,10 @@ pub struct RunControl<'c> {
     pub after_batch: Option<AfterBatch<'c>>,
     /// Called with the number of frames done after each batch.
     pub progress: &'c mut dyn FnMut(usize),
+    /// A pass over the valid frames of the rows written (the width sink's, read back once
+    /// the run has ended), for `beads.csv`: with it the run keeps nothing per frame for the
+    /// beads' figures; without it, each valid frame's width (16 bytes).
+    pub replay: Option<&'c mut WidthPass<'c, RunError>>,
 }
 
 /// What a run calls after each batch: it is given a way to take the run's state (taken only
@@ -150,10 +154,10 @@ pub fn measure_resumable(
     control: RunControl<'_>,
 ) -> Result<Ended, RunError> {
     use rayon::prelude::*;
-    let RunControl { start, stop, mut after_batch, progress } = control;
+    let RunControl { start, stop, mut after_batch, progress, replay } = control;
     let batch = if options.batch_size > 0 { options.batch_size } else { 16 * rayon::current_num_threads() };
     let mut ordered = match start {
-        None => OrderedStage::new(pipeline, filter, options, source.len_hint()),
+        None => OrderedStage::new(pipeline, filter, options, source.len_hint(), replay.is_none()),
         Some(state) => {
             skip_frames(source, state.frames(), batch)?;
             OrderedStage::resumed(pipeline, filter, options, state)
@@ -192,7 +196,7 @@ pub fn measure_resumable(
         }
         progress(ordered.frames());
     }
-    Ok(Ended::Finished(Box::new(ordered.finish())))
+    Ok(Ended::Finished(Box::new(ordered.finish(replay)?)))
 }
 
 /// Takes the first `n` frames out of `source` unmeasured (a resumed run's frames done).
@@ -291,11 +295,10 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         filter: &'f mut MeasurementFilter,
         options: &'a MeasureOptions<'a>,
         total: Option<usize>,
+        keep_widths: bool,
     ) -> Self {
-        let splitter = match options.layer {
-            Some(layer) => BeadSplitter::new(layer),
-            None => BeadSplitter::new(&LayerParams::default()),
-        };
+        let layer = options.layer.cloned().unwrap_or_default();
+        let splitter = if keep_widths { BeadSplitter::keeping_widths(&layer) } else { BeadSplitter::new(&layer) };
         OrderedStage {
             pipeline,
             filter,
@@ -423,15 +426,19 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         self.summary.frames()
     }
 
-    /// The run's summary: the rows' counts, the beads, their sides and step-over.
-    fn finish(self) -> RunSummary {
+    /// The run's summary: the rows' counts, the beads (from `replay`'s passes over the rows
+    /// written, else from the widths kept), their sides and step-over.
+    fn finish(self, replay: Option<&mut WidthPass<'_, RunError>>) -> Result<RunSummary, RunError> {
         let mut summary = self.summary.finish();
-        summary.beads = self.splitter.rows();
+        summary.beads = match replay {
+            Some(pass) => self.splitter.rows_from(pass)?,
+            None => self.splitter.rows(),
+        };
         summary.sides = self.splitter.side_decisions();
         if self.options.placement.is_some() {
             summary.layer = crate::layer::beads::step_overs(&summary.beads, &self.centerlines);
         }
-        summary
+        Ok(summary)
     }
 }
 

@@ -107,8 +107,8 @@ pub struct InputStamp {
     /// The latest modification time, in nanoseconds since the Unix epoch (for a folder, of
     /// its files: an output folder made inside it does not count).
     pub mtime_unix_ns: u64,
-    /// For a folder, FNV-1a 64 of its files' names in order, in hex: a frame renamed or
-    /// replaced by one of the same size and time still changes it.
+    /// For a folder, the FNV-1a 64 hashes of its files' names summed (wrapping), in hex: a
+    /// frame renamed or replaced by one of the same size and time still changes it.
     pub names_fnv1a64: Option<String>,
 }
 
@@ -122,7 +122,9 @@ impl InputStamp {
         let meta = std::fs::metadata(path).map_err(err)?;
         let (mut bytes, mut files, mut mtime, mut names) = (0, 0, 0, None);
         if meta.is_dir() {
-            let mut listed: Vec<Vec<u8>> = Vec::new();
+            // The names' hashes summed: the same whatever order the folder lists them in, and
+            // nothing kept per file (a folder may hold a long recording's frames).
+            let mut sum = 0u64;
             for entry in std::fs::read_dir(path).map_err(err)? {
                 let Ok(entry) = entry else { continue };
                 let Ok(m) = entry.metadata() else { continue };
@@ -130,11 +132,10 @@ impl InputStamp {
                     bytes += m.len();
                     files += 1;
                     mtime = mtime.max(mtime_ns(&m));
-                    listed.push(entry.file_name().as_encoded_bytes().to_vec());
+                    sum = sum.wrapping_add(fnv1a64(entry.file_name().as_encoded_bytes()));
                 }
             }
-            listed.sort();
-            names = Some(format!("{:016x}", fnv1a64(&listed.join(&0u8))));
+            names = Some(format!("{sum:016x}"));
         } else {
             bytes = meta.len();
             files = 1;

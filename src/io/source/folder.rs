@@ -15,28 +15,79 @@ pub struct FolderSource {
     size: (u32, u32),
 }
 
-/// A folder's frames in order, compactly: their names in one string, their times, and the
-/// few frames that are not plain files to read by their name (a link that leads nowhere,
-/// another size, a name that is not UTF-8). A
-/// frame costs its name's bytes and 12 bytes beside it; its [`FrameRef`] (with its path) is made
-/// when the source hands it out.
+/// A folder's frames in order, compactly: their names in one string, their times (a rate, or
+/// the listed times of `timestamps.csv`), and the few frames that are not plain files to read
+/// by their name (a link that leads nowhere, another size, a name that is not UTF-8). A frame
+/// costs its name's bytes and 4 bytes beside it (12 with listed times); its [`FrameRef`] (with
+/// its path) is made when the source hands it out.
 #[derive(Debug)]
 struct FrameList {
     dir: PathBuf,
-    names: String,
-    ends: Vec<u32>,
-    times_s: Vec<f64>,
+    names: Names,
+    times: FrameClock,
     special: std::collections::BTreeMap<usize, FrameData>,
 }
 
-impl FrameList {
+/// Names in one string, each found by where it ends.
+#[derive(Debug, Default)]
+struct Names {
+    text: String,
+    ends: Vec<u32>,
+}
+
+impl Names {
+    fn with_capacity(bytes: usize, names: usize) -> Names {
+        Names { text: String::with_capacity(bytes), ends: Vec::with_capacity(names) }
+    }
+
     fn len(&self) -> usize {
         self.ends.len()
     }
 
-    fn name(&self, index: usize) -> &str {
+    fn get(&self, index: usize) -> &str {
         let start = if index == 0 { 0 } else { self.ends[index - 1] as usize };
-        &self.names[start..self.ends[index] as usize]
+        &self.text[start..self.ends[index] as usize]
+    }
+
+    /// Adds `name`, returning its index; `None` once the names pass 4 GiB.
+    fn push(&mut self, name: &str) -> Option<u32> {
+        self.text.push_str(name);
+        let end = u32::try_from(self.text.len()).ok()?;
+        let index = u32::try_from(self.ends.len()).ok()?;
+        self.ends.push(end);
+        Some(index)
+    }
+}
+
+fn too_many_names(dir: &Path) -> SourceError {
+    SourceError::Folder { path: dir.to_path_buf(), reason: "its frame names take more than 4 GiB".into() }
+}
+
+/// When each frame was taken.
+#[derive(Debug)]
+enum FrameClock {
+    /// Frame `i` at `i / rate` s.
+    Rate(f64),
+    /// From `timestamps.csv`, in frame order.
+    Listed(Vec<f64>),
+}
+
+impl FrameClock {
+    fn at(&self, index: usize) -> f64 {
+        match self {
+            FrameClock::Rate(fps) => index as f64 / fps,
+            FrameClock::Listed(times) => times[index],
+        }
+    }
+}
+
+impl FrameList {
+    fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    fn name(&self, index: usize) -> &str {
+        self.names.get(index)
     }
 
     /// Frame `index` as the pipeline takes it.
@@ -46,7 +97,7 @@ impl FrameList {
             Some(data) => data.clone(),
             None => FrameData::File(self.dir.join(name)),
         };
-        FrameRef::new(index, name.to_string(), self.times_s[index], data)
+        FrameRef::new(index, name.to_string(), self.times.at(index), data)
     }
 }
 
@@ -88,19 +139,21 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceEr
     // Every frame file gets a row: names that are not UTF-8 are shown lossily, and a link
     // that leads nowhere (dangling, a loop) is a frame that cannot be read, not a gap.
     // A name that is not UTF-8 keeps its real path (its shown name is lossy); a frame that
-    // cannot be followed, why.
-    let mut files: Vec<(String, Option<FrameData>)> = Vec::new();
+    // cannot be followed, why. The names go straight into one string (a long recording's
+    // listing costs its names' bytes and a few bytes a frame, nothing per name on the heap).
+    let mut listed = Names::default();
+    let mut special: Vec<(u32, FrameData)> = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|source| SourceError::Io { path: dir.to_path_buf(), source })?;
         let raw = entry.file_name();
-        let name = raw.to_string_lossy().into_owned();
+        let name = raw.to_string_lossy();
         if name == TIMESTAMPS_FILE || !is_frame_name(&name) {
             continue;
         }
         let path = entry.path();
-        match std::fs::metadata(&path) {
-            Ok(m) if m.is_file() => files.push((name, raw.to_str().is_none().then_some(FrameData::File(path)))),
-            Ok(_) => {} // a folder named like a frame
+        let data = match std::fs::metadata(&path) {
+            Ok(m) if m.is_file() => raw.to_str().is_none().then_some(FrameData::File(path)),
+            Ok(_) => continue, // a folder named like a frame
             Err(e) => {
                 let why = match std::fs::symlink_metadata(&path) {
                     Ok(l) if l.file_type().is_symlink() => {
@@ -108,24 +161,47 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceEr
                     }
                     _ => format!("{name}: {e}"),
                 };
-                files.push((name, Some(FrameData::Unreadable(why))));
+                Some(FrameData::Unreadable(why))
             }
+        };
+        let index = listed.push(&name).ok_or_else(|| too_many_names(dir))?;
+        if let Some(data) = data {
+            special.push((index, data));
         }
     }
-    if files.is_empty() {
+    if listed.len() == 0 {
         return Err(SourceError::NoFrames(dir.to_path_buf()));
     }
-    files.sort_by(|a, b| natural_cmp(&a.0, &b.0));
+    // Sorted through an index (in place, no scratch); equal shown names (two names that are
+    // not UTF-8 can show alike) keep the listing's order.
+    let mut order: Vec<u32> = (0..listed.len() as u32).collect();
+    order.sort_unstable_by(|&a, &b| natural_cmp(listed.get(a as usize), listed.get(b as usize)).then(a.cmp(&b)));
+    let mut names = Names::with_capacity(listed.text.len(), listed.len());
+    for &i in &order {
+        names.push(listed.get(i as usize)).ok_or_else(|| too_many_names(dir))?;
+    }
+    drop(listed);
+    // The few frames that are not plain files, by their place in the sorted order.
+    let mut rank = vec![0u32; if special.is_empty() { 0 } else { order.len() }];
+    if !special.is_empty() {
+        for (sorted, &i) in order.iter().enumerate() {
+            rank[i as usize] = sorted as u32;
+        }
+    }
+    drop(order);
+    let special: std::collections::BTreeMap<usize, FrameData> =
+        special.into_iter().map(|(i, data)| (rank[i as usize] as usize, data)).collect();
+    drop(rank);
 
     let ts_path = dir.join(TIMESTAMPS_FILE);
-    let (times, timing_name): (Vec<f64>, String) = match timing {
+    let (times, timing_name): (FrameClock, String) = match timing {
         FrameTiming::TimestampsOr(_) if ts_path.is_file() => {
             let map = read_timestamps(&ts_path)?;
-            let mut times = Vec::with_capacity(files.len());
+            let mut times = Vec::with_capacity(names.len());
             let mut last: Option<(f64, usize, &str)> = None;
-            for (name, _) in &files {
-                let Some(&(t, row)) = map.get(name.as_str()) else {
-                    return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.clone() });
+            for name in (0..names.len()).map(|i| names.get(i)) {
+                let Some(&(t, row)) = map.get(name) else {
+                    return Err(SourceError::MissingTimestamp { path: ts_path.clone(), file: name.to_string() });
                 };
                 if let Some((t0, row0, name0)) = last {
                     if t <= t0 {
@@ -139,35 +215,15 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceEr
                         });
                     }
                 }
-                last = Some((t, row, name.as_str()));
+                last = Some((t, row, name));
                 times.push(t);
             }
-            (times, TIMESTAMPS_FILE.to_string())
+            (FrameClock::Listed(times), TIMESTAMPS_FILE.to_string())
         }
-        FrameTiming::TimestampsOr(fps) | FrameTiming::Fps(fps) => {
-            ((0..files.len()).map(|i| i as f64 / fps).collect(), format!("{fps} frames/s"))
-        }
+        FrameTiming::TimestampsOr(fps) | FrameTiming::Fps(fps) => (FrameClock::Rate(fps), format!("{fps} frames/s")),
     };
 
-    let mut frames = FrameList {
-        dir: dir.to_path_buf(),
-        names: String::new(),
-        ends: Vec::with_capacity(files.len()),
-        times_s: times,
-        special: std::collections::BTreeMap::new(),
-    };
-    for (index, (name, special)) in files.into_iter().enumerate() {
-        frames.names.push_str(&name);
-        let end = u32::try_from(frames.names.len()).map_err(|_| SourceError::Folder {
-            path: dir.to_path_buf(),
-            reason: "its frame names take more than 4 GiB".into(),
-        })?;
-        frames.ends.push(end);
-        if let Some(data) = special {
-            frames.special.insert(index, data);
-        }
-    }
-    frames.names.shrink_to_fit();
+    let frames = FrameList { dir: dir.to_path_buf(), names, times, special };
     Ok((frames, timing_name))
 }
 
@@ -176,28 +232,49 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceEr
 /// [`FrameData::OtherSize`], never decoded: its row says `size_mismatch`.
 fn common_size(dir: &Path, frames: &mut FrameList) -> Result<(u32, u32), SourceError> {
     use rayon::prelude::*;
-    let sizes: Vec<Result<(u32, u32), crate::io::FrameError>> =
-        (0..frames.len()).into_par_iter().map(|i| frames.frame(i).dimensions()).collect();
-    let mut counts: Vec<((u32, u32), usize)> = Vec::new();
-    for s in sizes.iter().flatten() {
-        match counts.iter_mut().find(|(size, _)| size == s) {
-            Some((_, n)) => *n += 1,
-            None => counts.push((*s, 1)),
-        }
-    }
-    // The first of the most common (max_by_key keeps the last of equals, so go backwards).
-    let Some(&(size, _)) = counts.iter().rev().max_by_key(|(_, n)| *n) else {
-        let first = match sizes.first() {
-            Some(Err(e)) => format!("{}: {e}", frames.name(0)),
-            _ => String::new(),
+    // The sizes counted, nothing kept per frame; the frames of another size are found by a
+    // second look at the headers, only when there are several sizes.
+    let counts = (0..frames.len())
+        .into_par_iter()
+        .fold(Vec::new, |mut counts: Vec<((u32, u32), usize, usize)>, i| {
+            if let Ok(s) = frames.frame(i).dimensions() {
+                match counts.iter_mut().find(|(size, _, _)| *size == s) {
+                    Some((_, n, first)) => {
+                        *n += 1;
+                        *first = (*first).min(i);
+                    }
+                    None => counts.push((s, 1, i)),
+                }
+            }
+            counts
+        })
+        .reduce(Vec::new, |mut a, b| {
+            for (s, n, first) in b {
+                match a.iter_mut().find(|(size, _, _)| *size == s) {
+                    Some((_, m, f)) => {
+                        *m += n;
+                        *f = (*f).min(first);
+                    }
+                    None => a.push((s, n, first)),
+                }
+            }
+            a
+        });
+    // The most common; of equals, the one met first in frame order.
+    let Some(&(size, _, _)) = counts.iter().max_by(|a, b| a.1.cmp(&b.1).then(b.2.cmp(&a.2))) else {
+        let first = match frames.frame(0).dimensions() {
+            Err(e) => format!("{}: {e}", frames.name(0)),
+            Ok(_) => String::new(),
         };
         return Err(SourceError::NoReadableFrame { path: dir.to_path_buf(), count: frames.len(), first });
     };
-    for (index, s) in sizes.iter().enumerate() {
-        if let Ok(s) = s {
-            if *s != size {
-                frames.special.insert(index, FrameData::OtherSize { width: s.0, height: s.1 });
-            }
+    if counts.len() > 1 {
+        let others: Vec<(usize, (u32, u32))> = (0..frames.len())
+            .into_par_iter()
+            .filter_map(|i| frames.frame(i).dimensions().ok().filter(|s| *s != size).map(|s| (i, s)))
+            .collect();
+        for (index, s) in others {
+            frames.special.insert(index, FrameData::OtherSize { width: s.0, height: s.1 });
         }
     }
     Ok(size)
@@ -257,8 +334,8 @@ pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::Fol
         frames: frames.len(),
         unreadable: kinds.iter().filter(|k| k.is_none()).count(),
         sizes,
-        first_time_s: frames.times_s.first().copied().unwrap_or(0.0),
-        last_time_s: frames.times_s.last().copied().unwrap_or(0.0),
+        first_time_s: frames.times.at(0),
+        last_time_s: frames.times.at(frames.len() - 1),
         timing: timing_name,
     })
 }
