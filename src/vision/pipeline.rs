@@ -550,21 +550,24 @@ impl Pipeline {
         FrameAnalysis { raw_level, ..analysis }
     }
 
-    /// Step 9 on one edge line: the line moved onto the intensity edge, whether that worked
-    /// (without, the line as it is) and how well its place is known.
-    fn refine(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane) -> RefinedEdge {
-        self.refine_as(line, smoothed, self.params.measure.polarity)
-    }
-
-    /// [`Pipeline::refine`] of an edge whose inside is `polarity` (the bead's own, or the
-    /// opposite where an earlier bead is brighter than the current bead's toe).
-    fn refine_as(&self, line: EdgeLine, smoothed: &crate::base::grid::Plane, polarity: Polarity) -> RefinedEdge {
+    /// Step 9 on one edge line whose inside is `polarity` (the bead's own, or the opposite
+    /// where an earlier bead is brighter than the current bead's toe): the line moved onto the
+    /// intensity edge (a stronger edge looked for up to `reach_px` outside it), whether that
+    /// worked (without, the line as it is) and how well its place is known.
+    fn refine_as(
+        &self,
+        line: EdgeLine,
+        smoothed: &crate::base::grid::Plane,
+        polarity: Polarity,
+        reach_px: f64,
+    ) -> RefinedEdge {
         let c = &self.params;
         let unrefined = RefinedEdge { line, found: line, refined: false, u_px: c.subpixel.unrefined_u_px };
         if !c.subpixel.enabled {
             return unrefined;
         }
-        match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, self.camera.mm_per_px(), &c.subpixel) {
+        let mm_per_px = self.camera.mm_per_px();
+        match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, &c.subpixel) {
             Some(edge) => RefinedEdge { line: edge.line, found: line, refined: true, u_px: edge.offset_u_px },
             None => unrefined,
         }
@@ -630,7 +633,7 @@ impl Pipeline {
                     (true, Polarity::Dark) => Polarity::Bright,
                 };
                 let line = EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 };
-                self.refine_as(line, smoothed, polarity)
+                self.refine_as(line, smoothed, polarity, 0.0)
             });
             // line1 is on the −n side (right), line2 on the +n side (left).
             let pair = match (side, own, nearest) {
@@ -669,13 +672,26 @@ impl Pipeline {
         let filtered = line_filter::filter_lines(lines, theta_c_rad, &c.lines);
         // 8. Nearest edge on each side of C0 that the edge map supports there.
         let (neg, pos) = width::nearest_edges(&filtered.accepted, edges, self.c0_roi, theta_c_rad, &c.width);
-        // 9. Sub-pixel refinement of each edge, once (both patterns share the free edge).
-        let nearest = (neg.map(|l| self.refine(l, smoothed)), pos.map(|l| self.refine(l, smoothed)));
+        // 9. Sub-pixel refinement of each edge, once (both patterns share the free edge); each
+        // edge of the nearest pair also looks outside itself, within `reach_share` of the
+        // pair's width, for a stronger edge (a faint edge the threshold missed).
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        let reach_px = match (neg, pos) {
+            (Some(a), Some(b)) => match (width::intersect(&a, self.c0_roi, n), width::intersect(&b, self.c0_roi, n)) {
+                (Some(ta), Some(tb)) => c.subpixel.reach_share * (tb - ta).abs(),
+                _ => 0.0,
+            },
+            _ => 0.0,
+        };
+        let polarity = c.measure.polarity;
+        let nearest = (
+            neg.map(|l| self.refine_as(l, smoothed, polarity, reach_px)),
+            pos.map(|l| self.refine_as(l, smoothed, polarity, reach_px)),
+        );
         // 9b. What the frame shows of the edges at C0 (`contrast::pair_visibility`), each
         // line's contrast computed once for all patterns. A nearest line as found that has
         // lost its contrast at C0 means a covered measuring line: it hides the W2
         // alternatives' edges too, and a side without an edge makes the frame `obscured`.
-        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
         let mut memo = ContrastMemo::new(smoothed, self.c0_roi, n, c.measure.local_half_length_px);
         let hidden = [neg, pos].iter().flatten().any(|l| memo.covered(l, c.measure.min_local_contrast));
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).

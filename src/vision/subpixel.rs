@@ -9,7 +9,9 @@
 //!    towards the bead interior (the side C0 is on; rising for a bright bead);
 //! 3. the strongest derivative within `search_px` of where the previous sample found the edge
 //!    (within 2 × `search_px` of the Hough line, 3 × with `edge = "toe"`, for the first) is the edge; a parabola through it and its two
-//!    neighbours places it to a fraction of a pixel;
+//!    neighbours places it to a fraction of a pixel; for the first, an edge outside the line
+//!    within `reach_px` at least [`REACH_RATIO`] times as strong is taken instead (a faint edge
+//!    whose bead ramps towards it: the threshold cut the ramp, inside it);
 //!    3b. with `edge = "toe"`, the profiles across the edge at those points, each
 //!    read from its own point, are averaged and the bead's toe is fitted to the mean
 //!    ([`crate::vision::edge_model`]); every point moves by the toe's offset from the
@@ -77,7 +79,16 @@ pub struct SubpixelParams {
     pub outside_share: f64,
     /// The mean profile inside the edge at most this share of the distance to C0.
     pub inside_share: f64,
+    /// How far outside an edge line a stronger edge is looked for, as a share of the pair's
+    /// width at C0 (0: not at all). The thresholded mask's edge can lie well inside a faint
+    /// edge whose bead brightness ramps towards it; the intensity step outside it, at least
+    /// [`REACH_RATIO`] times as strong as any within the first search, is then the edge.
+    pub reach_share: f64,
 }
+
+/// How much stronger (derivative into the bead) an edge outside the first search must be than
+/// every one within it to be taken instead ([`SubpixelParams::reach_share`]).
+pub const REACH_RATIO: f64 = 2.0;
 
 /// How a gradient edge's model term is sized (`[subpixel] model_term`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -120,6 +131,8 @@ impl SubpixelParams {
         check::require(o > 0.0 && o <= 2.0, "outside_share", o, "must be above 0 and at most 2")?;
         let i = self.inside_share;
         check::require(i > 0.0 && i <= 1.0, "inside_share", i, "must be above 0 and at most 1")?;
+        let r = self.reach_share;
+        check::require((0.0..=0.5).contains(&r), "reach_share", r, "must be 0 to 0.5")?;
         Ok(())
     }
 }
@@ -141,19 +154,23 @@ impl Default for SubpixelParams {
             model_term: ModelTerm::Fixed,
             outside_share: 0.6,
             inside_share: 0.7,
+            reach_share: 0.45,
         }
     }
 }
 
 /// Refines `line` onto the intensity edge of `smoothed` (step 9). `c0` (ROI px) marks the bead
-/// interior side; `mm_per_px` converts `half_length_mm`. Returns the line with its
-/// uncertainty at C0's measuring line, or `None` when too few edge points were found.
+/// interior side; `mm_per_px` converts `half_length_mm`; `reach_px` is how far outside the line
+/// a stronger edge is looked for (0: not at all; [`SubpixelParams::reach_share`] of the pair's
+/// width). Returns the line with its uncertainty at C0's measuring line, or `None` when too
+/// few edge points were found.
 pub fn refine_edge(
     smoothed: &Plane,
     line: &EdgeLine,
     c0: PointPx,
     polarity: Polarity,
     mm_per_px: f64,
+    reach_px: f64,
     params: &SubpixelParams,
 ) -> Option<SubpixelEdge> {
     let normal = line.normal();
@@ -203,7 +220,12 @@ pub fn refine_edge(
     // wide; three times with the toe model, as the Hough line of a bead whose brightness falls
     // off towards its toe lies far inside it.
     let first_factor = if params.edge == EdgeModel::Toe { FIRST_SEARCH_FACTOR_TOE } else { 2 };
-    let start = locate(&mut buffer, 0.0, 0.0, first_factor * radius)?;
+    let first_window = first_factor * radius;
+    let frame = ProfileFrame { foot, along, normal, inward, sign };
+    let start = match stronger_outside(smoothed, &frame, first_window as f64, reach_px, step) {
+        Some(outside) => outside,
+        None => locate(&mut buffer, 0.0, 0.0, first_window)?,
+    };
     points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
     located.push((0.0, start));
     for dir in [1.0, -1.0] {
@@ -230,7 +252,6 @@ pub fn refine_edge(
 
     // 3b. The toe, from the mean profile across the edge. With the gradient maximum the toe
     // fit only gives the model term of the uncertainty: how far the two models disagree.
-    let frame = ProfileFrame { foot, along, normal, inward, sign };
     let to_c0 = line.signed_distance(c0).abs();
     let fitted_toe = params.edge == EdgeModel::Toe || params.model_term == ModelTerm::Fit;
     let toe = if fitted_toe { toe_shift(smoothed, &located, &frame, to_c0, params) } else { None };
@@ -331,6 +352,56 @@ struct ProfileFrame {
     inward: f64,
     /// `inward`, negated for a dark bead: the profile's sign that makes the bead bright.
     sign: f64,
+}
+
+/// Profiles across the line averaged for [`stronger_outside`]: at the measuring line and this
+/// many steps either side of it.
+const REACH_PROFILES_EACH_SIDE: i64 = 2;
+
+/// The offset (px along `normal`) of an edge outside the line, beyond `window_px` and within
+/// `reach_px` of it, that is at least [`REACH_RATIO`] times as strong as the strongest within
+/// `window_px` on the mean profile across the line at the measuring line; `None` when there
+/// is none (or the profile leaves the image). The derivative is taken into the bead, so an
+/// edge of the other polarity does not count.
+fn stronger_outside(smoothed: &Plane, f: &ProfileFrame, window_px: f64, reach_px: f64, step: f64) -> Option<f64> {
+    let (window, reach) = (window_px.ceil() as i64, reach_px.floor() as i64);
+    if reach <= window + 1 {
+        return None;
+    }
+    // Offsets `t` px outwards (against `inward`), from −window − 1 to reach + 1.
+    let n = (window + reach + 3) as usize;
+    let mut mean = vec![0.0f64; n];
+    for k in -REACH_PROFILES_EACH_SIDE..=REACH_PROFILES_EACH_SIDE {
+        let s = k as f64 * step;
+        let base = PointPx::new(f.foot.x + s * f.along.x, f.foot.y + s * f.along.y);
+        for (i, v) in mean.iter_mut().enumerate() {
+            let o = -f.inward * (i as i64 - window - 1) as f64;
+            *v += smoothed.bilinear(base.x + o * f.normal.x, base.y + o * f.normal.y)?;
+        }
+    }
+    // Into the bead is towards smaller `t`: the derivative in `t`, negated, times the sign
+    // that makes the bead bright (`sign` is `inward`'s, for derivatives along `normal`).
+    let into_bead = f.sign * f.inward;
+    let deriv = |i: usize| -into_bead * (mean[i + 1] - mean[i - 1]) * 0.5;
+    let t_of = |i: usize| i as i64 - window - 1;
+    let (mut within, mut best, mut best_i) = (0.0f64, 0.0f64, 0usize);
+    for i in 1..n - 1 {
+        let d = deriv(i);
+        if t_of(i).abs() <= window {
+            within = within.max(d);
+        } else if t_of(i) > window && d > best {
+            best = d;
+            best_i = i;
+        }
+    }
+    if best <= 0.0 || best < REACH_RATIO * within || best_i <= 1 || best_i >= n - 2 {
+        return None;
+    }
+    let (a, b, c) = (deriv(best_i - 1), best, deriv(best_i + 1));
+    let denom = a - 2.0 * b + c;
+    let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+    // Back to an offset along `normal`.
+    Some(-f.inward * (t_of(best_i) as f64 + delta))
 }
 
 /// The first sample's search range with the toe model, in `search_px` (twice it with the
@@ -470,7 +541,7 @@ mod tests {
         for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
             let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
             let fine =
-                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap().line;
+                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap().line;
             let want = truth + 50.0 * tilt.sin();
             assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
             assert!((fine.theta_rad - tilt).abs() < 0.002);
@@ -507,11 +578,57 @@ mod tests {
         let toe = SubpixelParams { edge: EdgeModel::Toe, ..SubpixelParams::default() };
         for (guess, truth) in [(24.0, 20.4), (116.0, 119.6)] {
             let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
-            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &toe).unwrap().line;
+            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &toe).unwrap().line;
             assert!((fine.rho_px - truth).abs() < 0.15, "toe {} vs {}", fine.rho_px, truth);
             let steepest =
-                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, &SubpixelParams::default()).unwrap().line;
+                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap().line;
             assert!((steepest.rho_px - truth).abs() > 0.5, "gradient {} vs {}", steepest.rho_px, truth);
+        }
+    }
+
+    /// A bead whose brightness ramps down towards a faint left edge (a step of `faint` of the
+    /// right edge's) at `left`, a strong right edge at `right`; both blurred steps, `dark`
+    /// mirrors the levels.
+    fn faint_ramp_band(w: usize, h: usize, left: f64, right: f64, faint: f64, dark: bool) -> Plane {
+        let erf_step = |d: f64| 0.5 * (1.0 + erf(d / (0.8 * std::f64::consts::SQRT_2)));
+        let centre = 0.5 * (left + right);
+        let data = (0..w * h)
+            .map(|i| {
+                let x = (i % w) as f64;
+                // Full glow from the centre rightwards, falling linearly to `faint` at the left toe.
+                let r = ((centre - x) / (centre - left)).clamp(0.0, 1.0);
+                let glow = 160.0 * (1.0 - (1.0 - faint) * r);
+                let v = 40.0 + glow * erf_step(x - left) * erf_step(right - x);
+                (if dark { 255.0 - v } else { v }) as f32
+            })
+            .collect();
+        Plane::from_vec(w, h, data).unwrap()
+    }
+
+    /// A line put inside a faint edge (where a threshold cuts the bead's ramp) moves onto the
+    /// faint edge with `reach_px`, for either polarity, and stays without it; a plain edge
+    /// does not move, whatever the reach. (Within 0.3 px: the ramp inside the faint step
+    /// moves the gradient maximum about 0.2 px inwards, the gradient model's own bias on a
+    /// sloped plateau.)
+    #[test]
+    fn a_faint_edge_outside_the_line_is_reached() {
+        let c0 = PointPx::new(70.0, 40.0);
+        for dark in [false, true] {
+            let polarity = if dark { Polarity::Dark } else { Polarity::Bright };
+            let plane = gaussian_blur(&faint_ramp_band(140, 80, 30.3, 99.6, 0.3, dark), &GaussianParams::default());
+            let inside = EdgeLine { rho_px: 46.0, theta_rad: 0.0, votes: 1 };
+            let params = SubpixelParams::default();
+            let reached = refine_edge(&plane, &inside, c0, polarity, 0.05, 0.45 * 53.6, &params).unwrap().line;
+            assert!((reached.rho_px - 30.3).abs() < 0.3, "dark {dark}: reached {}", reached.rho_px);
+            let stayed = refine_edge(&plane, &inside, c0, polarity, 0.05, 0.0, &params).map(|e| e.line.rho_px);
+            assert!(stayed.is_none_or(|r| (r - 30.3).abs() > 5.0), "dark {dark}: without reach {stayed:?}");
+        }
+        // A plain band: both edges stay where the first search finds them.
+        let plain = gaussian_blur(&analytic_band(140, 80, 30.3, 99.6, 0.0), &GaussianParams::default());
+        for (guess, truth) in [(31.0, 30.3), (99.0, 99.6)] {
+            let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
+            let fine = refine_edge(&plain, &rough, c0, Polarity::Bright, 0.05, 30.0, &SubpixelParams::default());
+            assert!((fine.unwrap().line.rho_px - truth).abs() < 0.05);
         }
     }
 

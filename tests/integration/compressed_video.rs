@@ -21,21 +21,29 @@ struct Recording {
 
 fn recording() -> &'static Recording {
     static R: OnceLock<Recording> = OnceLock::new();
-    R.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let mut p = SynthParams::new(SynthCamera::Vga);
-        p.frames = FRAMES;
-        p.fps = 30.0;
-        p.seed = 2;
-        p.look = SynthLook { dark: true, plume: 0.6, ..SynthLook::default() };
-        let out = write_recording(&SynthScene::new(p), dir.path()).unwrap();
-        Recording { dir, truth: out.truth }
-    })
+    R.get_or_init(|| render(FRAMES, 2, SynthLook { dark: true, plume: 0.6, ..SynthLook::default() }))
+}
+
+/// A 640×480 recording at 30 frames/s of `frames` frames, `seed`, with `look`.
+fn render(frames: usize, seed: u64, look: SynthLook) -> Recording {
+    let dir = tempfile::tempdir().unwrap();
+    let mut p = SynthParams::new(SynthCamera::Vga);
+    p.frames = frames;
+    p.fps = 30.0;
+    p.seed = seed;
+    p.look = look;
+    let out = write_recording(&SynthScene::new(p), dir.path()).unwrap();
+    Recording { dir, truth: out.truth }
 }
 
 /// Encodes the recording at `crf` into an MP4 beside it.
 fn h264(crf: u8) -> PathBuf {
-    let rec = recording().dir.path();
+    encode(recording(), crf)
+}
+
+/// Encodes `rec` at `crf` into an MP4 beside it.
+fn encode(rec: &Recording, crf: u8) -> PathBuf {
+    let rec = rec.dir.path();
     let out = rec.join(format!("crf{crf}.mp4"));
     let pattern = rec.join("frames/frame_%06d.png");
     let status = Command::new("ffmpeg")
@@ -144,4 +152,29 @@ fn the_contrast_check_rejects_plume_covered_frames_at_almost_no_cost() {
         before.rejected_unmeasurable
     );
     assert!(after.median_abs_error_px <= before.median_abs_error_px + 0.01);
+}
+
+/// A dark bead whose right edge keeps 0.3 of its contrast, the bead's brightness ramping
+/// down towards it (90 frames, seed 1, no plume): the thresholded mask's edge lies in the
+/// ramp, 15 to 20 px inside, and before `[subpixel] reach_share` every width read 15 to 21 px
+/// narrow. Measured: the frames median |error| 0.212 px, CRF 28 0.256 px, both 100 % valid
+/// (signed −0.21 px: the ramp inside the faint step moves the gradient maximum inwards).
+#[test]
+fn a_faint_edge_is_found_outside_the_ramp_towards_it() {
+    let rec = render(90, 1, SynthLook { dark: true, faint_edge: 0.3, ..SynthLook::default() });
+    let config = rec.dir.path().join("config.toml");
+    for (name, input) in [("frames", rec.dir.path().join("frames")), ("CRF 28", encode(&rec, 28))] {
+        let out = rec.dir.path().join(format!("out-{}", name.len()));
+        measure_cmd(&input, &config, &out).arg("-q").assert().success();
+        let report = compare(&read_width(&out.join("width.csv")), &rec.truth);
+        println!(
+            "faint edge, {name}: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %",
+            report.median_abs_error_px,
+            report.p95_abs_error_px,
+            report.median_error_px,
+            100.0 * report.valid_share()
+        );
+        assert!(report.valid_share() >= 0.95, "{name}: {:.3} valid", report.valid_share());
+        assert!(report.median_abs_error_px <= 0.4, "{name}: median {:.3} px", report.median_abs_error_px);
+    }
 }
