@@ -5,10 +5,16 @@
 # Usage, from the repository root:  fuzz/run.sh SECONDS [TARGET...]   (all targets by default)
 # RUNS=N stops each target after N executions (SECONDS still caps it; 0 = no time cap);
 # BUILD_FLAGS adds flags to `cargo fuzz build` (e.g. --no-trace-compares: faster, coarser).
+# TMPDIR is /dev/shm unless set (the scratch files of the readers that take a path).
 # A crash leaves its input in fuzz/artifacts/TARGET/ and the log in fuzz/logs/TARGET.log;
 # replay it with  fuzz/target/x86_64-unknown-linux-gnu/release/TARGET fuzz/artifacts/TARGET/crash-…
 set -u
 cd "$(dirname "$0")"
+# The bag and MCAP targets write each input to a scratch file in the temporary folder: in
+# memory (/dev/shm) they run about six times as fast as on a disk.
+if [ -z "${TMPDIR:-}" ] && [ -d /dev/shm ] && [ -w /dev/shm ]; then
+    export TMPDIR=/dev/shm
+fi
 seconds=${1:?usage: fuzz/run.sh SECONDS [TARGET...]}
 shift
 targets=("$@")
