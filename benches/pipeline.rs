@@ -82,6 +82,8 @@ fn stages(c: &mut Criterion) {
     g.bench_function("9_subpixel_both_edges", |b| {
         b.iter(|| {
             let mpp = p.camera.mm_per_px();
+            // As the pipeline does: each edge looks outside itself within a share of the width.
+            let reach = cfg.subpixel.reach_share * (pair.line2.rho_px - pair.line1.rho_px).abs();
             (
                 subpixel::refine_edge(
                     black_box(&smoothed),
@@ -89,6 +91,7 @@ fn stages(c: &mut Criterion) {
                     p.c0_roi,
                     cfg.measure.polarity,
                     mpp,
+                    reach,
                     &cfg.subpixel,
                 ),
                 subpixel::refine_edge(
@@ -97,6 +100,7 @@ fn stages(c: &mut Criterion) {
                     p.c0_roi,
                     cfg.measure.polarity,
                     mpp,
+                    reach,
                     &cfg.subpixel,
                 ),
             )

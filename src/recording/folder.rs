@@ -42,7 +42,7 @@ pub struct FolderRun<'a> {
 }
 
 /// The saved state of a run being written: what `--resume` goes on from. Written beside the
-/// staged files after each batch (at most once a second) and when the run is stopped.
+/// staged files after each batch and when the run is stopped.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct Checkpoint {
     /// The inputs, config and options of the run: a resume must be given the same.
@@ -58,8 +58,6 @@ struct Checkpoint {
 
 /// The checkpoint's file name in the staging folder.
 pub const CHECKPOINT: &str = "resume.json";
-/// Checkpoints are saved at most this often, s.
-const CHECKPOINT_EVERY_S: f64 = 1.0;
 
 /// The files a run wrote and its summary.
 #[derive(Clone, Debug)]
@@ -160,15 +158,22 @@ pub fn measure_into_folder(
         };
         write_checkpoint(&checkpoint_path, &checkpoint)
     };
-    let mut last_save = std::time::Instant::now();
-    let mut after_batch = |state: &dyn Fn() -> RunState| -> Result<(), RunError> {
-        if last_save.elapsed().as_secs_f64() >= CHECKPOINT_EVERY_S {
-            save(state())?;
-            last_save = std::time::Instant::now();
-        }
-        Ok(())
-    };
+    // After every batch: the state is small (nothing per frame), so a kill costs at most the
+    // batch in hand.
+    let mut after_batch = |state: &dyn Fn() -> RunState| -> Result<(), RunError> { save(state()) };
     let mut replay = valid_widths(AtomicCsvSink::partial_path(&width_path));
+    // A resumed placed run's centerlines so far, from the rows kept (the state does not hold
+    // them).
+    let start = match start {
+        Some(c) if placed => {
+            let points = placed_points(
+                &AtomicCsvSink::partial_path(&width_path),
+                &AtomicCsvSink::partial_path(&placement_path),
+            )?;
+            Some(Checkpoint { state: c.state.with_centerlines(points), ..c })
+        }
+        other => other,
+    };
     let control = RunControl {
         start: start.map(|c| c.state),
         stop: run.stop,
@@ -225,6 +230,42 @@ pub fn measure_into_folder(
         placement_csv: run.placement.map(|_| out_dir.join("placement.csv")),
         layer_csv: run.placement.map(|_| out_dir.join("layer.csv")),
     })
+}
+
+/// Each valid placed frame's bead and point (base frame, mm), in frame order, from the rows
+/// of an interrupted run: `width.csv`'s beads beside `placement.csv`'s points, frame by frame
+/// (the floats read back are the ones written).
+fn placed_points(width: &Path, placement: &Path) -> Result<Vec<(usize, [f64; 3])>, RunError> {
+    #[derive(serde::Deserialize)]
+    struct Bead {
+        frame: usize,
+        bead: usize,
+    }
+    #[derive(serde::Deserialize)]
+    struct Placed {
+        frame: usize,
+        valid: u8,
+        x_mm: Option<f64>,
+        y_mm: Option<f64>,
+        z_mm: Option<f64>,
+    }
+    let open = |path: &Path| {
+        csv::Reader::from_path(path).map_err(|source| SinkError::ReadBack { path: path.to_path_buf(), source })
+    };
+    let (mut beads, mut placed) = (open(width)?, open(placement)?);
+    let mut points = Vec::new();
+    for (b, p) in beads.deserialize::<Bead>().zip(placed.deserialize::<Placed>()) {
+        let b = b.map_err(|source| SinkError::ReadBack { path: width.to_path_buf(), source })?;
+        let p = p.map_err(|source| SinkError::ReadBack { path: placement.to_path_buf(), source })?;
+        if b.frame != p.frame {
+            let why = format!("row of frame {} beside the placement of frame {}", b.frame, p.frame);
+            return Err(SinkError::Io { path: placement.to_path_buf(), source: std::io::Error::other(why) }.into());
+        }
+        if let (1, Some(x), Some(y), Some(z), 1..) = (p.valid, p.x_mm, p.y_mm, p.z_mm, b.bead) {
+            points.push((b.bead, [x, y, z]));
+        }
+    }
+    Ok(points)
 }
 
 /// A pass over the valid frames of the `width.csv` at `path` (flushed, not yet final): each

@@ -86,14 +86,18 @@ pub fn measure_recording(
     }
 }
 
-/// The state of a run between two frames: the filter, the bead splitter, the placement EKF,
-/// the beads' centerlines and the summary so far. Saved by an interrupted run, it lets the run
-/// go on where it stopped and end exactly as an uninterrupted run ends.
+/// The state of a run between two frames: the filter, the bead splitter, the placement EKF
+/// and the summary so far. Saved by an interrupted run, it lets the run go on where it stopped
+/// and end exactly as an uninterrupted run ends. Its size does not grow with the frames: the
+/// beads' placed centerlines (for `layer.csv`) are not in it but in the placement rows
+/// written, from which [`RunState::with_centerlines`] puts them back.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RunState {
     filter: MeasurementFilter,
     splitter: BeadSplitter,
     tracker: Option<tracker::TrackerState>,
+    /// Each bead's placed points (base frame, mm), only when given back for a resume.
+    #[serde(skip)]
     centerlines: Vec<Vec<[f64; 3]>>,
     summary: SummaryBuilder,
 }
@@ -102,6 +106,20 @@ impl RunState {
     /// Frames the run has done.
     pub fn frames(&self) -> usize {
         self.summary.frames()
+    }
+
+    /// The state with the beads' placed centerlines of the frames done: each valid placed
+    /// frame's point `(bead, [x, y, z])` in frame order, bead from 1 (as `placement.csv` and
+    /// `width.csv` hold them).
+    pub fn with_centerlines(mut self, points: impl IntoIterator<Item = (usize, [f64; 3])>) -> RunState {
+        self.centerlines.clear();
+        for (bead, p) in points.into_iter().filter(|(bead, _)| *bead >= 1) {
+            if self.centerlines.len() < bead {
+                self.centerlines.resize(bead, Vec::new());
+            }
+            self.centerlines[bead - 1].push(p);
+        }
+        self
     }
 }
 
@@ -344,7 +362,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             filter: self.filter.clone(),
             splitter: self.splitter.clone(),
             tracker: self.tracker.as_ref().map(|t| t.state().clone()),
-            centerlines: self.centerlines.iter().map(|b| b.iter().map(|p| [p.x, p.y, p.z]).collect()).collect(),
+            centerlines: Vec::new(),
             summary: self.summary.clone(),
         }
     }

@@ -196,6 +196,12 @@ fn summary_catalog(path: &Path) -> Result<Option<Catalog>, BagError> {
     let io = |source| BagError::Io { path: path.to_path_buf(), source };
     let mut file = File::open(path).map_err(io)?;
     let len = file.metadata().map_err(io)?.len();
+    // mcap 0.26 slices an attachment shorter than its CRC (a panic) wherever it parses one;
+    // the summary section holds none in a well-formed file: such a summary is not used (the
+    // catalog then comes from reading the whole file, which skips attachments).
+    if summary_holds_attachment(&mut file, len).map_err(io)? {
+        return Ok(None);
+    }
     let mut reader = SummaryReader::new_with_options(
         SummaryReaderOptions::default().with_file_size(len).with_record_length_limit(RECORD_LIMIT),
     );
@@ -243,9 +249,71 @@ fn summary_catalog(path: &Path) -> Result<Option<Catalog>, BagError> {
     Ok(Some(Catalog { topics }))
 }
 
+/// Whether the summary section the footer points at holds an attachment record (records are
+/// an opcode, a little-endian u64 length and the body; the file ends with the footer record,
+/// 29 bytes, and the 8-byte magic). A file without a footer or summary holds none.
+fn summary_holds_attachment(file: &mut File, len: u64) -> std::io::Result<bool> {
+    const FOOTER_RECORD: u64 = 1 + 8 + 20;
+    const MAGIC: u64 = 8;
+    let Some(footer_at) = len.checked_sub(FOOTER_RECORD + MAGIC) else { return Ok(false) };
+    let mut footer = [0u8; FOOTER_RECORD as usize];
+    file.seek(std::io::SeekFrom::Start(footer_at))?;
+    file.read_exact(&mut footer)?;
+    if footer[0] != mcap::records::op::FOOTER {
+        return Ok(false);
+    }
+    let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap_or_default());
+    if summary_start == 0 || summary_start >= footer_at {
+        return Ok(false);
+    }
+    let mut at = summary_start;
+    let mut head = [0u8; 9];
+    while at + 9 <= footer_at {
+        file.seek(std::io::SeekFrom::Start(at))?;
+        file.read_exact(&mut head)?;
+        if head[0] == mcap::records::op::ATTACHMENT {
+            return Ok(true);
+        }
+        let body = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
+        match at.checked_add(9).and_then(|a| a.checked_add(body)) {
+            Some(next) => at = next,
+            None => break,
+        }
+    }
+    file.rewind()?;
+    Ok(false)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Found by fuzzing the MCAP reader: a summary section holding an attachment shorter
+    /// than its CRC panicked inside mcap 0.26's summary reader.
+    #[test]
+    fn a_summary_holding_a_short_attachment_is_not_used_not_a_panic() {
+        let record = |op: u8, body: &[u8]| [&[op][..], &(body.len() as u64).to_le_bytes(), body].concat();
+        let text = |t: &str| [&(t.len() as u32).to_le_bytes()[..], t.as_bytes()].concat();
+        let magic: &[u8] = b"\x89MCAP0\r\n";
+        let header = record(mcap::records::op::HEADER, &[text("ros2"), text("")].concat());
+        let end = record(mcap::records::op::DATA_END, &[0; 4]);
+        let summary_start = (magic.len() + header.len() + end.len()) as u64;
+        let attachment = record(mcap::records::op::ATTACHMENT, &[0u8; 32]);
+        let footer_body = [&summary_start.to_le_bytes()[..], &[0u8; 12]].concat();
+        let footer = record(mcap::records::op::FOOTER, &footer_body);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("summary-attachment.mcap");
+        std::fs::write(&path, [magic, &header, &end, &attachment, &footer, magic].concat()).unwrap();
+        let mut file = File::open(&path).unwrap();
+        let len = file.metadata().unwrap().len();
+        assert!(summary_holds_attachment(&mut file, len).unwrap());
+        for with_counts in [false, true] {
+            match catalog(&path, with_counts) {
+                Ok(c) => assert!(c.topics.is_empty()),
+                Err(e) => assert!(!matches!(e, BagError::Panicked { .. }), "{e}"),
+            }
+        }
+    }
 
     #[test]
     fn an_attachment_shorter_than_its_crc_is_skipped_not_a_panic() {
