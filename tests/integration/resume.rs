@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::util::synth;
+use crate::util::{read_width, synth};
 
 /// `beadscope measure` of `rec` (a synth folder) into `out`, with `extra` flags.
 fn measure(rec: &Path, out: &Path, extra: &[&str]) -> Command {
@@ -24,7 +24,7 @@ fn staged_checkpoint(out: &Path) -> PathBuf {
     out.join(beadscope::io::sink::set::STAGING).join(beadscope::recording::folder::CHECKPOINT)
 }
 
-/// Waits until the run has saved its state at least once (it does so about every second).
+/// Waits until the run has saved its state at least once (it does so after every batch).
 fn wait_for_checkpoint(child: &mut Child, out: &Path) {
     let started = Instant::now();
     while !staged_checkpoint(out).is_file() {
@@ -128,4 +128,47 @@ fn a_killed_placed_run_resumes_with_its_filter_and_ekf_state() {
     assert_eq!(outputs(&out, &names), outputs(&reference, &names));
     let count = |d: &Path| std::fs::read_dir(d.join("overlay")).unwrap().count();
     assert_eq!(count(&out), count(&reference));
+}
+
+/// A placed layer of two beads stopped by SIGINT on its second bead: the resumed run reads the
+/// first bead's centerline back from the rows kept (the saved state does not hold it) and
+/// ends with the uninterrupted run's `layer.csv` (the step-over between the beads), byte for
+/// byte.
+#[test]
+fn a_layer_stopped_on_its_second_bead_resumes_with_the_first_beads_centerline() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    synth(&rec, &["--path", "line", "--beads", "2"]);
+    let run = |out: &Path, extra: &[&str]| {
+        let mut cmd = Command::new(assert_cmd::cargo::cargo_bin("beadscope"));
+        cmd.arg("measure").arg(rec.join("frames")).arg("--config").arg(rec.join("config.toml"));
+        cmd.arg("--joints").arg(rec.join("joints.csv")).arg("--ekf").arg("--out").arg(out).arg("-q").args(extra);
+        // Every frame drawn, on one thread: about 30 ms a frame, 16 frames a batch.
+        cmd.arg("--overlay").arg("1");
+        cmd.env("RAYON_NUM_THREADS", "1").stdout(Stdio::null()).stderr(Stdio::piped());
+        cmd
+    };
+    let reference = dir.path().join("reference");
+    assert!(run(&reference, &[]).status().unwrap().success());
+    let first_of_bead_2 = read_width(&reference.join("width.csv")).iter().position(|r| r.bead == 2).unwrap();
+    let out = dir.path().join("out");
+    let mut child = run(&out, &[]).spawn().unwrap();
+    let partial = out.join(beadscope::io::sink::set::STAGING).join("width.csv.partial");
+    let started = Instant::now();
+    // Rows flushed past bead 2's first frame (the header is a line too).
+    while std::fs::read_to_string(&partial).map_or(0, |t| t.lines().count()) <= first_of_bead_2 + 1 {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its second bead was reached");
+        assert!(started.elapsed() < Duration::from_secs(60), "bead 2 not reached in 60 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let ended = child.wait_with_output().unwrap();
+    assert_eq!(ended.status.code(), Some(130), "{}", String::from_utf8_lossy(&ended.stderr));
+    let resumed = run(&out, &["--resume"]).output().unwrap();
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let names = ["width.csv", "beads.csv", "placement.csv", "layer.csv"];
+    assert_eq!(outputs(&out, &names), outputs(&reference, &names));
+    let layer = std::fs::read_to_string(out.join("layer.csv")).unwrap();
+    assert_eq!(layer.lines().count(), 2, "one step-over row: {layer}");
 }
