@@ -166,6 +166,7 @@ struct BeadStats {
     end_s: f64,
     frames: usize,
     /// Valid frames.
+    #[serde(default)]
     valid: usize,
     /// (time, filtered width) of the valid frames, kept only by a splitter that cannot be
     /// given them back at the end ([`BeadSplitter::keeping_widths`]).

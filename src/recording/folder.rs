@@ -16,7 +16,7 @@ use crate::io::SinkError;
 use crate::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
 use crate::recording::defects::{judge_files, SpecFindings};
 use crate::recording::{
-    measure_resumable, Ended, MeasureOptions, RunControl, RunError, RunState, RunSummary, WidthRow,
+    measure_resumable, Ended, MeasureOptions, RunControl, RunError, RunState, RunSummary, StagedBytes, WidthRow,
 };
 use crate::vision::filter::MeasurementFilter;
 use crate::vision::Pipeline;
@@ -147,29 +147,49 @@ pub fn measure_into_folder(
     };
     let checkpoint_path = staging.path(CHECKPOINT);
     let placed = run.placement.is_some();
-    let save = |state: RunState| -> Result<(), RunError> {
+    let save = |state: RunState, width_bytes: u64, placement_bytes: Option<u64>| -> Result<(), RunError> {
         let checkpoint = Checkpoint {
             inputs: info.inputs.clone(),
             config_fnv1a64: info.config_fnv1a64.clone(),
             options: info.options.clone(),
-            width_bytes: file_len(&AtomicCsvSink::partial_path(&width_path))?,
-            placement_bytes: if placed { Some(file_len(&AtomicCsvSink::partial_path(&placement_path))?) } else { None },
+            width_bytes,
+            placement_bytes: placement_bytes.filter(|_| placed),
             state,
         };
         write_checkpoint(&checkpoint_path, &checkpoint)
     };
-    // After every batch: the state is small (nothing per frame), so a kill costs at most the
-    // batch in hand.
-    let mut after_batch = |state: &dyn Fn() -> RunState| -> Result<(), RunError> { save(state()) };
+    let partial_lens = || -> Result<(u64, Option<u64>), RunError> {
+        let width = file_len(&AtomicCsvSink::partial_path(&width_path))?;
+        let placement = if placed { Some(file_len(&AtomicCsvSink::partial_path(&placement_path))?) } else { None };
+        Ok((width, placement))
+    };
+    // After every batch, before its rows are flushed: the state is small (nothing per frame),
+    // and a kill costs at most the batch whose rows had not all reached the files.
+    let mut after_batch = |state: &dyn Fn() -> RunState, staged: StagedBytes| -> Result<(), RunError> {
+        match staged.width {
+            Some(width) => save(state(), width, staged.placement),
+            None => {
+                let (width, placement) = partial_lens()?;
+                save(state(), width, placement)
+            }
+        }
+    };
     let mut replay = valid_widths(AtomicCsvSink::partial_path(&width_path));
     // A resumed placed run's centerlines so far, from the rows kept (the state does not hold
     // them).
     let start = match start {
         Some(c) if placed => {
-            let points = placed_points(
+            let points = match placed_points(
                 &AtomicCsvSink::partial_path(&width_path),
                 &AtomicCsvSink::partial_path(&placement_path),
-            )?;
+            ) {
+                Ok(points) => points,
+                Err(e) => {
+                    // Kept as it is, to be looked at: its rows cannot be read back.
+                    staging.keep_for_resume();
+                    return Err(e);
+                }
+            };
             Some(Checkpoint { state: c.state.with_centerlines(points), ..c })
         }
         other => other,
@@ -193,17 +213,19 @@ pub fn measure_into_folder(
     let summary = match ended {
         Ended::Finished(summary) => *summary,
         Ended::Stopped { frames, state } => {
-            save(*state)?;
+            // Stopped between batches: every row written is in the files.
+            let (width, placement) = partial_lens()?;
+            save(*state, width, placement)?;
             staging.keep_for_resume();
             return Err(RunError::Interrupted { frames });
         }
     };
     // From here the rows are final: a kill before the commit leaves nothing to resume.
-    match std::fs::remove_file(&checkpoint_path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(SinkError::Io { path: checkpoint_path, source: e }.into())
+    for path in [previous_checkpoint(&checkpoint_path), checkpoint_path] {
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(SinkError::Io { path, source: e }.into()),
+            _ => {}
         }
-        _ => {}
     }
     RowSink::<WidthRow>::finish(width_sink)?;
     if let Some(sink) = placement_sink {
@@ -353,8 +375,9 @@ fn file_len(path: &Path) -> Result<u64, RunError> {
     std::fs::metadata(path).map(|m| m.len()).map_err(|source| SinkError::Io { path: path.to_path_buf(), source }.into())
 }
 
-/// Writes the checkpoint under a temporary name and renames it into place: a kill leaves the
-/// earlier one or this one.
+/// Writes the checkpoint under a temporary name and renames it into place, the one before it
+/// kept beside it ([`previous_checkpoint`]): it is saved before its batch's rows reach the
+/// files, so a kill in between needs the one before.
 fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), RunError> {
     let err = |source| RunError::Sink(SinkError::Io { path: path.to_path_buf(), source });
     let tmp = AtomicCsvSink::partial_path(path);
@@ -363,7 +386,16 @@ fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), RunError
     serde_json::to_writer(&mut out, checkpoint).map_err(|e| err(std::io::Error::other(e.to_string())))?;
     std::io::Write::flush(&mut out).map_err(err)?;
     drop(out);
+    match std::fs::rename(path, previous_checkpoint(path)) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(err(e)),
+        _ => {}
+    }
     std::fs::rename(&tmp, path).map_err(err)
+}
+
+/// Where the checkpoint before the latest is kept.
+fn previous_checkpoint(path: &Path) -> PathBuf {
+    path.with_extension("previous.json")
 }
 
 /// The checkpoint of the interrupted run kept in `staging`, if it was made from the very
@@ -371,15 +403,30 @@ fn write_checkpoint(path: &Path, checkpoint: &Checkpoint) -> Result<(), RunError
 fn read_checkpoint(staging: &Staging, info: &RunInfo) -> Result<Checkpoint, RunError> {
     let out_dir = staging.out_dir().to_path_buf();
     let refuse = |why: String| RunError::Resume { out_dir: out_dir.clone(), why };
-    let path = staging.path(CHECKPOINT);
-    let text = std::fs::read(&path).map_err(|e| {
-        refuse(format!(
-            "{} cannot be read ({e}): the run saved no state yet; run it again without --resume",
-            path.display()
-        ))
-    })?;
-    let checkpoint: Checkpoint =
-        serde_json::from_slice(&text).map_err(|e| refuse(format!("{}: {e}", path.display())))?;
+    let latest = staging.path(CHECKPOINT);
+    // The latest state, unless its batch's rows did not all reach the files before the kill
+    // (then the one before it, whose rows did); a kill between the two renames leaves only
+    // the one before.
+    let checkpoint = match load_checkpoint(&latest) {
+        Ok(c) if rows_kept(staging, &c) => c,
+        latest_state => {
+            let previous = previous_checkpoint(&latest);
+            match load_checkpoint(&previous) {
+                Ok(c) => c,
+                Err(e) => {
+                    let why = match latest_state {
+                        Ok(_) => format!(
+                            "{} says more rows than the files hold, and {} cannot be read ({e})",
+                            latest.display(),
+                            previous.display()
+                        ),
+                        Err(e) => e,
+                    };
+                    return Err(refuse(why));
+                }
+            }
+        }
+    };
     if checkpoint.inputs != info.inputs {
         return Err(refuse("its inputs differ from these (or changed since); run again without --resume".into()));
     }
@@ -387,6 +434,22 @@ fn read_checkpoint(staging: &Staging, info: &RunInfo) -> Result<Checkpoint, RunE
         return Err(refuse("its config or options differ from these; run again without --resume".into()));
     }
     Ok(checkpoint)
+}
+
+/// A saved checkpoint, or why it cannot be read.
+fn load_checkpoint(path: &Path) -> Result<Checkpoint, String> {
+    let text = std::fs::read(path).map_err(|e| {
+        format!("{} cannot be read ({e}): the run saved no state yet; run it again without --resume", path.display())
+    })?;
+    serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Whether the staged rows hold at least the bytes `checkpoint` says they do.
+fn rows_kept(staging: &Staging, checkpoint: &Checkpoint) -> bool {
+    let holds = |name: &str, bytes: u64| {
+        std::fs::metadata(AtomicCsvSink::partial_path(&staging.path(name))).is_ok_and(|m| m.len() >= bytes)
+    };
+    holds("width.csv", checkpoint.width_bytes) && checkpoint.placement_bytes.is_none_or(|b| holds("placement.csv", b))
 }
 
 /// Removes the overlays a killed run left half written (`*.partial`): their frames are

@@ -129,26 +129,39 @@ pub struct RunControl<'c> {
     pub start: Option<RunState>,
     /// Set from outside (Ctrl-C) to stop the run after the batch in hand.
     pub stop: Option<&'c std::sync::atomic::AtomicBool>,
-    /// Called after each batch's rows are flushed, with a way to take the state after them.
+    /// Called after each batch's rows are written and before they are flushed, with a way to
+    /// take the state after them and how long the sinks' files will be once flushed.
     pub after_batch: Option<AfterBatch<'c>>,
     /// Called with the number of frames done after each batch.
     pub progress: &'c mut dyn FnMut(usize),
     /// A pass over the valid frames of the rows written (the width sink's, read back once
     /// the run has ended), for `beads.csv`: with it the run keeps nothing per frame for the
-    /// beads' figures; without it, each valid frame's width (16 bytes).
+    /// beads' figures; without it, each valid frame's width (16 bytes). A run resumed from the
+    /// state of a run that had a pass needs one too (that state holds no widths).
     pub replay: Option<&'c mut WidthPass<'c, RunError>>,
 }
 
 /// What a run calls after each batch: it is given a way to take the run's state (taken only
-/// when it saves it).
-pub type AfterBatch<'c> = &'c mut dyn FnMut(&dyn Fn() -> RunState) -> Result<(), RunError>;
+/// when it saves it) and the sinks' [`RowSink::staged_bytes`].
+pub type AfterBatch<'c> = &'c mut dyn FnMut(&dyn Fn() -> RunState, StagedBytes) -> Result<(), RunError>;
+
+/// How long the width and the placement sinks' files will be once a batch's rows are flushed
+/// ([`RowSink::staged_bytes`]; `None`: the sink cannot say, or there is none).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StagedBytes {
+    /// The width rows' file.
+    pub width: Option<u64>,
+    /// The placement rows' file.
+    pub placement: Option<u64>,
+}
 
 /// How a run ended.
 #[derive(Debug)]
 pub enum Ended {
     /// Every frame measured.
     Finished(Box<RunSummary>),
-    /// Stopped from outside after `frames` frames, in this state.
+    /// Stopped from outside after `frames` frames, in this state (without the beads' placed
+    /// centerlines: give them back with [`RunState::with_centerlines`] to go on).
     Stopped {
         /// Frames done.
         frames: usize,
@@ -205,12 +218,18 @@ pub fn measure_resumable(
         if let Some(ov) = options.overlay {
             overlays.par_iter().try_for_each(|(index, image, analysis)| ov.write(*index, image, pipeline, analysis))?;
         }
+        // The state is saved before the rows reach the files: a kill in between leaves the
+        // files shorter than the state says, and the run goes on from the state before.
+        if let Some(save) = after_batch.as_deref_mut() {
+            let placement = match placement_sink.as_deref_mut() {
+                Some(psink) => psink.staged_bytes()?,
+                None => None,
+            };
+            save(&|| ordered.state(), StagedBytes { width: sink.staged_bytes()?, placement })?;
+        }
         sink.flush()?;
         if let Some(psink) = placement_sink.as_deref_mut() {
             psink.flush()?;
-        }
-        if let Some(save) = after_batch.as_deref_mut() {
-            save(&|| ordered.state())?;
         }
         progress(ordered.frames());
     }

@@ -361,24 +361,34 @@ const REACH_PROFILES_EACH_SIDE: i64 = 2;
 /// The offset (px along `normal`) of an edge outside the line, beyond `window_px` and within
 /// `reach_px` of it, that is at least [`REACH_RATIO`] times as strong as the strongest within
 /// `window_px` on the mean profile across the line at the measuring line; `None` when there
-/// is none (or the profile leaves the image). The derivative is taken into the bead, so an
+/// is none, when nothing within `window_px` rises into the bead, or when the first search
+/// leaves the image (the reach ends where the profile does). The derivative is taken into the bead, so an
 /// edge of the other polarity does not count.
-fn stronger_outside(smoothed: &Plane, f: &ProfileFrame, window_px: f64, reach_px: f64, step: f64) -> Option<f64> {
+fn stronger_outside(smoothed: &Plane, f: &ProfileFrame, window_px: f64, reach_px: f64, step_px: f64) -> Option<f64> {
     let (window, reach) = (window_px.ceil() as i64, reach_px.floor() as i64);
     if reach <= window + 1 {
         return None;
     }
-    // Offsets `t` px outwards (against `inward`), from −window − 1 to reach + 1.
-    let n = (window + reach + 3) as usize;
+    // Offsets `t` px outwards (against `inward`), from −window − 1 to reach + 1; the reach
+    // ends where a profile leaves the image (the first search must fit).
+    let mut n = (window + reach + 3) as usize;
     let mut mean = vec![0.0f64; n];
     for k in -REACH_PROFILES_EACH_SIDE..=REACH_PROFILES_EACH_SIDE {
-        let s = k as f64 * step;
+        let s = k as f64 * step_px;
         let base = PointPx::new(f.foot.x + s * f.along.x, f.foot.y + s * f.along.y);
-        for (i, v) in mean.iter_mut().enumerate() {
+        for (i, v) in mean.iter_mut().enumerate().take(n) {
             let o = -f.inward * (i as i64 - window - 1) as f64;
-            *v += smoothed.bilinear(base.x + o * f.normal.x, base.y + o * f.normal.y)?;
+            match smoothed.bilinear(base.x + o * f.normal.x, base.y + o * f.normal.y) {
+                Some(level) => *v += level,
+                None if i as i64 > 2 * window + 3 => {
+                    n = i;
+                    break;
+                }
+                None => return None,
+            }
         }
     }
+    mean.truncate(n);
     // Into the bead is towards smaller `t`: the derivative in `t`, negated, times the sign
     // that makes the bead bright (`sign` is `inward`'s, for derivatives along `normal`).
     let into_bead = f.sign * f.inward;
@@ -394,7 +404,8 @@ fn stronger_outside(smoothed: &Plane, f: &ProfileFrame, window_px: f64, reach_px
             best_i = i;
         }
     }
-    if best <= 0.0 || best < REACH_RATIO * within || best_i <= 1 || best_i >= n - 2 {
+    // A line with no edge of its polarity near it (a spurious line) is not moved.
+    if within <= 0.0 || best < REACH_RATIO * within || best_i <= 1 || best_i >= n - 2 {
         return None;
     }
     let (a, b, c) = (deriv(best_i - 1), best, deriv(best_i + 1));
@@ -623,6 +634,14 @@ mod tests {
             let stayed = refine_edge(&plane, &inside, c0, polarity, 0.05, 0.0, &params).map(|e| e.line.rho_px);
             assert!(stayed.is_none_or(|r| (r - 30.3).abs() > 5.0), "dark {dark}: without reach {stayed:?}");
         }
+        // Near the image's border the reach ends where the image does: the faint edge 8 px
+        // from it is still reached by a reach that would run past it.
+        let plane = gaussian_blur(&faint_ramp_band(100, 80, 8.3, 77.6, 0.3, false), &GaussianParams::default());
+        let inside = EdgeLine { rho_px: 24.0, theta_rad: 0.0, votes: 1 };
+        let c0 = PointPx::new(43.0, 40.0);
+        let reached = refine_edge(&plane, &inside, c0, Polarity::Bright, 0.05, 30.0, &SubpixelParams::default());
+        assert!((reached.unwrap().line.rho_px - 8.3).abs() < 0.3, "{reached:?}");
+        let c0 = PointPx::new(70.0, 40.0);
         // A plain band: both edges stay where the first search finds them.
         let plain = gaussian_blur(&analytic_band(140, 80, 30.3, 99.6, 0.0), &GaussianParams::default());
         for (guess, truth) in [(31.0, 30.3), (99.0, 99.6)] {

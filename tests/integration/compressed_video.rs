@@ -163,8 +163,10 @@ fn the_contrast_check_rejects_plume_covered_frames_at_almost_no_cost() {
 fn a_faint_edge_is_found_outside_the_ramp_towards_it() {
     let rec = render(90, 1, SynthLook { dark: true, faint_edge: 0.3, ..SynthLook::default() });
     let config = rec.dir.path().join("config.toml");
-    for (name, input) in [("frames", rec.dir.path().join("frames")), ("CRF 28", encode(&rec, 28))] {
-        let out = rec.dir.path().join(format!("out-{}", name.len()));
+    for (k, (name, input)) in
+        [("frames", rec.dir.path().join("frames")), ("CRF 28", encode(&rec, 28))].into_iter().enumerate()
+    {
+        let out = rec.dir.path().join(format!("out-{k}"));
         measure_cmd(&input, &config, &out).arg("-q").assert().success();
         let report = compare(&read_width(&out.join("width.csv")), &rec.truth);
         println!(

@@ -88,6 +88,15 @@ fn ctrl_c_keeps_the_run_and_resume_ends_it_as_if_never_stopped() {
     assert_eq!(refused.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("options differ"), "{:?}", refused);
     assert!(staged_checkpoint(&out).is_file());
+    // A kill after a batch's state was saved and before its rows reached the file leaves a
+    // latest state that says more rows than the file holds: the resume goes on from the one
+    // before (here: the same state kept as the one before, the latest made to say more).
+    let latest = staged_checkpoint(&out);
+    std::fs::copy(&latest, latest.with_extension("previous.json")).unwrap();
+    let mut state: serde_json::Value = serde_json::from_slice(&std::fs::read(&latest).unwrap()).unwrap();
+    let bytes = state["width_bytes"].as_u64().unwrap();
+    state["width_bytes"] = serde_json::json!(bytes + 1_000_000);
+    std::fs::write(&latest, serde_json::to_vec(&state).unwrap()).unwrap();
     // The resumed run ends as the uninterrupted one did, byte for byte.
     let resumed = measure(&rec, &out, &["--resume"]).output().unwrap();
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));

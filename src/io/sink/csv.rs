@@ -14,7 +14,40 @@ use crate::io::SinkError;
 pub struct AtomicCsvSink {
     final_path: PathBuf,
     tmp_path: PathBuf,
-    writer: csv::Writer<BufWriter<File>>,
+    writer: csv::Writer<Counted>,
+    /// Bytes the file held when this sink took it over (a resumed run's rows kept).
+    base_bytes: u64,
+}
+
+/// The file's buffered writer, counting the bytes handed to it; its `flush` reaches the file
+/// only when `to_file` is set, so that the CSV writer's own buffer can be emptied into it (and
+/// counted) without writing the file.
+struct Counted {
+    file: BufWriter<File>,
+    bytes: u64,
+    to_file: std::cell::Cell<bool>,
+}
+
+impl Counted {
+    fn new(file: File) -> Counted {
+        Counted { file: BufWriter::new(file), bytes: 0, to_file: std::cell::Cell::new(true) }
+    }
+}
+
+impl std::io::Write for Counted {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.to_file.get() {
+            self.file.flush()
+        } else {
+            Ok(())
+        }
+    }
 }
 
 impl AtomicCsvSink {
@@ -29,7 +62,8 @@ impl AtomicCsvSink {
         Ok(AtomicCsvSink {
             final_path: path.to_path_buf(),
             tmp_path,
-            writer: csv::Writer::from_writer(BufWriter::new(file)),
+            writer: csv::Writer::from_writer(Counted::new(file)),
+            base_bytes: 0,
         })
     }
 
@@ -53,8 +87,8 @@ impl AtomicCsvSink {
         let mut file = file;
         std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0)).map_err(err)?;
         // A run stopped before its first row wrote no header yet.
-        let writer = csv::WriterBuilder::new().has_headers(keep_bytes == 0).from_writer(BufWriter::new(file));
-        Ok(AtomicCsvSink { final_path: path.to_path_buf(), tmp_path, writer })
+        let writer = csv::WriterBuilder::new().has_headers(keep_bytes == 0).from_writer(Counted::new(file));
+        Ok(AtomicCsvSink { final_path: path.to_path_buf(), tmp_path, writer, base_bytes: keep_bytes })
     }
 
     /// `path.partial`: where the rows go until the file is finished.
@@ -76,14 +110,24 @@ impl<R: Serialize> RowSink<R> for AtomicCsvSink {
     }
 
     fn flush(&mut self) -> Result<(), SinkError> {
+        self.writer.get_ref().to_file.set(true);
         self.writer.flush().map_err(|source| SinkError::Io { path: self.tmp_path.clone(), source })
     }
 
+    fn staged_bytes(&mut self) -> Result<Option<u64>, SinkError> {
+        self.writer.get_ref().to_file.set(false);
+        let moved = self.writer.flush();
+        self.writer.get_ref().to_file.set(true);
+        moved.map_err(|source| SinkError::Io { path: self.tmp_path.clone(), source })?;
+        Ok(Some(self.base_bytes + self.writer.get_ref().bytes))
+    }
+
     fn finish(self: Box<Self>) -> Result<(), SinkError> {
-        let AtomicCsvSink { final_path, tmp_path, writer } = *self;
+        let AtomicCsvSink { final_path, tmp_path, writer, .. } = *self;
         let file = writer
             .into_inner()
             .map_err(|e| SinkError::Io { path: tmp_path.clone(), source: std::io::Error::other(e.to_string()) })?
+            .file
             .into_inner()
             .map_err(|e| SinkError::Io { path: tmp_path.clone(), source: e.into_error() })?;
         file.sync_all().map_err(|source| SinkError::Io { path: tmp_path.clone(), source })?;

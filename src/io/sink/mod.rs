@@ -23,6 +23,16 @@ pub trait RowSink<R> {
     /// # Errors
     /// [`SinkError`] when the destination cannot be written.
     fn flush(&mut self) -> Result<(), SinkError>;
+    /// How long the destination will be, in bytes, once the rows written so far are flushed,
+    /// said before they are (a run saves its state with it, then flushes: a kill between the
+    /// two leaves fewer bytes than the state says, and the run goes on from the state before).
+    /// `None` (the default) when the sink cannot say.
+    ///
+    /// # Errors
+    /// [`SinkError`] when the rows cannot be moved out of the row buffer.
+    fn staged_bytes(&mut self) -> Result<Option<u64>, SinkError> {
+        Ok(None)
+    }
     /// Makes the output final.
     ///
     /// # Errors

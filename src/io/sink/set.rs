@@ -109,7 +109,7 @@ pub struct InputStamp {
     pub mtime_unix_ns: u64,
     /// For a folder, the FNV-1a 64 hashes of its files' names summed (wrapping), in hex: a
     /// frame renamed or replaced by one of the same size and time still changes it.
-    pub names_fnv1a64: Option<String>,
+    pub names_fnv1a64_sum: Option<String>,
 }
 
 impl InputStamp {
@@ -148,7 +148,7 @@ impl InputStamp {
             bytes,
             files,
             mtime_unix_ns: mtime,
-            names_fnv1a64: names,
+            names_fnv1a64_sum: names,
         })
     }
 

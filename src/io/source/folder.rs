@@ -66,16 +66,20 @@ fn too_many_names(dir: &Path) -> SourceError {
 /// When each frame was taken.
 #[derive(Debug)]
 enum FrameClock {
-    /// Frame `i` at `i / rate` s.
-    Rate(f64),
+    /// Frame `i` at `i / fps` s.
+    Rate {
+        /// Frames a second.
+        fps: f64,
+    },
     /// From `timestamps.csv`, in frame order.
     Listed(Vec<f64>),
 }
 
 impl FrameClock {
-    fn at(&self, index: usize) -> f64 {
+    /// Frame `index`'s time, s.
+    fn at_s(&self, index: usize) -> f64 {
         match self {
-            FrameClock::Rate(fps) => index as f64 / fps,
+            FrameClock::Rate { fps } => index as f64 / fps,
             FrameClock::Listed(times) => times[index],
         }
     }
@@ -97,7 +101,7 @@ impl FrameList {
             Some(data) => data.clone(),
             None => FrameData::File(self.dir.join(name)),
         };
-        FrameRef::new(index, name.to_string(), self.times.at(index), data)
+        FrameRef::new(index, name.to_string(), self.times.at_s(index), data)
     }
 }
 
@@ -172,8 +176,9 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceEr
     if listed.len() == 0 {
         return Err(SourceError::NoFrames(dir.to_path_buf()));
     }
-    // Sorted through an index (in place, no scratch); equal shown names (two names that are
-    // not UTF-8 can show alike) keep the listing's order.
+    // Sorted through an index (the index sorted in place; the names are then copied once, in
+    // order, into their final string); equal shown names (two names that are not UTF-8 can
+    // show alike) keep the listing's order.
     let mut order: Vec<u32> = (0..listed.len() as u32).collect();
     order.sort_unstable_by(|&a, &b| natural_cmp(listed.get(a as usize), listed.get(b as usize)).then(a.cmp(&b)));
     let mut names = Names::with_capacity(listed.text.len(), listed.len());
@@ -220,7 +225,7 @@ fn list(dir: &Path, timing: FrameTiming) -> Result<(FrameList, String), SourceEr
             }
             (FrameClock::Listed(times), TIMESTAMPS_FILE.to_string())
         }
-        FrameTiming::TimestampsOr(fps) | FrameTiming::Fps(fps) => (FrameClock::Rate(fps), format!("{fps} frames/s")),
+        FrameTiming::TimestampsOr(fps) | FrameTiming::Fps(fps) => (FrameClock::Rate { fps }, format!("{fps} frames/s")),
     };
 
     let frames = FrameList { dir: dir.to_path_buf(), names, times, special };
@@ -334,8 +339,8 @@ pub fn inspect(dir: &Path, timing: FrameTiming) -> Result<crate::io::source::Fol
         frames: frames.len(),
         unreadable: kinds.iter().filter(|k| k.is_none()).count(),
         sizes,
-        first_time_s: frames.times.at(0),
-        last_time_s: frames.times.at(frames.len() - 1),
+        first_time_s: frames.times.at_s(0),
+        last_time_s: frames.times.at_s(frames.len() - 1),
         timing: timing_name,
     })
 }

@@ -255,33 +255,38 @@ fn summary_catalog(path: &Path) -> Result<Option<Catalog>, BagError> {
 fn summary_holds_attachment(file: &mut File, len: u64) -> std::io::Result<bool> {
     const FOOTER_RECORD: u64 = 1 + 8 + 20;
     const MAGIC: u64 = 8;
-    let Some(footer_at) = len.checked_sub(FOOTER_RECORD + MAGIC) else { return Ok(false) };
-    let mut footer = [0u8; FOOTER_RECORD as usize];
-    file.seek(std::io::SeekFrom::Start(footer_at))?;
-    file.read_exact(&mut footer)?;
-    if footer[0] != mcap::records::op::FOOTER {
-        return Ok(false);
-    }
-    let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap_or_default());
-    if summary_start == 0 || summary_start >= footer_at {
-        return Ok(false);
-    }
-    let mut at = summary_start;
-    let mut head = [0u8; 9];
-    while at + 9 <= footer_at {
-        file.seek(std::io::SeekFrom::Start(at))?;
-        file.read_exact(&mut head)?;
-        if head[0] == mcap::records::op::ATTACHMENT {
-            return Ok(true);
+    const RECORD_HEAD: u64 = 1 + 8;
+    let found = (|| {
+        let Some(footer_at) = len.checked_sub(FOOTER_RECORD + MAGIC) else { return Ok(false) };
+        let mut reader = std::io::BufReader::new(&mut *file);
+        let mut footer = [0u8; FOOTER_RECORD as usize];
+        reader.seek(std::io::SeekFrom::Start(footer_at))?;
+        reader.read_exact(&mut footer)?;
+        if footer[0] != mcap::records::op::FOOTER {
+            return Ok(false);
         }
-        let body = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
-        match at.checked_add(9).and_then(|a| a.checked_add(body)) {
-            Some(next) => at = next,
-            None => break,
+        let summary_start = u64::from_le_bytes(footer[9..17].try_into().unwrap_or_default());
+        if summary_start == 0 || summary_start >= footer_at {
+            return Ok(false);
         }
-    }
+        let mut at = summary_start;
+        let mut head = [0u8; RECORD_HEAD as usize];
+        while at.checked_add(RECORD_HEAD).is_some_and(|end| end <= footer_at) {
+            reader.seek(std::io::SeekFrom::Start(at))?;
+            reader.read_exact(&mut head)?;
+            if head[0] == mcap::records::op::ATTACHMENT {
+                return Ok(true);
+            }
+            let body = u64::from_le_bytes(head[1..].try_into().unwrap_or_default());
+            match at.checked_add(RECORD_HEAD).and_then(|a| a.checked_add(body)) {
+                Some(next) => at = next,
+                None => break,
+            }
+        }
+        Ok(false)
+    })();
     file.rewind()?;
-    Ok(false)
+    found
 }
 
 #[cfg(test)]
@@ -313,6 +318,22 @@ mod tests {
                 Err(e) => assert!(!matches!(e, BagError::Panicked { .. }), "{e}"),
             }
         }
+    }
+
+    /// A summary record whose length runs to the end of u64's range ends the scan, no overflow.
+    #[test]
+    fn a_summary_record_of_any_length_ends_the_scan() {
+        let magic: &[u8] = b"\x89MCAP0\r\n";
+        let summary_start = magic.len() as u64;
+        let huge = [&[mcap::records::op::CHANNEL][..], &(u64::MAX - summary_start - 12).to_le_bytes()].concat();
+        let footer_body = [&summary_start.to_le_bytes()[..], &[0u8; 12]].concat();
+        let footer = [&[mcap::records::op::FOOTER][..], &20u64.to_le_bytes(), &footer_body].concat();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("huge-record.mcap");
+        std::fs::write(&path, [magic, &huge, &[0u8; 16], &footer, magic].concat()).unwrap();
+        let mut file = File::open(&path).unwrap();
+        let len = file.metadata().unwrap().len();
+        assert!(!summary_holds_attachment(&mut file, len).unwrap());
     }
 
     #[test]
