@@ -88,7 +88,7 @@ pub struct SubpixelParams {
 
 /// How much stronger (derivative into the bead) an edge outside the first search must be than
 /// every one within it to be taken instead ([`SubpixelParams::reach_share`]).
-pub const REACH_RATIO: f64 = 2.0;
+pub const REACH_RATIO: f64 = 1.5;
 
 /// How a gradient edge's model term is sized (`[subpixel] model_term`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
