@@ -160,14 +160,6 @@ pub enum SinkError {
         /// The CSV error.
         source: csv::Error,
     },
-    /// A file this run wrote could not be read back.
-    #[error("cannot read back {path}: {source}")]
-    ReadBack {
-        /// The output file.
-        path: PathBuf,
-        /// The CSV error.
-        source: csv::Error,
-    },
     /// Another process is writing the output folder.
     #[error("{out_dir} is being written by another beadscope run (its .beadscope-lock is held): wait for it, or use another --out")]
     Busy {

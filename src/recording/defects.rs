@@ -749,43 +749,11 @@ pub fn judge_files(
     placement_csv: Option<&Path>,
     spec: SpecParams,
 ) -> Result<SpecFindings, TableError> {
-    let open = |path: &Path| {
-        csv::Reader::from_path(path).map_err(|source| TableError::Open { what: None, path: path.to_path_buf(), source })
-    };
-    let mut width = open(width_csv)?;
-    let mut placement = placement_csv.map(open).transpose()?;
-    let mut placement_rows = placement.as_mut().map(|r| r.deserialize::<PlacementRow>());
     let mut tracker = DefectTracker::new(spec);
     let mut findings = SpecFindings::default();
-    for (k, row) in width.deserialize::<WidthRow>().enumerate() {
-        let row = row.map_err(|source| TableError::Record { path: width_csv.to_path_buf(), row: k + 1, source })?;
-        let place = match (&mut placement_rows, placement_csv) {
-            (Some(rows), Some(path)) => {
-                let bad = |source| TableError::Record { path: path.to_path_buf(), row: k + 1, source };
-                match rows.next() {
-                    Some(p) => {
-                        let p: PlacementRow = p.map_err(bad)?;
-                        if p.frame != row.frame {
-                            return Err(TableError::Record {
-                                path: path.to_path_buf(),
-                                row: k + 1,
-                                source: csv::Error::from(std::io::Error::other(format!(
-                                    "frame {} where width.csv's row {} is frame {}",
-                                    p.frame,
-                                    k + 1,
-                                    row.frame
-                                ))),
-                            });
-                        }
-                        Some(p)
-                    }
-                    None => None,
-                }
-            }
-            _ => None,
-        };
-        findings.take(tracker.push(&DefectSample::of(&row, place.as_ref())));
-    }
+    crate::recording::rows::read_side_by_side(width_csv, placement_csv, &mut |row, place| {
+        findings.take(tracker.push(&DefectSample::of(row, place)));
+    })?;
     findings.take(tracker.finish());
     findings.close(&tracker);
     Ok(findings)

@@ -15,6 +15,7 @@ use crate::io::source::FrameSource;
 use crate::io::SinkError;
 use crate::kinematics::placement::{PlacementModel, PlacementRow, Polyline};
 use crate::recording::defects::{judge_files, SpecFindings};
+use crate::recording::rows::read_side_by_side;
 use crate::recording::{
     measure_resumable, Ended, MeasureOptions, RunControl, RunError, RunState, RunSummary, StagedBytes, WidthRow,
 };
@@ -258,35 +259,14 @@ pub fn measure_into_folder(
 /// of an interrupted run: `width.csv`'s beads beside `placement.csv`'s points, frame by frame
 /// (the floats read back are the ones written).
 fn placed_points(width: &Path, placement: &Path) -> Result<Vec<(usize, [f64; 3])>, RunError> {
-    #[derive(serde::Deserialize)]
-    struct Bead {
-        frame: usize,
-        bead: usize,
-    }
-    #[derive(serde::Deserialize)]
-    struct Placed {
-        frame: usize,
-        valid: u8,
-        x_mm: Option<f64>,
-        y_mm: Option<f64>,
-        z_mm: Option<f64>,
-    }
-    let open = |path: &Path| {
-        csv::Reader::from_path(path).map_err(|source| SinkError::ReadBack { path: path.to_path_buf(), source })
-    };
-    let (mut beads, mut placed) = (open(width)?, open(placement)?);
     let mut points = Vec::new();
-    for (b, p) in beads.deserialize::<Bead>().zip(placed.deserialize::<Placed>()) {
-        let b = b.map_err(|source| SinkError::ReadBack { path: width.to_path_buf(), source })?;
-        let p = p.map_err(|source| SinkError::ReadBack { path: placement.to_path_buf(), source })?;
-        if b.frame != p.frame {
-            let why = format!("row of frame {} beside the placement of frame {}", b.frame, p.frame);
-            return Err(SinkError::Io { path: placement.to_path_buf(), source: std::io::Error::other(why) }.into());
+    read_side_by_side(width, Some(placement), &mut |row, place| {
+        if let Some(p) = place {
+            if let (1, Some(x), Some(y), Some(z), 1..) = (p.valid, p.x_mm, p.y_mm, p.z_mm, row.bead) {
+                points.push((row.bead, [x, y, z]));
+            }
         }
-        if let (1, Some(x), Some(y), Some(z), 1..) = (p.valid, p.x_mm, p.y_mm, p.z_mm, b.bead) {
-            points.push((b.bead, [x, y, z]));
-        }
-    }
+    })?;
     Ok(points)
 }
 
@@ -294,22 +274,12 @@ fn placed_points(width: &Path, placement: &Path) -> Result<Vec<(usize, [f64; 3])
 /// one's bead, time and filtered width, in frame order. The floats read back are the ones
 /// written (`width.csv` holds each in its shortest exact form).
 fn valid_widths(path: PathBuf) -> impl FnMut(&mut dyn FnMut(usize, f64, f64)) -> Result<(), RunError> {
-    #[derive(serde::Deserialize)]
-    struct Valid {
-        time_s: f64,
-        valid: u8,
-        width_filtered_mm: Option<f64>,
-        bead: usize,
-    }
     move |visit| {
-        let err = |source| SinkError::ReadBack { path: path.clone(), source };
-        let mut reader = csv::Reader::from_path(&path).map_err(err)?;
-        for row in reader.deserialize::<Valid>() {
-            let row = row.map_err(err)?;
+        read_side_by_side(&path, None, &mut |row, _| {
             if let (1, Some(w), 1..) = (row.valid, row.width_filtered_mm, row.bead) {
                 visit(row.bead, row.time_s, w);
             }
-        }
+        })?;
         Ok(())
     }
 }

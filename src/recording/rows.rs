@@ -1,13 +1,59 @@
 //! The rows a recording writes: `width.csv` (step 11 on each frame's outcome) and
 //! `placement.csv` (the width row placed through the frame's kinematics).
 
+use std::path::Path;
+
 use serde::{Deserialize, Serialize};
 
+use crate::base::table::TableError;
 use crate::io::source::FrameRef;
 use crate::kinematics::joints::JointReason;
 use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementReason, PlacementRow, Polyline};
 use crate::vision::filter::{MeasurementFilter, Verdict};
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
+
+/// A run's `width.csv` row by row and, when given, its `placement.csv` beside it (the row of
+/// the same frame, `None` past its end): memory does not grow with the recording.
+///
+/// # Errors
+/// [`TableError`] naming the file and the row that cannot be read, or the `placement.csv`
+/// row whose frame differs from `width.csv`'s.
+pub fn read_side_by_side(
+    width_csv: &Path,
+    placement_csv: Option<&Path>,
+    visit: &mut dyn FnMut(&WidthRow, Option<&PlacementRow>),
+) -> Result<(), TableError> {
+    let open = |path: &Path| {
+        csv::Reader::from_path(path).map_err(|source| TableError::Open { what: None, path: path.to_path_buf(), source })
+    };
+    let mut width = open(width_csv)?;
+    let mut placement = placement_csv.map(open).transpose()?;
+    let mut placement_rows = placement.as_mut().map(|r| r.deserialize::<PlacementRow>());
+    for (k, row) in width.deserialize::<WidthRow>().enumerate() {
+        let row: WidthRow =
+            row.map_err(|source| TableError::Record { path: width_csv.to_path_buf(), row: k + 1, source })?;
+        let place = match (&mut placement_rows, placement_csv) {
+            (Some(rows), Some(path)) => {
+                let bad = |source| TableError::Record { path: path.to_path_buf(), row: k + 1, source };
+                match rows.next() {
+                    Some(p) => {
+                        let p: PlacementRow = p.map_err(bad)?;
+                        if p.frame != row.frame {
+                            let why =
+                                format!("frame {} where width.csv's row {} is frame {}", p.frame, k + 1, row.frame);
+                            return Err(bad(csv::Error::from(std::io::Error::other(why))));
+                        }
+                        Some(p)
+                    }
+                    None => None,
+                }
+            }
+            _ => None,
+        };
+        visit(&row, place.as_ref());
+    }
+    Ok(())
+}
 
 /// One row of `width.csv`. Column names and order are a contract (`docs/csv.md`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -676,11 +676,9 @@ impl Pipeline {
         // edge of the nearest pair also looks outside itself, within `reach_share` of the
         // pair's width, for a stronger edge (a faint edge the threshold missed).
         let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
-        let reach_px = match (neg, pos) {
-            (Some(a), Some(b)) => match (width::intersect(&a, self.c0_roi, n), width::intersect(&b, self.c0_roi, n)) {
-                (Some(ta), Some(tb)) => c.subpixel.reach_share * (tb - ta).abs(),
-                _ => 0.0,
-            },
+        let at_c0 = |line: Option<EdgeLine>| line.and_then(|l| width::intersect(&l, self.c0_roi, n));
+        let reach_px = match (at_c0(neg), at_c0(pos)) {
+            (Some(ta), Some(tb)) => c.subpixel.reach_share * (tb - ta).abs(),
             _ => 0.0,
         };
         let polarity = c.measure.polarity;

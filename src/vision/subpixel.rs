@@ -211,9 +211,7 @@ pub fn refine_edge(
         if best <= 0.0 || best_j <= 1 || best_j >= profile.len() - 2 {
             return None;
         }
-        let (a, b, c) = (deriv(best_j - 1), best, deriv(best_j + 1));
-        let denom = a - 2.0 * b + c;
-        let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+        let delta = parabola_peak(deriv(best_j - 1), best, deriv(best_j + 1));
         Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
     };
     // The Hough line can be a few px off where the edge bends: the first search is twice as
@@ -408,11 +406,20 @@ fn stronger_outside(smoothed: &Plane, f: &ProfileFrame, window_px: f64, reach_px
     if within <= 0.0 || best < REACH_RATIO * within || best_i <= 1 || best_i >= n - 2 {
         return None;
     }
-    let (a, b, c) = (deriv(best_i - 1), best, deriv(best_i + 1));
-    let denom = a - 2.0 * b + c;
-    let delta = if denom < 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+    let delta = parabola_peak(deriv(best_i - 1), best, deriv(best_i + 1));
     // Back to an offset along `normal`.
     Some(-f.inward * (t_of(best_i) as f64 + delta))
+}
+
+/// Where the parabola through three equally spaced samples `a, b, c` (`b` the largest) peaks,
+/// in samples from `b` (within ±0.5; 0 when they make no peak).
+fn parabola_peak(a: f64, b: f64, c: f64) -> f64 {
+    let denom = a - 2.0 * b + c;
+    if denom < 0.0 {
+        (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
 }
 
 /// The first sample's search range with the toe model, in `search_px` (twice it with the

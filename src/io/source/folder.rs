@@ -241,32 +241,20 @@ fn common_size(dir: &Path, frames: &mut FrameList) -> Result<(u32, u32), SourceE
     // second look at the headers, only when there are several sizes.
     let counts = (0..frames.len())
         .into_par_iter()
-        .fold(Vec::new, |mut counts: Vec<((u32, u32), usize, usize)>, i| {
-            if let Ok(s) = frames.frame(i).dimensions() {
-                match counts.iter_mut().find(|(size, _, _)| *size == s) {
-                    Some((_, n, first)) => {
-                        *n += 1;
-                        *first = (*first).min(i);
-                    }
-                    None => counts.push((s, 1, i)),
-                }
+        .fold(Vec::new, |mut counts: Vec<SizeCount>, i| {
+            if let Ok(size) = frames.frame(i).dimensions() {
+                tally(&mut counts, SizeCount { size, frames: 1, first: i });
             }
             counts
         })
         .reduce(Vec::new, |mut a, b| {
-            for (s, n, first) in b {
-                match a.iter_mut().find(|(size, _, _)| *size == s) {
-                    Some((_, m, f)) => {
-                        *m += n;
-                        *f = (*f).min(first);
-                    }
-                    None => a.push((s, n, first)),
-                }
-            }
+            b.into_iter().for_each(|c| tally(&mut a, c));
             a
         });
     // The most common; of equals, the one met first in frame order.
-    let Some(&(size, _, _)) = counts.iter().max_by(|a, b| a.1.cmp(&b.1).then(b.2.cmp(&a.2))) else {
+    let Some(&SizeCount { size, .. }) =
+        counts.iter().max_by(|a, b| a.frames.cmp(&b.frames).then(b.first.cmp(&a.first)))
+    else {
         let first = match frames.frame(0).dimensions() {
             Err(e) => format!("{}: {e}", frames.name(0)),
             Ok(_) => String::new(),
@@ -283,6 +271,25 @@ fn common_size(dir: &Path, frames: &mut FrameList) -> Result<(u32, u32), SourceE
         }
     }
     Ok(size)
+}
+
+/// Frames of one size: how many, and the first of them in frame order.
+#[derive(Clone, Copy)]
+struct SizeCount {
+    size: (u32, u32),
+    frames: usize,
+    first: usize,
+}
+
+/// Adds `c` to the count of its size in `counts`.
+fn tally(counts: &mut Vec<SizeCount>, c: SizeCount) {
+    match counts.iter_mut().find(|k| k.size == c.size) {
+        Some(k) => {
+            k.frames += c.frames;
+            k.first = k.first.min(c.first);
+        }
+        None => counts.push(c),
+    }
 }
 
 impl FrameSource for FolderSource {
