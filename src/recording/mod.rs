@@ -33,7 +33,7 @@ use crate::io::source::{FrameRef, FrameSource};
 use crate::kinematics::joints::JointReason;
 use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::layer::beads::{BeadSplitter, LayerParams, WidthPass};
-use crate::vision::filter::MeasurementFilter;
+use crate::vision::filter::{MeasurementFilter, Verdict};
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
 use summary::SummaryBuilder;
 use tracker::PlacementTracker;
@@ -100,12 +100,15 @@ pub struct RunState {
     #[serde(skip)]
     centerlines: Vec<Vec<[f64; 3]>>,
     summary: SummaryBuilder,
+    /// The rows the filter's warm-up holds back, not yet written (at most 64).
+    #[serde(default)]
+    held: Vec<WidthRow>,
 }
 
 impl RunState {
-    /// Frames the run has done.
+    /// Frames the run has taken: its rows written, or held in the state.
     pub fn frames(&self) -> usize {
-        self.summary.frames()
+        self.summary.frames() + self.held.len()
     }
 
     /// The state with the beads' placed centerlines of the frames done: each valid placed
@@ -206,13 +209,10 @@ pub fn measure_resumable(
         let mut overlays: Vec<(usize, image::DynamicImage, FrameAnalysis)> = Vec::new();
         for (frame, kin, analysis) in analysed {
             let (analysis, image) = analysis;
-            let rows = ordered.push(&frame, kin, analysis);
-            if let (Some(prow), Some(psink)) = (&rows.placement, placement_sink.as_deref_mut()) {
-                psink.write_row(prow)?;
-            }
-            sink.write_row(&rows.width)?;
+            let (rows, analysis) = ordered.push(&frame, kin, analysis);
+            write_rows(&rows, sink, placement_sink.as_deref_mut())?;
             if let Some(image) = image {
-                overlays.push((frame.index, image, rows.analysis));
+                overlays.push((frame.index, image, analysis));
             }
         }
         if let Some(ov) = options.overlay {
@@ -233,7 +233,27 @@ pub fn measure_resumable(
         }
         progress(ordered.frames());
     }
+    write_rows(&ordered.end(), sink, placement_sink.as_deref_mut())?;
+    sink.flush()?;
+    if let Some(psink) = placement_sink {
+        psink.flush()?;
+    }
     Ok(Ended::Finished(Box::new(ordered.finish(replay)?)))
+}
+
+/// Final rows to the sinks, each frame's placement row before its width row.
+fn write_rows(
+    rows: &[FinalRows],
+    sink: &mut dyn RowSink<WidthRow>,
+    mut placement_sink: Option<&mut (dyn RowSink<PlacementRow> + '_)>,
+) -> Result<(), RunError> {
+    for r in rows {
+        if let (Some(prow), Some(psink)) = (&r.placement, placement_sink.as_deref_mut()) {
+            psink.write_row(prow)?;
+        }
+        sink.write_row(&r.width)?;
+    }
+    Ok(())
 }
 
 /// Takes the first `n` frames out of `source` unmeasured (a resumed run's frames done).
@@ -304,15 +324,21 @@ fn calibrated_widths(calibration: &WidthCalibration, analysis: &mut FrameAnalysi
     }
 }
 
-/// What the ordered stage makes of one frame.
-struct OrderedRows {
-    /// Its `width.csv` row.
+/// A frame's rows once final: its `width.csv` row and, with placement, its `placement.csv` row.
+struct FinalRows {
     width: WidthRow,
-    /// Its `placement.csv` row, with placement.
     placement: Option<PlacementRow>,
-    /// The analysis with the bead's pattern (W1 or W2) chosen: what an overlay draws.
-    analysis: FrameAnalysis,
 }
+
+/// A frame whose row waits for the filter's warm-up: the row as it stands, and the frame's
+/// kinematics for its placement once the row is final.
+struct HeldRow {
+    row: WidthRow,
+    kin: Option<Result<FrameKinematics, JointReason>>,
+}
+
+/// Rows held back for the warm-up at most: an older one is written as it stands.
+const HELD_ROWS_MAX: usize = 64;
 
 /// The ordered stage: the state carried from frame to frame.
 struct OrderedStage<'a, 'f> {
@@ -324,6 +350,9 @@ struct OrderedStage<'a, 'f> {
     /// Each bead's placed centerline points, for the step-over.
     centerlines: Vec<Vec<nalgebra::Point3<f64>>>,
     summary: SummaryBuilder,
+    /// From the bead's oldest reading the warm-up still holds on, every row not yet final,
+    /// in frame order: once the warm-up ends, its agreeing readings are given as valid.
+    held: std::collections::VecDeque<HeldRow>,
 }
 
 impl<'a, 'f> OrderedStage<'a, 'f> {
@@ -344,6 +373,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             tracker: None,
             centerlines: Vec::new(),
             summary: SummaryBuilder::new(total),
+            held: std::collections::VecDeque::new(),
         }
     }
 
@@ -364,6 +394,12 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             .iter()
             .map(|b| b.iter().map(|p| nalgebra::Point3::new(p[0], p[1], p[2])).collect())
             .collect();
+        // The kinematics of a frame are a function of its time: found again as they were.
+        let held = state
+            .held
+            .into_iter()
+            .map(|row| HeldRow { kin: options.placement.map(|m| m.kinematics(row.time_s)), row })
+            .collect();
         OrderedStage {
             pipeline,
             filter,
@@ -372,6 +408,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             tracker,
             centerlines,
             summary: state.summary,
+            held,
         }
     }
 
@@ -383,23 +420,29 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             tracker: self.tracker.as_ref().map(|t| t.state().clone()),
             centerlines: Vec::new(),
             summary: self.summary.clone(),
+            held: self.held.iter().map(|h| h.row.clone()).collect(),
         }
     }
 
-    /// One frame, in order: its bead, its pattern, step 11 and its placement.
+    /// One frame, in order: its bead, its pattern and step 11; the rows made final by it (its
+    /// own, or none while the warm-up holds it, or the held ones with it), and its analysis
+    /// with the bead's pattern (W1 or W2) chosen: what an overlay draws.
     fn push(
         &mut self,
         frame: &FrameRef,
         kin: Option<Result<FrameKinematics, JointReason>>,
         analysis: FrameAnalysis,
-    ) -> OrderedRows {
+    ) -> (Vec<FinalRows>, FrameAnalysis) {
         // Beads: a new one restarts the filter; frames with the arc off are not measured.
         let moving = match (self.options.placement, kin.as_ref()) {
             (Some(model), Some(Ok(k))) => Some(depositing_motion(model, k, self.pipeline, self.splitter.params())),
             _ => None,
         };
         let bead = self.splitter.push(frame.time_s, analysis.raw_level, moving);
+        let mut done = Vec::new();
         if bead.starts {
+            // The last bead's warm-up never ended: its held rows as they stand.
+            self.write_held(self.held.len(), &mut done);
             self.filter.reset();
         }
         // W1 or W2: the earlier bead's side, once the bead is known.
@@ -411,16 +454,78 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             }
             _ => None,
         };
-        let mut row = if let (true, Some(m)) = (bead.arc_on, one_edge) {
-            one_edge_row(frame, &m, self.filter)
+        let (mut row, verdict) = if let (true, Some(m)) = (bead.arc_on, one_edge) {
+            (one_edge_row(frame, &m, self.filter), None)
         } else if bead.arc_on {
             filter_row(frame, &analysis, self.filter)
         } else {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
         };
         row.bead = bead.bead;
+        if verdict == Some(Verdict::Held) || !self.held.is_empty() {
+            let started = verdict == Some(Verdict::Started);
+            if started {
+                self.start_held();
+            }
+            self.held.push_back(HeldRow { row, kin });
+            let n = if started { self.held.len() } else { self.settled() };
+            self.write_held(n, &mut done);
+        } else {
+            done.push(self.finish_row(row, kin));
+        }
+        (done, analysis)
+    }
+
+    /// The warm-up has ended with the latest reading: the held readings that joined its set
+    /// become valid, the others outliers, and every held row carries the filter's first output.
+    fn start_held(&mut self) {
+        let output = self.filter.output();
+        let joined = self.filter.started_with();
+        let mut age = 0;
+        for held in self.held.iter_mut().rev() {
+            if held.row.reason == Some(Reason::WarmUp) {
+                age += 1;
+                if joined.contains(&age) {
+                    held.row.valid = 1;
+                    held.row.reason = None;
+                } else {
+                    held.row.reason = Some(Reason::Outlier);
+                }
+            }
+            held.row.width_filtered_mm = output;
+        }
+    }
+
+    /// How many held rows, from the oldest, the warm-up can no longer take: rows before its
+    /// oldest held reading, readings it has let go (it holds the newest `queue_size`), and
+    /// rows beyond [`HELD_ROWS_MAX`].
+    fn settled(&self) -> usize {
+        let holds = self.filter.held();
+        let is_reading = |h: &HeldRow| h.row.reason == Some(Reason::WarmUp);
+        let mut readings = self.held.iter().filter(|h| is_reading(h)).count();
+        let mut n = 0;
+        for h in &self.held {
+            if is_reading(h) && readings <= holds && self.held.len() - n <= HELD_ROWS_MAX {
+                break;
+            }
+            readings -= usize::from(is_reading(h));
+            n += 1;
+        }
+        n
+    }
+
+    /// The oldest `n` held rows, made final, onto `done`.
+    fn write_held(&mut self, n: usize, done: &mut Vec<FinalRows>) {
+        for _ in 0..n {
+            let Some(h) = self.held.pop_front() else { break };
+            done.push(self.finish_row(h.row, h.kin));
+        }
+    }
+
+    /// A row made final: its bead's widths, its placement and the summary take it.
+    fn finish_row(&mut self, row: WidthRow, kin: Option<Result<FrameKinematics, JointReason>>) -> FinalRows {
         if let (1, Some(w)) = (row.valid, row.width_filtered_mm) {
-            self.splitter.record(frame.time_s, w);
+            self.splitter.record(row.time_s, w);
         }
         if let Some(Err(reason)) = &kin {
             self.summary.push_joint_reason(reason);
@@ -430,7 +535,14 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             _ => None,
         };
         self.summary.push(&row);
-        OrderedRows { width: row, placement, analysis }
+        FinalRows { width: row, placement }
+    }
+
+    /// At the end of the recording: the rows still held, as they stand.
+    fn end(&mut self) -> Vec<FinalRows> {
+        let mut done = Vec::new();
+        self.write_held(self.held.len(), &mut done);
+        done
     }
 
     /// The frame's `placement.csv` row, filtered by the EKF with `--ekf`; its placed point
@@ -458,9 +570,9 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         prow
     }
 
-    /// Rows made so far.
+    /// Frames taken so far (their rows made, or held).
     fn frames(&self) -> usize {
-        self.summary.frames()
+        self.summary.frames() + self.held.len()
     }
 
     /// The run's summary: the rows' counts, the beads (from `replay`'s passes over the rows

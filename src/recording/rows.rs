@@ -121,8 +121,13 @@ impl WidthRow {
     }
 }
 
-/// Step 11 on one frame's outcome, and its row.
-pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut MeasurementFilter) -> WidthRow {
+/// Step 11 on one frame's outcome: its row, and the filter's verdict when the frame had a
+/// reading to give it.
+pub fn filter_row(
+    frame: &FrameRef,
+    analysis: &FrameAnalysis,
+    filter: &mut MeasurementFilter,
+) -> (WidthRow, Option<Verdict>) {
     let mut row = WidthRow {
         frame: frame.index,
         file: frame.name.clone(),
@@ -138,6 +143,7 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
         width_u_mm: None,
         center_u_px: None,
     };
+    let mut verdict = None;
     match &analysis.outcome {
         Ok(m) => {
             row.width_px = Some(m.width_px);
@@ -146,8 +152,10 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
             row.center_u_px = Some(m.center_u_px());
             row.center_u = Some(m.center.x);
             row.center_v = Some(m.center.y);
-            match filter.push_weighted(m.width_mm, row.width_u_mm) {
-                Verdict::Valid => row.valid = 1,
+            let v = filter.push_weighted(m.width_mm, row.width_u_mm);
+            verdict = Some(v);
+            match v {
+                Verdict::Valid | Verdict::Started => row.valid = 1,
                 Verdict::NewNormal => {
                     row.valid = 1;
                     row.reason = Some(Reason::NewNormal);
@@ -159,7 +167,7 @@ pub fn filter_row(frame: &FrameRef, analysis: &FrameAnalysis, filter: &mut Measu
         Err(reason) => row.reason = Some(reason.clone()),
     }
     row.width_filtered_mm = filter.output();
-    row
+    (row, verdict)
 }
 
 /// The row of a frame read from its stronger edge and the filtered width (`m`, reason

@@ -9,8 +9,7 @@ use crate::synth::TruthRow;
 pub struct AccuracyReport {
     /// Frames the truth calls measurable.
     pub measurable: usize,
-    /// Of those, rows with `valid = 1` or held by the filter's warm-up (reason `warm_up`: measured,
-    /// the filtered output not yet given).
+    /// Of those, rows with `valid = 1`.
     pub valid_measurable: usize,
     /// Frames the truth calls unmeasurable (short-circuit flashes).
     pub unmeasurable: usize,
@@ -64,7 +63,7 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
         };
         if t.measurable == 1 {
             measurable += 1;
-            if accepted(row) {
+            if row.valid == 1 {
                 valid_measurable += 1;
                 if let Some(w) = row.width_px {
                     errors.push((w - t.width_px).abs());
@@ -107,12 +106,6 @@ pub fn compare(rows: &[WidthRow], truth: &[TruthRow]) -> AccuracyReport {
         coverage_2u,
         median_u_px: quantile(&with_u, 0.5),
     }
-}
-
-/// Whether a row's reading counts as a measurement: valid, or held by the filter's warm-up
-/// (measured, its filtered output not yet given).
-fn accepted(row: &WidthRow) -> bool {
-    row.valid == 1 || row.reason == Some(crate::vision::Reason::WarmUp)
 }
 
 /// A row's width uncertainty in px: `width_u_mm` at the row's own px-to-mm scale.

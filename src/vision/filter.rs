@@ -9,7 +9,9 @@
 //! 1. **Warm-up.** While `Q` is empty, `x` joins `C` and the output is held (empty). As soon
 //!    as `k = warmup` readings of `C` agree (all within `warmup_tolerance_mm` of each other),
 //!    they become `Q` and the rest of `C` is dropped: a first wild reading never becomes the
-//!    reference, and the output starts from a consistent set.
+//!    reference, and the output starts from a consistent set. Which held readings joined the
+//!    set is told ([`MeasurementFilter::started_with`]), so that a caller who held their rows
+//!    back can give them as valid.
 //! 2. **Outlier test.** `x` is an outlier when `|x − median(Q)| > outlier_tolerance_mm`.
 //! 3. A valid `x` is stored and `S` records 1. An outlier records 0 and is dropped, unless
 //!    `mean(S) = 0` (the last `n₂` readings were all outliers): the change is sustained (a
@@ -118,6 +120,9 @@ pub enum Verdict {
     Outlier,
     /// Kept as a warm-up candidate: the output is held until `warmup` readings agree.
     Held,
+    /// Stored, and with it `warmup` readings agree: the warm-up ends, the queue is the
+    /// agreeing set ([`MeasurementFilter::started_with`] tells which held readings are in it).
+    Started,
 }
 
 /// One reading: width and optional standard uncertainty (floored), mm.
@@ -141,6 +146,9 @@ pub struct MeasurementFilter {
     candidates: VecDeque<Reading>,
     /// Low-pass state: `y` and `u(y)²` (`None` once a reading without `u` was stored).
     low_pass: Option<(f64, Option<f64>)>,
+    /// The ages of the held readings the last [`Verdict::Started`] took into the queue.
+    #[serde(skip)]
+    started_with: Vec<usize>,
 }
 
 /// The filter's output: the filtered width and, with weighted readings, its uncertainty.
@@ -163,6 +171,7 @@ impl MeasurementFilter {
             rejected: VecDeque::new(),
             candidates: VecDeque::new(),
             low_pass: None,
+            started_with: Vec::new(),
         }
     }
 
@@ -173,6 +182,7 @@ impl MeasurementFilter {
         self.rejected.clear();
         self.candidates.clear();
         self.low_pass = None;
+        self.started_with.clear();
     }
 
     /// Feeds one reading without an uncertainty, mm; returns the verdict.
@@ -191,18 +201,22 @@ impl MeasurementFilter {
         let reading = Reading { x_mm, u_mm: u_mm.filter(|u| u.is_finite()).map(|u| u.abs().max(floor)) };
         let n1 = self.params.queue_size.max(1);
         let n2 = self.params.sfilter_size.max(1);
+        self.started_with.clear();
         // 1. Warm-up: hold the output until `k` readings agree.
         if self.queue.is_empty() {
             self.candidates.push_front(reading);
             self.candidates.truncate(n1);
             let k = self.params.warmup.clamp(1, n1);
             return match consistent_set(&self.candidates, k, self.params.warmup_tolerance_mm) {
-                Some(set) => {
+                Some(ages) => {
+                    let set = ages.iter().map(|&i| self.candidates[i]).collect();
+                    // Age 0 is this reading; the others were held.
+                    self.started_with = ages.into_iter().filter(|&i| i > 0).collect();
                     self.candidates.clear();
                     self.replace_queue(set);
                     self.sfilter.push_front(true);
                     self.sfilter.truncate(n2);
-                    Verdict::Valid
+                    Verdict::Started
                 }
                 None => Verdict::Held,
             };
@@ -240,6 +254,19 @@ impl MeasurementFilter {
         let set: Vec<Reading> = self.rejected.drain(..).filter(|r| (r.x_mm - x_mm).abs() <= tolerance).collect();
         self.replace_queue(set);
         Verdict::NewNormal
+    }
+
+    /// After a [`Verdict::Started`], the held readings that joined the queue with it, by age
+    /// (1 = the reading held just before it, 2 = the one before, …; every held reading of the
+    /// bead counts, up to `queue_size` back), oldest last; empty after any other verdict.
+    pub fn started_with(&self) -> &[usize] {
+        &self.started_with
+    }
+
+    /// Readings held by the warm-up now (the newest `queue_size` of the bead's held readings;
+    /// 0 once the warm-up has ended).
+    pub fn held(&self) -> usize {
+        self.candidates.len()
     }
 
     /// The filtered value, mm; `None` before the warm-up has ended.
@@ -310,17 +337,19 @@ fn queue_mean(readings: &VecDeque<Reading>) -> FilteredWidth {
     }
 }
 
-/// The largest set of `candidates` (newest first, kept in that order) that lie within
-/// `tolerance_mm` of each other and include the newest, when it has at least `k` readings;
-/// of equal sets the one with the lowest readings. `None` when fewer than `k` agree.
-fn consistent_set(candidates: &VecDeque<Reading>, k: usize, tolerance_mm: f64) -> Option<Vec<Reading>> {
+/// The largest set of `candidates` (newest first) that lie within `tolerance_mm` of each other
+/// and include the newest, when it has at least `k` readings, as their indices in
+/// `candidates` (ascending: newest first); of equal sets the one with the lowest readings.
+/// `None` when fewer than `k` agree.
+fn consistent_set(candidates: &VecDeque<Reading>, k: usize, tolerance_mm: f64) -> Option<Vec<usize>> {
     let newest = candidates.front()?.x_mm;
     // Readings within `tolerance_mm` of each other that include the newest lie in a window
     // [lo, lo + tolerance] with lo a reading in [newest − tolerance, newest].
-    let mut best: Option<(f64, Vec<Reading>)> = None;
+    let mut best: Option<(f64, Vec<usize>)> = None;
     for lo in candidates.iter().map(|r| r.x_mm).filter(|&lo| lo <= newest && newest - lo <= tolerance_mm) {
-        let set: Vec<Reading> =
-            candidates.iter().copied().filter(|r| r.x_mm >= lo && r.x_mm - lo <= tolerance_mm).collect();
+        let set: Vec<usize> = (0..candidates.len())
+            .filter(|&i| candidates[i].x_mm >= lo && candidates[i].x_mm - lo <= tolerance_mm)
+            .collect();
         let better = match &best {
             None => true,
             Some((b_lo, b)) => set.len() > b.len() || (set.len() == b.len() && lo < *b_lo),
@@ -422,7 +451,8 @@ mod tests {
         assert_eq!(f.push(6.5), Verdict::Held);
         assert_eq!(f.push(6.52), Verdict::Held);
         assert_eq!(f.output(), None, "two agree, three are needed");
-        assert_eq!(f.push(6.48), Verdict::Valid);
+        assert_eq!(f.push(6.48), Verdict::Started);
+        assert_eq!(f.started_with(), &[1, 2], "6.52 and 6.5 joined it, 6.88 did not");
         assert!((f.output().unwrap() - 6.5).abs() < 1e-12, "{:?}", f.output());
         // 6.88 left with the warm-up: later readings are tested against 6.5.
         for _ in 0..20 {
@@ -440,7 +470,9 @@ mod tests {
         }
         assert_eq!(f.output(), None);
         assert_eq!(f.push(10.1), Verdict::Held);
-        assert_eq!(f.push(9.95), Verdict::Valid);
+        assert_eq!(f.push(9.95), Verdict::Started);
+        assert_eq!(f.started_with(), &[1, 2]);
+        assert_eq!(f.held(), 0);
         assert!((f.output().unwrap() - (10.0 + 10.1 + 9.95) / 3.0).abs() < 1e-12);
         f.reset();
         assert_eq!(f.output(), None);
@@ -450,7 +482,8 @@ mod tests {
     #[test]
     fn warmup_of_one_starts_at_the_first_reading() {
         let mut f = MeasurementFilter::new(FilterParams { warmup: 1, ..Default::default() });
-        assert_eq!(f.push(6.88), Verdict::Valid);
+        assert_eq!(f.push(6.88), Verdict::Started);
+        assert!(f.started_with().is_empty());
         assert_eq!(f.output(), Some(6.88));
     }
 
@@ -551,10 +584,12 @@ mod tests {
             verdicts: Vec<bool>,
             outliers: Vec<(f64, Option<f64>)>,
             candidates: Vec<(f64, Option<f64>)>,
+            started_with: Vec<usize>,
         }
 
         impl Naive {
             fn push(&mut self, x: f64, u: Option<f64>) -> Verdict {
+                self.started_with.clear();
                 let u = u.map(|u| u.abs().max(self.p.min_uncertainty_mm));
                 let (n1, n2) = (self.p.queue_size, self.p.sfilter_size);
                 if self.queue.is_empty() {
@@ -564,17 +599,18 @@ mod tests {
                     }
                     // Largest group containing x with max − min ≤ tolerance (lowest on a
                     // tie), by brute force over every reading as the group's lowest.
-                    let mut best: Vec<(f64, Option<f64>)> = Vec::new();
+                    // Positions in `candidates` (oldest first).
+                    let mut best: Vec<usize> = Vec::new();
                     let mut best_lo = f64::MAX;
                     for &(lo, _) in &self.candidates {
                         if lo > x || x - lo > self.p.warmup_tolerance_mm {
                             continue;
                         }
-                        let g: Vec<_> = self
-                            .candidates
-                            .iter()
-                            .copied()
-                            .filter(|c| c.0 >= lo && c.0 - lo <= self.p.warmup_tolerance_mm)
+                        let g: Vec<usize> = (0..self.candidates.len())
+                            .filter(|&i| {
+                                let c = self.candidates[i].0;
+                                c >= lo && c - lo <= self.p.warmup_tolerance_mm
+                            })
                             .collect();
                         if g.len() > best.len() || (g.len() == best.len() && lo < best_lo) {
                             best = g;
@@ -582,10 +618,13 @@ mod tests {
                         }
                     }
                     if best.len() >= self.p.warmup {
-                        self.queue = best;
+                        let newest = self.candidates.len() - 1;
+                        self.started_with = best.iter().rev().map(|&i| newest - i).filter(|&a| a > 0).collect();
+                        // The queue newest last, as the reference keeps it.
+                        self.queue = best.iter().map(|&i| self.candidates[i]).collect();
                         self.candidates.clear();
                         self.verdicts.push(true);
-                        return Verdict::Valid;
+                        return Verdict::Started;
                     }
                     return Verdict::Held;
                 }
@@ -681,9 +720,12 @@ mod tests {
             #[test]
             fn the_filter_matches_the_naive_reference(p in params(), rs in readings()) {
                 let mut f = MeasurementFilter::new(p.clone());
-                let mut n = Naive { p, queue: vec![], verdicts: vec![], outliers: vec![], candidates: vec![] };
+                let mut n = Naive {
+                    p, queue: vec![], verdicts: vec![], outliers: vec![], candidates: vec![], started_with: vec![],
+                };
                 for (i, &(x, u)) in rs.iter().enumerate() {
                     prop_assert_eq!(f.push_weighted(x, u), n.push(x, u), "reading {}", i);
+                    prop_assert_eq!(f.started_with(), &n.started_with[..], "reading {}", i);
                     let (a, b) = (f.filtered(), n.output());
                     prop_assert_eq!(a.is_some(), b.is_some(), "reading {}", i);
                     if let (Some(a), Some((w, uw))) = (a, b) {

@@ -67,9 +67,8 @@ fn corrupt_frame_keeps_its_row_and_the_run_goes_on() {
     assert_eq!(rows[5].valid, 0);
     assert!(matches!(rows[5].reason, Some(beadscope::vision::Reason::DecodeError(_))), "{:?}", rows[5]);
     assert!(rows[5].width_px.is_none());
-    // The rest are measured: valid, or held by the filter's warm-up at the start.
-    let measured = rows.iter().filter(|r| r.valid == 1 || r.reason == Some(beadscope::vision::Reason::WarmUp));
-    assert!(measured.count() >= 10);
+    // The rest are measured and valid (the warm-up's first readings too, once they agree).
+    assert!(rows.iter().filter(|r| r.valid == 1).count() >= 10);
 }
 
 #[test]

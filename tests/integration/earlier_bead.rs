@@ -34,8 +34,7 @@ fn measure(dir: &std::path::Path, mode: &str) -> Outcome {
     let measurable: Vec<_> = truth.iter().zip(&width).filter(|(t, _)| t.measurable == 1).collect();
     let mut errors: Vec<f64> = measurable
         .iter()
-        // Frames the filter's warm-up holds are measured: only their filtered output waits.
-        .filter(|(_, w)| w.valid == 1 || w.reason == Some(beadscope::vision::Reason::WarmUp))
+        .filter(|(_, w)| w.valid == 1)
         .filter_map(|(t, w)| w.width_px.map(|px| (px - t.width_px).abs()))
         .collect();
     errors.sort_by(f64::total_cmp);

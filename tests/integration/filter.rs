@@ -3,7 +3,7 @@
 //! `width_filtered_mm − truth width_mm` of that frame (the true width at C0 when the frame
 //! was taken), over the measurable frames whose reading reached the filter (valid, outlier
 //! or warm-up: the output at a rejected reading is what a user reads there) and that have a
-//! filtered value. Frames the pipeline could not measure hold the last output; the figure
+//! filtered value (a bead's warm-up rows take the filter's first output once it starts). Frames the pipeline could not measure hold the last output; the figure
 //! over every measurable frame is printed beside, not held to the target.
 //!
 //! Targets: on wire-feed steps (sharp and ramped, up and down, both cameras, several seeds)
@@ -36,23 +36,39 @@ fn replay(rows: &[WidthRow], params: &FilterParams) -> Vec<Option<f64>> {
     replay_verdicts(rows, params).into_iter().map(|(f, _)| f).collect()
 }
 
-/// As [`replay`], with whether each row would be valid (stored by the filter).
+/// As [`replay`], with whether each row would be valid (stored by the filter). As the
+/// recording stage does, the rows of a bead's warm-up take the filter's first output once it
+/// starts, and the held readings of its agreeing set are stored.
 fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>, bool)> {
     let mut f = MeasurementFilter::new(params.clone());
     let mut bead = None;
-    rows.iter()
-        .map(|r| {
-            if r.bead != 0 && bead != Some(r.bead) {
-                f.reset();
-                bead = Some(r.bead);
+    let mut out: Vec<(Option<f64>, bool)> = Vec::with_capacity(rows.len());
+    // The bead's held readings, by row index.
+    let mut held: Vec<usize> = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        if r.bead != 0 && bead != Some(r.bead) {
+            f.reset();
+            held.clear();
+            bead = Some(r.bead);
+        }
+        let verdict = r.width_mm.map(|w| f.push_weighted(w, r.width_u_mm));
+        let stored = matches!(verdict, Some(Verdict::Valid | Verdict::NewNormal | Verdict::Started));
+        match verdict {
+            Some(Verdict::Held) => held.push(i),
+            Some(Verdict::Started) => {
+                if let Some(&first) = held.first() {
+                    out[first..].iter_mut().for_each(|o| o.0 = f.output());
+                }
+                for &age in f.started_with() {
+                    out[held[held.len() - age]].1 = true;
+                }
+                held.clear();
             }
-            let stored = match r.width_mm {
-                Some(w) => matches!(f.push_weighted(w, r.width_u_mm), Verdict::Valid | Verdict::NewNormal),
-                None => false,
-            };
-            (f.output(), stored)
-        })
-        .collect()
+            _ => {}
+        }
+        out.push((f.output(), stored));
+    }
+    out
 }
 
 /// `steady_mean_mm` as beads.csv forms it (the filtered width of the valid frames, leaving
@@ -171,9 +187,10 @@ fn the_filtered_width_follows_wire_feed_steps() {
 
 /// A 3-bead layer (`SynthParams::into_layer(3, 1)`, Xiris, constant 6.5 mm beads, 100 frames
 /// each at 30 frames/s, 12 arc-off frames between) whose every bead starts with one frame of
-/// a 6.88 mm bead: that frame is held (`warm_up`, no filtered value), no filtered value of
-/// the layer is further than 0.05 mm from the truth, and each bead's steady mean is within
-/// 0.02 mm of the truth.
+/// a 6.88 mm bead: that frame is held by the warm-up and then, not agreeing with the set the
+/// filter starts from, an `outlier`, while the next readings held with it are valid; no
+/// filtered value of the layer is further than 0.05 mm from the truth, and each bead's
+/// steady mean is within 0.02 mm of the truth.
 #[test]
 fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
     let tmp = tempfile::tempdir().unwrap();
@@ -201,8 +218,12 @@ fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
     for &i in &firsts {
         let w = rows[i].width_mm.unwrap_or_else(|| panic!("frame {i} not measured: {:?}", rows[i].reason));
         assert!((w - 6.88).abs() < 0.05, "frame {i} reads {w} mm, the injected bead is 6.88 mm");
-        assert_eq!(rows[i].reason, Some(beadscope::vision::Reason::WarmUp), "frame {i}");
-        assert_eq!(rows[i].width_filtered_mm, None, "frame {i}");
+        assert_eq!(rows[i].reason, Some(beadscope::vision::Reason::Outlier), "frame {i}");
+        let first = rows[i].width_filtered_mm.unwrap_or_else(|| panic!("frame {i}: no filtered value"));
+        assert!((first - 6.5).abs() < 0.05, "frame {i}: the filter starts from {first} mm");
+        for r in &rows[i + 1..i + 3] {
+            assert_eq!((r.valid, &r.reason), (1, &None), "frame {}: the warm-up's agreeing readings", r.frame);
+        }
     }
     let worst = truth
         .iter()
@@ -233,4 +254,88 @@ fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
         assert!((steady - 6.5).abs() <= 0.02, "bead {}: steady mean {steady} mm", b.bead);
         assert!((b.mean_width_mm.unwrap() - 6.5).abs() <= 0.02, "bead {}: mean {:?} mm", b.bead, b.mean_width_mm);
     }
+}
+
+/// Measures `frames` through the library with `filter` in batches of one frame: the rows of a
+/// run stopped after `stop_after` frames (its state through JSON, as a checkpoint keeps it)
+/// and resumed, or of the whole run when `None`.
+fn run_in_library(frames: &Path, config: &beadscope::config::Config, stop_after: Option<usize>) -> Vec<WidthRow> {
+    use beadscope::io::source::folder::{FolderSource, FrameTiming};
+    use beadscope::io::source::FrameSource;
+    use beadscope::recording::{measure_resumable, Ended, MeasureOptions, RunControl, RunState};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let open = || FolderSource::open(frames, FrameTiming::TimestampsOr(55.0)).unwrap();
+    let (w, h) = open().frame_size();
+    let pipeline = beadscope::vision::Pipeline::new(&config.pipeline_params(), w, h).unwrap();
+    let options = MeasureOptions { batch_size: 1, layer: Some(&config.layer), ..MeasureOptions::default() };
+    let mut rows: Vec<WidthRow> = Vec::new();
+    let mut start: Option<RunState> = None;
+    for leg in 0..2 {
+        let stop = AtomicBool::new(false);
+        let mut done = 0;
+        let mut after = |_: &dyn Fn() -> RunState, _| {
+            done += 1;
+            if leg == 0 && stop_after == Some(done) {
+                stop.store(true, Ordering::SeqCst);
+            }
+            Ok(())
+        };
+        let control = RunControl {
+            start: start.take(),
+            stop: Some(&stop),
+            after_batch: Some(&mut after),
+            progress: &mut |_| {},
+            replay: None,
+        };
+        let mut filter = MeasurementFilter::new(config.filter.clone());
+        match measure_resumable(&mut open(), &pipeline, &mut filter, &mut rows, &options, None, control).unwrap() {
+            Ended::Finished(_) => return rows,
+            Ended::Stopped { frames, state } => {
+                assert_eq!(frames, stop_after.unwrap());
+                let json = serde_json::to_string(&state).unwrap();
+                start = Some(serde_json::from_str(&json).unwrap());
+            }
+        }
+    }
+    panic!("the resumed run did not finish")
+}
+
+/// A bead's first readings, held by the warm-up, are given as valid once `warmup` of them
+/// agree (a wild one as an outlier), all with the filter's first output; a run stopped while
+/// the warm-up holds rows resumes them from its state and ends with the same rows; and a
+/// warm-up that never ends writes every frame's row, in order, as it stands.
+#[test]
+fn the_warm_ups_rows_are_held_back_until_their_readings_agree() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut p = SynthParams::new(SynthCamera::Nit);
+    p.frames = 12;
+    p.saturation_rate = 0.0;
+    let scene = SynthScene::new(p.clone());
+    write_recording(&scene, tmp.path()).unwrap();
+    // Frame 0 shows a wider bead.
+    let wide = SynthScene::new(SynthParams { width_mm: p.width_mm + 1.0, step_width_mm: p.width_mm + 1.0, ..p });
+    wide.render(0).save(tmp.path().join("frames").join(scene.file_name(0))).unwrap();
+    let frames = tmp.path().join("frames");
+    let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
+    let whole = run_in_library(&frames, &config, None);
+    assert_eq!(whole.len(), 12);
+    assert_eq!(whole[0].reason, Some(beadscope::vision::Reason::Outlier), "{:?}", whole[0]);
+    let first = whole[3].width_filtered_mm.expect("the filter starts at frame 3");
+    for r in &whole[..3] {
+        assert_eq!(r.width_filtered_mm, Some(first), "frame {}: the first output", r.frame);
+    }
+    for r in &whole[1..] {
+        assert_eq!((r.valid, &r.reason), (1, &None), "frame {}", r.frame);
+    }
+    // Stopped with frames 0, 1 and 2 held: the state carries them.
+    for stop_after in [1, 2, 3, 5] {
+        assert_eq!(run_in_library(&frames, &config, Some(stop_after)), whole, "stopped after {stop_after}");
+    }
+    // Readings that never agree: every row written, held readings as `warm_up`.
+    let mut scattered = config.clone();
+    scattered.filter.warmup_tolerance_mm = 1e-9;
+    let rows = run_in_library(&frames, &scattered, None);
+    assert_eq!(rows.iter().map(|r| r.frame).collect::<Vec<_>>(), (0..12).collect::<Vec<_>>());
+    assert!(rows.iter().all(|r| r.valid == 0 && r.reason == Some(beadscope::vision::Reason::WarmUp)), "{rows:?}");
+    assert_eq!(run_in_library(&frames, &scattered, Some(4)), rows);
 }

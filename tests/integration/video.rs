@@ -169,9 +169,7 @@ fn h264_mp4_of_a_dark_bead_at_the_ntsc_rate() {
     let config = dark_config(dir.path());
     let rows = measure_dark(&video, &config, &dir.path().join("out"), &[]);
     assert_eq!(rows.len(), XIRIS_FRAMES, "one row for every frame");
-    // Measured: valid, or held by the filter's warm-up at the start.
-    let measured = rows.iter().filter(|r| r.valid == 1 || r.reason == Some(beadscope::vision::Reason::WarmUp));
-    assert!(measured.count() >= XIRIS_FRAMES / 2, "the dark bead is measured");
+    assert!(rows.iter().filter(|r| r.valid == 1).count() >= XIRIS_FRAMES / 2, "the dark bead is measured");
     for (i, r) in rows.iter().enumerate() {
         assert_eq!(r.frame, i);
         let expected = i as f64 * 1001.0 / 30000.0;
