@@ -100,9 +100,10 @@ pub struct RunState {
     #[serde(skip)]
     centerlines: Vec<Vec<[f64; 3]>>,
     summary: SummaryBuilder,
-    /// The rows the filter's warm-up holds back, not yet written (at most 64).
+    /// The rows held back while the filter's verdict on them may change, not yet written (at
+    /// most 64), each with whether its reading went to the filter.
     #[serde(default)]
-    held: Vec<WidthRow>,
+    held: Vec<(WidthRow, bool)>,
 }
 
 impl RunState {
@@ -330,14 +331,15 @@ struct FinalRows {
     placement: Option<PlacementRow>,
 }
 
-/// A frame whose row waits for the filter's warm-up: the row as it stands, and the frame's
-/// kinematics for its placement once the row is final.
+/// A frame whose row waits for the filter's final verdict: the row as it stands, whether its
+/// reading went to the filter, and the frame's kinematics for its placement once the row is final.
 struct HeldRow {
     row: WidthRow,
+    fed: bool,
     kin: Option<Result<FrameKinematics, JointReason>>,
 }
 
-/// Rows held back for the warm-up at most: an older one is written as it stands.
+/// Rows held back at most: an older one is written as it stands.
 const HELD_ROWS_MAX: usize = 64;
 
 /// The ordered stage: the state carried from frame to frame.
@@ -350,8 +352,8 @@ struct OrderedStage<'a, 'f> {
     /// Each bead's placed centerline points, for the step-over.
     centerlines: Vec<Vec<nalgebra::Point3<f64>>>,
     summary: SummaryBuilder,
-    /// From the bead's oldest reading the warm-up still holds on, every row not yet final,
-    /// in frame order: once the warm-up ends, its agreeing readings are given as valid.
+    /// From the oldest reading whose verdict the filter may still change (the warm-up's, or
+    /// an outlier a sustained change may take along), every row not yet final, in frame order.
     held: std::collections::VecDeque<HeldRow>,
 }
 
@@ -398,7 +400,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         let held = state
             .held
             .into_iter()
-            .map(|row| HeldRow { kin: options.placement.map(|m| m.kinematics(row.time_s)), row })
+            .map(|(row, fed)| HeldRow { kin: options.placement.map(|m| m.kinematics(row.time_s)), row, fed })
             .collect();
         OrderedStage {
             pipeline,
@@ -420,13 +422,13 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             tracker: self.tracker.as_ref().map(|t| t.state().clone()),
             centerlines: Vec::new(),
             summary: self.summary.clone(),
-            held: self.held.iter().map(|h| h.row.clone()).collect(),
+            held: self.held.iter().map(|h| (h.row.clone(), h.fed)).collect(),
         }
     }
 
     /// One frame, in order: its bead, its pattern and step 11; the rows made final by it (its
-    /// own, or none while the warm-up holds it, or the held ones with it), and its analysis
-    /// with the bead's pattern (W1 or W2) chosen: what an overlay draws.
+    /// own, or none while the filter's verdict on it may change, or the held ones with it),
+    /// and its analysis with the bead's pattern (W1 or W2) chosen: what an overlay draws.
     fn push(
         &mut self,
         frame: &FrameRef,
@@ -441,7 +443,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         let bead = self.splitter.push(frame.time_s, analysis.raw_level, moving);
         let mut done = Vec::new();
         if bead.starts {
-            // The last bead's warm-up never ended: its held rows as they stand.
+            // The last bead's held rows as they stand: the filter starts again.
             self.write_held(self.held.len(), &mut done);
             self.filter.reset();
         }
@@ -462,33 +464,36 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
         };
         row.bead = bead.bead;
-        if verdict == Some(Verdict::Held) || !self.held.is_empty() {
-            let started = verdict == Some(Verdict::Started);
-            if started {
-                self.start_held();
-            }
-            self.held.push_back(HeldRow { row, kin });
-            let n = if started { self.held.len() } else { self.settled() };
-            self.write_held(n, &mut done);
-        } else {
+        // A reading the filter counts (its ages count finite readings only).
+        let fed = verdict.is_some() && row.width_mm.is_some_and(f64::is_finite);
+        if self.held.is_empty() && self.filter.undecided() == 0 {
             done.push(self.finish_row(row, kin));
+        } else {
+            if fed && matches!(verdict, Some(Verdict::Started | Verdict::NewNormal)) {
+                self.revise_held(verdict == Some(Verdict::Started));
+            }
+            self.held.push_back(HeldRow { row, fed, kin });
+            let n = self.settled();
+            self.write_held(n, &mut done);
         }
         (done, analysis)
     }
 
-    /// The warm-up has ended with the latest reading: the held readings that joined its set
-    /// become valid, the others outliers, and every held row carries the filter's first output.
-    fn start_held(&mut self) {
+    /// The latest reading took earlier ones into the filter's queue (the warm-up `started`, or
+    /// a sustained change): those held rows become valid (`new_normal` after a change), at the
+    /// warm-up's end the held readings left out become outliers, and every held row carries
+    /// the filter's new output.
+    fn revise_held(&mut self, started: bool) {
         let output = self.filter.output();
-        let joined = self.filter.started_with();
+        let revised = self.filter.revised();
         let mut age = 0;
         for held in self.held.iter_mut().rev() {
-            if held.row.reason == Some(Reason::WarmUp) {
+            if held.fed {
                 age += 1;
-                if joined.contains(&age) {
+                if revised.contains(&age) {
                     held.row.valid = 1;
-                    held.row.reason = None;
-                } else {
+                    held.row.reason = if started { None } else { Some(Reason::NewNormal) };
+                } else if started {
                     held.row.reason = Some(Reason::Outlier);
                 }
             }
@@ -496,19 +501,17 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         }
     }
 
-    /// How many held rows, from the oldest, the warm-up can no longer take: rows before its
-    /// oldest held reading, readings it has let go (it holds the newest `queue_size`), and
-    /// rows beyond [`HELD_ROWS_MAX`].
+    /// How many held rows, from the oldest, are final: rows before the oldest reading whose
+    /// verdict the filter may still change, and rows beyond [`HELD_ROWS_MAX`].
     fn settled(&self) -> usize {
-        let holds = self.filter.held();
-        let is_reading = |h: &HeldRow| h.row.reason == Some(Reason::WarmUp);
-        let mut readings = self.held.iter().filter(|h| is_reading(h)).count();
+        let undecided = self.filter.undecided();
+        let mut readings = self.held.iter().filter(|h| h.fed).count();
         let mut n = 0;
         for h in &self.held {
-            if is_reading(h) && readings <= holds && self.held.len() - n <= HELD_ROWS_MAX {
+            if h.fed && readings <= undecided && self.held.len() - n <= HELD_ROWS_MAX {
                 break;
             }
-            readings -= usize::from(is_reading(h));
+            readings -= usize::from(h.fed);
             n += 1;
         }
         n

@@ -9,9 +9,7 @@
 //! 1. **Warm-up.** While `Q` is empty, `x` joins `C` and the output is held (empty). As soon
 //!    as `k = warmup` readings of `C` agree (all within `warmup_tolerance_mm` of each other),
 //!    they become `Q` and the rest of `C` is dropped: a first wild reading never becomes the
-//!    reference, and the output starts from a consistent set. Which held readings joined the
-//!    set is told ([`MeasurementFilter::started_with`]), so that a caller who held their rows
-//!    back can give them as valid.
+//!    reference, and the output starts from a consistent set.
 //! 2. **Outlier test.** `x` is an outlier when `|x − median(Q)| > outlier_tolerance_mm`.
 //! 3. A valid `x` is stored and `S` records 1. An outlier records 0 and is dropped, unless
 //!    `mean(S) = 0` (the last `n₂` readings were all outliers): the change is sustained (a
@@ -30,6 +28,13 @@
 //!    plain and the output has no uncertainty. Both treat the readings as independent.
 //!
 //! Frames without a measurement do not touch the filter; the output holds its last value.
+//!
+//! Two verdicts take earlier readings along: the end of the warm-up (the held readings of the
+//! agreeing set join `Q`) and, with `track_steps`, a sustained change (the agreeing outliers
+//! of `R` become `Q`). [`MeasurementFilter::revised`] tells which, and
+//! [`MeasurementFilter::undecided`] how many of the latest readings a later one may still take
+//! so, so that a caller who holds their rows back meanwhile can write them as the filter
+//! finally judged them.
 
 use std::collections::VecDeque;
 
@@ -121,7 +126,7 @@ pub enum Verdict {
     /// Kept as a warm-up candidate: the output is held until `warmup` readings agree.
     Held,
     /// Stored, and with it `warmup` readings agree: the warm-up ends, the queue is the
-    /// agreeing set ([`MeasurementFilter::started_with`] tells which held readings are in it).
+    /// agreeing set ([`MeasurementFilter::revised`] tells which held readings are in it).
     Started,
 }
 
@@ -146,9 +151,9 @@ pub struct MeasurementFilter {
     candidates: VecDeque<Reading>,
     /// Low-pass state: `y` and `u(y)²` (`None` once a reading without `u` was stored).
     low_pass: Option<(f64, Option<f64>)>,
-    /// The ages of the held readings the last [`Verdict::Started`] took into the queue.
+    /// The ages of the earlier readings the last reading took into the queue.
     #[serde(skip)]
-    started_with: Vec<usize>,
+    revised: Vec<usize>,
 }
 
 /// The filter's output: the filtered width and, with weighted readings, its uncertainty.
@@ -171,7 +176,7 @@ impl MeasurementFilter {
             rejected: VecDeque::new(),
             candidates: VecDeque::new(),
             low_pass: None,
-            started_with: Vec::new(),
+            revised: Vec::new(),
         }
     }
 
@@ -182,7 +187,7 @@ impl MeasurementFilter {
         self.rejected.clear();
         self.candidates.clear();
         self.low_pass = None;
-        self.started_with.clear();
+        self.revised.clear();
     }
 
     /// Feeds one reading without an uncertainty, mm; returns the verdict.
@@ -201,7 +206,7 @@ impl MeasurementFilter {
         let reading = Reading { x_mm, u_mm: u_mm.filter(|u| u.is_finite()).map(|u| u.abs().max(floor)) };
         let n1 = self.params.queue_size.max(1);
         let n2 = self.params.sfilter_size.max(1);
-        self.started_with.clear();
+        self.revised.clear();
         // 1. Warm-up: hold the output until `k` readings agree.
         if self.queue.is_empty() {
             self.candidates.push_front(reading);
@@ -211,7 +216,7 @@ impl MeasurementFilter {
                 Some(ages) => {
                     let set = ages.iter().map(|&i| self.candidates[i]).collect();
                     // Age 0 is this reading; the others were held.
-                    self.started_with = ages.into_iter().filter(|&i| i > 0).collect();
+                    self.revised = ages.into_iter().filter(|&i| i > 0).collect();
                     self.candidates.clear();
                     self.replace_queue(set);
                     self.sfilter.push_front(true);
@@ -250,23 +255,34 @@ impl MeasurementFilter {
         }
         // Of a ramp's outliers the latest are the nearest to the new width: only those within
         // `warmup_tolerance_mm` of this reading start the new queue.
+        // `R` holds the latest readings in a row, newest first: its index is the age.
         let tolerance = self.params.warmup_tolerance_mm;
-        let set: Vec<Reading> = self.rejected.drain(..).filter(|r| (r.x_mm - x_mm).abs() <= tolerance).collect();
+        let near = |r: &Reading| (r.x_mm - x_mm).abs() <= tolerance;
+        self.revised = (1..self.rejected.len()).filter(|&i| near(&self.rejected[i])).collect();
+        let set: Vec<Reading> = self.rejected.drain(..).filter(near).collect();
         self.replace_queue(set);
         Verdict::NewNormal
     }
 
-    /// After a [`Verdict::Started`], the held readings that joined the queue with it, by age
-    /// (1 = the reading held just before it, 2 = the one before, …; every held reading of the
-    /// bead counts, up to `queue_size` back), oldest last; empty after any other verdict.
-    pub fn started_with(&self) -> &[usize] {
-        &self.started_with
+    /// The earlier readings the last reading took into the queue with it, by age (1 = the
+    /// reading before it, 2 = the one before that, …, counting every finite reading of the
+    /// bead), ascending: after [`Verdict::Started`] the held readings of the agreeing set, after
+    /// a [`Verdict::NewNormal`] of `track_steps` the agreeing outliers; empty otherwise.
+    pub fn revised(&self) -> &[usize] {
+        &self.revised
     }
 
-    /// Readings held by the warm-up now (the newest `queue_size` of the bead's held readings;
-    /// 0 once the warm-up has ended).
-    pub fn held(&self) -> usize {
-        self.candidates.len()
+    /// How many of the latest readings a later reading may still take into the queue: the
+    /// warm-up's held readings, or with `track_steps` the outliers in a row since the last
+    /// stored reading (at most `sfilter_size`); 0 when every verdict is final.
+    pub fn undecided(&self) -> usize {
+        if self.queue.is_empty() {
+            self.candidates.len()
+        } else if self.params.track_steps {
+            self.rejected.len()
+        } else {
+            0
+        }
     }
 
     /// The filtered value, mm; `None` before the warm-up has ended.
@@ -430,6 +446,31 @@ mod tests {
     }
 
     #[test]
+    fn a_tracked_step_takes_its_agreeing_outliers_along() {
+        let mut f = MeasurementFilter::new(FilterParams::default());
+        for _ in 0..10 {
+            f.push(6.2);
+        }
+        // A ramp's first outlier (8.3) lies further than 0.2 mm from the new width.
+        let verdicts: Vec<Verdict> = [8.3, 8.7, 8.8, 8.75, 8.8].iter().map(|&x| f.push(x)).collect();
+        assert_eq!(verdicts[4], Verdict::NewNormal, "{verdicts:?}");
+        assert_eq!(f.revised(), &[1, 2, 3], "8.75, 8.8 and 8.7 joined, 8.3 did not");
+        assert_eq!(f.undecided(), 0);
+        assert!(f.push(8.8) == Verdict::Valid && f.revised().is_empty());
+        // Outliers in a row stay undecided until a stored reading ends the run.
+        f.push(12.0);
+        f.push(3.0);
+        assert_eq!(f.undecided(), 2);
+        f.push(8.8);
+        assert_eq!(f.undecided(), 0);
+        // The dissertation's rule takes no earlier reading along.
+        let mut d = MeasurementFilter::new(FilterParams { track_steps: false, warmup: 1, ..Default::default() });
+        d.push(6.2);
+        d.push(9.0);
+        assert_eq!(d.undecided(), 0);
+    }
+
+    #[test]
     fn scattered_outliers_are_not_a_step() {
         let mut f = MeasurementFilter::new(FilterParams::default());
         for _ in 0..12 {
@@ -452,7 +493,7 @@ mod tests {
         assert_eq!(f.push(6.52), Verdict::Held);
         assert_eq!(f.output(), None, "two agree, three are needed");
         assert_eq!(f.push(6.48), Verdict::Started);
-        assert_eq!(f.started_with(), &[1, 2], "6.52 and 6.5 joined it, 6.88 did not");
+        assert_eq!(f.revised(), &[1, 2], "6.52 and 6.5 joined it, 6.88 did not");
         assert!((f.output().unwrap() - 6.5).abs() < 1e-12, "{:?}", f.output());
         // 6.88 left with the warm-up: later readings are tested against 6.5.
         for _ in 0..20 {
@@ -471,8 +512,8 @@ mod tests {
         assert_eq!(f.output(), None);
         assert_eq!(f.push(10.1), Verdict::Held);
         assert_eq!(f.push(9.95), Verdict::Started);
-        assert_eq!(f.started_with(), &[1, 2]);
-        assert_eq!(f.held(), 0);
+        assert_eq!(f.revised(), &[1, 2]);
+        assert_eq!(f.undecided(), 0);
         assert!((f.output().unwrap() - (10.0 + 10.1 + 9.95) / 3.0).abs() < 1e-12);
         f.reset();
         assert_eq!(f.output(), None);
@@ -483,7 +524,7 @@ mod tests {
     fn warmup_of_one_starts_at_the_first_reading() {
         let mut f = MeasurementFilter::new(FilterParams { warmup: 1, ..Default::default() });
         assert_eq!(f.push(6.88), Verdict::Started);
-        assert!(f.started_with().is_empty());
+        assert!(f.revised().is_empty());
         assert_eq!(f.output(), Some(6.88));
     }
 
@@ -584,12 +625,12 @@ mod tests {
             verdicts: Vec<bool>,
             outliers: Vec<(f64, Option<f64>)>,
             candidates: Vec<(f64, Option<f64>)>,
-            started_with: Vec<usize>,
+            revised: Vec<usize>,
         }
 
         impl Naive {
             fn push(&mut self, x: f64, u: Option<f64>) -> Verdict {
-                self.started_with.clear();
+                self.revised.clear();
                 let u = u.map(|u| u.abs().max(self.p.min_uncertainty_mm));
                 let (n1, n2) = (self.p.queue_size, self.p.sfilter_size);
                 if self.queue.is_empty() {
@@ -619,7 +660,7 @@ mod tests {
                     }
                     if best.len() >= self.p.warmup {
                         let newest = self.candidates.len() - 1;
-                        self.started_with = best.iter().rev().map(|&i| newest - i).filter(|&a| a > 0).collect();
+                        self.revised = best.iter().rev().map(|&i| newest - i).filter(|&a| a > 0).collect();
                         // The queue newest last, as the reference keeps it.
                         self.queue = best.iter().map(|&i| self.candidates[i]).collect();
                         self.candidates.clear();
@@ -652,6 +693,12 @@ mod tests {
                     let m = crate::base::stats::quantile(&os, 0.5);
                     if self.outliers.iter().all(|r| (r.0 - m).abs() <= self.p.outlier_tolerance_mm) {
                         let tol = self.p.warmup_tolerance_mm;
+                        let newest = self.outliers.len() - 1;
+                        self.revised = (0..newest)
+                            .rev()
+                            .filter(|&j| (self.outliers[j].0 - x).abs() <= tol)
+                            .map(|j| newest - j)
+                            .collect();
                         self.queue = std::mem::take(&mut self.outliers);
                         self.queue.retain(|r| (r.0 - x).abs() <= tol);
                         let extra = self.queue.len().saturating_sub(n1);
@@ -721,11 +768,13 @@ mod tests {
             fn the_filter_matches_the_naive_reference(p in params(), rs in readings()) {
                 let mut f = MeasurementFilter::new(p.clone());
                 let mut n = Naive {
-                    p, queue: vec![], verdicts: vec![], outliers: vec![], candidates: vec![], started_with: vec![],
+                    p, queue: vec![], verdicts: vec![], outliers: vec![], candidates: vec![], revised: vec![],
                 };
                 for (i, &(x, u)) in rs.iter().enumerate() {
                     prop_assert_eq!(f.push_weighted(x, u), n.push(x, u), "reading {}", i);
-                    prop_assert_eq!(f.started_with(), &n.started_with[..], "reading {}", i);
+                    prop_assert_eq!(f.revised(), &n.revised[..], "reading {}", i);
+                    let undecided = if n.queue.is_empty() { n.candidates.len() } else { n.outliers.len() };
+                    prop_assert_eq!(f.undecided(), undecided, "reading {}", i);
                     let (a, b) = (f.filtered(), n.output());
                     prop_assert_eq!(a.is_some(), b.is_some(), "reading {}", i);
                     if let (Some(a), Some((w, uw))) = (a, b) {

@@ -37,36 +37,38 @@ fn replay(rows: &[WidthRow], params: &FilterParams) -> Vec<Option<f64>> {
 }
 
 /// As [`replay`], with whether each row would be valid (stored by the filter). As the
-/// recording stage does, the rows of a bead's warm-up take the filter's first output once it
-/// starts, and the held readings of its agreeing set are stored.
+/// recording stage does, the rows from the oldest reading whose verdict may still change
+/// ([`MeasurementFilter::undecided`]) take the filter's new output when a later reading takes
+/// earlier ones along ([`MeasurementFilter::revised`]: the warm-up's end, a tracked step),
+/// and those readings are stored.
 fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>, bool)> {
     let mut f = MeasurementFilter::new(params.clone());
     let mut bead = None;
     let mut out: Vec<(Option<f64>, bool)> = Vec::with_capacity(rows.len());
-    // The bead's held readings, by row index.
-    let mut held: Vec<usize> = Vec::new();
+    // The row indices of the readings whose verdict may still change, oldest first.
+    let mut undecided: Vec<usize> = Vec::new();
     for (i, r) in rows.iter().enumerate() {
         if r.bead != 0 && bead != Some(r.bead) {
             f.reset();
-            held.clear();
+            undecided.clear();
             bead = Some(r.bead);
         }
         let verdict = r.width_mm.map(|w| f.push_weighted(w, r.width_u_mm));
         let stored = matches!(verdict, Some(Verdict::Valid | Verdict::NewNormal | Verdict::Started));
-        match verdict {
-            Some(Verdict::Held) => held.push(i),
-            Some(Verdict::Started) => {
-                if let Some(&first) = held.first() {
-                    out[first..].iter_mut().for_each(|o| o.0 = f.output());
-                }
-                for &age in f.started_with() {
-                    out[held[held.len() - age]].1 = true;
-                }
-                held.clear();
+        if matches!(verdict, Some(Verdict::Started | Verdict::NewNormal)) {
+            if let Some(&first) = undecided.first() {
+                out[first..].iter_mut().for_each(|o| o.0 = f.output());
             }
-            _ => {}
+            for &age in f.revised() {
+                out[undecided[undecided.len() - age]].1 = true;
+            }
         }
         out.push((f.output(), stored));
+        if verdict.is_some() {
+            undecided.push(i);
+        }
+        let keep = f.undecided();
+        undecided.drain(..undecided.len().saturating_sub(keep));
     }
     out
 }
@@ -121,10 +123,13 @@ fn read_outputs(dir: &Path) -> (Vec<WidthRow>, Vec<TruthRow>, Vec<BeadRow>) {
 
 /// The binary's filtered column is the library filter's with the default `[filter]`.
 fn assert_replay_matches(rows: &[WidthRow], label: &str) {
-    for (r, f) in rows.iter().zip(replay(rows, &FilterParams::default())) {
+    for (r, (f, stored)) in rows.iter().zip(replay_verdicts(rows, &FilterParams::default())) {
         match (r.width_filtered_mm, f) {
             (Some(a), Some(b)) => assert!((a - b).abs() < 1e-9, "{label} frame {}: {a} vs {b}", r.frame),
             (a, b) => assert_eq!(a, b, "{label} frame {}", r.frame),
+        }
+        if r.width_mm.is_some() {
+            assert_eq!(r.valid == 1, stored, "{label} frame {}: valid {} ({:?})", r.frame, r.valid, r.reason);
         }
     }
 }
