@@ -291,15 +291,16 @@ impl BeadSplitter {
             .collect()
     }
 
-    /// Records a valid frame's filtered width for the current bead.
-    pub fn record(&mut self, time_s: f64, width_filtered_mm: f64) {
-        if self.current != 0 {
-            if let Some(b) = self.beads.last_mut() {
-                b.valid += 1;
-                if self.keep_widths {
-                    b.widths.push((time_s, width_filtered_mm));
-                }
-            }
+    /// Records a valid frame's filtered width for its bead (`bead` as [`BeadSplitter::push`]
+    /// gave it, from 1; 0, between beads, and a bead not yet started record nothing). A row
+    /// written late (the filter held it back) may record for a bead the splitter has left.
+    pub fn record(&mut self, bead: usize, time_s: f64, width_filtered_mm: f64) {
+        let Some(b) = bead.checked_sub(1).and_then(|i| self.beads.get_mut(i)) else {
+            return;
+        };
+        b.valid += 1;
+        if self.keep_widths {
+            b.widths.push((time_s, width_filtered_mm));
         }
     }
 
@@ -592,7 +593,7 @@ mod tests {
             for _ in 0..(dur * 100.0f64).round() as usize {
                 let f = s.push(t, Some(if on { 80.0 } else { 5.0 }), None);
                 if f.arc_on {
-                    s.record(t, 6.5);
+                    s.record(f.bead, t, 6.5);
                 }
                 beads.push(f.bead);
                 t += 0.01;
@@ -625,7 +626,7 @@ mod tests {
             for (keeps, s) in [(true, &mut kept), (false, &mut streamed)] {
                 let f = s.push(t, Some(if on { 80.0 } else { 5.0 }), None);
                 if f.arc_on && k % 7 != 3 {
-                    s.record(t, w);
+                    s.record(f.bead, t, w);
                     if !keeps {
                         frames.push((f.bead, t, w));
                     }

@@ -1,6 +1,8 @@
 //! A live run (`beadscope watch`): frames measured as a live source hands them out, through
 //! the same ordered stage as a recording (beads, W1/W2, the measurement filter, placement),
-//! each row written and flushed as soon as its frame is done.
+//! each row written and flushed as soon as it is final: when its frame is done, or for a row
+//! the measurement filter may still revise (a bead's first readings, a run of outliers) once
+//! its verdict is.
 //!
 //! Outputs, in one folder: `width.csv` (the columns of a recorded run's, row by row, flushed),
 //! `latency.csv` (`frame,file,latency_ms`), with placement `placement.csv` (row by row), and at
@@ -349,8 +351,9 @@ fn alarms(events: Vec<DefectEvent>) -> Option<String> {
 }
 
 /// Measures `source` as it hands out frames, with `config`'s filter and `[layer]` settings,
-/// writing each row into `out_dir` (created if missing) and to `stream` as soon as its frame
-/// is done; `ready` gives each frame's completion instant. At the end `beads.csv` (and with
+/// writing each row into `out_dir` (created if missing) and to `stream` as soon as it is
+/// final (its frame done, and the filter's verdict on it final); `ready` gives each frame's
+/// completion instant. At the end `beads.csv` (and with
 /// placement `layer.csv`) are written as a recorded run writes them.
 ///
 /// # Errors

@@ -3,10 +3,11 @@
 //! order, each frame's bead is found, its W1 or W2 outcome kept, the measurement filter
 //! (step 11) applied, the frame placed, and its rows written (the ordered stage).
 //!
-//! Memory holds one batch of results and the frames the workers are decoding; beyond that it
-//! grows with the recording only by the filtered width and time of each valid frame (16 bytes,
-//! kept per bead for `beads.csv`'s medians and halves) and, with placement, each placed
-//! centerline point (24 bytes, for the step-over).
+//! Memory holds one batch of results, the frames the workers are decoding and at most 64 rows
+//! the filter's verdict on may still change (with their kinematics); beyond that it grows with
+//! the recording only by the filtered width and time of each valid frame (16 bytes, kept per
+//! bead for `beads.csv`'s medians and halves, unless they are read back from the rows written)
+//! and, with placement, each placed centerline point (24 bytes, for the step-over).
 //!
 //! [`measure_recording`] writes to any [`RowSink`]s; [`folder::measure_into_folder`] is the
 //! `measure` command's job: every output file of a run in one folder.
@@ -472,8 +473,10 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             if fed && matches!(verdict, Some(Verdict::Started | Verdict::NewNormal)) {
                 self.revise_held(verdict == Some(Verdict::Started));
             }
+            let between_beads = row.bead == 0;
             self.held.push_back(HeldRow { row, fed, kin });
-            let n = self.settled();
+            // Between beads nothing can revise them: the next bead starts the filter again.
+            let n = if between_beads { self.held.len() } else { self.settled() };
             self.write_held(n, &mut done);
         }
         (done, analysis)
@@ -481,10 +484,12 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
 
     /// The latest reading took earlier ones into the filter's queue (the warm-up `started`, or
     /// a sustained change): those held rows become valid (`new_normal` after a change), at the
-    /// warm-up's end the held readings left out become outliers, and every held row carries
-    /// the filter's new output.
+    /// warm-up's end the held readings it weighed and left out become outliers (one older than
+    /// the `queue_size` it weighs stays `warm_up`), and every held row carries the filter's new
+    /// output but a `one_edge` row, whose width was laid from the output before.
     fn revise_held(&mut self, started: bool) {
         let output = self.filter.output();
+        let weighed = self.filter.params().queue_size;
         let revised = self.filter.revised();
         let mut age = 0;
         for held in self.held.iter_mut().rev() {
@@ -493,11 +498,13 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
                 if revised.contains(&age) {
                     held.row.valid = 1;
                     held.row.reason = if started { None } else { Some(Reason::NewNormal) };
-                } else if started {
+                } else if started && age < weighed {
                     held.row.reason = Some(Reason::Outlier);
                 }
             }
-            held.row.width_filtered_mm = output;
+            if held.row.reason != Some(Reason::OneEdge) {
+                held.row.width_filtered_mm = output;
+            }
         }
     }
 
@@ -528,7 +535,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
     /// A row made final: its bead's widths, its placement and the summary take it.
     fn finish_row(&mut self, row: WidthRow, kin: Option<Result<FrameKinematics, JointReason>>) -> FinalRows {
         if let (1, Some(w)) = (row.valid, row.width_filtered_mm) {
-            self.splitter.record(row.time_s, w);
+            self.splitter.record(row.bead, row.time_s, w);
         }
         if let Some(Err(reason)) = &kin {
             self.summary.push_joint_reason(reason);

@@ -199,6 +199,7 @@ impl MeasurementFilter {
     /// at `min_uncertainty_mm`, ignored when not finite); returns the verdict. A reading
     /// that is not finite is an outlier and leaves the filter as it was.
     pub fn push_weighted(&mut self, x_mm: f64, u_mm: Option<f64>) -> Verdict {
+        self.revised.clear();
         if !x_mm.is_finite() {
             return Verdict::Outlier;
         }
@@ -206,7 +207,6 @@ impl MeasurementFilter {
         let reading = Reading { x_mm, u_mm: u_mm.filter(|u| u.is_finite()).map(|u| u.abs().max(floor)) };
         let n1 = self.params.queue_size.max(1);
         let n2 = self.params.sfilter_size.max(1);
-        self.revised.clear();
         // 1. Warm-up: hold the output until `k` readings agree.
         if self.queue.is_empty() {
             self.candidates.push_front(reading);
@@ -258,7 +258,8 @@ impl MeasurementFilter {
         // `R` holds the latest readings in a row, newest first: its index is the age.
         let tolerance = self.params.warmup_tolerance_mm;
         let near = |r: &Reading| (r.x_mm - x_mm).abs() <= tolerance;
-        self.revised = (1..self.rejected.len()).filter(|&i| near(&self.rejected[i])).collect();
+        // The queue keeps the newest `n₁` of them, this reading first.
+        self.revised = (1..self.rejected.len()).filter(|&i| near(&self.rejected[i])).take(n1 - 1).collect();
         let set: Vec<Reading> = self.rejected.drain(..).filter(near).collect();
         self.replace_queue(set);
         Verdict::NewNormal
@@ -270,6 +271,11 @@ impl MeasurementFilter {
     /// a [`Verdict::NewNormal`] of `track_steps` the agreeing outliers; empty otherwise.
     pub fn revised(&self) -> &[usize] {
         &self.revised
+    }
+
+    /// The parameters the filter runs with.
+    pub fn params(&self) -> &FilterParams {
+        &self.params
     }
 
     /// How many of the latest readings a later reading may still take into the queue: the
@@ -693,16 +699,14 @@ mod tests {
                     let m = crate::base::stats::quantile(&os, 0.5);
                     if self.outliers.iter().all(|r| (r.0 - m).abs() <= self.p.outlier_tolerance_mm) {
                         let tol = self.p.warmup_tolerance_mm;
+                        // Positions (oldest first) of the agreeing outliers, the newest n₁ kept.
+                        let mut kept: Vec<usize> =
+                            (0..self.outliers.len()).filter(|&j| (self.outliers[j].0 - x).abs() <= tol).collect();
+                        kept.drain(..kept.len().saturating_sub(n1));
                         let newest = self.outliers.len() - 1;
-                        self.revised = (0..newest)
-                            .rev()
-                            .filter(|&j| (self.outliers[j].0 - x).abs() <= tol)
-                            .map(|j| newest - j)
-                            .collect();
-                        self.queue = std::mem::take(&mut self.outliers);
-                        self.queue.retain(|r| (r.0 - x).abs() <= tol);
-                        let extra = self.queue.len().saturating_sub(n1);
-                        self.queue.drain(..extra);
+                        self.revised = kept.iter().rev().map(|&j| newest - j).filter(|&a| a > 0).collect();
+                        self.queue = kept.iter().map(|&j| self.outliers[j]).collect();
+                        self.outliers.clear();
                         return Verdict::NewNormal;
                     }
                 }

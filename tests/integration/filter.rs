@@ -53,11 +53,17 @@ fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>
             undecided.clear();
             bead = Some(r.bead);
         }
-        let verdict = r.width_mm.map(|w| f.push_weighted(w, r.width_u_mm));
+        // A `one_edge` row's width is the filter's output, not a reading it was given.
+        let reading = r.width_mm.filter(|_| r.reason != Some(beadscope::vision::Reason::OneEdge));
+        let verdict = reading.map(|w| f.push_weighted(w, r.width_u_mm));
         let stored = matches!(verdict, Some(Verdict::Valid | Verdict::NewNormal | Verdict::Started));
         if matches!(verdict, Some(Verdict::Started | Verdict::NewNormal)) {
             if let Some(&first) = undecided.first() {
-                out[first..].iter_mut().for_each(|o| o.0 = f.output());
+                for (o, row) in out[first..].iter_mut().zip(&rows[first..]) {
+                    if row.reason != Some(beadscope::vision::Reason::OneEdge) {
+                        o.0 = f.output();
+                    }
+                }
             }
             for &age in f.revised() {
                 out[undecided[undecided.len() - age]].1 = true;
@@ -128,7 +134,7 @@ fn assert_replay_matches(rows: &[WidthRow], label: &str) {
             (Some(a), Some(b)) => assert!((a - b).abs() < 1e-9, "{label} frame {}: {a} vs {b}", r.frame),
             (a, b) => assert_eq!(a, b, "{label} frame {}", r.frame),
         }
-        if r.width_mm.is_some() {
+        if r.width_mm.is_some() && r.reason != Some(beadscope::vision::Reason::OneEdge) {
             assert_eq!(r.valid == 1, stored, "{label} frame {}: valid {} ({:?})", r.frame, r.valid, r.reason);
         }
     }
@@ -343,4 +349,36 @@ fn the_warm_ups_rows_are_held_back_until_their_readings_agree() {
     assert_eq!(rows.iter().map(|r| r.frame).collect::<Vec<_>>(), (0..12).collect::<Vec<_>>());
     assert!(rows.iter().all(|r| r.valid == 0 && r.reason == Some(beadscope::vision::Reason::WarmUp)), "{rows:?}");
     assert_eq!(run_in_library(&frames, &scattered, Some(4)), rows);
+}
+
+/// A sharp wire-feed step of 1 mm (Xiris): the readings after it are outliers until
+/// `sfilter_size` of them agree; then they are all written valid (`new_normal`) with the new
+/// output, and a run stopped anywhere in that run of outliers resumes it from its state.
+#[test]
+fn a_tracked_steps_outliers_are_held_back_until_the_step_is_confirmed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut p = SynthParams::new(SynthCamera::Xiris);
+    p.frames = 40;
+    p.saturation_rate = 0.0;
+    p.step_width_mm = p.width_mm + 1.0;
+    p.step_ramp_mm = 0.0;
+    write_recording(&SynthScene::new(p), tmp.path()).unwrap();
+    let frames = tmp.path().join("frames");
+    let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
+    let whole = run_in_library(&frames, &config, None);
+    let step = whole
+        .iter()
+        .position(|r| r.reason == Some(beadscope::vision::Reason::NewNormal))
+        .unwrap_or_else(|| panic!("no new normal: {whole:?}"));
+    let n2 = config.filter.sfilter_size;
+    let after = whole[step + n2 - 1].width_filtered_mm.expect("the new output");
+    for r in &whole[step..step + n2] {
+        assert_eq!((r.valid, &r.reason), (1, &Some(beadscope::vision::Reason::NewNormal)), "frame {}", r.frame);
+        assert_eq!(r.width_filtered_mm, Some(after), "frame {}: the new output", r.frame);
+    }
+    assert!(whole[step - 1].width_filtered_mm.unwrap() < after - 0.5, "frame {}: the old output", step - 1);
+    assert!(whole.iter().filter(|r| r.width_mm.is_some()).all(|r| r.valid == 1), "every reading valid: {whole:?}");
+    for stop_after in step - 1..=step + n2 {
+        assert_eq!(run_in_library(&frames, &config, Some(stop_after)), whole, "stopped after {stop_after}");
+    }
 }
