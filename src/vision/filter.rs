@@ -679,14 +679,19 @@ mod tests {
                 xs.sort_by(f64::total_cmp);
                 let med = crate::base::stats::quantile(&xs, 0.5);
                 let valid = (x - med).abs() <= self.p.outlier_tolerance_mm;
+                let before = &self.verdicts[self.verdicts.len().saturating_sub(n2)..];
+                let all_outliers_before = before.len() == n2 && before.iter().all(|v| !v);
                 self.verdicts.push(valid);
-                if valid {
+                if valid || (!self.p.track_steps && all_outliers_before) {
                     self.outliers.clear();
                     self.queue.push((x, u));
                     if self.queue.len() > n1 {
                         self.queue.remove(0);
                     }
-                    return Verdict::Valid;
+                    return if valid { Verdict::Valid } else { Verdict::NewNormal };
+                }
+                if !self.p.track_steps {
+                    return Verdict::Outlier;
                 }
                 self.outliers.push((x, u));
                 if self.outliers.len() > n2 {
@@ -733,14 +738,15 @@ mod tests {
         }
 
         fn params() -> impl Strategy<Value = FilterParams> {
-            (1usize..12, 1usize..7, 0.05f64..1.0, 0.02f64..0.5, 0.001f64..0.05).prop_flat_map(
-                |(n1, n2, tol, wtol, floor)| {
+            (1usize..12, 1usize..7, 0.05f64..1.0, 0.02f64..0.5, 0.001f64..0.05, any::<bool>()).prop_flat_map(
+                |(n1, n2, tol, wtol, floor, track_steps)| {
                     (1usize..=n1).prop_map(move |k| FilterParams {
                         queue_size: n1,
                         sfilter_size: n2,
                         outlier_tolerance_mm: tol,
                         warmup: k,
                         warmup_tolerance_mm: wtol,
+                        track_steps,
                         min_uncertainty_mm: floor,
                         ..Default::default()
                     })
@@ -777,7 +783,11 @@ mod tests {
                 for (i, &(x, u)) in rs.iter().enumerate() {
                     prop_assert_eq!(f.push_weighted(x, u), n.push(x, u), "reading {}", i);
                     prop_assert_eq!(f.revised(), &n.revised[..], "reading {}", i);
-                    let undecided = if n.queue.is_empty() { n.candidates.len() } else { n.outliers.len() };
+                    let undecided = match (n.queue.is_empty(), n.p.track_steps) {
+                        (true, _) => n.candidates.len(),
+                        (false, true) => n.outliers.len(),
+                        (false, false) => 0,
+                    };
                     prop_assert_eq!(f.undecided(), undecided, "reading {}", i);
                     let (a, b) = (f.filtered(), n.output());
                     prop_assert_eq!(a.is_some(), b.is_some(), "reading {}", i);
