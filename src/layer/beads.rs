@@ -495,6 +495,24 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_late_width_counts_for_its_own_bead() {
+        let mut s = BeadSplitter::keeping_widths(&LayerParams::default());
+        let lit = Some(80.0);
+        let b1 = s.push(0.0, lit, None).bead;
+        for k in 1..50 {
+            s.push(k as f64 * 0.01, Some(5.0), None);
+        }
+        let b2 = s.push(1.0, lit, None).bead;
+        assert_eq!((b1, b2), (1, 2));
+        // Bead 1's row written once the splitter is on bead 2; bead 0 and unknown beads record nothing.
+        s.record(b1, 0.0, 6.5);
+        s.record(0, 0.5, 6.5);
+        s.record(7, 1.0, 6.5);
+        let valid: Vec<f64> = s.rows().iter().map(|b| b.valid_frac * b.frames as f64).collect();
+        assert_eq!(valid, vec![1.0, 0.0]);
+    }
+
+    #[test]
     fn step_over_of_two_parallel_centerlines() {
         use nalgebra::Point3;
         let bead = |n: usize, w: f64| BeadRow {

@@ -271,6 +271,15 @@ fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
 /// run stopped after `stop_after` frames (its state through JSON, as a checkpoint keeps it)
 /// and resumed, or of the whole run when `None`.
 fn run_in_library(frames: &Path, config: &beadscope::config::Config, stop_after: Option<usize>) -> Vec<WidthRow> {
+    run_with_beads(frames, config, stop_after).0
+}
+
+/// [`run_in_library`], with the run's `beads.csv` rows (from the widths the run kept).
+fn run_with_beads(
+    frames: &Path,
+    config: &beadscope::config::Config,
+    stop_after: Option<usize>,
+) -> (Vec<WidthRow>, Vec<BeadRow>) {
     use beadscope::io::source::folder::{FolderSource, FrameTiming};
     use beadscope::io::source::FrameSource;
     use beadscope::recording::{measure_resumable, Ended, MeasureOptions, RunControl, RunState};
@@ -300,7 +309,7 @@ fn run_in_library(frames: &Path, config: &beadscope::config::Config, stop_after:
         };
         let mut filter = MeasurementFilter::new(config.filter.clone());
         match measure_resumable(&mut open(), &pipeline, &mut filter, &mut rows, &options, None, control).unwrap() {
-            Ended::Finished(_) => return rows,
+            Ended::Finished(summary) => return (rows, summary.beads),
             Ended::Stopped { frames, state } => {
                 assert_eq!(frames, stop_after.unwrap());
                 let json = serde_json::to_string(&state).unwrap();
@@ -379,6 +388,50 @@ fn a_tracked_steps_outliers_are_held_back_until_the_step_is_confirmed() {
     assert!(whole[step - 1].width_filtered_mm.unwrap() < after - 0.5, "frame {}: the old output", step - 1);
     assert!(whole.iter().filter(|r| r.width_mm.is_some()).all(|r| r.valid == 1), "every reading valid: {whole:?}");
     for stop_after in step - 1..=step + n2 {
+        assert_eq!(run_in_library(&frames, &config, Some(stop_after)), whole, "stopped after {stop_after}");
+    }
+}
+
+/// A 2-bead layer whose first bead ends on three outliers (its last frames show a bead 1 mm
+/// wider, fewer than `sfilter_size`, so no step): the held rows are written once the arc is
+/// off, as outliers; every row is there in order, each bead's valid count is its own rows',
+/// and a run stopped in the gap or on the outliers resumes to the same rows.
+#[test]
+fn rows_held_when_a_bead_ends_are_written_as_they_stand_and_counted_for_their_bead() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut p = SynthParams::new(SynthCamera::Nit).into_layer(2, 1);
+    p.frames = 30;
+    p.fps = 30.0;
+    p.gap_frames = 12;
+    p.saturation_rate = 0.0;
+    p.step_width_mm = p.width_mm;
+    let scene = SynthScene::new(p.clone());
+    write_recording(&scene, tmp.path()).unwrap();
+    let wide = SynthScene::new(SynthParams { width_mm: p.width_mm + 1.0, step_width_mm: p.width_mm + 1.0, ..p });
+    let last: Vec<usize> = (0..scene.params.total_frames())
+        .filter(|&i| matches!(scene.phase(i), LayerPhase::Bead { bead: 1, local } if local >= 27))
+        .collect();
+    assert_eq!(last.len(), 3);
+    for &i in &last {
+        wide.render(i).save(tmp.path().join("frames").join(scene.file_name(i))).unwrap();
+    }
+    let frames = tmp.path().join("frames");
+    let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
+    let whole = run_in_library(&frames, &config, None);
+    assert_eq!(whole.iter().map(|r| r.frame).collect::<Vec<_>>(), (0..scene.params.total_frames()).collect::<Vec<_>>());
+    for &i in &last {
+        assert_eq!((whole[i].valid, &whole[i].reason), (0, &Some(beadscope::vision::Reason::Outlier)), "frame {i}");
+    }
+    // Each bead's valid frames, as the run counted them, are its own rows'.
+    let (_, beads) = run_with_beads(&frames, &config, None);
+    assert_eq!(beads.len(), 2);
+    for b in &beads {
+        let valid = whole.iter().filter(|r| r.bead == b.bead && r.valid == 1).count();
+        assert!(valid > 20, "bead {}: {valid} valid", b.bead);
+        assert!((b.valid_frac * b.frames as f64 - valid as f64).abs() < 1e-9, "bead {}: {valid} valid, {b:?}", b.bead);
+    }
+    let gap = whole.iter().position(|r| r.bead == 0).expect("a gap");
+    for stop_after in [last[1], last[2] + 1, gap + 1] {
         assert_eq!(run_in_library(&frames, &config, Some(stop_after)), whole, "stopped after {stop_after}");
     }
 }
