@@ -102,9 +102,9 @@ pub struct RunState {
     centerlines: Vec<Vec<[f64; 3]>>,
     summary: SummaryBuilder,
     /// The rows held back while the filter's verdict on them may change, not yet written (at
-    /// most 64), each with whether its reading went to the filter.
+    /// most 64).
     #[serde(default)]
-    held: Vec<(WidthRow, bool)>,
+    held: Vec<WidthRow>,
 }
 
 impl RunState {
@@ -332,11 +332,10 @@ struct FinalRows {
     placement: Option<PlacementRow>,
 }
 
-/// A frame whose row waits for the filter's final verdict: the row as it stands, whether its
-/// reading went to the filter, and the frame's kinematics for its placement once the row is final.
+/// A frame whose row waits for the filter's final verdict: the row as it stands, and the
+/// frame's kinematics for its placement once the row is final.
 struct HeldRow {
     row: WidthRow,
-    fed: bool,
     kin: Option<Result<FrameKinematics, JointReason>>,
 }
 
@@ -401,7 +400,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         let held = state
             .held
             .into_iter()
-            .map(|(row, fed)| HeldRow { kin: options.placement.map(|m| m.kinematics(row.time_s)), row, fed })
+            .map(|row| HeldRow { kin: options.placement.map(|m| m.kinematics(row.time_s)), row })
             .collect();
         OrderedStage {
             pipeline,
@@ -423,7 +422,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             tracker: self.tracker.as_ref().map(|t| t.state().clone()),
             centerlines: Vec::new(),
             summary: self.summary.clone(),
-            held: self.held.iter().map(|h| (h.row.clone(), h.fed)).collect(),
+            held: self.held.iter().map(|h| h.row.clone()).collect(),
         }
     }
 
@@ -465,16 +464,14 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
         };
         row.bead = bead.bead;
-        // A reading the filter counts (its ages count finite readings only).
-        let fed = verdict.is_some() && row.width_mm.is_some_and(f64::is_finite);
         if self.held.is_empty() && self.filter.undecided() == 0 {
             done.push(self.finish_row(row, kin));
         } else {
-            if fed && matches!(verdict, Some(Verdict::Started | Verdict::NewNormal)) {
+            if matches!(verdict, Some(Verdict::Started | Verdict::NewNormal)) {
                 self.revise_held(verdict == Some(Verdict::Started));
             }
             let between_beads = row.bead == 0;
-            self.held.push_back(HeldRow { row, fed, kin });
+            self.held.push_back(HeldRow { row, kin });
             // Between beads nothing can revise them: the next bead starts the filter again.
             let n = if between_beads { self.held.len() } else { self.settled() };
             self.write_held(n, &mut done);
@@ -493,7 +490,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         let revised = self.filter.revised();
         let mut age = 0;
         for held in self.held.iter_mut().rev() {
-            if held.fed {
+            if held.row.fed_the_filter() {
                 age += 1;
                 if revised.contains(&age) {
                     held.row.valid = 1;
@@ -512,13 +509,14 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
     /// verdict the filter may still change, and rows beyond [`HELD_ROWS_MAX`].
     fn settled(&self) -> usize {
         let undecided = self.filter.undecided();
-        let mut readings = self.held.iter().filter(|h| h.fed).count();
+        let mut readings = self.held.iter().filter(|h| h.row.fed_the_filter()).count();
         let mut n = 0;
         for h in &self.held {
-            if h.fed && readings <= undecided && self.held.len() - n <= HELD_ROWS_MAX {
+            let fed = h.row.fed_the_filter();
+            if fed && readings <= undecided && self.held.len() - n <= HELD_ROWS_MAX {
                 break;
             }
-            readings -= usize::from(h.fed);
+            readings -= usize::from(fed);
             n += 1;
         }
         n

@@ -115,6 +115,13 @@ impl WidthRow {
         Some(-across_px * scale)
     }
 
+    /// Whether the row's reading went to the measurement filter: a finite width of the frame's
+    /// own (a `one_edge` row's width is the filter's output, and the filter counts finite
+    /// readings only).
+    pub fn fed_the_filter(&self) -> bool {
+        self.width_mm.is_some_and(f64::is_finite) && self.reason != Some(Reason::OneEdge)
+    }
+
     /// `width_filtered_mm − width_nominal_mm`, mm, where both are there.
     pub fn width_error_mm(&self, width_nominal_mm: Option<f64>) -> Option<f64> {
         self.width_filtered_mm.zip(width_nominal_mm).map(|(w, nominal)| w - nominal)

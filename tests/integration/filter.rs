@@ -196,6 +196,15 @@ fn the_filtered_width_follows_wire_feed_steps() {
     }
 }
 
+/// Frames `frames` of `scene`'s recording in `dir` rendered again with a constant bead
+/// `width_mm` wide (wild readings planted in it).
+fn render_wider(scene: &SynthScene, width_mm: f64, frames: &[usize], dir: &Path) {
+    let wide = SynthScene::new(SynthParams { width_mm, step_width_mm: width_mm, ..scene.params.clone() });
+    for &i in frames {
+        wide.render(i).save(dir.join("frames").join(scene.file_name(i))).unwrap();
+    }
+}
+
 /// A 3-bead layer (`SynthParams::into_layer(3, 1)`, Xiris, constant 6.5 mm beads, 100 frames
 /// each at 30 frames/s, 12 arc-off frames between) whose every bead starts with one frame of
 /// a 6.88 mm bead: that frame is held by the warm-up and then, not agreeing with the set the
@@ -215,14 +224,11 @@ fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
     let scene = SynthScene::new(p.clone());
     write_recording(&scene, tmp.path()).unwrap();
     // The first frame of each bead shows a wider bead.
-    let wide = SynthScene::new(SynthParams { width_mm: 6.88, step_width_mm: 6.88, ..p });
     let firsts: Vec<usize> = (0..scene.params.total_frames())
         .filter(|&i| matches!(scene.phase(i), LayerPhase::Bead { local: 0, .. }))
         .collect();
     assert_eq!(firsts.len(), 3);
-    for &i in &firsts {
-        wide.render(i).save(tmp.path().join("frames").join(scene.file_name(i))).unwrap();
-    }
+    render_wider(&scene, 6.88, &firsts, tmp.path());
     measure(tmp.path(), &["-q"]).success();
     let (rows, truth, beads) = read_outputs(tmp.path());
     assert_replay_matches(&rows, "layer");
@@ -333,8 +339,7 @@ fn the_warm_ups_rows_are_held_back_until_their_readings_agree() {
     let scene = SynthScene::new(p.clone());
     write_recording(&scene, tmp.path()).unwrap();
     // Frame 0 shows a wider bead.
-    let wide = SynthScene::new(SynthParams { width_mm: p.width_mm + 1.0, step_width_mm: p.width_mm + 1.0, ..p });
-    wide.render(0).save(tmp.path().join("frames").join(scene.file_name(0))).unwrap();
+    render_wider(&scene, p.width_mm + 1.0, &[0], tmp.path());
     let frames = tmp.path().join("frames");
     let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
     let whole = run_in_library(&frames, &config, None);
@@ -407,14 +412,11 @@ fn rows_held_when_a_bead_ends_are_written_as_they_stand_and_counted_for_their_be
     p.step_width_mm = p.width_mm;
     let scene = SynthScene::new(p.clone());
     write_recording(&scene, tmp.path()).unwrap();
-    let wide = SynthScene::new(SynthParams { width_mm: p.width_mm + 1.0, step_width_mm: p.width_mm + 1.0, ..p });
     let last: Vec<usize> = (0..scene.params.total_frames())
         .filter(|&i| matches!(scene.phase(i), LayerPhase::Bead { bead: 1, local } if local >= 27))
         .collect();
     assert_eq!(last.len(), 3);
-    for &i in &last {
-        wide.render(i).save(tmp.path().join("frames").join(scene.file_name(i))).unwrap();
-    }
+    render_wider(&scene, p.width_mm + 1.0, &last, tmp.path());
     let frames = tmp.path().join("frames");
     let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
     let whole = run_in_library(&frames, &config, None);
