@@ -481,8 +481,9 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
 
     /// The latest reading took earlier ones into the filter's queue (the warm-up `started`, or
     /// a sustained change): those held rows become valid (`new_normal` after a change), at the
-    /// warm-up's end the held readings it weighed and left out become outliers (one older than
-    /// the `queue_size` it weighs stays `warm_up`), and every held row carries the filter's new
+    /// warm-up's end the held readings it weighed and left out are judged by the outlier test
+    /// against the queue it started (one older than the `queue_size` it weighs stays
+    /// `warm_up`), and every held row carries the filter's new
     /// output but a `one_edge` row, whose width was laid from the output before.
     fn revise_held(&mut self, started: bool) {
         let output = self.filter.output();
@@ -496,7 +497,13 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
                     held.row.valid = 1;
                     held.row.reason = if started { None } else { Some(Reason::NewNormal) };
                 } else if started && age < weighed {
-                    held.row.reason = Some(Reason::Outlier);
+                    // Left out of the agreeing set: judged like any later reading.
+                    if held.row.width_mm.and_then(|w| self.filter.passes(w)) == Some(true) {
+                        held.row.valid = 1;
+                        held.row.reason = None;
+                    } else {
+                        held.row.reason = Some(Reason::Outlier);
+                    }
                 }
             }
             if held.row.reason != Some(Reason::OneEdge) {

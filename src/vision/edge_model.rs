@@ -28,6 +28,13 @@
 //!
 //! The gradient maximum of a flat bead's blurred step is its toe; for a rounded bead it lies
 //! inside the toe, by up to σ and more; the fitted toe does not.
+//!
+//! Between the two, [`gradient_offset`] sizes the gradient maximum's first departure from the
+//! toe without a fit: a step `S` onto a plateau of slope `b` (`B(t) = S + b·t`), blurred by
+//! σ, has the derivative `S·φ_σ(x − x₀) + b·Φ((x − x₀)/σ)`, whose maximum lies exactly
+//! `σ²·b/S` inside the toe. The levels are read from the mean profile across the edge (the
+//! plateau a quadratic over the bead's interior, its slope taken at the edge), and σ from the
+//! profile's rise over the gradient maximum: `I(1) − I(−1) = S·(2Φ(1/σ) − 1) + b`.
 
 use std::sync::OnceLock;
 
@@ -195,6 +202,104 @@ pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms, half_width_px: f6
     // 3. The toe's uncertainty from the fit's covariance at the best trial.
     let toe_u_px = toe_variance(x, levels, toe_px, sigma_px, &model).sqrt();
     Some(ToeFit { toe_px, sigma_px, rms: (r / x.len() as f64).sqrt(), toe_u_px })
+}
+
+/// How far a gradient maximum lies inside the toe ([`gradient_offset`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GradientOffset {
+    /// From the toe to the gradient maximum, px towards the interior (+ inside; at most
+    /// [`MAX_OFFSET_SIGMAS`] σ either way).
+    pub offset_px: f64,
+    /// The blur measured, σ px.
+    pub sigma_px: f64,
+    /// The step from the outside level to the plateau at the edge, in the profile's units.
+    pub step: f64,
+}
+
+/// The largest offset [`gradient_offset`] gives, in σ: beyond it the step is weak beside the
+/// slope, and the levels' noise, not the slope, sizes the offset.
+pub const MAX_OFFSET_SIGMAS: f64 = 0.5;
+/// The blur [`gradient_offset`] accepts, σ px: least, most.
+const OFFSET_SIGMA_RANGE_PX: (f64, f64) = (0.5, 6.0);
+/// Least samples of the plateau's quadratic.
+const MIN_PLATEAU_SAMPLES: usize = 5;
+/// Least samples of the outside level.
+const MIN_OUTSIDE_SAMPLES: usize = 2;
+
+/// The gradient maximum's offset from the toe on a blurred step between a flat outside level
+/// and a sloped plateau (the module's `σ²·b/S`). `profile[i]` is the mean profile at
+/// `x = i − zero` px from the gradient maximum towards the bead interior, brighter inside;
+/// the interior runs to `interior_px` (the other edge). The outside level is the mean beyond
+/// 2σ outside, the plateau a quadratic from 2σ inside to 2σ short of the other edge, its
+/// value and slope taken at `x = 0`. σ starts at `sigma_start_px` for those ranges and is
+/// measured twice over. `None` when the profile is too short for the ranges, the step is
+/// not positive or the rise gives no σ.
+pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_start_px: f64) -> Option<GradientOffset> {
+    let at = |x: i64| -> Option<f64> { profile.get(usize::try_from(x + zero as i64).ok()?).copied() };
+    let mut sigma = sigma_start_px;
+    let mut levels = None;
+    for _ in 0..2 {
+        let margin = (2.0 * sigma).ceil() as i64;
+        let outside: Vec<f64> = (-(zero as i64)..=-margin).filter_map(at).collect();
+        let last = ((interior_px - 2.0 * sigma).floor() as i64).min(profile.len() as i64 - 1 - zero as i64);
+        if outside.len() < MIN_OUTSIDE_SAMPLES || last - margin + 1 < MIN_PLATEAU_SAMPLES as i64 {
+            return None;
+        }
+        let out = outside.iter().sum::<f64>() / outside.len() as f64;
+        let (level0, slope) = quadratic_at_zero(margin, last, &at)?;
+        let step = level0 - out;
+        let rise = (at(1)? - at(-1)? - slope) / step;
+        if !(step > 0.0 && rise > 0.0 && rise < 1.0) {
+            return None;
+        }
+        // Φ(1/σ) = (1 + rise)/2.
+        let (lo, hi) = OFFSET_SIGMA_RANGE_PX;
+        sigma = (1.0 / inverse_blurred_step(0.5 * (1.0 + rise))).clamp(lo, hi);
+        levels = Some((slope, step));
+    }
+    let (slope, step) = levels?;
+    let limit = MAX_OFFSET_SIGMAS * sigma;
+    Some(GradientOffset { offset_px: (sigma * sigma * slope / step).clamp(-limit, limit), sigma_px: sigma, step })
+}
+
+/// The value and slope at 0 of the least-squares quadratic through `at(x)`, `x = from..=to`
+/// (centred for conditioning); `None` if a sample is missing or the fit is degenerate.
+fn quadratic_at_zero(from: i64, to: i64, at: &impl Fn(i64) -> Option<f64>) -> Option<(f64, f64)> {
+    let c = 0.5 * (from + to) as f64;
+    // Normal equations in u = x − c: sums of uᵏ and of uᵏ·y.
+    let (mut su, mut sy) = ([0.0f64; 5], [0.0f64; 3]);
+    for x in from..=to {
+        let (u, y) = (x as f64 - c, at(x)?);
+        let mut p = 1.0;
+        for (k, s) in su.iter_mut().enumerate() {
+            *s += p;
+            if k < 3 {
+                sy[k] += p * y;
+            }
+            p *= u;
+        }
+    }
+    let m = nalgebra::Matrix3::new(su[0], su[1], su[2], su[1], su[2], su[3], su[2], su[3], su[4]);
+    let q = m.lu().solve(&nalgebra::Vector3::new(sy[0], sy[1], sy[2]))?;
+    if !q.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // y = q0 + q1·u + q2·u², at x = 0 (u = −c).
+    Some((q[0] - q[1] * c + q[2] * c * c, q[1] - 2.0 * q[2] * c))
+}
+
+/// `z` with `Φ(z) = p`, for `p` in (0.5, 1), by bisection.
+fn inverse_blurred_step(p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 6.0f64);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if blurred_step(mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 /// Most model columns: the outside level, the step, the cap and the slope.
@@ -476,5 +581,80 @@ mod tests {
     #[test]
     fn too_short_a_profile_is_refused() {
         assert!(fit_toe(&[0.0, 1.0, 2.0], &[1.0, 2.0, 3.0], PlateauTerms::Short, 7.0).is_none());
+    }
+
+    /// `y(x)` of a toe at 0 blurred by σ: outside level 40, the bead `b(t)` beyond it (a fine
+    /// numerical convolution over the bead, `40 + ∫₀ b(t)·φ_σ(x − t) dt`, whose integrand is
+    /// smooth).
+    fn blurred(x: f64, sigma: f64, b: &dyn Fn(f64) -> f64) -> f64 {
+        let n = 4000;
+        let (lo, hi) = ((x - 7.0 * sigma).max(0.0), (x + 7.0 * sigma).max(0.0));
+        let dt = (hi - lo) / n as f64;
+        let mut sum = 0.0;
+        for k in 0..n {
+            let t = lo + (k as f64 + 0.5) * dt;
+            sum += b(t) * (-0.5 * ((x - t) / sigma).powi(2)).exp();
+        }
+        40.0 + sum * dt / (sigma * (2.0 * std::f64::consts::PI).sqrt())
+    }
+
+    /// The naive reference: the gradient maximum of the blurred profile (central differences
+    /// 0.1 px wide), searched every 0.002 px from the toe to 2σ inside.
+    fn gradient_maximum(sigma: f64, b: &dyn Fn(f64) -> f64) -> f64 {
+        let (step, h) = (0.002, 0.05);
+        (0..=(2.0 * sigma / step) as usize)
+            .map(|i| i as f64 * step)
+            .map(|x| (x, blurred(x + h, sigma, b) - blurred(x - h, sigma, b)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap()
+            .0
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+        /// On a step onto a sloped, domed plateau, the offset is the gradient maximum's
+        /// distance from the toe (the naive reference) within 0.02 px and a tenth of it (the
+        /// dome's curvature is beyond the first order), and the blur is measured within 10 %
+        /// (its rise is read around the maximum, not the toe).
+        #[test]
+        fn the_offset_is_where_the_gradient_maximum_lies(
+            sigma in 0.8f64..3.0,
+            step in 20.0f64..120.0,
+            slope_share in 0.0f64..1.0,
+            domed in proptest::bool::ANY,
+        ) {
+            let width = 60.0;
+            // A slope up to what puts the maximum at 0.45 σ (within the clamp).
+            let slope = slope_share * 0.45 * step / sigma;
+            let curvature = if domed { slope / (2.0 * width) } else { 0.0 };
+            let b = move |t: f64| step + slope * t - curvature * t * t;
+            let peak = gradient_maximum(sigma, &b);
+            let zero = 10usize;
+            let profile: Vec<f64> = (0..zero + 60).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
+            let got = gradient_offset(&profile, zero, width, 1.17).unwrap();
+            proptest::prop_assert!((got.offset_px - peak).abs() <= 0.02 + 0.1 * peak, "{got:?} vs {peak}");
+            proptest::prop_assert!((got.sigma_px / sigma - 1.0).abs() <= 0.1, "{got:?} vs σ {sigma}");
+        }
+    }
+
+    /// A flat plateau has no offset; one sloping up towards the edge (a lit neighbour) puts the
+    /// maximum outside the toe; a step that is not positive, or a profile too short for the
+    /// levels, gives none.
+    #[test]
+    fn the_offsets_sign_follows_the_slope_and_short_profiles_give_none() {
+        let flat = |_: f64| 80.0;
+        let falling = |t: f64| 80.0 - 2.0 * t;
+        let sample = |b: &dyn Fn(f64) -> f64, n: usize| -> Vec<f64> {
+            (0..n).map(|i| blurred(i as f64 - 8.0, 1.2, b)).collect()
+        };
+        let level = gradient_offset(&sample(&flat, 48), 8, 40.0, 1.17).unwrap();
+        assert!(level.offset_px.abs() < 0.01, "{level:?}");
+        let outward = gradient_offset(&sample(&falling, 48), 8, 40.0, 1.17).unwrap();
+        let expected = -1.2f64.powi(2) * 2.0 / 80.0;
+        assert!((outward.offset_px - expected).abs() < 0.01, "{outward:?} vs {expected}");
+        let dark: Vec<f64> = sample(&flat, 48).iter().map(|v| -v).collect();
+        assert_eq!(gradient_offset(&dark, 8, 40.0, 1.17), None);
+        assert_eq!(gradient_offset(&sample(&flat, 48), 8, 8.0, 1.17), None);
+        assert_eq!(gradient_offset(&sample(&flat, 48)[7..], 1, 40.0, 1.17), None);
     }
 }

@@ -273,6 +273,17 @@ impl MeasurementFilter {
         &self.revised
     }
 
+    /// Whether `x_mm` passes the outlier test (step 2) against the queue as it stands, without
+    /// feeding it; `None` before the warm-up has ended. A reading the warm-up weighed but left
+    /// out of its agreeing set is judged by it once the queue has started.
+    pub fn passes(&self, x_mm: f64) -> Option<bool> {
+        if self.queue.is_empty() {
+            return None;
+        }
+        let median = median(self.queue.iter().map(|r| r.x_mm));
+        Some((x_mm - median).abs() <= self.params.outlier_tolerance_mm)
+    }
+
     /// The parameters the filter runs with.
     pub fn params(&self) -> &FilterParams {
         &self.params
@@ -398,6 +409,21 @@ fn median(values: impl Iterator<Item = f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `passes` runs the outlier test against the queue without feeding it; before the
+    /// warm-up ends there is no queue to judge by.
+    #[test]
+    fn passes_judges_against_the_queue_without_feeding_it() {
+        let mut f = MeasurementFilter::new(FilterParams::default());
+        assert_eq!(f.passes(6.5), None);
+        for x in [6.5, 6.52, 6.48] {
+            f.push(x);
+        }
+        let before = f.output();
+        assert_eq!(f.passes(6.9), Some(true));
+        assert_eq!(f.passes(7.1), Some(false));
+        assert_eq!(f.output(), before);
+    }
 
     #[test]
     fn single_outliers_are_rejected() {

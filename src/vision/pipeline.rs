@@ -562,19 +562,53 @@ impl Pipeline {
         reach_px: f64,
     ) -> RefinedEdge {
         let c = &self.params;
-        let unrefined = RefinedEdge { line, found: line, refined: false, u_px: c.subpixel.unrefined_u_px };
+        let unrefined = RefinedEdge { line, found: line, refinement: None, moved_out_px: 0.0 };
         if !c.subpixel.enabled {
             return unrefined;
         }
         let mm_per_px = self.camera.mm_per_px();
         match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, &c.subpixel) {
-            Some(edge) => RefinedEdge { line: edge.line, found: line, refined: true, u_px: edge.offset_u_px },
+            Some(edge) => RefinedEdge { line: edge.line, found: line, refinement: Some(edge), moved_out_px: 0.0 },
             None => unrefined,
         }
     }
 
-    /// Steps 8 (width) and 10 on two refined edges, `line1` on the `−n` side.
-    fn pair_outcome(&self, line1: RefinedEdge, line2: RefinedEdge, theta_c_rad: f64) -> PatternOutcome {
+    /// Step 9c on a refined gradient edge of a pair: `line` moved onto the toe by the offset
+    /// the bead's sloping brightness gives its gradient maximum (`other` the pair's other
+    /// edge); as it is when the correction is off, the edge unrefined or toe-fitted, or the
+    /// levels give no offset.
+    fn slope_corrected(
+        &self,
+        line: RefinedEdge,
+        other: &RefinedEdge,
+        smoothed: &crate::base::grid::Plane,
+    ) -> RefinedEdge {
+        let p = &self.params.subpixel;
+        if !(p.enabled && p.slope_correction && p.edge == subpixel::EdgeModel::Gradient && line.refined()) {
+            return line;
+        }
+        let sigma_start_px = self.params.gaussian.sigma_px.hypot(subpixel::OPTICS_SIGMA_START_PX);
+        let polarity = self.params.measure.polarity;
+        match subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, polarity, sigma_start_px, p) {
+            Some(o) => RefinedEdge {
+                line: subpixel::moved_outwards(&line.line, self.c0_roi, o.offset_px),
+                moved_out_px: o.offset_px,
+                ..line
+            },
+            None => line,
+        }
+    }
+
+    /// Steps 9c, 8 (width) and 10 on two refined edges, `line1` on the `−n` side.
+    fn pair_outcome(
+        &self,
+        line1: RefinedEdge,
+        line2: RefinedEdge,
+        theta_c_rad: f64,
+        smoothed: &crate::base::grid::Plane,
+    ) -> PatternOutcome {
+        let (line1, line2) =
+            (self.slope_corrected(line1, &line2, smoothed), self.slope_corrected(line2, &line1, smoothed));
         let pair = EdgePair { line1: line1.line, line2: line2.line };
         let sample =
             match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &self.params.width) {
@@ -584,14 +618,15 @@ impl Pipeline {
         // 10. Millimetres through the pinhole model.
         let p1 = self.roi.to_frame(sample.p1);
         let p2 = self.roi.to_frame(sample.p2);
+        let unrefined_u_px = self.params.subpixel.unrefined_u_px;
         let measurement = Measurement {
             width_px: sample.width_px,
             width_mm: self.camera.distance_between_mm(p1, p2),
             p1,
             p2,
             center: self.roi.to_frame(sample.center),
-            refined: line1.refined && line2.refined,
-            width_u_px: line1.u_px.hypot(line2.u_px),
+            refined: line1.refined() && line2.refined(),
+            width_u_px: line1.u_px(unrefined_u_px).hypot(line2.u_px(unrefined_u_px)),
         };
         PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
     }
@@ -643,7 +678,7 @@ impl Pipeline {
             };
             let result = match pair {
                 Some((line1, line2)) => {
-                    let mut p = self.pair_outcome(line1, line2, theta_c_rad);
+                    let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
                     if p.outcome.is_ok() && self.visibility(memo, line1, line2, PairKind::W2) != Visibility::Clear {
                         p.outcome = Err(Reason::Obscured);
                     }
@@ -695,7 +730,7 @@ impl Pipeline {
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
         let mut w2 = self.w2_analysis(nearest, smoothed, theta_c_rad, &mut memo);
         let mut w1 = match nearest {
-            (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad),
+            (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad, smoothed),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
         let mut one_edge = None;
@@ -750,19 +785,33 @@ impl Pipeline {
         let point = self.roi.to_frame(PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y));
         // P1 lies on the −n side: the bead is towards +n from it.
         let inward = if is_p1 { n } else { PointPx::new(-n.x, -n.y) };
-        Some(OneEdge { point, inward, is_p1, refined: strong.refined, u_px: strong.u_px })
+        let u_px = strong.u_px(self.params.subpixel.unrefined_u_px);
+        Some(OneEdge { point, inward, is_p1, refined: strong.refined(), u_px })
     }
 }
 
-/// An edge line after step 9: the line, whether it was refined (else it is the line as found)
-/// and the standard uncertainty of its place at the measuring line, px.
+/// An edge line after steps 9 and 9c: the line, the line as found, step 9's edge (`None`: the
+/// line stayed as found) and how far step 9c moved it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct RefinedEdge {
     line: EdgeLine,
     /// The line before step 9.
     found: EdgeLine,
-    refined: bool,
-    u_px: f64,
+    refinement: Option<subpixel::SubpixelEdge>,
+    /// How far step 9c moved the refined line outwards, px.
+    moved_out_px: f64,
+}
+
+impl RefinedEdge {
+    fn refined(&self) -> bool {
+        self.refinement.is_some()
+    }
+
+    /// The standard uncertainty of the line's place at the measuring line, px
+    /// (`unrefined_u_px` for a line as found).
+    fn u_px(&self, unrefined_u_px: f64) -> f64 {
+        self.refinement.map_or(unrefined_u_px, |e| e.offset_u_px(self.moved_out_px))
+    }
 }
 
 /// Buffers reused from frame to frame on one thread: allocating and faulting in a few MB of

@@ -84,6 +84,10 @@ pub struct SubpixelParams {
     /// edge whose bead brightness ramps towards it; the intensity step outside it, at least
     /// [`REACH_RATIO`] times as strong as any within the first search, is then the edge.
     pub reach_share: f64,
+    /// Move each gradient edge of a pair onto the toe by the offset the slope of the bead's
+    /// brightness next to it gives the gradient maximum ([`slope_offset`], step 9c): a bead
+    /// whose brightness falls off towards its toes has its gradient maximum `σ²·b/S` inside.
+    pub slope_correction: bool,
 }
 
 /// How much stronger (derivative into the bead) an edge outside the first search must be than
@@ -155,6 +159,7 @@ impl Default for SubpixelParams {
             outside_share: 0.6,
             inside_share: 0.7,
             reach_share: 0.45,
+            slope_correction: true,
         }
     }
 }
@@ -253,16 +258,16 @@ pub fn refine_edge(
     let to_c0 = line.signed_distance(c0).abs();
     let fitted_toe = params.edge == EdgeModel::Toe || params.model_term == ModelTerm::Fit;
     let toe = if fitted_toe { toe_shift(smoothed, &located, &frame, to_c0, params) } else { None };
-    let model_u_px = match (params.edge, toe) {
+    let (model_u_px, toe_inward_px) = match (params.edge, toe) {
         (EdgeModel::Toe, Some(t)) => {
             for p in points.iter_mut() {
                 *p = PointPx::new(p.x + t.shift_px * normal.x, p.y + t.shift_px * normal.y);
             }
-            t.model_u_px(params.model_u_px)
+            (t.model_u_px(params.model_u_px), None)
         }
-        (EdgeModel::Gradient, Some(t)) => t.model_u_px(params.model_u_px).hypot(t.shift_px),
-        (EdgeModel::Toe, None) => params.model_u_px.max(UNFITTED_MODEL_U_PX),
-        (EdgeModel::Gradient, None) => params.model_u_px,
+        (EdgeModel::Gradient, Some(t)) => (t.model_u_px(params.model_u_px), Some(inward * t.shift_px)),
+        (EdgeModel::Toe, None) => (params.model_u_px.max(UNFITTED_MODEL_U_PX), None),
+        (EdgeModel::Gradient, None) => (params.model_u_px, None),
     };
 
     // 4. Fit, trim, fit again.
@@ -273,7 +278,7 @@ pub fn refine_edge(
         return None;
     }
     let fitted = fit_line(&kept, line.theta_rad)?;
-    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, model_u_px))
+    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, model_u_px, toe_inward_px))
 }
 
 /// A refined edge (step 9) with how well its place is known.
@@ -281,9 +286,14 @@ pub fn refine_edge(
 pub struct SubpixelEdge {
     /// The fitted line, ROI px.
     pub line: EdgeLine,
-    /// Standard uncertainty of the line's place across itself where the measuring line through
-    /// C0 crosses it, px: the line fit's statistical part combined with the edge model's term.
-    pub offset_u_px: f64,
+    /// The line fit's statistical part of the uncertainty of its place across itself where the
+    /// measuring line through C0 crosses it, px.
+    pub line_u_px: f64,
+    /// The edge model's term, px: `model_u_px`, or the toe fit's own uncertainty.
+    pub model_u_px: f64,
+    /// For a gradient edge whose toe was fitted (`model_term = "fit"`): where the toe lies from
+    /// the line, px towards the interior (negative: outside it), a term of the uncertainty.
+    pub toe_inward_px: Option<f64>,
 }
 
 impl SubpixelEdge {
@@ -296,7 +306,13 @@ impl SubpixelEdge {
     /// count `n(1 − r₁)/(1 + r₁)`, `r₁` the lag-1 autocorrelation of the residuals in order
     /// along the line (clamped to 0 to 0.95). `model_u_px` stands for what those residuals
     /// cannot show: the edge model's own error on the mean profile (step 3b).
-    pub fn of(line: EdgeLine, points: &[PointPx], c0: PointPx, model_u_px: f64) -> SubpixelEdge {
+    pub fn of(
+        line: EdgeLine,
+        points: &[PointPx],
+        c0: PointPx,
+        model_u_px: f64,
+        toe_inward_px: Option<f64>,
+    ) -> SubpixelEdge {
         let foot = line.foot(c0);
         let along = line.direction();
         let mut samples: Vec<(f64, f64)> = points
@@ -304,8 +320,20 @@ impl SubpixelEdge {
             .map(|p| ((p.x - foot.x) * along.x + (p.y - foot.y) * along.y, line.signed_distance(*p)))
             .collect();
         samples.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let offset_u_px = offset_variance(&samples).sqrt().hypot(model_u_px.max(0.0));
-        SubpixelEdge { line, offset_u_px }
+        SubpixelEdge {
+            line,
+            line_u_px: offset_variance(&samples).sqrt(),
+            model_u_px: model_u_px.max(0.0),
+            toe_inward_px,
+        }
+    }
+
+    /// Standard uncertainty of the line's place at the measuring line once moved `moved_out_px`
+    /// outwards (step 9c; 0: as refined), px: the statistical part, the model's term and the
+    /// distance left to a fitted toe, combined in quadrature.
+    pub fn offset_u_px(&self, moved_out_px: f64) -> f64 {
+        let to_toe = self.toe_inward_px.map_or(0.0, |t| t + moved_out_px);
+        self.line_u_px.hypot(self.model_u_px).hypot(to_toe)
     }
 }
 
@@ -507,6 +535,65 @@ fn toe_shift(
     Some(ToeShift { shift_px: f.inward * fit.toe_px, u_px: fit.toe_u_px, short: terms == PlateauTerms::Short })
 }
 
+/// Profiles across an edge averaged for [`slope_offset`]: this far either side of the
+/// measuring line, px, 1 px apart (the bead's levels change over millimetres; 17 profiles
+/// average the noise and the ripples of a narrow bead).
+const SLOPE_PROFILES_HALF_PX: i64 = 8;
+/// The blur a sharp camera adds to the pipeline's smoothing, σ px: where [`slope_offset`]'s
+/// measurement of σ starts.
+pub const OPTICS_SIGMA_START_PX: f64 = 0.6;
+
+/// Step 9c: how far the gradient edge `line` of a pair lies inside the bead's toe
+/// ([`edge_model::gradient_offset`] on the mean of the profiles across it near the measuring
+/// line, read from `params.outside_px` outside it, at most `params.outside_share` of the
+/// pair's half width, up to the pair's `other` edge), starting from the blur
+/// `sigma_start_px`.
+/// `None` when the profiles leave the image or the levels give no offset.
+pub fn slope_offset(
+    smoothed: &Plane,
+    line: &EdgeLine,
+    other: &EdgeLine,
+    c0: PointPx,
+    polarity: Polarity,
+    sigma_start_px: f64,
+    params: &SubpixelParams,
+) -> Option<edge_model::GradientOffset> {
+    let (normal, along, foot) = (line.normal(), line.direction(), line.foot(c0));
+    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
+    let bright = if polarity == Polarity::Bright { 1.0 } else { -1.0 };
+    let interior = other.signed_distance(foot).abs();
+    let outside = params.outside_px.min(params.outside_share * 0.5 * interior).floor().max(0.0) as usize;
+    let n = outside + interior.floor() as usize + 1;
+    let mut sum = vec![0.0f64; n];
+    let mut profile = vec![0.0f64; n];
+    let mut count = 0usize;
+    'profiles: for k in -SLOPE_PROFILES_HALF_PX..=SLOPE_PROFILES_HALF_PX {
+        let base = PointPx::new(foot.x + k as f64 * along.x, foot.y + k as f64 * along.y);
+        for (i, v) in profile.iter_mut().enumerate() {
+            let t = inward * (i as f64 - outside as f64);
+            match smoothed.bilinear(base.x + t * normal.x, base.y + t * normal.y) {
+                Some(level) => *v = bright * level,
+                None => continue 'profiles,
+            }
+        }
+        for (a, v) in sum.iter_mut().zip(&profile) {
+            *a += v;
+        }
+        count += 1;
+    }
+    if count < MIN_PROFILES {
+        return None;
+    }
+    let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
+    edge_model::gradient_offset(&mean, outside, interior, sigma_start_px)
+}
+
+/// `line` moved `offset_px` outwards, away from `c0` (negative: towards it).
+pub fn moved_outwards(line: &EdgeLine, c0: PointPx, offset_px: f64) -> EdgeLine {
+    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
+    EdgeLine { rho_px: line.rho_px - inward * offset_px, ..*line }
+}
+
 /// Total-least-squares line through `points`, its normal aligned with `theta_ref_rad`.
 pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
     if points.len() < 2 {
@@ -601,6 +688,55 @@ mod tests {
             let steepest =
                 refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap().line;
             assert!((steepest.rho_px - truth).abs() > 0.5, "gradient {} vs {}", steepest.rho_px, truth);
+        }
+    }
+
+    /// A narrow bright band (NIT-like, 15 px) whose brightness falls off towards its toes like
+    /// a dome `1 − 0.3·r²`, its steps blurred by σ = 0.6 px; dark mirrors it.
+    fn domed_band(w: usize, h: usize, left: f64, right: f64, dark: bool) -> Plane {
+        let (centre, half, sigma) = (0.5 * (left + right), 0.5 * (right - left), 0.6);
+        let data = (0..w * h)
+            .map(|i| {
+                let x = (i % w) as f64;
+                let n = 400;
+                let mut sum = 0.0;
+                for k in 0..n {
+                    let v = -6.0 * sigma + 12.0 * sigma * (k as f64 + 0.5) / n as f64;
+                    let r = (x + v - centre) / half;
+                    let dome = if r.abs() < 1.0 { 1.0 - 0.3 * r * r } else { 0.0 };
+                    sum += dome * (-0.5 * (v / sigma).powi(2)).exp();
+                }
+                let dome = sum * 12.0 * sigma / n as f64 / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                let level = 40.0 + 120.0 * dome;
+                (if dark { 200.0 - level } else { level }) as f32
+            })
+            .collect();
+        Plane::from_vec(w, h, data).unwrap()
+    }
+
+    /// On a domed band the gradient maxima lie inside the toes (the band reads narrow by more
+    /// than 0.25 px); moved by their slope offsets they land within 0.05 px of the toes, for
+    /// either polarity.
+    #[test]
+    fn the_slope_offset_moves_a_domed_beads_gradient_edges_onto_its_toes() {
+        let (left, right) = (40.3, 55.3);
+        let c0 = PointPx::new(47.8, 30.0);
+        let params = SubpixelParams::default();
+        for dark in [false, true] {
+            let polarity = if dark { Polarity::Dark } else { Polarity::Bright };
+            let plane = gaussian_blur(&domed_band(96, 60, left, right, dark), &GaussianParams::default());
+            let refine = |guess: f64| {
+                let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
+                refine_edge(&plane, &rough, c0, polarity, 0.445, 0.0, &params).unwrap().line
+            };
+            let (l, r) = (refine(41.0), refine(55.0));
+            assert!((r.rho_px - l.rho_px) < right - left - 0.25, "gradient width {}", r.rho_px - l.rho_px);
+            let sigma_start = 1f64.hypot(OPTICS_SIGMA_START_PX);
+            for (line, other, truth) in [(l, r, left), (r, l, right)] {
+                let offset = slope_offset(&plane, &line, &other, c0, polarity, sigma_start, &params).unwrap();
+                let moved = moved_outwards(&line, c0, offset.offset_px);
+                assert!((moved.rho_px - truth).abs() < 0.05, "dark {dark}: {} vs {truth} ({offset:?})", moved.rho_px);
+            }
         }
     }
 

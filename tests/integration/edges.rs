@@ -118,16 +118,18 @@ fn nit_edges_are_within_a_tenth_of_a_millimetre() {
     }
 }
 
-/// The uncertainty is honest: pooled over a soft edge with image lag (60 Xiris frames) and the
-/// NIT recording (200 frames, the dome's 0.12 px bias), gradient edges with
-/// `model_term = "fit"`, and a half-rounded bead with the toe model (30 Xiris frames), 90 to 98 % of the valid measurable frames have |width error| ≤ 2u;
+/// The uncertainty is honest: pooled over a soft edge with image lag (60 Xiris frames, gradient
+/// edges with `model_term = "fit"`), the NIT recording with the defaults (200 frames; the slope
+/// correction moves its domed bead's edges onto the toes, so the fixed model term holds), and
+/// a half-rounded bead with the toe model (30 Xiris frames), 90 to 98 % of the valid measurable
+/// frames have |width error| ≤ 2u;
 /// each case on its own at least 85 % (60 frames and fewer are a coarse sample of 95 %).
 #[test]
 fn errors_lie_within_twice_the_uncertainty() {
     let fit = "[subpixel]\nmodel_term = \"fit\"\n";
     let cases: [(&[&str], &str); 3] = [
         (&["--camera", "xiris", "--frames", "60", "--seed", "3", "--edge-blur-px", "3", "--image-lag", "0.3"], fit),
-        (&["--camera", "nit", "--frames", "200", "--seed", "3"], fit),
+        (&["--camera", "nit", "--frames", "200", "--seed", "3"], ""),
         (
             &[
                 "--camera",
@@ -160,6 +162,7 @@ fn errors_lie_within_twice_the_uncertainty() {
         let out = tmp.path().join("out");
         measure_cmd(&tmp.path().join("frames"), &config, &out).arg("-q").assert().success();
         let r = compare(&read_width(&out.join("width.csv")), &read_truth(&tmp.path().join("truth.csv")));
+        eprintln!("{args:?}: coverage {:.3} of {} frames", r.coverage_2u, r.valid_measurable);
         assert!(r.coverage_2u >= 0.85, "{args:?}: {r:?}");
         covered += r.coverage_2u * r.valid_measurable as f64;
         counted += r.valid_measurable as f64;

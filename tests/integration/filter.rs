@@ -68,6 +68,16 @@ fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>
             for &age in f.revised() {
                 out[undecided[undecided.len() - age]].1 = true;
             }
+            // The warm-up's other candidates (the `queue_size` − 1 readings before this one)
+            // are judged against the queue it started.
+            if verdict == Some(Verdict::Started) {
+                for age in 1..params.queue_size.min(undecided.len() + 1) {
+                    let j = undecided[undecided.len() - age];
+                    if !f.revised().contains(&age) {
+                        out[j].1 = rows[j].width_mm.and_then(|w| f.passes(w)) == Some(true);
+                    }
+                }
+            }
         }
         out.push((f.output(), stored));
         if verdict.is_some() {
@@ -235,7 +245,9 @@ fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
     for &i in &firsts {
         let w = rows[i].width_mm.unwrap_or_else(|| panic!("frame {i} not measured: {:?}", rows[i].reason));
         assert!((w - 6.88).abs() < 0.05, "frame {i} reads {w} mm, the injected bead is 6.88 mm");
-        assert_eq!(rows[i].reason, Some(beadscope::vision::Reason::Outlier), "frame {i}");
+        // Left out of the warm-up's agreeing set, then judged against the queue it started:
+        // within `outlier_tolerance_mm` (0.38 of 0.5 mm), so valid, but never in the queue.
+        assert_eq!((rows[i].valid, &rows[i].reason), (1, &None), "frame {i}");
         let first = rows[i].width_filtered_mm.unwrap_or_else(|| panic!("frame {i}: no filtered value"));
         assert!((first - 6.5).abs() < 0.05, "frame {i}: the filter starts from {first} mm");
         for r in &rows[i + 1..i + 3] {
