@@ -224,7 +224,7 @@ const OFFSET_SIGMA_RANGE_PX: (f64, f64) = (0.5, 6.0);
 /// Least samples of the plateau's quadratic.
 const MIN_PLATEAU_SAMPLES: usize = 5;
 /// Least samples of the outside level.
-const MIN_OUTSIDE_SAMPLES: usize = 2;
+const MIN_OUTSIDE_SAMPLES: usize = 1;
 
 /// The gradient maximum's offset from the toe on a blurred step between a flat outside level
 /// and a sloped plateau (the module's `σ²·b/S`). `profile[i]` is the mean profile at

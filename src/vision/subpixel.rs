@@ -52,9 +52,8 @@ pub struct SubpixelParams {
     pub max_residual_px: f64,
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
-    /// The edge model's term in a refined edge's uncertainty, px, with `model_term = "fixed"`;
-    /// where the toe is fitted, combined in quadrature with the fit's own term on a short
-    /// profile (one whose few samples cannot show the model's misfit), else unused.
+    /// The edge model's term in a refined gradient edge's uncertainty, px, with
+    /// `model_term = "fixed"`; unused where the toe is fitted.
     pub model_u_px: f64,
     /// Standard uncertainty of an edge left unrefined (a Hough line: its ρ bin and the
     /// threshold level's distance from the bead's toe), px.
@@ -150,7 +149,7 @@ impl Default for SubpixelParams {
             search_px: 3.0,
             max_residual_px: 1.0,
             min_points: 6,
-            model_u_px: 0.05,
+            model_u_px: 0.03,
             unrefined_u_px: 1.0,
             edge: EdgeModel::Gradient,
             outside_px: 10.0,
@@ -263,10 +262,10 @@ pub fn refine_edge(
             for p in points.iter_mut() {
                 *p = PointPx::new(p.x + t.shift_px * normal.x, p.y + t.shift_px * normal.y);
             }
-            (t.model_u_px(params.model_u_px), None)
+            (t.model_u_px(), None)
         }
-        (EdgeModel::Gradient, Some(t)) => (t.model_u_px(params.model_u_px), Some(inward * t.shift_px)),
-        (EdgeModel::Toe, None) => (params.model_u_px.max(UNFITTED_MODEL_U_PX), None),
+        (EdgeModel::Gradient, Some(t)) => (t.model_u_px(), Some(inward * t.shift_px)),
+        (EdgeModel::Toe, None) => (UNFITTED_MODEL_U_PX, None),
         (EdgeModel::Gradient, None) => (params.model_u_px, None),
     };
 
@@ -329,11 +328,13 @@ impl SubpixelEdge {
     }
 
     /// Standard uncertainty of the line's place at the measuring line once moved `moved_out_px`
-    /// outwards (step 9c; 0: as refined), px: the statistical part, the model's term and the
-    /// distance left to a fitted toe, combined in quadrature.
+    /// outwards (step 9c; 0: as refined), px: the statistical part, the model's term, the
+    /// distance left to a fitted toe and [`SLOPE_OFFSET_U_SHARE`] of the move, combined in
+    /// quadrature.
     pub fn offset_u_px(&self, moved_out_px: f64) -> f64 {
         let to_toe = self.toe_inward_px.map_or(0.0, |t| t + moved_out_px);
-        self.line_u_px.hypot(self.model_u_px).hypot(to_toe)
+        let u_move = SLOPE_OFFSET_U_SHARE * moved_out_px;
+        self.line_u_px.hypot(self.model_u_px).hypot(to_toe).hypot(u_move)
     }
 }
 
@@ -461,7 +462,11 @@ const MIN_PROFILE_SIDE_PX: f64 = 3.0;
 /// ([`PlateauTerms::Full`]).
 const FULL_TERMS_INSIDE_PX: f64 = 12.0;
 
-/// The least model term of a toe edge whose toe could not be fitted (too short a profile:
+/// The term a short profile's toe fit adds to its own uncertainty, px: what its few samples
+/// beyond the model's parameters cannot show (the narrow NIT beads).
+const SHORT_PROFILE_U_PX: f64 = 0.05;
+
+/// The model term of a toe edge whose toe could not be fitted (too short a profile:
 /// the points stay on the gradient maximum), px.
 const UNFITTED_MODEL_U_PX: f64 = 0.25;
 
@@ -478,11 +483,11 @@ struct ToeShift {
 
 impl ToeShift {
     /// The edge model's term, px: the fit's uncertainty, combined in quadrature with
-    /// `model_u_px` for a short profile, whose few samples beyond the model's parameters
-    /// cannot show its misfit.
-    fn model_u_px(&self, model_u_px: f64) -> f64 {
+    /// [`SHORT_PROFILE_U_PX`] for a short profile, whose few samples beyond the model's
+    /// parameters cannot show its misfit.
+    fn model_u_px(&self) -> f64 {
         if self.short {
-            self.u_px.hypot(model_u_px)
+            self.u_px.hypot(SHORT_PROFILE_U_PX)
         } else {
             self.u_px
         }
@@ -534,6 +539,11 @@ fn toe_shift(
     let fit = edge_model::fit_toe(&x, &mean, terms, to_c0_px)?;
     Some(ToeShift { shift_px: f.inward * fit.toe_px, u_px: fit.toe_u_px, short: terms == PlateauTerms::Short })
 }
+
+/// The standard uncertainty of step 9c's move, as a share of it: the offset is the first order
+/// of the gradient maximum's departure from the toe, read from noisy levels (on a weak step
+/// beside an earlier bead, the step's own ripple changes it from frame to frame).
+pub const SLOPE_OFFSET_U_SHARE: f64 = 0.5;
 
 /// Profiles across an edge averaged for [`slope_offset`]: this far either side of the
 /// measuring line, px, 1 px apart (the bead's levels change over millimetres; 17 profiles
