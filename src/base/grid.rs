@@ -58,8 +58,9 @@ impl Plane {
         if !(x >= 0.0 && y >= 0.0) {
             return None;
         }
-        let x0 = x.floor() as usize;
-        let y0 = y.floor() as usize;
+        // Non-negative, so truncation is the floor (and no call to `floor`).
+        let x0 = x as usize;
+        let y0 = y as usize;
         if x0 + 1 >= self.width || y0 + 1 >= self.height {
             // The last row and column are still valid on their exact centres.
             if x0 + 1 == self.width && x == x0 as f64 && y0 < self.height && y == y0 as f64 {

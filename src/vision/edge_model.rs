@@ -288,18 +288,16 @@ fn quadratic_at_zero(from: i64, to: i64, at: &impl Fn(i64) -> Option<f64>) -> Op
     Some((q[0] - q[1] * c + q[2] * c * c, q[1] - 2.0 * q[2] * c))
 }
 
-/// `z` with `Φ(z) = p`, for `p` in (0.5, 1), by bisection.
+/// `z` with `Φ(z) = p`, for `p` in (0.5, 1): Newton's method from `z = 1`, kept within
+/// `[0, 6]` (Φ is convex there, so the steps do not overshoot past the root from above).
 fn inverse_blurred_step(p: f64) -> f64 {
-    let (mut lo, mut hi) = (0.0f64, 6.0f64);
-    for _ in 0..50 {
-        let mid = 0.5 * (lo + hi);
-        if blurred_step(mid) < p {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
+    let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
+    let mut z = 1.0f64;
+    for _ in 0..8 {
+        let density = norm * (-0.5 * z * z).exp();
+        z = (z - (blurred_step(z) - p) / density.max(1e-12)).clamp(0.0, 6.0);
     }
-    0.5 * (lo + hi)
+    z
 }
 
 /// Most model columns: the outside level, the step, the cap and the slope.
@@ -608,6 +606,14 @@ mod tests {
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .unwrap()
             .0
+    }
+
+    #[test]
+    fn the_inverse_blurred_step_inverts_it() {
+        for p in [0.501, 0.55, 0.7, 0.84, 0.95, 0.99, 0.999] {
+            let z = inverse_blurred_step(p);
+            assert!((blurred_step(z) - p).abs() < 1e-6, "p {p}: z {z}");
+        }
     }
 
     proptest::proptest! {

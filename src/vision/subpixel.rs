@@ -573,7 +573,8 @@ pub fn slope_offset(
     let bright = if polarity == Polarity::Bright { 1.0 } else { -1.0 };
     let interior = other.signed_distance(foot).abs();
     let outside = params.outside_px.min(params.outside_share * 0.5 * interior).floor().max(0.0) as usize;
-    let n = outside + interior.floor() as usize + 1;
+    let inside = interior.min(params.inside_px).floor().max(0.0) as usize;
+    let n = outside + inside + 1;
     let mut sum = vec![0.0f64; n];
     let mut profile = vec![0.0f64; n];
     let mut count = 0usize;
