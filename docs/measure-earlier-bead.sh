@@ -5,14 +5,8 @@
 # "auto", against the truth. Output: the lines of docs/accuracy.md's table "A bead recorded
 # beside an earlier one". Run from the repository root; needs awk and sort.
 set -euo pipefail
-cargo build --release -q
-bin=target/release/beadscope
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-# The column of `name` in the CSV header line `header`.
-col() { echo "$1" | tr ',' '\n' | grep -nx "$2" | cut -d: -f1; }
-# Sorted list on stdin: the value at quantile $1.
-quantile() { awk -v p="$1" '{ v[NR] = $1 } END { i = int(p * (NR - 1)) + 1; print (NR ? v[i] : "nan") }'; }
+# shellcheck source=docs/measure-common.sh
+. "$(dirname "$0")/measure-common.sh"
 for case in "xiris 60 0.4" "xiris 60 0.6" "xiris 60 0.8" "xiris 60 1.0" "nit 120 0.4" "nit 120 0.6" "nit 120 0.8" "nit 120 1.0"; do
   read -r camera frames share <<< "$case"
   for side in left right; do

@@ -7,14 +7,8 @@
 # lines of docs/accuracy.md's table "Uncertainty". Run from the repository root; needs awk and
 # sort.
 set -euo pipefail
-cargo build --release -q
-bin=target/release/beadscope
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-# The column of `name` in the CSV header line `header`.
-col() { echo "$1" | tr ',' '\n' | grep -nx "$2" | cut -d: -f1; }
-# Sorted list on stdin: the value at quantile $1.
-quantile() { awk -v p="$1" '{ v[NR] = $1 } END { i = int(p * (NR - 1)) + 1; print (NR ? v[i] : "nan") }'; }
+# shellcheck source=docs/measure-common.sh
+. "$(dirname "$0")/measure-common.sh"
 # Measures recording $1 with the extra config lines $2; prints "median signed median_u coverage".
 measured() {
   local rec=$1 extra=$2 out cfg th wh

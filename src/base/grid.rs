@@ -55,7 +55,7 @@ impl<T: Copy> Grid<T> {
 impl Plane {
     /// Bilinear sample at a sub-pixel position; `None` outside the pixel centres' hull.
     pub fn bilinear(&self, x: f64, y: f64) -> Option<f64> {
-        if !(x >= 0.0 && y >= 0.0) {
+        if !(x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64) {
             return None;
         }
         // Non-negative, so truncation is the floor (and no call to `floor`).

@@ -208,7 +208,7 @@ pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms, half_width_px: f6
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GradientOffset {
     /// From the toe to the gradient maximum, px towards the interior (+ inside; at most
-    /// [`MAX_OFFSET_SIGMAS`] σ either way).
+    /// [`MAX_OFFSET_SIGMAS`] σ and a quarter of the interior either way).
     pub offset_px: f64,
     /// The blur measured, σ px.
     pub sigma_px: f64,
@@ -229,9 +229,9 @@ const MIN_OUTSIDE_SAMPLES: usize = 1;
 /// The gradient maximum's offset from the toe on a blurred step between a flat outside level
 /// and a sloped plateau (the module's `σ²·b/S`). `profile[i]` is the mean profile at
 /// `x = i − zero` px from the gradient maximum towards the bead interior, brighter inside;
-/// the interior runs to `interior_px` (the other edge). The outside level is the mean beyond
-/// 2σ outside, the plateau a quadratic from 2σ inside to 2σ short of the other edge, its
-/// value and slope taken at `x = 0`. σ starts at `sigma_start_px` for those ranges and is
+/// the interior runs to `interior_px` (the other edge; the profile may end before it). The
+/// outside level is the mean beyond 2σ outside, the plateau a quadratic from 2σ inside to 2σ
+/// short of the other edge or to the profile's end, its value and slope taken at `x = 0`. σ starts at `sigma_start_px` for those ranges and is
 /// measured twice over. `None` when the profile is too short for the ranges, the step is
 /// not positive or the rise gives no σ.
 pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_start_px: f64) -> Option<GradientOffset> {
@@ -258,7 +258,9 @@ pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_sta
         levels = Some((slope, step));
     }
     let (slope, step) = levels?;
-    let limit = MAX_OFFSET_SIGMAS * sigma;
+    // Within σ/2, and within a quarter of the interior so that the two edges of a pair never
+    // meet (σ can grow in the second pass).
+    let limit = (MAX_OFFSET_SIGMAS * sigma).min(0.25 * interior_px);
     Some(GradientOffset { offset_px: (sigma * sigma * slope / step).clamp(-limit, limit), sigma_px: sigma, step })
 }
 
@@ -289,7 +291,8 @@ fn quadratic_at_zero(from: i64, to: i64, at: &impl Fn(i64) -> Option<f64>) -> Op
 }
 
 /// `z` with `Φ(z) = p`, for `p` in (0.5, 1): Newton's method from `z = 1`, kept within
-/// `[0, 6]` (Φ is convex there, so the steps do not overshoot past the root from above).
+/// `[0, 6]` (Φ is concave there, so each step from above the root lands at or below it and
+/// the steps from below climb to it).
 fn inverse_blurred_step(p: f64) -> f64 {
     let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
     let mut z = 1.0f64;

@@ -562,21 +562,24 @@ impl Pipeline {
         reach_px: f64,
     ) -> RefinedEdge {
         let c = &self.params;
-        let unrefined = RefinedEdge { line, found: line, refinement: None, moved_out_px: 0.0 };
+        let unrefined = RefinedEdge { line, found: line, refinement: None, moved_out_px: 0.0, polarity };
         if !c.subpixel.enabled {
             return unrefined;
         }
         let mm_per_px = self.camera.mm_per_px();
         match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, &c.subpixel) {
-            Some(edge) => RefinedEdge { line: edge.line, found: line, refinement: Some(edge), moved_out_px: 0.0 },
+            Some(edge) => {
+                RefinedEdge { line: edge.line, found: line, refinement: Some(edge), moved_out_px: 0.0, polarity }
+            }
             None => unrefined,
         }
     }
 
     /// Step 9c on a refined gradient edge of a pair: `line` moved onto the toe by the offset
     /// the bead's sloping brightness gives its gradient maximum (`other` the pair's other
-    /// edge); as it is when the correction is off, the edge unrefined or toe-fitted, or the
-    /// levels give no offset.
+    /// edge); as it is when the correction is off, the edge unrefined or toe-fitted, refined
+    /// with the opposite polarity (a W2 boundary where the earlier bead is the brighter), or
+    /// the levels give no offset.
     fn slope_corrected(
         &self,
         line: RefinedEdge,
@@ -584,11 +587,12 @@ impl Pipeline {
         smoothed: &crate::base::grid::Plane,
     ) -> RefinedEdge {
         let p = &self.params.subpixel;
-        if !(p.enabled && p.slope_correction && p.edge == subpixel::EdgeModel::Gradient && line.refined()) {
+        let polarity = self.params.measure.polarity;
+        let applies = p.enabled && p.slope_correction && p.edge == subpixel::EdgeModel::Gradient;
+        if !(applies && line.refined() && line.polarity == polarity) {
             return line;
         }
         let sigma_start_px = self.params.gaussian.sigma_px.hypot(subpixel::OPTICS_SIGMA_START_PX);
-        let polarity = self.params.measure.polarity;
         match subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, polarity, sigma_start_px, p) {
             Some(o) => RefinedEdge {
                 line: subpixel::moved_outwards(&line.line, self.c0_roi, o.offset_px),
@@ -607,6 +611,7 @@ impl Pipeline {
         theta_c_rad: f64,
         smoothed: &crate::base::grid::Plane,
     ) -> PatternOutcome {
+        // 9c. Each gradient edge onto the toe.
         let (line1, line2) =
             (self.slope_corrected(line1, &line2, smoothed), self.slope_corrected(line2, &line1, smoothed));
         let pair = EdgePair { line1: line1.line, line2: line2.line };
@@ -750,7 +755,9 @@ impl Pipeline {
                 Visibility::Obscured => w1.outcome = Err(Reason::Obscured),
                 Visibility::Faint { strong_is_p1 } => {
                     w1.outcome = Err(Reason::FaintEdge);
-                    one_edge = self.one_edge(if strong_is_p1 { line1 } else { line2 }, strong_is_p1, n);
+                    let (strong, weak) = if strong_is_p1 { (line1, line2) } else { (line2, line1) };
+                    let strong = self.slope_corrected(strong, &weak, smoothed);
+                    one_edge = self.one_edge(strong, strong_is_p1, n);
                 }
             }
         }
@@ -791,7 +798,7 @@ impl Pipeline {
 }
 
 /// An edge line after steps 9 and 9c: the line, the line as found, step 9's edge (`None`: the
-/// line stayed as found) and how far step 9c moved it.
+/// line stayed as found), how far step 9c moved it and the polarity it was refined with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct RefinedEdge {
     line: EdgeLine,
@@ -800,6 +807,8 @@ struct RefinedEdge {
     refinement: Option<subpixel::SubpixelEdge>,
     /// How far step 9c moved the refined line outwards, px.
     moved_out_px: f64,
+    /// The bead's own, or the opposite where an earlier bead is brighter than the toe.
+    polarity: Polarity,
 }
 
 impl RefinedEdge {

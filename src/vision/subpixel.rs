@@ -181,7 +181,7 @@ pub fn refine_edge(
     let along = line.direction();
     let foot = line.foot(c0);
     // Sign that turns "derivative along the normal" into "derivative into the bead".
-    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
+    let inward = inward_sign(line, c0);
     let sign = inward * if polarity == Polarity::Bright { 1.0 } else { -1.0 };
     let radius = params.search_px.max(1.0).ceil() as i64;
     let step = params.step_px.max(0.25);
@@ -556,8 +556,8 @@ pub const OPTICS_SIGMA_START_PX: f64 = 0.6;
 /// Step 9c: how far the gradient edge `line` of a pair lies inside the bead's toe
 /// ([`edge_model::gradient_offset`] on the mean of the profiles across it near the measuring
 /// line, read from `params.outside_px` outside it, at most `params.outside_share` of the
-/// pair's half width, up to the pair's `other` edge), starting from the blur
-/// `sigma_start_px`.
+/// pair's half width, up to the pair's `other` edge or `params.inside_px` inside it, whichever
+/// is nearer), starting from the blur `sigma_start_px`.
 /// `None` when the profiles leave the image or the levels give no offset.
 pub fn slope_offset(
     smoothed: &Plane,
@@ -569,7 +569,7 @@ pub fn slope_offset(
     params: &SubpixelParams,
 ) -> Option<edge_model::GradientOffset> {
     let (normal, along, foot) = (line.normal(), line.direction(), line.foot(c0));
-    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
+    let inward = inward_sign(line, c0);
     let bright = if polarity == Polarity::Bright { 1.0 } else { -1.0 };
     let interior = other.signed_distance(foot).abs();
     let outside = params.outside_px.min(params.outside_share * 0.5 * interior).floor().max(0.0) as usize;
@@ -599,9 +599,18 @@ pub fn slope_offset(
     edge_model::gradient_offset(&mean, outside, interior, sigma_start_px)
 }
 
+/// +1 if `c0` (the bead's interior) lies on the side of `line`'s normal, else −1.
+fn inward_sign(line: &EdgeLine, c0: PointPx) -> f64 {
+    if line.signed_distance(c0) >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
 /// `line` moved `offset_px` outwards, away from `c0` (negative: towards it).
 pub fn moved_outwards(line: &EdgeLine, c0: PointPx, offset_px: f64) -> EdgeLine {
-    let inward = if line.signed_distance(c0) >= 0.0 { 1.0 } else { -1.0 };
+    let inward = inward_sign(line, c0);
     EdgeLine { rho_px: line.rho_px - inward * offset_px, ..*line }
 }
 
@@ -664,27 +673,37 @@ mod tests {
         }
     }
 
-    /// A bright band whose brightness rises from each toe like a half-round cap
-    /// `√(1 − r²)` (nothing of a step), blurred by σ = 1.5 px.
-    fn rounded_band(w: usize, h: usize, left: f64, right: f64) -> Plane {
-        let (centre, half, sigma) = (0.5 * (left + right), 0.5 * (right - left), 1.5);
-        let data = (0..w * h)
-            .map(|i| {
-                let x = (i % w) as f64;
-                // The blur across the edge, by a fine midpoint sum.
+    /// A vertical band `left..right` whose brightness across it is `shape(r)` (`r` from −1 to
+    /// 1 over the band, 0 outside it), blurred by σ (a fine midpoint sum), each pixel
+    /// `level(blurred shape)`.
+    fn blurred_band(
+        (w, h): (usize, usize),
+        (left, right): (f64, f64),
+        sigma: f64,
+        shape: impl Fn(f64) -> f64,
+        level: impl Fn(f64) -> f64,
+    ) -> Plane {
+        let (centre, half) = (0.5 * (left + right), 0.5 * (right - left));
+        let column: Vec<f32> = (0..w)
+            .map(|x| {
                 let n = 400;
                 let mut sum = 0.0;
                 for k in 0..n {
                     let v = -6.0 * sigma + 12.0 * sigma * (k as f64 + 0.5) / n as f64;
-                    let r = (x + v - centre) / half;
-                    let cap = if r.abs() < 1.0 { (1.0 - r * r).sqrt() } else { 0.0 };
-                    sum += cap * (-0.5 * (v / sigma).powi(2)).exp();
+                    let r = (x as f64 + v - centre) / half;
+                    let inside = if r.abs() < 1.0 { shape(r) } else { 0.0 };
+                    sum += inside * (-0.5 * (v / sigma).powi(2)).exp();
                 }
-                let cap = sum * 12.0 * sigma / n as f64 / (sigma * (2.0 * std::f64::consts::PI).sqrt());
-                (40.0 + 160.0 * cap) as f32
+                level(sum * 12.0 * sigma / n as f64 / (sigma * (2.0 * std::f64::consts::PI).sqrt())) as f32
             })
             .collect();
-        Plane::from_vec(w, h, data).unwrap()
+        Plane::from_vec(w, h, (0..w * h).map(|i| column[i % w]).collect()).unwrap()
+    }
+
+    /// A bright band whose brightness rises from each toe like a half-round cap
+    /// `√(1 − r²)` (nothing of a step), blurred by σ = 1.5 px.
+    fn rounded_band(w: usize, h: usize, left: f64, right: f64) -> Plane {
+        blurred_band((w, h), (left, right), 1.5, |r| (1.0 - r * r).sqrt(), |cap| 40.0 + 160.0 * cap)
     }
 
     #[test]
@@ -705,24 +724,8 @@ mod tests {
     /// A narrow bright band (NIT-like, 15 px) whose brightness falls off towards its toes like
     /// a dome `1 − 0.3·r²`, its steps blurred by σ = 0.6 px; dark mirrors it.
     fn domed_band(w: usize, h: usize, left: f64, right: f64, dark: bool) -> Plane {
-        let (centre, half, sigma) = (0.5 * (left + right), 0.5 * (right - left), 0.6);
-        let data = (0..w * h)
-            .map(|i| {
-                let x = (i % w) as f64;
-                let n = 400;
-                let mut sum = 0.0;
-                for k in 0..n {
-                    let v = -6.0 * sigma + 12.0 * sigma * (k as f64 + 0.5) / n as f64;
-                    let r = (x + v - centre) / half;
-                    let dome = if r.abs() < 1.0 { 1.0 - 0.3 * r * r } else { 0.0 };
-                    sum += dome * (-0.5 * (v / sigma).powi(2)).exp();
-                }
-                let dome = sum * 12.0 * sigma / n as f64 / (sigma * (2.0 * std::f64::consts::PI).sqrt());
-                let level = 40.0 + 120.0 * dome;
-                (if dark { 200.0 - level } else { level }) as f32
-            })
-            .collect();
-        Plane::from_vec(w, h, data).unwrap()
+        let level = |dome: f64| if dark { 200.0 - (40.0 + 120.0 * dome) } else { 40.0 + 120.0 * dome };
+        blurred_band((w, h), (left, right), 0.6, |r| 1.0 - 0.3 * r * r, level)
     }
 
     /// On a domed band the gradient maxima lie inside the toes (the band reads narrow by more

@@ -36,7 +36,8 @@ fn replay(rows: &[WidthRow], params: &FilterParams) -> Vec<Option<f64>> {
     replay_verdicts(rows, params).into_iter().map(|(f, _)| f).collect()
 }
 
-/// As [`replay`], with whether each row would be valid (stored by the filter). As the
+/// As [`replay`], with whether each row would be valid (stored by the filter, or a warm-up
+/// reading left out of the agreeing set that passes the outlier test against the queue). As the
 /// recording stage does, the rows from the oldest reading whose verdict may still change
 /// ([`MeasurementFilter::undecided`]) take the filter's new output when a later reading takes
 /// earlier ones along ([`MeasurementFilter::revised`]: the warm-up's end, a tracked step),
