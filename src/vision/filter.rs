@@ -227,8 +227,7 @@ impl MeasurementFilter {
             };
         }
         // 2. Outlier test against the queue's median.
-        let median = median(self.queue.iter().map(|r| r.x_mm));
-        let valid = (x_mm - median).abs() <= self.params.outlier_tolerance_mm;
+        let valid = self.within_tolerance(x_mm);
         // The dissertation tests SFilter before it records this reading's verdict.
         let all_outliers_before = self.sfilter.len() == n2 && self.sfilter.iter().all(|&v| !v);
         self.sfilter.push_front(valid);
@@ -277,11 +276,13 @@ impl MeasurementFilter {
     /// feeding it; `None` before the warm-up has ended. A reading the warm-up weighed but left
     /// out of its agreeing set is judged by it once the queue has started.
     pub fn passes(&self, x_mm: f64) -> Option<bool> {
-        if self.queue.is_empty() {
-            return None;
-        }
+        (!self.queue.is_empty()).then(|| self.within_tolerance(x_mm))
+    }
+
+    /// Step 2's test: `x_mm` within `outlier_tolerance_mm` of the queue's median.
+    fn within_tolerance(&self, x_mm: f64) -> bool {
         let median = median(self.queue.iter().map(|r| r.x_mm));
-        Some((x_mm - median).abs() <= self.params.outlier_tolerance_mm)
+        (x_mm - median).abs() <= self.params.outlier_tolerance_mm
     }
 
     /// The parameters the filter runs with.

@@ -177,12 +177,9 @@ pub fn refine_edge(
     reach_px: f64,
     params: &SubpixelParams,
 ) -> Option<SubpixelEdge> {
-    let normal = line.normal();
-    let along = line.direction();
-    let foot = line.foot(c0);
-    // Sign that turns "derivative along the normal" into "derivative into the bead".
-    let inward = inward_sign(line, c0);
-    let sign = inward * if polarity == Polarity::Bright { 1.0 } else { -1.0 };
+    let frame = ProfileFrame::of(line, c0, polarity);
+    // `sign` turns "derivative along the normal" into "derivative into the bead".
+    let ProfileFrame { foot, along, normal, inward, sign } = frame;
     let radius = params.search_px.max(1.0).ceil() as i64;
     let step = params.step_px.max(0.25);
     let half_length_px = (params.half_length_mm / mm_per_px).max(3.0);
@@ -223,7 +220,6 @@ pub fn refine_edge(
     // off towards its toe lies far inside it.
     let first_factor = if params.edge == EdgeModel::Toe { FIRST_SEARCH_FACTOR_TOE } else { 2 };
     let first_window = first_factor * radius;
-    let frame = ProfileFrame { foot, along, normal, inward, sign };
     let start = match stronger_outside(smoothed, &frame, first_window as f64, reach_px, step) {
         Some(outside) => outside,
         None => locate(&mut buffer, 0.0, 0.0, first_window)?,
@@ -381,6 +377,46 @@ struct ProfileFrame {
     sign: f64,
 }
 
+impl ProfileFrame {
+    /// The frame of `line` with `c0` on its interior side, for a bead of `polarity`.
+    fn of(line: &EdgeLine, c0: PointPx, polarity: Polarity) -> ProfileFrame {
+        let inward = inward_sign(line, c0);
+        let sign = inward * if polarity == Polarity::Bright { 1.0 } else { -1.0 };
+        ProfileFrame { foot: line.foot(c0), along: line.direction(), normal: line.normal(), inward, sign }
+    }
+
+    /// The mean of the profiles across the line at `points` (`(s, o)`: `s` px along the line
+    /// from the foot, `o` px across it along `normal`), each sampled 1 px apart from `lo` to
+    /// `hi` px towards the interior from its point, the bead bright; a profile that leaves
+    /// the image is left out. `None` with fewer than [`MIN_PROFILES`] profiles.
+    fn mean_profile(
+        &self,
+        smoothed: &Plane,
+        points: impl IntoIterator<Item = (f64, f64)>,
+        (lo, hi): (i64, i64),
+    ) -> Option<Vec<f64>> {
+        let n = usize::try_from(hi - lo + 1).ok()?;
+        let mut sum = vec![0.0f64; n];
+        let mut profile = vec![0.0f64; n];
+        let mut count = 0usize;
+        'points: for (s, o) in points {
+            let base = PointPx::new(self.foot.x + s * self.along.x, self.foot.y + s * self.along.y);
+            for (k, v) in profile.iter_mut().enumerate() {
+                let across = o + self.inward * (lo + k as i64) as f64;
+                match smoothed.bilinear(base.x + across * self.normal.x, base.y + across * self.normal.y) {
+                    Some(level) => *v = self.sign * self.inward * level,
+                    None => continue 'points,
+                }
+            }
+            for (a, v) in sum.iter_mut().zip(&profile) {
+                *a += v;
+            }
+            count += 1;
+        }
+        (count >= MIN_PROFILES).then(|| sum.iter().map(|v| v / count as f64).collect())
+    }
+}
+
 /// Profiles across the line averaged for [`stronger_outside`]: at the measuring line and this
 /// many steps either side of it.
 const REACH_PROFILES_EACH_SIDE: i64 = 2;
@@ -509,32 +545,10 @@ fn toe_shift(
     if outside < MIN_PROFILE_SIDE_PX || inside < MIN_PROFILE_SIDE_PX || located.len() < MIN_PROFILES {
         return None;
     }
-    // The mean profile, `j` px from each point towards the interior; a profile that leaves
-    // the ROI is left out.
+    // The mean profile, `j` px from each point towards the interior.
     let (lo, hi) = (-(outside as i64), inside as i64);
-    let n = (hi - lo + 1) as usize;
-    let mut sum = vec![0.0f64; n];
-    let mut profile = vec![0.0f64; n];
-    let mut count = 0usize;
-    'points: for &(s, o) in located {
-        let base = PointPx::new(f.foot.x + s * f.along.x, f.foot.y + s * f.along.y);
-        for (k, v) in profile.iter_mut().enumerate() {
-            let across = o + f.inward * (lo + k as i64) as f64;
-            match smoothed.bilinear(base.x + across * f.normal.x, base.y + across * f.normal.y) {
-                Some(level) => *v = f.sign * f.inward * level,
-                None => continue 'points,
-            }
-        }
-        for (a, v) in sum.iter_mut().zip(&profile) {
-            *a += v;
-        }
-        count += 1;
-    }
-    if count < MIN_PROFILES {
-        return None;
-    }
+    let mean = f.mean_profile(smoothed, located.iter().copied(), (lo, hi))?;
     let x: Vec<f64> = (lo..=hi).map(|j| j as f64).collect();
-    let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
     let terms = if inside >= FULL_TERMS_INSIDE_PX { PlateauTerms::Full } else { PlateauTerms::Short };
     let fit = edge_model::fit_toe(&x, &mean, terms, to_c0_px)?;
     Some(ToeShift { shift_px: f.inward * fit.toe_px, u_px: fit.toe_u_px, short: terms == PlateauTerms::Short })
@@ -568,34 +582,12 @@ pub fn slope_offset(
     sigma_start_px: f64,
     params: &SubpixelParams,
 ) -> Option<edge_model::GradientOffset> {
-    let (normal, along, foot) = (line.normal(), line.direction(), line.foot(c0));
-    let inward = inward_sign(line, c0);
-    let bright = if polarity == Polarity::Bright { 1.0 } else { -1.0 };
-    let interior = other.signed_distance(foot).abs();
+    let frame = ProfileFrame::of(line, c0, polarity);
+    let interior = other.signed_distance(frame.foot).abs();
     let outside = params.outside_px.min(params.outside_share * 0.5 * interior).floor().max(0.0) as usize;
     let inside = interior.min(params.inside_px).floor().max(0.0) as usize;
-    let n = outside + inside + 1;
-    let mut sum = vec![0.0f64; n];
-    let mut profile = vec![0.0f64; n];
-    let mut count = 0usize;
-    'profiles: for k in -SLOPE_PROFILES_HALF_PX..=SLOPE_PROFILES_HALF_PX {
-        let base = PointPx::new(foot.x + k as f64 * along.x, foot.y + k as f64 * along.y);
-        for (i, v) in profile.iter_mut().enumerate() {
-            let t = inward * (i as f64 - outside as f64);
-            match smoothed.bilinear(base.x + t * normal.x, base.y + t * normal.y) {
-                Some(level) => *v = bright * level,
-                None => continue 'profiles,
-            }
-        }
-        for (a, v) in sum.iter_mut().zip(&profile) {
-            *a += v;
-        }
-        count += 1;
-    }
-    if count < MIN_PROFILES {
-        return None;
-    }
-    let mean: Vec<f64> = sum.iter().map(|v| v / count as f64).collect();
+    let along = (-SLOPE_PROFILES_HALF_PX..=SLOPE_PROFILES_HALF_PX).map(|k| (k as f64, 0.0));
+    let mean = frame.mean_profile(smoothed, along, (-(outside as i64), inside as i64))?;
     edge_model::gradient_offset(&mean, outside, interior, sigma_start_px)
 }
 

@@ -216,24 +216,32 @@ fn render_wider(scene: &SynthScene, width_mm: f64, frames: &[usize], dir: &Path)
     }
 }
 
-/// A 3-bead layer (`SynthParams::into_layer(3, 1)`, Xiris, constant 6.5 mm beads, 100 frames
-/// each at 30 frames/s, 12 arc-off frames between) whose every bead starts with one frame of
-/// a 6.88 mm bead: that frame is held by the warm-up and then, not agreeing with the set the
-/// filter starts from, an `outlier`, while the next readings held with it are valid; no
-/// filtered value of the layer is further than 0.05 mm from the truth, and each bead's
-/// steady mean is within 0.02 mm of the truth.
-#[test]
-fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
-    let tmp = tempfile::tempdir().unwrap();
-    let mut p = SynthParams::new(SynthCamera::Xiris).into_layer(3, 1);
-    p.frames = 100;
+/// A layer of `beads` constant 6.5 mm beads of `frames` frames each, at 30 frames/s with 12
+/// arc-off frames between and no flashes, written to `dir`.
+fn constant_layer(dir: &Path, camera: SynthCamera, beads: usize, frames: usize) -> SynthScene {
+    let mut p = SynthParams::new(camera).into_layer(beads, 1);
+    p.frames = frames;
     p.fps = 30.0;
     p.gap_frames = 12;
     p.width_mm = 6.5;
     p.step_width_mm = 6.5;
     p.saturation_rate = 0.0;
-    let scene = SynthScene::new(p.clone());
-    write_recording(&scene, tmp.path()).unwrap();
+    let scene = SynthScene::new(p);
+    write_recording(&scene, dir).unwrap();
+    scene
+}
+
+/// A 3-bead layer (`SynthParams::into_layer(3, 1)`, Xiris, constant 6.5 mm beads, 100 frames
+/// each at 30 frames/s, 12 arc-off frames between) whose every bead starts with one frame of
+/// a 6.88 mm bead: that frame is held by the warm-up and then, left out of the set the filter
+/// starts from but within the outlier tolerance of it, valid without joining the queue, and
+/// the next readings held with it are valid; no
+/// filtered value of the layer is further than 0.05 mm from the truth, and each bead's
+/// steady mean is within 0.02 mm of the truth.
+#[test]
+fn a_wild_first_reading_does_not_bias_a_beads_steady_width() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = constant_layer(tmp.path(), SynthCamera::Xiris, 3, 100);
     // The first frame of each bead shows a wider bead.
     let firsts: Vec<usize> = (0..scene.params.total_frames())
         .filter(|&i| matches!(scene.phase(i), LayerPhase::Bead { local: 0, .. }))
@@ -417,19 +425,12 @@ fn a_tracked_steps_outliers_are_held_back_until_the_step_is_confirmed() {
 #[test]
 fn rows_held_when_a_bead_ends_are_written_as_they_stand_and_counted_for_their_bead() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut p = SynthParams::new(SynthCamera::Nit).into_layer(2, 1);
-    p.frames = 30;
-    p.fps = 30.0;
-    p.gap_frames = 12;
-    p.saturation_rate = 0.0;
-    p.step_width_mm = p.width_mm;
-    let scene = SynthScene::new(p.clone());
-    write_recording(&scene, tmp.path()).unwrap();
+    let scene = constant_layer(tmp.path(), SynthCamera::Nit, 2, 30);
     let last: Vec<usize> = (0..scene.params.total_frames())
         .filter(|&i| matches!(scene.phase(i), LayerPhase::Bead { bead: 1, local } if local >= 27))
         .collect();
     assert_eq!(last.len(), 3);
-    render_wider(&scene, p.width_mm + 1.0, &last, tmp.path());
+    render_wider(&scene, scene.params.width_mm + 1.0, &last, tmp.path());
     let frames = tmp.path().join("frames");
     let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
     let whole = run_in_library(&frames, &config, None);
