@@ -60,12 +60,16 @@ pub enum PlateauTerms {
     /// Step and cap: a short one (a narrow bead in few pixels), too short to tell a slope
     /// from the rounding.
     Short,
+    /// Step, cap, slope and a curvature `b₂·t²` (a dome's brightness falling off over a long
+    /// plateau); [`gradient_offset`]'s model on a long profile.
+    Curved,
 }
 
 impl PlateauTerms {
     /// Model columns, the outside level included.
     fn columns(self) -> usize {
         match self {
+            PlateauTerms::Curved => 5,
             PlateauTerms::Full => 4,
             PlateauTerms::Short => 3,
         }
@@ -236,17 +240,30 @@ const MIN_OUTSIDE_SAMPLES: usize = 1;
 /// not positive or the rise gives no σ.
 pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_start_px: f64) -> Option<GradientOffset> {
     let at = |x: i64| -> Option<f64> { profile.get(usize::try_from(x + zero as i64).ok()?).copied() };
+    let end = profile.len() as i64 - 1 - zero as i64;
+    let quadratic = quadratic_offset(&at, zero, end, interior_px, sigma_start_px)?;
+    Some(rounded_offset(&at, zero, end, interior_px, quadratic.sigma_px).unwrap_or(quadratic))
+}
+
+/// [`gradient_offset`] with the plateau a quadratic (the module's `σ²·b/S`).
+fn quadratic_offset(
+    at: &impl Fn(i64) -> Option<f64>,
+    zero: usize,
+    end: i64,
+    interior_px: f64,
+    sigma_start_px: f64,
+) -> Option<GradientOffset> {
     let mut sigma = sigma_start_px;
     let mut levels = None;
     for _ in 0..2 {
         let margin = (2.0 * sigma).ceil() as i64;
         let outside: Vec<f64> = (-(zero as i64)..=-margin).filter_map(at).collect();
-        let last = ((interior_px - 2.0 * sigma).floor() as i64).min(profile.len() as i64 - 1 - zero as i64);
+        let last = ((interior_px - 2.0 * sigma).floor() as i64).min(end);
         if outside.len() < MIN_OUTSIDE_SAMPLES || last - margin + 1 < MIN_PLATEAU_SAMPLES as i64 {
             return None;
         }
         let out = outside.iter().sum::<f64>() / outside.len() as f64;
-        let (level0, slope) = quadratic_at_zero(margin, last, &at)?;
+        let (level0, slope) = quadratic_at_zero(margin, last, at)?;
         let step = level0 - out;
         let rise = (at(1)? - at(-1)? - slope) / step;
         if !(step > 0.0 && rise > 0.0 && rise < 1.0) {
@@ -262,6 +279,158 @@ pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_sta
     // meet (σ can grow in the second pass).
     let limit = (MAX_OFFSET_SIGMAS * sigma).min(0.25 * interior_px);
     Some(GradientOffset { offset_px: (sigma * sigma * slope / step).clamp(-limit, limit), sigma_px: sigma, step })
+}
+
+/// Least plateau samples for [`rounded_offset`]: on fewer the cap's rise and the slope are
+/// not told apart, and the quadratic alone is fitted.
+const MIN_ROUNDED_SAMPLES: i64 = 12;
+/// The largest offset [`rounded_offset`] gives, in σ (a half-round cap without a step has its
+/// gradient maximum 0.765 σ inside its toe).
+pub const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
+
+/// [`gradient_offset`] on a long plateau, which may rise from the toe like a rounded cap.
+/// The module's toe model `I(x)` (a step `S`, a cap `C·√t·(1 − t/4h)`, a slope `b` and a
+/// curvature `b₂·t²`, blurred by σ; `h` half the interior) is fitted to the profile, up to
+/// 4σ short of the other edge, with the blur held at `sigma_px` (measured by the quadratic
+/// path) and the toe `x*` outside the gradient maximum where the fitted levels put the
+/// model's own maximum at the profile's: `x*` is the root of `σ·z(x*) − x*` (a scan over
+/// [`TOE_SCAN_SIGMAS`], then bisection), `z` solving `−S·z·φ(z) − C·σ^½·K(z) + b·σ·φ(z) = 0`
+/// ([`ridge_kernel`]; the cap's curvature and `b₂` left out there, small at the toe). `None`
+/// when the plateau has fewer than [`MIN_ROUNDED_SAMPLES`], the outside too few, or no toe in
+/// the scan has a positive step and a maximum near it.
+fn rounded_offset(
+    at: &impl Fn(i64) -> Option<f64>,
+    zero: usize,
+    end: i64,
+    interior_px: f64,
+    sigma_px: f64,
+) -> Option<GradientOffset> {
+    let model = Model { terms: PlateauTerms::Curved, quarter_over_h: 0.5 / interior_px };
+    let last = ((interior_px - 4.0 * sigma_px).floor() as i64).min(end);
+    let margin = (2.0 * sigma_px).ceil() as i64;
+    if last - margin + 1 < MIN_ROUNDED_SAMPLES || (zero as i64) < margin + MIN_OUTSIDE_SAMPLES as i64 {
+        return None;
+    }
+    let x: Vec<f64> = (-(zero as i64)..=last).map(|x| x as f64).collect();
+    let y: Vec<f64> = (-(zero as i64)..=last).map(at).collect::<Option<_>>()?;
+    // With the toe `x_star` outside the maximum: the levels' own maximum, and the step.
+    let peak = |x_star: f64| -> Option<(f64, f64, f64)> {
+        let (scaled, _) = levels_fit(&x, &y, -x_star, sigma_px, &model)?;
+        // The levels in the profile's units (`levels_fit` scales the columns to 1 at the end).
+        let end = model.row(x[x.len() - 1], -x_star, sigma_px);
+        let [step, cap, slope] = [1, 2, 3].map(|k| scaled[k] / end[k].abs().max(1e-12));
+        if step.is_nan() || step <= 0.0 {
+            return None;
+        }
+        Some((sigma_px * RoundedEdge { step, cap, slope }.peak_z(sigma_px)?, step, cap))
+    };
+    let gap = |x_star: f64| peak(x_star).map(|(p, _, _)| p - x_star);
+    let (lo, hi) = TOE_SCAN_SIGMAS;
+    let scan: Vec<(f64, Option<f64>)> = (0..=TOE_SCAN_STEPS)
+        .map(|i| sigma_px * (lo + (hi - lo) * i as f64 / TOE_SCAN_STEPS as f64))
+        .map(|t| (t, gap(t)))
+        .collect();
+    let (mut a, mut b) = scan.windows(2).find_map(|w| match (w[0].1, w[1].1) {
+        (Some(ga), Some(gb)) if ga >= 0.0 && gb < 0.0 => Some((w[0].0, w[1].0)),
+        _ => None,
+    })?;
+    for _ in 0..TOE_BISECTION_STEPS {
+        let mid = 0.5 * (a + b);
+        if gap(mid)? >= 0.0 {
+            a = mid;
+        } else {
+            b = mid;
+        }
+    }
+    let x_star = 0.5 * (a + b);
+    let (_, step, cap) = peak(x_star)?;
+    // A bead that is not rounded keeps the quadratic (the cap's extra term only adds noise).
+    if cap * (0.5 * interior_px).sqrt() < MIN_CAP_SHARE * step {
+        return None;
+    }
+    let limit = (MAX_ROUNDED_OFFSET_SIGMAS * sigma_px).min(0.25 * interior_px);
+    Some(GradientOffset { offset_px: x_star.clamp(-limit, limit), sigma_px, step })
+}
+
+/// The least rise of the cap over the half width, as a share of the step, for
+/// [`rounded_offset`] to hold a bead rounded (a half-rounded one's is about 1.5; a flat dome's
+/// 0 within the noise).
+const MIN_CAP_SHARE: f64 = 1.0;
+/// The toe's scan in [`rounded_offset`], σ outside the gradient maximum (− inside): from, to.
+const TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 2.0);
+/// Steps of that scan.
+const TOE_SCAN_STEPS: usize = 12;
+/// Bisection steps after it (the toe to 3σ/12/2¹⁰).
+const TOE_BISECTION_STEPS: usize = 10;
+
+/// A blurred step `S` onto a plateau rising like a cap `C·√t` with slope `b` at the toe.
+struct RoundedEdge {
+    step: f64,
+    cap: f64,
+    slope: f64,
+}
+
+/// The search range of the gradient maximum, in σ from the toe.
+const PEAK_Z_RANGE: (f64, f64) = (-3.0, 3.0);
+/// Bisection steps of [`RoundedEdge::peak_z`].
+const PEAK_BISECTION_STEPS: usize = 40;
+
+impl RoundedEdge {
+    /// `σ²·I″` at `z` from the toe: `−S·z·φ(z) − C·σ^½·K(z) + b·σ·φ(z)` (zero at the
+    /// gradient maximum, positive before it).
+    fn curvature(&self, z: f64, sigma: f64) -> f64 {
+        let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        -self.step * z * phi - self.cap * sigma.sqrt() * ridge_kernel(z) + self.slope * sigma * phi
+    }
+
+    /// The gradient maximum, in σ from the toe (+ inside); `None` if the curvature does not
+    /// fall through zero within [`PEAK_Z_RANGE`].
+    fn peak_z(&self, sigma: f64) -> Option<f64> {
+        let (mut lo, mut hi) = PEAK_Z_RANGE;
+        if !(self.curvature(lo, sigma) > 0.0 && self.curvature(hi, sigma) < 0.0) {
+            return None;
+        }
+        for _ in 0..PEAK_BISECTION_STEPS {
+            let mid = 0.5 * (lo + hi);
+            if self.curvature(mid, sigma) > 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
+    }
+}
+
+/// `K(z) = ∫₀^∞ (z − s²)·φ(z − s²) ds`, tabulated on `|z| ≤ TABLE_Z` (0 beyond): a cap's
+/// `√t` rise blurred gives `I″ ∝ −K`, negative up to `z = 0.765` and positive beyond.
+fn ridge_kernel(z: f64) -> f64 {
+    static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
+    if z.is_nan() || z.abs() >= TABLE_Z {
+        return 0.0;
+    }
+    let table = TABLE.get_or_init(|| {
+        let n = (2.0 * TABLE_Z / TABLE_STEP).round() as usize + 1;
+        (0..n).map(|i| ridge_quadrature(-TABLE_Z + i as f64 * TABLE_STEP)).collect()
+    });
+    let f = (z + TABLE_Z) / TABLE_STEP;
+    let i = (f as usize).min(table.len() - 2);
+    let a = f - i as f64;
+    table[i] * (1.0 - a) + table[i + 1] * a
+}
+
+/// [`ridge_kernel`] by the midpoint rule in `s`.
+fn ridge_quadrature(z: f64) -> f64 {
+    let hi = (z + TABLE_Z + 1.0).max(0.0).sqrt();
+    let d = hi / TABLE_NODES as f64;
+    let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
+    let mut sum = 0.0;
+    for i in 0..TABLE_NODES {
+        let s = (i as f64 + 0.5) * d;
+        let w = z - s * s;
+        sum += w * (-0.5 * w * w).exp();
+    }
+    sum * d * norm
 }
 
 /// The value and slope at 0 of the least-squares quadratic through `at(x)`, `x = from..=to`
@@ -303,8 +472,8 @@ fn inverse_blurred_step(p: f64) -> f64 {
     z
 }
 
-/// Most model columns: the outside level, the step, the cap and the slope.
-const MAX_COLUMNS: usize = 4;
+/// Most model columns: the outside level, the step, the cap, the slope and the curvature.
+const MAX_COLUMNS: usize = 5;
 /// Most parameters of the covariance: the columns, the toe and the blur.
 const MAX_PARAMS: usize = MAX_COLUMNS + 2;
 
@@ -321,8 +490,15 @@ impl Model {
         let [f0, f_half, f1, f_three_halves] = f_all(z);
         let root = sigma.sqrt();
         let cap = root * f_half - sigma * root * f_three_halves * self.quarter_over_h;
-        let slope = if self.terms == PlateauTerms::Full { sigma * f1 } else { 0.0 };
-        [1.0, f0, cap, slope]
+        let slope = if self.terms == PlateauTerms::Short { 0.0 } else { sigma * f1 };
+        // σ²·F₂(z), F₂ = (z² + 1)·Φ + z·φ: the blurred t².
+        let curved = if self.terms == PlateauTerms::Curved {
+            let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+            sigma * sigma * ((z * z + 1.0) * f0 + z * phi)
+        } else {
+            0.0
+        };
+        [1.0, f0, cap, slope, curved]
     }
 
     /// The columns at every sample, scaled to about 1 at the inner end (for conditioning).
@@ -621,7 +797,7 @@ mod tests {
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
-        /// On a step onto a sloped, domed plateau, the offset is the gradient maximum's
+        /// The quadratic path: on a step onto a sloped, domed plateau, the offset is the gradient maximum's
         /// distance from the toe (the naive reference) within 0.02 px and a tenth of it (the
         /// dome's curvature is beyond the first order), and the blur is measured within 10 %
         /// (its rise is read around the maximum, not the toe).
@@ -640,10 +816,56 @@ mod tests {
             let peak = gradient_maximum(sigma, &b);
             let zero = 10usize;
             let profile: Vec<f64> = (0..zero + 60).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
-            let got = gradient_offset(&profile, zero, width, 1.17).unwrap();
+            let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
+            let got = quadratic_offset(&at, zero, 59, width, 1.17).unwrap();
             proptest::prop_assert!((got.offset_px - peak).abs() <= 0.02 + 0.1 * peak, "{got:?} vs {peak}");
             proptest::prop_assert!((got.sigma_px / sigma - 1.0).abs() <= 0.1, "{got:?} vs σ {sigma}");
         }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(16))]
+        /// On a step onto a plateau rising like a rounded cap (`C·√t·(1 − t/4h)` beside a
+        /// slope and a dome's curvature), a long profile, the offset is the gradient maximum's
+        /// distance from the toe (the naive reference) within 0.03 px and 5 % of it, given the
+        /// blur.
+        #[test]
+        fn a_rounded_plateaus_offset_is_where_the_gradient_maximum_lies(
+            sigma in 0.8f64..3.2,
+            step in 30.0f64..120.0,
+            cap_share in 1.1f64..2.0,
+            slope in 0.0f64..0.3,
+        ) {
+            let (width, half) = (115.0f64, 57.5f64);
+            // Up to the half-rounded bead's rise: a cap of the step's size over the half width.
+            let cap = cap_share * step / half.sqrt();
+            let b = move |t: f64| step + cap * t.sqrt() * (1.0 - t / (4.0 * half)) + slope * t - 0.001 * t * t;
+            let peak = gradient_maximum(sigma, &b);
+            let zero = 10usize;
+            let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
+            let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
+            let got = rounded_offset(&at, zero, 30, width, sigma).unwrap();
+            proptest::prop_assert!((got.offset_px - peak).abs() <= 0.03 + 0.05 * peak.abs(), "{got:?} vs {peak}");
+        }
+    }
+
+    /// The gradient maximum of a blurred √ onset without a step lies 0.765 σ inside the toe
+    /// (the root of `K`).
+    #[test]
+    fn a_caps_gradient_maximum_lies_three_quarters_of_the_blur_inside() {
+        let (mut lo, mut hi) = (0.0, 2.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if ridge_kernel(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        assert!((lo - 0.765).abs() < 0.002, "{lo}");
+        let sigma = 1.5;
+        let peak = gradient_maximum(sigma, &|t: f64| 50.0 * t.sqrt());
+        assert!((peak / sigma - lo).abs() < 0.01, "{peak} vs {}", lo * sigma);
     }
 
     /// A flat plateau has no offset; one sloping up towards the edge (a lit neighbour) puts the
@@ -653,13 +875,15 @@ mod tests {
     fn the_offsets_sign_follows_the_slope_and_short_profiles_give_none() {
         let flat = |_: f64| 80.0;
         let falling = |t: f64| 80.0 - 2.0 * t;
-        let sample = |b: &dyn Fn(f64) -> f64, n: usize| -> Vec<f64> {
-            (0..n).map(|i| blurred(i as f64 - 8.0, 1.2, b)).collect()
+        // Sampled from the gradient maximum, `peak` from the toe.
+        let sample_from = |b: &dyn Fn(f64) -> f64, n: usize, peak: f64| -> Vec<f64> {
+            (0..n).map(|i| blurred(i as f64 - 8.0 + peak, 1.2, b)).collect()
         };
+        let sample = |b: &dyn Fn(f64) -> f64, n: usize| sample_from(b, n, 0.0);
         let level = gradient_offset(&sample(&flat, 48), 8, 40.0, 1.17).unwrap();
         assert!(level.offset_px.abs() < 0.01, "{level:?}");
-        let outward = gradient_offset(&sample(&falling, 48), 8, 40.0, 1.17).unwrap();
         let expected = -1.2f64.powi(2) * 2.0 / 80.0;
+        let outward = gradient_offset(&sample_from(&falling, 48, expected), 8, 40.0, 1.17).unwrap();
         assert!((outward.offset_px - expected).abs() < 0.01, "{outward:?} vs {expected}");
         let dark: Vec<f64> = sample(&flat, 48).iter().map(|v| -v).collect();
         assert_eq!(gradient_offset(&dark, 8, 40.0, 1.17), None);
