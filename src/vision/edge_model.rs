@@ -34,7 +34,10 @@
 //! σ, has the derivative `S·φ_σ(x − x₀) + b·Φ((x − x₀)/σ)`, whose maximum lies exactly
 //! `σ²·b/S` inside the toe. The levels are read from the mean profile across the edge (the
 //! plateau a quadratic over the bead's interior, its slope taken at the edge), and σ from the
-//! profile's rise over the gradient maximum: `I(1) − I(−1) = S·(2Φ(1/σ) − 1) + b`.
+//! profile's rise over the gradient maximum: `I(1) − I(−1) = S·(2Φ(1/σ) − 1) + b`. On a long
+//! plateau of a bead that rises from its toe like a cap, the toe model's levels are fitted
+//! with that σ and the toe placed where they put the model's own gradient maximum at the
+//! profile's (`rounded_offset`).
 
 use std::sync::OnceLock;
 
@@ -294,8 +297,8 @@ pub const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
 /// 4σ short of the other edge, with the blur held at `sigma_px` (measured by the quadratic
 /// path) and the toe `x*` outside the gradient maximum where the fitted levels put the
 /// model's own maximum at the profile's: `x*` is the root of `σ·z(x*) − x*` (a scan over
-/// [`TOE_SCAN_SIGMAS`], then bisection), `z` solving `−S·z·φ(z) − C·σ^½·K(z) + b·σ·φ(z) = 0`
-/// ([`ridge_kernel`]; the cap's curvature and `b₂` left out there, small at the toe). `None`
+/// [`TOE_SCAN_SIGMAS`], then bisection), `z` the zero of the model's curvature
+/// ([`RoundedEdge::curvature`], with [`ridge_kernel`]). `None`
 /// when the plateau has fewer than [`MIN_ROUNDED_SAMPLES`], the outside too few, or no toe in
 /// the scan has a positive step and a maximum near it.
 fn rounded_offset(
@@ -318,11 +321,12 @@ fn rounded_offset(
         let (scaled, _) = levels_fit(&x, &y, -x_star, sigma_px, &model)?;
         // The levels in the profile's units (`levels_fit` scales the columns to 1 at the end).
         let end = model.row(x[x.len() - 1], -x_star, sigma_px);
-        let [step, cap, slope] = [1, 2, 3].map(|k| scaled[k] / end[k].abs().max(1e-12));
+        let [step, cap, slope, curved] = [1, 2, 3, 4].map(|k| scaled[k] / end[k].abs().max(1e-12));
         if step.is_nan() || step <= 0.0 {
             return None;
         }
-        Some((sigma_px * RoundedEdge { step, cap, slope }.peak_z(sigma_px)?, step, cap))
+        let edge = RoundedEdge { step, cap, cap_curvature: cap * model.quarter_over_h, slope, curved };
+        Some((sigma_px * edge.peak_z(sigma_px)?, step, cap))
     };
     let gap = |x_star: f64| peak(x_star).map(|(p, _, _)| p - x_star);
     let (lo, hi) = TOE_SCAN_SIGMAS;
@@ -367,7 +371,11 @@ const TOE_BISECTION_STEPS: usize = 10;
 struct RoundedEdge {
     step: f64,
     cap: f64,
+    /// The cap's curvature `C/4h`.
+    cap_curvature: f64,
     slope: f64,
+    /// `b₂`.
+    curved: f64,
 }
 
 /// The search range of the gradient maximum, in σ from the toe.
@@ -376,11 +384,17 @@ const PEAK_Z_RANGE: (f64, f64) = (-3.0, 3.0);
 const PEAK_BISECTION_STEPS: usize = 40;
 
 impl RoundedEdge {
-    /// `σ²·I″` at `z` from the toe: `−S·z·φ(z) − C·σ^½·K(z) + b·σ·φ(z)` (zero at the
-    /// gradient maximum, positive before it).
+    /// `σ²·I″` at `z` from the toe (zero at the gradient maximum, positive before it):
+    /// `−S·z·φ(z) − C·σ^½·K(z) + b·σ·φ(z) − (C/4h)·σ^{3/2}·¾F₋½(z) + 2b₂·σ²·Φ(z)`, with
+    /// `F₋½ = 2F½′` (`Fₚ′ = p·Fₚ₋₁`).
     fn curvature(&self, z: f64, sigma: f64) -> f64 {
         let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
-        -self.step * z * phi - self.cap * sigma.sqrt() * ridge_kernel(z) + self.slope * sigma * phi
+        let h = 2.0 * TABLE_STEP;
+        let f_minus_half = (f_all(z + h)[1] - f_all(z - h)[1]) / h;
+        let root = sigma.sqrt();
+        -self.step * z * phi - self.cap * root * ridge_kernel(z) + self.slope * sigma * phi
+            - self.cap_curvature * sigma * root * 0.75 * f_minus_half
+            + 2.0 * self.curved * sigma * sigma * blurred_step(z)
     }
 
     /// The gradient maximum, in σ from the toe (+ inside); `None` if the curvature does not
