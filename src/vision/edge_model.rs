@@ -289,7 +289,7 @@ fn quadratic_offset(
 const MIN_ROUNDED_SAMPLES: i64 = 12;
 /// The largest offset [`rounded_offset`] gives, in σ (a half-round cap without a step has its
 /// gradient maximum 0.765 σ inside its toe).
-pub const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
+const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
 
 /// [`gradient_offset`] on a long plateau, which may rise from the toe like a rounded cap.
 /// The module's toe model `I(x)` (a step `S`, a cap `C·√t·(1 − t/4h)`, a slope `b` and a
