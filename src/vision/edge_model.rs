@@ -63,16 +63,12 @@ pub enum PlateauTerms {
     /// Step and cap: a short one (a narrow bead in few pixels), too short to tell a slope
     /// from the rounding.
     Short,
-    /// Step, cap, slope and a curvature `b₂·t²` (a dome's brightness falling off over a long
-    /// plateau); [`gradient_offset`]'s model on a long profile.
-    Curved,
 }
 
 impl PlateauTerms {
     /// Model columns, the outside level included.
     fn columns(self) -> usize {
         match self {
-            PlateauTerms::Curved => 5,
             PlateauTerms::Full => 4,
             PlateauTerms::Short => 3,
         }
@@ -292,15 +288,14 @@ const MIN_ROUNDED_SAMPLES: i64 = 12;
 const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
 
 /// [`gradient_offset`] on a long plateau, which may rise from the toe like a rounded cap.
-/// The module's toe model `I(x)` (a step `S`, a cap `C·√t·(1 − t/4h)`, a slope `b` and a
-/// curvature `b₂·t²`, blurred by σ; `h` half the interior) is fitted to the profile, up to
-/// 4σ short of the other edge, with the blur held at `sigma_px` (measured by the quadratic
-/// path) and the toe `x*` outside the gradient maximum where the fitted levels put the
-/// model's own maximum at the profile's: `x*` is the root of `σ·z(x*) − x*` (a scan over
-/// [`TOE_SCAN_SIGMAS`], then bisection), `z` the zero of the model's curvature
-/// ([`RoundedEdge::curvature`], with [`ridge_kernel`]). `None`
-/// when the plateau has fewer than [`MIN_ROUNDED_SAMPLES`], the outside too few, or no toe in
-/// the scan has a positive step and a maximum near it.
+/// The module's toe model `I(x)` (a step `S`, a cap `C·√t·(1 − t/4h)` and a slope `b`,
+/// blurred by σ; `h` half the interior) is fitted to the profile, up to 4σ short of the other
+/// edge, with the blur held at `sigma_px` (measured by the quadratic path) and the toe `x*`
+/// outside the gradient maximum where the fitted levels put the model's own maximum at the
+/// profile's ([`toe_at_blur`]). The offset is used when the fitted cap rises at least
+/// [`MIN_CAP_SHARE`] of the step over the half width. `None` when the plateau has fewer than
+/// [`MIN_ROUNDED_SAMPLES`], the outside too few, no toe in the scan has a positive step and a
+/// maximum near it, or the bead is not that rounded.
 fn rounded_offset(
     at: &impl Fn(i64) -> Option<f64>,
     zero: usize,
@@ -308,7 +303,7 @@ fn rounded_offset(
     interior_px: f64,
     sigma_px: f64,
 ) -> Option<GradientOffset> {
-    let model = Model { terms: PlateauTerms::Curved, quarter_over_h: 0.5 / interior_px };
+    let model = Model { terms: PlateauTerms::Full, quarter_over_h: 0.5 / interior_px };
     let last = ((interior_px - 4.0 * sigma_px).floor() as i64).min(end);
     let margin = (2.0 * sigma_px).ceil() as i64;
     if last - margin + 1 < MIN_ROUNDED_SAMPLES || (zero as i64) < margin + MIN_OUTSIDE_SAMPLES as i64 {
@@ -316,22 +311,38 @@ fn rounded_offset(
     }
     let x: Vec<f64> = (-(zero as i64)..=last).map(|x| x as f64).collect();
     let y: Vec<f64> = (-(zero as i64)..=last).map(at).collect::<Option<_>>()?;
-    // With the toe `x_star` outside the maximum: the levels' own maximum, and the step.
-    let peak = |x_star: f64| -> Option<(f64, f64, f64)> {
-        let (scaled, _) = levels_fit(&x, &y, -x_star, sigma_px, &model)?;
+    let (x_star, edge) = toe_at_blur(&x, &y, &model, sigma_px)?;
+    let (step, cap) = (edge.step, edge.cap);
+    // A bead that is not rounded keeps the quadratic (the cap's extra term only adds noise).
+    if cap * (0.5 * interior_px).sqrt() < MIN_CAP_SHARE * step {
+        return None;
+    }
+    let limit = (MAX_ROUNDED_OFFSET_SIGMAS * sigma_px).min(0.25 * interior_px);
+    Some(GradientOffset { offset_px: x_star.clamp(-limit, limit), sigma_px, step })
+}
+
+/// The toe at blur `sigma`: where the levels fitted with the toe held put the model's own
+/// gradient maximum at the profile's (x = 0). `x*` is the root of `σ·z(x*) − x*` (a scan over
+/// [`TOE_SCAN_SIGMAS`], then bisection), `z` the zero of the fitted model's curvature
+/// ([`RoundedEdge::curvature`], with [`ridge_kernel`]). Returns the toe's offset `x*` and the
+/// fitted edge there.
+fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64) -> Option<(f64, RoundedEdge)> {
+    // With the toe `x_star` outside the maximum: the levels' own maximum and the levels.
+    let peak = |x_star: f64| -> Option<(f64, RoundedEdge)> {
+        let (scaled, _) = levels_fit(x, y, -x_star, sigma, model)?;
         // The levels in the profile's units (`levels_fit` scales the columns to 1 at the end).
-        let end = model.row(x[x.len() - 1], -x_star, sigma_px);
-        let [step, cap, slope, curved] = [1, 2, 3, 4].map(|k| scaled[k] / end[k].abs().max(1e-12));
+        let end = model.row(x[x.len() - 1], -x_star, sigma);
+        let [step, cap, slope] = [1, 2, 3].map(|k| scaled[k] / end[k].abs().max(1e-12));
         if step.is_nan() || step <= 0.0 {
             return None;
         }
-        let edge = RoundedEdge { step, cap, cap_curvature: cap * model.quarter_over_h, slope, curved };
-        Some((sigma_px * edge.peak_z(sigma_px)?, step, cap))
+        let edge = RoundedEdge { sigma, step, cap, cap_curvature: cap * model.quarter_over_h, slope };
+        Some((sigma * edge.peak_z()?, edge))
     };
-    let gap = |x_star: f64| peak(x_star).map(|(p, _, _)| p - x_star);
+    let gap = |x_star: f64| peak(x_star).map(|(p, _)| p - x_star);
     let (lo, hi) = TOE_SCAN_SIGMAS;
     let scan: Vec<(f64, Option<f64>)> = (0..=TOE_SCAN_STEPS)
-        .map(|i| sigma_px * (lo + (hi - lo) * i as f64 / TOE_SCAN_STEPS as f64))
+        .map(|i| sigma * (lo + (hi - lo) * i as f64 / TOE_SCAN_STEPS as f64))
         .map(|t| (t, gap(t)))
         .collect();
     let (mut a, mut b) = scan.windows(2).find_map(|w| match (w[0].1, w[1].1) {
@@ -347,19 +358,15 @@ fn rounded_offset(
         }
     }
     let x_star = 0.5 * (a + b);
-    let (_, step, cap) = peak(x_star)?;
-    // A bead that is not rounded keeps the quadratic (the cap's extra term only adds noise).
-    if cap * (0.5 * interior_px).sqrt() < MIN_CAP_SHARE * step {
-        return None;
-    }
-    let limit = (MAX_ROUNDED_OFFSET_SIGMAS * sigma_px).min(0.25 * interior_px);
-    Some(GradientOffset { offset_px: x_star.clamp(-limit, limit), sigma_px, step })
+    let (_, edge) = peak(x_star)?;
+    Some((x_star, edge))
 }
 
-/// The least rise of the cap over the half width, as a share of the step, for
-/// [`rounded_offset`] to hold a bead rounded (a half-rounded one's is about 1.5; a flat dome's
-/// 0 within the noise).
-const MIN_CAP_SHARE: f64 = 1.0;
+/// The least rise of the cap over the half width, `C·√h`, as a share of the step `S`, for
+/// [`rounded_offset`] to hold a bead rounded: a flat dome's is 0 within the noise (where the
+/// extra term only adds noise to the offset), a half-rounded bead's fitted one 0.3 to 1.6.
+/// Chosen on the generator's edge family and single-bead recordings (docs/accuracy.md).
+const MIN_CAP_SHARE: f64 = 0.5;
 /// The toe's scan in [`rounded_offset`], σ outside the gradient maximum (− inside): from, to.
 const TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 2.0);
 /// Steps of that scan.
@@ -368,14 +375,15 @@ const TOE_SCAN_STEPS: usize = 12;
 const TOE_BISECTION_STEPS: usize = 10;
 
 /// A blurred step `S` onto a plateau rising like a cap `C·√t` with slope `b` at the toe.
+#[derive(Clone, Copy)]
 struct RoundedEdge {
+    /// The blur σ, px.
+    sigma: f64,
     step: f64,
     cap: f64,
     /// The cap's curvature `C/4h`.
     cap_curvature: f64,
     slope: f64,
-    /// `b₂`.
-    curved: f64,
 }
 
 /// The search range of the gradient maximum, in σ from the toe.
@@ -385,28 +393,28 @@ const PEAK_BISECTION_STEPS: usize = 40;
 
 impl RoundedEdge {
     /// `σ²·I″` at `z` from the toe (zero at the gradient maximum, positive before it):
-    /// `−S·z·φ(z) − C·σ^½·K(z) + b·σ·φ(z) − (C/4h)·σ^{3/2}·¾F₋½(z) + 2b₂·σ²·Φ(z)`, with
-    /// `F₋½ = 2F½′` (`Fₚ′ = p·Fₚ₋₁`).
-    fn curvature(&self, z: f64, sigma: f64) -> f64 {
+    /// `−S·z·φ(z) − C·σ^½·K(z) + b·σ·φ(z) − (C/4h)·σ^{3/2}·¾F₋½(z)`, with `F₋½ = 2F½′`
+    /// (`Fₚ′ = p·Fₚ₋₁`).
+    fn curvature(&self, z: f64) -> f64 {
+        let sigma = self.sigma;
         let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
         let h = 2.0 * TABLE_STEP;
         let f_minus_half = (f_all(z + h)[1] - f_all(z - h)[1]) / h;
         let root = sigma.sqrt();
         -self.step * z * phi - self.cap * root * ridge_kernel(z) + self.slope * sigma * phi
             - self.cap_curvature * sigma * root * 0.75 * f_minus_half
-            + 2.0 * self.curved * sigma * sigma * blurred_step(z)
     }
 
     /// The gradient maximum, in σ from the toe (+ inside); `None` if the curvature does not
     /// fall through zero within [`PEAK_Z_RANGE`].
-    fn peak_z(&self, sigma: f64) -> Option<f64> {
+    fn peak_z(&self) -> Option<f64> {
         let (mut lo, mut hi) = PEAK_Z_RANGE;
-        if !(self.curvature(lo, sigma) > 0.0 && self.curvature(hi, sigma) < 0.0) {
+        if !(self.curvature(lo) > 0.0 && self.curvature(hi) < 0.0) {
             return None;
         }
         for _ in 0..PEAK_BISECTION_STEPS {
             let mid = 0.5 * (lo + hi);
-            if self.curvature(mid, sigma) > 0.0 {
+            if self.curvature(mid) > 0.0 {
                 lo = mid;
             } else {
                 hi = mid;
@@ -486,8 +494,8 @@ fn inverse_blurred_step(p: f64) -> f64 {
     z
 }
 
-/// Most model columns: the outside level, the step, the cap, the slope and the curvature.
-const MAX_COLUMNS: usize = 5;
+/// Most model columns: the outside level, the step, the cap and the slope.
+const MAX_COLUMNS: usize = 4;
 /// Most parameters of the covariance: the columns, the toe and the blur.
 const MAX_PARAMS: usize = MAX_COLUMNS + 2;
 
@@ -505,14 +513,7 @@ impl Model {
         let root = sigma.sqrt();
         let cap = root * f_half - sigma * root * f_three_halves * self.quarter_over_h;
         let slope = if self.terms == PlateauTerms::Short { 0.0 } else { sigma * f1 };
-        // σ²·F₂(z), F₂ = (z² + 1)·Φ + z·φ: the blurred t².
-        let curved = if self.terms == PlateauTerms::Curved {
-            let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
-            sigma * sigma * ((z * z + 1.0) * f0 + z * phi)
-        } else {
-            0.0
-        };
-        [1.0, f0, cap, slope, curved]
+        [1.0, f0, cap, slope]
     }
 
     /// The columns at every sample, scaled to about 1 at the inner end (for conditioning).
@@ -840,20 +841,20 @@ mod tests {
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(16))]
         /// On a step onto a plateau rising like a rounded cap (`C·√t·(1 − t/4h)` beside a
-        /// slope and a dome's curvature), a long profile, the offset is the gradient maximum's
+        /// slope), a long profile, the offset is the gradient maximum's
         /// distance from the toe (the naive reference) within 0.03 px and 5 % of it, given the
         /// blur.
         #[test]
         fn a_rounded_plateaus_offset_is_where_the_gradient_maximum_lies(
             sigma in 0.8f64..3.2,
             step in 30.0f64..120.0,
-            cap_share in 1.1f64..2.0,
+            cap_share in 0.6f64..2.0,
             slope in 0.0f64..0.3,
         ) {
             let (width, half) = (115.0f64, 57.5f64);
             // Up to the half-rounded bead's rise: a cap of the step's size over the half width.
             let cap = cap_share * step / half.sqrt();
-            let b = move |t: f64| step + cap * t.sqrt() * (1.0 - t / (4.0 * half)) + slope * t - 0.001 * t * t;
+            let b = move |t: f64| step + cap * t.sqrt() * (1.0 - t / (4.0 * half)) + slope * t;
             let peak = gradient_maximum(sigma, &b);
             let zero = 10usize;
             let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
