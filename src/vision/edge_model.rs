@@ -211,13 +211,26 @@ pub fn fit_toe(x: &[f64], levels: &[f64], terms: PlateauTerms, half_width_px: f6
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GradientOffset {
     /// From the toe to the gradient maximum, px towards the interior (+ inside; at most
-    /// [`MAX_OFFSET_SIGMAS`] σ and a quarter of the interior either way).
+    /// [`MAX_OFFSET_SIGMAS`] σ, or σ on a rounded bead, and a quarter of the interior either
+    /// way).
     pub offset_px: f64,
+    /// The offset's standard uncertainty, px: [`QUADRATIC_OFFSET_U_SHARE`] or
+    /// [`ROUNDED_OFFSET_U_SHARE`] of it.
+    pub offset_u_px: f64,
     /// The blur measured, σ px.
     pub sigma_px: f64,
     /// The step from the outside level to the plateau at the edge, in the profile's units.
     pub step: f64,
 }
+
+/// The standard uncertainty of the quadratic path's offset, as a share of it: the offset is
+/// the first order of the gradient maximum's departure from the toe, read from noisy levels
+/// (on a weak step beside an earlier bead, the step's own ripple changes it from frame to
+/// frame).
+pub const QUADRATIC_OFFSET_U_SHARE: f64 = 0.5;
+/// The same for the rounded path, whose model holds the cap's rise: what it leaves on the
+/// generator's half-rounded beads is 10 to 25 % of its move.
+pub const ROUNDED_OFFSET_U_SHARE: f64 = 0.25;
 
 /// The largest offset [`gradient_offset`] gives, in σ: beyond it the step is weak beside the
 /// slope, and the levels' noise, not the slope, sizes the offset.
@@ -277,7 +290,8 @@ fn quadratic_offset(
     // Within σ/2, and within a quarter of the interior so that the two edges of a pair never
     // meet (σ can grow in the second pass).
     let limit = (MAX_OFFSET_SIGMAS * sigma).min(0.25 * interior_px);
-    Some(GradientOffset { offset_px: (sigma * sigma * slope / step).clamp(-limit, limit), sigma_px: sigma, step })
+    let offset_px = (sigma * sigma * slope / step).clamp(-limit, limit);
+    Some(GradientOffset { offset_px, offset_u_px: QUADRATIC_OFFSET_U_SHARE * offset_px.abs(), sigma_px: sigma, step })
 }
 
 /// Least plateau samples for [`rounded_offset`]: on fewer the cap's rise and the slope are
@@ -318,7 +332,8 @@ fn rounded_offset(
         return None;
     }
     let limit = (MAX_ROUNDED_OFFSET_SIGMAS * sigma_px).min(0.25 * interior_px);
-    Some(GradientOffset { offset_px: x_star.clamp(-limit, limit), sigma_px, step })
+    let offset_px = x_star.clamp(-limit, limit);
+    Some(GradientOffset { offset_px, offset_u_px: ROUNDED_OFFSET_U_SHARE * offset_px.abs(), sigma_px, step })
 }
 
 /// The toe at blur `sigma`: where the levels fitted with the toe held put the model's own

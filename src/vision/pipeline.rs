@@ -562,15 +562,21 @@ impl Pipeline {
         reach_px: f64,
     ) -> RefinedEdge {
         let c = &self.params;
-        let unrefined = RefinedEdge { line, found: line, refinement: None, moved_out_px: 0.0, polarity };
+        let unrefined =
+            RefinedEdge { line, found: line, refinement: None, moved_out_px: 0.0, move_u_px: 0.0, polarity };
         if !c.subpixel.enabled {
             return unrefined;
         }
         let mm_per_px = self.camera.mm_per_px();
         match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, &c.subpixel) {
-            Some(edge) => {
-                RefinedEdge { line: edge.line, found: line, refinement: Some(edge), moved_out_px: 0.0, polarity }
-            }
+            Some(edge) => RefinedEdge {
+                line: edge.line,
+                found: line,
+                refinement: Some(edge),
+                moved_out_px: 0.0,
+                move_u_px: 0.0,
+                polarity,
+            },
             None => unrefined,
         }
     }
@@ -597,6 +603,7 @@ impl Pipeline {
             Some(o) => RefinedEdge {
                 line: subpixel::moved_outwards(&line.line, self.c0_roi, o.offset_px),
                 moved_out_px: o.offset_px,
+                move_u_px: o.offset_u_px,
                 ..line
             },
             None => line,
@@ -807,6 +814,8 @@ struct RefinedEdge {
     refinement: Option<subpixel::SubpixelEdge>,
     /// How far step 9c moved the refined line outwards, px.
     moved_out_px: f64,
+    /// That move's standard uncertainty, px.
+    move_u_px: f64,
     /// The bead's own, or the opposite where an earlier bead is brighter than the toe.
     polarity: Polarity,
 }
@@ -819,7 +828,7 @@ impl RefinedEdge {
     /// The standard uncertainty of the line's place at the measuring line, px
     /// (`unrefined_u_px` for a line as found).
     fn u_px(&self, unrefined_u_px: f64) -> f64 {
-        self.refinement.map_or(unrefined_u_px, |e| e.offset_u_px(self.moved_out_px))
+        self.refinement.map_or(unrefined_u_px, |e| e.offset_u_px(self.moved_out_px, self.move_u_px))
     }
 }
 

@@ -324,13 +324,12 @@ impl SubpixelEdge {
     }
 
     /// Standard uncertainty of the line's place at the measuring line once moved `moved_out_px`
-    /// outwards (step 9c; 0: as refined), px: the statistical part, the model's term, the
-    /// distance left to a fitted toe and [`SLOPE_OFFSET_U_SHARE`] of the move, combined in
-    /// quadrature.
-    pub fn offset_u_px(&self, moved_out_px: f64) -> f64 {
+    /// outwards with the standard uncertainty `move_u_px` (step 9c; 0 and 0: as refined), px:
+    /// the statistical part, the model's term, the distance left to a fitted toe and the
+    /// move's own, combined in quadrature.
+    pub fn offset_u_px(&self, moved_out_px: f64, move_u_px: f64) -> f64 {
         let to_toe = self.toe_inward_px.map_or(0.0, |t| t + moved_out_px);
-        let u_move = SLOPE_OFFSET_U_SHARE * moved_out_px;
-        self.line_u_px.hypot(self.model_u_px).hypot(to_toe).hypot(u_move)
+        self.line_u_px.hypot(self.model_u_px).hypot(to_toe).hypot(move_u_px)
     }
 }
 
@@ -553,11 +552,6 @@ fn toe_shift(
     let fit = edge_model::fit_toe(&x, &mean, terms, to_c0_px)?;
     Some(ToeShift { shift_px: f.inward * fit.toe_px, u_px: fit.toe_u_px, short: terms == PlateauTerms::Short })
 }
-
-/// The standard uncertainty of step 9c's move, as a share of it: the offset is the first order
-/// of the gradient maximum's departure from the toe, read from noisy levels (on a weak step
-/// beside an earlier bead, the step's own ripple changes it from frame to frame).
-pub const SLOPE_OFFSET_U_SHARE: f64 = 0.5;
 
 /// Profiles across an edge averaged for [`slope_offset`]: this far either side of the
 /// measuring line, px, 1 px apart (the bead's levels change over millimetres; 17 profiles
