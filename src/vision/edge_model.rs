@@ -47,8 +47,10 @@ use crate::base::special::blurred_step;
 const TABLE_Z: f64 = 8.0;
 /// Table spacing in `z`.
 const TABLE_STEP: f64 = 0.005;
-/// Quadrature nodes of each table entry.
-const TABLE_NODES: usize = 800;
+/// Quadrature nodes of each table entry: the integrands, taken in `s = √τ`, are even and
+/// smooth in `s`, so the midpoint rule is exact to rounding with few nodes (32 match 320
+/// within 1e-12, a test holds it).
+const TABLE_NODES: usize = 32;
 /// The blur searched, σ px (the pipeline's own smoothing is about 1 px): least, most, coarse step.
 const SIGMA_RANGE_PX: (f64, f64, f64) = (0.8, 4.8, 0.4);
 /// The toe searched, px from the located edge point, towards the interior: least, most,
@@ -88,7 +90,7 @@ fn tables() -> &'static Tables {
         let nodes = (0..n)
             .map(|i| {
                 let z = -TABLE_Z + i as f64 * TABLE_STEP;
-                [blurred_step(z), quadrature(0.5, z), f_one(z), quadrature(1.5, z)]
+                [blurred_step(z), quadrature(0.5, z, TABLE_NODES), f_one(z), quadrature(1.5, z, TABLE_NODES)]
             })
             .collect();
         Tables { nodes }
@@ -121,15 +123,17 @@ fn f_all(z: f64) -> [f64; 4] {
 }
 
 /// `Fₚ(z)` by the midpoint rule in `τ = s²` (smooth at the toe for `p = ½`).
-fn quadrature(p: f64, z: f64) -> f64 {
+fn quadrature(p: f64, z: f64, nodes: usize) -> f64 {
     let hi = (z + TABLE_Z + 1.0).max(0.0).sqrt();
-    let d = hi / TABLE_NODES as f64;
+    let d = hi / nodes as f64;
     let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
     let mut sum = 0.0;
-    for i in 0..TABLE_NODES {
+    for i in 0..nodes {
         let s = (i as f64 + 0.5) * d;
         let t = s * s;
-        sum += t.powf(p) * (-0.5 * (z - t) * (z - t)).exp() * 2.0 * s;
+        // τᵖ = s^{2p}, by integer powers for the tabulated p (a power of a float is slow).
+        let power = if (2.0 * p).fract() == 0.0 { s.powi((2.0 * p) as i32) } else { t.powf(p) };
+        sum += power * (-0.5 * (z - t) * (z - t)).exp() * 2.0 * s;
     }
     sum * d * norm
 }
@@ -254,7 +258,7 @@ pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_sta
     let at = |x: i64| -> Option<f64> { profile.get(usize::try_from(x + zero as i64).ok()?).copied() };
     let end = profile.len() as i64 - 1 - zero as i64;
     let quadratic = quadratic_offset(&at, zero, end, interior_px, sigma_start_px)?;
-    Some(rounded_offset(&at, zero, end, interior_px, quadratic.sigma_px).unwrap_or(quadratic))
+    Some(rounded_offset(&at, zero, end, interior_px, quadratic.sigma_px, quadratic.offset_px).unwrap_or(quadratic))
 }
 
 /// [`gradient_offset`] with the plateau a quadratic (the module's `σ²·b/S`).
@@ -316,6 +320,7 @@ fn rounded_offset(
     end: i64,
     interior_px: f64,
     sigma_px: f64,
+    quadratic_offset_px: f64,
 ) -> Option<GradientOffset> {
     let model = Model { terms: PlateauTerms::Full, quarter_over_h: 0.5 / interior_px };
     let last = ((interior_px - 4.0 * sigma_px).floor() as i64).min(end);
@@ -325,6 +330,13 @@ fn rounded_offset(
     }
     let x: Vec<f64> = (-(zero as i64)..=last).map(|x| x as f64).collect();
     let y: Vec<f64> = (-(zero as i64)..=last).map(at).collect::<Option<_>>()?;
+    // A flat bead shows no cap at the quadratic's toe already: the search is left out.
+    let (scaled, _) = levels_fit(&x, &y, -quadratic_offset_px, sigma_px, &model)?;
+    let end_row = model.row(x[x.len() - 1], -quadratic_offset_px, sigma_px);
+    let [step0, cap0] = [1, 2].map(|k| scaled[k] / end_row[k].abs().max(1e-12));
+    if cap0 * (0.5 * interior_px).sqrt() < PRECHECK_CAP_SHARE * step0 {
+        return None;
+    }
     let (x_star, edge) = toe_at_blur(&x, &y, &model, sigma_px)?;
     let (step, cap) = (edge.step, edge.cap);
     // A bead that is not rounded keeps the quadratic (the cap's extra term only adds noise).
@@ -338,7 +350,7 @@ fn rounded_offset(
 
 /// The toe at blur `sigma`: where the levels fitted with the toe held put the model's own
 /// gradient maximum at the profile's (x = 0). `x*` is the root of `σ·z(x*) − x*` (a scan over
-/// [`TOE_SCAN_SIGMAS`], then bisection), `z` the zero of the fitted model's curvature
+/// [`TOE_SCAN_SIGMAS`] up to its first fall through zero, then regula falsi), `z` the zero of the fitted model's curvature
 /// ([`RoundedEdge::curvature`], with [`ridge_kernel`]). Returns the toe's offset `x*` and the
 /// fitted edge there.
 fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64) -> Option<(f64, RoundedEdge)> {
@@ -355,21 +367,44 @@ fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64) -> Option<(f64, 
         Some((sigma * edge.peak_z()?, edge))
     };
     let gap = |x_star: f64| peak(x_star).map(|(p, _)| p - x_star);
+    // The scan, outwards, up to the first fall through zero.
     let (lo, hi) = TOE_SCAN_SIGMAS;
-    let scan: Vec<(f64, Option<f64>)> = (0..=TOE_SCAN_STEPS)
-        .map(|i| sigma * (lo + (hi - lo) * i as f64 / TOE_SCAN_STEPS as f64))
-        .map(|t| (t, gap(t)))
-        .collect();
-    let (mut a, mut b) = scan.windows(2).find_map(|w| match (w[0].1, w[1].1) {
-        (Some(ga), Some(gb)) if ga >= 0.0 && gb < 0.0 => Some((w[0].0, w[1].0)),
-        _ => None,
-    })?;
-    for _ in 0..TOE_BISECTION_STEPS {
-        let mid = 0.5 * (a + b);
-        if gap(mid)? >= 0.0 {
-            a = mid;
+    let mut previous: Option<(f64, f64)> = None;
+    let mut bracket = None;
+    for i in 0..=TOE_SCAN_STEPS {
+        let t = sigma * (lo + (hi - lo) * i as f64 / TOE_SCAN_STEPS as f64);
+        let g = gap(t);
+        if let (Some((ta, ga)), Some(gb)) = (previous, g) {
+            if ga >= 0.0 && gb < 0.0 {
+                bracket = Some(((ta, ga), (t, gb)));
+                break;
+            }
+        }
+        previous = g.map(|g| (t, g));
+    }
+    let ((mut a, mut ga), (mut b, mut gb)) = bracket?;
+    // The Illinois variant of regula falsi within the bracket (`gap` is smooth there).
+    let mut side = 0i8;
+    for _ in 0..TOE_ROOT_STEPS {
+        let c = (a * gb - b * ga) / (gb - ga);
+        let gc = gap(c)?;
+        if gc.abs() < TOE_ROOT_TOLERANCE_PX {
+            a = c;
+            b = c;
+            break;
+        }
+        if gc >= 0.0 {
+            (a, ga) = (c, gc);
+            if side == 1 {
+                gb *= 0.5;
+            }
+            side = 1;
         } else {
-            b = mid;
+            (b, gb) = (c, gc);
+            if side == -1 {
+                ga *= 0.5;
+            }
+            side = -1;
         }
     }
     let x_star = 0.5 * (a + b);
@@ -382,12 +417,16 @@ fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64) -> Option<(f64, 
 /// extra term only adds noise to the offset), a half-rounded bead's fitted one 0.3 to 1.6.
 /// Chosen on the generator's edge family and single-bead recordings (docs/accuracy.md).
 const MIN_CAP_SHARE: f64 = 0.5;
+/// The cap share below which, at the quadratic path's toe, [`rounded_offset`] does not search
+/// (half of [`MIN_CAP_SHARE`]: the share moves little between the two toes).
+const PRECHECK_CAP_SHARE: f64 = 0.5 * MIN_CAP_SHARE;
 /// The toe's scan in [`rounded_offset`], σ outside the gradient maximum (− inside): from, to.
 const TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 2.0);
 /// Steps of that scan.
 const TOE_SCAN_STEPS: usize = 12;
-/// Bisection steps after it (the toe to 3σ/12/2¹⁰).
-const TOE_BISECTION_STEPS: usize = 10;
+/// Most regula falsi steps after it, and the gap `σ·z − x*` at which it stops, px.
+const TOE_ROOT_STEPS: usize = 12;
+const TOE_ROOT_TOLERANCE_PX: f64 = 1e-4;
 
 /// A blurred step `S` onto a plateau rising like a cap `C·√t` with slope `b` at the toe.
 #[derive(Clone, Copy)]
@@ -404,7 +443,7 @@ struct RoundedEdge {
 /// The search range of the gradient maximum, in σ from the toe.
 const PEAK_Z_RANGE: (f64, f64) = (-3.0, 3.0);
 /// Bisection steps of [`RoundedEdge::peak_z`].
-const PEAK_BISECTION_STEPS: usize = 40;
+const PEAK_BISECTION_STEPS: usize = 24;
 
 impl RoundedEdge {
     /// `σ²·I″` at `z` from the toe (zero at the gradient maximum, positive before it):
@@ -448,7 +487,7 @@ fn ridge_kernel(z: f64) -> f64 {
     }
     let table = TABLE.get_or_init(|| {
         let n = (2.0 * TABLE_Z / TABLE_STEP).round() as usize + 1;
-        (0..n).map(|i| ridge_quadrature(-TABLE_Z + i as f64 * TABLE_STEP)).collect()
+        (0..n).map(|i| ridge_quadrature(-TABLE_Z + i as f64 * TABLE_STEP, TABLE_NODES)).collect()
     });
     let f = (z + TABLE_Z) / TABLE_STEP;
     let i = (f as usize).min(table.len() - 2);
@@ -457,12 +496,12 @@ fn ridge_kernel(z: f64) -> f64 {
 }
 
 /// [`ridge_kernel`] by the midpoint rule in `s`.
-fn ridge_quadrature(z: f64) -> f64 {
+fn ridge_quadrature(z: f64, nodes: usize) -> f64 {
     let hi = (z + TABLE_Z + 1.0).max(0.0).sqrt();
-    let d = hi / TABLE_NODES as f64;
+    let d = hi / nodes as f64;
     let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
     let mut sum = 0.0;
-    for i in 0..TABLE_NODES {
+    for i in 0..nodes {
         let s = (i as f64 + 0.5) * d;
         let w = z - s * s;
         sum += w * (-0.5 * w * w).exp();
@@ -697,10 +736,11 @@ mod tests {
 
     #[test]
     fn tabulated_functions_match_their_closed_forms_and_asymptotes() {
-        // F₀ and F₁ have closed forms; the quadrature must reproduce them.
+        // F₀ and F₁ have closed forms; the quadrature must reproduce them (at ten times the
+        // table's nodes: their integrands in `s` are odd, the tabulated ones even).
         for z in [-3.0, -0.5, 0.0, 1.2, 4.0] {
-            assert!((quadrature(0.0, z) - blurred_step(z)).abs() < 1e-5, "F0({z})");
-            assert!((quadrature(1.0, z) - f_one(z)).abs() < 1e-5, "F1({z})");
+            assert!((quadrature(0.0, z, 10 * TABLE_NODES) - blurred_step(z)).abs() < 1e-5, "F0({z})");
+            assert!((quadrature(1.0, z, 10 * TABLE_NODES) - f_one(z)).abs() < 1e-5, "F1({z})");
             assert!((f_p(0.0, z) - blurred_step(z)).abs() < 1e-5, "table F0({z})");
             assert!((f_p(1.0, z) - f_one(z)).abs() < 1e-5, "table F1({z})");
         }
@@ -818,6 +858,19 @@ mod tests {
     }
 
     #[test]
+    fn the_tables_quadrature_matches_one_ten_times_finer() {
+        for i in (0..=320).map(|i| -TABLE_Z + i as f64 * 0.05) {
+            for got in [
+                (quadrature(0.5, i, TABLE_NODES), quadrature(0.5, i, 10 * TABLE_NODES)),
+                (quadrature(1.5, i, TABLE_NODES), quadrature(1.5, i, 10 * TABLE_NODES)),
+                (ridge_quadrature(i, TABLE_NODES), ridge_quadrature(i, 10 * TABLE_NODES)),
+            ] {
+                assert!((got.0 - got.1).abs() < 1e-12 * got.1.abs().max(1.0), "z {i}: {got:?}");
+            }
+        }
+    }
+
+    #[test]
     fn the_inverse_blurred_step_inverts_it() {
         for p in [0.501, 0.55, 0.7, 0.84, 0.95, 0.99, 0.999] {
             let z = inverse_blurred_step(p);
@@ -874,7 +927,7 @@ mod tests {
             let zero = 10usize;
             let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
             let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
-            let got = rounded_offset(&at, zero, 30, width, sigma).unwrap();
+            let got = rounded_offset(&at, zero, 30, width, sigma, 0.0).unwrap();
             proptest::prop_assert!((got.offset_px - peak).abs() <= 0.03 + 0.05 * peak.abs(), "{got:?} vs {peak}");
         }
     }
