@@ -122,7 +122,8 @@ fn f_all(z: f64) -> [f64; 4] {
     std::array::from_fn(|k| lo[k] * (1.0 - a) + hi[k] * a)
 }
 
-/// `Fₚ(z)` by the midpoint rule in `τ = s²` (smooth at the toe for `p = ½`).
+/// `Fₚ(z)` by the midpoint rule in `τ = s²` (smooth at the toe for `p = ½`); `p` a multiple
+/// of ½.
 fn quadrature(p: f64, z: f64, nodes: usize) -> f64 {
     let hi = (z + TABLE_Z + 1.0).max(0.0).sqrt();
     let d = hi / nodes as f64;
@@ -131,9 +132,8 @@ fn quadrature(p: f64, z: f64, nodes: usize) -> f64 {
     for i in 0..nodes {
         let s = (i as f64 + 0.5) * d;
         let t = s * s;
-        // τᵖ = s^{2p}, by integer powers for the tabulated p (a power of a float is slow).
-        let power = if (2.0 * p).fract() == 0.0 { s.powi((2.0 * p) as i32) } else { t.powf(p) };
-        sum += power * (-0.5 * (z - t) * (z - t)).exp() * 2.0 * s;
+        // τᵖ = s^{2p}, an integer power (a float power is slow).
+        sum += s.powi((2.0 * p).round() as i32) * (-0.5 * (z - t) * (z - t)).exp() * 2.0 * s;
     }
     sum * d * norm
 }
@@ -246,14 +246,17 @@ const MIN_PLATEAU_SAMPLES: usize = 5;
 /// Least samples of the outside level.
 const MIN_OUTSIDE_SAMPLES: usize = 1;
 
-/// The gradient maximum's offset from the toe on a blurred step between a flat outside level
-/// and a sloped plateau (the module's `σ²·b/S`). `profile[i]` is the mean profile at
+/// The gradient maximum's offset from the toe. `profile[i]` is the mean profile at
 /// `x = i − zero` px from the gradient maximum towards the bead interior, brighter inside;
-/// the interior runs to `interior_px` (the other edge; the profile may end before it). The
-/// outside level is the mean beyond 2σ outside, the plateau a quadratic from 2σ inside to 2σ
-/// short of the other edge or to the profile's end, its value and slope taken at `x = 0`. σ starts at `sigma_start_px` for those ranges and is
-/// measured twice over. `None` when the profile is too short for the ranges, the step is
-/// not positive or the rise gives no σ.
+/// the interior runs to `interior_px` (the other edge; the profile may end before it).
+///
+/// First the quadratic path, a blurred step between a flat outside level and a sloped
+/// plateau (the module's `σ²·b/S`): the outside level is the mean beyond 2σ outside, the
+/// plateau a quadratic from 2σ inside to 2σ short of the other edge or to the profile's end,
+/// its value and slope taken at `x = 0`; σ starts at `sigma_start_px` for those ranges and is
+/// measured twice over. Then, on a long plateau of a bead rounded towards its toe, the
+/// rounded path ([`rounded_offset`]) replaces that offset. `None` when the profile is too
+/// short for the quadratic's ranges, its step is not positive or the rise gives no σ.
 pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_start_px: f64) -> Option<GradientOffset> {
     let at = |x: i64| -> Option<f64> { profile.get(usize::try_from(x + zero as i64).ok()?).copied() };
     let end = profile.len() as i64 - 1 - zero as i64;
@@ -312,8 +315,10 @@ const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
 /// outside the gradient maximum where the fitted levels put the model's own maximum at the
 /// profile's ([`toe_at_blur`]). The offset is used when the fitted cap rises at least
 /// [`MIN_CAP_SHARE`] of the step over the half width. `None` when the plateau has fewer than
-/// [`MIN_ROUNDED_SAMPLES`], the outside too few, no toe in the scan has a positive step and a
-/// maximum near it, or the bead is not that rounded.
+/// [`MIN_ROUNDED_SAMPLES`] (the fit takes at most [`MAX_SAMPLES`], the inner end cut), the
+/// outside fewer than 2σ and one sample, the levels at the quadratic's toe
+/// (`quadratic_offset_px`) show a cap share under [`PRECHECK_CAP_SHARE`], no toe in the scan
+/// has a positive step and a maximum near it, or the bead is not that rounded.
 fn rounded_offset(
     at: &impl Fn(i64) -> Option<f64>,
     zero: usize,
@@ -323,7 +328,7 @@ fn rounded_offset(
     quadratic_offset_px: f64,
 ) -> Option<GradientOffset> {
     let model = Model { terms: PlateauTerms::Full, quarter_over_h: 0.5 / interior_px };
-    let last = ((interior_px - 4.0 * sigma_px).floor() as i64).min(end);
+    let last = ((interior_px - 4.0 * sigma_px).floor() as i64).min(end).min(MAX_SAMPLES as i64 - 1 - zero as i64);
     let margin = (2.0 * sigma_px).ceil() as i64;
     if last - margin + 1 < MIN_ROUNDED_SAMPLES || (zero as i64) < margin + MIN_OUTSIDE_SAMPLES as i64 {
         return None;
@@ -331,21 +336,25 @@ fn rounded_offset(
     let x: Vec<f64> = (-(zero as i64)..=last).map(|x| x as f64).collect();
     let y: Vec<f64> = (-(zero as i64)..=last).map(at).collect::<Option<_>>()?;
     // A flat bead shows no cap at the quadratic's toe already: the search is left out.
-    let (scaled, _) = levels_fit(&x, &y, -quadratic_offset_px, sigma_px, &model)?;
-    let end_row = model.row(x[x.len() - 1], -quadratic_offset_px, sigma_px);
-    let [step0, cap0] = [1, 2].map(|k| scaled[k] / end_row[k].abs().max(1e-12));
-    if cap0 * (0.5 * interior_px).sqrt() < PRECHECK_CAP_SHARE * step0 {
+    let [_, step0, cap0, _] = model.levels(&x, &y, -quadratic_offset_px, sigma_px)?;
+    if !holds_cap(cap0, step0, interior_px, PRECHECK_CAP_SHARE) {
         return None;
     }
     let (x_star, edge) = toe_at_blur(&x, &y, &model, sigma_px)?;
     let (step, cap) = (edge.step, edge.cap);
     // A bead that is not rounded keeps the quadratic (the cap's extra term only adds noise).
-    if cap * (0.5 * interior_px).sqrt() < MIN_CAP_SHARE * step {
+    if !holds_cap(cap, step, interior_px, MIN_CAP_SHARE) {
         return None;
     }
     let limit = (MAX_ROUNDED_OFFSET_SIGMAS * sigma_px).min(0.25 * interior_px);
     let offset_px = x_star.clamp(-limit, limit);
     Some(GradientOffset { offset_px, offset_u_px: ROUNDED_OFFSET_U_SHARE * offset_px.abs(), sigma_px, step })
+}
+
+/// Whether the cap rises at least `share` of the step over the half width (`C·√h ≥ share·S`,
+/// `h` half of `interior_px`; false on NaN).
+fn holds_cap(cap: f64, step: f64, interior_px: f64, share: f64) -> bool {
+    cap * (0.5 * interior_px).sqrt() >= share * step
 }
 
 /// The toe at blur `sigma`: where the levels fitted with the toe held put the model's own
@@ -356,10 +365,7 @@ fn rounded_offset(
 fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64) -> Option<(f64, RoundedEdge)> {
     // With the toe `x_star` outside the maximum: the levels' own maximum and the levels.
     let peak = |x_star: f64| -> Option<(f64, RoundedEdge)> {
-        let (scaled, _) = levels_fit(x, y, -x_star, sigma, model)?;
-        // The levels in the profile's units (`levels_fit` scales the columns to 1 at the end).
-        let end = model.row(x[x.len() - 1], -x_star, sigma);
-        let [step, cap, slope] = [1, 2, 3].map(|k| scaled[k] / end[k].abs().max(1e-12));
+        let [_, step, cap, slope] = model.levels(x, y, -x_star, sigma)?;
         if step.is_nan() || step <= 0.0 {
             return None;
         }
@@ -478,8 +484,10 @@ impl RoundedEdge {
     }
 }
 
-/// `K(z) = ∫₀^∞ (z − s²)·φ(z − s²) ds`, tabulated on `|z| ≤ TABLE_Z` (0 beyond): a cap's
-/// `√t` rise blurred gives `I″ ∝ −K`, negative up to `z = 0.765` and positive beyond.
+/// `K(z) = ∫₀^∞ (z − s²)·φ(z − s²) ds`, tabulated on `|z| < TABLE_Z`: a cap's `√t` rise
+/// blurred gives `I″ ∝ −K`, negative up to `z = 0.765` and positive beyond. Beyond the table
+/// it returns 0, which is K's limit outside (z → −∞) but not inside (about `1/(4z^{3/2})`):
+/// its one caller, [`RoundedEdge::peak_z`], searches within [`PEAK_Z_RANGE`].
 fn ridge_kernel(z: f64) -> f64 {
     static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
     if z.is_nan() || z.abs() >= TABLE_Z {
@@ -568,6 +576,14 @@ impl Model {
         let cap = root * f_half - sigma * root * f_three_halves * self.quarter_over_h;
         let slope = if self.terms == PlateauTerms::Short { 0.0 } else { sigma * f1 };
         [1.0, f0, cap, slope]
+    }
+
+    /// The least-squares levels `[a, b₀, b_c, b₁]` in the profile's units at a held toe and
+    /// blur ([`levels_fit`] solves for the coefficients of the scaled columns).
+    fn levels(&self, x: &[f64], y: &[f64], toe: f64, sigma: f64) -> Option<[f64; MAX_COLUMNS]> {
+        let (scaled, _) = levels_fit(x, y, toe, sigma, self)?;
+        let end = self.row(*x.last()?, toe, sigma);
+        Some(std::array::from_fn(|k| scaled[k] / end[k].abs().max(1e-12)))
     }
 
     /// The columns at every sample, scaled to about 1 at the inner end (for conditioning).
@@ -929,6 +945,32 @@ mod tests {
             let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
             let got = rounded_offset(&at, zero, 30, width, sigma, 0.0).unwrap();
             proptest::prop_assert!((got.offset_px - peak).abs() <= 0.03 + 0.05 * peak.abs(), "{got:?} vs {peak}");
+        }
+    }
+
+    /// Through the whole chain (σ measured by the quadratic path on a profile whose rise is
+    /// partly the cap's), on beads rounded like the generator's half-rounded one: the rounded
+    /// path lands within 0.03 px of the gradient maximum's distance from the toe (0.001 to
+    /// 0.006 px when written), and nearer it than the quadratic path alone (0.03 to 0.11 px
+    /// short).
+    #[test]
+    fn on_a_rounded_bead_the_chain_lands_nearer_the_toe_than_the_quadratic() {
+        let (width, half) = (115.0f64, 57.5f64);
+        for (sigma, cap_share) in [(1.1, 1.2), (1.8, 1.2), (1.8, 0.8), (3.2, 1.2)] {
+            let step = 60.0;
+            let cap = cap_share * step / half.sqrt();
+            let b = move |t: f64| step + cap * t.sqrt() * (1.0 - t / (4.0 * half));
+            let peak = gradient_maximum(sigma, &b);
+            let zero = 10usize;
+            let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
+            let chain = gradient_offset(&profile, zero, width, 1.17).unwrap();
+            let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
+            let quadratic = quadratic_offset(&at, zero, 30, width, 1.17).unwrap();
+            assert!((chain.offset_px - peak).abs() <= 0.03, "σ {sigma}: {chain:?} vs {peak}");
+            assert!(
+                (chain.offset_px - peak).abs() < (quadratic.offset_px - peak).abs(),
+                "σ {sigma}: {chain:?} {quadratic:?} vs {peak}"
+            );
         }
     }
 
