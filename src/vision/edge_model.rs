@@ -125,15 +125,21 @@ fn f_all(z: f64) -> [f64; 4] {
 /// `Fₚ(z)` by the midpoint rule in `τ = s²` (smooth at the toe for `p = ½`); `p` a multiple
 /// of ½.
 fn quadrature(p: f64, z: f64, nodes: usize) -> f64 {
+    // τᵖ·dτ = s^{2p}·2s·ds, an integer power (a float power is slow).
+    let power = (2.0 * p).round() as i32;
+    midpoint_in_s(z, nodes, |s| s.powi(power) * 2.0 * s)
+}
+
+/// `∫₀^∞ g(s)·φ(z − s²) ds` by the midpoint rule in `s`, up to `s² = z + TABLE_Z + 1`.
+fn midpoint_in_s(z: f64, nodes: usize, g: impl Fn(f64) -> f64) -> f64 {
     let hi = (z + TABLE_Z + 1.0).max(0.0).sqrt();
     let d = hi / nodes as f64;
     let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
     let mut sum = 0.0;
     for i in 0..nodes {
         let s = (i as f64 + 0.5) * d;
-        let t = s * s;
-        // τᵖ = s^{2p}, an integer power (a float power is slow).
-        sum += s.powi((2.0 * p).round() as i32) * (-0.5 * (z - t) * (z - t)).exp() * 2.0 * s;
+        let w = z - s * s;
+        sum += g(s) * (-0.5 * w * w).exp();
     }
     sum * d * norm
 }
@@ -255,7 +261,7 @@ const MIN_OUTSIDE_SAMPLES: usize = 1;
 /// plateau a quadratic from 2σ inside to 2σ short of the other edge or to the profile's end,
 /// its value and slope taken at `x = 0`; σ starts at `sigma_start_px` for those ranges and is
 /// measured twice over. Then, on a long plateau of a bead rounded towards its toe, the
-/// rounded path ([`rounded_offset`]) replaces that offset. `None` when the profile is too
+/// rounded path (`rounded_offset`) replaces that offset. `None` when the profile is too
 /// short for the quadratic's ranges, its step is not positive or the rise gives no σ.
 pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_start_px: f64) -> Option<GradientOffset> {
     let at = |x: i64| -> Option<f64> { profile.get(usize::try_from(x + zero as i64).ok()?).copied() };
@@ -505,16 +511,7 @@ fn ridge_kernel(z: f64) -> f64 {
 
 /// [`ridge_kernel`] by the midpoint rule in `s`.
 fn ridge_quadrature(z: f64, nodes: usize) -> f64 {
-    let hi = (z + TABLE_Z + 1.0).max(0.0).sqrt();
-    let d = hi / nodes as f64;
-    let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
-    let mut sum = 0.0;
-    for i in 0..nodes {
-        let s = (i as f64 + 0.5) * d;
-        let w = z - s * s;
-        sum += w * (-0.5 * w * w).exp();
-    }
-    sum * d * norm
+    midpoint_in_s(z, nodes, |s| z - s * s)
 }
 
 /// The value and slope at 0 of the least-squares quadratic through `at(x)`, `x = from..=to`
