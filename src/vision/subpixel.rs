@@ -157,7 +157,7 @@ impl Default for SubpixelParams {
             model_term: ModelTerm::Fixed,
             outside_share: 0.6,
             inside_share: 0.7,
-            reach_share: 0.45,
+            reach_share: 0.5,
             slope_correction: true,
         }
     }
