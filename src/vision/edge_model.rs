@@ -77,10 +77,10 @@ impl PlateauTerms {
     }
 }
 
-/// `F₀, F½, F₁, F₃⁄₂` on `z = −TABLE_Z … TABLE_Z`, one entry per node (one lookup for all four
-/// columns of a row).
+/// `F₀, F½, F₁, F₃⁄₂` and [`ridge_kernel`]'s `K` on `z = −TABLE_Z … TABLE_Z`, one entry per
+/// node (one lookup for all the columns of a row).
 struct Tables {
-    nodes: Vec<[f64; 4]>,
+    nodes: Vec<[f64; 5]>,
 }
 
 fn tables() -> &'static Tables {
@@ -90,17 +90,37 @@ fn tables() -> &'static Tables {
         let nodes = (0..n)
             .map(|i| {
                 let z = -TABLE_Z + i as f64 * TABLE_STEP;
-                [blurred_step(z), quadrature(0.5, z, TABLE_NODES), f_one(z), quadrature(1.5, z, TABLE_NODES)]
+                [
+                    blurred_step(z),
+                    quadrature(0.5, z, TABLE_NODES),
+                    f_one(z),
+                    quadrature(1.5, z, TABLE_NODES),
+                    ridge_quadrature(z, TABLE_NODES),
+                ]
             })
             .collect();
         Tables { nodes }
     })
 }
 
+/// The standard normal density `φ(z)`.
+fn density(z: f64) -> f64 {
+    (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
 /// `F₁(z) = z·Φ(z) + φ(z)`.
 fn f_one(z: f64) -> f64 {
-    let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
-    z * blurred_step(z) + phi
+    z * blurred_step(z) + density(z)
+}
+
+/// The table's row at `z` (`|z| < TABLE_Z`), interpolated between its nodes.
+fn table_row(z: f64) -> [f64; 5] {
+    let nodes = &tables().nodes;
+    let f = (z + TABLE_Z) / TABLE_STEP;
+    let i = (f as usize).min(nodes.len() - 2);
+    let a = f - i as f64;
+    let (lo, hi) = (nodes[i], nodes[i + 1]);
+    std::array::from_fn(|k| lo[k] * (1.0 - a) + hi[k] * a)
 }
 
 /// `[F₀, F½, F₁, F₃⁄₂](z)`: 0 below the table, the asymptotes above it, else interpolated.
@@ -114,12 +134,8 @@ fn f_all(z: f64) -> [f64; 4] {
         let inv = 1.0 / (z * z);
         return [1.0, root * (1.0 - 0.125 * inv), z, z * root * (1.0 + 0.375 * inv)];
     }
-    let nodes = &tables().nodes;
-    let f = (z + TABLE_Z) / TABLE_STEP;
-    let i = (f as usize).min(nodes.len() - 2);
-    let a = f - i as f64;
-    let (lo, hi) = (nodes[i], nodes[i + 1]);
-    std::array::from_fn(|k| lo[k] * (1.0 - a) + hi[k] * a)
+    let row = table_row(z);
+    [row[0], row[1], row[2], row[3]]
 }
 
 /// `Fₚ(z)` by the midpoint rule in `τ = s²` (smooth at the toe for `p = ½`); `p` a multiple
@@ -463,7 +479,7 @@ impl RoundedEdge {
     /// (`Fₚ′ = p·Fₚ₋₁`).
     fn curvature(&self, z: f64) -> f64 {
         let sigma = self.sigma;
-        let phi = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        let phi = density(z);
         let h = 2.0 * TABLE_STEP;
         let f_minus_half = (f_all(z + h)[1] - f_all(z - h)[1]) / h;
         let root = sigma.sqrt();
@@ -495,18 +511,10 @@ impl RoundedEdge {
 /// it returns 0, which is K's limit outside (z → −∞) but not inside (about `1/(4z^{3/2})`):
 /// its one caller, [`RoundedEdge::peak_z`], searches within [`PEAK_Z_RANGE`].
 fn ridge_kernel(z: f64) -> f64 {
-    static TABLE: OnceLock<Vec<f64>> = OnceLock::new();
     if z.is_nan() || z.abs() >= TABLE_Z {
         return 0.0;
     }
-    let table = TABLE.get_or_init(|| {
-        let n = (2.0 * TABLE_Z / TABLE_STEP).round() as usize + 1;
-        (0..n).map(|i| ridge_quadrature(-TABLE_Z + i as f64 * TABLE_STEP, TABLE_NODES)).collect()
-    });
-    let f = (z + TABLE_Z) / TABLE_STEP;
-    let i = (f as usize).min(table.len() - 2);
-    let a = f - i as f64;
-    table[i] * (1.0 - a) + table[i + 1] * a
+    table_row(z)[4]
 }
 
 /// [`ridge_kernel`] by the midpoint rule in `s`.

@@ -6,7 +6,9 @@ use crate::vision::contrast::{self, ContrastMemo, EdgeEvidence, OneEdge, PairKin
 use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
 use crate::vision::roi::RoiParams;
 use crate::vision::threshold::Polarity;
-use crate::vision::{canny, gaussian, gray, hough, line_filter, previous_bead, roi, subpixel, threshold, width};
+use crate::vision::{
+    canny, edge_model, gaussian, gray, hough, line_filter, previous_bead, roi, subpixel, threshold, width,
+};
 use image::DynamicImage;
 use serde::{Deserialize, Serialize};
 
@@ -562,21 +564,15 @@ impl Pipeline {
         reach_px: f64,
     ) -> RefinedEdge {
         let c = &self.params;
-        let unrefined =
-            RefinedEdge { line, found: line, refinement: None, moved_out_px: 0.0, move_u_px: 0.0, polarity };
+        let unrefined = RefinedEdge { line, found: line, refinement: None, correction: None, polarity };
         if !c.subpixel.enabled {
             return unrefined;
         }
         let mm_per_px = self.camera.mm_per_px();
         match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, &c.subpixel) {
-            Some(edge) => RefinedEdge {
-                line: edge.line,
-                found: line,
-                refinement: Some(edge),
-                moved_out_px: 0.0,
-                move_u_px: 0.0,
-                polarity,
-            },
+            Some(edge) => {
+                RefinedEdge { line: edge.line, found: line, refinement: Some(edge), correction: None, polarity }
+            }
             None => unrefined,
         }
     }
@@ -602,8 +598,7 @@ impl Pipeline {
         match subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, polarity, sigma_start_px, p) {
             Some(o) => RefinedEdge {
                 line: subpixel::moved_outwards(&line.line, self.c0_roi, o.offset_px),
-                moved_out_px: o.offset_px,
-                move_u_px: o.offset_u_px,
+                correction: Some(o),
                 ..line
             },
             None => line,
@@ -805,17 +800,15 @@ impl Pipeline {
 }
 
 /// An edge line after steps 9 and 9c: the line, the line as found, step 9's edge (`None`: the
-/// line stayed as found), how far step 9c moved it and the polarity it was refined with.
+/// line stayed as found), step 9c's move and the polarity it was refined with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct RefinedEdge {
     line: EdgeLine,
     /// The line before step 9.
     found: EdgeLine,
     refinement: Option<subpixel::SubpixelEdge>,
-    /// How far step 9c moved the refined line outwards, px.
-    moved_out_px: f64,
-    /// That move's standard uncertainty, px.
-    move_u_px: f64,
+    /// Step 9c's move of the refined line outwards (`None`: not moved).
+    correction: Option<edge_model::GradientOffset>,
     /// The bead's own, or the opposite where an earlier bead is brighter than the toe.
     polarity: Polarity,
 }
@@ -828,7 +821,8 @@ impl RefinedEdge {
     /// The standard uncertainty of the line's place at the measuring line, px
     /// (`unrefined_u_px` for a line as found).
     fn u_px(&self, unrefined_u_px: f64) -> f64 {
-        self.refinement.map_or(unrefined_u_px, |e| e.offset_u_px(self.moved_out_px, self.move_u_px))
+        let (moved, u) = self.correction.map_or((0.0, 0.0), |o| (o.offset_px, o.offset_u_px));
+        self.refinement.map_or(unrefined_u_px, |e| e.offset_u_px(moved, u))
     }
 }
 
