@@ -437,8 +437,9 @@ pub struct Pipeline {
     pub theta_c_rad: f64,
     /// Hough accumulator for this ROI.
     pub hough_window: HoughWindow,
-    /// Widest plausible bead when `width.max_width_px` is 0: the ROI diagonal, px.
-    roi_diagonal_px: f64,
+    /// The ROI's width and height, px: a width's end points lie within it, and its diagonal
+    /// is the widest plausible bead when `width.max_width_px` is 0.
+    roi_size_px: [f64; 2],
     /// The camera.
     pub camera: PinholeCamera,
     frame_width: u32,
@@ -467,7 +468,7 @@ impl Pipeline {
             travel_direction_rad: geometry.travel_direction_rad,
             theta_c_rad: geometry.theta_c_rad,
             hough_window: geometry.hough_window,
-            roi_diagonal_px: (roi.width as f64).hypot(roi.height as f64),
+            roi_size_px: [f64::from(roi.width), f64::from(roi.height)],
             frame_width,
             frame_height,
         })
@@ -617,11 +618,10 @@ impl Pipeline {
         let (line1, line2) =
             (self.slope_corrected(line1, &line2, smoothed), self.slope_corrected(line2, &line1, smoothed));
         let pair = EdgePair { line1: line1.line, line2: line2.line };
-        let sample =
-            match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_diagonal_px, &self.params.width) {
-                Ok(s) => s,
-                Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },
-            };
+        let sample = match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_size_px, &self.params.width) {
+            Ok(s) => s,
+            Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },
+        };
         // 10. Millimetres through the pinhole model.
         let p1 = self.roi.to_frame(sample.p1);
         let p2 = self.roi.to_frame(sample.p2);

@@ -9,7 +9,9 @@
 //! or the centerline wanders, a line voted for by one stretch of the edge crosses the
 //! measuring line where there is no edge. So a line only counts as an edge on the measuring
 //! line if the edge map supports it there: edge pixels within 2 px of it on at least
-//! `min_support` of the samples within `support_half_length_px` of the crossing.
+//! `min_support` of the samples within `support_half_length_px` of the crossing, and the
+//! crossing itself lies on the map (a line that meets the measuring line beyond the ROI's
+//! border was not seen where it would be measured).
 
 use serde::{Deserialize, Serialize};
 
@@ -90,9 +92,18 @@ pub fn intersect(line: &EdgeLine, c0: PointPx, n: PointPx) -> Option<f64> {
     Some((line.rho_px - (c0.x * nt.x + c0.y * nt.y)) / denom)
 }
 
+/// Whether `p` lies on a `size_px` (width, height) pixel grid: within its pixels' outer
+/// sides, pixel centres at integer coordinates.
+fn on_extent(p: PointPx, size_px: [f64; 2]) -> bool {
+    (-0.5..=size_px[0] - 0.5).contains(&p.x) && (-0.5..=size_px[1] - 0.5).contains(&p.y)
+}
+
 /// Share of the samples within `half_length_px` of `at` along `line` that have an edge pixel
-/// within 2 px of the line; 0 when no sample lies inside the map.
+/// within 2 px of the line; 0 when `at` lies off the map (beyond its pixels' outer sides).
 pub fn edge_support(edges: &Mask, line: &EdgeLine, at: PointPx, half_length_px: f64) -> f64 {
+    if !on_extent(at, [edges.width as f64, edges.height as f64]) {
+        return 0.0;
+    }
     let along = line.direction();
     let normal = line.normal();
     let k_max = half_length_px.max(0.0).round() as i64;
@@ -167,16 +178,19 @@ pub fn nearest_edges(
     (neg.map(|x| x.1), pos.map(|x| x.1))
 }
 
-/// Width and centerline where the measuring line through `c0` crosses `pair` (Figure 5.4).
+/// Width and centerline where the measuring line through `c0` crosses `pair` (Figure 5.4),
+/// in a ROI of `roi_size_px` (width, height).
 ///
 /// # Errors
-/// [`WidthFailure::NoEdgePair`] if an edge is parallel to the measuring line,
-/// [`WidthFailure::ImplausibleWidth`] outside `[min_width_px, max_width_px]`.
+/// [`WidthFailure::NoEdgePair`] if an edge is parallel to the measuring line or crosses it
+/// beyond the ROI (a refined edge can turn away from where its line was seen),
+/// [`WidthFailure::ImplausibleWidth`] outside `[min_width_px, max_width_px]` (the ROI's
+/// diagonal when `max_width_px` is 0).
 pub fn measure_width(
     pair: &EdgePair,
     c0: PointPx,
     theta_c_rad: f64,
-    max_width_default_px: f64,
+    roi_size_px: [f64; 2],
     params: &WidthParams,
 ) -> Result<WidthSample, WidthFailure> {
     let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
@@ -184,8 +198,11 @@ pub fn measure_width(
     let t2 = intersect(&pair.line2, c0, n).ok_or(WidthFailure::NoEdgePair)?;
     let p1 = PointPx::new(c0.x + t1 * n.x, c0.y + t1 * n.y);
     let p2 = PointPx::new(c0.x + t2 * n.x, c0.y + t2 * n.y);
+    if !(on_extent(p1, roi_size_px) && on_extent(p2, roi_size_px)) {
+        return Err(WidthFailure::NoEdgePair);
+    }
     let width_px = p1.distance(p2);
-    let max = if params.max_width_px > 0.0 { params.max_width_px } else { max_width_default_px };
+    let max = if params.max_width_px > 0.0 { params.max_width_px } else { roi_size_px[0].hypot(roi_size_px[1]) };
     if width_px < params.min_width_px || width_px > max {
         return Err(WidthFailure::ImplausibleWidth);
     }
@@ -219,7 +236,7 @@ mod tests {
             }
         }
         let pair = nearest_edge_pair(&lines, &edges, c0, theta_c, &WidthParams::default()).unwrap();
-        let s = measure_width(&pair, c0, theta_c, 1000.0, &WidthParams::default()).unwrap();
+        let s = measure_width(&pair, c0, theta_c, [100.0, 80.0], &WidthParams::default()).unwrap();
         assert!((s.width_px - 30.0).abs() < 1e-9);
         let off = (s.center.x - c0.x) * nt.x + (s.center.y - c0.y) * nt.y;
         assert!((off - 3.0).abs() < 1e-9);
@@ -243,5 +260,34 @@ mod tests {
         assert_eq!(nearest_edge_pair(&lines, &edges, c0, 0.0, &WidthParams::default()), Err(WidthFailure::NoEdgePair));
         assert!(edge_support(&edges, &lines[0], PointPx::new(60.0, 40.0), 15.0) > 0.99);
         assert_eq!(edge_support(&edges, &lines[1], PointPx::new(40.0, 40.0), 15.0), 0.0);
+    }
+
+    #[test]
+    fn a_line_crossing_beyond_the_map_is_not_supported_there() {
+        // A full-height edge at x = 60: supported where the measuring line meets it on the map,
+        // not where it meets it above the map's top (its samples below would still hit).
+        let line = EdgeLine { rho_px: 60.0, theta_rad: 0.0, votes: 10 };
+        let mut edges = Mask::new(100, 20);
+        for y in 0..20 {
+            edges.data[y * 100 + 60] = 255;
+        }
+        assert!(edge_support(&edges, &line, PointPx::new(60.0, -0.4), 15.0) > 0.99);
+        assert_eq!(edge_support(&edges, &line, PointPx::new(60.0, -1.3), 15.0), 0.0);
+        assert_eq!(edge_support(&edges, &line, PointPx::new(60.0, 19.8), 15.0), 0.0);
+    }
+
+    #[test]
+    fn a_pair_crossing_the_measuring_line_beyond_the_roi_is_no_pair() {
+        // Two vertical edges 30 px apart, the measuring line tilted 30°: through (50, 5) it
+        // meets the x = 65 edge 3.7 px above a 20 px ROI's top row, through (50, 10) on it.
+        let pair = EdgePair {
+            line1: EdgeLine { rho_px: 35.0, theta_rad: 0.0, votes: 10 },
+            line2: EdgeLine { rho_px: 65.0, theta_rad: 0.0, votes: 10 },
+        };
+        let (theta_c, params) = (-30f64.to_radians(), WidthParams::default());
+        let above = measure_width(&pair, PointPx::new(50.0, 5.0), theta_c, [100.0, 20.0], &params);
+        assert_eq!(above, Err(WidthFailure::NoEdgePair));
+        let s = measure_width(&pair, PointPx::new(50.0, 10.0), theta_c, [100.0, 20.0], &params).unwrap();
+        assert!((s.width_px - 30.0 / 30f64.to_radians().cos()).abs() < 1e-9);
     }
 }

@@ -456,3 +456,15 @@ fn a_clear_band_is_measured_so_the_range_checks_see_readings() {
     assert!((m.width_px - 16.0).abs() < 2.0, "{m:?}");
     assert_eq!(in_range(&p, &a), Ok(()));
 }
+
+/// A band crossed obliquely by a measuring line that leaves the ROI before the band's far
+/// edge: the refined edge meets the measuring line above the ROI, where it was not seen, so
+/// the frame has no edge pair there rather than a reading beyond the ROI.
+#[test]
+fn no_width_is_read_where_the_measuring_line_has_left_the_roi() {
+    let frame = band(67, 16, 29, 23, 0, 100, &[0]);
+    let p = pipeline(67, 16);
+    let a = p.measure_along(&frame, (-117.43f64).to_radians());
+    assert!(in_range(&p, &a).is_ok(), "{:?}", in_range(&p, &a));
+    assert_eq!(a.outcome.err(), Some(Reason::NoEdgePair));
+}
