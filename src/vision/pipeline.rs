@@ -3,6 +3,7 @@
 
 use crate::vision::camera::{CameraParams, PinholeCamera};
 use crate::vision::contrast::{self, ContrastMemo, EdgeEvidence, OneEdge, PairKind, Visibility, VisibilityParams};
+use crate::vision::curvature;
 use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
 use crate::vision::roi::RoiParams;
 use crate::vision::threshold::Polarity;
@@ -617,7 +618,16 @@ impl Pipeline {
         // 9c. Each gradient edge onto the toe.
         let (line1, line2) =
             (self.slope_corrected(line1, &line2, smoothed), self.slope_corrected(line2, &line1, smoothed));
-        let pair = EdgePair { line1: line1.line, line2: line2.line };
+        // 9d. The pair's mid-line onto the arc its edges share at the measuring line.
+        let pair = match (line1.refinement, line2.refinement) {
+            (Some(e1), Some(e2)) => match curvature::bend_shift([&e1.line, &e2.line], [&e1.moments, &e2.moments]) {
+                Some([o1, o2]) => {
+                    EdgePair { line1: curvature::shifted(&line1.line, o1), line2: curvature::shifted(&line2.line, o2) }
+                }
+                None => EdgePair { line1: line1.line, line2: line2.line },
+            },
+            _ => EdgePair { line1: line1.line, line2: line2.line },
+        };
         let sample = match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_size_px, &self.params.width) {
             Ok(s) => s,
             Err(f) => return PatternOutcome { outcome: Err(width_reason(f)), edges: Some(pair) },

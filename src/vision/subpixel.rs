@@ -31,6 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::base::check::{self, Invalid};
 use crate::base::grid::{Plane, PointPx};
+use crate::vision::curvature::CurveMoments;
 use crate::vision::edge_model::{self, PlateauTerms};
 use crate::vision::lines::EdgeLine;
 use crate::vision::threshold::Polarity;
@@ -289,6 +290,8 @@ pub struct SubpixelEdge {
     /// For a gradient edge whose toe was fitted (`model_term = "fit"`): where the toe lies from
     /// the line, px towards the interior (negative: outside it), a term of the uncertainty.
     pub toe_inward_px: Option<f64>,
+    /// The points' moments about the line, for the bend the pair's edges share (step 9d).
+    pub moments: CurveMoments,
 }
 
 impl SubpixelEdge {
@@ -320,6 +323,7 @@ impl SubpixelEdge {
             line_u_px: offset_variance(&samples).sqrt(),
             model_u_px: model_u_px.max(0.0),
             toe_inward_px,
+            moments: CurveMoments::of(&samples),
         }
     }
 

@@ -255,3 +255,22 @@ fn ekf_filters_placement_noise_that_no_image_shows() {
     assert!(m > 0.04, "the shake shows in the placement: {m} mm");
     assert!(e < 0.9 * m, "EKF median {e} mm across the bead, measurements {m} mm");
 }
+
+/// The robot's 60 mm-radius circle: the bead's edges bend over the ±1 mm each edge fit uses
+/// (a straight fit lies 2.8 µm off such an arc at its middle). With the bend the two edges
+/// share fitted out, the placed centres lie within 1.5 µm of the true centerline across the
+/// bead (median; 2.7 µm with straight fits alone, 0.7 µm measured), and the EKF is never
+/// further from it than they are.
+#[test]
+fn on_the_circle_the_placed_centres_follow_the_bend_and_the_ekf_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = write_deposition(&DepositionScene::new(DepositionParams::circle()).unwrap(), dir.path()).unwrap();
+    let out = dir.path().join("out");
+    measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
+        .args(["--ekf", "-q"])
+        .assert()
+        .success();
+    let (m, e) = lateral_medians(&read_placement(&out.join("placement.csv")), &rec.truth);
+    assert!(m < 0.0015, "placed centres {m} mm across the bead from the centerline");
+    assert!(e <= m, "EKF median {e} mm across the bead, measurements {m} mm");
+}
