@@ -306,6 +306,7 @@ impl OneEdge {
             center,
             refined: self.refined,
             width_u_px: self.u_px.hypot(ONE_EDGE_WIDTH_U_PX),
+            bend_u_px: 0.0,
         }
     }
 }

@@ -22,22 +22,29 @@
 
 use crate::vision::lines::EdgeLine;
 
-/// The sums a refined edge's points give the bend's least squares: `Σsᵏ` for `k` = 0 to 4
-/// and `Σr·sᵏ` for `k` = 0 to 2, `s` along the line from the measuring line and `r` across
-/// it from the line, px.
+/// The sums a refined edge's points give the bend's least squares: `Σsᵏ` for `k` = 0 to 4,
+/// `Σr·sᵏ` for `k` = 0 to 2 and `Σr²`, `s` along the line from the measuring line and `r`
+/// across it from the line, px; and how much the residuals' correlation along the line
+/// inflates the variance of what is fitted to them.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CurveMoments {
     /// `Σsᵏ`, `k` = 0 to 4.
     pub s: [f64; 5],
     /// `Σr·sᵏ`, `k` = 0 to 2.
     pub rs: [f64; 3],
+    /// `Σr²`.
+    pub rr: f64,
+    /// The variance's inflation from neighbouring residuals' correlation (1: independent).
+    pub inflation: f64,
 }
 
 impl CurveMoments {
-    /// The moments of `samples`, `(sᵢ, rᵢ)` pairs, px.
-    pub fn of(samples: &[(f64, f64)]) -> CurveMoments {
-        let mut m = CurveMoments::default();
+    /// The moments of `samples`, `(sᵢ, rᵢ)` pairs, px, whose residuals' correlation inflates a
+    /// fitted quantity's variance by `inflation`.
+    pub fn of(samples: &[(f64, f64)], inflation: f64) -> CurveMoments {
+        let mut m = CurveMoments { inflation, ..CurveMoments::default() };
         for &(s, r) in samples {
+            m.rr += r * r;
             let mut p = 1.0;
             for k in 0..5 {
                 m.s[k] += p;
@@ -53,7 +60,7 @@ impl CurveMoments {
     /// The moments with every residual negated: the same points about a line whose normal
     /// points the other way.
     fn flipped(&self) -> CurveMoments {
-        CurveMoments { s: self.s, rs: self.rs.map(|v| -v) }
+        CurveMoments { rs: self.rs.map(|v| -v), ..*self }
     }
 
     /// `(a, b)` of the least-squares `a + b·s` to the targets `t₀ = Σt`, `t₁ = Σt·s`;
@@ -67,13 +74,19 @@ impl CurveMoments {
         Some(((s2 * t0 - s1 * t1) / det, (n * t1 - s1 * t0) / det))
     }
 
-    /// `s²` less its own straight fit, against the residuals and against itself:
-    /// `(Σq·r, Σq²)` with `q = s² − (a + b·s)`.
-    fn bend_sums(&self) -> Option<(f64, f64)> {
+    /// `s²` less its own straight fit `a + b·s`, against the residuals and against itself:
+    /// `(Σq·r, Σq², a)` with `q = s² − (a + b·s)`.
+    fn bend_sums(&self) -> Option<(f64, f64, f64)> {
         let (a, b) = self.linear(self.s[2], self.s[3])?;
         let qr = self.rs[2] - a * self.rs[0] - b * self.rs[1];
         let qq = self.s[4] - a * self.s[2] - b * self.s[3];
-        Some((qr, qq))
+        Some((qr, qq, a))
+    }
+
+    /// The residuals' sum of squares about their own straight fit.
+    fn straight_ss(&self) -> Option<f64> {
+        let (a, b) = self.linear(self.rs[0], self.rs[1])?;
+        Some((self.rr - a * self.rs[0] - b * self.rs[1]).max(0.0))
     }
 
     /// The points' spread along the line as the length of an even spread with the same
@@ -100,11 +113,25 @@ impl CurveMoments {
 /// (median 0.0126 → 0.0166 px on a 60-frame NIT recording). The Xiris' ±18 px span 36.
 pub const MIN_BEND_SPAN_PX: f64 = 12.0;
 
-/// Each edge's place at the measuring line off its line (px along the line's own normal,
-/// as [`EdgeLine::signed_distance`] counts), with the bend the two share fitted out of
-/// `moments` (each about its own line). `None` when either edge's points spread less than
-/// [`MIN_BEND_SPAN_PX`] along it or are too few for a bend.
-pub fn shared_bend_offsets(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<[f64; 2]> {
+/// The bend a pair's edges share, fitted to both edges' residuals.
+struct SharedBend {
+    /// Each edge's place at the measuring line off its line, px along the line's own normal
+    /// (as [`EdgeLine::signed_distance`] counts).
+    offsets_px: [f64; 2],
+    /// The standard uncertainty of the two offsets' mean (along the first line's normal)
+    /// from the bend's own, px.
+    mean_u_px: f64,
+}
+
+/// [`SharedBend`] of the pair's `lines` from `moments` (each about its own line). `None` when
+/// either edge's points spread less than [`MIN_BEND_SPAN_PX`] along it or are too few for a
+/// bend.
+///
+/// The bend `c = Σq·r / Σq²` over both edges; its variance `σ²·f / Σq²`, `σ²` the residual
+/// variance about the joint fit (`N − 5` degrees of freedom) and `f` the edges' mean
+/// [`CurveMoments::inflation`]; each edge's offset `α_k` moves by `−a_k` per unit of `c`
+/// (`a_k` the intercept of `s²` on its straight fit), so their mean by `−(a₀ + a₁)/2`.
+fn shared_bend(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<SharedBend> {
     if moments.iter().any(|m| m.span_px() < MIN_BEND_SPAN_PX) {
         return None;
     }
@@ -112,29 +139,47 @@ pub fn shared_bend_offsets(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -
     let (n0, n1) = (lines[0].normal(), lines[1].normal());
     let same = n0.x * n1.x + n0.y * n1.y >= 0.0;
     let second = if same { *moments[1] } else { moments[1].flipped() };
-    let (qr0, qq0) = moments[0].bend_sums()?;
-    let (qr1, qq1) = second.bend_sums()?;
+    let (qr0, qq0, a0) = moments[0].bend_sums()?;
+    let (qr1, qq1, a1) = second.bend_sums()?;
     let qq = qq0 + qq1;
-    if qq <= 0.0 {
+    let dof = moments[0].s[0] + second.s[0] - 5.0;
+    if qq <= 0.0 || dof < 1.0 {
         return None;
     }
     let c = (qr0 + qr1) / qq;
     let alpha0 = moments[0].offset_at_zero(c)?;
     let alpha1 = second.offset_at_zero(c)?;
-    Some([alpha0, if same { alpha1 } else { -alpha1 }])
+    let ss = (moments[0].straight_ss()? + second.straight_ss()? - c * (qr0 + qr1)).max(0.0);
+    let inflation = 0.5 * (moments[0].inflation + second.inflation);
+    let c_u = (ss / dof * inflation / qq).sqrt();
+    Some(SharedBend {
+        offsets_px: [alpha0, if same { alpha1 } else { -alpha1 }],
+        mean_u_px: 0.5 * (a0 + a1).abs() * c_u,
+    })
 }
 
-/// How far to move each of the pair's `lines` along its own normal (px, as
-/// [`EdgeLine::signed_distance`] counts) so that their mid-line lies where the shared bend
-/// puts it at the measuring line, the distance between them unchanged: the mean of the two
-/// edges' [`shared_bend_offsets`]. `None` as there.
-pub fn bend_shift(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<[f64; 2]> {
-    let [a0, a1] = shared_bend_offsets(lines, moments)?;
+/// Step 9d on a refined pair: how far to move each line and how well the move is known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BendShift {
+    /// How far to move each of the pair's lines along its own normal, px (as
+    /// [`EdgeLine::signed_distance`] counts).
+    pub offsets_px: [f64; 2],
+    /// The move's standard uncertainty, px: the centre's, from the bend's.
+    pub u_px: f64,
+}
+
+/// How far to move each of the pair's `lines` so that their mid-line lies where the bend the
+/// two share puts it at the measuring line, the distance between them unchanged: both by the
+/// mean of the edges' offsets. `None` when either edge's points spread less than
+/// [`MIN_BEND_SPAN_PX`] along it or are too few for a bend.
+pub fn bend_shift(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<BendShift> {
+    let bend = shared_bend(lines, moments)?;
+    let [a0, a1] = bend.offsets_px;
     let (n0, n1) = (lines[0].normal(), lines[1].normal());
     let same = n0.x * n1.x + n0.y * n1.y >= 0.0;
     // The second edge's offset counted along the first line's normal, and back.
     let mean = 0.5 * (a0 + if same { a1 } else { -a1 });
-    Some([mean, if same { mean } else { -mean }])
+    Some(BendShift { offsets_px: [mean, if same { mean } else { -mean }], u_px: bend.mean_u_px })
 }
 
 /// `line` moved `offset_px` along its own normal.
@@ -169,7 +214,7 @@ mod tests {
         // Two edges bending alike, sampled unevenly, each about the straight line fitted to it.
         let c = 5e-4;
         let about_fit = |pts: Vec<(f64, f64)>| {
-            let m = CurveMoments::of(&pts);
+            let m = CurveMoments::of(&pts, 1.0);
             let (a, b) = m.linear(m.rs[0], m.rs[1]).unwrap();
             let line_offset = a; // the straight fit's place at s = 0
             (pts.iter().map(|&(s, r)| (s, r - a - b * s)).collect::<Vec<_>>(), line_offset)
@@ -177,7 +222,8 @@ mod tests {
         let (e0, fit0) = about_fit(arc(0.3, c, (-18.0, 18.0), 1.0));
         let (e1, fit1) = about_fit(arc(-0.2, c, (-12.0, 18.0), 1.0));
         let line = EdgeLine { rho_px: 10.0, theta_rad: 0.0, votes: 1 };
-        let offsets = shared_bend_offsets([&line, &line], [&CurveMoments::of(&e0), &CurveMoments::of(&e1)]).unwrap();
+        let offsets =
+            shared_bend([&line, &line], [&CurveMoments::of(&e0, 1.0), &CurveMoments::of(&e1, 1.0)]).unwrap().offsets_px;
         // The straight fits were off the arcs' true places (0.3 and −0.2 at s = 0) ...
         assert!((fit0 - 0.3).abs() > 0.03 && (fit1 + 0.2).abs() > 0.03, "{fit0} {fit1}");
         // ... the shared bend brings both back.
@@ -195,9 +241,9 @@ mod tests {
         let plus = EdgeLine { rho_px: 50.2, theta_rad: 0.0, votes: 1 };
         let minus = EdgeLine { rho_px: -50.2, theta_rad: std::f64::consts::PI, votes: 1 };
         let samples =
-            |l: &EdgeLine| CurveMoments::of(&pts.iter().map(|p| (p.y, l.signed_distance(*p))).collect::<Vec<_>>());
+            |l: &EdgeLine| CurveMoments::of(&pts.iter().map(|p| (p.y, l.signed_distance(*p))).collect::<Vec<_>>(), 1.0);
         for lines in [[&plus, &minus], [&minus, &plus]] {
-            let o = shared_bend_offsets(lines, [&samples(lines[0]), &samples(lines[1])]).unwrap();
+            let o = bend_shift(lines, [&samples(lines[0]), &samples(lines[1])]).unwrap().offsets_px;
             for (line, offset) in lines.iter().zip(o) {
                 let d = shifted(line, offset).signed_distance(PointPx::new(50.0, 0.0));
                 assert!(d.abs() < 1e-9, "{o:?}");
@@ -210,17 +256,45 @@ mod tests {
         // The same arc over ±5 px (an even spread of 10 px): under the span a bend needs.
         let pts = arc(0.0, 1e-2, (-5.0, 5.0), 1.0);
         let line = EdgeLine { rho_px: 0.0, theta_rad: 0.0, votes: 1 };
-        let m = CurveMoments::of(&pts);
+        let m = CurveMoments::of(&pts, 1.0);
         assert!(m.span_px() < MIN_BEND_SPAN_PX);
-        assert_eq!(shared_bend_offsets([&line, &line], [&m, &m]), None);
-        let long = CurveMoments::of(&arc(0.0, 1e-2, (-8.0, 8.0), 1.0));
-        assert!(shared_bend_offsets([&line, &line], [&long, &long]).is_some());
+        assert!(bend_shift([&line, &line], [&m, &m]).is_none());
+        let long = CurveMoments::of(&arc(0.0, 1e-2, (-8.0, 8.0), 1.0), 1.0);
+        assert!(bend_shift([&line, &line], [&long, &long]).is_some());
+    }
+
+    #[test]
+    fn the_shift_uncertainty_is_the_scatter_of_the_shift_over_noisy_edges() {
+        // Two straight edges (no bend) with independent noise of 0.1 px on each of 37 points
+        // a side: over many draws the shift's standard deviation matches its stated u.
+        let mut rng = crate::base::rng::Rng::new(7);
+        let line = EdgeLine { rho_px: 0.0, theta_rad: 0.0, votes: 1 };
+        let (mut shifts, mut us) = (Vec::new(), Vec::new());
+        for _ in 0..2000 {
+            let mut edge = || {
+                let pts: Vec<(f64, f64)> = (-18..=18).map(|s| (f64::from(s), 0.1 * rng.gaussian())).collect();
+                // About the edge's own straight fit, as step 9 leaves it.
+                let m = CurveMoments::of(&pts, 1.0);
+                let (a, b) = m.linear(m.rs[0], m.rs[1]).unwrap();
+                CurveMoments::of(&pts.iter().map(|&(s, r)| (s, r - a - b * s)).collect::<Vec<_>>(), 1.0)
+            };
+            let (m0, m1) = (edge(), edge());
+            let shift = bend_shift([&line, &line], [&m0, &m1]).unwrap();
+            shifts.push(shift.offsets_px[0]);
+            us.push(shift.u_px);
+        }
+        let n = shifts.len() as f64;
+        let mean = shifts.iter().sum::<f64>() / n;
+        let sd = (shifts.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let u = us.iter().sum::<f64>() / n;
+        assert!(mean.abs() < 0.1 * sd, "mean shift {mean} against its scatter {sd}");
+        assert!((u / sd - 1.0).abs() < 0.1, "stated u {u} against the scatter {sd}");
     }
 
     #[test]
     fn too_few_points_give_no_bend() {
-        let m = CurveMoments::of(&[(0.0, 0.1), (1.0, 0.2)]);
+        let m = CurveMoments::of(&[(0.0, 0.1), (1.0, 0.2)], 1.0);
         let line = EdgeLine { rho_px: 0.0, theta_rad: 0.0, votes: 1 };
-        assert_eq!(shared_bend_offsets([&line, &line], [&m, &m]), None);
+        assert!(bend_shift([&line, &line], [&m, &m]).is_none());
     }
 }

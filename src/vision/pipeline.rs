@@ -290,13 +290,16 @@ pub struct Measurement {
     pub refined: bool,
     /// Standard uncertainty of `width_px`, px: the two edges' (independent) combined.
     pub width_u_px: f64,
+    /// Standard uncertainty of step 9d's move of both edges onto their shared bend, px (0
+    /// where it did not move them): the centre's alone, the width keeps it out.
+    pub bend_u_px: f64,
 }
 
 impl Measurement {
     /// Standard uncertainty of the centre C across the bead, px: the midpoint of the two
-    /// independent edges, half of `width_u_px`.
+    /// independent edges (half of `width_u_px`) and step 9d's move, combined.
     pub fn center_u_px(&self) -> f64 {
-        0.5 * self.width_u_px
+        (0.5 * self.width_u_px).hypot(self.bend_u_px)
     }
 
     /// Standard uncertainty of `width_mm`, mm: `width_u_px` at this measurement's own scale
@@ -619,14 +622,16 @@ impl Pipeline {
         let (line1, line2) =
             (self.slope_corrected(line1, &line2, smoothed), self.slope_corrected(line2, &line1, smoothed));
         // 9d. The pair's mid-line onto the arc its edges share at the measuring line.
-        let pair = match (line1.refinement, line2.refinement) {
-            (Some(e1), Some(e2)) => match curvature::bend_shift([&e1.line, &e2.line], [&e1.moments, &e2.moments]) {
-                Some([o1, o2]) => {
-                    EdgePair { line1: curvature::shifted(&line1.line, o1), line2: curvature::shifted(&line2.line, o2) }
-                }
-                None => EdgePair { line1: line1.line, line2: line2.line },
+        let bend = match (line1.refinement, line2.refinement) {
+            (Some(e1), Some(e2)) => curvature::bend_shift([&e1.line, &e2.line], [&e1.moments, &e2.moments]),
+            _ => None,
+        };
+        let pair = match bend {
+            Some(b) => EdgePair {
+                line1: curvature::shifted(&line1.line, b.offsets_px[0]),
+                line2: curvature::shifted(&line2.line, b.offsets_px[1]),
             },
-            _ => EdgePair { line1: line1.line, line2: line2.line },
+            None => EdgePair { line1: line1.line, line2: line2.line },
         };
         let sample = match width::measure_width(&pair, self.c0_roi, theta_c_rad, self.roi_size_px, &self.params.width) {
             Ok(s) => s,
@@ -644,6 +649,7 @@ impl Pipeline {
             center: self.roi.to_frame(sample.center),
             refined: line1.refined() && line2.refined(),
             width_u_px: line1.u_px(unrefined_u_px).hypot(line2.u_px(unrefined_u_px)),
+            bend_u_px: bend.map_or(0.0, |b| b.u_px),
         };
         PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
     }

@@ -323,7 +323,7 @@ impl SubpixelEdge {
             line_u_px: offset_variance(&samples).sqrt(),
             model_u_px: model_u_px.max(0.0),
             toe_inward_px,
-            moments: CurveMoments::of(&samples),
+            moments: CurveMoments::of(&samples, correlation_inflation(&samples)),
         }
     }
 
@@ -351,9 +351,15 @@ fn offset_variance(samples: &[(f64, f64)]) -> f64 {
     if sss <= 0.0 {
         return f64::INFINITY;
     }
+    sigma2 * (1.0 / nf + s_mean * s_mean / sss) * correlation_inflation(samples)
+}
+
+/// How much the residuals' correlation along the line inflates a fitted quantity's variance:
+/// `(1 + r₁)/(1 − r₁)`, `r₁` the lag-1 autocorrelation of the residuals in `samples` (in order
+/// of `s`), clamped to 0 to 0.95.
+fn correlation_inflation(samples: &[(f64, f64)]) -> f64 {
     let r1 = lag1_autocorrelation(samples).clamp(0.0, 0.95);
-    let inflation = (1.0 + r1) / (1.0 - r1);
-    sigma2 * (1.0 / nf + s_mean * s_mean / sss) * inflation
+    (1.0 + r1) / (1.0 - r1)
 }
 
 /// Lag-1 autocorrelation of the residuals in `samples` (0 when they are all zero).
