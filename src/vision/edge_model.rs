@@ -698,14 +698,7 @@ fn toe_variance(x: &[f64], y: &[f64], toe: f64, sigma: f64, model: &Model) -> f6
     }
     let rss: f64 = resid[..n].iter().map(|r| r * r).sum();
     let s2 = rss / (n - p) as f64;
-    let mean = resid[..n].iter().sum::<f64>() / n as f64;
-    let var: f64 = resid[..n].iter().map(|r| (r - mean).powi(2)).sum();
-    let r1 = if var > 0.0 {
-        (resid[..n].windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum::<f64>() / var).clamp(0.0, 0.95)
-    } else {
-        0.0
-    };
-    let inflation = (1.0 + r1) / (1.0 - r1);
+    let inflation = crate::base::stats::correlation_inflation(resid[..n].iter().copied());
     // JᵀJ and the toe's diagonal element of its inverse: solve (JᵀJ)·v = e_toe.
     let mut normal = [[0.0f64; MAX_PARAMS]; MAX_PARAMS];
     for row in jt.iter().take(n) {

@@ -610,7 +610,7 @@ impl Pipeline {
         }
     }
 
-    /// Steps 9c, 8 (width) and 10 on two refined edges, `line1` on the `−n` side.
+    /// Steps 9c, 9d, 8 (width) and 10 on two refined edges, `line1` on the `−n` side.
     fn pair_outcome(
         &self,
         line1: RefinedEdge,

@@ -31,6 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::base::check::{self, Invalid};
 use crate::base::grid::{Plane, PointPx};
+use crate::base::stats;
 use crate::vision::curvature::CurveMoments;
 use crate::vision::edge_model::{self, PlateauTerms};
 use crate::vision::lines::EdgeLine;
@@ -323,7 +324,7 @@ impl SubpixelEdge {
             line_u_px: offset_variance(&samples).sqrt(),
             model_u_px: model_u_px.max(0.0),
             toe_inward_px,
-            moments: CurveMoments::of(&samples, correlation_inflation(&samples)),
+            moments: CurveMoments::of(&samples),
         }
     }
 
@@ -351,27 +352,7 @@ fn offset_variance(samples: &[(f64, f64)]) -> f64 {
     if sss <= 0.0 {
         return f64::INFINITY;
     }
-    sigma2 * (1.0 / nf + s_mean * s_mean / sss) * correlation_inflation(samples)
-}
-
-/// How much the residuals' correlation along the line inflates a fitted quantity's variance:
-/// `(1 + r₁)/(1 − r₁)`, `r₁` the lag-1 autocorrelation of the residuals in `samples` (in order
-/// of `s`), clamped to 0 to 0.95.
-fn correlation_inflation(samples: &[(f64, f64)]) -> f64 {
-    let r1 = lag1_autocorrelation(samples).clamp(0.0, 0.95);
-    (1.0 + r1) / (1.0 - r1)
-}
-
-/// Lag-1 autocorrelation of the residuals in `samples` (0 when they are all zero).
-fn lag1_autocorrelation(samples: &[(f64, f64)]) -> f64 {
-    let n = samples.len() as f64;
-    let mean = samples.iter().map(|(_, r)| r).sum::<f64>() / n;
-    let var: f64 = samples.iter().map(|(_, r)| (r - mean).powi(2)).sum();
-    if var <= 0.0 {
-        return 0.0;
-    }
-    let cov: f64 = samples.windows(2).map(|w| (w[0].1 - mean) * (w[1].1 - mean)).sum();
-    cov / var
+    sigma2 * (1.0 / nf + s_mean * s_mean / sss) * stats::correlation_inflation(samples.iter().map(|p| p.1))
 }
 
 /// Where the profiles across an edge are read: the foot of C0 on the line, the directions
