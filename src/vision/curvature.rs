@@ -280,7 +280,7 @@ mod tests {
             for _ in 0..2000 {
                 let mut edge = || {
                     let pts: Vec<(f64, f64)> =
-                        (-18..=18).map(|s| f64::from(s)).map(|s| (s, c * s * s + noise_px * rng.gaussian())).collect();
+                        (-18..=18).map(f64::from).map(|s| (s, c * s * s + noise_px * rng.gaussian())).collect();
                     // About the edge's own straight fit, as step 9 leaves it.
                     let m = CurveMoments::of(&pts);
                     let (a, b) = m.linear(m.rs[0], m.rs[1]).unwrap();
