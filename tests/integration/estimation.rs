@@ -238,20 +238,24 @@ fn lateral_medians(rows: &[beadscope::kinematics::placement::PlacementRow], trut
     (median(&mut measured), median(&mut estimated))
 }
 
-/// The camera's mount shaking by 5 px² (the dissertation's camera 1 noise), which no image
-/// shows: the placed centres scatter about 0.09 mm (median) around the centerline, and the
-/// EKF, learning that noise from its innovations, lies closer to the centerline than they do.
-#[test]
-fn ekf_filters_placement_noise_that_no_image_shows() {
+/// [`lateral_medians`] of the deposition `params` renders, measured with `--ekf`.
+fn ekf_medians(params: DepositionParams) -> (f64, f64) {
     let dir = tempfile::tempdir().unwrap();
-    let params = DepositionParams { camera_shake_px: 5f64.sqrt(), ..DepositionParams::line() };
     let rec = write_deposition(&DepositionScene::new(params).unwrap(), dir.path()).unwrap();
     let out = dir.path().join("out");
     measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
         .args(["--ekf", "-q"])
         .assert()
         .success();
-    let (m, e) = lateral_medians(&read_placement(&out.join("placement.csv")), &rec.truth);
+    lateral_medians(&read_placement(&out.join("placement.csv")), &rec.truth)
+}
+
+/// The camera's mount shaking by 5 px² (the dissertation's camera 1 noise), which no image
+/// shows: the placed centres scatter about 0.09 mm (median) around the centerline, and the
+/// EKF, learning that noise from its innovations, lies closer to the centerline than they do.
+#[test]
+fn ekf_filters_placement_noise_that_no_image_shows() {
+    let (m, e) = ekf_medians(DepositionParams { camera_shake_px: 5f64.sqrt(), ..DepositionParams::line() });
     assert!(m > 0.04, "the shake shows in the placement: {m} mm");
     assert!(e < 0.9 * m, "EKF median {e} mm across the bead, measurements {m} mm");
 }
@@ -263,14 +267,7 @@ fn ekf_filters_placement_noise_that_no_image_shows() {
 /// further from it than they are.
 #[test]
 fn on_the_circle_the_placed_centres_follow_the_bend_and_the_ekf_them() {
-    let dir = tempfile::tempdir().unwrap();
-    let rec = write_deposition(&DepositionScene::new(DepositionParams::circle()).unwrap(), dir.path()).unwrap();
-    let out = dir.path().join("out");
-    measure_with_joints(&rec.frames_dir, &rec.config_path, &rec.joints_path, &out)
-        .args(["--ekf", "-q"])
-        .assert()
-        .success();
-    let (m, e) = lateral_medians(&read_placement(&out.join("placement.csv")), &rec.truth);
+    let (m, e) = ekf_medians(DepositionParams::circle());
     assert!(m < 0.0015, "placed centres {m} mm across the bead from the centerline");
     assert!(e <= m, "EKF median {e} mm across the bead, measurements {m} mm");
 }
