@@ -117,8 +117,8 @@ impl CurveMoments {
     }
 }
 
-/// The shortest spread of an edge's points along it ([`CurveMoments::span_px`]) over which a
-/// bend is fitted, px. Over a shorter spread the bend is not told from the points' noise: the
+/// The shortest spread of an edge's points along it (the length of an even spread with the
+/// same variance, `√(12·var(s))`) over which a bend is fitted, px. Over a shorter spread the bend is not told from the points' noise: the
 /// NIT camera's fits span ±3 px (its 1 mm at 0.445 mm/px is fewer pixels than the fit's
 /// minimum), over which the 60 mm circle's bend puts a straight fit 0.011 px off (`κL²/6`),
 /// and fitting it there made the centres worse (median 0.0126 → 0.0166 px on a 60-frame NIT
