@@ -8,20 +8,20 @@
 //! 60 mm radius that is 2.8 µm, the same sign on both edges: the width keeps it out, the
 //! centre does not.
 //!
-//! The two edges of one bead bend alike (concentric arcs, their radii a bead width apart), so
-//! their bend is fitted jointly: each edge's residuals `rᵢ` about its line, at along-line
-//! positions `sᵢ` from the foot of C0 on it, are modelled as `α_k + β_k·s + c·s²` with one
-//! `c` for both edges (`κ = 2c`). Each edge's place at the foot of C0 is then `α_k` off its
-//! line; the measuring line crosses the edge there, or `d·tan φ` along it for an edge `d`
-//! from C0 that the measuring line meets `φ` off its normal, where the curve's own slope
-//! `β_k` would add `β_k·d·tan φ` (0.007 px at 5° on a 45 px half width), which is left out. Both edges then move by the mean of their two `α` ([`bend_shift`]): the centre
-//! takes the bend, the width keeps what the straight fits give. The bend's share in the width
-//! cancels where both edges were sampled alike (their `α` are equal), and where one edge's
-//! points were fewer its own `α` would add the bend's noise to every width (measured with each
-//! edge's own `α` and no span rule on the single-bead recordings: Xiris medians 0.001 px and
-//! the NIT maximum 0.13 px worse). Fitted jointly, the bend
-//! costs the centre less than a bend fitted per edge would. The fit runs on each edge's
-//! moments ([`CurveMoments`]), so the points need not be kept.
+//! The two edges of one bead bend alike (concentric arcs, their radii a bead width apart), so their
+//! bend is fitted jointly: each edge's residuals `rᵢ` about its line, at along-line positions `sᵢ`
+//! from the foot of C0 on it, are modelled as `α_k + β_k·s + c·s²` with one `c` for both edges (`κ`
+//! is `2c`). Each edge's place at the foot of C0 is then `α_k` off its line; the measuring line
+//! crosses the edge there, or `d·tan φ` along it for an edge `d` from C0 that the measuring line
+//! meets `φ` off its normal, where the curve's own slope `β_k` would add `β_k·d·tan φ` (0.007 px at
+//! 5° on a 45 px half width), which is left out. Both edges then move by the mean of their two `α`
+//! ([`bend_shift`]): the centre takes the bend, the width keeps what the straight fits give. The
+//! bend's share in the width cancels where both edges were sampled alike (their `α` are equal), and
+//! where one edge's points were fewer its own `α` would add the bend's noise to every width
+//! (measured with each edge's own `α` and no span rule on the single-bead recordings: Xiris medians
+//! 0.001 px and the NIT maximum 0.13 px worse). Fitted jointly, the bend costs the centre less than
+//! a bend fitted per edge would. The fit runs on each edge's moments ([`CurveMoments`]), so the
+//! points need not be kept.
 
 use crate::base::stats;
 use crate::vision::lines::EdgeLine;
@@ -117,12 +117,12 @@ impl CurveMoments {
     }
 }
 
-/// The shortest spread of an edge's points along it (the length of an even spread with the
-/// same variance, `√(12·var(s))`) over which a bend is fitted, px. Over a shorter spread the bend is not told from the points' noise: the
-/// NIT camera's fits span ±3 px (its 1 mm at 0.445 mm/px is fewer pixels than the fit's
-/// minimum), over which the 60 mm circle's bend puts a straight fit 0.011 px off (`κL²/6`),
-/// and fitting it there made the centres worse (median 0.0126 → 0.0166 px on a 60-frame NIT
-/// recording). The Xiris' ±18 px span 36.
+/// The shortest spread of an edge's points along it (the length of an even spread with the same
+/// variance, `√(12·var(s))`) over which a bend is fitted, px. Over a shorter spread the bend is not
+/// told from the points' noise: the NIT camera's fits span ±3 px (its 1 mm at 0.445 mm/px is fewer
+/// pixels than the fit's minimum), over which the 60 mm circle's bend puts a straight fit 0.011 px
+/// off (`κL²/6`), and fitting it there made the centres worse (median 0.0126 → 0.0166 px on a
+/// 60-frame NIT recording). The Xiris' ±18 px span 36.
 pub const MIN_BEND_SPAN_PX: f64 = 12.0;
 
 /// The bend a pair's edges share, fitted to both edges' residuals, counted along the first
