@@ -1,4 +1,4 @@
-//! Special functions: the error function and the Gaussian-blurred step `Φ`.
+//! Special functions: the error function, the Gaussian-blurred step `Φ` and its density `φ`.
 
 /// A step blurred by a Gaussian at `z` standard deviations inside the edge: `Φ(z)`, exactly
 /// 0 or 1 beyond 5 σ.
@@ -10,6 +10,12 @@ pub fn blurred_step(z: f64) -> f64 {
     } else {
         0.5 * (1.0 + erf(z / std::f64::consts::SQRT_2))
     }
+}
+
+/// The standard normal density `φ(z)`, the derivative of [`blurred_step`] (up to its
+/// approximation).
+pub fn normal_density(z: f64) -> f64 {
+    (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt()
 }
 
 /// `erf` (Abramowitz–Stegun 7.1.26, |error| < 1.5·10⁻⁷).

@@ -60,7 +60,7 @@ impl CurveMoments {
         }
         if let Some((qr, qq, _)) = m.bend_sums().filter(|&(_, qq, _)| qq > 0.0) {
             let c = qr / qq;
-            if let Some((alpha, beta)) = m.linear(m.rs[0] - c * m.s[2], m.rs[1] - c * m.s[3]) {
+            if let Some((alpha, beta)) = m.straight_part(c) {
                 let residuals = samples.iter().map(|&(s, r)| r - alpha - beta * s - c * s * s);
                 m.inflation = stats::correlation_inflation(residuals);
             }
@@ -110,10 +110,10 @@ impl CurveMoments {
         (12.0 * (s2 / n - (s1 / n).powi(2)).max(0.0)).sqrt()
     }
 
-    /// This edge's place at `s = 0` off its line with the bend `c` taken out: `α` of
-    /// `r − c·s² ≈ α + β·s`.
-    fn offset_at_zero(&self, c: f64) -> Option<f64> {
-        self.linear(self.rs[0] - c * self.s[2], self.rs[1] - c * self.s[3]).map(|(alpha, _)| alpha)
+    /// `(α, β)` of `r − c·s² ≈ α + β·s`: the straight part of the residuals with the bend `c`
+    /// taken out; `α` is the edge's place at `s = 0` off its line.
+    fn straight_part(&self, c: f64) -> Option<(f64, f64)> {
+        self.linear(self.rs[0] - c * self.s[2], self.rs[1] - c * self.s[3])
     }
 }
 
@@ -157,7 +157,7 @@ fn shared_bend(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<Sha
     let mut offsets_px = [0.0; 2];
     let mut c_variance = 0.0;
     for (k, (edge, &(qr, qq_k, _))) in edges.iter().zip(&sums).enumerate() {
-        offsets_px[k] = edge.offset_at_zero(c)?;
+        offsets_px[k] = edge.straight_part(c)?.0;
         // The edge's residual sum of squares about the joint fit, with its line and half the
         // shared bend as its parameters.
         let ss = (edge.straight_ss()? - 2.0 * c * qr + c * c * qq_k).max(0.0);

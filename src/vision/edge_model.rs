@@ -41,7 +41,7 @@
 
 use std::sync::OnceLock;
 
-use crate::base::special::blurred_step;
+use crate::base::special::{blurred_step, normal_density};
 
 /// Table range of `Fₚ`: `|z| ≤ TABLE_Z`; beyond, 0 (outside) or the asymptote (inside).
 const TABLE_Z: f64 = 8.0;
@@ -103,14 +103,9 @@ fn tables() -> &'static Tables {
     })
 }
 
-/// The standard normal density `φ(z)`.
-fn density(z: f64) -> f64 {
-    (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt()
-}
-
 /// `F₁(z) = z·Φ(z) + φ(z)`.
 fn f_one(z: f64) -> f64 {
-    z * blurred_step(z) + density(z)
+    z * blurred_step(z) + normal_density(z)
 }
 
 /// The table's row at `z` (`|z| < TABLE_Z`), interpolated between its nodes.
@@ -479,7 +474,7 @@ impl RoundedEdge {
     /// (`Fₚ′ = p·Fₚ₋₁`).
     fn curvature(&self, z: f64) -> f64 {
         let sigma = self.sigma;
-        let phi = density(z);
+        let phi = normal_density(z);
         let h = 2.0 * TABLE_STEP;
         let f_minus_half = (f_all(z + h)[1] - f_all(z - h)[1]) / h;
         let root = sigma.sqrt();
@@ -552,11 +547,9 @@ fn quadratic_at_zero(from: i64, to: i64, at: &impl Fn(i64) -> Option<f64>) -> Op
 /// `[0, 6]` (Φ is concave there, so each step from above the root lands at or below it and
 /// the steps from below climb to it).
 fn inverse_blurred_step(p: f64) -> f64 {
-    let norm = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
     let mut z = 1.0f64;
     for _ in 0..8 {
-        let density = norm * (-0.5 * z * z).exp();
-        z = (z - (blurred_step(z) - p) / density.max(1e-12)).clamp(0.0, 6.0);
+        z = (z - (blurred_step(z) - p) / normal_density(z).max(1e-12)).clamp(0.0, 6.0);
     }
     z
 }
