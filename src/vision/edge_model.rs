@@ -42,6 +42,7 @@
 use std::sync::OnceLock;
 
 use crate::base::special::{blurred_step, normal_density};
+use crate::base::stats::correlation_inflation;
 
 /// Table range of `Fₚ`: `|z| ≤ TABLE_Z`; beyond, 0 (outside) or the asymptote (inside).
 const TABLE_Z: f64 = 8.0;
@@ -236,12 +237,28 @@ pub struct GradientOffset {
     /// way).
     pub offset_px: f64,
     /// The offset's standard uncertainty, px: [`QUADRATIC_OFFSET_U_SHARE`] or
-    /// [`ROUNDED_OFFSET_U_SHARE`] of it.
+    /// [`ROUNDED_OFFSET_U_SHARE`] of it, on the quadratic path in quadrature with the noise
+    /// the profile's levels give it.
     pub offset_u_px: f64,
     /// The blur measured, σ px.
     pub sigma_px: f64,
     /// The step from the outside level to the plateau at the edge, in the profile's units.
     pub step: f64,
+    /// The outside level, in the profile's units (the sign the profile gives the bead's
+    /// polarity: negative for a dark bead).
+    pub outside: f64,
+}
+
+impl GradientOffset {
+    /// `σ²·L/S`, px²: how far a slope across the edge of `ε·L` per px (`L` the brighter of the
+    /// two levels, `S` the step) moves the gradient maximum, per unit `ε`. A slope the levels
+    /// do not show, one that changes from frame to frame (a fume's transmission, the glare, the
+    /// ripples' bow), moves the edge by `ε·σ²·L/S` (the module's `σ²·b/S`): by more on a soft
+    /// edge and on a weak step beside a bright earlier bead.
+    pub fn slope_sensitivity_px2(&self) -> f64 {
+        let level = self.outside.abs().max((self.outside + self.step).abs());
+        self.sigma_px * self.sigma_px * level / self.step
+    }
 }
 
 /// The standard uncertainty of the quadratic path's offset, as a share of it: the offset is
@@ -278,7 +295,7 @@ pub fn gradient_offset(profile: &[f64], zero: usize, interior_px: f64, sigma_sta
     let at = |x: i64| -> Option<f64> { profile.get(usize::try_from(x + zero as i64).ok()?).copied() };
     let end = profile.len() as i64 - 1 - zero as i64;
     let quadratic = quadratic_offset(&at, zero, end, interior_px, sigma_start_px)?;
-    Some(rounded_offset(&at, zero, end, interior_px, quadratic.sigma_px, quadratic.offset_px).unwrap_or(quadratic))
+    Some(rounded_offset(&at, zero, end, interior_px, &quadratic).unwrap_or(quadratic))
 }
 
 /// [`gradient_offset`] with the plateau a quadratic (the module's `σ²·b/S`).
@@ -299,23 +316,68 @@ fn quadratic_offset(
             return None;
         }
         let out = outside.iter().sum::<f64>() / outside.len() as f64;
-        let (level0, slope) = quadratic_at_zero(margin, last, at)?;
-        let step = level0 - out;
-        let rise = (at(1)? - at(-1)? - slope) / step;
+        let plateau = quadratic_at_zero(margin, last, at)?;
+        let step = plateau.level - out;
+        let rise = (at(1)? - at(-1)? - plateau.slope) / step;
         if !(step > 0.0 && rise > 0.0 && rise < 1.0) {
             return None;
         }
         // Φ(1/σ) = (1 + rise)/2.
         let (lo, hi) = OFFSET_SIGMA_RANGE_PX;
         sigma = (1.0 / inverse_blurred_step(0.5 * (1.0 + rise))).clamp(lo, hi);
-        levels = Some((slope, step));
+        levels = Some(QuadraticLevels {
+            plateau,
+            outside: out,
+            outside_var: plateau.residual_var / outside.len() as f64,
+            step,
+            rise,
+        });
     }
-    let (slope, step) = levels?;
+    let levels = levels?;
+    let (slope, step) = (levels.plateau.slope, levels.step);
     // Within σ/2, and within a quarter of the interior so that the two edges of a pair never
     // meet (σ can grow in the second pass).
     let limit = (MAX_OFFSET_SIGMAS * sigma).min(0.25 * interior_px);
     let offset_px = (sigma * sigma * slope / step).clamp(-limit, limit);
-    Some(GradientOffset { offset_px, offset_u_px: QUADRATIC_OFFSET_U_SHARE * offset_px.abs(), sigma_px: sigma, step })
+    let offset_u_px = levels.offset_noise_px(sigma).hypot(QUADRATIC_OFFSET_U_SHARE * offset_px.abs());
+    Some(GradientOffset { offset_px, offset_u_px, sigma_px: sigma, step, outside: levels.outside })
+}
+
+/// The levels the quadratic path reads, with what it needs for its offset's noise.
+#[derive(Clone, Copy, Debug)]
+struct QuadraticLevels {
+    plateau: PlateauFit,
+    /// The outside level.
+    outside: f64,
+    /// Variance of the outside level's mean.
+    outside_var: f64,
+    /// `S`, the plateau at the edge less the outside level.
+    step: f64,
+    /// `(I(1) − I(−1) − b)/S`, which gives σ.
+    rise: f64,
+}
+
+impl QuadraticLevels {
+    /// The standard uncertainty of `σ²·b/S` from the profile's noise, px, to first order in
+    /// the plateau's slope `b` and level (with their covariance), the outside level and the
+    /// rise's difference `D = I(1) − I(−1)` (two samples of the residual variance), through
+    /// `S` and through `σ = 1/Φ⁻¹((1 + rise)/2)`, `rise = (D − b)/S`, whose derivative in the
+    /// rise is `−σ²/(2φ(1/σ))`.
+    fn offset_noise_px(&self, sigma: f64) -> f64 {
+        let p = &self.plateau;
+        let (b, s) = (p.slope, self.step);
+        let d_sigma = -sigma * sigma / (2.0 * normal_density(1.0 / sigma));
+        // ∂(σ²b/S)/∂σ, and σ's derivatives in b, S and D through the rise.
+        let by_sigma = 2.0 * sigma * b / s;
+        let by_b = sigma * sigma / s - by_sigma * d_sigma / s;
+        let by_step = -sigma * sigma * b / (s * s) - by_sigma * d_sigma * self.rise / s;
+        let by_d = by_sigma * d_sigma / s;
+        let var = by_b * by_b * p.slope_var
+            + by_step * by_step * (p.level_var + self.outside_var)
+            + 2.0 * by_b * by_step * p.level_slope_cov
+            + by_d * by_d * 2.0 * p.residual_var;
+        var.max(0.0).sqrt()
+    }
 }
 
 /// Least plateau samples for [`rounded_offset`]: on fewer the cap's rise and the slope are
@@ -328,22 +390,22 @@ const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
 /// [`gradient_offset`] on a long plateau, which may rise from the toe like a rounded cap.
 /// The module's toe model `I(x)` (a step `S`, a cap `C·√t·(1 − t/4h)` and a slope `b`,
 /// blurred by σ; `h` half the interior) is fitted to the profile, up to 4σ short of the other
-/// edge, with the blur held at `sigma_px` (measured by the quadratic path) and the toe `x*`
+/// edge, with the blur held at the σ the `quadratic` path measured and the toe `x*`
 /// outside the gradient maximum where the fitted levels put the model's own maximum at the
 /// profile's ([`toe_at_blur`]). The offset is used when the fitted cap rises at least
 /// [`MIN_CAP_SHARE`] of the step over the half width. `None` when the plateau has fewer than
 /// [`MIN_ROUNDED_SAMPLES`] (the fit takes at most [`MAX_SAMPLES`], the inner end cut), the
-/// outside fewer than 2σ and one sample, the levels at the quadratic's toe
-/// (`quadratic_offset_px`) show a cap share under [`PRECHECK_CAP_SHARE`], no toe in the scan
-/// has a positive step and a maximum near it, or the bead is not that rounded.
+/// outside fewer than 2σ and one sample, the levels at the quadratic path's toe show a cap
+/// share under [`PRECHECK_CAP_SHARE`], no toe in the scan has a positive step and a maximum
+/// near it, or the bead is not that rounded. The outside level is the quadratic path's.
 fn rounded_offset(
     at: &impl Fn(i64) -> Option<f64>,
     zero: usize,
     end: i64,
     interior_px: f64,
-    sigma_px: f64,
-    quadratic_offset_px: f64,
+    quadratic: &GradientOffset,
 ) -> Option<GradientOffset> {
+    let (sigma_px, quadratic_offset_px) = (quadratic.sigma_px, quadratic.offset_px);
     let model = Model { terms: PlateauTerms::Full, quarter_over_h: 0.5 / interior_px };
     let last = ((interior_px - 4.0 * sigma_px).floor() as i64).min(end).min(MAX_SAMPLES as i64 - 1 - zero as i64);
     let margin = (2.0 * sigma_px).ceil() as i64;
@@ -365,7 +427,8 @@ fn rounded_offset(
     }
     let limit = (MAX_ROUNDED_OFFSET_SIGMAS * sigma_px).min(0.25 * interior_px);
     let offset_px = x_star.clamp(-limit, limit);
-    Some(GradientOffset { offset_px, offset_u_px: ROUNDED_OFFSET_U_SHARE * offset_px.abs(), sigma_px, step })
+    let offset_u_px = ROUNDED_OFFSET_U_SHARE * offset_px.abs();
+    Some(GradientOffset { offset_px, offset_u_px, sigma_px, step, outside: quadratic.outside })
 }
 
 /// Whether the cap rises at least `share` of the step over the half width (`C·√h ≥ share·S`,
@@ -517,9 +580,29 @@ fn ridge_quadrature(z: f64, nodes: usize) -> f64 {
     midpoint_in_s(z, nodes, |s| z - s * s)
 }
 
-/// The value and slope at 0 of the least-squares quadratic through `at(x)`, `x = from..=to`
-/// (centred for conditioning); `None` if a sample is missing or the fit is degenerate.
-fn quadratic_at_zero(from: i64, to: i64, at: &impl Fn(i64) -> Option<f64>) -> Option<(f64, f64)> {
+/// The least-squares quadratic through a plateau's samples, taken at `x = 0`: its value and
+/// slope there and their covariance from the residuals.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PlateauFit {
+    level: f64,
+    slope: f64,
+    /// Variances of `level` and `slope` and their covariance, profile units² (and per px):
+    /// `s²·gᵀ(XᵀX)⁻¹g`, `s²` the residual variance inflated by the residuals' correlation
+    /// along the profile.
+    level_var: f64,
+    slope_var: f64,
+    level_slope_cov: f64,
+    /// The residual variance `s²`, inflated the same way.
+    residual_var: f64,
+}
+
+/// The least-squares quadratic through `at(x)`, `x = from..=to` (centred for conditioning),
+/// at 0; `None` if a sample is missing, there are fewer than four or the fit is degenerate.
+/// The residual variance has `n − 3` degrees of freedom.
+fn quadratic_at_zero(from: i64, to: i64, at: &impl Fn(i64) -> Option<f64>) -> Option<PlateauFit> {
+    if to - from < 3 {
+        return None;
+    }
     let c = 0.5 * (from + to) as f64;
     // Normal equations in u = x − c: sums of uᵏ and of uᵏ·y.
     let (mut su, mut sy) = ([0.0f64; 5], [0.0f64; 3]);
@@ -534,13 +617,32 @@ fn quadratic_at_zero(from: i64, to: i64, at: &impl Fn(i64) -> Option<f64>) -> Op
             p *= u;
         }
     }
-    let m = nalgebra::Matrix3::new(su[0], su[1], su[2], su[1], su[2], su[3], su[2], su[3], su[4]);
-    let q = m.lu().solve(&nalgebra::Vector3::new(sy[0], sy[1], sy[2]))?;
-    if !q.iter().all(|v| v.is_finite()) {
+    let lu = nalgebra::Matrix3::new(su[0], su[1], su[2], su[1], su[2], su[3], su[2], su[3], su[4]).lu();
+    let q = lu.solve(&nalgebra::Vector3::new(sy[0], sy[1], sy[2]))?;
+    let inverse = lu.try_inverse()?;
+    if !q.iter().chain(inverse.iter()).all(|v| v.is_finite()) {
         return None;
     }
-    // y = q0 + q1·u + q2·u², at x = 0 (u = −c).
-    Some((q[0] - q[1] * c + q[2] * c * c, q[1] - 2.0 * q[2] * c))
+    // Every sample was read above.
+    let residuals = (from..=to).map(|x| {
+        let u = x as f64 - c;
+        at(x).unwrap_or(0.0) - (q[0] + q[1] * u + q[2] * u * u)
+    });
+    let rss: f64 = residuals.clone().map(|r| r * r).sum();
+    let residual_var = rss / (to - from - 2) as f64 * correlation_inflation(residuals);
+    // y = q0 + q1·u + q2·u², at x = 0 (u = −c): the value's gradient in q is (1, −c, c²), the
+    // slope's (0, 1, −2c).
+    let g_level = nalgebra::Vector3::new(1.0, -c, c * c);
+    let g_slope = nalgebra::Vector3::new(0.0, 1.0, -2.0 * c);
+    let form = |a: &nalgebra::Vector3<f64>, b: &nalgebra::Vector3<f64>| residual_var * a.dot(&(inverse * b));
+    Some(PlateauFit {
+        level: q[0] - q[1] * c + q[2] * c * c,
+        slope: q[1] - 2.0 * q[2] * c,
+        level_var: form(&g_level, &g_level),
+        slope_var: form(&g_slope, &g_slope),
+        level_slope_cov: form(&g_level, &g_slope),
+        residual_var,
+    })
 }
 
 /// `z` with `Φ(z) = p`, for `p` in (0.5, 1): Newton's method from `z = 1`, kept within
@@ -934,7 +1036,8 @@ mod tests {
             let zero = 10usize;
             let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
             let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
-            let got = rounded_offset(&at, zero, 30, width, sigma, 0.0).unwrap();
+            let quadratic = GradientOffset { offset_px: 0.0, offset_u_px: 0.0, sigma_px: sigma, step, outside: 0.0 };
+            let got = rounded_offset(&at, zero, 30, width, &quadratic).unwrap();
             proptest::prop_assert!((got.offset_px - peak).abs() <= 0.03 + 0.05 * peak.abs(), "{got:?} vs {peak}");
         }
     }
@@ -1005,5 +1108,84 @@ mod tests {
         assert_eq!(gradient_offset(&dark, 8, 40.0, 1.17), None);
         assert_eq!(gradient_offset(&sample(&flat, 48), 8, 8.0, 1.17), None);
         assert_eq!(gradient_offset(&sample(&flat, 48)[7..], 1, 40.0, 1.17), None);
+    }
+
+    /// The plateau quadratic's stated variances of its level and slope at the edge match their
+    /// scatter over noisy plateaus (white noise, 3 000 draws) within 10 %.
+    #[test]
+    fn the_plateau_fits_variances_match_their_scatter() {
+        let mut rng = crate::base::rng::Rng::new(7);
+        let (mut levels, mut slopes, mut level_var, mut slope_var) = (Vec::new(), Vec::new(), 0.0, 0.0);
+        let draws = 3000;
+        for _ in 0..draws {
+            let y: Vec<f64> = (0..=40).map(|x| 100.0 + 0.5 * x as f64 - 0.01 * (x * x) as f64 + rng.normal()).collect();
+            let fit = quadratic_at_zero(3, 40, &|x: i64| y.get(usize::try_from(x).ok()?).copied()).unwrap();
+            levels.push(fit.level);
+            slopes.push(fit.slope);
+            level_var += fit.level_var / draws as f64;
+            slope_var += fit.slope_var / draws as f64;
+        }
+        let scatter = |v: &[f64]| crate::base::stats::mean_std(v).1.unwrap();
+        for (name, got, stated) in
+            [("level", scatter(&levels), level_var.sqrt()), ("slope", scatter(&slopes), slope_var.sqrt())]
+        {
+            assert!((stated / got - 1.0).abs() < 0.1, "{name}: stated {stated}, scatter {got}");
+        }
+    }
+
+    /// The quadratic path's offset noise, propagated from the profile's levels, matches the
+    /// offset's scatter over noisy profiles of a blurred step onto a sloped plateau (0.5 levels
+    /// of white noise on a step of 60, 2 000 draws) within 15 %.
+    #[test]
+    fn the_quadratic_offsets_noise_matches_its_scatter() {
+        let (sigma, slope) = (1.5, 0.3);
+        let b = move |t: f64| 60.0 + slope * t;
+        let peak = gradient_maximum(sigma, &b);
+        let clean: Vec<f64> = (0..48).map(|i| blurred(i as f64 - 8.0 + peak, sigma, &b)).collect();
+        let mut rng = crate::base::rng::Rng::new(11);
+        let (mut offsets, mut noise_var) = (Vec::new(), 0.0);
+        let draws = 2000;
+        for _ in 0..draws {
+            let profile: Vec<f64> = clean.iter().map(|v| v + 0.5 * rng.normal()).collect();
+            let at = |x: i64| profile.get(usize::try_from(x + 8).ok()?).copied();
+            let o = quadratic_offset(&at, 8, 39, 40.0, 1.17).unwrap();
+            offsets.push(o.offset_px);
+            // Less the share of the offset itself.
+            noise_var += (o.offset_u_px.powi(2) - (QUADRATIC_OFFSET_U_SHARE * o.offset_px).powi(2)) / draws as f64;
+        }
+        let scatter = crate::base::stats::mean_std(&offsets).1.unwrap();
+        assert!((noise_var.sqrt() / scatter - 1.0).abs() < 0.15, "stated {}, scatter {scatter}", noise_var.sqrt());
+    }
+
+    /// A slope outside the edge, which the quadratic path takes as flat, moves its toe by
+    /// `σ²·g/S`: the slope sensitivity's `g/L` share, within 25 % (the step and σ it measures
+    /// take the slope in part).
+    #[test]
+    fn an_outside_slope_moves_the_edge_by_its_share_of_the_sensitivity() {
+        let (sigma, outside, step) = (2.0f64, 40.0f64, 60.0f64);
+        for g in [-0.4f64, 0.4] {
+            // The sharp profile: `outside + g·t` before the toe, `outside + step` after it.
+            let sharp = move |t: f64| if t < 0.0 { outside + g * t } else { outside + step };
+            let blur = |x: f64| -> f64 {
+                let n = 4000;
+                let dt = 14.0 * sigma / n as f64;
+                (0..n)
+                    .map(|k| x - 7.0 * sigma + (k as f64 + 0.5) * dt)
+                    .map(|t| sharp(t) * normal_density((x - t) / sigma))
+                    .sum::<f64>()
+                    * dt
+                    / sigma
+            };
+            let (dx, h) = (0.002, 0.05);
+            let peak = (0..=(2.0 * sigma / dx) as usize)
+                .map(|i| -sigma + i as f64 * dx)
+                .max_by(|a, b| (blur(a + h) - blur(a - h)).total_cmp(&(blur(b + h) - blur(b - h))))
+                .unwrap();
+            let profile: Vec<f64> = (0..60).map(|i| blur(i as f64 - 12.0 + peak)).collect();
+            let got = gradient_offset(&profile, 12, 47.0, 2.0).unwrap();
+            let error = got.offset_px - peak;
+            let expected = g / (outside + step) * got.slope_sensitivity_px2();
+            assert!((error / expected - 1.0).abs() < 0.25, "g {g}: error {error}, expected {expected}, {got:?}");
+        }
     }
 }

@@ -584,9 +584,11 @@ impl Pipeline {
 
     /// Step 9c on a refined gradient edge of a pair: `line` moved onto the toe by the offset
     /// the bead's sloping brightness gives its gradient maximum (`other` the pair's other
-    /// edge); as it is when the correction is off, the edge unrefined or toe-fitted, refined
-    /// with the opposite polarity (a W2 boundary where the earlier bead is the brighter), or
-    /// the levels give no offset.
+    /// edge); as it is when the correction is off, the edge unrefined or toe-fitted, or the
+    /// levels give no offset. An edge refined with the opposite polarity (a W2 boundary where
+    /// the earlier bead is the brighter) keeps its place, with its levels measured for its
+    /// uncertainty (a correction of 0): the bead's falloff inside such a boundary is not a
+    /// plateau whose slope the offset could be read from.
     fn slope_corrected(
         &self,
         line: RefinedEdge,
@@ -594,16 +596,21 @@ impl Pipeline {
         smoothed: &crate::base::grid::Plane,
     ) -> RefinedEdge {
         let p = &self.params.subpixel;
-        let polarity = self.params.measure.polarity;
         let applies = p.enabled && p.slope_correction && p.edge == subpixel::EdgeModel::Gradient;
-        if !(applies && line.refined() && line.polarity == polarity) {
+        if !(applies && line.refined()) {
             return line;
         }
         let sigma_start_px = self.params.gaussian.sigma_px.hypot(subpixel::OPTICS_SIGMA_START_PX);
-        match subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, polarity, sigma_start_px, p) {
-            Some(o) => RefinedEdge {
+        let offset =
+            subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, line.polarity, sigma_start_px, p);
+        match offset {
+            Some(o) if line.polarity == self.params.measure.polarity => RefinedEdge {
                 line: subpixel::moved_outwards(&line.line, self.c0_roi, o.offset_px),
                 correction: Some(o),
+                ..line
+            },
+            Some(o) => RefinedEdge {
+                correction: Some(edge_model::GradientOffset { offset_px: 0.0, offset_u_px: 0.0, ..o }),
                 ..line
             },
             None => line,
@@ -823,7 +830,8 @@ struct RefinedEdge {
     /// The line before step 9.
     found: EdgeLine,
     refinement: Option<subpixel::SubpixelEdge>,
-    /// Step 9c's move of the refined line outwards (`None`: not moved).
+    /// Step 9c's move of the refined line outwards with the levels it was read from (`None`:
+    /// not measured; an offset of 0 on an edge of the opposite polarity, measured, not moved).
     correction: Option<edge_model::GradientOffset>,
     /// The bead's own, or the opposite where an earlier bead is brighter than the toe.
     polarity: Polarity,
@@ -837,8 +845,9 @@ impl RefinedEdge {
     /// The standard uncertainty of the line's place at the measuring line, px
     /// (`unrefined_u_px` for a line as found).
     fn u_px(&self, unrefined_u_px: f64) -> f64 {
-        let (moved, u) = self.correction.map_or((0.0, 0.0), |o| (o.offset_px, o.offset_u_px));
-        self.refinement.map_or(unrefined_u_px, |e| e.offset_u_px(moved, u))
+        let (moved, u, sensitivity) =
+            self.correction.map_or((0.0, 0.0, 0.0), |o| (o.offset_px, o.offset_u_px, o.slope_sensitivity_px2()));
+        self.refinement.map_or(unrefined_u_px, |e| e.offset_u_px(moved, u, sensitivity))
     }
 }
 
