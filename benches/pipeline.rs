@@ -84,6 +84,7 @@ fn stages(c: &mut Criterion) {
             let mpp = p.camera.mm_per_px();
             // As the pipeline does: each edge looks outside itself within a share of the width.
             let reach = cfg.subpixel.reach_share * (pair.line2.rho_px - pair.line1.rho_px).abs();
+            let origin = beadscope::base::grid::PointPx::new(cfg.roi.x as f64, cfg.roi.y as f64);
             (
                 subpixel::refine_edge(
                     black_box(&smoothed),
@@ -92,6 +93,7 @@ fn stages(c: &mut Criterion) {
                     cfg.measure.polarity,
                     mpp,
                     reach,
+                    origin,
                     &cfg.subpixel,
                 ),
                 subpixel::refine_edge(
@@ -101,6 +103,7 @@ fn stages(c: &mut Criterion) {
                     cfg.measure.polarity,
                     mpp,
                     reach,
+                    origin,
                     &cfg.subpixel,
                 ),
             )

@@ -34,6 +34,7 @@ use crate::io::source::{FrameRef, FrameSource};
 use crate::kinematics::joints::JointReason;
 use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::layer::beads::{BeadSplitter, LayerParams, WidthPass};
+use crate::vision::codec::CodecNoise;
 use crate::vision::filter::{MeasurementFilter, Verdict};
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
 use summary::SummaryBuilder;
@@ -105,6 +106,9 @@ pub struct RunState {
     /// most 64).
     #[serde(default)]
     held: Vec<WidthRow>,
+    /// The recording's block jumps so far, for a lossy codec's term.
+    #[serde(default)]
+    codec: CodecNoise,
 }
 
 impl RunState {
@@ -355,6 +359,9 @@ struct OrderedStage<'a, 'f> {
     /// From the oldest reading whose verdict the filter may still change (the warm-up's, or
     /// an outlier a sustained change may take along), every row not yet final, in frame order.
     held: std::collections::VecDeque<HeldRow>,
+    /// The measured frames' block jumps so far: a lossy codec's share of each reading's
+    /// uncertainty.
+    codec: CodecNoise,
 }
 
 impl<'a, 'f> OrderedStage<'a, 'f> {
@@ -376,6 +383,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             centerlines: Vec::new(),
             summary: SummaryBuilder::new(total),
             held: std::collections::VecDeque::new(),
+            codec: CodecNoise::default(),
         }
     }
 
@@ -411,6 +419,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             centerlines,
             summary: state.summary,
             held,
+            codec: state.codec,
         }
     }
 
@@ -423,6 +432,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             centerlines: Vec::new(),
             summary: self.summary.clone(),
             held: self.held.iter().map(|h| h.row.clone()).collect(),
+            codec: self.codec.clone(),
         }
     }
 
@@ -449,10 +459,15 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         }
         // W1 or W2: the earlier bead's side, once the bead is known.
         let side = self.splitter.previous_side(analysis.side_vote());
-        let analysis = analysis.with_previous_bead(side);
+        let mut analysis = analysis.with_previous_bead(side);
+        // A lossy codec's term, from this frame's block jumps and the earlier frames'.
+        if let Ok(m) = &mut analysis.outcome {
+            self.codec.push(&m.block_jumps);
+            *m = m.with_codec_term(self.codec.edge_u_px());
+        }
         let one_edge = match (&analysis.outcome, analysis.one_edge, self.filter.output()) {
             (Err(Reason::FaintEdge), Some(edge), Some(w_mm)) => {
-                Some(edge.with_width(w_mm, self.pipeline.camera.mm_per_px()))
+                Some(edge.with_width(w_mm, self.pipeline.camera.mm_per_px()).with_codec_term(self.codec.edge_u_px()))
             }
             _ => None,
         };

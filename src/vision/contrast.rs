@@ -307,6 +307,7 @@ impl OneEdge {
             refined: self.refined,
             width_u_px: self.u_px.hypot(ONE_EDGE_WIDTH_U_PX),
             bend_u_px: 0.0,
+            block_jumps: crate::vision::codec::BlockJumps::default(),
         }
     }
 }

@@ -17,6 +17,7 @@
 //! | 9d the edges' shared bend | [`curvature`] | [`curvature::bend_shift`] |
 //! | 10 pixel to millimetre (section 4.2.1) | [`camera`] | [`camera::PinholeCamera`] |
 //! | 11 measurement filter (Figure 5.7) | [`filter`] | [`filter::MeasurementFilter`] |
+//! | 11 a lossy codec's term | [`codec`] | [`codec::CodecNoise`] |
 //!
 //! [`pipeline::Pipeline::measure`] runs steps 1 to 10 on one frame; frames are independent until
 //! step 11, which runs in frame order. It runs steps 3 and 4 fused row by row
@@ -25,6 +26,7 @@
 
 pub mod camera;
 pub mod canny;
+pub mod codec;
 pub mod contrast;
 pub mod curvature;
 pub mod edge_model;

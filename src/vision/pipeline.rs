@@ -2,6 +2,7 @@
 //! and says why a frame has no measurement ([`Reason`]).
 
 use crate::vision::camera::{CameraParams, PinholeCamera};
+use crate::vision::codec::BlockJumps;
 use crate::vision::contrast::{self, ContrastMemo, EdgeEvidence, OneEdge, PairKind, Visibility, VisibilityParams};
 use crate::vision::curvature;
 use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
@@ -293,6 +294,9 @@ pub struct Measurement {
     /// Standard uncertainty of step 9d's move of both edges onto their shared bend, px (0
     /// where it did not move them): the centre's alone, the width keeps it out.
     pub bend_u_px: f64,
+    /// Both edges' jumps at a block codec's boundaries (refined edges only), for the codec's
+    /// term step 11 adds ([`Measurement::with_codec_term`]).
+    pub block_jumps: BlockJumps,
 }
 
 impl Measurement {
@@ -300,6 +304,13 @@ impl Measurement {
     /// independent edges (half of `width_u_px`) and step 9d's move, combined.
     pub fn center_u_px(&self) -> f64 {
         (0.5 * self.width_u_px).hypot(self.bend_u_px)
+    }
+
+    /// The measurement with a lossy codec's standard uncertainty of each edge's place,
+    /// `edge_u_px` ([`crate::vision::codec::CodecNoise::edge_u_px`]), in its width's (the two
+    /// edges' independent) and so in its centre's.
+    pub fn with_codec_term(self, edge_u_px: f64) -> Measurement {
+        Measurement { width_u_px: self.width_u_px.hypot(std::f64::consts::SQRT_2 * edge_u_px), ..self }
     }
 
     /// Standard uncertainty of `width_mm`, mm: `width_u_px` at this measurement's own scale
@@ -574,7 +585,8 @@ impl Pipeline {
             return unrefined;
         }
         let mm_per_px = self.camera.mm_per_px();
-        match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, &c.subpixel) {
+        let origin = self.roi.to_frame(PointPx::new(0.0, 0.0));
+        match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, origin, &c.subpixel) {
             Some(edge) => {
                 RefinedEdge { line: edge.line, found: line, refinement: Some(edge), correction: None, polarity }
             }
@@ -657,6 +669,11 @@ impl Pipeline {
             refined: line1.refined() && line2.refined(),
             width_u_px: line1.u_px(unrefined_u_px).hypot(line2.u_px(unrefined_u_px)),
             bend_u_px: bend.map_or(0.0, |b| b.u_px),
+            block_jumps: match (line1.refinement, line2.refinement) {
+                (Some(e1), Some(e2)) => e1.block_jumps.merged(&e2.block_jumps),
+                (Some(e), None) | (None, Some(e)) => e.block_jumps,
+                (None, None) => BlockJumps::default(),
+            },
         };
         PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
     }

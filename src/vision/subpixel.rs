@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use crate::base::check::{self, Invalid};
 use crate::base::grid::{Plane, PointPx};
 use crate::base::stats;
+use crate::vision::codec::BlockJumps;
 use crate::vision::curvature::CurveMoments;
 use crate::vision::edge_model::{self, PlateauTerms};
 use crate::vision::lines::EdgeLine;
@@ -178,8 +179,10 @@ impl Default for SubpixelParams {
 /// Refines `line` onto the intensity edge of `smoothed` (step 9). `c0` (ROI px) marks the bead
 /// interior side; `mm_per_px` converts `half_length_mm`; `reach_px` is how far outside the line
 /// a stronger edge is looked for (0: not at all; [`SubpixelParams::reach_share`] of the pair's
-/// width). Returns the line with its uncertainty at C0's measuring line, or `None` when too
+/// width); `grid_origin` is the frame position of the ROI's corner (where a block codec's
+/// grid lies, [`SubpixelEdge::block_jumps`]). Returns the line with its uncertainty at C0's measuring line, or `None` when too
 /// few edge points were found.
+#[allow(clippy::too_many_arguments)] // the stage's inputs, each a different quantity
 pub fn refine_edge(
     smoothed: &Plane,
     line: &EdgeLine,
@@ -187,6 +190,7 @@ pub fn refine_edge(
     polarity: Polarity,
     mm_per_px: f64,
     reach_px: f64,
+    grid_origin: PointPx,
     params: &SubpixelParams,
 ) -> Option<SubpixelEdge> {
     let frame = ProfileFrame::of(line, c0, polarity);
@@ -285,7 +289,7 @@ pub fn refine_edge(
         return None;
     }
     let fitted = fit_line(&kept, line.theta_rad)?;
-    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, model_u_px, toe_inward_px))
+    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, model_u_px, toe_inward_px, grid_origin))
 }
 
 /// A refined edge (step 9) with how well its place is known.
@@ -303,6 +307,9 @@ pub struct SubpixelEdge {
     pub toe_inward_px: Option<f64>,
     /// The points' moments about the line, for the bend the pair's edges share (step 9d).
     pub moments: CurveMoments,
+    /// The jumps of the points' residuals at a block codec's boundaries and within its blocks
+    /// (step 11's codec term).
+    pub block_jumps: BlockJumps,
 }
 
 impl SubpixelEdge {
@@ -314,27 +321,35 @@ impl SubpixelEdge {
     /// Gaussian of step 3 and the bead's ripples span several samples), so `n` is the effective
     /// count `n(1 − r₁)/(1 + r₁)`, `r₁` the lag-1 autocorrelation of the residuals in order
     /// along the line (clamped to 0 to 0.95). `model_u_px` stands for what those residuals
-    /// cannot show: the edge model's own error on the mean profile (step 3b).
+    /// cannot show: the edge model's own error on the mean profile (step 3b). `grid_origin`
+    /// is the frame position of the points' origin (the ROI's corner), where a block codec's
+    /// grid lies.
     pub fn of(
         line: EdgeLine,
         points: &[PointPx],
         c0: PointPx,
         model_u_px: f64,
         toe_inward_px: Option<f64>,
+        grid_origin: PointPx,
     ) -> SubpixelEdge {
         let foot = line.foot(c0);
         let along = line.direction();
-        let mut samples: Vec<(f64, f64)> = points
+        let mut located: Vec<(f64, f64, PointPx)> = points
             .iter()
-            .map(|p| ((p.x - foot.x) * along.x + (p.y - foot.y) * along.y, line.signed_distance(*p)))
+            .map(|p| {
+                let s = (p.x - foot.x) * along.x + (p.y - foot.y) * along.y;
+                (s, line.signed_distance(*p), PointPx::new(p.x + grid_origin.x, p.y + grid_origin.y))
+            })
             .collect();
-        samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+        located.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let samples: Vec<(f64, f64)> = located.iter().map(|&(s, r, _)| (s, r)).collect();
         SubpixelEdge {
             line,
             line_u_px: offset_variance(&samples).sqrt(),
             model_u_px: model_u_px.max(0.0),
             toe_inward_px,
             moments: CurveMoments::of(&samples),
+            block_jumps: BlockJumps::of(&located, along),
         }
     }
 
@@ -658,8 +673,18 @@ mod tests {
         let c0 = PointPx::new(60.0, 50.0);
         for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
             let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
-            let fine =
-                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap().line;
+            let fine = refine_edge(
+                &plane,
+                &rough,
+                c0,
+                Polarity::Bright,
+                0.05,
+                0.0,
+                PointPx::new(0.0, 0.0),
+                &SubpixelParams::default(),
+            )
+            .unwrap()
+            .line;
             let want = truth + 50.0 * tilt.sin();
             assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
             assert!((fine.theta_rad - tilt).abs() < 0.002);
@@ -706,10 +731,22 @@ mod tests {
         let toe = SubpixelParams { edge: EdgeModel::Toe, ..SubpixelParams::default() };
         for (guess, truth) in [(24.0, 20.4), (116.0, 119.6)] {
             let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
-            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &toe).unwrap().line;
+            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, PointPx::new(0.0, 0.0), &toe)
+                .unwrap()
+                .line;
             assert!((fine.rho_px - truth).abs() < 0.15, "toe {} vs {}", fine.rho_px, truth);
-            let steepest =
-                refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap().line;
+            let steepest = refine_edge(
+                &plane,
+                &rough,
+                c0,
+                Polarity::Bright,
+                0.05,
+                0.0,
+                PointPx::new(0.0, 0.0),
+                &SubpixelParams::default(),
+            )
+            .unwrap()
+            .line;
             assert!((steepest.rho_px - truth).abs() > 0.5, "gradient {} vs {}", steepest.rho_px, truth);
         }
     }
@@ -734,7 +771,7 @@ mod tests {
             let plane = gaussian_blur(&domed_band(96, 60, left, right, dark), &GaussianParams::default());
             let refine = |guess: f64| {
                 let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
-                refine_edge(&plane, &rough, c0, polarity, 0.445, 0.0, &params).unwrap().line
+                refine_edge(&plane, &rough, c0, polarity, 0.445, 0.0, PointPx::new(0.0, 0.0), &params).unwrap().line
             };
             let (l, r) = (refine(41.0), refine(55.0));
             assert!((r.rho_px - l.rho_px) < right - left - 0.25, "gradient width {}", r.rho_px - l.rho_px);
@@ -779,9 +816,13 @@ mod tests {
             let plane = gaussian_blur(&faint_ramp_band(140, 80, 30.3, 99.6, 0.3, dark), &GaussianParams::default());
             let inside = EdgeLine { rho_px: 46.0, theta_rad: 0.0, votes: 1 };
             let params = SubpixelParams::default();
-            let reached = refine_edge(&plane, &inside, c0, polarity, 0.05, 0.45 * 53.6, &params).unwrap().line;
+            let reached =
+                refine_edge(&plane, &inside, c0, polarity, 0.05, 0.45 * 53.6, PointPx::new(0.0, 0.0), &params)
+                    .unwrap()
+                    .line;
             assert!((reached.rho_px - 30.3).abs() < 0.3, "dark {dark}: reached {}", reached.rho_px);
-            let stayed = refine_edge(&plane, &inside, c0, polarity, 0.05, 0.0, &params).map(|e| e.line.rho_px);
+            let stayed = refine_edge(&plane, &inside, c0, polarity, 0.05, 0.0, PointPx::new(0.0, 0.0), &params)
+                .map(|e| e.line.rho_px);
             assert!(stayed.is_none_or(|r| (r - 30.3).abs() > 5.0), "dark {dark}: without reach {stayed:?}");
         }
         // Near the image's border the reach ends where the image does: the faint edge 8 px
@@ -789,14 +830,32 @@ mod tests {
         let plane = gaussian_blur(&faint_ramp_band(100, 80, 8.3, 77.6, 0.3, false), &GaussianParams::default());
         let inside = EdgeLine { rho_px: 24.0, theta_rad: 0.0, votes: 1 };
         let c0 = PointPx::new(43.0, 40.0);
-        let reached = refine_edge(&plane, &inside, c0, Polarity::Bright, 0.05, 30.0, &SubpixelParams::default());
+        let reached = refine_edge(
+            &plane,
+            &inside,
+            c0,
+            Polarity::Bright,
+            0.05,
+            30.0,
+            PointPx::new(0.0, 0.0),
+            &SubpixelParams::default(),
+        );
         assert!((reached.unwrap().line.rho_px - 8.3).abs() < 0.3, "{reached:?}");
         let c0 = PointPx::new(70.0, 40.0);
         // A plain band: both edges stay where the first search finds them.
         let plain = gaussian_blur(&analytic_band(140, 80, 30.3, 99.6, 0.0), &GaussianParams::default());
         for (guess, truth) in [(31.0, 30.3), (99.0, 99.6)] {
             let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
-            let fine = refine_edge(&plain, &rough, c0, Polarity::Bright, 0.05, 30.0, &SubpixelParams::default());
+            let fine = refine_edge(
+                &plain,
+                &rough,
+                c0,
+                Polarity::Bright,
+                0.05,
+                30.0,
+                PointPx::new(0.0, 0.0),
+                &SubpixelParams::default(),
+            );
             assert!((fine.unwrap().line.rho_px - truth).abs() < 0.05);
         }
     }
