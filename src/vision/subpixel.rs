@@ -98,7 +98,8 @@ pub struct SubpixelParams {
 /// the edge `model_u_px` is the term of: σ 1.4 px and the brighter level 1.9 times the step.
 /// The free edges of the generator's default recordings measure σ 1.2 to 1.3 px and `L/S` 1.2
 /// to 2.0, so their term is `model_u_px`; an edge blurred by 3 px (σ 3.1 px) has about five
-/// times it, the weak boundary to a bright earlier bead (`L/S` about 14) about eight times.
+/// times it, the weak boundary to a bright earlier bead (σ 1.3 px, `L/S` about 14) about six
+/// times.
 /// Chosen on the uncertainty table's recordings (docs/accuracy.md, "Uncertainty").
 pub const REFERENCE_SLOPE_SENSITIVITY_PX2: f64 = 1.4 * 1.4 * 1.9;
 
@@ -650,6 +651,19 @@ pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`refine_edge`]'s line, the ROI's corner at the frame's origin.
+    fn refined(
+        plane: &Plane,
+        line: &EdgeLine,
+        c0: PointPx,
+        polarity: Polarity,
+        mm_per_px: f64,
+        reach_px: f64,
+        params: &SubpixelParams,
+    ) -> Option<EdgeLine> {
+        refine_edge(plane, line, c0, polarity, mm_per_px, reach_px, PointPx::new(0.0, 0.0), params).map(|e| e.line)
+    }
     use crate::base::special::erf;
     use crate::vision::gaussian::{gaussian_blur, GaussianParams};
 
@@ -673,18 +687,7 @@ mod tests {
         let c0 = PointPx::new(60.0, 50.0);
         for (guess, truth) in [(41.0, 40.3), (77.0, 77.85)] {
             let rough = EdgeLine { rho_px: guess + (50.0) * tilt.sin(), theta_rad: tilt, votes: 1 };
-            let fine = refine_edge(
-                &plane,
-                &rough,
-                c0,
-                Polarity::Bright,
-                0.05,
-                0.0,
-                PointPx::new(0.0, 0.0),
-                &SubpixelParams::default(),
-            )
-            .unwrap()
-            .line;
+            let fine = refined(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap();
             let want = truth + 50.0 * tilt.sin();
             assert!((fine.rho_px - want).abs() < 0.05, "{} vs {}", fine.rho_px, want);
             assert!((fine.theta_rad - tilt).abs() < 0.002);
@@ -731,22 +734,10 @@ mod tests {
         let toe = SubpixelParams { edge: EdgeModel::Toe, ..SubpixelParams::default() };
         for (guess, truth) in [(24.0, 20.4), (116.0, 119.6)] {
             let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
-            let fine = refine_edge(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, PointPx::new(0.0, 0.0), &toe)
-                .unwrap()
-                .line;
+            let fine = refined(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &toe).unwrap();
             assert!((fine.rho_px - truth).abs() < 0.15, "toe {} vs {}", fine.rho_px, truth);
-            let steepest = refine_edge(
-                &plane,
-                &rough,
-                c0,
-                Polarity::Bright,
-                0.05,
-                0.0,
-                PointPx::new(0.0, 0.0),
-                &SubpixelParams::default(),
-            )
-            .unwrap()
-            .line;
+            let steepest =
+                refined(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap();
             assert!((steepest.rho_px - truth).abs() > 0.5, "gradient {} vs {}", steepest.rho_px, truth);
         }
     }
@@ -771,7 +762,7 @@ mod tests {
             let plane = gaussian_blur(&domed_band(96, 60, left, right, dark), &GaussianParams::default());
             let refine = |guess: f64| {
                 let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
-                refine_edge(&plane, &rough, c0, polarity, 0.445, 0.0, PointPx::new(0.0, 0.0), &params).unwrap().line
+                refined(&plane, &rough, c0, polarity, 0.445, 0.0, &params).unwrap()
             };
             let (l, r) = (refine(41.0), refine(55.0));
             assert!((r.rho_px - l.rho_px) < right - left - 0.25, "gradient width {}", r.rho_px - l.rho_px);
@@ -816,13 +807,9 @@ mod tests {
             let plane = gaussian_blur(&faint_ramp_band(140, 80, 30.3, 99.6, 0.3, dark), &GaussianParams::default());
             let inside = EdgeLine { rho_px: 46.0, theta_rad: 0.0, votes: 1 };
             let params = SubpixelParams::default();
-            let reached =
-                refine_edge(&plane, &inside, c0, polarity, 0.05, 0.45 * 53.6, PointPx::new(0.0, 0.0), &params)
-                    .unwrap()
-                    .line;
+            let reached = refined(&plane, &inside, c0, polarity, 0.05, 0.45 * 53.6, &params).unwrap();
             assert!((reached.rho_px - 30.3).abs() < 0.3, "dark {dark}: reached {}", reached.rho_px);
-            let stayed = refine_edge(&plane, &inside, c0, polarity, 0.05, 0.0, PointPx::new(0.0, 0.0), &params)
-                .map(|e| e.line.rho_px);
+            let stayed = refined(&plane, &inside, c0, polarity, 0.05, 0.0, &params).map(|l| l.rho_px);
             assert!(stayed.is_none_or(|r| (r - 30.3).abs() > 5.0), "dark {dark}: without reach {stayed:?}");
         }
         // Near the image's border the reach ends where the image does: the faint edge 8 px
@@ -830,33 +817,15 @@ mod tests {
         let plane = gaussian_blur(&faint_ramp_band(100, 80, 8.3, 77.6, 0.3, false), &GaussianParams::default());
         let inside = EdgeLine { rho_px: 24.0, theta_rad: 0.0, votes: 1 };
         let c0 = PointPx::new(43.0, 40.0);
-        let reached = refine_edge(
-            &plane,
-            &inside,
-            c0,
-            Polarity::Bright,
-            0.05,
-            30.0,
-            PointPx::new(0.0, 0.0),
-            &SubpixelParams::default(),
-        );
-        assert!((reached.unwrap().line.rho_px - 8.3).abs() < 0.3, "{reached:?}");
+        let reached = refined(&plane, &inside, c0, Polarity::Bright, 0.05, 30.0, &SubpixelParams::default());
+        assert!((reached.unwrap().rho_px - 8.3).abs() < 0.3, "{reached:?}");
         let c0 = PointPx::new(70.0, 40.0);
         // A plain band: both edges stay where the first search finds them.
         let plain = gaussian_blur(&analytic_band(140, 80, 30.3, 99.6, 0.0), &GaussianParams::default());
         for (guess, truth) in [(31.0, 30.3), (99.0, 99.6)] {
             let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
-            let fine = refine_edge(
-                &plain,
-                &rough,
-                c0,
-                Polarity::Bright,
-                0.05,
-                30.0,
-                PointPx::new(0.0, 0.0),
-                &SubpixelParams::default(),
-            );
-            assert!((fine.unwrap().line.rho_px - truth).abs() < 0.05);
+            let fine = refined(&plain, &rough, c0, Polarity::Bright, 0.05, 30.0, &SubpixelParams::default());
+            assert!((fine.unwrap().rho_px - truth).abs() < 0.05);
         }
     }
 

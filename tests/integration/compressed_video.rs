@@ -88,13 +88,15 @@ const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
 fn check(crf: u8, max_median_px: f64, min_rejected_share: f64) {
     let (report, _) = measured(crf, "");
     println!(
-        "CRF {crf}: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %, rejected {} of {}",
+        "CRF {crf}: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %, rejected {} of {}, \
+         within ±2u {:.1} %",
         report.median_abs_error_px,
         report.p95_abs_error_px,
         report.median_error_px,
         100.0 * report.valid_share(),
         report.rejected_unmeasurable,
-        report.unmeasurable
+        report.unmeasurable,
+        100.0 * report.coverage_2u
     );
     let truth = &recording().truth;
     assert!(covered(truth) >= 8, "the recording has plume-covered and saturated frames: {}", covered(truth));
@@ -120,6 +122,19 @@ fn crf_28_dark_bead_with_plumes() {
 #[test]
 fn crf_35_dark_bead_with_plumes() {
     check(35, 0.6, MIN_REJECTED_SHARE_CRF_35);
+}
+
+/// The codec's term (docs/algorithm.md, "Each reading's uncertainty") widens the readings'
+/// uncertainty where the encoder's blocks show in the edge points. Measured on this
+/// recording, the share of the valid measurable frames whose error lies within ±2u: 80.8 % at
+/// CRF 28 and 87.9 % at CRF 35 (without the term 66.7 % and 69.7 %); held at 75 % and 80 %.
+/// The 90 % of an honest uncertainty is not reached: docs/accuracy.md, "Compressed video".
+#[test]
+fn the_codec_term_widens_the_uncertainty_of_compressed_frames() {
+    for (crf, floor) in [(28, 0.75), (35, 0.8)] {
+        let (report, _) = measured(crf, "");
+        assert!(report.coverage_2u >= floor, "CRF {crf}: {:.3} of the errors within ±2u", report.coverage_2u);
+    }
 }
 
 #[test]
