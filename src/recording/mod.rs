@@ -106,7 +106,9 @@ pub struct RunState {
     /// most 64).
     #[serde(default)]
     held: Vec<WidthRow>,
-    /// The recording's block jumps so far, for a lossy codec's term.
+    /// The recording's block jumps so far, for a lossy codec's term. A state saved before it
+    /// was kept resumes with none: its later rows' uncertainties differ from an uninterrupted
+    /// run's until the counts are significant again.
     #[serde(default)]
     codec: CodecNoise,
 }
@@ -463,11 +465,11 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         // A lossy codec's term, from this frame's block jumps and the earlier frames'.
         if let Ok(m) = &mut analysis.outcome {
             self.codec.push(&m.block_jumps);
-            *m = m.with_codec_term(self.codec.edge_u_px());
+            *m = m.with_codec_term(self.codec.edge_u_px(), 2);
         }
         let one_edge = match (&analysis.outcome, analysis.one_edge, self.filter.output()) {
             (Err(Reason::FaintEdge), Some(edge), Some(w_mm)) => {
-                Some(edge.with_width(w_mm, self.pipeline.camera.mm_per_px()).with_codec_term(self.codec.edge_u_px()))
+                Some(edge.with_width(w_mm, self.pipeline.camera.mm_per_px()).with_codec_term(self.codec.edge_u_px(), 1))
             }
             _ => None,
         };

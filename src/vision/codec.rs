@@ -26,8 +26,9 @@ use crate::base::grid::PointPx;
 
 /// The codec's block size, px: the transform blocks of H.264's high profile and of JPEG.
 pub const CODEC_BLOCK_PX: f64 = 8.0;
-/// Neighbouring points further apart along the edge than this are not a pair, px.
-const MAX_PAIR_GAP_PX: f64 = 2.0;
+/// Neighbouring points further apart along the edge than this many times the points' median
+/// spacing (a point missed between them) are not a pair.
+const MAX_PAIR_GAP_STEPS: f64 = 1.5;
 /// Bins of `d²`: [`BINS`] log-spaced from [`LEAST_SQUARE_PX2`] up by a factor of
 /// [`BIN_RATIO`] each (to 1 px²); values beyond the ends go in the end bins.
 const BINS: usize = 80;
@@ -68,7 +69,8 @@ impl JumpCounts {
     }
 }
 
-/// A sorted-by-bin count, as [`JumpCounts`] or [`CodecNoise`]'s totals hold it.
+/// The `q`-quantile of the values counted in `bins` (log-linear within a bin), px²; `None`
+/// when nothing is counted.
 fn quantile(bins: &[u32], q: f64) -> Option<f64> {
     let n: f64 = bins.iter().map(|&c| f64::from(c)).sum();
     if n <= 0.0 {
@@ -114,14 +116,21 @@ impl BlockJumps {
     /// The jumps of `points` (`(s, r, p)`: along the edge, px; the residual across it, px; the
     /// point in frame px), in order of `s`, on an edge running along `along` (a unit vector in
     /// the frame). A block boundary lies between two points whose block index differs: the
-    /// block row for an edge nearer the frame's vertical, the block column otherwise.
+    /// block row for an edge nearer the frame's vertical, the block column otherwise. (Not
+    /// both: the points of a near-vertical edge cross a block column where they cross a pixel
+    /// column, where the sub-pixel estimate's own error jumps too, which would count as a
+    /// codec's.) Neighbours further apart than [`MAX_PAIR_GAP_STEPS`] times the points' median
+    /// spacing are not a pair.
     pub fn of(points: &[(f64, f64, PointPx)], along: PointPx) -> BlockJumps {
         let vertical = along.y.abs() >= along.x.abs();
         let block = |p: PointPx| ((if vertical { p.y } else { p.x }) / CODEC_BLOCK_PX).floor();
+        let mut gaps: Vec<f64> = points.windows(2).map(|w| (w[1].0 - w[0].0).abs()).collect();
+        gaps.sort_by(f64::total_cmp);
+        let max_gap = gaps.get(gaps.len() / 2).map_or(0.0, |g| MAX_PAIR_GAP_STEPS * g);
         let mut jumps = BlockJumps::default();
         for pair in points.windows(2) {
             let ((s0, r0, p0), (s1, r1, p1)) = (pair[0], pair[1]);
-            if (s1 - s0).abs() > MAX_PAIR_GAP_PX || !(r1 - r0).is_finite() {
+            if (s1 - s0).abs() > max_gap || !(r1 - r0).is_finite() {
                 continue;
             }
             let counts = if block(p0) == block(p1) { &mut jumps.within } else { &mut jumps.across };
@@ -142,7 +151,7 @@ impl BlockJumps {
 pub const MIN_PAIRS: u64 = 60;
 /// How many standard errors (`0.5/√n`, `n` the jumps across boundaries) the share of those
 /// above the median within blocks must exceed one half by.
-pub const SIGNIFICANT_SHARE_SES: f64 = 1.5;
+pub const SIGNIFICANT_SHARE_SES: f64 = 4.0;
 /// A lossy codec's error on an edge's place at the measuring line, as a multiple of the rms
 /// block shift the jumps show. The error the codec carries along the edge and over from
 /// frame to frame is larger than the shifts between neighbouring blocks: measured on the
@@ -204,6 +213,10 @@ mod tests {
     use super::*;
     use crate::base::rng::Rng;
 
+    /// Down the frame (a vertical edge) and across it.
+    const DOWN: PointPx = PointPx { x: 0.0, y: 1.0 };
+    const ACROSS: PointPx = PointPx { x: 1.0, y: 0.0 };
+
     /// Residuals along a vertical edge at `x = 100`, rows `v0..v0 + n`: white noise of
     /// `noise_px` plus a shift of `block_px` (white from block to block) per 8-row block.
     fn edge(rng: &mut Rng, v0: i64, n: i64, noise_px: f64, block_px: f64) -> Vec<(f64, f64, PointPx)> {
@@ -221,14 +234,13 @@ mod tests {
     /// none is found.
     #[test]
     fn block_shifts_are_sized_and_none_found_without_them() {
-        let along = PointPx::new(0.0, 1.0);
         for seed in 1..=5 {
             let mut rng = Rng::new(seed);
             for (block_px, tolerance) in [(0.0, 0.0), (0.02, 0.2), (0.05, 0.1), (0.2, 0.05)] {
                 let mut noise = CodecNoise::default();
                 for frame in 0..300 {
-                    let left = BlockJumps::of(&edge(&mut rng, 200 + frame % 8, 19, 0.02, block_px), along);
-                    noise.push(&left.merged(&BlockJumps::of(&edge(&mut rng, 203, 19, 0.02, block_px), along)));
+                    let left = BlockJumps::of(&edge(&mut rng, 200 + frame % 8, 19, 0.02, block_px), DOWN);
+                    noise.push(&left.merged(&BlockJumps::of(&edge(&mut rng, 203, 19, 0.02, block_px), DOWN)));
                 }
                 let got = noise.block_variance_px2().sqrt();
                 if block_px == 0.0 {
@@ -240,18 +252,39 @@ mod tests {
         }
     }
 
+    /// On noise alone, over 40 recordings of 300 frames (two 19-point edges a frame, the
+    /// frame's rows moving as a bead's wander moves them), no frame gets a term: the running
+    /// counts are judged on every frame, so the significance is strict.
+    #[test]
+    fn noise_alone_gives_no_frame_a_term() {
+        let mut with_term = 0;
+        for seed in 100..140 {
+            let mut rng = Rng::new(seed);
+            let mut noise = CodecNoise::default();
+            for frame in 0..300 {
+                let v0 = 200 + (3.0 * (frame as f64 / 20.0).sin()).round() as i64;
+                let left = BlockJumps::of(&edge(&mut rng, v0, 19, 0.02, 0.0), DOWN);
+                noise.push(&left.merged(&BlockJumps::of(&edge(&mut rng, v0 + 3, 19, 0.02, 0.0), DOWN)));
+                with_term += usize::from(noise.edge_u_px() > 0.0);
+            }
+        }
+        assert_eq!(with_term, 0, "frames with a term");
+    }
+
     /// A smooth residual (a ripple) makes no block shift; pairs far apart are not counted;
     /// the median of the bins is the sample's within a bin's width.
     #[test]
     fn smooth_residuals_and_gaps_do_not_count_and_the_bins_keep_the_median() {
-        let along = PointPx::new(1.0, 0.0);
         let ripple: Vec<(f64, f64, PointPx)> =
             (0..400).map(|x| (x as f64, 0.3 * (x as f64 / 3.0).sin(), PointPx::new(x as f64, 50.0))).collect();
         let mut noise = CodecNoise::default();
-        noise.push(&BlockJumps::of(&ripple, along));
+        noise.push(&BlockJumps::of(&ripple, ACROSS));
         assert_eq!(noise.edge_u_px(), 0.0);
-        let gapped = [(0.0, 0.0, PointPx::new(0.0, 0.0)), (5.0, 1.0, PointPx::new(5.0, 0.0))];
-        assert_eq!(BlockJumps::of(&gapped, along), BlockJumps::default());
+        // A point missed between 2 and 7: that pair is left out, the two within the block count.
+        let gapped: Vec<(f64, f64, PointPx)> =
+            [0.0, 1.0, 2.0, 7.0].iter().map(|&x| (x, 0.01 * x, PointPx::new(x, 0.0))).collect();
+        let jumps = BlockJumps::of(&gapped, ACROSS);
+        assert_eq!((jumps.within.count(), jumps.across.count()), (2, 0));
         let mut counts = JumpCounts::default();
         let values: Vec<f64> = (1..=999).map(|k| 1e-4 * k as f64).collect();
         for v in &values {

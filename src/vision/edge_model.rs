@@ -262,9 +262,8 @@ impl GradientOffset {
 }
 
 /// The standard uncertainty of the quadratic path's offset, as a share of it: the offset is
-/// the first order of the gradient maximum's departure from the toe, read from noisy levels
-/// (on a weak step beside an earlier bead, the step's own ripple changes it from frame to
-/// frame).
+/// the first order of the gradient maximum's departure from the toe (the noise of the levels
+/// it is read from is propagated on its own, [`GradientOffset::offset_u_px`]).
 pub const QUADRATIC_OFFSET_U_SHARE: f64 = 0.5;
 /// The same for the rounded path, whose model holds the cap's rise: what it leaves on the
 /// generator's half-rounded beads is 10 to 25 % of its move.

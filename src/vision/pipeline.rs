@@ -307,10 +307,11 @@ impl Measurement {
     }
 
     /// The measurement with a lossy codec's standard uncertainty of each edge's place,
-    /// `edge_u_px` ([`crate::vision::codec::CodecNoise::edge_u_px`]), in its width's (the two
-    /// edges' independent) and so in its centre's.
-    pub fn with_codec_term(self, edge_u_px: f64) -> Measurement {
-        Measurement { width_u_px: self.width_u_px.hypot(std::f64::consts::SQRT_2 * edge_u_px), ..self }
+    /// `edge_u_px` ([`crate::vision::codec::CodecNoise::edge_u_px`]), in its width's (the
+    /// `edges` measured, independent: 2, or 1 for a reading laid from its stronger edge) and so
+    /// in its centre's.
+    pub fn with_codec_term(self, edge_u_px: f64, edges: u32) -> Measurement {
+        Measurement { width_u_px: self.width_u_px.hypot(f64::from(edges).sqrt() * edge_u_px), ..self }
     }
 
     /// Standard uncertainty of `width_mm`, mm: `width_u_px` at this measurement's own scale

@@ -181,8 +181,8 @@ impl Default for SubpixelParams {
 /// interior side; `mm_per_px` converts `half_length_mm`; `reach_px` is how far outside the line
 /// a stronger edge is looked for (0: not at all; [`SubpixelParams::reach_share`] of the pair's
 /// width); `grid_origin` is the frame position of the ROI's corner (where a block codec's
-/// grid lies, [`SubpixelEdge::block_jumps`]). Returns the line with its uncertainty at C0's measuring line, or `None` when too
-/// few edge points were found.
+/// grid lies, [`SubpixelEdge::block_jumps`]). Returns the line with its uncertainty at C0's
+/// measuring line, or `None` when too few edge points were found.
 #[allow(clippy::too_many_arguments)] // the stage's inputs, each a different quantity
 pub fn refine_edge(
     smoothed: &Plane,
@@ -652,6 +652,9 @@ pub fn fit_line(points: &[PointPx], theta_ref_rad: f64) -> Option<EdgeLine> {
 mod tests {
     use super::*;
 
+    use crate::base::special::erf;
+    use crate::vision::gaussian::{gaussian_blur, GaussianParams};
+
     /// [`refine_edge`]'s line, the ROI's corner at the frame's origin.
     fn refined(
         plane: &Plane,
@@ -664,8 +667,6 @@ mod tests {
     ) -> Option<EdgeLine> {
         refine_edge(plane, line, c0, polarity, mm_per_px, reach_px, PointPx::new(0.0, 0.0), params).map(|e| e.line)
     }
-    use crate::base::special::erf;
-    use crate::vision::gaussian::{gaussian_blur, GaussianParams};
 
     /// A bright band between two edges, each a blurred step (erf profile) at a sub-pixel place.
     pub(crate) fn analytic_band(w: usize, h: usize, left: f64, right: f64, tilt_rad: f64) -> Plane {
