@@ -38,7 +38,7 @@ const BIN_RATIO: f64 = 1.258_925_411_794_167_2;
 /// The median of `χ²₁`.
 const CHI2_ONE_MEDIAN: f64 = 0.454_936_423_119_572_7;
 
-/// Counts of squared jumps in [`BINS`] log-spaced bins.
+/// Counts of squared jumps in 80 log-spaced bins (8 decades up from 1e-8 px²).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct JumpCounts {
     bins: [u32; BINS],
@@ -119,7 +119,7 @@ impl BlockJumps {
     /// block row for an edge nearer the frame's vertical, the block column otherwise. (Not
     /// both: the points of a near-vertical edge cross a block column where they cross a pixel
     /// column, where the sub-pixel estimate's own error jumps too, which would count as a
-    /// codec's.) Neighbours further apart than [`MAX_PAIR_GAP_STEPS`] times the points' median
+    /// codec's.) Neighbours further apart than 1.5 times the points' median
     /// spacing are not a pair.
     pub fn of(points: &[(f64, f64, PointPx)], along: PointPx) -> BlockJumps {
         let vertical = along.y.abs() >= along.x.abs();
