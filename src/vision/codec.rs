@@ -59,20 +59,26 @@ impl JumpCounts {
 
     /// How many jumps.
     pub fn count(&self) -> u64 {
-        self.bins.iter().map(|&c| u64::from(c)).sum()
+        count(&self.bins)
     }
+}
 
-    fn add_counts(&mut self, other: &[u32]) {
-        for (a, b) in self.bins.iter_mut().zip(other) {
-            *a = a.saturating_add(*b);
-        }
+/// How many values `bins` counts.
+fn count(bins: &[u32]) -> u64 {
+    bins.iter().map(|&c| u64::from(c)).sum()
+}
+
+/// `other`'s counts added to `total`'s, bin by bin (saturating).
+fn add_counts(total: &mut [u32], other: &[u32]) {
+    for (a, b) in total.iter_mut().zip(other) {
+        *a = a.saturating_add(*b);
     }
 }
 
 /// The `q`-quantile of the values counted in `bins` (log-linear within a bin), px²; `None`
 /// when nothing is counted.
 fn quantile(bins: &[u32], q: f64) -> Option<f64> {
-    let n: f64 = bins.iter().map(|&c| f64::from(c)).sum();
+    let n = count(bins) as f64;
     if n <= 0.0 {
         return None;
     }
@@ -92,7 +98,7 @@ fn quantile(bins: &[u32], q: f64) -> Option<f64> {
 
 /// The share of the counts above `value` (log-linear within its bin).
 fn share_above(bins: &[u32], value: f64) -> f64 {
-    let n: f64 = bins.iter().map(|&c| f64::from(c)).sum();
+    let n = count(bins) as f64;
     if n <= 0.0 {
         return 0.0;
     }
@@ -141,8 +147,8 @@ impl BlockJumps {
 
     /// Both edges' jumps together.
     pub fn merged(mut self, other: &BlockJumps) -> BlockJumps {
-        self.across.add_counts(&other.across.bins);
-        self.within.add_counts(&other.within.bins);
+        add_counts(&mut self.across.bins, &other.across.bins);
+        add_counts(&mut self.within.bins, &other.within.bins);
         self
     }
 }
@@ -176,17 +182,15 @@ impl CodecNoise {
     /// Adds a measured frame's jumps.
     pub fn push(&mut self, jumps: &BlockJumps) {
         for (total, frame) in [(&mut self.across, &jumps.across), (&mut self.within, &jumps.within)] {
+            // A saved state of another length is read as one of 80 bins.
             total.resize(BINS, 0);
-            for (a, b) in total.iter_mut().zip(frame.bins) {
-                *a = a.saturating_add(b);
-            }
+            add_counts(total, &frame.bins);
         }
     }
 
     /// The variance of a block's own shift of the edge, px² (0 where the jumps across block
     /// boundaries are not significantly larger than within blocks, or too few).
     pub fn block_variance_px2(&self) -> f64 {
-        let count = |bins: &[u32]| bins.iter().map(|&c| u64::from(c)).sum::<u64>();
         let n_across = count(&self.across);
         if n_across < MIN_PAIRS || count(&self.within) < MIN_PAIRS {
             return 0.0;

@@ -670,11 +670,10 @@ impl Pipeline {
             refined: line1.refined() && line2.refined(),
             width_u_px: line1.u_px(unrefined_u_px).hypot(line2.u_px(unrefined_u_px)),
             bend_u_px: bend.map_or(0.0, |b| b.u_px),
-            block_jumps: match (line1.refinement, line2.refinement) {
-                (Some(e1), Some(e2)) => e1.block_jumps.merged(&e2.block_jumps),
-                (Some(e), None) | (None, Some(e)) => e.block_jumps,
-                (None, None) => BlockJumps::default(),
-            },
+            block_jumps: [line1.refinement, line2.refinement]
+                .iter()
+                .flatten()
+                .fold(BlockJumps::default(), |jumps, e| jumps.merged(&e.block_jumps)),
         };
         PatternOutcome { outcome: Ok(measurement), edges: Some(pair) }
     }
