@@ -599,9 +599,9 @@ impl Pipeline {
     /// the bead's sloping brightness gives its gradient maximum (`other` the pair's other
     /// edge); as it is when the correction is off, the edge unrefined or toe-fitted, or the
     /// levels give no offset. An edge refined with the opposite polarity (a W2 boundary where
-    /// the earlier bead is the brighter) keeps its place, with its levels measured for its
-    /// uncertainty (a correction of 0): the bead's falloff inside such a boundary is not a
-    /// plateau whose slope the offset could be read from.
+    /// the earlier bead is the brighter) is moved the same way: the current bead's falloff
+    /// towards its toe pushes that boundary's gradient maximum outwards (on the 0.445 mm/px
+    /// camera by about half a pixel).
     fn slope_corrected(
         &self,
         line: RefinedEdge,
@@ -617,13 +617,9 @@ impl Pipeline {
         let offset =
             subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, line.polarity, sigma_start_px, p);
         match offset {
-            Some(o) if line.polarity == self.params.measure.polarity => RefinedEdge {
+            Some(o) => RefinedEdge {
                 line: subpixel::moved_outwards(&line.line, self.c0_roi, o.offset_px),
                 correction: Some(o),
-                ..line
-            },
-            Some(o) => RefinedEdge {
-                correction: Some(edge_model::GradientOffset { offset_px: 0.0, offset_u_px: 0.0, ..o }),
                 ..line
             },
             None => line,
@@ -706,7 +702,12 @@ impl Pipeline {
         let mut out = W2Analysis { evidence: profile.neighbour_side(&c.w2), left: None, right: None };
         let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
         for &side in sides {
-            let own = profile.w2_edge(side, &c.w2).map(|edge| {
+            let edge_found = profile.w2_edge(side, &c.w2);
+            // A rising weak boundary (an earlier bead brighter than the toe) has its contrast
+            // where the two beads' levels differ, which changes along travel with the current
+            // bead's glow: at C0 it is small by nature, so only the free edge is judged for cover.
+            let rising_boundary = edge_found.is_some_and(|e| e.weak && e.rising);
+            let own = edge_found.map(|edge| {
                 let t = edge.t_px();
                 let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
                 let polarity = match (edge.rising, c.measure.polarity) {
@@ -726,7 +727,15 @@ impl Pipeline {
             let result = match pair {
                 Some((line1, line2)) => {
                     let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
-                    if p.outcome.is_ok() && self.visibility(memo, line1, line2, PairKind::W2) != Visibility::Clear {
+                    let mut covered = || {
+                        if rising_boundary {
+                            let free = if side == BeadSide::Left { line1 } else { line2 };
+                            self.edge_covered(memo, free)
+                        } else {
+                            self.visibility(memo, line1, line2, PairKind::W2) != Visibility::Clear
+                        }
+                    };
+                    if p.outcome.is_ok() && covered() {
                         p.outcome = Err(Reason::Obscured);
                     }
                     p
@@ -825,6 +834,13 @@ impl Pipeline {
         };
         let evidence = |e: RefinedEdge| EdgeEvidence { found: e.found, refined: e.line };
         contrast::pair_visibility(memo, [evidence(line1), evidence(line2)], kind, &params)
+    }
+
+    /// Whether one edge, as found or as refined, has lost its contrast at C0 (step 9b's cover
+    /// test on that edge alone).
+    fn edge_covered(&self, memo: &mut ContrastMemo<'_>, edge: RefinedEdge) -> bool {
+        let evidence = EdgeEvidence { found: edge.found, refined: edge.line };
+        memo.edge_covered(&evidence, self.params.measure.min_local_contrast)
     }
 
     /// The stronger edge of a pair whose other edge is faint, where it crosses the measuring

@@ -137,8 +137,22 @@ pub struct CrossProfile {
 /// many times as far from C0 as the free edge (see `CrossProfile::weak_step`).
 const FAR_EDGE_MIN_RATIO: f64 = 1.4;
 
-/// Along-travel samples are taken this far apart, px.
-const ALONG_STEP_PX: f64 = 5.0;
+/// Along-travel samples are taken this far apart, px: every pixel, so that ripples whose
+/// pitch is a few pixels average out (5 px apart saw the same ripple phase on a 0.445 mm/px
+/// camera, whose ripples are 2.5 px apart).
+const ALONG_STEP_PX: f64 = 1.0;
+
+/// A valley's rise (see `CrossProfile::weak_step`) lies at most this far beyond the fall
+/// inside it, px: about three blur widths.
+const VALLEY_MAX_GAP_PX: f64 = 5.0;
+/// A valley's rise is a gradient of at least this share of `w2_weak_step`'s.
+const VALLEY_RISE_SHARE: f64 = 0.2;
+/// A valley's rise is a gradient of at least this share of the fall inside it (the rise of
+/// ripples beyond a strong boundary step is a smaller share).
+const VALLEY_RISE_OF_FALL: f64 = 0.2;
+/// A valley is at least this share of the bead's contrast deep (its floor to the level just
+/// beyond its rise).
+const VALLEY_MIN_DEPTH: f64 = 0.005;
 
 /// The cross profile of `smoothed` through `c0` (ROI px) along `n = (cos θ_c, sin θ_c)`, each
 /// point the mean of samples within `half_length_px` along travel (nearest pixel: the profile
@@ -326,33 +340,63 @@ impl CrossProfile {
         // The level step of an edge spreads over the blur; the plateau windows stay 2 px off it.
         let window = ((free / 6).max(2)).min(plateau_min);
         let min_gradient = params.w2_weak_step * reference;
-        let (mut best, mut best_i) = (0.0f64, 0i64);
-        for i in 2..=strong - plateau_min {
-            let (Some(here), Some(before), Some(after)) =
-                (self.step_out(side, i), self.step_out(side, i - 1), self.step_out(side, i + 1))
-            else {
-                continue;
-            };
-            let extremum = (here >= before && here >= after) || (here <= before && here <= after);
-            if extremum && here.abs() >= min_gradient && here.abs() > best {
-                best = here.abs();
-                best_i = i;
-            }
-        }
-        if best_i == 0 {
-            return None;
-        }
-        let inside = self.mean_over(side, (best_i - 2 - window).max(0), best_i - 2)?;
-        let beyond = self.mean_over(side, best_i + 2, best_i + 2 + window)?;
-        let plateau = self.mean_over(side, best_i + 2, strong - 2)?;
+        // The largest falling and the largest rising local extremum of the gradient, and the
+        // largest rising one within a valley's width beyond that fall.
+        let extremum = |i: i64| -> Option<f64> {
+            let (here, before, after) =
+                (self.step_out(side, i)?, self.step_out(side, i - 1)?, self.step_out(side, i + 1)?);
+            ((here >= before && here >= after) || (here <= before && here <= after)).then_some(here)
+        };
+        let last = strong - plateau_min;
+        let largest = |range: std::ops::RangeInclusive<i64>, sign: f64| {
+            range
+                .filter_map(|i| extremum(i).map(|g| (sign * g, i)))
+                .filter(|&(g, _)| g > 0.0)
+                .fold((0.0f64, 0i64), |b, c| if c.0 > b.0 { c } else { b })
+        };
+        let fall = largest(2..=last, 1.0);
+        let rise = largest(2..=last, -1.0);
         let substrate = self.values.iter().copied().fold(f64::INFINITY, f64::min);
         let bead = self.mean_over(side, 0, 2)?;
         let contrast = bead - substrate;
-        let level_step = (inside - beyond).abs();
-        let ok = contrast > 0.0
-            && level_step >= 0.5 * params.w2_weak_step * contrast
-            && plateau - substrate >= params.neighbour_contrast * contrast;
-        ok.then_some(ProfileEdge { side, distance_px: best_i, rising: beyond > inside, weak: true })
+        let plateau_above = |i: i64| {
+            self.mean_over(side, i + 2, strong - 2)
+                .is_some_and(|p| p - substrate >= params.neighbour_contrast * contrast)
+        };
+        // The strongest extremum, falling or rising, with the level stepping by half its
+        // share of the contrast across it.
+        let stepped = |i: i64| -> Option<ProfileEdge> {
+            let inside = self.mean_over(side, (i - 2 - window).max(0), i - 2)?;
+            let beyond = self.mean_over(side, i + 2, i + 2 + window)?;
+            let ok =
+                contrast > 0.0 && (inside - beyond).abs() >= 0.5 * params.w2_weak_step * contrast && plateau_above(i);
+            ok.then_some(ProfileEdge { side, distance_px: i, rising: beyond > inside, weak: true })
+        };
+        let (strongest, strongest_rises) = if rise.0 > fall.0 { (rise, true) } else { (fall, false) };
+        if strongest.0 >= min_gradient && strongest_rises {
+            if let Some(edge) = stepped(strongest.1) {
+                return Some(edge);
+            }
+        }
+        // A valley: where the current bead's dome darkens its toe below an earlier bead's
+        // level, the profile falls (the dome, at a pixel scale coarse against the bead often
+        // the stronger gradient) and rises again at the boundary within a valley's width.
+        // The boundary is the rise; the fall lies inside the current bead.
+        if fall.1 > 0 && contrast > 0.0 {
+            let gap = VALLEY_MAX_GAP_PX as i64;
+            let valley = largest(fall.1 + 1..=(fall.1 + gap).min(last), -1.0);
+            if valley.1 > 0 && valley.0 >= VALLEY_RISE_SHARE * min_gradient && valley.0 >= VALLEY_RISE_OF_FALL * fall.0
+            {
+                let i = valley.1;
+                let at = |k: i64| self.at(side.sign_along_n() as i64 * k);
+                let floor = (fall.1..=i).filter_map(at).fold(f64::INFINITY, f64::min);
+                let top = (i..=i + 2 + window).filter_map(at).fold(f64::NEG_INFINITY, f64::max);
+                if top - floor >= VALLEY_MIN_DEPTH * contrast && plateau_above(i) {
+                    return Some(ProfileEdge { side, distance_px: i, rising: true, weak: true });
+                }
+            }
+        }
+        (strongest.0 >= min_gradient && !strongest_rises).then(|| stepped(strongest.1)).flatten()
     }
 
     /// The W2 edge on `side`: where the current bead ends there ([`CrossProfile::own_edge`],
@@ -520,6 +564,60 @@ mod tests {
         let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
         let edge = prof.w2_edge(BeadSide::Left, &params).unwrap();
         assert!((edge.t_px() - 80.0).abs() <= 1.0 && edge.weak, "{edge:?}");
+    }
+
+    /// A bead of `w` px at 140 whose dome darkens it by `dome` levels at its toes
+    /// (`dome·(2r)⁴`), the earlier bead at level `earlier` overlapping it on `side` at a
+    /// step-over of 0.667 w, blurred by 1.2 px.
+    fn valley_scene(w: f64, side: BeadSide, dome: f64, earlier: f64) -> Plane {
+        let (width, height) = (200usize, 40usize);
+        let c = 100.0;
+        let cn = side.sign_along_n() * 0.667 * w;
+        let sharp = |q: f64| -> f64 {
+            if q.abs() <= w / 2.0 {
+                140.0 - dome * (2.0 * q / w).powi(4)
+            } else if (q - cn).abs() <= w / 2.0 {
+                earlier
+            } else {
+                35.0
+            }
+        };
+        let taps: Vec<(f64, f64)> = (-24..=24)
+            .map(|i| {
+                let x = f64::from(i) * 0.2;
+                (x, (-x * x / (2.0 * 1.2 * 1.2)).exp())
+            })
+            .collect();
+        let norm: f64 = taps.iter().map(|t| t.1).sum();
+        let mut p = Plane::new(width, height);
+        for y in 0..height {
+            for x in 0..width {
+                let q = x as f64 - c;
+                p.data[y * width + x] = (taps.iter().map(|&(o, wt)| wt * sharp(q + o)).sum::<f64>() / norm) as f32;
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn a_valley_rises_at_the_boundary_to_a_brighter_earlier_bead() {
+        let params = W2Params::default();
+        // On a bead 15 px wide (the 0.445 mm/px camera) the dome falls off towards the toe
+        // more steeply than the boundary rises to the earlier bead: the fall is the largest
+        // gradient, the boundary the rise beyond it.
+        for side in [BeadSide::Left, BeadSide::Right] {
+            let plane = valley_scene(15.0, side, 16.0, 138.0);
+            let prof = cross_profile(&plane, PointPx::new(100.0, 20.0), 0.0, Polarity::Bright, 15.0);
+            let edge = prof.w2_edge(side, &params).unwrap();
+            assert!((edge.t_px() - side.sign_along_n() * 7.5).abs() <= 1.0, "{side:?}: {edge:?}");
+            assert!(edge.rising && edge.weak, "{side:?}: {edge:?}");
+            // An earlier bead darker than the toe: the boundary is the fall, no valley.
+            let plane = valley_scene(15.0, side, 16.0, 115.0);
+            let prof = cross_profile(&plane, PointPx::new(100.0, 20.0), 0.0, Polarity::Bright, 15.0);
+            let edge = prof.w2_edge(side, &params).unwrap();
+            assert!((edge.t_px() - side.sign_along_n() * 7.5).abs() <= 1.0, "{side:?}: {edge:?}");
+            assert!(!edge.rising, "{side:?}: {edge:?}");
+        }
     }
 
     /// A W1 bead of `w` px whose brightness rounds off towards its toes
