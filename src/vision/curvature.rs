@@ -125,6 +125,11 @@ impl CurveMoments {
 /// 60-frame NIT recording). The Xiris' ±18 px span 36.
 pub const MIN_BEND_SPAN_PX: f64 = 12.0;
 
+/// How many standard uncertainties the width's change under each edge's own bend must exceed
+/// for the edges to move each onto its own ([`bend_shift`]). Below it the two bends are taken
+/// as one: the noise of one edge's bend would go into every width.
+pub const BENDS_APART_MIN_Z: f64 = 3.0;
+
 /// The bend a pair's edges share, fitted to both edges' residuals, counted along the first
 /// line's normal.
 struct SharedBend {
@@ -171,6 +176,50 @@ fn shared_bend(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<Sha
     Some(SharedBend { offsets_px, mean_u_px: 0.5 * (sums[0].2 + sums[1].2).abs() * c_u })
 }
 
+/// Each edge's own bend, fitted to its residuals alone.
+struct OwnBends {
+    /// Each line's move onto its own bend at the foot of C0, along its own normal, px.
+    offsets_px: [f64; 2],
+    /// The width's change from those moves, px (the second offset less the first, both along
+    /// the first line's normal).
+    width_change_px: f64,
+    /// The change's standard uncertainty from the two bends' noise, px.
+    width_change_u_px: f64,
+}
+
+/// [`OwnBends`] of the pair's `lines` from `moments` (each about its own line): edge `k`'s
+/// bend `c_k = Σq·r / Σq²` over its own points, its place at the foot of C0 `α_k = −c_k·a_k`
+/// off its line, with variance `a_k²·σ_k²·f_k / Σq_k²` (`σ_k²` its residual variance about its
+/// own bent fit, `f_k` its [`CurveMoments::inflation`]). `None` as for [`shared_bend`].
+fn own_bends(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<OwnBends> {
+    if moments.iter().any(|m| m.span_px() < MIN_BEND_SPAN_PX) {
+        return None;
+    }
+    let second = if same_normal(lines) { *moments[1] } else { moments[1].flipped() };
+    let mut alpha = [0.0; 2];
+    let mut variance = 0.0;
+    for (k, edge) in [moments[0], &second].into_iter().enumerate() {
+        let (qr, qq, a) = edge.bend_sums()?;
+        if qq <= 0.0 {
+            return None;
+        }
+        let c = qr / qq;
+        alpha[k] = edge.straight_part(c)?.0;
+        let ss = (edge.straight_ss()? - qr * qr / qq).max(0.0);
+        let dof = edge.s[0] - 3.0;
+        if dof < 1.0 {
+            return None;
+        }
+        variance += a * a * ss / dof * edge.inflation / qq;
+    }
+    let second_offset = if same_normal(lines) { alpha[1] } else { -alpha[1] };
+    Some(OwnBends {
+        offsets_px: [alpha[0], second_offset],
+        width_change_px: alpha[1] - alpha[0],
+        width_change_u_px: variance.sqrt(),
+    })
+}
+
 /// Whether the pair's lines have their normals the same way round.
 fn same_normal(lines: [&EdgeLine; 2]) -> bool {
     let (n0, n1) = (lines[0].normal(), lines[1].normal());
@@ -183,19 +232,29 @@ pub struct BendShift {
     /// How far to move each of the pair's lines along its own normal, px (as
     /// [`EdgeLine::signed_distance`] counts).
     pub offsets_px: [f64; 2],
-    /// The move's standard uncertainty, px: the centre's, from the bend's.
+    /// The move's standard uncertainty in the centre where the edges move alike (from the
+    /// shared bend's), px; 0 where each moves onto its own bend (`width_u_px` then holds it).
     pub u_px: f64,
+    /// The move's standard uncertainty in the width, px: 0 where the edges move alike; where
+    /// each moves onto its own bend, the two moves' noise (half of it in the centre).
+    pub width_u_px: f64,
 }
 
-/// How far to move each of the pair's `lines` so that their mid-line lies where the bend the
-/// two share puts it at the foot of C0, the distance between them unchanged: both by the mean
-/// of the edges' offsets. `None` when either edge's points spread less than
-/// [`MIN_BEND_SPAN_PX`] along it or are too few for a bend.
+/// How far to move each of the pair's `lines`: both by the mean of the edges' offsets under
+/// the bend they share, so that their mid-line lies on it at the foot of C0 and the distance
+/// between them is unchanged; or, where the edges bend apart (the width changes along the
+/// bead, as on a wire-feed ramp) by more than [`BENDS_APART_MIN_Z`] times that change's
+/// uncertainty, each onto its own bend, which moves the width too. `None` when either edge's
+/// points spread less than [`MIN_BEND_SPAN_PX`] along it or are too few for a bend.
 pub fn bend_shift(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<BendShift> {
     let bend = shared_bend(lines, moments)?;
+    let apart = own_bends(lines, moments).filter(|b| b.width_change_px.abs() > BENDS_APART_MIN_Z * b.width_change_u_px);
+    if let Some(own) = apart {
+        return Some(BendShift { offsets_px: own.offsets_px, u_px: 0.0, width_u_px: own.width_change_u_px });
+    }
     let mean = 0.5 * (bend.offsets_px[0] + bend.offsets_px[1]);
     let second = if same_normal(lines) { mean } else { -mean };
-    Some(BendShift { offsets_px: [mean, second], u_px: bend.mean_u_px })
+    Some(BendShift { offsets_px: [mean, second], u_px: bend.mean_u_px, width_u_px: 0.0 })
 }
 
 /// `line` moved `offset_px` along its own normal.
@@ -298,6 +357,66 @@ mod tests {
             // ⟨s²⟩ of −18..=18 is 114: the straight fit lies c·114 above the arc's vertex.
             assert!((mean + c * 114.0).abs() < 0.1 * sd, "c {c}: mean shift {mean} against its scatter {sd}");
             assert!((u / sd - 1.0).abs() < 0.1, "c {c}, noise {noise_px}: stated u {u} against the scatter {sd}");
+        }
+    }
+
+    /// The moments of `pts` about their own straight fit, as step 9 leaves an edge, and that
+    /// fit's place at `s = 0`.
+    fn about_own_fit(pts: &[(f64, f64)]) -> (CurveMoments, f64) {
+        let m = CurveMoments::of(pts);
+        let (a, b) = m.linear(m.rs[0], m.rs[1]).unwrap();
+        (CurveMoments::of(&pts.iter().map(|&(s, r)| (s, r - a - b * s)).collect::<Vec<_>>()), a)
+    }
+
+    #[test]
+    fn edges_bending_apart_move_each_onto_its_own_bend() {
+        // A width that changes along the bead: the edges bend opposite ways, and each
+        // straight fit lies off its arc at s = 0 by its own c·⟨s²⟩, so the width is off.
+        let line = EdgeLine { rho_px: 10.0, theta_rad: 0.0, votes: 1 };
+        let c = 1e-3;
+        let (m0, fit0) = about_own_fit(&arc(0.3, c, (-18.0, 18.0), 1.0));
+        let (m1, fit1) = about_own_fit(&arc(-0.2, -c, (-12.0, 18.0), 1.0));
+        let shift = bend_shift([&line, &line], [&m0, &m1]).unwrap();
+        assert!((fit0 - 0.3).abs() > 0.05 && (fit1 + 0.2).abs() > 0.05, "{fit0} {fit1}");
+        assert!((fit0 + shift.offsets_px[0] - 0.3).abs() < 1e-9, "{shift:?}");
+        assert!((fit1 + shift.offsets_px[1] + 0.2).abs() < 1e-9, "{shift:?}");
+        assert!(shift.width_u_px < 1e-6 && shift.u_px == 0.0, "{shift:?}");
+        // Bending alike and sampled alike, the two keep their distance.
+        let (m1, _) = about_own_fit(&arc(-0.2, c, (-18.0, 18.0), 1.0));
+        let shift = bend_shift([&line, &line], [&m0, &m1]).unwrap();
+        assert_eq!(shift.offsets_px[0], shift.offsets_px[1]);
+        assert_eq!(shift.width_u_px, 0.0);
+    }
+
+    #[test]
+    fn the_width_change_uncertainty_is_the_scatter_of_the_change_over_noisy_edges() {
+        // Edges of 37 points bending apart (c = ±1.5e-3: each straight fit 0.17 px off its arc)
+        // with independent noise: the width's change under the edges' own bends scatters as
+        // its stated u, and its mean is the true change.
+        let line = EdgeLine { rho_px: 0.0, theta_rad: 0.0, votes: 1 };
+        let c = 1.5e-3;
+        for noise_px in [0.02, 0.05] {
+            let mut rng = crate::base::rng::Rng::new(11);
+            let (mut changes, mut us) = (Vec::new(), Vec::new());
+            for _ in 0..2000 {
+                let mut edge = |c: f64| {
+                    let pts: Vec<(f64, f64)> =
+                        (-18..=18).map(f64::from).map(|s| (s, c * s * s + noise_px * rng.gaussian())).collect();
+                    about_own_fit(&pts).0
+                };
+                let (m0, m1) = (edge(c), edge(-c));
+                let shift = bend_shift([&line, &line], [&m0, &m1]).unwrap();
+                changes.push(shift.offsets_px[1] - shift.offsets_px[0]);
+                us.push(shift.width_u_px);
+            }
+            let n = changes.len() as f64;
+            let mean = changes.iter().sum::<f64>() / n;
+            let sd = (changes.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            let u = us.iter().sum::<f64>() / n;
+            // Each straight fit lies c_k·114 off its arc's vertex (⟨s²⟩ of −18..=18 is 114), the
+            // two opposite ways: onto their arcs the edges move 2·c·114 apart.
+            assert!((mean - 2.0 * c * 114.0).abs() < 0.1 * sd, "noise {noise_px}: mean {mean}, scatter {sd}");
+            assert!((u / sd - 1.0).abs() < 0.1, "noise {noise_px}: stated u {u} against the scatter {sd}");
         }
     }
 

@@ -637,7 +637,8 @@ impl Pipeline {
         // 9c. Each gradient edge onto the toe.
         let (line1, line2) =
             (self.slope_corrected(line1, &line2, smoothed), self.slope_corrected(line2, &line1, smoothed));
-        // 9d. The pair's mid-line onto the arc its edges share at the measuring line.
+        // 9d. The pair's mid-line onto the arc its edges share at the measuring line, or each
+        // edge onto its own where they bend apart.
         let bend = match (line1.refinement, line2.refinement) {
             (Some(e1), Some(e2)) => curvature::bend_shift([&e1.line, &e2.line], [&e1.moments, &e2.moments]),
             _ => None,
@@ -664,7 +665,10 @@ impl Pipeline {
             p2,
             center: self.roi.to_frame(sample.center),
             refined: line1.refined() && line2.refined(),
-            width_u_px: line1.u_px(unrefined_u_px).hypot(line2.u_px(unrefined_u_px)),
+            width_u_px: line1
+                .u_px(unrefined_u_px)
+                .hypot(line2.u_px(unrefined_u_px))
+                .hypot(bend.map_or(0.0, |b| b.width_u_px)),
             bend_u_px: bend.map_or(0.0, |b| b.u_px),
             block_jumps: [line1.refinement, line2.refinement]
                 .iter()

@@ -56,9 +56,8 @@ pub struct SubpixelParams {
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
     /// The edge model's term in a refined gradient edge's uncertainty, px, with
-    /// `model_term = "fixed"`, on an edge as sharp and as strong as the reference
-    /// ([`REFERENCE_SLOPE_SENSITIVITY_PX2`]), and more in proportion on a softer or weaker one
-    /// (step 9c's `σ²·L/S`); unused where the toe is fitted.
+    /// `model_term = "fixed"`, on a sharp and strong edge; a softer or weaker one's grows with
+    /// step 9c's `σ²·L/S` ([`MODEL_U_PER_SENSITIVITY`]); unused where the toe is fitted.
     pub model_u_px: f64,
     /// Standard uncertainty of an edge left unrefined (a Hough line: its ρ bin and the
     /// threshold level's distance from the bead's toe), px.
@@ -94,14 +93,13 @@ pub struct SubpixelParams {
     pub slope_correction: bool,
 }
 
-/// The slope sensitivity `σ²·L/S` ([`edge_model::GradientOffset::slope_sensitivity_px2`]) of
-/// the edge `model_u_px` is the term of: σ 1.4 px and the brighter level 1.9 times the step.
-/// The free edges of the generator's default recordings measure σ 1.2 to 1.3 px and `L/S` 1.2
-/// to 2.0, so their term is `model_u_px`; an edge blurred by 3 px (σ 3.1 px) has about five
-/// times it, the weak boundary to a bright earlier bead (σ 1.3 px, `L/S` about 14) about six
-/// times.
-/// Chosen on the uncertainty table's recordings (docs/accuracy.md, "Uncertainty").
-pub const REFERENCE_SLOPE_SENSITIVITY_PX2: f64 = 1.4 * 1.4 * 1.9;
+/// The fixed model term per unit of slope sensitivity `σ²·L/S`
+/// ([`edge_model::GradientOffset::slope_sensitivity_px2`]), px per px²: 0.03 px on an edge of
+/// σ 1.4 px whose brighter level is 1.9 times its step. A gradient edge's term is this times
+/// its sensitivity, or `model_u_px` where that is more: an edge blurred by 3 px (σ 3.1 px) has
+/// about 0.15 px, the weak boundary to a bright earlier bead (σ 1.3 px, `L/S` about 14) about
+/// 0.19 px. Chosen on the uncertainty table's recordings (docs/accuracy.md, "Uncertainty").
+pub const MODEL_U_PER_SENSITIVITY: f64 = 0.03 / (1.4 * 1.4 * 1.9);
 
 /// How much stronger (derivative into the bead) an edge outside the first search must be than
 /// every one within it to be taken instead ([`SubpixelParams::reach_share`]).
@@ -358,12 +356,12 @@ impl SubpixelEdge {
     /// outwards with the standard uncertainty `move_u_px` (step 9c; 0 and 0: as refined), px:
     /// the statistical part, the model's term, the distance left to a fitted toe and the
     /// move's own, combined in quadrature. `slope_sensitivity_px2` is step 9c's `σ²·L/S` of
-    /// the edge (0: not measured): with the fixed term (no toe fitted) the model's term grows
-    /// in proportion to it beyond [`REFERENCE_SLOPE_SENSITIVITY_PX2`].
+    /// the edge (0: not measured): with the fixed term (no toe fitted) the model's term is
+    /// [`MODEL_U_PER_SENSITIVITY`] times it where that is more than `model_u_px`.
     pub fn offset_u_px(&self, moved_out_px: f64, move_u_px: f64, slope_sensitivity_px2: f64) -> f64 {
         let to_toe = self.toe_inward_px.map_or(0.0, |t| t + moved_out_px);
         let model_u_px = match self.toe_inward_px {
-            None => self.model_u_px * (slope_sensitivity_px2 / REFERENCE_SLOPE_SENSITIVITY_PX2).max(1.0),
+            None => self.model_u_px.max(MODEL_U_PER_SENSITIVITY * slope_sensitivity_px2),
             Some(_) => self.model_u_px,
         };
         self.line_u_px.hypot(model_u_px).hypot(to_toe).hypot(move_u_px)
