@@ -22,6 +22,11 @@
 //! 0.001 px and the NIT maximum 0.13 px worse). Fitted jointly, the bend costs the centre less than
 //! a bend fitted per edge would. The fit runs on each edge's moments ([`CurveMoments`]), so the
 //! points need not be kept.
+//!
+//! Where the width changes along the bead (a wire-feed ramp) the edges do not bend alike: they
+//! bend apart, each straight fit lies off its own arc, and the width is off by the difference.
+//! Where the two edges' own bends differ by more than [`BENDS_APART_MIN_Z`] standard
+//! uncertainties, each line moves onto its own bend instead, and the width with it.
 
 use crate::base::stats;
 use crate::vision::lines::EdgeLine;
@@ -125,9 +130,9 @@ impl CurveMoments {
 /// 60-frame NIT recording). The Xiris' ±18 px span 36.
 pub const MIN_BEND_SPAN_PX: f64 = 12.0;
 
-/// How many standard uncertainties the width's change under each edge's own bend must exceed
-/// for the edges to move each onto its own ([`bend_shift`]). Below it the two bends are taken
-/// as one: the noise of one edge's bend would go into every width.
+/// How many standard uncertainties apart the two edges' own bends must be for the edges to
+/// move each onto its own ([`bend_shift`]). Below it the two bends are taken as one: the noise
+/// of one edge's bend would go into every width.
 pub const BENDS_APART_MIN_Z: f64 = 3.0;
 
 /// The bend a pair's edges share, fitted to both edges' residuals, counted along the first
@@ -180,44 +185,53 @@ fn shared_bend(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<Sha
 struct OwnBends {
     /// Each line's move onto its own bend at the foot of C0, along its own normal, px.
     offsets_px: [f64; 2],
-    /// The width's change from those moves, px (the second offset less the first, both along
-    /// the first line's normal).
-    width_change_px: f64,
-    /// The change's standard uncertainty from the two bends' noise, px.
+    /// The width's change from those moves: its standard uncertainty from the two bends'
+    /// noise, px.
     width_change_u_px: f64,
+    /// How many standard uncertainties apart the two bends are (both along the first line's
+    /// normal): `|c₁ − c₀| / √(var c₀ + var c₁)`.
+    apart_z: f64,
 }
 
 /// [`OwnBends`] of the pair's `lines` from `moments` (each about its own line): edge `k`'s
-/// bend `c_k = Σq·r / Σq²` over its own points, its place at the foot of C0 `α_k = −c_k·a_k`
-/// off its line, with variance `a_k²·σ_k²·f_k / Σq_k²` (`σ_k²` its residual variance about its
-/// own bent fit, `f_k` its [`CurveMoments::inflation`]). `None` as for [`shared_bend`].
+/// bend `c_k = Σq·r / Σq²` over its own points, with variance `σ_k²·f_k / Σq_k²` (`σ_k²` its
+/// residual variance about its own bent fit, `f_k` its [`CurveMoments::inflation`]), puts it at
+/// `α_k = −c_k·a_k` off its line at the foot of C0. `None` as for [`shared_bend`].
 fn own_bends(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<OwnBends> {
     if moments.iter().any(|m| m.span_px() < MIN_BEND_SPAN_PX) {
         return None;
     }
     let second = if same_normal(lines) { *moments[1] } else { moments[1].flipped() };
-    let mut alpha = [0.0; 2];
-    let mut variance = 0.0;
+    let (mut alpha, mut c, mut c_variance) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+    let mut width_variance = 0.0;
     for (k, edge) in [moments[0], &second].into_iter().enumerate() {
         let (qr, qq, a) = edge.bend_sums()?;
         if qq <= 0.0 {
             return None;
         }
-        let c = qr / qq;
-        alpha[k] = edge.straight_part(c)?.0;
+        c[k] = qr / qq;
+        alpha[k] = edge.straight_part(c[k])?.0;
         let ss = (edge.straight_ss()? - qr * qr / qq).max(0.0);
         let dof = edge.s[0] - 3.0;
         if dof < 1.0 {
             return None;
         }
-        variance += a * a * ss / dof * edge.inflation / qq;
+        c_variance[k] = ss / dof * edge.inflation / qq;
+        width_variance += a * a * c_variance[k];
     }
+    // Bends that differ by rounding alone (noise-free points) are alike.
+    let rounding = 1e-9 * (c[0].abs() + c[1].abs());
+    let apart = ((c[1] - c[0]).abs() - rounding).max(0.0);
+    let c_u = (c_variance[0] + c_variance[1]).sqrt();
+    let apart_z = if c_u > 0.0 {
+        apart / c_u
+    } else if apart > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    };
     let second_offset = if same_normal(lines) { alpha[1] } else { -alpha[1] };
-    Some(OwnBends {
-        offsets_px: [alpha[0], second_offset],
-        width_change_px: alpha[1] - alpha[0],
-        width_change_u_px: variance.sqrt(),
-    })
+    Some(OwnBends { offsets_px: [alpha[0], second_offset], width_change_u_px: width_variance.sqrt(), apart_z })
 }
 
 /// Whether the pair's lines have their normals the same way round.
@@ -243,12 +257,12 @@ pub struct BendShift {
 /// How far to move each of the pair's `lines`: both by the mean of the edges' offsets under
 /// the bend they share, so that their mid-line lies on it at the foot of C0 and the distance
 /// between them is unchanged; or, where the edges bend apart (the width changes along the
-/// bead, as on a wire-feed ramp) by more than [`BENDS_APART_MIN_Z`] times that change's
-/// uncertainty, each onto its own bend, which moves the width too. `None` when either edge's
+/// bead, as on a wire-feed ramp: their bends differ by more than [`BENDS_APART_MIN_Z`]
+/// standard uncertainties), each onto its own bend, which moves the width too. `None` when either edge's
 /// points spread less than [`MIN_BEND_SPAN_PX`] along it or are too few for a bend.
 pub fn bend_shift(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<BendShift> {
     let bend = shared_bend(lines, moments)?;
-    let apart = own_bends(lines, moments).filter(|b| b.width_change_px.abs() > BENDS_APART_MIN_Z * b.width_change_u_px);
+    let apart = own_bends(lines, moments).filter(|b| b.apart_z > BENDS_APART_MIN_Z);
     if let Some(own) = apart {
         return Some(BendShift { offsets_px: own.offsets_px, u_px: 0.0, width_u_px: own.width_change_u_px });
     }

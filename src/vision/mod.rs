@@ -14,7 +14,7 @@
 //! | 8 width and centerline (Figure 5.4) | [`width`] | [`width::measure_width`] |
 //! | 8b earlier bead beside (W2, Figure 5.5) | [`previous_bead`] | [`previous_bead::cross_profile`] |
 //! | 9 sub-pixel edges | [`subpixel`], [`edge_model`] | [`subpixel::refine_edge`] |
-//! | 9d the edges' shared bend | [`curvature`] | [`curvature::bend_shift`] |
+//! | 9d the edges' bend (shared, or each its own where they bend apart) | [`curvature`] | [`curvature::bend_shift`] |
 //! | 10 pixel to millimetre (section 4.2.1) | [`camera`] | [`camera::PinholeCamera`] |
 //! | 11 measurement filter (Figure 5.7) | [`filter`] | [`filter::MeasurementFilter`] |
 //! | 11 a lossy codec's term | [`codec`] | [`codec::CodecNoise`] |

@@ -289,10 +289,11 @@ pub struct Measurement {
     pub center: PointPx,
     /// Whether both edges were refined to sub-pixel.
     pub refined: bool,
-    /// Standard uncertainty of `width_px`, px: the two edges' (independent) combined.
+    /// Standard uncertainty of `width_px`, px: the two edges' (independent) combined, with
+    /// step 9d's where it moved each edge onto its own bend.
     pub width_u_px: f64,
     /// Standard uncertainty of step 9d's move of both edges onto their shared bend, px (0
-    /// where it did not move them): the centre's alone, the width keeps it out.
+    /// where it did not move them alike): the centre's alone, the width keeps it out.
     pub bend_u_px: f64,
     /// Both edges' jumps at a block codec's boundaries (refined edges only), for the codec's
     /// term step 11 adds ([`Measurement::with_codec_term`]).
@@ -868,7 +869,7 @@ struct RefinedEdge {
     found: EdgeLine,
     refinement: Option<subpixel::SubpixelEdge>,
     /// Step 9c's move of the refined line outwards with the levels it was read from (`None`:
-    /// not measured; an offset of 0 on an edge of the opposite polarity, measured, not moved).
+    /// not measured).
     correction: Option<edge_model::GradientOffset>,
     /// The bead's own, or the opposite where an earlier bead is brighter than the toe.
     polarity: Polarity,

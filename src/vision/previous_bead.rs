@@ -319,8 +319,12 @@ impl CrossProfile {
     /// candidate is the largest local extremum of the gradient between C0 and `strong`, at
     /// least `w2_weak_step` × `reference`, with a plateau beyond it at least a quarter of
     /// the bead's width long (the earlier bead's visible surface) whose level differs from
-    /// the bead's just inside by at least that share of the bead's step, and lies above the
-    /// substrate by `neighbour_contrast` of it.
+    /// the bead's just inside by at least half that share of the bead's contrast, and lies
+    /// above the substrate by `neighbour_contrast` of it. Unless that candidate is a rise, a
+    /// **valley** comes first: a rise within [`VALLEY_MAX_GAP_PX`] beyond the largest fall, at
+    /// least [`VALLEY_RISE_SHARE`] of the threshold and [`VALLEY_RISE_OF_FALL`] of the fall,
+    /// from a floor at least [`VALLEY_MIN_DEPTH`] of the contrast deep (the current bead's
+    /// dome falls off towards a toe darker than the earlier bead beside it).
     fn weak_step(&self, side: BeadSide, strong: i64, reference: f64, params: &W2Params) -> Option<ProfileEdge> {
         // The width so far: the strong step's distance plus the free side's.
         let other = match side {
