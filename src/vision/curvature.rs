@@ -132,8 +132,12 @@ pub const MIN_BEND_SPAN_PX: f64 = 12.0;
 
 /// How many standard uncertainties apart the two edges' own bends must be for the edges to
 /// move each onto its own ([`bend_shift`]). Below it the two bends are taken as one: the noise
-/// of one edge's bend would go into every width.
-pub const BENDS_APART_MIN_Z: f64 = 3.0;
+/// of one edge's bend would go into every width. On beads of constant width the difference's
+/// z has a heavier tail than a normal's (3.0 to 6.6 on 2 to 5 % of the pairs of soft and
+/// rounded edges), and at 3 those pairs read worse (the edge family's soft rows by 0.04 to
+/// 0.05 px median); at 5 a wire-feed ramp's bent pairs are missed (Xiris 95th percentile 0.065
+/// → 0.096 px).
+pub const BENDS_APART_MIN_Z: f64 = 4.0;
 
 /// The bend a pair's edges share, fitted to both edges' residuals, counted along the first
 /// line's normal.
