@@ -137,10 +137,12 @@ pub struct CrossProfile {
 /// many times as far from C0 as the free edge (see `CrossProfile::weak_step`).
 const FAR_EDGE_MIN_RATIO: f64 = 1.4;
 
-/// Along-travel samples are taken this far apart, px: every pixel, so that ripples whose
-/// pitch is a few pixels average out (5 px apart saw the same ripple phase on a 0.445 mm/px
-/// camera, whose ripples are 2.5 px apart).
-const ALONG_STEP_PX: f64 = 1.0;
+/// Along-travel samples are taken this far apart, px: ripples whose pitch is a few pixels
+/// average out (5 px apart saw the same ripple phase on a 0.445 mm/px camera, whose ripples
+/// are 2.5 px apart; 2 px apart steps through five phases of them). Every pixel read the
+/// same on the NIT recordings beside an earlier bead (valid shares within 1.7 %) at twice
+/// the cost (8 % of the pipeline's instructions).
+const ALONG_STEP_PX: f64 = 2.0;
 
 /// A valley's rise (see `CrossProfile::weak_step`) lies at most this far beyond the fall
 /// inside it, px: about three blur widths.

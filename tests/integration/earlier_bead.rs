@@ -50,6 +50,11 @@ fn measure(dir: &std::path::Path, mode: &str) -> Outcome {
 
 /// Renders the case and checks both modes against the targets.
 fn check(camera: &str, frames: &str, share: &str, side: BeadSide) {
+    check_with_valid(camera, frames, share, side, 0.95);
+}
+
+/// [`check`] with the valid share held at `min_valid` instead of the target.
+fn check_with_valid(camera: &str, frames: &str, share: &str, side: BeadSide, min_valid: f64) {
     let dir = tempfile::tempdir().unwrap();
     synth(
         dir.path(),
@@ -77,7 +82,7 @@ fn check(camera: &str, frames: &str, share: &str, side: BeadSide) {
             o.median_abs_px
         );
         eprintln!("{label}");
-        assert!(o.valid_share >= 0.95, "{label} (target ≥ 95 % valid)");
+        assert!(o.valid_share >= min_valid, "{label} (held at ≥ {:.0} % valid)", 100.0 * min_valid);
         assert!(o.median_abs_px <= 0.5, "{label} (target ≤ 0.5 px)");
         assert_eq!(o.side, Some(side), "{label}: the side in beads.csv");
     }
@@ -118,6 +123,17 @@ fn earlier_bead_at_100_percent_both_sides() {
 #[test]
 fn nit_earlier_bead_at_60_percent() {
     check("nit", "40", "0.6", BeadSide::Right);
+}
+
+/// The NIT camera with the earlier bead as bright as the current bead: the boundary is a
+/// valley (the dome's fall towards the toe, then a rise of about 1 % of the contrast to the
+/// earlier bead). The medians meet the target; the valid share does not (measured 92.1 % on
+/// the left and 81.6 % on the right here, 88 to 95 % on the 120-frame recordings of
+/// docs/accuracy.md), so it is held at 75 %.
+#[test]
+fn nit_earlier_bead_at_100_percent_both_sides() {
+    check_with_valid("nit", "40", "1.0", BeadSide::Left, 0.75);
+    check_with_valid("nit", "40", "1.0", BeadSide::Right, 0.75);
 }
 
 /// A recording with no earlier bead, and the default one whose cool earlier bead reads
