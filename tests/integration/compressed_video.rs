@@ -138,7 +138,7 @@ fn crf_35_dark_bead_with_plumes() {
 fn the_contrast_check_rejects_plume_covered_frames_at_almost_no_cost() {
     // The same video with `min_local_contrast = 0` (no step 9b). Measured: the check rejects
     // 18 of 19 unmeasurable frames against 16 (14 before the cross profile of step 8b was
-    // averaged over every pixel along travel), and costs one measurable frame (its plume's
+    // averaged over samples 2 px apart along travel instead of 5), and costs one measurable frame (its plume's
     // core 0.93 radii from the edge, just outside the truth's 0.8: about 40 % of the edge's
     // contrast left at C0); the median error stays within 0.01 px.
     let (before, _) = measured(28, "min_local_contrast = 0.0\n");
