@@ -378,6 +378,27 @@ mod tests {
         }
     }
 
+    #[test]
+    fn edges_with_opposite_normals_bending_apart_each_land_on_their_arc() {
+        // Two edges of a bead that narrows away from y = 0: x = 40 + c·y² and x = 60 − c·y²,
+        // the first line with normal +x, the second with normal −x. Each shifted line passes
+        // through its own arc's point at y = 0, (40, 0) and (60, 0), so the width is 20.
+        let c = 1e-3;
+        let arc = |x0: f64, c: f64| -> Vec<PointPx> {
+            (-15..=15).map(|y| PointPx::new(x0 + c * f64::from(y * y), f64::from(y))).collect()
+        };
+        let (left, right) = (arc(40.0, c), arc(60.0, -c));
+        let first = EdgeLine { rho_px: 40.15, theta_rad: 0.0, votes: 1 };
+        let second = EdgeLine { rho_px: -59.85, theta_rad: std::f64::consts::PI, votes: 1 };
+        let samples = |l: &EdgeLine, pts: &[PointPx]| {
+            CurveMoments::of(&pts.iter().map(|p| (p.y, l.signed_distance(*p))).collect::<Vec<_>>())
+        };
+        let shift = bend_shift([&first, &second], [&samples(&first, &left), &samples(&second, &right)]).unwrap();
+        let d0 = shifted(&first, shift.offsets_px[0]).signed_distance(PointPx::new(40.0, 0.0));
+        let d1 = shifted(&second, shift.offsets_px[1]).signed_distance(PointPx::new(60.0, 0.0));
+        assert!(d0.abs() < 1e-9 && d1.abs() < 1e-9, "{shift:?}: {d0} {d1}");
+    }
+
     /// The moments of `pts` about their own straight fit, as step 9 leaves an edge, and that
     /// fit's place at `s = 0`.
     fn about_own_fit(pts: &[(f64, f64)]) -> (CurveMoments, f64) {
