@@ -157,11 +157,7 @@ struct SharedBend {
 /// `f_k` its [`CurveMoments::inflation`]. With the residuals about each edge's own straight
 /// fit, `α_k = −c·a_k`, so the offsets' mean moves by `(a₀ + a₁)/2` per unit of `c`.
 fn shared_bend(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<SharedBend> {
-    if moments.iter().any(|m| m.span_px() < MIN_BEND_SPAN_PX) {
-        return None;
-    }
-    let second = if same_normal(lines) { *moments[1] } else { moments[1].flipped() };
-    let edges = [moments[0], &second];
+    let edges = along_first_normal(lines, moments)?;
     let sums = [edges[0].bend_sums()?, edges[1].bend_sums()?];
     let qq: f64 = sums.iter().map(|(_, qq, _)| qq).sum();
     if qq <= 0.0 {
@@ -202,13 +198,10 @@ struct OwnBends {
 /// residual variance about its own bent fit, `f_k` its [`CurveMoments::inflation`]), puts it at
 /// `α_k = −c_k·a_k` off its line at the foot of C0. `None` as for [`shared_bend`].
 fn own_bends(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<OwnBends> {
-    if moments.iter().any(|m| m.span_px() < MIN_BEND_SPAN_PX) {
-        return None;
-    }
-    let second = if same_normal(lines) { *moments[1] } else { moments[1].flipped() };
+    let edges = along_first_normal(lines, moments)?;
     let (mut alpha, mut c, mut c_variance) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     let mut width_variance = 0.0;
-    for (k, edge) in [moments[0], &second].into_iter().enumerate() {
+    for (k, edge) in edges.iter().enumerate() {
         let (qr, qq, a) = edge.bend_sums()?;
         if qq <= 0.0 {
             return None;
@@ -238,6 +231,16 @@ fn own_bends(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<OwnBe
     Some(OwnBends { offsets_px: [alpha[0], second_offset], width_change_u_px: width_variance.sqrt(), apart_z })
 }
 
+/// The pair's `moments` with the second edge's residuals counted along the first line's
+/// normal; `None` when either edge's points spread less than [`MIN_BEND_SPAN_PX`] along it.
+fn along_first_normal(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<[CurveMoments; 2]> {
+    if moments.iter().any(|m| m.span_px() < MIN_BEND_SPAN_PX) {
+        return None;
+    }
+    let second = if same_normal(lines) { *moments[1] } else { moments[1].flipped() };
+    Some([*moments[0], second])
+}
+
 /// Whether the pair's lines have their normals the same way round.
 fn same_normal(lines: [&EdgeLine; 2]) -> bool {
     let (n0, n1) = (lines[0].normal(), lines[1].normal());
@@ -265,11 +268,12 @@ pub struct BendShift {
 /// standard uncertainties), each onto its own bend, which moves the width too. `None` when either edge's
 /// points spread less than [`MIN_BEND_SPAN_PX`] along it or are too few for a bend.
 pub fn bend_shift(lines: [&EdgeLine; 2], moments: [&CurveMoments; 2]) -> Option<BendShift> {
-    let bend = shared_bend(lines, moments)?;
-    let apart = own_bends(lines, moments).filter(|b| b.apart_z > BENDS_APART_MIN_Z);
-    if let Some(own) = apart {
+    // Own bends need a point more per edge than the shared one, so where they are fitted
+    // the shared one is too.
+    if let Some(own) = own_bends(lines, moments).filter(|b| b.apart_z > BENDS_APART_MIN_Z) {
         return Some(BendShift { offsets_px: own.offsets_px, u_px: 0.0, width_u_px: own.width_change_u_px });
     }
+    let bend = shared_bend(lines, moments)?;
     let mean = 0.5 * (bend.offsets_px[0] + bend.offsets_px[1]);
     let second = if same_normal(lines) { mean } else { -mean };
     Some(BendShift { offsets_px: [mean, second], u_px: bend.mean_u_px, width_u_px: 0.0 })

@@ -732,15 +732,10 @@ impl Pipeline {
             let result = match pair {
                 Some((line1, line2)) => {
                     let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
-                    let mut covered = || {
-                        if rising_boundary {
-                            let free = if side == BeadSide::Left { line1 } else { line2 };
-                            self.edge_covered(memo, free)
-                        } else {
-                            self.visibility(memo, line1, line2, PairKind::W2) != Visibility::Clear
-                        }
-                    };
-                    if p.outcome.is_ok() && covered() {
+                    // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
+                    let free = if side == BeadSide::Left { line1 } else { line2 };
+                    let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };
+                    if p.outcome.is_ok() && judged.iter().any(|&e| self.edge_covered(memo, e)) {
                         p.outcome = Err(Reason::Obscured);
                     }
                     p
@@ -806,7 +801,7 @@ impl Pipeline {
             }
         }
         if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
-            match self.visibility(&mut memo, line1, line2, PairKind::W1) {
+            match self.visibility(&mut memo, line1, line2) {
                 Visibility::Clear => {}
                 Visibility::Obscured => w1.outcome = Err(Reason::Obscured),
                 Visibility::Faint { strong_is_p1 } => {
@@ -823,14 +818,9 @@ impl Pipeline {
         FrameAnalysis { outcome: w1.outcome, lines: filtered, edges: w1.edges, raw_level: None, w2, one_edge }
     }
 
-    /// Step 9b on a pair of refined edges, `line1` on the `−n` side.
-    fn visibility(
-        &self,
-        memo: &mut ContrastMemo<'_>,
-        line1: RefinedEdge,
-        line2: RefinedEdge,
-        kind: PairKind,
-    ) -> Visibility {
+    /// Step 9b on the W1 pair of refined edges, `line1` on the `−n` side (the W2 alternatives
+    /// are judged for cover alone, edge by edge: [`Pipeline::edge_covered`]).
+    fn visibility(&self, memo: &mut ContrastMemo<'_>, line1: RefinedEdge, line2: RefinedEdge) -> Visibility {
         let m = &self.params.measure;
         let params = VisibilityParams {
             min_local_contrast: m.min_local_contrast,
@@ -838,7 +828,7 @@ impl Pipeline {
             local_half_length_px: m.local_half_length_px,
         };
         let evidence = |e: RefinedEdge| EdgeEvidence { found: e.found, refined: e.line };
-        contrast::pair_visibility(memo, [evidence(line1), evidence(line2)], kind, &params)
+        contrast::pair_visibility(memo, [evidence(line1), evidence(line2)], PairKind::W1, &params)
     }
 
     /// Whether one edge, as found or as refined, has lost its contrast at C0 (step 9b's cover

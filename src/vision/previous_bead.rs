@@ -346,22 +346,10 @@ impl CrossProfile {
         // The level step of an edge spreads over the blur; the plateau windows stay 2 px off it.
         let window = ((free / 6).max(2)).min(plateau_min);
         let min_gradient = params.w2_weak_step * reference;
-        // The largest falling and the largest rising local extremum of the gradient, and the
-        // largest rising one within a valley's width beyond that fall.
-        let extremum = |i: i64| -> Option<f64> {
-            let (here, before, after) =
-                (self.step_out(side, i)?, self.step_out(side, i - 1)?, self.step_out(side, i + 1)?);
-            ((here >= before && here >= after) || (here <= before && here <= after)).then_some(here)
-        };
+        // The largest falling and the largest rising local extremum of the gradient.
         let last = strong - plateau_min;
-        let largest = |range: std::ops::RangeInclusive<i64>, sign: f64| {
-            range
-                .filter_map(|i| extremum(i).map(|g| (sign * g, i)))
-                .filter(|&(g, _)| g > 0.0)
-                .fold((0.0f64, 0i64), |b, c| if c.0 > b.0 { c } else { b })
-        };
-        let fall = largest(2..=last, 1.0);
-        let rise = largest(2..=last, -1.0);
+        let fall = self.largest_extremum(side, 2..=last, 1.0);
+        let rise = self.largest_extremum(side, 2..=last, -1.0);
         let substrate = self.values.iter().copied().fold(f64::INFINITY, f64::min);
         let bead = self.mean_over(side, 0, 2)?;
         let contrast = bead - substrate;
@@ -378,31 +366,66 @@ impl CrossProfile {
                 contrast > 0.0 && (inside - beyond).abs() >= 0.5 * params.w2_weak_step * contrast && plateau_above(i);
             ok.then_some(ProfileEdge { side, distance_px: i, rising: beyond > inside, weak: true })
         };
-        let (strongest, strongest_rises) = if rise.0 > fall.0 { (rise, true) } else { (fall, false) };
-        if strongest.0 >= min_gradient && strongest_rises {
-            if let Some(edge) = stepped(strongest.1) {
+        if rise.0 > fall.0 && rise.0 >= min_gradient {
+            if let Some(edge) = stepped(rise.1) {
                 return Some(edge);
             }
         }
-        // A valley: where the current bead's dome darkens its toe below an earlier bead's
-        // level, the profile falls (the dome, at a pixel scale coarse against the bead often
-        // the stronger gradient) and rises again at the boundary within a valley's width.
-        // The boundary is the rise; the fall lies inside the current bead.
-        if fall.1 > 0 && contrast > 0.0 {
-            let gap = VALLEY_MAX_GAP_PX as i64;
-            let valley = largest(fall.1 + 1..=(fall.1 + gap).min(last), -1.0);
-            if valley.1 > 0 && valley.0 >= VALLEY_RISE_SHARE * min_gradient && valley.0 >= VALLEY_RISE_OF_FALL * fall.0
-            {
-                let i = valley.1;
-                let at = |k: i64| self.at(side.sign_along_n() as i64 * k);
-                let floor = (fall.1..=i).filter_map(at).fold(f64::INFINITY, f64::min);
-                let top = (i..=i + 2 + window).filter_map(at).fold(f64::NEG_INFINITY, f64::max);
-                if top - floor >= VALLEY_MIN_DEPTH * contrast && plateau_above(i) {
-                    return Some(ProfileEdge { side, distance_px: i, rising: true, weak: true });
-                }
+        if contrast > 0.0 {
+            let valley = self.valley_rise(side, fall, last, min_gradient, window, contrast);
+            if let Some(i) = valley.filter(|&i| plateau_above(i)) {
+                return Some(ProfileEdge { side, distance_px: i, rising: true, weak: true });
             }
         }
-        (strongest.0 >= min_gradient && !strongest_rises).then(|| stepped(strongest.1)).flatten()
+        (fall.0 >= rise.0 && fall.0 >= min_gradient).then(|| stepped(fall.1)).flatten()
+    }
+
+    /// The largest local extremum of the outward falling step (`sign` 1) or rising step
+    /// (`sign` −1) on `side` within `range` px from C0, as `(size, distance)`; `(0, 0)` when
+    /// there is none.
+    fn largest_extremum(&self, side: BeadSide, range: std::ops::RangeInclusive<i64>, sign: f64) -> (f64, i64) {
+        let extremum = |i: i64| -> Option<f64> {
+            let (here, before, after) =
+                (self.step_out(side, i)?, self.step_out(side, i - 1)?, self.step_out(side, i + 1)?);
+            ((here >= before && here >= after) || (here <= before && here <= after)).then_some(here)
+        };
+        range.filter_map(|i| extremum(i).map(|g| (sign * g, i))).filter(|&(g, _)| g > 0.0).fold((0.0, 0), |b, c| {
+            if c.0 > b.0 {
+                c
+            } else {
+                b
+            }
+        })
+    }
+
+    /// A valley's rise beyond the largest `fall` (size, distance) on `side`, no further out than
+    /// `last` px: where the current bead's dome darkens its toe below an earlier bead's level,
+    /// the profile falls (the dome, at a pixel scale coarse against the bead often the
+    /// stronger gradient) and rises again at the boundary within [`VALLEY_MAX_GAP_PX`]. The
+    /// boundary is the rise, at least [`VALLEY_RISE_SHARE`] of `min_gradient` and
+    /// [`VALLEY_RISE_OF_FALL`] of the fall, the profile rising from its floor between the two
+    /// by [`VALLEY_MIN_DEPTH`] of `contrast` within `window` px beyond it; its distance.
+    fn valley_rise(
+        &self,
+        side: BeadSide,
+        fall: (f64, i64),
+        last: i64,
+        min_gradient: f64,
+        window: i64,
+        contrast: f64,
+    ) -> Option<i64> {
+        if fall.1 == 0 {
+            return None;
+        }
+        let gap = VALLEY_MAX_GAP_PX as i64;
+        let (rise, i) = self.largest_extremum(side, fall.1 + 1..=(fall.1 + gap).min(last), -1.0);
+        if i == 0 || rise < VALLEY_RISE_SHARE * min_gradient || rise < VALLEY_RISE_OF_FALL * fall.0 {
+            return None;
+        }
+        let at = |k: i64| self.at(side.sign_along_n() as i64 * k);
+        let floor = (fall.1..=i).filter_map(at).fold(f64::INFINITY, f64::min);
+        let top = (i..=i + 2 + window).filter_map(at).fold(f64::NEG_INFINITY, f64::max);
+        (top - floor >= VALLEY_MIN_DEPTH * contrast).then_some(i)
     }
 
     /// The W2 edge on `side`: where the current bead ends there ([`CrossProfile::own_edge`],
