@@ -36,6 +36,7 @@ use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow
 use crate::layer::beads::{BeadSplitter, LayerParams, WidthPass};
 use crate::vision::codec::CodecNoise;
 use crate::vision::filter::{MeasurementFilter, Verdict};
+use crate::vision::scatter::ReadingScatter;
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
 use summary::SummaryBuilder;
 use tracker::PlacementTracker;
@@ -111,6 +112,10 @@ pub struct RunState {
     /// run's until the counts are significant again.
     #[serde(default)]
     codec: CodecNoise,
+    /// The readings' scatter so far, for a lossy source's term; a state saved before it was
+    /// kept resumes with none (as the codec's).
+    #[serde(default)]
+    scatter: ReadingScatter,
 }
 
 impl RunState {
@@ -213,6 +218,7 @@ pub fn measure_resumable(
         if frames.is_empty() {
             break;
         }
+        ordered.lossy = source.lossy();
         let analysed = analyse_batch(frames, pipeline, options);
         let mut overlays: Vec<(usize, image::DynamicImage, FrameAnalysis)> = Vec::new();
         for (frame, kin, analysis) in analysed {
@@ -364,6 +370,11 @@ struct OrderedStage<'a, 'f> {
     /// The measured frames' block jumps so far: a lossy codec's share of each reading's
     /// uncertainty.
     codec: CodecNoise,
+    /// The accepted readings' scatter so far: on a lossy source, the share of each reading's
+    /// uncertainty its fit does not show.
+    scatter: ReadingScatter,
+    /// Whether the source's frames went through a lossy codec ([`FrameSource::lossy`]).
+    lossy: bool,
 }
 
 impl<'a, 'f> OrderedStage<'a, 'f> {
@@ -386,6 +397,8 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             summary: SummaryBuilder::new(total),
             held: std::collections::VecDeque::new(),
             codec: CodecNoise::default(),
+            scatter: ReadingScatter::default(),
+            lossy: false,
         }
     }
 
@@ -422,6 +435,8 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             summary: state.summary,
             held,
             codec: state.codec,
+            scatter: state.scatter,
+            lossy: false,
         }
     }
 
@@ -435,6 +450,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             summary: self.summary.clone(),
             held: self.held.iter().map(|h| h.row.clone()).collect(),
             codec: self.codec.clone(),
+            scatter: self.scatter.clone(),
         }
     }
 
@@ -458,14 +474,22 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             // The last bead's held rows as they stand: the filter starts again.
             self.write_held(self.held.len(), &mut done);
             self.filter.reset();
+            self.scatter.restart_bead();
         }
         // W1 or W2: the earlier bead's side, once the bead is known.
         let side = self.splitter.previous_side(analysis.side_vote());
         let mut analysis = analysis.with_previous_bead(side);
         // A lossy codec's term, from this frame's block jumps and the earlier frames'.
+        // On a lossy source, the readings' scatter beyond it; `stated_u_px` is the reading's
+        // uncertainty without that share, which the scatter is judged against.
+        let mut stated_u_px = None;
         if let Ok(m) = &mut analysis.outcome {
             self.codec.push(&m.block_jumps);
             *m = m.with_codec_term(self.codec.edge_u_px(), 2);
+            if self.lossy {
+                stated_u_px = Some(m.width_u_px);
+                *m = m.with_width_term(self.scatter.excess_u_px());
+            }
         }
         let one_edge = match (&analysis.outcome, analysis.one_edge, self.filter.output()) {
             (Err(Reason::FaintEdge), Some(edge), Some(w_mm)) => {
@@ -481,6 +505,11 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
         };
         row.bead = bead.bead;
+        if let (Some(u_px), Ok(m), Some(Verdict::Valid | Verdict::Started | Verdict::NewNormal)) =
+            (stated_u_px, &analysis.outcome, verdict)
+        {
+            self.scatter.accept(frame.time_s, m.width_px, u_px);
+        }
         if self.held.is_empty() && self.filter.undecided() == 0 {
             done.push(self.finish_row(row, kin));
         } else {

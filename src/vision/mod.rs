@@ -18,6 +18,7 @@
 //! | 10 pixel to millimetre (section 4.2.1) | [`camera`] | [`camera::PinholeCamera`] |
 //! | 11 measurement filter (Figure 5.7) | [`filter`] | [`filter::MeasurementFilter`] |
 //! | 11 a lossy codec's term | [`codec`] | [`codec::CodecNoise`] |
+//! | 11 the readings' scatter on a lossy source | [`scatter`] | [`scatter::ReadingScatter`] |
 //!
 //! [`pipeline::Pipeline::measure`] runs steps 1 to 10 on one frame; frames are independent until
 //! step 11, which runs in frame order. It runs steps 3 and 4 fused row by row
@@ -40,6 +41,7 @@ pub mod lines;
 pub mod pipeline;
 pub mod previous_bead;
 pub mod roi;
+pub mod scatter;
 pub mod subpixel;
 pub mod threshold;
 pub mod width;

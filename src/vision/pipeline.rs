@@ -312,7 +312,14 @@ impl Measurement {
     /// `edges` measured, independent: 2, or 1 for a reading laid from its stronger edge) and so
     /// in its centre's.
     pub fn with_codec_term(self, edge_u_px: f64, edges: u32) -> Measurement {
-        Measurement { width_u_px: self.width_u_px.hypot(f64::from(edges).sqrt() * edge_u_px), ..self }
+        self.with_width_term(f64::from(edges).sqrt() * edge_u_px)
+    }
+
+    /// The measurement with a further standard uncertainty of its width, `u_px`, in quadrature
+    /// (the readings' scatter on a lossy source: [`crate::vision::scatter::ReadingScatter`]),
+    /// and so in its centre's.
+    pub fn with_width_term(self, u_px: f64) -> Measurement {
+        Measurement { width_u_px: self.width_u_px.hypot(u_px), ..self }
     }
 
     /// Standard uncertainty of `width_mm`, mm: `width_u_px` at this measurement's own scale

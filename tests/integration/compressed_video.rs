@@ -85,12 +85,13 @@ const MIN_REJECTED_SHARE: f64 = 0.9;
 /// is above the threshold. The floor is the measured 16 of 19 less one frame.
 const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
 
-/// The least share of the valid measurable frames whose error lies within ±2u at CRF 35, with
-/// the codec's term (docs/algorithm.md, "Each reading's uncertainty"). Measured on this
-/// recording: 79.8 % (69.7 % without the term; at CRF 23 and 28 66.7 % and 69.7 %, 65.7 % and
-/// 66.7 % without, where the term counts late or not at all). The 90 % of an honest
-/// uncertainty is not reached: docs/accuracy.md, "Compressed video".
-const MIN_COVERAGE: [(u8, f64); 1] = [(35, 0.75)];
+/// The least share of the valid measurable frames whose error lies within ±2u, with the
+/// codec's term and the readings' scatter on a lossy source (docs/algorithm.md, "Each
+/// reading's uncertainty"). Measured on this recording: 88.9, 91.9 and 92.9 % at CRF 23, 28
+/// and 35 (with the codec's term alone 66.7, 67.7 and 78.8 %); the floor is the lowest less
+/// about four frames. The 90 % of an honest uncertainty is not reached at CRF 23:
+/// docs/accuracy.md, "Compressed video".
+const MIN_COVERAGE: [(u8, f64); 3] = [(23, 0.85), (28, 0.85), (35, 0.85)];
 
 fn check(crf: u8, max_median_px: f64, min_rejected_share: f64) {
     let (report, _) = measured(crf, "");

@@ -104,6 +104,13 @@ pub(crate) fn frame_label(index: usize) -> String {
     format!("frame_{index:06}")
 }
 
+impl FrameData {
+    /// Whether the frame is a JPEG image (a lossy block codec's), by its magic bytes.
+    pub fn is_jpeg(&self) -> bool {
+        matches!(self, FrameData::Encoded(bytes) if bytes.starts_with(&[0xFF, 0xD8, 0xFF]))
+    }
+}
+
 impl FrameRef {
     /// A frame not yet available to a live clock (`ready` unset).
     pub fn new(index: usize, name: String, time_s: f64, data: FrameData) -> FrameRef {

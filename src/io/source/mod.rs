@@ -33,6 +33,12 @@ pub trait FrameSource {
     /// # Errors
     /// [`SourceError`] when the source itself fails (not a single bad frame).
     fn next_batch(&mut self, max: usize) -> Result<Vec<FrameRef>, SourceError>;
+    /// Whether the frames handed out so far went through a lossy codec (a video's H.264, a
+    /// bag's JPEG images): their edges carry an error their own fit does not show. Frame
+    /// folders (PNG, TIFF) and raw images are not.
+    fn lossy(&self) -> bool {
+        false
+    }
 }
 
 /// What an input path holds.

@@ -172,6 +172,12 @@ pub enum VideoError {
     },
 }
 
+/// FFmpeg's names of the lossless video codecs; every other codec is taken for a lossy one
+/// (H.264 and H.265 can be lossless too, at `-qp 0`, but the stream does not say so).
+const LOSSLESS_CODECS: [&str; 12] = [
+    "rawvideo", "ffv1", "png", "apng", "tiff", "huffyuv", "ffvhuff", "utvideo", "magicyuv", "lagarith", "qtrle", "zlib",
+];
+
 /// The first video stream of a file, as ffprobe reads it.
 #[derive(Clone, Debug, PartialEq)]
 struct Probe {
@@ -194,6 +200,11 @@ struct Probe {
 }
 
 impl Probe {
+    /// Whether the stream's codec is a lossy one.
+    fn lossy(&self) -> bool {
+        !LOSSLESS_CODECS.contains(&self.codec.as_str())
+    }
+
     /// What frames are measured in: 16-bit gray for sources deeper than 8 bits, else 8-bit.
     fn encoding(&self) -> RawEncoding {
         if self.source_bits > 8 {
@@ -404,6 +415,10 @@ impl FrameSource for VideoSource {
 
     fn frame_size(&self) -> (u32, u32) {
         (self.probe.width, self.probe.height)
+    }
+
+    fn lossy(&self) -> bool {
+        self.probe.lossy()
     }
 
     fn next_batch(&mut self, max: usize) -> Result<Vec<FrameRef>, SourceError> {
@@ -873,6 +888,7 @@ mod tests {
         let p = parse_probe(MKV_JSON.as_bytes()).unwrap();
         assert_eq!(p.container, "matroska,webm");
         assert_eq!(p.codec, "ffv1");
+        assert!(!p.lossy());
         assert_eq!((p.width, p.height), (128, 128));
         assert_eq!(p.frames, None);
         assert_eq!(p.fps, Some(55.0));
@@ -888,6 +904,7 @@ mod tests {
             "bits_per_raw_sample": "8", "nb_frames": "30"}],
             "format": {"format_name": "mov,mp4,m4a,3gp,3g2,mj2", "duration": "1.001000"}}"#;
         let p = parse_probe(json.as_bytes()).unwrap();
+        assert!(p.lossy(), "H.264");
         assert_eq!(p.frames, Some(30));
         assert!((p.fps.unwrap() - 29.97002997).abs() < 1e-6);
         assert_eq!(p.source_bits, 8);
