@@ -36,6 +36,8 @@ use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow
 use crate::layer::beads::{BeadSplitter, LayerParams, WidthPass};
 use crate::vision::codec::CodecNoise;
 use crate::vision::filter::{MeasurementFilter, Verdict};
+use crate::vision::pipeline::PatternOutcome;
+use crate::vision::previous_bead::BeadSide;
 use crate::vision::scatter::ReadingScatter;
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
 use summary::SummaryBuilder;
@@ -310,10 +312,14 @@ fn analyse_batch(frames: Vec<FrameRef>, pipeline: &Pipeline, options: &MeasureOp
     frames.into_par_iter().map(one).collect()
 }
 
-/// Every measurement of a frame's analysis: its outcome's and both W2 alternatives'.
+/// Every measurement of a frame's analysis: its outcome's and the W2 alternatives' (both
+/// sides' and their other boundaries').
 fn measurements(analysis: &mut FrameAnalysis) -> impl Iterator<Item = &mut crate::vision::Measurement> {
     let w2 = analysis.w2.as_deref_mut();
-    let alternatives = w2.into_iter().flat_map(|w| [w.left.as_mut(), w.right.as_mut()]).flatten();
+    let alternatives = w2.into_iter().flat_map(|w| {
+        let others = w.left_others.iter_mut().chain(w.right_others.iter_mut());
+        [w.left.as_mut(), w.right.as_mut()].into_iter().flatten().chain(others)
+    });
     std::iter::once(&mut analysis.outcome).chain(alternatives.map(|p| &mut p.outcome)).filter_map(|o| o.as_mut().ok())
 }
 
@@ -335,6 +341,32 @@ fn widths_on_substrate_plane(model: &PlacementModel, kin: &FrameKinematics, anal
 fn calibrated_widths(calibration: &WidthCalibration, analysis: &mut FrameAnalysis) {
     for m in measurements(analysis) {
         m.width_mm = calibration.apply(m.width_mm);
+    }
+}
+
+/// A W2 frame whose reading the filter would reject (more than `outlier_tolerance_mm` from
+/// its queue's median) measured beyond the cross profile's other boundary on `side` whose
+/// reading it would keep, the nearest the median if several: beside an earlier bead as bright
+/// as the current one the boundary is a step of a few levels, and a frame alone may take the
+/// current bead's dome or the earlier bead's far edge for it, where the bead's width so far
+/// tells them apart. Kept as it is during the warm-up, when the reading would be kept, or
+/// when no other boundary's would.
+fn boundary_nearest_the_filter(analysis: FrameAnalysis, side: BeadSide, filter: &MeasurementFilter) -> FrameAnalysis {
+    let tolerance_mm = filter.params().outlier_tolerance_mm;
+    let distance = |p: &PatternOutcome| p.outcome.as_ref().ok().and_then(|m| filter.distance_mm(m.width_mm));
+    let kept = analysis.outcome.as_ref().ok().and_then(|m| filter.passes(m.width_mm)) != Some(false);
+    if kept {
+        return analysis;
+    }
+    let best = analysis
+        .other_boundaries(side)
+        .iter()
+        .filter_map(|p| distance(p).filter(|&d| d <= tolerance_mm).map(|d| (d, p)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, p)| p.clone());
+    match best {
+        Some(p) => analysis.with_pattern(p),
+        None => analysis,
     }
 }
 
@@ -373,7 +405,8 @@ struct OrderedStage<'a, 'f> {
     /// The accepted readings' scatter so far: on a lossy source, the share of each reading's
     /// uncertainty its fit does not show.
     scatter: ReadingScatter,
-    /// Whether the source's frames went through a lossy codec ([`FrameSource::lossy`]).
+    /// Whether every frame of the source went through a lossy codec ([`FrameSource::lossy`]);
+    /// a frame that is a JPEG image (a bag's) is lossy on its own.
     lossy: bool,
 }
 
@@ -474,26 +507,24 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             // The last bead's held rows as they stand: the filter starts again.
             self.write_held(self.held.len(), &mut done);
             self.filter.reset();
-            self.scatter.restart_bead();
+            self.scatter.restart_trend();
         }
         // W1 or W2: the earlier bead's side, once the bead is known.
         let side = self.splitter.previous_side(analysis.side_vote());
         let mut analysis = analysis.with_previous_bead(side);
-        // A lossy codec's term, from this frame's block jumps and the earlier frames'.
-        // On a lossy source, the readings' scatter beyond it; `stated_u_px` is the reading's
-        // uncertainty without that share, which the scatter is judged against.
-        let mut stated_u_px = None;
-        if let Ok(m) = &mut analysis.outcome {
-            self.codec.push(&m.block_jumps);
-            *m = m.with_codec_term(self.codec.edge_u_px(), 2);
-            if self.lossy {
-                stated_u_px = Some(m.width_u_px);
-                *m = m.with_width_term(self.scatter.excess_u_px());
-            }
+        if let Some(side) = side {
+            analysis = boundary_nearest_the_filter(analysis, side, self.filter);
         }
+        let lossy = self.lossy || frame.data.is_jpeg();
+        let stated_u_px = match &mut analysis.outcome {
+            Ok(m) => self.uncertainty_terms(m, lossy),
+            Err(_) => None,
+        };
         let one_edge = match (&analysis.outcome, analysis.one_edge, self.filter.output()) {
             (Err(Reason::FaintEdge), Some(edge), Some(w_mm)) => {
-                Some(edge.with_width(w_mm, self.pipeline.camera.mm_per_px()).with_codec_term(self.codec.edge_u_px(), 1))
+                let m = edge.with_width(w_mm, self.pipeline.camera.mm_per_px());
+                let scatter = if lossy { self.scatter.excess_u_px() / std::f64::consts::SQRT_2 } else { 0.0 };
+                Some(m.with_codec_term(self.codec.edge_u_px(), 1).with_width_term(scatter))
             }
             _ => None,
         };
@@ -505,10 +536,8 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
         };
         row.bead = bead.bead;
-        if let (Some(u_px), Ok(m), Some(Verdict::Valid | Verdict::Started | Verdict::NewNormal)) =
-            (stated_u_px, &analysis.outcome, verdict)
-        {
-            self.scatter.accept(frame.time_s, m.width_px, u_px);
+        if let (Some(u_px), Ok(m), Some(verdict)) = (stated_u_px, &analysis.outcome, verdict) {
+            self.feed_scatter(frame.time_s, m.width_px, u_px, verdict);
         }
         if self.held.is_empty() && self.filter.undecided() == 0 {
             done.push(self.finish_row(row, kin));
@@ -523,6 +552,36 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             self.write_held(n, &mut done);
         }
         (done, analysis)
+    }
+
+    /// Step 11's terms of a reading's uncertainty beyond its frame's fits: a lossy codec's, from
+    /// this frame's block jumps and the earlier frames', and on a `lossy` source the readings'
+    /// scatter beyond what they state. Returns the reading's uncertainty without the scatter
+    /// (what the scatter is judged against), px, on a lossy source.
+    fn uncertainty_terms(&mut self, m: &mut crate::vision::Measurement, lossy: bool) -> Option<f64> {
+        self.codec.push(&m.block_jumps);
+        *m = m.with_codec_term(self.codec.edge_u_px(), 2);
+        if !lossy {
+            return None;
+        }
+        let stated_u_px = m.width_u_px;
+        *m = m.with_width_term(self.scatter.excess_u_px());
+        Some(stated_u_px)
+    }
+
+    /// A reading of `width_px` at `time_s` (its uncertainty without the scatter `u_px`) into
+    /// the scatter, as the filter judged it when it came: a valid one (or the warm-up's start)
+    /// joins the trend; a sustained change starts the trend again from it; an outlier or a
+    /// held one does not count.
+    fn feed_scatter(&mut self, time_s: f64, width_px: f64, u_px: f64, verdict: Verdict) {
+        match verdict {
+            Verdict::Valid | Verdict::Started => self.scatter.accept(time_s, width_px, u_px),
+            Verdict::NewNormal => {
+                self.scatter.restart_trend();
+                self.scatter.accept(time_s, width_px, u_px);
+            }
+            Verdict::Outlier | Verdict::Held => {}
+        }
     }
 
     /// The latest reading took earlier ones into the filter's queue (the warm-up `started`, or

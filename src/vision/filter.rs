@@ -276,13 +276,18 @@ impl MeasurementFilter {
     /// feeding it; `None` before the warm-up has ended. A reading the warm-up weighed but left
     /// out of its agreeing set is judged by it once the queue has started.
     pub fn passes(&self, x_mm: f64) -> Option<bool> {
-        (!self.queue.is_empty()).then(|| self.within_tolerance(x_mm))
+        self.distance_mm(x_mm).map(|d| d <= self.params.outlier_tolerance_mm)
+    }
+
+    /// How far `x_mm` lies from the queue's median, mm (step 2 stores a reading within
+    /// `outlier_tolerance_mm` of it as valid); `None` before the warm-up has ended.
+    pub fn distance_mm(&self, x_mm: f64) -> Option<f64> {
+        (!self.queue.is_empty()).then(|| (x_mm - median(self.queue.iter().map(|r| r.x_mm))).abs())
     }
 
     /// Step 2's test: `x_mm` within `outlier_tolerance_mm` of the queue's median.
     fn within_tolerance(&self, x_mm: f64) -> bool {
-        let median = median(self.queue.iter().map(|r| r.x_mm));
-        (x_mm - median).abs() <= self.params.outlier_tolerance_mm
+        self.distance_mm(x_mm).is_some_and(|d| d <= self.params.outlier_tolerance_mm)
     }
 
     /// The parameters the filter runs with.

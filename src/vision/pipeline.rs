@@ -5,7 +5,7 @@ use crate::vision::camera::{CameraParams, PinholeCamera};
 use crate::vision::codec::BlockJumps;
 use crate::vision::contrast::{self, ContrastMemo, EdgeEvidence, OneEdge, PairKind, Visibility, VisibilityParams};
 use crate::vision::curvature;
-use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, W2Params};
+use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, ProfileEdge, W2Params};
 use crate::vision::roi::RoiParams;
 use crate::vision::threshold::Polarity;
 use crate::vision::{
@@ -372,6 +372,11 @@ pub struct W2Analysis {
     pub left: Option<PatternOutcome>,
     /// With the earlier bead on the right.
     pub right: Option<PatternOutcome>,
+    /// With the earlier bead on the left beyond another boundary the cross profile offers
+    /// ([`previous_bead::CrossProfile::w2_other_edges`]), the measured ones, nearest C0 first.
+    pub left_others: Vec<PatternOutcome>,
+    /// The same with the earlier bead on the right.
+    pub right_others: Vec<PatternOutcome>,
 }
 
 impl FrameAnalysis {
@@ -395,6 +400,23 @@ impl FrameAnalysis {
         let w2 = self.w2.as_ref()?;
         let alternative = |p: &Option<PatternOutcome>| p.as_ref().is_some_and(|p| p.outcome.is_ok());
         (self.outcome.is_ok() || alternative(&w2.left) || alternative(&w2.right)).then_some(w2.evidence.side)
+    }
+
+    /// The W2 readings of this frame beyond the cross profile's other boundaries on `side`
+    /// ([`W2Analysis::left_others`]), measured; none without the W2 stage.
+    pub fn other_boundaries(&self, side: BeadSide) -> &[PatternOutcome] {
+        match (self.w2.as_deref(), side) {
+            (Some(w), BeadSide::Left) => &w.left_others,
+            (Some(w), BeadSide::Right) => &w.right_others,
+            (None, _) => &[],
+        }
+    }
+
+    /// This frame with `p` as its outcome and edges.
+    pub fn with_pattern(mut self, p: PatternOutcome) -> FrameAnalysis {
+        self.outcome = p.outcome;
+        self.edges = p.edges;
+        self
     }
 
     /// This frame measured with the earlier bead on `side` (W2), or as it is (W1, `None`). A
@@ -711,50 +733,80 @@ impl Pipeline {
             c.measure.polarity,
             c.width.support_half_length_px,
         );
-        let mut out = W2Analysis { evidence: profile.neighbour_side(&c.w2), left: None, right: None };
-        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        let mut out = W2Analysis {
+            evidence: profile.neighbour_side(&c.w2),
+            left: None,
+            right: None,
+            left_others: Vec::new(),
+            right_others: Vec::new(),
+        };
         for &side in sides {
-            let edge_found = profile.w2_edge(side, &c.w2);
-            // A rising weak boundary (an earlier bead brighter than the toe) has its contrast
-            // where the two beads' levels differ, which changes along travel with the current
-            // bead's glow: at C0 it is small by nature, so only the free edge is judged for cover.
-            let rising_boundary = edge_found.is_some_and(|e| e.weak && e.rising);
-            let own = edge_found.map(|edge| {
-                let t = edge.t_px();
-                let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
-                let polarity = match (edge.rising, c.measure.polarity) {
-                    (false, p) => p,
-                    (true, Polarity::Bright) => Polarity::Dark,
-                    (true, Polarity::Dark) => Polarity::Bright,
-                };
-                let line = EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 };
-                self.refine_as(line, smoothed, polarity, 0.0)
-            });
-            // line1 is on the −n side (right), line2 on the +n side (left).
-            let pair = match (side, own, nearest) {
-                (BeadSide::Left, Some(own), (Some(line1), _)) => Some((line1, own)),
-                (BeadSide::Right, Some(own), (_, Some(line2))) => Some((own, line2)),
-                _ => None,
+            let measure = |edge: ProfileEdge, memo: &mut ContrastMemo<'_>| {
+                self.w2_outcome(edge, nearest, smoothed, theta_c_rad, memo)
             };
-            let result = match pair {
-                Some((line1, line2)) => {
-                    let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
-                    // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
-                    let free = if side == BeadSide::Left { line1 } else { line2 };
-                    let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };
-                    if p.outcome.is_ok() && judged.iter().any(|&e| self.edge_covered(memo, e)) {
-                        p.outcome = Err(Reason::Obscured);
-                    }
-                    p
-                }
+            let result = match profile.w2_edge(side, &c.w2) {
+                Some(edge) => measure(edge, memo),
                 None => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
             };
+            // (None beside a bead's own edge: the profile offers other boundaries only where
+            // its first strong step lies as far out as an earlier bead's far edge.)
+            let others: Vec<PatternOutcome> = profile
+                .w2_other_edges(side, &c.w2)
+                .into_iter()
+                .map(|edge| measure(edge, memo))
+                .filter(|p| p.outcome.is_ok())
+                .collect();
             match side {
-                BeadSide::Left => out.left = Some(result),
-                BeadSide::Right => out.right = Some(result),
+                BeadSide::Left => (out.left, out.left_others) = (Some(result), others),
+                BeadSide::Right => (out.right, out.right_others) = (Some(result), others),
             }
         }
         Some(Box::new(out))
+    }
+
+    /// One W2 alternative: the earlier bead beyond the cross profile's `edge`, the other edge
+    /// the nearest supported line on the free side (`nearest`, refined), with step 9b's cover
+    /// test (`memo`).
+    fn w2_outcome(
+        &self,
+        edge: ProfileEdge,
+        nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
+        smoothed: &crate::base::grid::Plane,
+        theta_c_rad: f64,
+        memo: &mut ContrastMemo<'_>,
+    ) -> PatternOutcome {
+        let c = &self.params;
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        // A rising weak boundary (an earlier bead brighter than the toe) has its contrast
+        // where the two beads' levels differ, which changes along travel with the current
+        // bead's glow: at C0 it is small by nature, so only the free edge is judged for cover.
+        let rising_boundary = edge.weak && edge.rising;
+        let t = edge.t_px();
+        let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
+        let polarity = match (edge.rising, c.measure.polarity) {
+            (false, p) => p,
+            (true, Polarity::Bright) => Polarity::Dark,
+            (true, Polarity::Dark) => Polarity::Bright,
+        };
+        let line = EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 };
+        let own = self.refine_as(line, smoothed, polarity, 0.0);
+        // line1 is on the −n side (right), line2 on the +n side (left).
+        let pair = match (edge.side, nearest) {
+            (BeadSide::Left, (Some(line1), _)) => Some((line1, own)),
+            (BeadSide::Right, (_, Some(line2))) => Some((own, line2)),
+            _ => None,
+        };
+        let Some((line1, line2)) = pair else {
+            return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None };
+        };
+        let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
+        // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
+        let free = if edge.side == BeadSide::Left { line1 } else { line2 };
+        let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };
+        if p.outcome.is_ok() && judged.iter().any(|&e| self.edge_covered(memo, e)) {
+            p.outcome = Err(Reason::Obscured);
+        }
+        p
     }
 
     /// Steps 7 to 10 on the lines of one frame.

@@ -99,6 +99,16 @@ impl Default for W2Params {
     }
 }
 
+/// Where [`CrossProfile::weak_step`] searches, px from C0, and its threshold.
+struct WeakRange {
+    /// The plateau windows' length, px.
+    window: i64,
+    /// The last distance searched, px.
+    last: i64,
+    /// The least gradient of a weak step, px⁻¹ (`w2_weak_step` × the reference step).
+    min_gradient: f64,
+}
+
 /// The current bead's edge on one side, as the cross profile places it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProfileEdge {
@@ -328,26 +338,8 @@ impl CrossProfile {
     /// from a floor at least [`VALLEY_MIN_DEPTH`] of the contrast deep (the current bead's
     /// dome falls off towards a toe darker than the earlier bead beside it).
     fn weak_step(&self, side: BeadSide, strong: i64, reference: f64, params: &W2Params) -> Option<ProfileEdge> {
-        // The width so far: the strong step's distance plus the free side's.
-        let other = match side {
-            BeadSide::Left => BeadSide::Right,
-            BeadSide::Right => BeadSide::Left,
-        };
-        let free = self.first_step(other, params.w2_min_step * reference)?;
-        // The earlier bead's far edge lies beyond the current bead's own half-width by the
-        // step-over (about 1.17 w from C0 against the free edge's 0.5 w at the flat model's
-        // 0.667 w). A strong step no further out than 1.4 times the free edge's distance is
-        // the current bead's own edge, and a falloff inside it (a bead rounded towards its
-        // toes) is no boundary to an earlier bead.
-        if strong < self.reach(side) && (strong as f64) < FAR_EDGE_MIN_RATIO * free as f64 {
-            return None;
-        }
-        let plateau_min = ((strong.min(2 * free) + free) / 4).max(3);
-        // The level step of an edge spreads over the blur; the plateau windows stay 2 px off it.
-        let window = ((free / 6).max(2)).min(plateau_min);
-        let min_gradient = params.w2_weak_step * reference;
+        let WeakRange { window, last, min_gradient } = self.weak_range(side, strong, reference, params)?;
         // The largest falling and the largest rising local extremum of the gradient.
-        let last = strong - plateau_min;
         let fall = self.largest_extremum(side, 2..=last, 1.0);
         let rise = self.largest_extremum(side, 2..=last, -1.0);
         let substrate = self.values.iter().copied().fold(f64::INFINITY, f64::min);
@@ -378,6 +370,64 @@ impl CrossProfile {
             }
         }
         (fall.0 >= rise.0 && fall.0 >= min_gradient).then(|| stepped(fall.1)).flatten()
+    }
+
+    /// Where `weak_step` searches on `side` inside the strong step at `strong` px: `None` where
+    /// there is no free edge, or where the strong step is the current bead's own edge.
+    fn weak_range(&self, side: BeadSide, strong: i64, reference: f64, params: &W2Params) -> Option<WeakRange> {
+        // The width so far: the strong step's distance plus the free side's.
+        let other = match side {
+            BeadSide::Left => BeadSide::Right,
+            BeadSide::Right => BeadSide::Left,
+        };
+        let free = self.first_step(other, params.w2_min_step * reference)?;
+        // The earlier bead's far edge lies beyond the current bead's own half-width by the
+        // step-over (about 1.17 w from C0 against the free edge's 0.5 w at the flat model's
+        // 0.667 w). A strong step no further out than 1.4 times the free edge's distance is
+        // the current bead's own edge, and a falloff inside it (a bead rounded towards its
+        // toes) is no boundary to an earlier bead.
+        if strong < self.reach(side) && (strong as f64) < FAR_EDGE_MIN_RATIO * free as f64 {
+            return None;
+        }
+        let plateau_min = ((strong.min(2 * free) + free) / 4).max(3);
+        Some(WeakRange {
+            // The level step of an edge spreads over the blur; the plateau windows stay 2 px off it.
+            window: ((free / 6).max(2)).min(plateau_min),
+            last: strong - plateau_min,
+            min_gradient: params.w2_weak_step * reference,
+        })
+    }
+
+    /// The boundaries on `side` other than [`CrossProfile::w2_edge`]'s that the profile
+    /// offers, nearest C0 first: the largest fall and the largest rise of `weak_step`'s range
+    /// (at least [`VALLEY_RISE_SHARE`] of its threshold) and the first strong step. Which is
+    /// the bead's own edge a frame alone cannot always tell (a boundary of a few levels beside
+    /// an earlier bead as bright as the current one); the recording, knowing the bead's width
+    /// so far, can.
+    pub fn w2_other_edges(&self, side: BeadSide, params: &W2Params) -> Vec<ProfileEdge> {
+        let free = match side {
+            BeadSide::Left => BeadSide::Right,
+            BeadSide::Right => BeadSide::Left,
+        };
+        let reference = self.strongest_step(free);
+        let chosen = self.own_edge(side, reference, params);
+        let strong = self.first_step(side, params.w2_min_step * reference);
+        let mut edges: Vec<ProfileEdge> = Vec::new();
+        if let Some(range) = self.weak_range(side, strong.unwrap_or_else(|| self.reach(side)), reference, params) {
+            for (sign, rising) in [(1.0, false), (-1.0, true)] {
+                let (size, i) = self.largest_extremum(side, 2..=range.last, sign);
+                if i > 0 && size >= VALLEY_RISE_SHARE * range.min_gradient {
+                    edges.push(ProfileEdge { side, distance_px: i, rising, weak: true });
+                }
+            }
+        }
+        if let Some(i) = strong {
+            edges.push(ProfileEdge { side, distance_px: i, rising: false, weak: false });
+        }
+        edges.retain(|e| chosen.is_none_or(|c| c.distance_px != e.distance_px));
+        edges.sort_by_key(|e| e.distance_px);
+        edges.dedup_by_key(|e| e.distance_px);
+        edges
     }
 
     /// The largest local extremum of the outward falling step (`sign` 1) or rising step
@@ -646,6 +696,30 @@ mod tests {
             let edge = prof.w2_edge(side, &params).unwrap();
             assert!((edge.t_px() - side.sign_along_n() * 7.5).abs() <= 1.0, "{side:?}: {edge:?}");
             assert!(!edge.rising, "{side:?}: {edge:?}");
+        }
+    }
+
+    /// Beside an earlier bead the profile offers the boundaries the rule did not take: on the
+    /// valley scene the current bead's dome fall inside the chosen rise and the earlier bead's
+    /// far edge outside it (`0.667·w + w/2` = 17.5 px); beside the substrate, none.
+    #[test]
+    fn the_other_boundaries_are_the_rules_alternatives() {
+        let params = W2Params::default();
+        for side in [BeadSide::Left, BeadSide::Right] {
+            let plane = valley_scene(15.0, side, 16.0, 138.0);
+            let prof = cross_profile(&plane, PointPx::new(100.0, 20.0), 0.0, Polarity::Bright, 15.0);
+            let chosen = prof.w2_edge(side, &params).unwrap();
+            let others = prof.w2_other_edges(side, &params);
+            assert!(others.iter().all(|e| e.distance_px != chosen.distance_px && e.side == side), "{others:?}");
+            let far = others.iter().any(|e| !e.weak && (e.distance_px as f64 - 17.5).abs() <= 1.5);
+            let dome = others.iter().any(|e| e.weak && !e.rising && e.distance_px < chosen.distance_px);
+            assert!(far && dome, "{side:?}: chosen {chosen:?}, others {others:?}");
+            assert!(others.windows(2).all(|w| w[0].distance_px < w[1].distance_px), "nearest first: {others:?}");
+        }
+        let plane = scene(100.0, None, 0.667);
+        let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
+        for side in [BeadSide::Left, BeadSide::Right] {
+            assert!(prof.w2_other_edges(side, &params).is_empty(), "{side:?}");
         }
     }
 

@@ -34,8 +34,6 @@ pub const SCALE_RESIDUALS: usize = 30;
 pub const MIN_SCALE_RESIDUALS: usize = 3;
 /// The quantile of `|r|` the scatter is read at.
 pub const SCALE_QUANTILE: f64 = 0.8;
-/// The [`SCALE_QUANTILE`]-quantile of a standard normal's `|z|` (`Φ⁻¹(0.9)`).
-const NORMAL_ABS_QUANTILE: f64 = 1.281_551_565_544_600_5;
 
 /// One reading of the trend: its time, s, and width, px.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -71,13 +69,16 @@ impl ReadingScatter {
         }
         let mut abs_r: Vec<f64> = self.residuals.iter().map(|r| r.r_px.abs()).collect();
         let mut u2: Vec<f64> = self.residuals.iter().map(|r| r.u_px * r.u_px).collect();
-        let s = quantile(&mut abs_r, SCALE_QUANTILE) / NORMAL_ABS_QUANTILE;
-        let own = quantile(&mut u2, 0.5);
-        (s * s - own).max(0.0).sqrt()
+        abs_r.sort_by(f64::total_cmp);
+        u2.sort_by(f64::total_cmp);
+        let rank = scale_rank(abs_r.len());
+        let s2 = abs_r[rank].powi(2) / half_normal_order_square(abs_r.len(), rank);
+        let own = crate::base::stats::quantile(&u2, 0.5);
+        (s2 - own).max(0.0).sqrt()
     }
 
-    /// A reading the filter accepted (`u_px` its stated uncertainty, without this term): its
-    /// residual from the trend joins the scatter, and the reading joins the trend.
+    /// A reading the filter accepted when it came (`u_px` its stated uncertainty, without this
+    /// term): its residual from the trend joins the scatter, and the reading joins the trend.
     pub fn accept(&mut self, time_s: f64, width_px: f64, u_px: f64) {
         if !(time_s.is_finite() && width_px.is_finite() && u_px.is_finite()) {
             return;
@@ -94,9 +95,11 @@ impl ReadingScatter {
         }
     }
 
-    /// A new bead: its trend starts again (the recording's residuals stay: the codec's error
-    /// is the recording's).
-    pub fn restart_bead(&mut self) {
+    /// A new bead, or a sustained change of the bead's width (a step the filter took as the
+    /// new normal, which a line through the readings before it would count as scatter): the
+    /// trend starts again (the recording's residuals stay: the codec's error is the
+    /// recording's).
+    pub fn restart_trend(&mut self) {
         self.trend.clear();
     }
 
@@ -122,20 +125,62 @@ impl ReadingScatter {
     }
 }
 
-/// The `q`-quantile of `values` (the nearest rank below, as the index `⌊q·(n − 1)⌋`), which
-/// it sorts; 0 for none.
-fn quantile(values: &mut [f64], q: f64) -> f64 {
-    if values.is_empty() {
-        return 0.0;
+/// The rank (0-based, ascending) of the [`SCALE_QUANTILE`]-quantile among `n` values:
+/// `⌊q·(n − 1)⌋`.
+fn scale_rank(n: usize) -> usize {
+    ((SCALE_QUANTILE * n.saturating_sub(1) as f64).floor() as usize).min(n.saturating_sub(1))
+}
+
+/// `E[Y₍ₖ₊₁₎²]`: the mean square of the value of 0-based rank `rank` among `n` draws of a
+/// standard normal's `|z|`, so that that value squared over it is an unbiased estimate of
+/// the variance at every `n` (the quantile's normal value alone is biased low by a few
+/// values: by 57 % at 3 of them, 5 % at 30). Tabulated once for `n` up to
+/// [`SCALE_RESIDUALS`], by the midpoint rule on the order statistic's density.
+fn half_normal_order_square(n: usize, rank: usize) -> f64 {
+    static TABLE: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    let table = TABLE.get_or_init(|| (0..=SCALE_RESIDUALS).map(|n| order_square(n, scale_rank(n))).collect());
+    match table.get(n) {
+        Some(&v) if scale_rank(n) == rank => v,
+        _ => order_square(n, rank),
     }
-    values.sort_by(f64::total_cmp);
-    values[((q * (values.len() - 1) as f64).floor() as usize).min(values.len() - 1)]
+}
+
+/// [`half_normal_order_square`] computed: `∫ y²·f₍ₖ₊₁₎(y) dy` over `0..8` with
+/// `f₍ⱼ₎(y) = n!/((j − 1)!(n − j)!)·G^(j−1)·(1 − G)^(n−j)·g`, `G(y) = erf(y/√2)`,
+/// `g(y) = 2φ(y)`; 1 for no values.
+fn order_square(n: usize, rank: usize) -> f64 {
+    use crate::base::special::{erf, normal_density};
+    if n == 0 {
+        return 1.0;
+    }
+    let j = rank + 1;
+    let ln_factorial = |m: usize| (1..=m).map(|i| (i as f64).ln()).sum::<f64>();
+    let ln_c = ln_factorial(n) - ln_factorial(j - 1) - ln_factorial(n - j);
+    const STEPS: usize = 1600;
+    const TOP: f64 = 8.0;
+    let dy = TOP / STEPS as f64;
+    (0..STEPS)
+        .map(|i| {
+            let y = (i as f64 + 0.5) * dy;
+            let g = erf(y / std::f64::consts::SQRT_2).clamp(0.0, 1.0);
+            let ln_f = ln_c + (j - 1) as f64 * g.ln() + (n - j) as f64 * (1.0 - g).ln();
+            let f = if ln_f.is_finite() { ln_f.exp() } else { 0.0 };
+            y * y * f * 2.0 * normal_density(y) * dy
+        })
+        .sum()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::base::rng::Rng;
+
+    /// A standard normal draw by Box–Muller (`Rng::normal`'s sum of four uniforms has no
+    /// tails beyond 3.5, and the scatter is read in the tail).
+    fn gauss(rng: &mut Rng) -> f64 {
+        let (u1, u2) = (rng.uniform().max(f64::MIN_POSITIVE), rng.uniform());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
 
     /// Readings at 30 frames/s of a bead whose width ramps by `slope_px_per_s`, with white
     /// noise of `noise_px`, each stating `stated_px`: the excess after `frames` of them.
@@ -144,30 +189,71 @@ mod tests {
         let mut s = ReadingScatter::default();
         for i in 0..frames {
             let t = i as f64 / 30.0;
-            s.accept(t, 60.0 + slope_px_per_s * t + noise_px * rng.normal(), stated_px);
+            s.accept(t, 60.0 + slope_px_per_s * t + noise_px * gauss(&mut rng), stated_px);
         }
         s.excess_u_px()
     }
 
-    /// White scatter beyond the stated uncertainty is found: over 200 recordings of 120
-    /// readings, the mean within 5 % and 90 % of them within 30 % (the 0.8-quantile of 30
-    /// residuals has a relative standard error of about 16 %); a ramp (a trend) adds nothing.
+    /// White scatter beyond the stated uncertainties (0.1 to 0.2 px, varying from reading to
+    /// reading) is found: over 200 recordings of 120 readings, the mean of the excess squared
+    /// within 5 % of the truth's and 70 % of them within 30 % (measured 153: the 0.8-quantile
+    /// of 30 residuals has a relative standard error of about 16 %, which the subtraction of
+    /// the stated share makes about 25 % of the excess); a ramp (a trend) adds nothing. The
+    /// stated share matters here: left in, the excess would read 25 % high.
     #[test]
     fn the_excess_is_the_scatter_beyond_the_stated_uncertainty() {
-        let (stated, noise): (f64, f64) = (0.05, 0.2);
-        let truth = (noise * noise - stated * stated).sqrt();
-        let ratios: Vec<f64> = (1..=200)
-            .map(|seed| {
-                let flat = excess(seed, 120, 0.0, noise, stated);
-                let ramp = excess(seed, 120, 10.0, noise, stated);
-                assert!((ramp - flat).abs() < 1e-9, "seed {seed}: ramp {ramp}, flat {flat}");
-                flat / truth
-            })
-            .collect();
-        let mean = ratios.iter().sum::<f64>() / 200.0;
-        let within = ratios.iter().filter(|r| (*r - 1.0).abs() < 0.3).count();
-        assert!((mean - 1.0).abs() < 0.05, "mean ratio {mean}");
-        assert!(within >= 180, "{within} of 200 within 30 %");
+        let noise: f64 = 0.25;
+        let mut square_sum = 0.0;
+        let mut within = 0;
+        let mut truth2_sum = 0.0;
+        for seed in 1..=200 {
+            let (flat, median_u2) = excess_varying(seed, 0.0, noise);
+            let (ramp, _) = excess_varying(seed, 10.0, noise);
+            assert!((ramp - flat).abs() < 1e-9, "seed {seed}: ramp {ramp}, flat {flat}");
+            let truth2 = noise * noise - median_u2;
+            square_sum += flat * flat;
+            truth2_sum += truth2;
+            within += usize::from((flat / truth2.sqrt() - 1.0).abs() < 0.3);
+        }
+        let ratio = square_sum / truth2_sum;
+        assert!((ratio - 1.0).abs() < 0.05, "mean square ratio {ratio}");
+        assert!(within >= 140, "{within} of 200 within 30 %");
+    }
+
+    /// Readings of total scatter `noise_px` (a ramp of `slope_px_per_s`) whose stated
+    /// uncertainties run from 0.1 to 0.2 px: the excess after 120, and the median of the last
+    /// 30 stated squares.
+    fn excess_varying(seed: u64, slope_px_per_s: f64, noise_px: f64) -> (f64, f64) {
+        let mut rng = Rng::new(seed);
+        let mut s = ReadingScatter::default();
+        for i in 0..120 {
+            let t = i as f64 / 30.0;
+            let stated = 0.1 + 0.1 * ((i * 7) % 11) as f64 / 10.0;
+            s.accept(t, 60.0 + slope_px_per_s * t + noise_px * gauss(&mut rng), stated);
+        }
+        let mut u2: Vec<f64> = s.residuals.iter().map(|r| r.u_px * r.u_px).collect();
+        u2.sort_by(f64::total_cmp);
+        (s.excess_u_px(), crate::base::stats::quantile(&u2, 0.5))
+    }
+
+    /// The order statistic's mean square makes the scatter unbiased at every count: over 20 000
+    /// draws of `n` standard normals, the mean of the rank's value squared over it is within
+    /// 2 % of 1 for `n` of 3, 4, 10 and 30; it matches a naive Monte Carlo of the same rank.
+    #[test]
+    fn the_scatter_is_unbiased_at_few_residuals() {
+        let mut rng = Rng::new(7);
+        for n in [3, 4, 10, 30] {
+            let rank = scale_rank(n);
+            let norm = half_normal_order_square(n, rank);
+            let mut sum = 0.0;
+            for _ in 0..20_000 {
+                let mut v: Vec<f64> = (0..n).map(|_| gauss(&mut rng).abs()).collect();
+                v.sort_by(f64::total_cmp);
+                sum += v[rank].powi(2);
+            }
+            let mean = sum / 20_000.0;
+            assert!((mean / norm - 1.0).abs() < 0.02, "n {n}: Monte Carlo {mean} vs {norm}");
+        }
     }
 
     /// Readings that scatter no more than they state get a small excess: over 200
@@ -182,10 +268,10 @@ mod tests {
         assert!(mean_square < 0.2 * 0.01, "mean square {mean_square} px²");
     }
 
-    /// Too few readings give no excess; a new bead starts its trend again but keeps the
-    /// recording's residuals.
+    /// Too few readings give no excess; a restart (a new bead, a step) starts the trend again
+    /// but keeps the recording's residuals.
     #[test]
-    fn a_new_bead_restarts_the_trend_not_the_scatter() {
+    fn a_restart_clears_the_trend_not_the_scatter() {
         let mut s = ReadingScatter::default();
         for i in 0..(MIN_TREND_READINGS + MIN_SCALE_RESIDUALS - 1) {
             s.accept(i as f64, 60.0 + if i % 2 == 0 { 1.0 } else { -1.0 }, 0.01);
@@ -194,7 +280,7 @@ mod tests {
         s.accept(10.0, 61.0, 0.01);
         let before = s.excess_u_px();
         assert!(before > 0.5, "{before}");
-        s.restart_bead();
+        s.restart_trend();
         // The new bead, 20 px wider: no residual until its own trend has readings.
         for i in 0..MIN_TREND_READINGS {
             s.accept(20.0 + i as f64, 80.0, 0.01);

@@ -87,11 +87,14 @@ const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
 
 /// The least share of the valid measurable frames whose error lies within ±2u, with the
 /// codec's term and the readings' scatter on a lossy source (docs/algorithm.md, "Each
-/// reading's uncertainty"). Measured on this recording: 88.9, 91.9 and 92.9 % at CRF 23, 28
+/// reading's uncertainty"). Measured on this recording: 89.9, 94.9 and 92.9 % at CRF 23, 28
 /// and 35 (with the codec's term alone 66.7, 67.7 and 78.8 %); the floor is the lowest less
-/// about four frames. The 90 % of an honest uncertainty is not reached at CRF 23:
+/// about five frames. The 90 % of an honest uncertainty is not reached at CRF 23:
 /// docs/accuracy.md, "Compressed video".
 const MIN_COVERAGE: [(u8, f64); 3] = [(23, 0.85), (28, 0.85), (35, 0.85)];
+
+/// The most of the errors within ±2u: an uncertainty far too large would cover them all.
+const MAX_COVERAGE: f64 = 0.99;
 
 fn check(crf: u8, max_median_px: f64, min_rejected_share: f64) {
     let (report, _) = measured(crf, "");
@@ -117,6 +120,7 @@ fn check(crf: u8, max_median_px: f64, min_rejected_share: f64) {
     );
     if let Some(&(_, floor)) = MIN_COVERAGE.iter().find(|(c, _)| *c == crf) {
         assert!(report.coverage_2u >= floor, "CRF {crf}: {:.3} of the errors within ±2u", report.coverage_2u);
+        assert!(report.coverage_2u <= MAX_COVERAGE, "CRF {crf}: {:.3} of the errors within ±2u", report.coverage_2u);
     }
 }
 

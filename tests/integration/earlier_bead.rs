@@ -127,13 +127,16 @@ fn nit_earlier_bead_at_60_percent() {
 
 /// The NIT camera with the earlier bead as bright as the current bead: the boundary is a
 /// valley (the dome's fall towards the toe, then a rise of about 1 % of the contrast to the
-/// earlier bead). The medians meet the target; the valid share does not (measured 92.1 % on
-/// the left and 81.6 % on the right here, 88 to 95 % on the 120-frame recordings of
-/// docs/accuracy.md), so it is held at 75 %.
+/// earlier bead), and where a frame's rule takes the dome's fall or the earlier bead's far
+/// edge instead, the recording takes the profile's other boundary whose reading the filter
+/// keeps. The medians meet the target; the valid share does not (measured 94.7 % on the left
+/// and 89.5 % on the right here, 91.7 to 95.7 % on the 120-frame recordings of
+/// docs/accuracy.md; 92.1 and 81.6 % here without the other boundaries), so it is held at
+/// 85 %.
 #[test]
 fn nit_earlier_bead_at_100_percent_both_sides() {
-    check_with_valid("nit", "40", "1.0", BeadSide::Left, 0.75);
-    check_with_valid("nit", "40", "1.0", BeadSide::Right, 0.75);
+    check_with_valid("nit", "40", "1.0", BeadSide::Left, 0.85);
+    check_with_valid("nit", "40", "1.0", BeadSide::Right, 0.85);
 }
 
 /// A recording with no earlier bead, and the default one whose cool earlier bead reads

@@ -33,9 +33,10 @@ pub trait FrameSource {
     /// # Errors
     /// [`SourceError`] when the source itself fails (not a single bad frame).
     fn next_batch(&mut self, max: usize) -> Result<Vec<FrameRef>, SourceError>;
-    /// Whether the frames handed out so far went through a lossy codec (a video's H.264, a
-    /// bag's JPEG images): their edges carry an error their own fit does not show. Frame
-    /// folders (PNG, TIFF) and raw images are not.
+    /// Whether every frame went through a lossy codec (a video's H.264): their edges carry an
+    /// error their own fit does not show. Frame folders (PNG, TIFF), raw images and lossless
+    /// videos (FFV1) are not; a bag's JPEG images are lossy frame by frame
+    /// ([`FrameData::is_jpeg`]).
     fn lossy(&self) -> bool {
         false
     }

@@ -174,8 +174,9 @@ pub enum VideoError {
 
 /// FFmpeg's names of the lossless video codecs; every other codec is taken for a lossy one
 /// (H.264 and H.265 can be lossless too, at `-qp 0`, but the stream does not say so).
-const LOSSLESS_CODECS: [&str; 12] = [
-    "rawvideo", "ffv1", "png", "apng", "tiff", "huffyuv", "ffvhuff", "utvideo", "magicyuv", "lagarith", "qtrle", "zlib",
+const LOSSLESS_CODECS: [&str; 21] = [
+    "rawvideo", "ffv1", "png", "apng", "tiff", "huffyuv", "ffvhuff", "utvideo", "magicyuv", "lagarith", "qtrle",
+    "zlib", "jpegls", "bmp", "qoi", "v210", "v410", "ppm", "pgm", "pgmyuv", "gif",
 ];
 
 /// The first video stream of a file, as ffprobe reads it.

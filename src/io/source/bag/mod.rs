@@ -402,8 +402,6 @@ pub struct BagSource {
     count: Option<usize>,
     size: (u32, u32),
     ended: bool,
-    /// A JPEG image was among the frames handed out.
-    lossy: bool,
 }
 
 impl std::fmt::Debug for BagSource {
@@ -443,7 +441,6 @@ impl BagSource {
             count: usize::try_from(topic.count).ok().filter(|&n| n > 0),
             size: (0, 0),
             ended: false,
-            lossy: false,
         };
         source.fill(1)?;
         if let Some(reason) = source.maker.first_encoding_error.take() {
@@ -493,13 +490,7 @@ impl FrameSource for BagSource {
         let max = max.max(1);
         self.fill(max)?;
         let n = max.min(self.pending.len());
-        let frames: Vec<FrameRef> = self.pending.drain(..n).collect();
-        self.lossy |= frames.iter().any(|f| f.data.is_jpeg());
-        Ok(frames)
-    }
-
-    fn lossy(&self) -> bool {
-        self.lossy
+        Ok(self.pending.drain(..n).collect())
     }
 }
 
