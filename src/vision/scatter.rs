@@ -13,8 +13,9 @@
 //! by the prediction's own spread `√(1 + 1/n + (t − t̄)²/Sₜₜ)` (so that with independent
 //! readings it has the readings' standard deviation), joins the last [`SCALE_RESIDUALS`]
 //! residuals of the recording. Their scatter `s` is the [`SCALE_QUANTILE`]-quantile of `|r|`
-//! over that quantile of a standard normal's `|z|` (robust to the few readings the filter
-//! still let through and to a step's first frames). The readings' own share of it is the
+//! over the root mean square of the same rank among as many draws of a standard normal's
+//! `|z|` (unbiased in `s²` at every count; robust to the few readings the filter still let
+//! through). A sustained change of width starts the trend again. The readings' own share of it is the
 //! median of their `u²` (the same window); the excess, `s² − median(u²)` where positive, is
 //! added in quadrature to every reading's width uncertainty (and so to its centre's, as half
 //! of it). On sources that no lossy codec touched it is not applied: there the stated `u` is
