@@ -25,8 +25,10 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-/// Accepted readings of the bead the trend line goes through.
-pub const TREND_READINGS: usize = 9;
+/// Accepted readings of the bead the trend line goes through (about a second of video): a
+/// codec's error carried over several frames is scatter about it, where a line through fewer
+/// follows that error (9: 10 of 18 video recordings within 90 to 98 % at ±2u, 30: 14).
+pub const TREND_READINGS: usize = 30;
 /// Fewest readings for a trend line (a line through fewer has too little spread to judge by).
 pub const MIN_TREND_READINGS: usize = 4;
 /// Residuals the scatter is taken over: the recording's latest (about a second of video).

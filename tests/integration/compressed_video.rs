@@ -87,10 +87,10 @@ const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
 
 /// The least share of the valid measurable frames whose error lies within ±2u, with the
 /// codec's term and the readings' scatter on a lossy source (docs/algorithm.md, "Each
-/// reading's uncertainty"). Measured on this recording: 89.9, 94.9 and 92.9 % at CRF 23, 28
+/// reading's uncertainty"). Measured on this recording: 90.9, 97.0 and 92.9 % at CRF 23, 28
 /// and 35 (with the codec's term alone 66.7, 67.7 and 78.8 %); the floor is the lowest less
-/// about five frames. The 90 % of an honest uncertainty is not reached at CRF 23:
-/// docs/accuracy.md, "Compressed video".
+/// about six frames (docs/accuracy.md, "Compressed video": other recordings read 82.8 to
+/// 97.0 %).
 const MIN_COVERAGE: [(u8, f64); 3] = [(23, 0.85), (28, 0.85), (35, 0.85)];
 
 /// The most of the errors within ±2u: an uncertainty far too large would cover them all.
