@@ -400,7 +400,7 @@ impl CrossProfile {
 
     /// The boundaries on `side` other than [`CrossProfile::w2_edge`]'s that the profile
     /// offers, nearest C0 first: the largest fall and the largest rise of `weak_step`'s range
-    /// (at least [`VALLEY_RISE_SHARE`] of its threshold) and the first strong step. Which is
+    /// (at least 0.2 of its threshold, the valley's share) and the first strong step. Which is
     /// the bead's own edge a frame alone cannot always tell (a boundary of a few levels beside
     /// an earlier bead as bright as the current one); the recording, knowing the bead's width
     /// so far, can.
