@@ -585,7 +585,8 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
     }
 
     /// The latest reading took earlier ones into the filter's queue (the warm-up `started`, or
-    /// a sustained change): those held rows become valid (`new_normal` after a change), at the
+    /// a sustained change): those held rows become valid (`new_normal` after a change, and with
+    /// them the change's other outliers, which read the new width too: a ramp's first), at the
     /// warm-up's end the held readings it weighed and left out are judged by the outlier test
     /// against the queue it started (one older than the `queue_size` it weighs stays
     /// `warm_up`), and every held row carries the filter's new
@@ -594,11 +595,12 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         let output = self.filter.output();
         let weighed = self.filter.params().queue_size;
         let revised = self.filter.revised();
+        let sustained = self.filter.sustained();
         let mut age = 0;
         for held in self.held.iter_mut().rev() {
             if held.row.fed_the_filter() {
                 age += 1;
-                if revised.contains(&age) {
+                if revised.contains(&age) || sustained.contains(&age) {
                     held.row.valid = 1;
                     held.row.reason = if started { None } else { Some(Reason::NewNormal) };
                 } else if started && age < weighed {

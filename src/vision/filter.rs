@@ -31,7 +31,9 @@
 //!
 //! Two verdicts take earlier readings along: the end of the warm-up (the held readings of the
 //! agreeing set join `Q`) and, with `track_steps`, a sustained change (the agreeing outliers
-//! of `R` become `Q`). [`MeasurementFilter::revised`] tells which, and
+//! of `R` become `Q`). [`MeasurementFilter::revised`] tells which (and, after a sustained
+//! change, [`MeasurementFilter::sustained`] which of `R` pass the outlier test against the new
+//! `Q`), and
 //! [`MeasurementFilter::undecided`] how many of the latest readings a later one may still take
 //! so, so that a caller who holds their rows back meanwhile can write them as the filter
 //! finally judged them.
@@ -154,6 +156,9 @@ pub struct MeasurementFilter {
     /// The ages of the earlier readings the last reading took into the queue.
     #[serde(skip)]
     revised: Vec<usize>,
+    /// The ages of the earlier outliers of the sustained change the last reading confirmed.
+    #[serde(skip)]
+    sustained: Vec<usize>,
 }
 
 /// The filter's output: the filtered width and, with weighted readings, its uncertainty.
@@ -177,6 +182,7 @@ impl MeasurementFilter {
             candidates: VecDeque::new(),
             low_pass: None,
             revised: Vec::new(),
+            sustained: Vec::new(),
         }
     }
 
@@ -188,6 +194,7 @@ impl MeasurementFilter {
         self.candidates.clear();
         self.low_pass = None;
         self.revised.clear();
+        self.sustained.clear();
     }
 
     /// Feeds one reading without an uncertainty, mm; returns the verdict.
@@ -200,6 +207,7 @@ impl MeasurementFilter {
     /// that is not finite is an outlier and leaves the filter as it was.
     pub fn push_weighted(&mut self, x_mm: f64, u_mm: Option<f64>) -> Verdict {
         self.revised.clear();
+        self.sustained.clear();
         if !x_mm.is_finite() {
             return Verdict::Outlier;
         }
@@ -259,8 +267,11 @@ impl MeasurementFilter {
         let near = |r: &Reading| (r.x_mm - x_mm).abs() <= tolerance;
         // The queue keeps the newest `n₁` of them, this reading first.
         self.revised = (1..self.rejected.len()).filter(|&i| near(&self.rejected[i])).take(n1 - 1).collect();
-        let set: Vec<Reading> = self.rejected.drain(..).filter(near).collect();
+        let set: Vec<Reading> = self.rejected.iter().copied().filter(near).collect();
         self.replace_queue(set);
+        // The others are judged against the queue they started, as a later reading would be.
+        let others: Vec<Reading> = self.rejected.drain(..).collect();
+        self.sustained = (1..others.len()).filter(|&i| self.within_tolerance(others[i].x_mm)).collect();
         Verdict::NewNormal
     }
 
@@ -270,6 +281,15 @@ impl MeasurementFilter {
     /// a [`Verdict::NewNormal`] of `track_steps` the agreeing outliers; empty otherwise.
     pub fn revised(&self) -> &[usize] {
         &self.revised
+    }
+
+    /// After a [`Verdict::NewNormal`] of `track_steps`, the earlier outliers of the sustained
+    /// change that pass the outlier test against the queue it started, by age as
+    /// [`revised`](Self::revised) counts it (1 to `sfilter_size − 1`; the revised among them):
+    /// of a ramp only the latest start the queue, but its first read the new width as well as
+    /// a later reading the queue would store; empty otherwise.
+    pub fn sustained(&self) -> &[usize] {
+        &self.sustained
     }
 
     /// Whether `x_mm` passes the outlier test (step 2) against the queue as it stands, without
@@ -483,6 +503,20 @@ mod tests {
         assert!(outputs[n2 - 1..].iter().all(|&y| (y - 8.8).abs() < 1e-9), "{outputs:?}");
     }
 
+    /// A change's first outlier that lies beyond the outlier tolerance of the queue the change
+    /// started stays an outlier, though it agreed with the change's other outliers.
+    #[test]
+    fn a_changes_outliers_are_judged_against_the_queue_it_started() {
+        let mut f = MeasurementFilter::new(FilterParams::default());
+        for _ in 0..10 {
+            f.push(6.2);
+        }
+        let verdicts: Vec<Verdict> = [6.9, 7.2, 7.4, 7.45, 7.5].iter().map(|&x| f.push(x)).collect();
+        assert_eq!(verdicts[4], Verdict::NewNormal, "{verdicts:?}");
+        assert_eq!(f.revised(), &[1, 2], "7.45 and 7.4 start the queue with 7.5");
+        assert_eq!(f.sustained(), &[1, 2, 3], "7.2 lies within 0.5 mm of its median 7.45, 6.9 does not");
+    }
+
     #[test]
     fn a_tracked_step_takes_its_agreeing_outliers_along() {
         let mut f = MeasurementFilter::new(FilterParams::default());
@@ -493,8 +527,9 @@ mod tests {
         let verdicts: Vec<Verdict> = [8.3, 8.7, 8.8, 8.75, 8.8].iter().map(|&x| f.push(x)).collect();
         assert_eq!(verdicts[4], Verdict::NewNormal, "{verdicts:?}");
         assert_eq!(f.revised(), &[1, 2, 3], "8.75, 8.8 and 8.7 joined, 8.3 did not");
+        assert_eq!(f.sustained(), &[1, 2, 3, 4], "8.3 read the new width too");
         assert_eq!(f.undecided(), 0);
-        assert!(f.push(8.8) == Verdict::Valid && f.revised().is_empty());
+        assert!(f.push(8.8) == Verdict::Valid && f.revised().is_empty() && f.sustained().is_empty());
         // Outliers in a row stay undecided until a stored reading ends the run.
         f.push(12.0);
         f.push(3.0);
@@ -664,11 +699,13 @@ mod tests {
             outliers: Vec<(f64, Option<f64>)>,
             candidates: Vec<(f64, Option<f64>)>,
             revised: Vec<usize>,
+            sustained: Vec<usize>,
         }
 
         impl Naive {
             fn push(&mut self, x: f64, u: Option<f64>) -> Verdict {
                 self.revised.clear();
+                self.sustained.clear();
                 let u = u.map(|u| u.abs().max(self.p.min_uncertainty_mm));
                 let (n1, n2) = (self.p.queue_size, self.p.sfilter_size);
                 if self.queue.is_empty() {
@@ -743,6 +780,12 @@ mod tests {
                         let newest = self.outliers.len() - 1;
                         self.revised = kept.iter().rev().map(|&j| newest - j).filter(|&a| a > 0).collect();
                         self.queue = kept.iter().map(|&j| self.outliers[j]).collect();
+                        let mut qs: Vec<f64> = self.queue.iter().map(|r| r.0).collect();
+                        qs.sort_by(f64::total_cmp);
+                        let qm = crate::base::stats::quantile(&qs, 0.5);
+                        self.sustained = (1..=newest)
+                            .filter(|&a| (self.outliers[newest - a].0 - qm).abs() <= self.p.outlier_tolerance_mm)
+                            .collect();
                         self.outliers.clear();
                         return Verdict::NewNormal;
                     }
@@ -810,11 +853,18 @@ mod tests {
             fn the_filter_matches_the_naive_reference(p in params(), rs in readings()) {
                 let mut f = MeasurementFilter::new(p.clone());
                 let mut n = Naive {
-                    p, queue: vec![], verdicts: vec![], outliers: vec![], candidates: vec![], revised: vec![],
+                    p,
+                    queue: vec![],
+                    verdicts: vec![],
+                    outliers: vec![],
+                    candidates: vec![],
+                    revised: vec![],
+                    sustained: vec![],
                 };
                 for (i, &(x, u)) in rs.iter().enumerate() {
                     prop_assert_eq!(f.push_weighted(x, u), n.push(x, u), "reading {}", i);
                     prop_assert_eq!(f.revised(), &n.revised[..], "reading {}", i);
+                    prop_assert_eq!(f.sustained(), &n.sustained[..], "reading {}", i);
                     let undecided = match (n.queue.is_empty(), n.p.track_steps) {
                         (true, _) => n.candidates.len(),
                         (false, true) => n.outliers.len(),

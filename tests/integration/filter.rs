@@ -41,7 +41,8 @@ fn replay(rows: &[WidthRow], params: &FilterParams) -> Vec<Option<f64>> {
 /// recording stage does, the rows from the oldest reading whose verdict may still change
 /// ([`MeasurementFilter::undecided`]) take the filter's new output when a later reading takes
 /// earlier ones along ([`MeasurementFilter::revised`]: the warm-up's end, a tracked step),
-/// and those readings are stored.
+/// and those readings are stored, as are a tracked step's other outliers
+/// ([`MeasurementFilter::sustained`]).
 fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>, bool)> {
     let mut f = MeasurementFilter::new(params.clone());
     let mut bead = None;
@@ -66,7 +67,7 @@ fn replay_verdicts(rows: &[WidthRow], params: &FilterParams) -> Vec<(Option<f64>
                     }
                 }
             }
-            for &age in f.revised() {
+            for &age in f.revised().iter().chain(f.sustained()) {
                 out[undecided[undecided.len() - age]].1 = true;
             }
             // The warm-up's other candidates (the `queue_size` − 1 readings before this one)
@@ -416,6 +417,40 @@ fn a_tracked_steps_outliers_are_held_back_until_the_step_is_confirmed() {
     for stop_after in step - 1..=step + n2 {
         assert_eq!(run_in_library(&frames, &config, Some(stop_after)), whole, "stopped after {stop_after}");
     }
+}
+
+/// A wire-feed ramp quick enough for the filter to see as a step (1 mm over seven frames of
+/// travel, Xiris): its first outliers lie further than `warmup_tolerance_mm` from the reading
+/// that confirms the change and do not start the new queue, but they pass the outlier test
+/// against the queue it started and are written valid (`new_normal`) with the change's others.
+/// (The pipeline's readings lag so quick a ramp: the first lies 0.4 mm inside the truth.)
+#[test]
+fn a_ramps_first_outliers_are_written_valid_with_the_change() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut p = SynthParams::new(SynthCamera::Xiris);
+    p.frames = 40;
+    p.saturation_rate = 0.0;
+    p.step_width_mm = p.width_mm + 1.0;
+    p.step_ramp_mm = 7.0 * p.travel_speed_mm_s / p.fps;
+    write_recording(&SynthScene::new(p), tmp.path()).unwrap();
+    let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
+    let rows = run_in_library(&tmp.path().join("frames"), &config, None);
+    let changed: Vec<&WidthRow> =
+        rows.iter().filter(|r| r.reason == Some(beadscope::vision::Reason::NewNormal)).collect();
+    let n2 = config.filter.sfilter_size;
+    assert_eq!(changed.len(), n2, "one tracked step: {rows:?}");
+    let width = |r: &WidthRow| r.width_mm.unwrap();
+    let confirming = width(changed[n2 - 1]);
+    assert!(
+        (width(changed[0]) - confirming).abs() > config.filter.warmup_tolerance_mm,
+        "the ramp's first outlier lies beyond the warm-up tolerance of the confirming reading: {changed:?}"
+    );
+    let output = changed[n2 - 1].width_filtered_mm.unwrap();
+    for r in &changed {
+        assert_eq!(r.valid, 1, "frame {}", r.frame);
+        assert!((width(r) - output).abs() <= config.filter.outlier_tolerance_mm, "frame {}: {} mm", r.frame, width(r));
+    }
+    assert!(rows.iter().filter(|r| r.width_mm.is_some()).all(|r| r.valid == 1), "every reading valid: {rows:?}");
 }
 
 /// A 2-bead layer whose first bead ends on three outliers (its last frames show a bead 1 mm
