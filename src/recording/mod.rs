@@ -118,6 +118,10 @@ pub struct RunState {
     /// kept resumes with none (as the codec's).
     #[serde(default)]
     scatter: ReadingScatter,
+    /// The W2 frames in a row whose rule's reading the filter would reject (a state saved
+    /// before it was kept resumes with none).
+    #[serde(default)]
+    swap: BoundarySwap,
 }
 
 impl RunState {
@@ -344,29 +348,59 @@ fn calibrated_widths(calibration: &WidthCalibration, analysis: &mut FrameAnalysi
     }
 }
 
-/// A W2 frame whose reading the filter would reject (more than `outlier_tolerance_mm` from
-/// its queue's median) measured beyond the cross profile's other boundary on `side` whose
-/// reading it would keep, the nearest the median if several: beside an earlier bead as bright
-/// as the current one the boundary is a step of a few levels, and a frame alone may take the
-/// current bead's dome or the earlier bead's far edge for it, where the bead's width so far
-/// tells them apart. Kept as it is during the warm-up, when the reading would be kept, or
-/// when no other boundary's would.
-fn boundary_nearest_the_filter(analysis: FrameAnalysis, side: BeadSide, filter: &MeasurementFilter) -> FrameAnalysis {
+/// The cross profile's other boundary on `side` of a W2 frame whose reading the filter would
+/// reject (more than `outlier_tolerance_mm` from its queue's median) whose reading it would
+/// keep, the nearest the median if several: beside an earlier bead as bright as the current
+/// one the boundary is a step of a few levels, and a frame alone may take the current bead's
+/// dome or the earlier bead's far edge for it, where the bead's width so far tells them apart.
+/// `None` during the warm-up, when the reading would be kept or is not there, or when no other
+/// boundary's would be.
+fn boundary_nearest_the_filter(
+    analysis: &FrameAnalysis,
+    side: BeadSide,
+    filter: &MeasurementFilter,
+) -> Option<PatternOutcome> {
     let tolerance_mm = filter.params().outlier_tolerance_mm;
     let distance = |p: &PatternOutcome| p.outcome.as_ref().ok().and_then(|m| filter.distance_mm(m.width_mm));
-    let kept = analysis.outcome.as_ref().ok().and_then(|m| filter.passes(m.width_mm)) != Some(false);
-    if kept {
-        return analysis;
+    let rejected = analysis.outcome.as_ref().ok().and_then(|m| filter.passes(m.width_mm)) == Some(false);
+    if !rejected {
+        return None;
     }
-    let best = analysis
+    analysis
         .other_boundaries(side)
         .iter()
         .filter_map(|p| distance(p).filter(|&d| d <= tolerance_mm).map(|d| (d, p)))
         .min_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, p)| p.clone());
-    match best {
-        Some(p) => analysis.with_pattern(p),
-        None => analysis,
+        .map(|(_, p)| p.clone())
+}
+
+/// Step 8b's other boundaries as the recording goes: a W2 frame is measured beyond
+/// [`boundary_nearest_the_filter`]'s boundary where there is one only while the rule's reading
+/// has been rejected on fewer than `sfilter_size` frames in a row, so that a real change of
+/// the width, which the rule reads and another boundary near the old width may seem to deny,
+/// reaches the filter as the sustained run of outliers it needs.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+struct BoundarySwap {
+    /// The W2 frames in a row, of this bead, whose rule's reading the filter would reject.
+    rule_rejected: usize,
+}
+
+impl BoundarySwap {
+    /// `analysis` (W2, the earlier bead on `side`) measured beyond another boundary or as it
+    /// is, and whether it was swapped.
+    fn choose(&mut self, analysis: FrameAnalysis, side: BeadSide, filter: &MeasurementFilter) -> (FrameAnalysis, bool) {
+        match analysis.outcome.as_ref().ok().and_then(|m| filter.passes(m.width_mm)) {
+            Some(false) => self.rule_rejected += 1,
+            Some(true) => self.rule_rejected = 0,
+            None => {}
+        }
+        if self.rule_rejected >= filter.params().sfilter_size.max(1) {
+            return (analysis, false);
+        }
+        match boundary_nearest_the_filter(&analysis, side, filter) {
+            Some(p) => (analysis.with_pattern(p), true),
+            None => (analysis, false),
+        }
     }
 }
 
@@ -408,6 +442,8 @@ struct OrderedStage<'a, 'f> {
     /// Whether every frame of the source went through a lossy codec ([`FrameSource::lossy`]);
     /// a frame that is a JPEG image (a bag's) is lossy on its own.
     lossy: bool,
+    /// Step 8b's other boundaries taken where the filter would reject the rule's.
+    swap: BoundarySwap,
 }
 
 impl<'a, 'f> OrderedStage<'a, 'f> {
@@ -432,6 +468,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             codec: CodecNoise::default(),
             scatter: ReadingScatter::default(),
             lossy: false,
+            swap: BoundarySwap::default(),
         }
     }
 
@@ -470,6 +507,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             codec: state.codec,
             scatter: state.scatter,
             lossy: false,
+            swap: state.swap,
         }
     }
 
@@ -484,6 +522,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             held: self.held.iter().map(|h| h.row.clone()).collect(),
             codec: self.codec.clone(),
             scatter: self.scatter.clone(),
+            swap: self.swap.clone(),
         }
     }
 
@@ -508,12 +547,14 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             self.write_held(self.held.len(), &mut done);
             self.filter.reset();
             self.scatter.restart_trend();
+            self.swap = BoundarySwap::default();
         }
         // W1 or W2: the earlier bead's side, once the bead is known.
         let side = self.splitter.previous_side(analysis.side_vote());
         let mut analysis = analysis.with_previous_bead(side);
+        let mut swapped = false;
         if let Some(side) = side {
-            analysis = boundary_nearest_the_filter(analysis, side, self.filter);
+            (analysis, swapped) = self.swap.choose(analysis, side, self.filter);
         }
         let lossy = self.lossy || frame.data.is_jpeg();
         let stated_u_px = match &mut analysis.outcome {
@@ -536,7 +577,8 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
         };
         row.bead = bead.bead;
-        if let (Some(u_px), Ok(m), Some(verdict)) = (stated_u_px, &analysis.outcome, verdict) {
+        // A swapped reading was chosen for lying near the filter's median: no evidence of scatter.
+        if let (Some(u_px), Ok(m), Some(verdict), false) = (stated_u_px, &analysis.outcome, verdict, swapped) {
             self.feed_scatter(frame.time_s, m.width_px, u_px, verdict);
         }
         if self.held.is_empty() && self.filter.undecided() == 0 {
@@ -755,4 +797,92 @@ fn analyse(
     };
     let keep = overlay.is_some_and(|o| o.wants(frame.index));
     (analysis, keep.then(|| decoded.into_image()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::base::grid::PointPx;
+    use crate::vision::codec::BlockJumps;
+    use crate::vision::filter::FilterParams;
+    use crate::vision::pipeline::W2Analysis;
+    use crate::vision::previous_bead::SideEvidence;
+    use crate::vision::Measurement;
+
+    fn outcome(width_mm: f64) -> PatternOutcome {
+        let m = Measurement {
+            width_px: 10.0 * width_mm,
+            width_mm,
+            p1: PointPx::new(0.0, 0.0),
+            p2: PointPx::new(10.0 * width_mm, 0.0),
+            center: PointPx::new(5.0 * width_mm, 0.0),
+            refined: true,
+            width_u_px: 0.1,
+            bend_u_px: 0.0,
+            block_jumps: BlockJumps::default(),
+        };
+        PatternOutcome { outcome: Ok(m), edges: None }
+    }
+
+    /// A W2 frame, the earlier bead on the left: the rule's reading and the other boundaries'.
+    fn frame(rule_mm: f64, others_mm: &[f64]) -> FrameAnalysis {
+        let w2 = W2Analysis {
+            evidence: SideEvidence { side: Some(BeadSide::Left), left_contrast: 0.5, right_contrast: 0.0 },
+            left: Some(outcome(rule_mm)),
+            right: None,
+            left_others: others_mm.iter().map(|&w| outcome(w)).collect(),
+            right_others: Vec::new(),
+        };
+        let analysis = FrameAnalysis { w2: Some(Box::new(w2)), ..FrameAnalysis::failed(Reason::NoEdgePair) };
+        analysis.with_previous_bead(Some(BeadSide::Left))
+    }
+
+    fn width(a: &FrameAnalysis) -> f64 {
+        a.outcome.as_ref().unwrap().width_mm
+    }
+
+    fn started_at(width_mm: f64) -> MeasurementFilter {
+        let mut f = MeasurementFilter::new(FilterParams::default());
+        for _ in 0..10 {
+            f.push(width_mm);
+        }
+        f
+    }
+
+    #[test]
+    fn a_rejected_reading_takes_the_other_boundary_the_filter_keeps_nearest_its_median() {
+        let f = started_at(6.5);
+        let (a, swapped) = BoundarySwap::default().choose(frame(7.4, &[6.9, 6.6, 8.0]), BeadSide::Left, &f);
+        assert!(swapped);
+        assert_eq!(width(&a), 6.6);
+        // Kept as it is: a reading the filter keeps, none kept among the others, the warm-up.
+        for (rule, others, filter) in [
+            (6.7, vec![6.5], started_at(6.5)),
+            (7.4, vec![7.2, 5.8], started_at(6.5)),
+            (7.4, vec![6.5], MeasurementFilter::new(FilterParams::default())),
+        ] {
+            let (a, swapped) = BoundarySwap::default().choose(frame(rule, &others), BeadSide::Left, &filter);
+            assert!(!swapped && width(&a) == rule, "{rule} {others:?}");
+        }
+    }
+
+    /// A step the rule reads while another boundary lies at the old width: the swap stops once
+    /// the rule has been rejected `sfilter_size` times in a row, and the filter confirms the step.
+    #[test]
+    fn a_step_the_rule_reads_reaches_the_filter() {
+        let mut f = started_at(6.5);
+        let n2 = f.params().sfilter_size;
+        let mut swap = BoundarySwap::default();
+        let mut verdicts = Vec::new();
+        for i in 0..2 * n2 {
+            let (a, swapped) = swap.choose(frame(7.5, &[6.5]), BeadSide::Left, &f);
+            assert_eq!(swapped, i < n2 - 1, "frame {i}");
+            verdicts.push(f.push(width(&a)));
+        }
+        assert_eq!(verdicts.iter().filter(|&&v| v == Verdict::NewNormal).count(), 1, "{verdicts:?}");
+        assert!((f.output().unwrap() - 7.5).abs() < 1e-9);
+        // Once the rule is kept again the count starts over.
+        assert!(!swap.choose(frame(7.5, &[7.4]), BeadSide::Left, &f).1);
+        assert_eq!(swap.rule_rejected, 0);
+    }
 }

@@ -853,7 +853,8 @@ impl Pipeline {
             w1.outcome = Err(Reason::Obscured);
         }
         if let (true, Some(w)) = (hidden, w2.as_deref_mut()) {
-            for p in [w.left.as_mut(), w.right.as_mut()].into_iter().flatten() {
+            let others = w.left_others.iter_mut().chain(w.right_others.iter_mut());
+            for p in [w.left.as_mut(), w.right.as_mut()].into_iter().flatten().chain(others) {
                 if matches!(p.outcome, Ok(_) | Err(Reason::NoEdgePair)) {
                     p.outcome = Err(Reason::Obscured);
                 }

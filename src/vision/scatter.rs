@@ -114,14 +114,17 @@ impl ReadingScatter {
             return None;
         }
         let nf = n as f64;
-        let t_mean = self.trend.iter().map(|r| r.time_s).sum::<f64>() / nf;
+        // Times from the oldest reading's: readings all at one time give a spread of exactly 0
+        // (about their mean in absolute time it would be a rounding error's).
+        let t0 = self.trend[0].time_s;
+        let t_mean = self.trend.iter().map(|r| r.time_s - t0).sum::<f64>() / nf;
         let w_mean = self.trend.iter().map(|r| r.width_px).sum::<f64>() / nf;
-        let stt: f64 = self.trend.iter().map(|r| (r.time_s - t_mean).powi(2)).sum();
+        let stt: f64 = self.trend.iter().map(|r| (r.time_s - t0 - t_mean).powi(2)).sum();
         if stt.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
-        let slope = self.trend.iter().map(|r| (r.time_s - t_mean) * (r.width_px - w_mean)).sum::<f64>() / stt;
-        let dt = time_s - t_mean;
+        let slope = self.trend.iter().map(|r| (r.time_s - t0 - t_mean) * (r.width_px - w_mean)).sum::<f64>() / stt;
+        let dt = time_s - t0 - t_mean;
         let predicted = w_mean + slope * dt;
         let spread = (1.0 + 1.0 / nf + dt * dt / stt).sqrt();
         Some((width_px - predicted) / spread)
@@ -293,6 +296,40 @@ mod tests {
         s.accept(f64::NAN, 80.0, 0.01);
         s.accept(30.0, f64::INFINITY, 0.01);
         assert_eq!(s.trend.len(), MIN_TREND_READINGS);
+    }
+
+    /// Readings all at one time (a burst of duplicated timestamps, at a time far from 0) give
+    /// no residual: their spread in time is exactly 0, not a rounding error's.
+    #[test]
+    fn readings_at_one_time_give_no_residual() {
+        let mut s = ReadingScatter::default();
+        let t = 1_769_373_184.93;
+        for w in [60.0, 60.4, 59.7, 60.2, 59.9] {
+            s.trend.push_back(Reading { time_s: t, width_px: w });
+        }
+        assert_eq!(s.residual(t + 0.033, 60.0), None);
+    }
+
+    /// A resumed run carries the scatter on: its state through JSON (as `RunState` keeps it)
+    /// gives the same excess now and after more readings.
+    #[test]
+    fn the_scatter_resumes_from_its_saved_state() {
+        let mut rng = Rng::new(3);
+        let mut s = ReadingScatter::default();
+        let mut feed = |s: &mut ReadingScatter, from: usize, to: usize, rng: &mut Rng| {
+            for i in from..to {
+                s.accept(i as f64 / 30.0, 60.0 + 0.3 * gauss(rng), 0.1);
+            }
+        };
+        feed(&mut s, 0, 50, &mut rng);
+        let mut resumed: ReadingScatter = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert!(s.excess_u_px() > 0.0);
+        assert_eq!(resumed.excess_u_px(), s.excess_u_px());
+        let mut rng2 = Rng::new(4);
+        let mut rng3 = Rng::new(4);
+        feed(&mut s, 50, 80, &mut rng2);
+        feed(&mut resumed, 50, 80, &mut rng3);
+        assert_eq!(resumed.excess_u_px(), s.excess_u_px());
     }
 
     /// The residual is the prediction's error over its spread: a line through the trend,

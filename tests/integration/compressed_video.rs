@@ -93,8 +93,9 @@ const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
 /// 97.0 %).
 const MIN_COVERAGE: [(u8, f64); 3] = [(23, 0.85), (28, 0.85), (35, 0.85)];
 
-/// The most of the errors within ±2u: an uncertainty far too large would cover them all.
-const MAX_COVERAGE: f64 = 0.99;
+/// The most of the errors within ±2u, the target's ceiling: an uncertainty far too large would
+/// cover them all.
+const MAX_COVERAGE: f64 = 0.98;
 
 fn check(crf: u8, max_median_px: f64, min_rejected_share: f64) {
     let (report, _) = measured(crf, "");

@@ -174,9 +174,10 @@ pub enum VideoError {
 
 /// FFmpeg's names of the lossless video codecs; every other codec is taken for a lossy one
 /// (H.264 and H.265 can be lossless too, at `-qp 0`, but the stream does not say so).
-const LOSSLESS_CODECS: [&str; 21] = [
+const LOSSLESS_CODECS: [&str; 37] = [
     "rawvideo", "ffv1", "png", "apng", "tiff", "huffyuv", "ffvhuff", "utvideo", "magicyuv", "lagarith", "qtrle",
-    "zlib", "jpegls", "bmp", "qoi", "v210", "v410", "ppm", "pgm", "pgmyuv", "gif",
+    "zlib", "jpegls", "bmp", "qoi", "v210", "v410", "ppm", "pgm", "pgmyuv", "gif", "r210", "r10k", "v308", "v408",
+    "yuv4", "ayuv", "dpx", "sgi", "targa", "pam", "pcx", "xwd", "sunrast", "zmbv", "cllc", "y41p",
 ];
 
 /// The first video stream of a file, as ffprobe reads it.
