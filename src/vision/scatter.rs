@@ -316,7 +316,7 @@ mod tests {
     fn the_scatter_resumes_from_its_saved_state() {
         let mut rng = Rng::new(3);
         let mut s = ReadingScatter::default();
-        let mut feed = |s: &mut ReadingScatter, from: usize, to: usize, rng: &mut Rng| {
+        let feed = |s: &mut ReadingScatter, from: usize, to: usize, rng: &mut Rng| {
             for i in from..to {
                 s.accept(i as f64 / 30.0, 60.0 + 0.3 * gauss(rng), 0.1);
             }
