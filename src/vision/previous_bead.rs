@@ -40,6 +40,14 @@ pub enum BeadSide {
 }
 
 impl BeadSide {
+    /// The side across the bead from this one.
+    pub fn other(self) -> BeadSide {
+        match self {
+            BeadSide::Left => BeadSide::Right,
+            BeadSide::Right => BeadSide::Left,
+        }
+    }
+
     /// `left` or `right`.
     pub fn code(self) -> &'static str {
         match self {
@@ -376,10 +384,7 @@ impl CrossProfile {
     /// there is no free edge, or where the strong step is the current bead's own edge.
     fn weak_range(&self, side: BeadSide, strong: i64, reference: f64, params: &W2Params) -> Option<WeakRange> {
         // The width so far: the strong step's distance plus the free side's.
-        let other = match side {
-            BeadSide::Left => BeadSide::Right,
-            BeadSide::Right => BeadSide::Left,
-        };
+        let other = side.other();
         let free = self.first_step(other, params.w2_min_step * reference)?;
         // The earlier bead's far edge lies beyond the current bead's own half-width by the
         // step-over (about 1.17 w from C0 against the free edge's 0.5 w at the flat model's
@@ -405,10 +410,7 @@ impl CrossProfile {
     /// an earlier bead as bright as the current one); the recording, knowing the bead's width
     /// so far, can.
     pub fn w2_other_edges(&self, side: BeadSide, params: &W2Params) -> Vec<ProfileEdge> {
-        let free = match side {
-            BeadSide::Left => BeadSide::Right,
-            BeadSide::Right => BeadSide::Left,
-        };
+        let free = side.other();
         let reference = self.strongest_step(free);
         let chosen = self.own_edge(side, reference, params);
         let strong = self.first_step(side, params.w2_min_step * reference);
@@ -481,10 +483,7 @@ impl CrossProfile {
     /// The W2 edge on `side`: where the current bead ends there ([`CrossProfile::own_edge`],
     /// the thresholds shares of the free side's strongest step).
     pub fn w2_edge(&self, side: BeadSide, params: &W2Params) -> Option<ProfileEdge> {
-        let free = match side {
-            BeadSide::Left => BeadSide::Right,
-            BeadSide::Right => BeadSide::Left,
-        };
+        let free = side.other();
         self.own_edge(side, self.strongest_step(free), params)
     }
 
