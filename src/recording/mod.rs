@@ -35,7 +35,7 @@ use crate::kinematics::joints::JointReason;
 use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::layer::beads::{BeadSplitter, LayerParams, WidthPass};
 use crate::vision::codec::CodecNoise;
-use crate::vision::filter::{MeasurementFilter, Verdict};
+use crate::vision::filter::{self, MeasurementFilter, Verdict};
 use crate::vision::pipeline::PatternOutcome;
 use crate::vision::previous_bead::BeadSide;
 use crate::vision::scatter::ReadingScatter;
@@ -375,26 +375,36 @@ fn boundary_nearest_the_filter(
 }
 
 /// Step 8b's other boundaries as the recording goes: a W2 frame is measured beyond
-/// [`boundary_nearest_the_filter`]'s boundary where there is one only while the rule's reading
-/// has been rejected on fewer than `sfilter_size` frames in a row, so that a real change of
-/// the width, which the rule reads and another boundary near the old width may seem to deny,
-/// reaches the filter as the sustained run of outliers it needs.
+/// [`boundary_nearest_the_filter`]'s boundary where there is one, but not while the rule's
+/// last `sfilter_size` readings were all rejected and agree among themselves as a sustained
+/// change's outliers must ([`filter::agree`]): a real change of the width, which the rule
+/// reads and another boundary near the old width may seem to deny, then reaches the filter as
+/// the run of outliers it needs; a rule that jumps between boundaries keeps being swapped.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 struct BoundarySwap {
-    /// The W2 frames in a row, of this bead, whose rule's reading the filter would reject.
-    rule_rejected: usize,
+    /// The rule's rejected readings in a row, of this bead, newest last (at most
+    /// `sfilter_size`), mm; a kept one empties it, a frame without one leaves it.
+    rejected_mm: std::collections::VecDeque<f64>,
 }
 
 impl BoundarySwap {
     /// `analysis` (W2, the earlier bead on `side`) measured beyond another boundary or as it
     /// is, and whether it was swapped.
     fn choose(&mut self, analysis: FrameAnalysis, side: BeadSide, filter: &MeasurementFilter) -> (FrameAnalysis, bool) {
-        match analysis.outcome.as_ref().ok().and_then(|m| filter.passes(m.width_mm)) {
-            Some(false) => self.rule_rejected += 1,
-            Some(true) => self.rule_rejected = 0,
+        let n2 = filter.params().sfilter_size.max(1);
+        let rule_mm = analysis.outcome.as_ref().ok().map(|m| m.width_mm);
+        match rule_mm.and_then(|w| filter.passes(w).map(|kept| (w, kept))) {
+            Some((w, false)) => {
+                self.rejected_mm.push_back(w);
+                if self.rejected_mm.len() > n2 {
+                    self.rejected_mm.pop_front();
+                }
+            }
+            Some((_, true)) => self.rejected_mm.clear(),
             None => {}
         }
-        if self.rule_rejected >= filter.params().sfilter_size.max(1) {
+        let tolerance_mm = filter.params().outlier_tolerance_mm;
+        if self.rejected_mm.len() == n2 && filter::agree(self.rejected_mm.iter().copied(), tolerance_mm) {
             return (analysis, false);
         }
         match boundary_nearest_the_filter(&analysis, side, filter) {
@@ -881,8 +891,50 @@ mod tests {
         }
         assert_eq!(verdicts.iter().filter(|&&v| v == Verdict::NewNormal).count(), 1, "{verdicts:?}");
         assert!((f.output().unwrap() - 7.5).abs() < 1e-9);
-        // Once the rule is kept again the count starts over.
+        // Once the rule is kept again the run starts over.
         assert!(!swap.choose(frame(7.5, &[7.4]), BeadSide::Left, &f).1);
-        assert_eq!(swap.rule_rejected, 0);
+        assert!(swap.rejected_mm.is_empty());
+    }
+
+    /// A rule that jumps between the dome's fall and the far edge never reads a change: the
+    /// other boundary the filter keeps is taken on every frame.
+    #[test]
+    fn a_rule_that_jumps_between_boundaries_keeps_being_swapped() {
+        let mut f = started_at(6.5);
+        let mut swap = BoundarySwap::default();
+        for i in 0..20 {
+            let rule = if i % 2 == 0 { 5.4 } else { 8.3 };
+            let (a, swapped) = swap.choose(frame(rule, &[6.55]), BeadSide::Left, &f);
+            assert!(swapped, "frame {i}");
+            assert_eq!(f.push(width(&a)), Verdict::Valid);
+        }
+    }
+
+    /// A run stopped in the middle of a swap's run of rejections goes on from its saved state
+    /// (as `RunState` keeps it) to the same choices.
+    #[test]
+    fn the_swap_resumes_from_its_saved_state() {
+        let mut f = started_at(6.5);
+        let mut whole = BoundarySwap::default();
+        let mut choices = Vec::new();
+        let mut resumed = None;
+        for i in 0..10 {
+            if i == 3 {
+                resumed = Some(serde_json::from_str::<BoundarySwap>(&serde_json::to_string(&whole).unwrap()).unwrap());
+            }
+            let (a, swapped) = whole.choose(frame(7.5, &[6.5]), BeadSide::Left, &f);
+            choices.push(swapped);
+            f.push(width(&a));
+        }
+        let mut f = started_at(6.5);
+        let mut swap = BoundarySwap::default();
+        for (i, &expected) in choices.iter().enumerate() {
+            if i == 3 {
+                swap = resumed.take().unwrap();
+            }
+            let (a, swapped) = swap.choose(frame(7.5, &[6.5]), BeadSide::Left, &f);
+            assert_eq!(swapped, expected, "frame {i}");
+            f.push(width(&a));
+        }
     }
 }

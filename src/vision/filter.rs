@@ -285,9 +285,10 @@ impl MeasurementFilter {
 
     /// After a [`Verdict::NewNormal`] of `track_steps`, the earlier outliers of the sustained
     /// change that pass the outlier test against the queue it started, by age as
-    /// [`revised`](Self::revised) counts it (1 to `sfilter_size − 1`; the revised among them):
-    /// of a ramp only the latest start the queue, but its first read the new width as well as
-    /// a later reading the queue would store; empty otherwise.
+    /// [`revised`](Self::revised) counts it (1 to `sfilter_size − 1`): of a ramp only the
+    /// latest start the queue, but its first read the new width as well as a later reading the
+    /// queue would store; empty otherwise. (A revised reading is in the queue whether or not it
+    /// is here: with `warmup_tolerance_mm` over half `outlier_tolerance_mm` it need not be.)
     pub fn sustained(&self) -> &[usize] {
         &self.sustained
     }
@@ -422,8 +423,14 @@ fn consistent_set(candidates: &VecDeque<Reading>, k: usize, tolerance_mm: f64) -
 
 /// Whether every reading lies within `tolerance_mm` of their median.
 fn agree_around_median(readings: &VecDeque<Reading>, tolerance_mm: f64) -> bool {
-    let m = median(readings.iter().map(|r| r.x_mm));
-    readings.iter().all(|r| (r.x_mm - m).abs() <= tolerance_mm)
+    agree(readings.iter().map(|r| r.x_mm), tolerance_mm)
+}
+
+/// Whether `values` (mm) agree as a sustained change's outliers must: each within
+/// `tolerance_mm` of their median (true when empty).
+pub fn agree(values: impl Iterator<Item = f64> + Clone, tolerance_mm: f64) -> bool {
+    let m = median(values.clone());
+    values.into_iter().all(|x| (x - m).abs() <= tolerance_mm)
 }
 
 fn median(values: impl Iterator<Item = f64>) -> f64 {

@@ -447,7 +447,6 @@ fn a_ramps_first_outliers_are_written_valid_with_the_change() {
     );
     let output = changed[n2 - 1].width_filtered_mm.unwrap();
     for r in &changed {
-        assert_eq!(r.valid, 1, "frame {}", r.frame);
         assert!((width(r) - output).abs() <= config.filter.outlier_tolerance_mm, "frame {}: {} mm", r.frame, width(r));
     }
     assert!(rows.iter().filter(|r| r.width_mm.is_some()).all(|r| r.valid == 1), "every reading valid: {rows:?}");
