@@ -387,20 +387,26 @@ fn the_warm_ups_rows_are_held_back_until_their_readings_agree() {
     assert_eq!(run_in_library(&frames, &scattered, Some(4)), rows);
 }
 
+/// A 40-frame Xiris recording in `dir` without flashes whose bead widens by 1 mm at its middle
+/// over `ramp_frames` frames of travel (0: a sharp step); its config.
+fn xiris_step(dir: &Path, ramp_frames: f64) -> beadscope::config::Config {
+    let mut p = SynthParams::new(SynthCamera::Xiris);
+    p.frames = 40;
+    p.saturation_rate = 0.0;
+    p.step_width_mm = p.width_mm + 1.0;
+    p.step_ramp_mm = ramp_frames * p.travel_speed_mm_s / p.fps;
+    write_recording(&SynthScene::new(p), dir).unwrap();
+    beadscope::config::Config::load(&dir.join("config.toml")).unwrap()
+}
+
 /// A sharp wire-feed step of 1 mm (Xiris): the readings after it are outliers until
 /// `sfilter_size` of them agree; then they are all written valid (`new_normal`) with the new
 /// output, and a run stopped anywhere in that run of outliers resumes it from its state.
 #[test]
 fn a_tracked_steps_outliers_are_held_back_until_the_step_is_confirmed() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut p = SynthParams::new(SynthCamera::Xiris);
-    p.frames = 40;
-    p.saturation_rate = 0.0;
-    p.step_width_mm = p.width_mm + 1.0;
-    p.step_ramp_mm = 0.0;
-    write_recording(&SynthScene::new(p), tmp.path()).unwrap();
+    let config = xiris_step(tmp.path(), 0.0);
     let frames = tmp.path().join("frames");
-    let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
     let whole = run_in_library(&frames, &config, None);
     let step = whole
         .iter()
@@ -427,13 +433,7 @@ fn a_tracked_steps_outliers_are_held_back_until_the_step_is_confirmed() {
 #[test]
 fn a_ramps_first_outliers_are_written_valid_with_the_change() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut p = SynthParams::new(SynthCamera::Xiris);
-    p.frames = 40;
-    p.saturation_rate = 0.0;
-    p.step_width_mm = p.width_mm + 1.0;
-    p.step_ramp_mm = 7.0 * p.travel_speed_mm_s / p.fps;
-    write_recording(&SynthScene::new(p), tmp.path()).unwrap();
-    let config = beadscope::config::Config::load(&tmp.path().join("config.toml")).unwrap();
+    let config = xiris_step(tmp.path(), 7.0);
     let rows = run_in_library(&tmp.path().join("frames"), &config, None);
     let changed: Vec<&WidthRow> =
         rows.iter().filter(|r| r.reason == Some(beadscope::vision::Reason::NewNormal)).collect();
