@@ -118,8 +118,8 @@ pub struct RunState {
     /// kept resumes with none (as the codec's).
     #[serde(default)]
     scatter: ReadingScatter,
-    /// The W2 frames in a row whose rule's reading the filter would reject (a state saved
-    /// before it was kept resumes with none).
+    /// The rule's W2 readings in a row that the filter would reject, for the swap to another
+    /// boundary (a state saved before it was kept resumes with none).
     #[serde(default)]
     swap: BoundarySwap,
 }
@@ -638,7 +638,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
 
     /// The latest reading took earlier ones into the filter's queue (the warm-up `started`, or
     /// a sustained change): those held rows become valid (`new_normal` after a change, and with
-    /// them the change's other outliers, which read the new width too: a ramp's first), at the
+    /// them the change's other outliers that pass against its new queue: a ramp's first), at the
     /// warm-up's end the held readings it weighed and left out are judged by the outlier test
     /// against the queue it started (one older than the `queue_size` it weighs stays
     /// `warm_up`), and every held row carries the filter's new
