@@ -349,12 +349,11 @@ fn calibrated_widths(calibration: &WidthCalibration, analysis: &mut FrameAnalysi
 }
 
 /// The cross profile's other boundary on `side` of a W2 frame whose reading the filter would
-/// reject (more than `outlier_tolerance_mm` from its queue's median) whose reading it would
-/// keep, the nearest the median if several: beside an earlier bead as bright as the current
-/// one the boundary is a step of a few levels, and a frame alone may take the current bead's
-/// dome or the earlier bead's far edge for it, where the bead's width so far tells them apart.
-/// `None` during the warm-up, when the reading would be kept or is not there, or when no other
-/// boundary's would be.
+/// keep (within `outlier_tolerance_mm` of its queue's median), the nearest the median if
+/// several: beside an earlier bead as bright as the current one the boundary is a step of a
+/// few levels, and a frame alone may take the current bead's dome or the earlier bead's far
+/// edge for it, where the bead's width so far tells them apart. `None` during the warm-up or
+/// when no other boundary's reading would be kept.
 fn boundary_nearest_the_filter(
     analysis: &FrameAnalysis,
     side: BeadSide,
@@ -362,10 +361,6 @@ fn boundary_nearest_the_filter(
 ) -> Option<PatternOutcome> {
     let tolerance_mm = filter.params().outlier_tolerance_mm;
     let distance = |p: &PatternOutcome| p.outcome.as_ref().ok().and_then(|m| filter.distance_mm(m.width_mm));
-    let rejected = analysis.outcome.as_ref().ok().and_then(|m| filter.passes(m.width_mm)) == Some(false);
-    if !rejected {
-        return None;
-    }
     analysis
         .other_boundaries(side)
         .iter()
@@ -388,8 +383,8 @@ struct BoundarySwap {
 }
 
 impl BoundarySwap {
-    /// `analysis` (W2, the earlier bead on `side`) measured beyond another boundary or as it
-    /// is, and whether it was swapped.
+    /// `analysis` (W2, the earlier bead on `side`) measured beyond another boundary where the
+    /// filter would reject the rule's reading, or as it is, and whether it was swapped.
     fn choose(&mut self, analysis: FrameAnalysis, side: BeadSide, filter: &MeasurementFilter) -> (FrameAnalysis, bool) {
         let n2 = filter.params().sfilter_size.max(1);
         let rule_mm = analysis.outcome.as_ref().ok().map(|m| m.width_mm);
@@ -400,8 +395,11 @@ impl BoundarySwap {
                     self.rejected_mm.pop_front();
                 }
             }
-            Some((_, true)) => self.rejected_mm.clear(),
-            None => {}
+            Some((_, true)) => {
+                self.rejected_mm.clear();
+                return (analysis, false);
+            }
+            None => return (analysis, false),
         }
         let tolerance_mm = filter.params().outlier_tolerance_mm;
         if self.rejected_mm.len() == n2 && filter::agree(self.rejected_mm.iter().copied(), tolerance_mm) {

@@ -270,8 +270,9 @@ impl MeasurementFilter {
         let set: Vec<Reading> = self.rejected.iter().copied().filter(near).collect();
         self.replace_queue(set);
         // The others are judged against the queue they started, as a later reading would be.
-        let others: Vec<Reading> = self.rejected.drain(..).collect();
-        self.sustained = (1..others.len()).filter(|&i| self.within_tolerance(others[i].x_mm)).collect();
+        let sustained = (1..self.rejected.len()).filter(|&i| self.within_tolerance(self.rejected[i].x_mm)).collect();
+        self.sustained = sustained;
+        self.rejected.clear();
         Verdict::NewNormal
     }
 

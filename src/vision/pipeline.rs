@@ -711,9 +711,12 @@ impl Pipeline {
     /// Step 8b: the frame as a W2 bead with the earlier bead on each possible side; the edge
     /// on the other side is the nearest supported line there (`nearest`, refined: on the `−n`
     /// side, on the `+n` side), the edge on the earlier bead's side the cross profile's first
-    /// step. Each alternative measured gets step 9b's cover test (`memo`).
+    /// step. Each alternative measured gets step 9b's cover test (`memo`); on a `hidden`
+    /// measuring line (step 9b) the other boundaries are not measured: they would be
+    /// `obscured` with the rule's.
     fn w2_analysis(
         &self,
+        hidden: bool,
         nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
         smoothed: &crate::base::grid::Plane,
         theta_c_rad: f64,
@@ -744,18 +747,23 @@ impl Pipeline {
             let measure = |edge: ProfileEdge, memo: &mut ContrastMemo<'_>| {
                 self.w2_outcome(edge, nearest, smoothed, theta_c_rad, memo)
             };
-            let result = match profile.w2_edge(side, &c.w2) {
+            let chosen = profile.w2_edge(side, &c.w2);
+            let result = match chosen {
                 Some(edge) => measure(edge, memo),
                 None => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
             };
             // (None beside a bead's own edge: the profile offers other boundaries only where
             // its first strong step lies as far out as an earlier bead's far edge.)
-            let others: Vec<PatternOutcome> = profile
-                .w2_other_edges(side, &c.w2)
-                .into_iter()
-                .map(|edge| measure(edge, memo))
-                .filter(|p| p.outcome.is_ok())
-                .collect();
+            let others: Vec<PatternOutcome> = if hidden {
+                Vec::new()
+            } else {
+                profile
+                    .w2_other_edges(side, chosen, &c.w2)
+                    .into_iter()
+                    .map(|edge| measure(edge, memo))
+                    .filter(|p| p.outcome.is_ok())
+                    .collect()
+            };
             match side {
                 BeadSide::Left => (out.left, out.left_others) = (Some(result), others),
                 BeadSide::Right => (out.right, out.right_others) = (Some(result), others),
@@ -843,7 +851,7 @@ impl Pipeline {
         let mut memo = ContrastMemo::new(smoothed, self.c0_roi, n, c.measure.local_half_length_px);
         let hidden = [neg, pos].iter().flatten().any(|l| memo.covered(l, c.measure.min_local_contrast));
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
-        let mut w2 = self.w2_analysis(nearest, smoothed, theta_c_rad, &mut memo);
+        let mut w2 = self.w2_analysis(hidden, nearest, smoothed, theta_c_rad, &mut memo);
         let mut w1 = match nearest {
             (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad, smoothed),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
@@ -853,8 +861,7 @@ impl Pipeline {
             w1.outcome = Err(Reason::Obscured);
         }
         if let (true, Some(w)) = (hidden, w2.as_deref_mut()) {
-            let others = w.left_others.iter_mut().chain(w.right_others.iter_mut());
-            for p in [w.left.as_mut(), w.right.as_mut()].into_iter().flatten().chain(others) {
+            for p in [w.left.as_mut(), w.right.as_mut()].into_iter().flatten() {
                 if matches!(p.outcome, Ok(_) | Err(Reason::NoEdgePair)) {
                     p.outcome = Err(Reason::Obscured);
                 }

@@ -403,16 +403,14 @@ impl CrossProfile {
         })
     }
 
-    /// The boundaries on `side` other than [`CrossProfile::w2_edge`]'s that the profile
-    /// offers, nearest C0 first: the largest fall and the largest rise of `weak_step`'s range
+    /// The boundaries on `side` other than `chosen` ([`CrossProfile::w2_edge`]'s) that the
+    /// profile offers, nearest C0 first: the largest fall and the largest rise of `weak_step`'s range
     /// (at least 0.2 of its threshold, the valley's share) and the first strong step. Which is
     /// the bead's own edge a frame alone cannot always tell (a boundary of a few levels beside
     /// an earlier bead as bright as the current one); the recording, knowing the bead's width
     /// so far, can.
-    pub fn w2_other_edges(&self, side: BeadSide, params: &W2Params) -> Vec<ProfileEdge> {
-        let free = side.other();
-        let reference = self.strongest_step(free);
-        let chosen = self.own_edge(side, reference, params);
+    pub fn w2_other_edges(&self, side: BeadSide, chosen: Option<ProfileEdge>, params: &W2Params) -> Vec<ProfileEdge> {
+        let reference = self.strongest_step(side.other());
         let strong = self.first_step(side, params.w2_min_step * reference);
         let mut edges: Vec<ProfileEdge> = Vec::new();
         if let Some(range) = self.weak_range(side, strong.unwrap_or_else(|| self.reach(side)), reference, params) {
@@ -708,7 +706,7 @@ mod tests {
             let plane = valley_scene(15.0, side, 16.0, 138.0);
             let prof = cross_profile(&plane, PointPx::new(100.0, 20.0), 0.0, Polarity::Bright, 15.0);
             let chosen = prof.w2_edge(side, &params).unwrap();
-            let others = prof.w2_other_edges(side, &params);
+            let others = prof.w2_other_edges(side, Some(chosen), &params);
             assert!(others.iter().all(|e| e.distance_px != chosen.distance_px && e.side == side), "{others:?}");
             let far = others.iter().any(|e| !e.weak && (e.distance_px as f64 - 17.5).abs() <= 1.5);
             let dome = others.iter().any(|e| e.weak && !e.rising && e.distance_px < chosen.distance_px);
@@ -718,7 +716,7 @@ mod tests {
         let plane = scene(100.0, None, 0.667);
         let prof = cross_profile(&plane, PointPx::new(200.0, 30.0), 0.0, Polarity::Bright, 15.0);
         for side in [BeadSide::Left, BeadSide::Right] {
-            assert!(prof.w2_other_edges(side, &params).is_empty(), "{side:?}");
+            assert!(prof.w2_other_edges(side, prof.w2_edge(side, &params), &params).is_empty(), "{side:?}");
         }
     }
 
