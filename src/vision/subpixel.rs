@@ -207,12 +207,15 @@ pub fn refine_edge(
     // (along, across) offsets from the foot of each point, for step 3b.
     let mut located: Vec<(f64, f64)> = Vec::new();
     let mut buffer = vec![0f64; (2 * FIRST_SEARCH_FACTOR_TOE * radius + 3) as usize];
-    let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Option<f64> {
+    let locate = |buffer: &mut Vec<f64>, s: f64, predicted: f64, radius: i64| -> Search {
         let base = PointPx::new(foot.x + s * along.x, foot.y + s * along.y);
         let profile = &mut buffer[..(2 * radius + 3) as usize];
         for (i, v) in profile.iter_mut().enumerate() {
             let o = predicted + i as f64 - (radius + 1) as f64;
-            *v = smoothed.bilinear(base.x + o * normal.x, base.y + o * normal.y)?;
+            match smoothed.bilinear(base.x + o * normal.x, base.y + o * normal.y) {
+                Some(level) => *v = level,
+                None => return Search::Missed,
+            }
         }
         let deriv = |j: usize| sign * (profile[j + 1] - profile[j - 1]) * 0.5;
         let (mut best_j, mut best) = (0usize, 0.0f64);
@@ -223,21 +226,27 @@ pub fn refine_edge(
                 best_j = j;
             }
         }
-        // A maximum on the end of the search range is not a located edge.
-        if best <= 0.0 || best_j <= 1 || best_j >= profile.len() - 2 {
-            return None;
+        // A maximum on the end of the search range is not a located edge, but it says which
+        // way the derivative rises.
+        let offset = |j: usize| predicted + j as f64 - (radius + 1) as f64;
+        if best <= 0.0 {
+            return Search::Missed;
+        }
+        if best_j <= 1 || best_j >= profile.len() - 2 {
+            return Search::Rising(offset(best_j));
         }
         let delta = parabola_peak(deriv(best_j - 1), best, deriv(best_j + 1));
-        Some(predicted + best_j as f64 - (radius + 1) as f64 + delta)
+        Search::Found(offset(best_j) + delta)
     };
     // The Hough line can be a few px off where the edge bends: the first search is twice as
     // wide; three times with the toe model, as the Hough line of a bead whose brightness falls
     // off towards its toe lies far inside it.
+    let to_c0_px = line.signed_distance(c0).abs();
     let first_factor = if params.edge == EdgeModel::Toe { FIRST_SEARCH_FACTOR_TOE } else { 2 };
     let first_window = first_factor * radius;
     let start = match stronger_outside(smoothed, &frame, first_window as f64, reach_px, step) {
         Some(outside) => outside,
-        None => locate(&mut buffer, 0.0, 0.0, first_window)?,
+        None => climb(|predicted| locate(&mut buffer, 0.0, predicted, first_window), first_window, to_c0_px, inward)?,
     };
     points.push(PointPx::new(foot.x + start * normal.x, foot.y + start * normal.y));
     located.push((0.0, start));
@@ -246,7 +255,7 @@ pub fn refine_edge(
         let mut misses = 0;
         for k in 1..=n_steps {
             let s = dir * k as f64 * step;
-            match locate(&mut buffer, s, predicted, radius) {
+            match locate(&mut buffer, s, predicted, radius).found() {
                 Some(o) => {
                     predicted = o;
                     misses = 0;
@@ -265,7 +274,7 @@ pub fn refine_edge(
 
     // 3b. The toe, from the mean profile across the edge. With the gradient maximum the toe
     // fit only gives the model term of the uncertainty: how far the two models disagree.
-    let to_c0 = line.signed_distance(c0).abs();
+    let to_c0 = to_c0_px;
     let fitted_toe = params.edge == EdgeModel::Toe || params.model_term == ModelTerm::Fit;
     let toe = if fitted_toe { toe_shift(smoothed, &located, &frame, to_c0, params) } else { None };
     let (model_u_px, toe_inward_px) = match (params.edge, toe) {
@@ -496,6 +505,50 @@ fn stronger_outside(smoothed: &Plane, f: &ProfileFrame, window_px: f64, reach_px
     Some(-f.inward * (t_of(best_i) as f64 + delta))
 }
 
+/// One search across an edge for the strongest derivative into the bead.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Search {
+    /// The maximum within the range, px across the line (to a fraction by its parabola).
+    Found(f64),
+    /// The maximum on an end of the range, px across the line: the derivative still rises
+    /// beyond it.
+    Rising(f64),
+    /// No derivative into the bead in range, or the range left the image.
+    Missed,
+}
+
+impl Search {
+    /// The edge's offset, if the search found one.
+    fn found(self) -> Option<f64> {
+        match self {
+            Search::Found(o) => Some(o),
+            _ => None,
+        }
+    }
+}
+
+/// The first sample's edge (step 3): `search(predicted)` searches a range of `window_px` either
+/// side of `predicted` px across the line; where its maximum lies on the range's outer end
+/// (away from the interior, which lies towards the sign of `inward`), the range moves there and
+/// searches again, up the derivative, until it finds a maximum within it, at most
+/// [`CLIMB_SHARE`] of `to_c0_px` (the line's distance to C0) from the line. The thresholded
+/// mask's edge of a bead whose brightness falls off towards its toes lies far inside the toe,
+/// where the derivative rises outwards over many px; inwards nothing of the kind is expected
+/// (a maximum on the inner end is the bead's own texture or an earlier bead's boundary).
+fn climb(mut search: impl FnMut(f64) -> Search, window_px: i64, to_c0_px: f64, inward: f64) -> Option<f64> {
+    let limit = CLIMB_SHARE * to_c0_px;
+    let mut predicted = 0.0;
+    // Each step moves the range by `window_px` or more; the limit bounds their count.
+    for _ in 0..=(limit / window_px.max(1) as f64).ceil() as usize {
+        match search(predicted) {
+            Search::Found(o) => return Some(o),
+            Search::Rising(at) if at * inward < 0.0 && at.abs() <= limit && at != predicted => predicted = at,
+            Search::Rising(_) | Search::Missed => return None,
+        }
+    }
+    None
+}
+
 /// Where the parabola through three equally spaced samples `a, b, c` (`b` the largest) peaks,
 /// in samples from `b` (within ±0.5; 0 when they make no peak).
 fn parabola_peak(a: f64, b: f64, c: f64) -> f64 {
@@ -510,6 +563,9 @@ fn parabola_peak(a: f64, b: f64, c: f64) -> f64 {
 /// The first sample's search range with the toe model, in `search_px` (twice it with the
 /// gradient maximum).
 const FIRST_SEARCH_FACTOR_TOE: i64 = 3;
+/// How far the first sample's search climbs the derivative from the line ([`climb`]), as a
+/// share of the line's distance to C0.
+const CLIMB_SHARE: f64 = 0.5;
 /// Fewest points whose profiles make the mean profile.
 const MIN_PROFILES: usize = 3;
 /// Shortest mean profile on either side of the edge, px.
@@ -739,6 +795,48 @@ mod tests {
                 refined(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &SubpixelParams::default()).unwrap();
             assert!((steepest.rho_px - truth).abs() > 0.5, "gradient {} vs {}", steepest.rho_px, truth);
         }
+    }
+
+    /// A line far inside a half-round cap's toe (where a threshold cuts its rise) has the
+    /// derivative rising outwards over the whole first search: the search climbs it to the
+    /// gradient maximum, about 0.77 σ inside the toe (σ ≈ 1.8 px with the pipeline's
+    /// Gaussian), where it found no edge before. Beyond [`CLIMB_SHARE`] of the distance to C0
+    /// it does not climb.
+    #[test]
+    fn the_first_search_climbs_to_a_rounded_beads_gradient_maximum() {
+        let plane = gaussian_blur(&rounded_band(140, 80, 20.4, 119.6), &GaussianParams::default());
+        let c0 = PointPx::new(70.0, 40.0);
+        let params = SubpixelParams::default();
+        for (guess, truth, inward) in [(28.4, 20.4, 1.0), (111.6, 119.6, -1.0)] {
+            let rough = EdgeLine { rho_px: guess, theta_rad: 0.0, votes: 1 };
+            let fine = refined(&plane, &rough, c0, Polarity::Bright, 0.05, 0.0, &params).unwrap();
+            let inside = inward * (fine.rho_px - truth);
+            assert!((0.8..2.0).contains(&inside), "{} vs toe {truth}: {inside} px inside", fine.rho_px);
+        }
+        // 12 px inside the toe, C0 8 px from the line: the first search (±6 px) ends rising
+        // beyond the climb's 4 px.
+        let near = PointPx::new(40.4, 40.0);
+        let rough = EdgeLine { rho_px: 32.4, theta_rad: 0.0, votes: 1 };
+        assert_eq!(refined(&plane, &rough, near, Polarity::Bright, 0.05, 0.0, &params), None);
+    }
+
+    #[test]
+    fn a_climb_follows_rising_ends_to_a_maximum_within_its_limit() {
+        // The derivative peaks at −14 px: each search sees ±4 px around where it is put.
+        let search = |at: f64| {
+            let best = (at - 4.0).max(-14.0).min(at + 4.0);
+            if best == -14.0 {
+                Search::Found(-14.0)
+            } else {
+                Search::Rising(best)
+            }
+        };
+        // Outwards (the interior at +) it climbs within its limit; inwards it does not.
+        assert_eq!(climb(search, 4, 30.0, 1.0), Some(-14.0));
+        assert_eq!(climb(search, 4, 20.0, 1.0), None);
+        assert_eq!(climb(search, 4, 30.0, -1.0), None);
+        assert_eq!(climb(|_| Search::Missed, 4, 30.0, 1.0), None);
+        assert_eq!(climb(|_| Search::Found(1.5), 4, 30.0, 1.0), Some(1.5));
     }
 
     /// A narrow bright band (NIT-like, 15 px) whose brightness falls off towards its toes like
