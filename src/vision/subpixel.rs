@@ -11,7 +11,8 @@
 //!    (within 2 × `search_px` of the Hough line, 3 × with `edge = "toe"`, for the first) is the edge; a parabola through it and its two
 //!    neighbours places it to a fraction of a pixel; for the first, an edge outside the line
 //!    within `reach_px` at least [`REACH_RATIO`] times as strong is taken instead (a faint edge
-//!    whose bead ramps towards it: the threshold cut the ramp, inside it);
+//!    whose bead ramps towards it: the threshold cut the ramp, inside it); where the first's
+//!    maximum lies on its outer end, the search climbs outwards ([`climb`]);
 //!    3b. with `edge = "toe"`, the profiles across the edge at those points, each
 //!    read from its own point, are averaged and the bead's toe is fitted to the mean
 //!    ([`crate::vision::edge_model`]); every point moves by the toe's offset from the
@@ -274,9 +275,8 @@ pub fn refine_edge(
 
     // 3b. The toe, from the mean profile across the edge. With the gradient maximum the toe
     // fit only gives the model term of the uncertainty: how far the two models disagree.
-    let to_c0 = to_c0_px;
     let fitted_toe = params.edge == EdgeModel::Toe || params.model_term == ModelTerm::Fit;
-    let toe = if fitted_toe { toe_shift(smoothed, &located, &frame, to_c0, params) } else { None };
+    let toe = if fitted_toe { toe_shift(smoothed, &located, &frame, to_c0_px, params) } else { None };
     let (model_u_px, toe_inward_px) = match (params.edge, toe) {
         (EdgeModel::Toe, Some(t)) => {
             for p in points.iter_mut() {
@@ -510,7 +510,7 @@ fn stronger_outside(smoothed: &Plane, f: &ProfileFrame, window_px: f64, reach_px
 enum Search {
     /// The maximum within the range, px across the line (to a fraction by its parabola).
     Found(f64),
-    /// The maximum on an end of the range, px across the line: the derivative still rises
+    /// The maximum on an end of the range, px across the line: the derivative may still rise
     /// beyond it.
     Rising(f64),
     /// No derivative into the bead in range, or the range left the image.
@@ -527,22 +527,24 @@ impl Search {
     }
 }
 
-/// The first sample's edge (step 3): `search(predicted)` searches a range of `window_px` either
-/// side of `predicted` px across the line; where its maximum lies on the range's outer end
-/// (away from the interior, which lies towards the sign of `inward`), the range moves there and
-/// searches again, up the derivative, until it finds a maximum within it, at most
-/// [`CLIMB_SHARE`] of `to_c0_px` (the line's distance to C0) from the line. The thresholded
+/// The first sample's edge (step 3): `search(centre)` searches a range of `window_px` either
+/// side of `centre` px across the line; where its maximum lies on the range's outer end (away
+/// from the interior, which lies towards the sign of `inward`), the range's centre moves there
+/// and it searches again, up the derivative, until it finds a maximum within the range. The
+/// centre moves at most [`CLIMB_SHARE`] of `to_c0_px` (the line's distance to C0) from the
+/// line, so the edge found lies within that and a range's half width of it. The thresholded
 /// mask's edge of a bead whose brightness falls off towards its toes lies far inside the toe,
 /// where the derivative rises outwards over many px; inwards nothing of the kind is expected
 /// (a maximum on the inner end is the bead's own texture or an earlier bead's boundary).
 fn climb(mut search: impl FnMut(f64) -> Search, window_px: i64, to_c0_px: f64, inward: f64) -> Option<f64> {
     let limit = CLIMB_SHARE * to_c0_px;
-    let mut predicted = 0.0;
-    // Each step moves the range by `window_px` or more; the limit bounds their count.
+    let mut centre = 0.0;
+    // Each step moves the centre by `window_px` (to the range's end); the limit bounds their
+    // count.
     for _ in 0..=(limit / window_px.max(1) as f64).ceil() as usize {
-        match search(predicted) {
+        match search(centre) {
             Search::Found(o) => return Some(o),
-            Search::Rising(at) if at * inward < 0.0 && at.abs() <= limit && at != predicted => predicted = at,
+            Search::Rising(at) if (at - centre) * inward < 0.0 && at.abs() <= limit => centre = at,
             Search::Rising(_) | Search::Missed => return None,
         }
     }

@@ -18,13 +18,24 @@ const XIRIS_FRAMES: &str = "8";
 /// Frames of each NIT recording.
 const NIT_FRAMES: &str = "60";
 
-/// The report of one recording of `camera` with the edge profile `rounding`, `blur`, `lag`.
+/// The report of one recording of `camera` with the edge profile `rounding`, `blur`, `lag`,
+/// measured with the toe model.
 fn measure(
     camera: &str,
     frames: &str,
     rounding: &str,
     blur: &str,
     lag: &str,
+) -> beadscope::synth::evaluate::AccuracyReport {
+    measure_with(camera, frames, (rounding, blur, lag), "toe")
+}
+
+/// [`measure`] with the edge model `edge` (`[subpixel] edge`).
+fn measure_with(
+    camera: &str,
+    frames: &str,
+    (rounding, blur, lag): (&str, &str, &str),
+    edge: &str,
 ) -> beadscope::synth::evaluate::AccuracyReport {
     let tmp = tempfile::tempdir().unwrap();
     synth(
@@ -51,8 +62,8 @@ fn measure(
     // these tests measure.
     let config = config_with(
         &tmp.path().join("config.toml"),
-        "toe.toml",
-        "[subpixel]\nedge = \"toe\"\n\n[layer]\nprevious_bead_side = \"none\"\n",
+        "edge.toml",
+        &format!("[subpixel]\nedge = \"{edge}\"\n\n[layer]\nprevious_bead_side = \"none\"\n"),
     );
     let out = tmp.path().join("out");
     measure_cmd(&tmp.path().join("frames"), &config, &out).arg("-q").assert().success();
@@ -101,6 +112,22 @@ fn xiris_rounded_edges_sit_on_the_toe() {
 fn xiris_soft_rounded_edges_are_near_the_toe() {
     xiris_within(&[("0.5", "3", "0")], 0.4);
     xiris_within(&[("1", "1.5", "0")], 0.6);
+}
+
+/// The gradient maximum (the default) on the half-round cap at blur 0.5 px: the threshold's
+/// edge lies about 8 px inside the toe, beyond the first search, which climbs the derivative to
+/// its maximum (docs/algorithm.md, step 9). Every frame valid and within 4 px: what is left is
+/// the gradient maximum's own place on a `√` onset beside the earlier bead (about −3.5 px;
+/// the target is not met). Before the climb, such edges stayed their Hough lines and some
+/// frames read 9 to 15 px narrow.
+#[test]
+fn xiris_cap_gradient_edges_climb_to_their_maximum() {
+    for lag in ["0", "0.3"] {
+        let r = measure_with("xiris", XIRIS_FRAMES, ("1", "0.5", lag), "gradient");
+        let label = format!("lag {lag}: {r:?}");
+        assert_eq!(r.valid_measurable, r.measurable, "{label}");
+        assert!(r.max_abs_error_px <= 4.0, "{label}");
+    }
 }
 
 /// NIT-like frames (0.445 mm/px, the camera's own blur 0.6 px): median |width error|
