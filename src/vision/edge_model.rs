@@ -385,18 +385,27 @@ const MIN_ROUNDED_SAMPLES: i64 = 12;
 /// The largest offset [`rounded_offset`] gives, in σ (a half-round cap without a step has its
 /// gradient maximum 0.765 σ inside its toe).
 const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
+/// The largest offset [`rounded_offset`] gives with the blur fitted ([`fitted_blur`]), in σ:
+/// beside a step down at the toe a cap's gradient maximum lies further inside it (1.6 σ beside
+/// a step down of a tenth of the cap's rise over the half width, about 2.7 σ beside the
+/// generator's cool earlier bead, a quarter of it).
+const MAX_DIP_OFFSET_SIGMAS: f64 = 4.0;
 
 /// [`gradient_offset`] on a long plateau, which may rise from the toe like a rounded cap.
 /// The module's toe model `I(x)` (a step `S`, a cap `C·√t·(1 − t/4h)` and a slope `b`,
 /// blurred by σ; `h` half the interior) is fitted to the profile, up to 4σ short of the other
 /// edge, with the blur held at the σ the `quadratic` path measured and the toe `x*`
 /// outside the gradient maximum where the fitted levels put the model's own maximum at the
-/// profile's ([`toe_at_blur`]). The offset is used when the fitted cap rises at least
-/// [`MIN_CAP_SHARE`] of the step over the half width. `None` when the plateau has fewer than
-/// [`MIN_ROUNDED_SAMPLES`] (the fit takes at most [`MAX_SAMPLES`], the inner end cut), the
-/// outside fewer than 2σ and one sample, the levels at the quadratic path's toe show a cap
-/// share under [`PRECHECK_CAP_SHARE`], no toe in the scan has a positive step and a maximum
-/// near it, or the bead is not that rounded. The outside level is the quadratic path's.
+/// profile's ([`toe_at_blur`]). Where no toe at that σ has a positive step (a cap rising
+/// from its toe without a step, or beside a step down: the quadratic path read the cap's rise
+/// as a step's and its σ is too large, or too small beside the dip), the blur is fitted too
+/// ([`fitted_blur`]), the step may be negative and the offset up to [`MAX_DIP_OFFSET_SIGMAS`].
+/// The offset is used when the fitted cap rises at least [`MIN_CAP_SHARE`] of the step (of the
+/// quadratic path's rise, beside a step down) over the half width. `None` when the plateau has
+/// fewer than [`MIN_ROUNDED_SAMPLES`] (the fit takes at most [`MAX_SAMPLES`], the inner end
+/// cut), the outside fewer than 2σ and one sample, the levels at the quadratic path's toe
+/// show a cap share under [`PRECHECK_CAP_SHARE`], neither fit finds a toe, or the bead is not
+/// that rounded. The outside level is the quadratic path's.
 fn rounded_offset(
     at: &impl Fn(i64) -> Option<f64>,
     zero: usize,
@@ -418,34 +427,80 @@ fn rounded_offset(
     if !holds_cap(cap0, step0, interior_px, PRECHECK_CAP_SHARE) {
         return None;
     }
-    let (x_star, edge) = toe_at_blur(&x, &y, &model, sigma_px)?;
+    // The quadratic path's σ, read from the rise over the gradient maximum as a step's, is
+    // too large where the cap's rise is most of it: without a toe at it, σ is fitted too.
+    let (fitted, sigma_px, (x_star, edge)) = match toe_at_blur(&x, &y, &model, sigma_px, false) {
+        Some(found) => (false, sigma_px, found),
+        None => {
+            let (sigma, found) = fitted_blur(&x, &y, &model, quadratic)?;
+            (true, sigma, found)
+        }
+    };
     let (step, cap) = (edge.step, edge.cap);
     // A bead that is not rounded keeps the quadratic (the cap's extra term only adds noise).
-    if !holds_cap(cap, step, interior_px, MIN_CAP_SHARE) {
+    // Beside a step down at the toe the cap is weighed against the quadratic path's rise.
+    let rise = if step > 0.0 { step } else { quadratic.step };
+    if !holds_cap(cap, rise, interior_px, MIN_CAP_SHARE) {
         return None;
     }
-    let limit = (MAX_ROUNDED_OFFSET_SIGMAS * sigma_px).min(0.25 * interior_px);
+    let sigmas = if fitted { MAX_DIP_OFFSET_SIGMAS } else { MAX_ROUNDED_OFFSET_SIGMAS };
+    let limit = (sigmas * sigma_px).min(0.25 * interior_px);
     let offset_px = x_star.clamp(-limit, limit);
     let offset_u_px = ROUNDED_OFFSET_U_SHARE * offset_px.abs();
     Some(GradientOffset { offset_px, offset_u_px, sigma_px, step, outside: quadratic.outside })
 }
 
+/// [`toe_over_blurs`] where its fit explains the profile: its residual at most
+/// [`MAX_FITTED_BLUR_RESIDUAL`] of the model's with the quadratic path's toe and blur, and its
+/// blur within the range searched (not on its end).
+fn fitted_blur(x: &[f64], y: &[f64], model: &Model, quadratic: &GradientOffset) -> Option<(f64, (f64, RoundedEdge))> {
+    let (sigma, found) = toe_over_blurs(x, y, model)?;
+    let fitted = residual(x, y, -found.0, sigma, model)?;
+    let before = residual(x, y, -quadratic.offset_px, quadratic.sigma_px, model)?;
+    (fitted <= MAX_FITTED_BLUR_RESIDUAL * before && sigma < SIGMA_RANGE_PX.1).then_some((sigma, found))
+}
+
+/// [`fitted_blur`]'s least gain: its fit's residual at most this share of the quadratic
+/// path's. On the generator's half-round caps the fit leaves 0.1 to 0.5 of it; on flat beads
+/// of compressed video whose quadratic σ has no toe, 0.5 to 1.5 (a fit to the codec's
+/// blocks, σ often at the range's end). Chosen on those recordings (docs/accuracy.md).
+const MAX_FITTED_BLUR_RESIDUAL: f64 = 0.5;
+
+/// [`toe_at_blur`] at each blur of [`SIGMA_RANGE_PX`] (finer by 4), the one whose fit leaves
+/// the least residual: where the quadratic path's σ, read from the profile's rise as if it
+/// were a step's, has no toe (a cap rising from its toe without a step, or beside a step
+/// down).
+fn toe_over_blurs(x: &[f64], y: &[f64], model: &Model) -> Option<(f64, (f64, RoundedEdge))> {
+    let (lo, hi, step) = SIGMA_RANGE_PX;
+    let n = ((hi - lo) / (0.25 * step)).round() as usize;
+    (0..=n)
+        .filter_map(|i| {
+            let sigma = lo + 0.25 * step * i as f64;
+            let found = toe_at_blur(x, y, model, sigma, true)?;
+            let rss = residual(x, y, -found.0, sigma, model)?;
+            Some((rss, sigma, found))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, sigma, found)| (sigma, found))
+}
+
 /// Whether the cap rises at least `share` of the step over the half width (`C·√h ≥ share·S`,
 /// `h` half of `interior_px`; false on NaN).
 fn holds_cap(cap: f64, step: f64, interior_px: f64, share: f64) -> bool {
-    cap * (0.5 * interior_px).sqrt() >= share * step
+    cap > 0.0 && cap * (0.5 * interior_px).sqrt() >= share * step
 }
 
 /// The toe at blur `sigma`: where the levels fitted with the toe held put the model's own
 /// gradient maximum at the profile's (x = 0). `x*` is the root of `σ·z(x*) − x*` (a scan over
 /// [`TOE_SCAN_SIGMAS`] up to its first fall through zero, then regula falsi), `z` the zero of the fitted model's curvature
-/// ([`RoundedEdge::curvature`], with [`ridge_kernel`]). Returns the toe's offset `x*` and the
-/// fitted edge there.
-fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64) -> Option<(f64, RoundedEdge)> {
+/// ([`RoundedEdge::curvature`], with [`ridge_kernel`]). With `dip`, a step down at the toe
+/// (negative) is allowed where the cap rises, and the scan reaches [`DIP_TOE_SCAN_SIGMAS`].
+/// Returns the toe's offset `x*` and the fitted edge there.
+fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64, dip: bool) -> Option<(f64, RoundedEdge)> {
     // With the toe `x_star` outside the maximum: the levels' own maximum and the levels.
     let peak = |x_star: f64| -> Option<(f64, RoundedEdge)> {
         let [_, step, cap, slope] = model.levels(x, y, -x_star, sigma)?;
-        if step.is_nan() || step <= 0.0 {
+        if step.is_nan() || cap.is_nan() || (step <= 0.0 && !(dip && cap > 0.0)) {
             return None;
         }
         let edge = RoundedEdge { sigma, step, cap, cap_curvature: cap * model.quarter_over_h, slope };
@@ -453,7 +508,7 @@ fn toe_at_blur(x: &[f64], y: &[f64], model: &Model, sigma: f64) -> Option<(f64, 
     };
     let gap = |x_star: f64| peak(x_star).map(|(p, _)| p - x_star);
     // The scan, outwards, up to the first fall through zero.
-    let (lo, hi) = TOE_SCAN_SIGMAS;
+    let (lo, hi) = if dip { DIP_TOE_SCAN_SIGMAS } else { TOE_SCAN_SIGMAS };
     let mut previous: Option<(f64, f64)> = None;
     let mut bracket = None;
     for i in 0..=TOE_SCAN_STEPS {
@@ -507,6 +562,9 @@ const MIN_CAP_SHARE: f64 = 0.5;
 const PRECHECK_CAP_SHARE: f64 = 0.5 * MIN_CAP_SHARE;
 /// The toe's scan in [`rounded_offset`], σ outside the gradient maximum (− inside): from, to.
 const TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 2.0);
+/// The scan of [`toe_over_blurs`]: beside a step down at the toe the gradient maximum can lie
+/// several σ inside it.
+const DIP_TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 4.0);
 /// Steps of that scan.
 const TOE_SCAN_STEPS: usize = 12;
 /// Most regula falsi steps after it, and the gap `σ·z − x*` at which it stops, px.
@@ -527,6 +585,9 @@ struct RoundedEdge {
 
 /// The search range of the gradient maximum, in σ from the toe.
 const PEAK_Z_RANGE: (f64, f64) = (-3.0, 3.0);
+/// The scan of [`RoundedEdge::peak_z`] where the curvature is not positive at the range's
+/// outer end: steps over [`PEAK_Z_RANGE`] (a quarter σ each).
+const PEAK_SCAN_STEPS: usize = 24;
 /// Bisection steps of [`RoundedEdge::peak_z`].
 const PEAK_BISECTION_STEPS: usize = 24;
 
@@ -544,13 +605,21 @@ impl RoundedEdge {
             - self.cap_curvature * sigma * root * 0.75 * f_minus_half
     }
 
-    /// The gradient maximum, in σ from the toe (+ inside); `None` if the curvature does not
-    /// fall through zero within [`PEAK_Z_RANGE`].
+    /// The gradient maximum, in σ from the toe (+ inside): where the curvature falls through
+    /// zero within [`PEAK_Z_RANGE`], from positive at its outer end to negative at its inner
+    /// end; where it is not positive at the outer end (a step down at the toe, the substrate
+    /// under the bead darker than beside it, before the cap's rise), the first such fall on a
+    /// scan of [`PEAK_SCAN_STEPS`] inwards. `None` without a fall.
     fn peak_z(&self) -> Option<f64> {
-        let (mut lo, mut hi) = PEAK_Z_RANGE;
-        if !(self.curvature(lo) > 0.0 && self.curvature(hi) < 0.0) {
-            return None;
-        }
+        let (from, to) = PEAK_Z_RANGE;
+        let (mut lo, mut hi) = if self.curvature(from) > 0.0 && self.curvature(to) < 0.0 {
+            (from, to)
+        } else {
+            let z_at = |i: usize| from + (to - from) * i as f64 / PEAK_SCAN_STEPS as f64;
+            let i =
+                (0..PEAK_SCAN_STEPS).find(|&i| self.curvature(z_at(i)) > 0.0 && self.curvature(z_at(i + 1)) < 0.0)?;
+            (z_at(i), z_at(i + 1))
+        };
         for _ in 0..PEAK_BISECTION_STEPS {
             let mid = 0.5 * (lo + hi);
             if self.curvature(mid) > 0.0 {
@@ -1064,6 +1133,30 @@ mod tests {
                 (chain.offset_px - peak).abs() < (quadratic.offset_px - peak).abs(),
                 "σ {sigma}: {chain:?} {quadratic:?} vs {peak}"
             );
+        }
+    }
+
+    /// A half-round cap that rises from its toe without a step, or beside a step down there
+    /// (the substrate under the bead darker than beside it), at σ 1.1 to 3.2 px: the chain
+    /// fits the blur too and lands within 0.03 px of the gradient maximum's distance from the
+    /// toe (0.8 to 3.9 px; within 0.005 px when written), where the quadratic path, which
+    /// reads the cap's rise as a step's (σ 1.3 to 1.5 times too large), falls 0.5 to 2.3 px
+    /// short.
+    #[test]
+    fn a_cap_without_a_step_up_lands_nearer_its_toe_than_the_quadratic() {
+        let (width, half) = (115.0f64, 57.5f64);
+        for (sigma, down) in [(1.1, 0.0), (1.1, 10.0), (1.8, 0.0), (1.8, 10.0), (3.2, 0.0), (3.2, 10.0)] {
+            let cap = 100.0 / half.sqrt();
+            let b = move |t: f64| -down + cap * t.sqrt() * (1.0 - t / (4.0 * half));
+            let peak = gradient_maximum(sigma, &b);
+            let zero = 10usize;
+            let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
+            let chain = gradient_offset(&profile, zero, width, 1.17).unwrap();
+            let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
+            let quadratic = quadratic_offset(&at, zero, 30, width, 1.17).unwrap();
+            let label = format!("σ {sigma}, down {down}: {chain:?} {quadratic:?} vs {peak}");
+            assert!((chain.offset_px - peak).abs() <= 0.03, "{label}");
+            assert!(peak - quadratic.offset_px > 0.5, "{label}");
         }
     }
 
