@@ -116,17 +116,19 @@ fn xiris_soft_rounded_edges_are_near_the_toe() {
 
 /// The gradient maximum (the default) on the half-round cap at blur 0.5 px: the threshold's
 /// edge lies about 8 px inside the toe, beyond the first search, which climbs the derivative to
-/// its maximum (docs/algorithm.md, step 9). Every frame valid and within 4 px: what is left is
-/// the gradient maximum's own place on a `√` onset beside the earlier bead (about −3.5 px;
-/// the target is not met). Before the climb, such edges stayed their Hough lines and some
-/// frames read 9 to 15 px narrow.
+/// its maximum (docs/algorithm.md, step 9), and step 9c, which reads no step up at the toe
+/// there, fits the blur and moves each edge from the gradient maximum onto the toe ("A cap
+/// without a step up"). Every frame valid, within 1.2 px, |median signed error| ≤ 0.5 px
+/// (measured −0.88 to +0.42 px when written; the target, 0.15 px, is not met). With the climb
+/// alone the frames read about 3.5 px narrow; before it, some 9 to 15 px.
 #[test]
-fn xiris_cap_gradient_edges_climb_to_their_maximum() {
+fn xiris_cap_gradient_edges_reach_their_toes() {
     for lag in ["0", "0.3"] {
         let r = measure_with("xiris", XIRIS_FRAMES, ("1", "0.5", lag), "gradient");
         let label = format!("lag {lag}: {r:?}");
         assert_eq!(r.valid_measurable, r.measurable, "{label}");
-        assert!(r.max_abs_error_px <= 4.0, "{label}");
+        assert!(r.max_abs_error_px <= 1.2, "{label}");
+        assert!(r.median_error_px.abs() <= 0.5, "{label}");
     }
 }
 
