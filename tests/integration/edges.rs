@@ -105,9 +105,9 @@ fn xiris_rounded_edges_sit_on_the_toe() {
     xiris_within(&[("0.5", "0.5", "0"), ("0.5", "0.5", "0.3"), ("0.5", "1.5", "0"), ("0.5", "1.5", "0.3")], 0.15);
 }
 
-/// Where the target is not met yet: the half-rounded bead at blur 3 px within 0.4 px (the
-/// gradient maximum: 1.5 px), the half-round cap at blur 1.5 px within 0.6 px (gradient
-/// maximum: 5.5 px).
+/// Where the target is not met yet, with the toe model: the half-rounded bead at blur 3 px
+/// within 0.4 px, the half-round cap at blur 1.5 px within 0.6 px (docs/accuracy.md, "Edge
+/// profiles", has the gradient edges' figures beside them).
 #[test]
 fn xiris_soft_rounded_edges_are_near_the_toe() {
     xiris_within(&[("0.5", "3", "0")], 0.4);
