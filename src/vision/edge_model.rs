@@ -1110,6 +1110,19 @@ mod tests {
         }
     }
 
+    /// The gradient maximum's distance from the toe of the plateau `b` blurred by `sigma` (the
+    /// naive reference), and on the 41-sample profile from 10 px outside it (a bead `width`
+    /// px wide) the whole chain's offset and the quadratic path's alone.
+    fn chain_and_quadratic(sigma: f64, width: f64, b: &dyn Fn(f64) -> f64) -> (f64, GradientOffset, GradientOffset) {
+        let peak = gradient_maximum(sigma, b);
+        let zero = 10usize;
+        let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, b)).collect();
+        let chain = gradient_offset(&profile, zero, width, 1.17).unwrap();
+        let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
+        let quadratic = quadratic_offset(&at, zero, 30, width, 1.17).unwrap();
+        (peak, chain, quadratic)
+    }
+
     /// Through the whole chain (σ measured by the quadratic path on a profile whose rise is
     /// partly the cap's), on beads rounded like the generator's half-rounded one: the rounded
     /// path lands within 0.03 px of the gradient maximum's distance from the toe (0.001 to
@@ -1122,12 +1135,7 @@ mod tests {
             let step = 60.0;
             let cap = cap_share * step / half.sqrt();
             let b = move |t: f64| step + cap * t.sqrt() * (1.0 - t / (4.0 * half));
-            let peak = gradient_maximum(sigma, &b);
-            let zero = 10usize;
-            let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
-            let chain = gradient_offset(&profile, zero, width, 1.17).unwrap();
-            let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
-            let quadratic = quadratic_offset(&at, zero, 30, width, 1.17).unwrap();
+            let (peak, chain, quadratic) = chain_and_quadratic(sigma, width, &b);
             assert!((chain.offset_px - peak).abs() <= 0.03, "σ {sigma}: {chain:?} vs {peak}");
             assert!(
                 (chain.offset_px - peak).abs() < (quadratic.offset_px - peak).abs(),
@@ -1148,12 +1156,7 @@ mod tests {
         for (sigma, down) in [(1.1, 0.0), (1.1, 10.0), (1.8, 0.0), (1.8, 10.0), (3.2, 0.0), (3.2, 10.0)] {
             let cap = 100.0 / half.sqrt();
             let b = move |t: f64| -down + cap * t.sqrt() * (1.0 - t / (4.0 * half));
-            let peak = gradient_maximum(sigma, &b);
-            let zero = 10usize;
-            let profile: Vec<f64> = (0..zero + 31).map(|i| blurred(peak + i as f64 - zero as f64, sigma, &b)).collect();
-            let chain = gradient_offset(&profile, zero, width, 1.17).unwrap();
-            let at = |x: i64| profile.get(usize::try_from(x + zero as i64).ok()?).copied();
-            let quadratic = quadratic_offset(&at, zero, 30, width, 1.17).unwrap();
+            let (peak, chain, quadratic) = chain_and_quadratic(sigma, width, &b);
             let label = format!("σ {sigma}, down {down}: {chain:?} {quadratic:?} vs {peak}");
             assert!((chain.offset_px - peak).abs() <= 0.03, "{label}");
             assert!(peak - quadratic.offset_px > 0.5, "{label}");

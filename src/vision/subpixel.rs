@@ -12,7 +12,7 @@
 //!    neighbours places it to a fraction of a pixel; for the first, an edge outside the line
 //!    within `reach_px` at least [`REACH_RATIO`] times as strong is taken instead (a faint edge
 //!    whose bead ramps towards it: the threshold cut the ramp, inside it); where the first's
-//!    maximum lies on its outer end, the search climbs outwards ([`climb`]);
+//!    maximum lies on its outer end, the search climbs outwards (`climb`);
 //!    3b. with `edge = "toe"`, the profiles across the edge at those points, each
 //!    read from its own point, are averaged and the bead's toe is fitted to the mean
 //!    ([`crate::vision::edge_model`]); every point moves by the toe's offset from the
