@@ -389,7 +389,7 @@ const MAX_ROUNDED_OFFSET_SIGMAS: f64 = 1.0;
 /// beside a step down at the toe a cap's gradient maximum lies further inside it (1.6 σ beside
 /// a step down of a tenth of the cap's rise over the half width, about 2.7 σ beside the
 /// generator's cool earlier bead, a quarter of it).
-const MAX_DIP_OFFSET_SIGMAS: f64 = 4.0;
+const MAX_DIP_OFFSET_SIGMAS: f64 = 3.0;
 
 /// [`gradient_offset`] on a long plateau, which may rise from the toe like a rounded cap.
 /// The module's toe model `I(x)` (a step `S`, a cap `C·√t·(1 − t/4h)` and a slope `b`,
@@ -429,7 +429,7 @@ fn rounded_offset(
     }
     // The quadratic path's σ, read from the rise over the gradient maximum as a step's, is
     // too large where the cap's rise is most of it: without a toe at it, σ is fitted too.
-    let (fitted, sigma_px, (x_star, edge)) = match toe_at_blur(&x, &y, &model, sigma_px, false) {
+    let (blur_fitted, sigma_px, (x_star, edge)) = match toe_at_blur(&x, &y, &model, sigma_px, false) {
         Some(found) => (false, sigma_px, found),
         None => {
             let (sigma, found) = fitted_blur(&x, &y, &model, quadratic)?;
@@ -439,25 +439,28 @@ fn rounded_offset(
     let (step, cap) = (edge.step, edge.cap);
     // A bead that is not rounded keeps the quadratic (the cap's extra term only adds noise).
     // Beside a step down at the toe the cap is weighed against the quadratic path's rise.
-    let rise = if step > 0.0 { step } else { quadratic.step };
-    if !holds_cap(cap, rise, interior_px, MIN_CAP_SHARE) {
+    let step_up = if step > 0.0 { step } else { quadratic.step };
+    if !holds_cap(cap, step_up, interior_px, MIN_CAP_SHARE) {
         return None;
     }
-    let sigmas = if fitted { MAX_DIP_OFFSET_SIGMAS } else { MAX_ROUNDED_OFFSET_SIGMAS };
+    let sigmas = if blur_fitted { MAX_DIP_OFFSET_SIGMAS } else { MAX_ROUNDED_OFFSET_SIGMAS };
     let limit = (sigmas * sigma_px).min(0.25 * interior_px);
     let offset_px = x_star.clamp(-limit, limit);
     let offset_u_px = ROUNDED_OFFSET_U_SHARE * offset_px.abs();
-    Some(GradientOffset { offset_px, offset_u_px, sigma_px, step, outside: quadratic.outside })
+    // The step reported is positive (the slope sensitivity divides by it): beside a step down,
+    // the quadratic path's.
+    Some(GradientOffset { offset_px, offset_u_px, sigma_px, step: step_up, outside: quadratic.outside })
 }
 
 /// [`toe_over_blurs`] where its fit explains the profile: its residual at most
 /// [`MAX_FITTED_BLUR_RESIDUAL`] of the model's with the quadratic path's toe and blur, and its
 /// blur within the range searched (not on its end).
 fn fitted_blur(x: &[f64], y: &[f64], model: &Model, quadratic: &GradientOffset) -> Option<(f64, (f64, RoundedEdge))> {
-    let (sigma, found) = toe_over_blurs(x, y, model)?;
-    let fitted = residual(x, y, -found.0, sigma, model)?;
+    let (rss, sigma, found) = toe_over_blurs(x, y, model)?;
     let before = residual(x, y, -quadratic.offset_px, quadratic.sigma_px, model)?;
-    (fitted <= MAX_FITTED_BLUR_RESIDUAL * before && sigma < SIGMA_RANGE_PX.1).then_some((sigma, found))
+    // The range's last blur, not one refined below it.
+    let inside_range = sigma < SIGMA_RANGE_PX.1 - 0.1 * SIGMA_RANGE_PX.2;
+    (rss <= MAX_FITTED_BLUR_RESIDUAL * before && inside_range).then_some((sigma, found))
 }
 
 /// [`fitted_blur`]'s least gain: its fit's residual at most this share of the quadratic
@@ -466,22 +469,29 @@ fn fitted_blur(x: &[f64], y: &[f64], model: &Model, quadratic: &GradientOffset) 
 /// blocks, σ often at the range's end). Chosen on those recordings (docs/accuracy.md).
 const MAX_FITTED_BLUR_RESIDUAL: f64 = 0.5;
 
-/// [`toe_at_blur`] at each blur of [`SIGMA_RANGE_PX`] (finer by 4), the one whose fit leaves
-/// the least residual: where the quadratic path's σ, read from the profile's rise as if it
-/// were a step's, has no toe (a cap rising from its toe without a step, or beside a step
-/// down).
-fn toe_over_blurs(x: &[f64], y: &[f64], model: &Model) -> Option<(f64, (f64, RoundedEdge))> {
+/// [`toe_at_blur`] over the blurs of [`SIGMA_RANGE_PX`], the one whose fit leaves the least
+/// residual: at its coarse steps, then at a half, a quarter and an eighth of a step either
+/// side of the best so far (0.05 px apart at the end); its residual, blur and toe. Where the quadratic path's σ, read from the
+/// profile's rise as if it were a step's, has no toe (a cap rising from its toe without a
+/// step, or beside a step down).
+fn toe_over_blurs(x: &[f64], y: &[f64], model: &Model) -> Option<(f64, f64, (f64, RoundedEdge))> {
     let (lo, hi, step) = SIGMA_RANGE_PX;
-    let n = ((hi - lo) / (0.25 * step)).round() as usize;
-    (0..=n)
-        .filter_map(|i| {
-            let sigma = lo + 0.25 * step * i as f64;
-            let found = toe_at_blur(x, y, model, sigma, true)?;
-            let rss = residual(x, y, -found.0, sigma, model)?;
-            Some((rss, sigma, found))
-        })
-        .min_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, sigma, found)| (sigma, found))
+    let fit = |sigma: f64| -> Option<(f64, f64, (f64, RoundedEdge))> {
+        let found = toe_at_blur(x, y, model, sigma, true)?;
+        let rss = residual(x, y, -found.0, sigma, model).filter(|r| r.is_finite())?;
+        Some((rss, sigma, found))
+    };
+    let n = ((hi - lo) / step).round() as usize;
+    let mut best = (0..=n).filter_map(|i| fit(lo + step * i as f64)).min_by(|a, b| a.0.total_cmp(&b.0))?;
+    for refine in [0.5 * step, 0.25 * step, 0.125 * step] {
+        let centre = best.1;
+        for sigma in [centre - refine, centre + refine] {
+            if let Some(tried) = fit(sigma).filter(|t| (lo..=hi).contains(&sigma) && t.0 < best.0) {
+                best = tried;
+            }
+        }
+    }
+    Some(best)
 }
 
 /// Whether the cap rises at least `share` of the step over the half width (`C·√h ≥ share·S`,
@@ -563,8 +573,8 @@ const PRECHECK_CAP_SHARE: f64 = 0.5 * MIN_CAP_SHARE;
 /// The toe's scan in [`rounded_offset`], σ outside the gradient maximum (− inside): from, to.
 const TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 2.0);
 /// The scan of [`toe_over_blurs`]: beside a step down at the toe the gradient maximum can lie
-/// several σ inside it.
-const DIP_TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 4.0);
+/// several σ inside it (up to [`PEAK_Z_RANGE`]'s 3σ).
+const DIP_TOE_SCAN_SIGMAS: (f64, f64) = (-1.0, 3.0);
 /// Steps of that scan.
 const TOE_SCAN_STEPS: usize = 12;
 /// Most regula falsi steps after it, and the gap `σ·z − x*` at which it stops, px.
@@ -614,6 +624,8 @@ impl RoundedEdge {
         let (from, to) = PEAK_Z_RANGE;
         let (mut lo, mut hi) = if self.curvature(from) > 0.0 && self.curvature(to) < 0.0 {
             (from, to)
+        } else if self.step > 0.0 {
+            return None;
         } else {
             let z_at = |i: usize| from + (to - from) * i as f64 / PEAK_SCAN_STEPS as f64;
             let i =
@@ -1145,20 +1157,20 @@ mod tests {
     }
 
     /// A half-round cap that rises from its toe without a step, or beside a step down there
-    /// (the substrate under the bead darker than beside it), at σ 1.1 to 3.2 px: the chain
-    /// fits the blur too and lands within 0.03 px of the gradient maximum's distance from the
-    /// toe (0.8 to 3.9 px; within 0.005 px when written), where the quadratic path, which
-    /// reads the cap's rise as a step's (σ 1.3 to 1.5 times too large), falls 0.5 to 2.3 px
-    /// short.
+    /// (the substrate under the bead darker than beside it), at σ 1.1 to 3.23 px, on the
+    /// search's steps and between them: the chain fits the blur too (within 0.06 px) and lands
+    /// within 0.1 px of the gradient maximum's distance from the toe (0.8 to 3.9 px), where
+    /// the quadratic path, which reads the cap's rise as a step's, falls 0.5 to 2.3 px short.
     #[test]
     fn a_cap_without_a_step_up_lands_nearer_its_toe_than_the_quadratic() {
         let (width, half) = (115.0f64, 57.5f64);
-        for (sigma, down) in [(1.1, 0.0), (1.1, 10.0), (1.8, 0.0), (1.8, 10.0), (3.2, 0.0), (3.2, 10.0)] {
+        for (sigma, down) in [(1.1, 0.0), (1.15, 10.0), (1.8, 0.0), (2.45, 10.0), (3.2, 0.0), (3.23, 10.0)] {
             let cap = 100.0 / half.sqrt();
             let b = move |t: f64| -down + cap * t.sqrt() * (1.0 - t / (4.0 * half));
             let (peak, chain, quadratic) = chain_and_quadratic(sigma, width, &b);
             let label = format!("σ {sigma}, down {down}: {chain:?} {quadratic:?} vs {peak}");
-            assert!((chain.offset_px - peak).abs() <= 0.03, "{label}");
+            assert!((chain.sigma_px - sigma).abs() <= 0.06, "{label}");
+            assert!((chain.offset_px - peak).abs() <= 0.1, "{label}");
             assert!(peak - quadratic.offset_px > 0.5, "{label}");
         }
     }
