@@ -454,7 +454,7 @@ fn rounded_offset(
 
 /// [`toe_over_blurs`] where its fit explains the profile: its residual at most
 /// [`MAX_FITTED_BLUR_RESIDUAL`] of the model's with the quadratic path's toe and blur, and its
-/// blur within the range searched (not on its end).
+/// blur within the range searched (not on its upper end).
 fn fitted_blur(x: &[f64], y: &[f64], model: &Model, quadratic: &GradientOffset) -> Option<(f64, (f64, RoundedEdge))> {
     let (rss, sigma, found) = toe_over_blurs(x, y, model)?;
     let before = residual(x, y, -quadratic.offset_px, quadratic.sigma_px, model)?;
@@ -471,9 +471,9 @@ const MAX_FITTED_BLUR_RESIDUAL: f64 = 0.5;
 
 /// [`toe_at_blur`] over the blurs of [`SIGMA_RANGE_PX`], the one whose fit leaves the least
 /// residual: at its coarse steps, then at a half, a quarter and an eighth of a step either
-/// side of the best so far (0.05 px apart at the end); its residual, blur and toe. Where the quadratic path's σ, read from the
-/// profile's rise as if it were a step's, has no toe (a cap rising from its toe without a
-/// step, or beside a step down).
+/// side of the best so far (0.05 px apart at the end); its residual, blur and toe. For where
+/// the quadratic path's σ, read from the profile's rise as if it were a step's, has no toe (a
+/// cap rising from its toe without a step, or beside a step down).
 fn toe_over_blurs(x: &[f64], y: &[f64], model: &Model) -> Option<(f64, f64, (f64, RoundedEdge))> {
     let (lo, hi, step) = SIGMA_RANGE_PX;
     let fit = |sigma: f64| -> Option<(f64, f64, (f64, RoundedEdge))> {
@@ -617,9 +617,9 @@ impl RoundedEdge {
 
     /// The gradient maximum, in σ from the toe (+ inside): where the curvature falls through
     /// zero within [`PEAK_Z_RANGE`], from positive at its outer end to negative at its inner
-    /// end; where it is not positive at the outer end (a step down at the toe, the substrate
-    /// under the bead darker than beside it, before the cap's rise), the first such fall on a
-    /// scan of [`PEAK_SCAN_STEPS`] inwards. `None` without a fall.
+    /// end; where the step is down and the curvature not positive at the outer end (the
+    /// substrate under the bead darker than beside it, a dip before the cap's rise), the first
+    /// such fall on a scan of [`PEAK_SCAN_STEPS`] inwards. `None` without a fall.
     fn peak_z(&self) -> Option<f64> {
         let (from, to) = PEAK_Z_RANGE;
         let (mut lo, mut hi) = if self.curvature(from) > 0.0 && self.curvature(to) < 0.0 {
