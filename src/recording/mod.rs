@@ -812,7 +812,7 @@ mod tests {
     use super::*;
     use crate::base::grid::PointPx;
     use crate::vision::codec::BlockJumps;
-    use crate::vision::filter::FilterParams;
+    use crate::vision::filter::{settled_at, FilterParams};
     use crate::vision::pipeline::W2Analysis;
     use crate::vision::previous_bead::SideEvidence;
     use crate::vision::Measurement;
@@ -849,24 +849,16 @@ mod tests {
         a.outcome.as_ref().unwrap().width_mm
     }
 
-    fn started_at(width_mm: f64) -> MeasurementFilter {
-        let mut f = MeasurementFilter::new(FilterParams::default());
-        for _ in 0..10 {
-            f.push(width_mm);
-        }
-        f
-    }
-
     #[test]
     fn a_rejected_reading_takes_the_other_boundary_the_filter_keeps_nearest_its_median() {
-        let f = started_at(6.5);
+        let f = settled_at(6.5);
         let (a, swapped) = BoundarySwap::default().choose(frame(7.4, &[6.9, 6.6, 8.0]), BeadSide::Left, &f);
         assert!(swapped);
         assert_eq!(width(&a), 6.6);
         // Kept as it is: a reading the filter keeps, none kept among the others, the warm-up.
         for (rule, others, filter) in [
-            (6.7, vec![6.5], started_at(6.5)),
-            (7.4, vec![7.2, 5.8], started_at(6.5)),
+            (6.7, vec![6.5], settled_at(6.5)),
+            (7.4, vec![7.2, 5.8], settled_at(6.5)),
             (7.4, vec![6.5], MeasurementFilter::new(FilterParams::default())),
         ] {
             let (a, swapped) = BoundarySwap::default().choose(frame(rule, &others), BeadSide::Left, &filter);
@@ -878,7 +870,7 @@ mod tests {
     /// the rule has been rejected `sfilter_size` times in a row, and the filter confirms the step.
     #[test]
     fn a_step_the_rule_reads_reaches_the_filter() {
-        let mut f = started_at(6.5);
+        let mut f = settled_at(6.5);
         let n2 = f.params().sfilter_size;
         let mut swap = BoundarySwap::default();
         let mut verdicts = Vec::new();
@@ -898,7 +890,7 @@ mod tests {
     /// other boundary the filter keeps is taken on every frame.
     #[test]
     fn a_rule_that_jumps_between_boundaries_keeps_being_swapped() {
-        let mut f = started_at(6.5);
+        let mut f = settled_at(6.5);
         let mut swap = BoundarySwap::default();
         for i in 0..20 {
             let rule = if i % 2 == 0 { 5.4 } else { 8.3 };
@@ -912,7 +904,7 @@ mod tests {
     /// (as `RunState` keeps it) to the same choices.
     #[test]
     fn the_swap_resumes_from_its_saved_state() {
-        let mut f = started_at(6.5);
+        let mut f = settled_at(6.5);
         let mut whole = BoundarySwap::default();
         let mut choices = Vec::new();
         let mut resumed = None;
@@ -924,7 +916,7 @@ mod tests {
             choices.push(swapped);
             f.push(width(&a));
         }
-        let mut f = started_at(6.5);
+        let mut f = settled_at(6.5);
         let mut swap = BoundarySwap::default();
         for (i, &expected) in choices.iter().enumerate() {
             if i == 3 {

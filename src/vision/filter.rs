@@ -440,6 +440,17 @@ fn median(values: impl Iterator<Item = f64>) -> f64 {
     crate::base::stats::quantile(&v, 0.5)
 }
 
+/// A filter with the default parameters after ten readings of `width_mm` (its warm-up over):
+/// the tests' starting point here and in the recording's.
+#[cfg(test)]
+pub(crate) fn settled_at(width_mm: f64) -> MeasurementFilter {
+    let mut f = MeasurementFilter::new(FilterParams::default());
+    for _ in 0..10 {
+        f.push(width_mm);
+    }
+    f
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -515,10 +526,7 @@ mod tests {
     /// started stays an outlier, though it agreed with the change's other outliers.
     #[test]
     fn a_changes_outliers_are_judged_against_the_queue_it_started() {
-        let mut f = MeasurementFilter::new(FilterParams::default());
-        for _ in 0..10 {
-            f.push(6.2);
-        }
+        let mut f = settled_at(6.2);
         let verdicts: Vec<Verdict> = [6.9, 7.2, 7.4, 7.45, 7.5].iter().map(|&x| f.push(x)).collect();
         assert_eq!(verdicts[4], Verdict::NewNormal, "{verdicts:?}");
         assert_eq!(f.revised(), &[1, 2], "7.45 and 7.4 start the queue with 7.5");
@@ -527,10 +535,7 @@ mod tests {
 
     #[test]
     fn a_tracked_step_takes_its_agreeing_outliers_along() {
-        let mut f = MeasurementFilter::new(FilterParams::default());
-        for _ in 0..10 {
-            f.push(6.2);
-        }
+        let mut f = settled_at(6.2);
         // A ramp's first outlier (8.3) lies further than 0.2 mm from the new width.
         let verdicts: Vec<Verdict> = [8.3, 8.7, 8.8, 8.75, 8.8].iter().map(|&x| f.push(x)).collect();
         assert_eq!(verdicts[4], Verdict::NewNormal, "{verdicts:?}");

@@ -118,13 +118,15 @@ impl ReadingScatter {
         // (about their mean in absolute time it would be a rounding error's).
         let t0 = self.trend[0].time_s;
         let t_mean = self.trend.iter().map(|r| r.time_s - t0).sum::<f64>() / nf;
+        // A time from the trend's mean time.
+        let centred = |t: f64| t - t0 - t_mean;
         let w_mean = self.trend.iter().map(|r| r.width_px).sum::<f64>() / nf;
-        let stt: f64 = self.trend.iter().map(|r| (r.time_s - t0 - t_mean).powi(2)).sum();
+        let stt: f64 = self.trend.iter().map(|r| centred(r.time_s).powi(2)).sum();
         if stt.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
-        let slope = self.trend.iter().map(|r| (r.time_s - t0 - t_mean) * (r.width_px - w_mean)).sum::<f64>() / stt;
-        let dt = time_s - t0 - t_mean;
+        let slope = self.trend.iter().map(|r| centred(r.time_s) * (r.width_px - w_mean)).sum::<f64>() / stt;
+        let dt = centred(time_s);
         let predicted = w_mean + slope * dt;
         let spread = (1.0 + 1.0 / nf + dt * dt / stt).sqrt();
         Some((width_px - predicted) / spread)
