@@ -90,6 +90,7 @@ pub const RANGES: &[KeyRange] = &[
     r("subpixel.outside_share", O(0.0), C(2.0)),
     r("subpixel.inside_share", O(0.0), C(1.0)),
     r("subpixel.reach_share", C(0.0), C(0.5)),
+    r("subpixel.slope_outside_share", O(0.0), C(2.0)),
     int("filter.queue_size", 1.0, 100_000.0),
     int("filter.sfilter_size", 1.0, 100_000.0),
     r("filter.outlier_tolerance_mm", O(0.0), C(1_000.0)),

@@ -644,8 +644,11 @@ impl Pipeline {
             return line;
         }
         let sigma_start_px = self.params.gaussian.sigma_px.hypot(subpixel::OPTICS_SIGMA_START_PX);
-        let offset =
-            subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, line.polarity, sigma_start_px, p);
+        // A rising boundary (refined with the opposite polarity) keeps the shorter outside.
+        let rising_boundary = line.polarity != self.params.measure.polarity;
+        let outside_share = if rising_boundary { p.outside_share } else { p.slope_outside_share };
+        let profile = subpixel::SlopeProfile { sigma_start_px, outside_share };
+        let offset = subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, line.polarity, profile, p);
         match offset {
             Some(o) => RefinedEdge {
                 line: subpixel::moved_outwards(&line.line, self.c0_roi, o.offset_px),

@@ -92,6 +92,13 @@ pub struct SubpixelParams {
     /// brightness next to it gives the gradient maximum ([`slope_offset`], step 9c): a bead
     /// whose brightness falls off towards its toes has its gradient maximum `σ²·b/S` inside.
     pub slope_correction: bool,
+    /// Step 9c's mean profile outside a free edge or a falling boundary to an earlier bead, at
+    /// most this share of half the pair's width. A narrow bead's edge blurred by more than a
+    /// pixel needs 2σ and a sample outside it for the outside level (on the 0.445 mm/px
+    /// camera a bead is 15 px wide). A rising boundary (an earlier bead brighter than the
+    /// toe) keeps `outside_share`: beyond it lies that bead's dome, whose fall a longer
+    /// outside level takes in.
+    pub slope_outside_share: f64,
 }
 
 /// The fixed model term per unit of slope sensitivity `σ²·L/S`
@@ -149,6 +156,8 @@ impl SubpixelParams {
         check::require(i > 0.0 && i <= 1.0, "inside_share", i, "must be above 0 and at most 1")?;
         let r = self.reach_share;
         check::require((0.0..=0.5).contains(&r), "reach_share", r, "must be 0 to 0.5")?;
+        let so = self.slope_outside_share;
+        check::require(so > 0.0 && so <= 2.0, "slope_outside_share", so, "must be above 0 and at most 2")?;
         Ok(())
     }
 }
@@ -172,6 +181,7 @@ impl Default for SubpixelParams {
             inside_share: 0.7,
             reach_share: 0.5,
             slope_correction: true,
+            slope_outside_share: 0.8,
         }
     }
 }
@@ -640,11 +650,22 @@ const SLOPE_PROFILES_HALF_PX: i64 = 8;
 /// measurement of σ starts.
 pub const OPTICS_SIGMA_START_PX: f64 = 0.6;
 
+/// What [`slope_offset`] reads beyond [`SubpixelParams`]: where its measurement of σ starts
+/// and how far outside the edge its profile may run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlopeProfile {
+    /// The blur σ starts from, px (the pipeline's smoothing and [`OPTICS_SIGMA_START_PX`]).
+    pub sigma_start_px: f64,
+    /// The profile outside the edge at most this share of the pair's half width:
+    /// `slope_outside_share`, or `outside_share` on a rising boundary to an earlier bead.
+    pub outside_share: f64,
+}
+
 /// Step 9c: how far the gradient edge `line` of a pair lies inside the bead's toe
 /// ([`edge_model::gradient_offset`] on the mean of the profiles across it near the measuring
-/// line, read from `params.outside_px` outside it, at most `params.outside_share` of the
+/// line, read from `params.outside_px` outside it, at most `profile.outside_share` of the
 /// pair's half width, up to the pair's `other` edge or `params.inside_px` inside it, whichever
-/// is nearer), starting from the blur `sigma_start_px`.
+/// is nearer), starting from the blur `profile.sigma_start_px`.
 /// `None` when the profiles leave the image or the levels give no offset.
 pub fn slope_offset(
     smoothed: &Plane,
@@ -652,12 +673,13 @@ pub fn slope_offset(
     other: &EdgeLine,
     c0: PointPx,
     polarity: Polarity,
-    sigma_start_px: f64,
+    profile: SlopeProfile,
     params: &SubpixelParams,
 ) -> Option<edge_model::GradientOffset> {
+    let SlopeProfile { sigma_start_px, outside_share } = profile;
     let frame = ProfileFrame::of(line, c0, polarity);
     let interior = other.signed_distance(frame.foot).abs();
-    let outside = params.outside_px.min(params.outside_share * 0.5 * interior).floor().max(0.0) as usize;
+    let outside = params.outside_px.min(outside_share * 0.5 * interior).floor().max(0.0) as usize;
     let inside = interior.min(params.inside_px).floor().max(0.0) as usize;
     let along = (-SLOPE_PROFILES_HALF_PX..=SLOPE_PROFILES_HALF_PX).map(|k| (k as f64, 0.0));
     let mean = frame.mean_profile(smoothed, along, (-(outside as i64), inside as i64))?;
@@ -865,9 +887,12 @@ mod tests {
             };
             let (l, r) = (refine(41.0), refine(55.0));
             assert!((r.rho_px - l.rho_px) < right - left - 0.25, "gradient width {}", r.rho_px - l.rho_px);
-            let sigma_start = 1f64.hypot(OPTICS_SIGMA_START_PX);
+            let profile = SlopeProfile {
+                sigma_start_px: 1f64.hypot(OPTICS_SIGMA_START_PX),
+                outside_share: params.slope_outside_share,
+            };
             for (line, other, truth) in [(l, r, left), (r, l, right)] {
-                let offset = slope_offset(&plane, &line, &other, c0, polarity, sigma_start, &params).unwrap();
+                let offset = slope_offset(&plane, &line, &other, c0, polarity, profile, &params).unwrap();
                 let moved = moved_outwards(&line, c0, offset.offset_px);
                 assert!((moved.rho_px - truth).abs() < 0.05, "dark {dark}: {} vs {truth} ({offset:?})", moved.rho_px);
             }

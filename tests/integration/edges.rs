@@ -147,6 +147,30 @@ fn nit_edges_are_within_a_tenth_of_a_millimetre() {
     }
 }
 
+/// The gradient maximum (the default) on NIT-like frames of a rounded bead. Step 9c reads the
+/// outside level beyond 2σ outside the edge, from up to `slope_outside_share` (0.8) of half
+/// the pair's width: on a bead 15 px wide blurred by 1.5 px the shorter 0.6 left no sample
+/// there on most frames (71 to 78 % valid, the edges uncorrected), and on the half-round cap
+/// blurred by 0.6 px, whose rise read as a step's gives a σ near 1.7 px, none either (1.8 px
+/// narrow). The half-rounded bead at blur 1.5 px: at least 95 % valid, median |error|
+/// ≤ 0.3 px (0.23 to 0.25 px when written, against the target's 0.225 px); the cap at blur
+/// 0.6 px: |median signed error| ≤ 1 px (about 0.7 px narrow when written: on a profile this
+/// short the offset is held within σ/2, docs/algorithm.md, step 9c). With the share at 0.6:
+/// 72 to 75 % valid, and the cap 1.65 to 1.77 px narrow.
+#[test]
+fn nit_rounded_gradient_edges_read_their_outside_level() {
+    for lag in ["0", "0.3"] {
+        let r = measure_with("nit", NIT_FRAMES, ("0.5", "1.5", lag), "gradient");
+        let label = format!("half-rounded, lag {lag}: {r:?}");
+        assert!(r.valid_share() >= 0.95, "{label}");
+        assert!(r.median_abs_error_px <= 0.3, "{label}");
+        let r = measure_with("nit", NIT_FRAMES, ("1", "0.6", lag), "gradient");
+        let label = format!("cap, lag {lag}: {r:?}");
+        assert!(r.valid_share() >= 0.9, "{label}");
+        assert!(r.median_error_px.abs() <= 1.0, "{label}");
+    }
+}
+
 /// The uncertainty is honest: pooled over a soft edge with image lag (60 Xiris frames, gradient
 /// edges with `model_term = "fit"`), the NIT recording with the defaults (200 frames; the slope
 /// correction moves its domed bead's edges onto the toes, so the fixed model term holds), and
