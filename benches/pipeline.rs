@@ -94,6 +94,7 @@ fn stages(c: &mut Criterion) {
                     mpp,
                     reach,
                     origin,
+                    cfg.gaussian.noise_inflation(cfg.subpixel.step_px),
                     &cfg.subpixel,
                 ),
                 subpixel::refine_edge(
@@ -104,6 +105,7 @@ fn stages(c: &mut Criterion) {
                     mpp,
                     reach,
                     origin,
+                    cfg.gaussian.noise_inflation(cfg.subpixel.step_px),
                     &cfg.subpixel,
                 ),
             )

@@ -67,6 +67,28 @@ impl GaussianParams {
         let sum: f64 = taps.iter().sum();
         taps.iter().map(|t| (t / sum) as f32).collect()
     }
+
+    /// How much the blur's own correlation inflates the variance of a mean of values read
+    /// `spacing_px` apart along a line through white noise blurred by this kernel:
+    /// `1 + 2·Σₖ ρ(k·spacing)`, `ρ(d) = Σⱼ wⱼ·wⱼ₊d / Σⱼ wⱼ²` the kernel's autocorrelation at
+    /// integer `d` (linear between them, 0 beyond the kernel). 1 for a single tap or a
+    /// spacing of 0 or less (no such mean).
+    pub fn noise_inflation(&self, spacing_px: f64) -> f64 {
+        if spacing_px.is_nan() || spacing_px <= 0.0 {
+            return 1.0;
+        }
+        let w: Vec<f64> = self.kernel().iter().map(|&t| f64::from(t)).collect();
+        let energy: f64 = w.iter().map(|t| t * t).sum();
+        let rho_at = |lag: usize| -> f64 { w.iter().zip(w.iter().skip(lag)).map(|(a, b)| a * b).sum::<f64>() / energy };
+        let rho = |d: f64| -> f64 {
+            let lag = d.floor() as usize;
+            let f = d - lag as f64;
+            rho_at(lag) * (1.0 - f) + rho_at(lag + 1) * f
+        };
+        let reach = w.len() as f64;
+        let terms = (reach / spacing_px).ceil() as usize;
+        1.0 + 2.0 * (1..=terms).map(|k| rho(k as f64 * spacing_px)).sum::<f64>()
+    }
 }
 
 /// Index into `0..n` with the border mirrored (reflect-101).
@@ -247,6 +269,49 @@ mod tests {
         for (a, b) in k.iter().zip([0.0625, 0.25, 0.375, 0.25, 0.0625]) {
             assert!((a - b).abs() < 1e-6, "{k:?}");
         }
+    }
+
+    /// The inflation against the naive reference: white noise blurred by the kernel, the
+    /// variance of means of `n` values `spacing` apart along its rows against a single
+    /// value's. Within 10 % (the sample of 1 500 means gives 4 % standard error; the mean over
+    /// a finite `n` leaves 1 to 2 % below the infinite sum).
+    #[test]
+    fn the_noise_inflation_matches_blurred_white_noise() {
+        let (w, h, n) = (400usize, 300usize, 40usize);
+        let mut rng = crate::base::rng::Rng::new(11);
+        let noise = Plane::from_vec(w, h, (0..w * h).map(|_| rng.gaussian() as f32).collect()).unwrap();
+        for (params, spacing) in [
+            (GaussianParams { kernel_size: 5, sigma_px: 1.0 }, 1usize),
+            (GaussianParams { kernel_size: 5, sigma_px: 1.0 }, 2),
+            (GaussianParams { kernel_size: 9, sigma_px: 2.0 }, 1),
+            (GaussianParams { kernel_size: 5, sigma_px: 0.0 }, 1),
+        ] {
+            let blurred = gaussian_blur(&noise, &params);
+            let (mut singles, mut means) = (Vec::new(), Vec::new());
+            for y in (10..h - 10).step_by(4) {
+                for x0 in (10..w - 10 - n * spacing).step_by(n * spacing / 2 + 1) {
+                    let values: Vec<f64> = (0..n).map(|k| f64::from(blurred.at(x0 + k * spacing, y))).collect();
+                    singles.push(values[0]);
+                    means.push(values.iter().sum::<f64>() / n as f64);
+                }
+            }
+            let var = |v: &[f64]| {
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64
+            };
+            let measured = var(&means) * n as f64 / var(&singles);
+            let inflation = params.noise_inflation(spacing as f64);
+            assert!(
+                (measured / inflation - 1.0).abs() < 0.1,
+                "{params:?} spacing {spacing}: {measured} vs {inflation}"
+            );
+        }
+        let one_tap = GaussianParams { kernel_size: 1, sigma_px: 1.0 };
+        assert_eq!(one_tap.noise_inflation(1.0), 1.0);
+        assert_eq!(GaussianParams::default().noise_inflation(0.0), 1.0);
+        // Half-pixel spacing counts twice as many correlated neighbours.
+        let p = GaussianParams::default();
+        assert!(p.noise_inflation(0.5) > 1.9 * p.noise_inflation(1.0));
     }
 
     #[test]

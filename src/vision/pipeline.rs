@@ -488,6 +488,9 @@ pub struct Pipeline {
     roi_size_px: [f64; 2],
     /// The camera.
     pub camera: PinholeCamera,
+    /// How much step 3's smoothing inflates the variance of a mean of step 9's points along
+    /// an edge (`GaussianParams::noise_inflation` at `step_px`).
+    noise_inflation: f64,
     frame_width: u32,
     frame_height: u32,
 }
@@ -515,6 +518,7 @@ impl Pipeline {
             theta_c_rad: geometry.theta_c_rad,
             hough_window: geometry.hough_window,
             roi_size_px: [f64::from(roi.width), f64::from(roi.height)],
+            noise_inflation: params.gaussian.noise_inflation(params.subpixel.step_px.max(subpixel::LEAST_STEP_PX)),
             frame_width,
             frame_height,
         })
@@ -617,7 +621,18 @@ impl Pipeline {
         }
         let mm_per_px = self.camera.mm_per_px();
         let origin = self.roi.to_frame(PointPx::new(0.0, 0.0));
-        match subpixel::refine_edge(smoothed, &line, self.c0_roi, polarity, mm_per_px, reach_px, origin, &c.subpixel) {
+        let inflation = self.noise_inflation;
+        match subpixel::refine_edge(
+            smoothed,
+            &line,
+            self.c0_roi,
+            polarity,
+            mm_per_px,
+            reach_px,
+            origin,
+            inflation,
+            &c.subpixel,
+        ) {
             Some(edge) => {
                 RefinedEdge { line: edge.line, found: line, refinement: Some(edge), correction: None, polarity }
             }

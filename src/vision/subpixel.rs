@@ -190,7 +190,10 @@ impl Default for SubpixelParams {
 /// interior side; `mm_per_px` converts `half_length_mm`; `reach_px` is how far outside the line
 /// a stronger edge is looked for (0: not at all; [`SubpixelParams::reach_share`] of the pair's
 /// width); `grid_origin` is the frame position of the ROI's corner (where a block codec's
-/// grid lies, [`SubpixelEdge::block_jumps`]). Returns the line with its uncertainty at C0's
+/// grid lies, [`SubpixelEdge::block_jumps`]); `noise_inflation` is how much the smoothing's
+/// own correlation inflates the variance of a mean of points `step_px` apart along the edge
+/// ([`crate::vision::gaussian::GaussianParams::noise_inflation`]; the least the line's
+/// uncertainty counts, [`SubpixelEdge::of`]). Returns the line with its uncertainty at C0's
 /// measuring line, or `None` when too few edge points were found.
 #[allow(clippy::too_many_arguments)] // the stage's inputs, each a different quantity
 pub fn refine_edge(
@@ -201,13 +204,14 @@ pub fn refine_edge(
     mm_per_px: f64,
     reach_px: f64,
     grid_origin: PointPx,
+    noise_inflation: f64,
     params: &SubpixelParams,
 ) -> Option<SubpixelEdge> {
     let frame = ProfileFrame::of(line, c0, polarity);
     // `sign` turns "derivative along the normal" into "derivative into the bead".
     let ProfileFrame { foot, along, normal, inward, sign } = frame;
     let radius = params.search_px.max(1.0).ceil() as i64;
-    let step = params.step_px.max(0.25);
+    let step = params.step_px.max(LEAST_STEP_PX);
     let half_length_px = (params.half_length_mm / mm_per_px).max(3.0);
     let n_steps = (half_length_px / step).floor() as i64;
 
@@ -307,7 +311,8 @@ pub fn refine_edge(
         return None;
     }
     let fitted = fit_line(&kept, line.theta_rad)?;
-    Some(SubpixelEdge::of(EdgeLine { votes: line.votes, ..fitted }, &kept, c0, model_u_px, toe_inward_px, grid_origin))
+    let fitted = EdgeLine { votes: line.votes, ..fitted };
+    Some(SubpixelEdge::of(fitted, &kept, c0, model_u_px, toe_inward_px, grid_origin, noise_inflation))
 }
 
 /// A refined edge (step 9) with how well its place is known.
@@ -338,10 +343,12 @@ impl SubpixelEdge {
     /// variance `σ²(1/n + s̄²/Σ(sᵢ − s̄)²)`. Neighbouring points share image noise (the
     /// Gaussian of step 3 and the bead's ripples span several samples), so `n` is the effective
     /// count `n(1 − r₁)/(1 + r₁)`, `r₁` the lag-1 autocorrelation of the residuals in order
-    /// along the line (clamped to 0 to 0.95). `model_u_px` stands for what those residuals
-    /// cannot show: the edge model's own error on the mean profile (step 3b). `grid_origin`
-    /// is the frame position of the points' origin (the ROI's corner), where a block codec's
-    /// grid lies.
+    /// along the line (clamped to 0 to 0.95), but never more than `n / noise_inflation`: the
+    /// smoothing's own correlation, which a few residuals cannot show (seven points of a
+    /// narrow bead's edge give a lag-1 estimate near 0 whatever their correlation).
+    /// `model_u_px` stands for what those residuals cannot show: the edge model's own error
+    /// on the mean profile (step 3b). `grid_origin` is the frame position of the points'
+    /// origin (the ROI's corner), where a block codec's grid lies.
     pub fn of(
         line: EdgeLine,
         points: &[PointPx],
@@ -349,6 +356,7 @@ impl SubpixelEdge {
         model_u_px: f64,
         toe_inward_px: Option<f64>,
         grid_origin: PointPx,
+        noise_inflation: f64,
     ) -> SubpixelEdge {
         let foot = line.foot(c0);
         let along = line.direction();
@@ -363,7 +371,7 @@ impl SubpixelEdge {
         let samples: Vec<(f64, f64)> = located.iter().map(|&(s, r, _)| (s, r)).collect();
         SubpixelEdge {
             line,
-            line_u_px: offset_variance(&samples).sqrt(),
+            line_u_px: offset_variance(&samples, noise_inflation).sqrt(),
             model_u_px: model_u_px.max(0.0),
             toe_inward_px,
             moments: CurveMoments::of(&samples),
@@ -388,8 +396,9 @@ impl SubpixelEdge {
 }
 
 /// Variance of a fitted line's offset at `s = 0`, px², from `(sᵢ, rᵢ)` in order of `s`:
-/// along-line positions and residuals. Infinite with fewer than 3 points or no spread.
-fn offset_variance(samples: &[(f64, f64)]) -> f64 {
+/// along-line positions and residuals, inflated by their correlation, at least by
+/// `least_inflation`. Infinite with fewer than 3 points or no spread.
+fn offset_variance(samples: &[(f64, f64)], least_inflation: f64) -> f64 {
     let n = samples.len();
     if n < 3 {
         return f64::INFINITY;
@@ -401,7 +410,8 @@ fn offset_variance(samples: &[(f64, f64)]) -> f64 {
     if sss <= 0.0 {
         return f64::INFINITY;
     }
-    sigma2 * (1.0 / nf + s_mean * s_mean / sss) * stats::correlation_inflation(samples.iter().map(|p| p.1))
+    let inflation = stats::correlation_inflation(samples.iter().map(|p| p.1)).max(least_inflation);
+    sigma2 * (1.0 / nf + s_mean * s_mean / sss) * inflation
 }
 
 /// Where the profiles across an edge are read: the foot of C0 on the line, the directions
@@ -650,6 +660,9 @@ const SLOPE_PROFILES_HALF_PX: i64 = 8;
 /// measurement of σ starts.
 pub const OPTICS_SIGMA_START_PX: f64 = 0.6;
 
+/// The least spacing of the samples along an edge, px (`step_px` below it is raised to it).
+pub const LEAST_STEP_PX: f64 = 0.25;
+
 /// What [`slope_offset`] reads beyond [`SubpixelParams`]: where its measurement of σ starts
 /// and how far outside the edge its profile may run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -743,7 +756,7 @@ mod tests {
         reach_px: f64,
         params: &SubpixelParams,
     ) -> Option<EdgeLine> {
-        refine_edge(plane, line, c0, polarity, mm_per_px, reach_px, PointPx::new(0.0, 0.0), params).map(|e| e.line)
+        refine_edge(plane, line, c0, polarity, mm_per_px, reach_px, PointPx::new(0.0, 0.0), 1.0, params).map(|e| e.line)
     }
 
     /// A bright band between two edges, each a blurred step (erf profile) at a sub-pixel place.
@@ -951,6 +964,31 @@ mod tests {
             let fine = refined(&plain, &rough, c0, Polarity::Bright, 0.05, 30.0, &SubpixelParams::default());
             assert!((fine.unwrap().rho_px - truth).abs() < 0.05);
         }
+    }
+
+    /// The line's variance against the naive formula `σ²(1/n + s̄²/Σ(sᵢ − s̄)²)·F`: seven
+    /// residuals whose lag-1 estimate is negative (no inflation of their own) take the
+    /// smoothing's `F`; a slowly varying set keeps its own, larger one.
+    #[test]
+    fn a_short_edges_line_variance_counts_the_smoothings_correlation() {
+        let naive = |samples: &[(f64, f64)], f: f64| {
+            let n = samples.len() as f64;
+            let sigma2 = samples.iter().map(|(_, r)| r * r).sum::<f64>() / (n - 2.0);
+            let mean = samples.iter().map(|(s, _)| s).sum::<f64>() / n;
+            let sss: f64 = samples.iter().map(|(s, _)| (s - mean).powi(2)).sum();
+            sigma2 * (1.0 / n + mean * mean / sss) * f
+        };
+        let smoothing = GaussianParams::default().noise_inflation(1.0);
+        let alternating: Vec<(f64, f64)> =
+            (0..7).map(|i| (f64::from(i) - 2.0, if i % 2 == 0 { 0.1 } else { -0.1 })).collect();
+        assert!((offset_variance(&alternating, smoothing) - naive(&alternating, smoothing)).abs() < 1e-12);
+        assert!((offset_variance(&alternating, 1.0) - naive(&alternating, 1.0)).abs() < 1e-12);
+        // A ramp's r₁ (about 0.93 over 40 points, stats::correlation_inflation, tested against
+        // its own naive formula) inflates by about 27, more than the smoothing's 3.48.
+        let slow: Vec<(f64, f64)> = (0..40).map(|i| (f64::from(i) - 20.0, (f64::from(i) * 0.01).sin())).collect();
+        let own = stats::correlation_inflation(slow.iter().map(|p| p.1));
+        assert!(own > 5.0 * smoothing, "{own}");
+        assert!((offset_variance(&slow, smoothing) - naive(&slow, own)).abs() < 1e-9 * naive(&slow, own));
     }
 
     #[test]
