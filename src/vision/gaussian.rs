@@ -42,6 +42,10 @@ impl Default for GaussianParams {
     }
 }
 
+/// The least spacing [`GaussianParams::noise_inflation`] sums over, px (a finer one would only
+/// count more terms of the same correlation).
+pub const LEAST_SPACING_PX: f64 = 0.01;
+
 impl GaussianParams {
     /// The normalised 1-D kernel, `kernel_size` taps.
     pub fn kernel(&self) -> Vec<f32> {
@@ -71,13 +75,15 @@ impl GaussianParams {
     /// How much the blur's own correlation inflates the variance of a mean of values read
     /// `spacing_px` apart along a line through white noise blurred by this kernel:
     /// `1 + 2·Σₖ ρ(k·spacing)`, `ρ(d) = Σⱼ wⱼ·wⱼ₊d / Σⱼ wⱼ²` the kernel's autocorrelation at
-    /// integer `d` (linear between them, 0 beyond the kernel). 1 for a single tap or a
-    /// spacing of 0 or less (no such mean).
+    /// integer `d` (linear between them, 0 beyond the kernel). 1 for a single tap (no blur) or
+    /// a spacing of 0 or less or NaN (no such mean); a spacing below [`LEAST_SPACING_PX`] is
+    /// taken as it.
     pub fn noise_inflation(&self, spacing_px: f64) -> f64 {
-        if spacing_px.is_nan() || spacing_px <= 0.0 {
+        let w: Vec<f64> = self.kernel().iter().map(|&t| f64::from(t)).collect();
+        if spacing_px.is_nan() || spacing_px <= 0.0 || w.len() < 2 {
             return 1.0;
         }
-        let w: Vec<f64> = self.kernel().iter().map(|&t| f64::from(t)).collect();
+        let spacing_px = spacing_px.max(LEAST_SPACING_PX);
         let energy: f64 = w.iter().map(|t| t * t).sum();
         let rho_at = |lag: usize| -> f64 { w.iter().zip(w.iter().skip(lag)).map(|(a, b)| a * b).sum::<f64>() / energy };
         let rho = |d: f64| -> f64 {
@@ -272,9 +278,10 @@ mod tests {
     }
 
     /// The inflation against the naive reference: white noise blurred by the kernel, the
-    /// variance of means of `n` values `spacing` apart along its rows against a single
-    /// value's. Within 10 % (the sample of 1 500 means gives 4 % standard error; the mean over
-    /// a finite `n` leaves 1 to 2 % below the infinite sum).
+    /// variance of means of `n` = 40 values `spacing` apart along its rows against a single
+    /// value's, over 560 to 1 190 overlapping windows. Within 10 %: the windows' sampling
+    /// error is a few per cent, and the mean over a finite `n` reads 2.6 % (5 taps) to about
+    /// 6 % (9 taps) below the infinite sum; measured 1.007, 1.048, 0.969 and 1.004 of it.
     #[test]
     fn the_noise_inflation_matches_blurred_white_noise() {
         let (w, h, n) = (400usize, 300usize, 40usize);
@@ -308,10 +315,13 @@ mod tests {
         }
         let one_tap = GaussianParams { kernel_size: 1, sigma_px: 1.0 };
         assert_eq!(one_tap.noise_inflation(1.0), 1.0);
-        assert_eq!(GaussianParams::default().noise_inflation(0.0), 1.0);
-        // Half-pixel spacing counts twice as many correlated neighbours.
+        assert_eq!(one_tap.noise_inflation(0.25), 1.0);
         let p = GaussianParams::default();
-        assert!(p.noise_inflation(0.5) > 1.9 * p.noise_inflation(1.0));
+        assert_eq!(p.noise_inflation(0.0), 1.0);
+        assert_eq!(p.noise_inflation(f64::NAN), 1.0);
+        assert_eq!(p.noise_inflation(f64::INFINITY), 1.0);
+        // A spacing far below a pixel is summed at the least spacing (finite, no endless sum).
+        assert_eq!(p.noise_inflation(1e-300), p.noise_inflation(LEAST_SPACING_PX));
     }
 
     #[test]

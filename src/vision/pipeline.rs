@@ -518,7 +518,7 @@ impl Pipeline {
             theta_c_rad: geometry.theta_c_rad,
             hough_window: geometry.hough_window,
             roi_size_px: [f64::from(roi.width), f64::from(roi.height)],
-            noise_inflation: params.gaussian.noise_inflation(params.subpixel.step_px.max(subpixel::LEAST_STEP_PX)),
+            noise_inflation: params.gaussian.noise_inflation(params.subpixel.sample_step_px()),
             frame_width,
             frame_height,
         })
@@ -621,7 +621,6 @@ impl Pipeline {
         }
         let mm_per_px = self.camera.mm_per_px();
         let origin = self.roi.to_frame(PointPx::new(0.0, 0.0));
-        let inflation = self.noise_inflation;
         match subpixel::refine_edge(
             smoothed,
             &line,
@@ -630,7 +629,7 @@ impl Pipeline {
             mm_per_px,
             reach_px,
             origin,
-            inflation,
+            self.noise_inflation,
             &c.subpixel,
         ) {
             Some(edge) => {
@@ -659,7 +658,8 @@ impl Pipeline {
             return line;
         }
         let sigma_start_px = self.params.gaussian.sigma_px.hypot(subpixel::OPTICS_SIGMA_START_PX);
-        // A rising boundary (refined with the opposite polarity) keeps the shorter outside.
+        // A rising boundary (refined with the opposite polarity, `w2_outcome`) keeps
+        // `outside_share`: beyond it lies the earlier bead's dome.
         let rising_boundary = line.polarity != self.params.measure.polarity;
         let outside_share = if rising_boundary { p.outside_share } else { p.slope_outside_share };
         let profile = subpixel::SlopeProfile { sigma_start_px, outside_share };

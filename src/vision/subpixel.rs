@@ -79,7 +79,9 @@ pub struct SubpixelParams {
     /// a fit per edge (about as much as the rest of the frame's steps). A toe edge's term is
     /// always its fit's.
     pub model_term: ModelTerm,
-    /// The mean profile outside the edge at most this share of the distance to C0.
+    /// The mean profile outside the edge at most this share of the distance to C0 (the toe fit,
+    /// step 3b), and step 9c's outside a rising boundary to an earlier bead at most this share
+    /// of half the pair's width.
     pub outside_share: f64,
     /// The mean profile inside the edge at most this share of the distance to C0.
     pub inside_share: f64,
@@ -93,11 +95,11 @@ pub struct SubpixelParams {
     /// whose brightness falls off towards its toes has its gradient maximum `σ²·b/S` inside.
     pub slope_correction: bool,
     /// Step 9c's mean profile outside a free edge or a falling boundary to an earlier bead, at
-    /// most this share of half the pair's width. A narrow bead's edge blurred by more than a
-    /// pixel needs 2σ and a sample outside it for the outside level (on the 0.445 mm/px
-    /// camera a bead is 15 px wide). A rising boundary (an earlier bead brighter than the
-    /// toe) keeps `outside_share`: beyond it lies that bead's dome, whose fall a longer
-    /// outside level takes in.
+    /// most this share of half the pair's width (above 0, at most 2). A narrow bead's edge
+    /// blurred by more than a pixel needs 2σ and a sample outside it for the outside level (on
+    /// the 0.445 mm/px camera a bead is 15 px wide, its gradient edges about 12 px apart). A
+    /// rising boundary (an earlier bead brighter than the toe) keeps `outside_share`: beyond
+    /// it lies that bead's dome, whose fall a longer outside level takes in.
     pub slope_outside_share: f64,
 }
 
@@ -134,6 +136,11 @@ pub enum EdgeModel {
 }
 
 impl SubpixelParams {
+    /// The spacing of the samples along an edge, px: `step_px`, at least [`LEAST_STEP_PX`].
+    pub fn sample_step_px(&self) -> f64 {
+        self.step_px.max(LEAST_STEP_PX)
+    }
+
     /// Range checks that the types cannot express; keys within the table.
     ///
     /// # Errors
@@ -192,8 +199,8 @@ impl Default for SubpixelParams {
 /// width); `grid_origin` is the frame position of the ROI's corner (where a block codec's
 /// grid lies, [`SubpixelEdge::block_jumps`]); `noise_inflation` is how much the smoothing's
 /// own correlation inflates the variance of a mean of points `step_px` apart along the edge
-/// ([`crate::vision::gaussian::GaussianParams::noise_inflation`]; the least the line's
-/// uncertainty counts, [`SubpixelEdge::of`]). Returns the line with its uncertainty at C0's
+/// ([`crate::vision::gaussian::GaussianParams::noise_inflation`]): the line fit's variance is
+/// inflated by at least it ([`SubpixelEdge::of`]). Returns the line with its uncertainty at C0's
 /// measuring line, or `None` when too few edge points were found.
 #[allow(clippy::too_many_arguments)] // the stage's inputs, each a different quantity
 pub fn refine_edge(
@@ -211,7 +218,7 @@ pub fn refine_edge(
     // `sign` turns "derivative along the normal" into "derivative into the bead".
     let ProfileFrame { foot, along, normal, inward, sign } = frame;
     let radius = params.search_px.max(1.0).ceil() as i64;
-    let step = params.step_px.max(LEAST_STEP_PX);
+    let step = params.sample_step_px();
     let half_length_px = (params.half_length_mm / mm_per_px).max(3.0);
     let n_steps = (half_length_px / step).floor() as i64;
 
@@ -983,8 +990,8 @@ mod tests {
             (0..7).map(|i| (f64::from(i) - 2.0, if i % 2 == 0 { 0.1 } else { -0.1 })).collect();
         assert!((offset_variance(&alternating, smoothing) - naive(&alternating, smoothing)).abs() < 1e-12);
         assert!((offset_variance(&alternating, 1.0) - naive(&alternating, 1.0)).abs() < 1e-12);
-        // A ramp's r₁ (about 0.93 over 40 points, stats::correlation_inflation, tested against
-        // its own naive formula) inflates by about 27, more than the smoothing's 3.48.
+        // A ramp's r₁ (0.925 over 40 points, stats::correlation_inflation, tested against its
+        // own naive formula) inflates by 25.8, more than the smoothing's 3.48.
         let slow: Vec<(f64, f64)> = (0..40).map(|i| (f64::from(i) - 20.0, (f64::from(i) * 0.01).sin())).collect();
         let own = stats::correlation_inflation(slow.iter().map(|p| p.1));
         assert!(own > 5.0 * smoothing, "{own}");

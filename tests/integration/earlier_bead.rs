@@ -185,3 +185,27 @@ fn auto_keeps_a_rounded_bead_w1() {
         }
     }
 }
+
+/// Step 9c's profile outside a rising boundary (the earlier bead brighter than the toe) runs
+/// only `outside_share` (0.6) of half the pair's width, not `slope_outside_share` (0.8):
+/// beyond that boundary lies the earlier bead's dome. NIT at 100 % on the right (seed 3, 120
+/// frames, the docs' recording): |signed median| ≤ 0.2 px and at least 90 % within ±2u
+/// (measured +0.160 px and 96.3 %; with the boundary read to 0.8, `outside_share = 0.8`,
+/// +0.230 px and 87.2 %).
+#[test]
+fn a_rising_boundary_keeps_the_shorter_outside() {
+    let dir = tempfile::tempdir().unwrap();
+    let args =
+        ["--camera", "nit", "--frames", "120", "--seed", "3", "--earlier-bead", "1.0", "--previous-side", "right"];
+    synth(dir.path(), &args);
+    let config =
+        config_with(&dir.path().join("config.toml"), "right.toml", "[layer]\nprevious_bead_side = \"right\"\n");
+    let out = dir.path().join("out");
+    measure_cmd(&dir.path().join("frames"), &config, &out).arg("-q").assert().success();
+    let r = beadscope::synth::evaluate::compare(
+        &read_width(&out.join("width.csv")),
+        &read_truth(&dir.path().join("truth.csv")),
+    );
+    assert!(r.median_error_px.abs() <= 0.2, "{r:?}");
+    assert!(r.coverage_2u >= 0.9, "{r:?}");
+}

@@ -153,10 +153,11 @@ fn nit_edges_are_within_a_tenth_of_a_millimetre() {
 /// there on most frames (71 to 78 % valid, the edges uncorrected), and on the half-round cap
 /// blurred by 0.6 px, whose rise read as a step's gives a σ near 1.7 px, none either (1.8 px
 /// narrow). The half-rounded bead at blur 1.5 px: at least 95 % valid, median |error|
-/// ≤ 0.3 px (0.23 to 0.25 px when written, against the target's 0.225 px); the cap at blur
-/// 0.6 px: |median signed error| ≤ 1 px (about 0.7 px narrow when written: on a profile this
-/// short the offset is held within σ/2, docs/algorithm.md, step 9c). With the share at 0.6:
-/// 72 to 75 % valid, and the cap 1.65 to 1.77 px narrow.
+/// ≤ 0.3 px (looser than the target's 0.225 px, which these 60 frames do not meet: 0.23 to
+/// 0.25 px when written); the cap at blur 0.6 px: at least 90 % valid, |median signed error|
+/// ≤ 1 px (about 0.7 px narrow when written: on a profile this short the offset is held
+/// within σ/2, docs/algorithm.md, step 9c). With the share at 0.6: 72 to 75 % valid, and the
+/// cap 1.65 to 1.77 px narrow.
 #[test]
 fn nit_rounded_gradient_edges_read_their_outside_level() {
     for lag in ["0", "0.3"] {
