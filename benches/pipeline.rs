@@ -79,8 +79,7 @@ fn stages(c: &mut Criterion) {
     g.bench_function("8_edge_pair", |b| {
         b.iter(|| width::nearest_edge_pair(black_box(&filtered.accepted), &edges, p.c0_roi, p.theta_c_rad, &cfg.width))
     });
-    // As the pipeline does: the smoothing's inflation once per pipeline.
-    let inflation = cfg.gaussian.noise_inflation(cfg.subpixel.sample_step_px());
+    let inflation = p.noise_inflation();
     g.bench_function("9_subpixel_both_edges", |b| {
         b.iter(|| {
             let mpp = p.camera.mm_per_px();

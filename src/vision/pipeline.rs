@@ -529,6 +529,13 @@ impl Pipeline {
         &self.params
     }
 
+    /// How much step 3's smoothing inflates the variance of a mean of step 9's points along an
+    /// edge, the least inflation of each refined edge's line fit
+    /// ([`subpixel::refine_edge`]'s `noise_inflation`).
+    pub fn noise_inflation(&self) -> f64 {
+        self.noise_inflation
+    }
+
     /// Runs steps 1 to 10 on one decoded frame, with the configured travel direction.
     pub fn measure(&self, frame: &DynamicImage) -> FrameAnalysis {
         let geometry = FrameGeometry {
@@ -658,10 +665,10 @@ impl Pipeline {
             return line;
         }
         let sigma_start_px = self.params.gaussian.sigma_px.hypot(subpixel::OPTICS_SIGMA_START_PX);
-        // A rising boundary (refined with the opposite polarity, `w2_outcome`) keeps
-        // `outside_share`: beyond it lies the earlier bead's dome.
-        let rising_boundary = line.polarity != self.params.measure.polarity;
-        let outside_share = if rising_boundary { p.outside_share } else { p.slope_outside_share };
+        // An edge refined with the opposite polarity is a rising boundary to an earlier bead
+        // (`w2_outcome`): it keeps `outside_share`, as beyond it lies that bead's dome.
+        let opposite_polarity = line.polarity != self.params.measure.polarity;
+        let outside_share = if opposite_polarity { p.outside_share } else { p.slope_outside_share };
         let profile = subpixel::SlopeProfile { sigma_start_px, outside_share };
         let offset = subpixel::slope_offset(smoothed, &line.line, &other.line, self.c0_roi, line.polarity, profile, p);
         match offset {

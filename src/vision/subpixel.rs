@@ -136,7 +136,7 @@ pub enum EdgeModel {
 }
 
 impl SubpixelParams {
-    /// The spacing of the samples along an edge, px: `step_px`, at least [`LEAST_STEP_PX`].
+    /// The spacing of the samples along an edge, px: `step_px`, at least 0.25 px.
     pub fn sample_step_px(&self) -> f64 {
         self.step_px.max(LEAST_STEP_PX)
     }
@@ -668,7 +668,7 @@ const SLOPE_PROFILES_HALF_PX: i64 = 8;
 pub const OPTICS_SIGMA_START_PX: f64 = 0.6;
 
 /// The least spacing of the samples along an edge, px (`step_px` below it is raised to it).
-pub const LEAST_STEP_PX: f64 = 0.25;
+const LEAST_STEP_PX: f64 = 0.25;
 
 /// What [`slope_offset`] reads beyond [`SubpixelParams`]: where its measurement of σ starts
 /// and how far outside the edge its profile may run.
