@@ -5,7 +5,7 @@ use crate::vision::camera::{CameraParams, PinholeCamera};
 use crate::vision::codec::BlockJumps;
 use crate::vision::contrast::{self, ContrastMemo, EdgeEvidence, OneEdge, PairKind, Visibility, VisibilityParams};
 use crate::vision::curvature;
-use crate::vision::previous_bead::{BeadSide, PreviousBeadSide, ProfileEdge, W2Params};
+use crate::vision::previous_bead::{BeadSide, CrossProfile, PreviousBeadSide, ProfileEdge, W2Params};
 use crate::vision::roi::RoiParams;
 use crate::vision::threshold::Polarity;
 use crate::vision::{
@@ -743,6 +743,7 @@ impl Pipeline {
         &self,
         hidden: bool,
         nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
+        profile: Option<&CrossProfile>,
         smoothed: &crate::base::grid::Plane,
         theta_c_rad: f64,
         memo: &mut ContrastMemo<'_>,
@@ -754,13 +755,7 @@ impl Pipeline {
             PreviousBeadSide::Left => &[BeadSide::Left],
             PreviousBeadSide::Right => &[BeadSide::Right],
         };
-        let profile = previous_bead::cross_profile(
-            smoothed,
-            self.c0_roi,
-            theta_c_rad,
-            c.measure.polarity,
-            c.width.support_half_length_px,
-        );
+        let profile = profile?;
         let mut out = W2Analysis {
             evidence: profile.neighbour_side(&c.w2),
             left: None,
@@ -809,20 +804,16 @@ impl Pipeline {
         memo: &mut ContrastMemo<'_>,
     ) -> PatternOutcome {
         let c = &self.params;
-        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
         // A rising weak boundary (an earlier bead brighter than the toe) has its contrast
         // where the two beads' levels differ, which changes along travel with the current
         // bead's glow: at C0 it is small by nature, so only the free edge is judged for cover.
         let rising_boundary = edge.weak && edge.rising;
-        let t = edge.t_px();
-        let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
         let polarity = match (edge.rising, c.measure.polarity) {
             (false, p) => p,
             (true, Polarity::Bright) => Polarity::Dark,
             (true, Polarity::Dark) => Polarity::Bright,
         };
-        let line = EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 };
-        let own = self.refine_as(line, smoothed, polarity, 0.0);
+        let own = self.refine_as(self.profile_line(edge, theta_c_rad), smoothed, polarity, 0.0);
         // line1 is on the −n side (right), line2 on the +n side (left).
         let pair = match (edge.side, nearest) {
             (BeadSide::Left, (Some(line1), _)) => Some((line1, own)),
@@ -839,7 +830,65 @@ impl Pipeline {
         if p.outcome.is_ok() && judged.iter().any(|&e| self.edge_covered(memo, e)) {
             p.outcome = Err(Reason::Obscured);
         }
+        if p.outcome.is_ok() && !self.shows_along(memo, free, own) {
+            p.outcome = Err(Reason::NoEdgePair);
+        }
         p
+    }
+
+    /// The line across the measuring line at the cross profile's `edge`, along travel (no
+    /// votes: it is not a Hough line).
+    fn profile_line(&self, edge: ProfileEdge, theta_c_rad: f64) -> EdgeLine {
+        let n = PointPx::new(theta_c_rad.cos(), theta_c_rad.sin());
+        let t = edge.t_px();
+        let at = PointPx::new(self.c0_roi.x + t * n.x, self.c0_roi.y + t * n.y);
+        EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta_c_rad, votes: 0 }
+    }
+
+    /// Step 8c: the nearest lines, a side without a supported line given the cross profile's
+    /// first strong step there (`w2_min_step` of that side's strongest step), refined with the
+    /// bead's polarity, when the other side has its line and the measuring line is not
+    /// hidden. A plume or a glare beside an edge can leave too few edge pixels near C0 for
+    /// step 8's support where the edge itself is there; such a stand-in must show along its
+    /// line ([`Pipeline::shows_along`]) to be measured.
+    fn with_stand_in(
+        &self,
+        nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
+        profile: Option<&CrossProfile>,
+        smoothed: &crate::base::grid::Plane,
+        theta_c_rad: f64,
+    ) -> (Option<RefinedEdge>, Option<RefinedEdge>) {
+        let Some(profile) = profile else { return nearest };
+        let c = &self.params;
+        let stand_in = |side: BeadSide| {
+            let distance_px = profile.first_step(side, c.w2.w2_min_step * profile.strongest_step(side))?;
+            let edge = ProfileEdge { side, distance_px, rising: false, weak: false };
+            Some(self.refine_as(self.profile_line(edge, theta_c_rad), smoothed, c.measure.polarity, 0.0))
+        };
+        // line1 (the first) is on the −n side (right), line2 on the +n side (left).
+        match nearest {
+            (None, Some(line2)) => (stand_in(BeadSide::Right), Some(line2)),
+            (Some(line1), None) => (Some(line1), stand_in(BeadSide::Left)),
+            both_or_neither => both_or_neither,
+        }
+    }
+
+    /// Whether `edge` is an edge along its line as well as at C0: a Hough line is; a stand-in
+    /// from the cross profile (step 8c) where its contrast along the line, as found and as
+    /// refined, is at least `min_local_contrast` of its contrast at C0 (what step 9b asks the
+    /// other way round: a plume's rim or a blob beside the bead steps at C0 and little
+    /// elsewhere) and of the pair's `other` edge's along its line (two levels of noise step
+    /// alike at C0 and along).
+    fn shows_along(&self, memo: &mut ContrastMemo<'_>, edge: RefinedEdge, other: RefinedEdge) -> bool {
+        if edge.voted() {
+            return true;
+        }
+        let share = self.params.measure.min_local_contrast;
+        let Some(reference) = memo.contrast(&other.line).map(|k| k.along) else { return false };
+        let along = |line: &EdgeLine, memo: &mut ContrastMemo<'_>| {
+            memo.contrast(line).is_some_and(|k| k.along >= share * k.at_c0.max(reference))
+        };
+        along(&edge.found, memo) && along(&edge.line, memo)
     }
 
     /// Steps 7 to 10 on the lines of one frame.
@@ -875,8 +924,22 @@ impl Pipeline {
         // alternatives' edges too, and a side without an edge makes the frame `obscured`.
         let mut memo = ContrastMemo::new(smoothed, self.c0_roi, n, c.measure.local_half_length_px);
         let hidden = [neg, pos].iter().flatten().any(|l| memo.covered(l, c.measure.min_local_contrast));
+        // The cross profile, where step 8b or 8c reads it.
+        let one_side_missing = neg.is_some() != pos.is_some();
+        let profile = (c.previous_bead_side != PreviousBeadSide::None || (one_side_missing && !hidden)).then(|| {
+            previous_bead::cross_profile(
+                smoothed,
+                self.c0_roi,
+                theta_c_rad,
+                c.measure.polarity,
+                c.width.support_half_length_px,
+            )
+        });
+        // 8c. A side without a supported line from the cross profile.
+        let nearest =
+            if hidden { nearest } else { self.with_stand_in(nearest, profile.as_ref(), smoothed, theta_c_rad) };
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
-        let mut w2 = self.w2_analysis(hidden, nearest, smoothed, theta_c_rad, &mut memo);
+        let mut w2 = self.w2_analysis(hidden, nearest, profile.as_ref(), smoothed, theta_c_rad, &mut memo);
         let mut w1 = match nearest {
             (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad, smoothed),
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
@@ -890,6 +953,11 @@ impl Pipeline {
                 if matches!(p.outcome, Ok(_) | Err(Reason::NoEdgePair)) {
                     p.outcome = Err(Reason::Obscured);
                 }
+            }
+        }
+        if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
+            if !(self.shows_along(&mut memo, line1, line2) && self.shows_along(&mut memo, line2, line1)) {
+                w1.outcome = Err(Reason::NoEdgePair);
             }
         }
         if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
@@ -960,6 +1028,12 @@ struct RefinedEdge {
 impl RefinedEdge {
     fn refined(&self) -> bool {
         self.refinement.is_some()
+    }
+
+    /// Whether the line came from the Hough vote (the lines steps 8b and 8c place from the
+    /// cross profile have no votes).
+    fn voted(&self) -> bool {
+        self.found.votes > 0
     }
 
     /// The standard uncertainty of the line's place at the measuring line, px

@@ -87,8 +87,8 @@ const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
 
 /// The least share of the valid measurable frames whose error lies within ±2u, with the
 /// codec's term and the readings' scatter on a lossy source (docs/algorithm.md, "Each
-/// reading's uncertainty"). Measured on this recording: 90.9, 97.0 and 92.9 % at CRF 23, 28
-/// and 35 (with the codec's term alone 66.7, 67.7 and 78.8 %); the floor is the lowest less
+/// reading's uncertainty"). Measured on this recording: 90.9, 97.0 and 91.1 % at CRF 23, 28
+/// and 35 (92.9 % at CRF 35 before step 8c measured two frames more there) (with the codec's term alone 66.7, 67.7 and 78.8 %); the floor is the lowest less
 /// about six frames (docs/accuracy.md, "Compressed video": other recordings read 82.8 to
 /// 97.0 %).
 const MIN_COVERAGE: [(u8, f64); 3] = [(23, 0.85), (28, 0.85), (35, 0.85)];
@@ -143,7 +143,8 @@ fn crf_35_dark_bead_with_plumes() {
 #[test]
 fn the_contrast_check_rejects_plume_covered_frames_at_almost_no_cost() {
     // The same video with `min_local_contrast = 0` (no step 9b). Measured: the check rejects
-    // 18 of 19 unmeasurable frames against 16 (14 before the cross profile of step 8b was
+    // 18 of 19 unmeasurable frames against 15 (16 before step 8c, whose stand-ins are all
+    // measured without the check; 14 before the cross profile of step 8b was
     // averaged over samples 2 px apart along travel instead of 5), and costs one measurable frame (its plume's
     // core 0.93 radii from the edge, just outside the truth's 0.8: about 40 % of the edge's
     // contrast left at C0); the median error stays within 0.01 px.
@@ -197,5 +198,35 @@ fn a_faint_edge_is_found_outside_the_ramp_towards_it() {
         );
         assert!(report.valid_share() >= 0.95, "{name}: {:.3} valid", report.valid_share());
         assert!(report.median_abs_error_px <= 0.4, "{name}: median {:.3} px", report.median_abs_error_px);
+    }
+}
+
+/// A plume just beside a free edge can leave too few edge pixels near the measuring line for
+/// the edge's Hough line to count as supported (step 8) while the edge itself is there: the
+/// cross profile's step on that side stands in, refined like any edge, where it shows along
+/// its line (step 8c; docs/algorithm.md). Seed 4 (150 frames, `--plume 0.5`, the earlier bead
+/// on the left): without the stand-in frames 131 and 148 were `no_edge_pair`, 96 and 94 of the
+/// 99 measurable frames valid on the frames and at CRF 35 (97.0 and 94.9 %). Measured: 97 and
+/// 96 (98.0 and 97.0 %), 50 and 50 of 51 unmeasurable frames rejected (51 and 50 without).
+#[test]
+fn a_free_edge_beside_a_plume_stands_in_from_the_cross_profile() {
+    let rec = render(150, 4, SynthLook { dark: true, plume: 0.5, ..SynthLook::default() });
+    let config = rec.dir.path().join("config.toml");
+    for (k, (name, input, min_valid)) in
+        [("frames", rec.dir.path().join("frames"), 0.975), ("CRF 35", encode(&rec, 35), 0.95)].into_iter().enumerate()
+    {
+        let out = rec.dir.path().join(format!("out-{k}"));
+        measure_cmd(&input, &config, &out).arg("-q").assert().success();
+        let report = compare(&read_width(&out.join("width.csv")), &rec.truth);
+        println!(
+            "plume beside the free edge, {name}: median {:.3} px, valid {:.1} %, rejected {} of {}",
+            report.median_abs_error_px,
+            100.0 * report.valid_share(),
+            report.rejected_unmeasurable,
+            report.unmeasurable
+        );
+        assert!(report.valid_share() >= min_valid, "{name}: {:.3} valid", report.valid_share());
+        assert!(report.rejected_share() >= MIN_REJECTED_SHARE, "{name}: {:.3} rejected", report.rejected_share());
+        assert!(report.median_abs_error_px <= 0.5, "{name}: median {:.3} px", report.median_abs_error_px);
     }
 }
