@@ -820,18 +820,21 @@ impl Pipeline {
             (BeadSide::Right, (_, Some(line2))) => Some((own, line2)),
             _ => None,
         };
-        let Some((line1, line2)) = pair else {
+        let free = match (edge.side, pair) {
+            (BeadSide::Left, Some((line1, _))) => line1,
+            (BeadSide::Right, Some((_, line2))) => line2,
+            _ => return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
+        };
+        // A free edge that stands in for a missing line (step 8c) is measured only where it
+        // shows along its line.
+        let Some((line1, line2)) = pair.filter(|_| self.shows_along(memo, free, own)) else {
             return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None };
         };
         let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
         // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
-        let free = if edge.side == BeadSide::Left { line1 } else { line2 };
         let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };
         if p.outcome.is_ok() && judged.iter().any(|&e| self.edge_covered(memo, e)) {
             p.outcome = Err(Reason::Obscured);
-        }
-        if p.outcome.is_ok() && !self.shows_along(memo, free, own) {
-            p.outcome = Err(Reason::NoEdgePair);
         }
         p
     }
@@ -941,7 +944,11 @@ impl Pipeline {
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
         let mut w2 = self.w2_analysis(hidden, nearest, profile.as_ref(), smoothed, theta_c_rad, &mut memo);
         let mut w1 = match nearest {
-            (Some(line1), Some(line2)) => self.pair_outcome(line1, line2, theta_c_rad, smoothed),
+            (Some(line1), Some(line2))
+                if self.shows_along(&mut memo, line1, line2) && self.shows_along(&mut memo, line2, line1) =>
+            {
+                self.pair_outcome(line1, line2, theta_c_rad, smoothed)
+            }
             _ => PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
         let mut one_edge = None;
@@ -953,11 +960,6 @@ impl Pipeline {
                 if matches!(p.outcome, Ok(_) | Err(Reason::NoEdgePair)) {
                     p.outcome = Err(Reason::Obscured);
                 }
-            }
-        }
-        if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
-            if !(self.shows_along(&mut memo, line1, line2) && self.shows_along(&mut memo, line2, line1)) {
-                w1.outcome = Err(Reason::NoEdgePair);
             }
         }
         if let (Ok(_), (Some(line1), Some(line2))) = (&w1.outcome, nearest) {
