@@ -39,6 +39,8 @@ pub struct MeasureParams {
     pub max_saturated_fraction: f64,
     /// A frame whose edge has less contrast at C0 than this share of its contrast along the
     /// line is rejected as `obscured` (a plume over the measuring line), 0 to 1 (0: never).
+    /// An edge standing in for a side without a supported line (step 8c) needs this share the
+    /// other way round: along its line, of its contrast at C0 and of the other edge's.
     #[serde(default = "default_min_local_contrast")]
     pub min_local_contrast: f64,
     /// A frame whose weaker edge has less contrast than this share of the stronger one's keeps
@@ -826,8 +828,11 @@ impl Pipeline {
             _ => return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
         // A free edge that stands in for a missing line (step 8c) is measured only where it
-        // shows along its line.
-        let Some((line1, line2)) = pair.filter(|_| self.shows_along(memo, free, own)) else {
+        // shows along its line, against the Hough line on the earlier bead's side where there
+        // is one (the boundary `own` is weak by nature beside a warm earlier bead).
+        let own_side = if edge.side == BeadSide::Left { nearest.1 } else { nearest.0 };
+        let reference = own_side.filter(RefinedEdge::voted).unwrap_or(own);
+        let Some((line1, line2)) = pair.filter(|_| self.shows_along(memo, free, reference)) else {
             return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None };
         };
         let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
@@ -850,18 +855,19 @@ impl Pipeline {
 
     /// Step 8c: the nearest lines, a side without a supported line given the cross profile's
     /// first strong step there (`w2_min_step` of that side's strongest step), refined with the
-    /// bead's polarity, when the other side has its line and the measuring line is not
-    /// hidden. A plume or a glare beside an edge can leave too few edge pixels near C0 for
-    /// step 8's support where the edge itself is there; such a stand-in must show along its
-    /// line ([`Pipeline::shows_along`]) to be measured.
+    /// bead's polarity, when the other side has its line; as they are on a `hidden` measuring
+    /// line (step 9b) or without a profile. A plume or a glare beside an edge can leave too
+    /// few edge pixels near C0 for step 8's support where the edge itself is there; such a
+    /// stand-in must show along its line ([`Pipeline::shows_along`]) to be measured.
     fn with_stand_in(
         &self,
         nearest: (Option<RefinedEdge>, Option<RefinedEdge>),
+        hidden: bool,
         profile: Option<&CrossProfile>,
         smoothed: &crate::base::grid::Plane,
         theta_c_rad: f64,
     ) -> (Option<RefinedEdge>, Option<RefinedEdge>) {
-        let Some(profile) = profile else { return nearest };
+        let Some(profile) = profile.filter(|_| !hidden) else { return nearest };
         let c = &self.params;
         let stand_in = |side: BeadSide| {
             let distance_px = profile.first_step(side, c.w2.w2_min_step * profile.strongest_step(side))?;
@@ -939,8 +945,7 @@ impl Pipeline {
             )
         });
         // 8c. A side without a supported line from the cross profile.
-        let nearest =
-            if hidden { nearest } else { self.with_stand_in(nearest, profile.as_ref(), smoothed, theta_c_rad) };
+        let nearest = self.with_stand_in(nearest, hidden, profile.as_ref(), smoothed, theta_c_rad);
         // 8b. The same frame as a W2 bead (the bead's place in the layer is known later).
         let mut w2 = self.w2_analysis(hidden, nearest, profile.as_ref(), smoothed, theta_c_rad, &mut memo);
         let mut w1 = match nearest {
@@ -1185,5 +1190,69 @@ mod tests {
         c.measure.c0_px = [5.0, 5.0];
         assert!(matches!(Pipeline::new(&c, 240, 180), Err(SetupError::C0OutsideRoi { .. })));
         assert!(matches!(Pipeline::new(&c, 100, 100), Err(SetupError::RoiOutsideFrame { .. })));
+    }
+
+    /// The smoothed plane step 3 would hand on for a bead band of `width_px` across travel
+    /// 90° in `config`'s ROI (ROI px, C0 at (110, 80)), edges blurred by σ = 1 px, bead 200 on
+    /// substrate 40; with `blob` the +n edge is there only within 6 px of C0 along travel, the
+    /// bead's level reaching three times as far out elsewhere (a step at C0 and none along).
+    fn band_plane(width_px: f64, blob: bool) -> crate::base::grid::Plane {
+        let (w, h) = (220usize, 160usize);
+        let step = |d: f64| 0.5 * (1.0 + erf(d / std::f64::consts::SQRT_2));
+        let data = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                // Travel 90°: n = (1, 0), along travel the rows.
+                let q = x - 110.0;
+                let half = if blob && q > 0.0 && (y - 80.0).abs() > 6.0 { 1.5 * width_px } else { width_px / 2.0 };
+                (40.0 + 160.0 * step(half - q.abs())) as f32
+            })
+            .collect();
+        crate::base::grid::Plane::from_vec(w, h, data).unwrap()
+    }
+
+    /// A side without its line gets the profile's step there, refined onto the edge (within
+    /// 0.2 px), as a line without votes that shows along its line; none on a hidden measuring
+    /// line; a step at C0 that does not go on along the line does not show, but with
+    /// `min_local_contrast = 0` it does; a Hough line always does.
+    #[test]
+    fn a_side_without_its_line_stands_in_where_it_shows_along() {
+        let mut c = config(90.0, false, true);
+        let p = Pipeline::new(&c, 240, 180).unwrap();
+        let theta = edge_normal_angle_rad(90f64.to_radians());
+        let n = PointPx::new(theta.cos(), theta.sin());
+        let line_at = |t: f64, votes: u32| {
+            let at = PointPx::new(p.c0_roi.x + t * n.x, p.c0_roi.y + t * n.y);
+            EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta, votes }
+        };
+        let width = 40.0;
+        assert!(n.x > 0.99, "travel 90°: n along +x");
+        for (blob, shows) in [(false, true), (true, false)] {
+            let plane = band_plane(width, blob);
+            let profile = previous_bead::cross_profile(&plane, p.c0_roi, theta, c.measure.polarity, 15.0);
+            // The Hough line on the −n side, none on the +n side.
+            let voted = p.refine_as(line_at(-width / 2.0, 50), &plane, c.measure.polarity, 0.0);
+            let nearest = (Some(voted), None);
+            let (line1, line2) = p.with_stand_in(nearest, false, Some(&profile), &plane, theta);
+            assert_eq!(line1, Some(voted), "blob {blob}: the voted side as it was");
+            let stand_in = line2.unwrap_or_else(|| panic!("blob {blob}: a stand-in on the +n side"));
+            assert!(!stand_in.voted());
+            let t = width::intersect(&stand_in.line, p.c0_roi, n).unwrap();
+            if !blob {
+                assert!((t - width / 2.0).abs() <= 0.2, "the stand-in at t = {t}");
+            }
+            let mut memo = ContrastMemo::new(&plane, p.c0_roi, n, c.measure.local_half_length_px);
+            assert_eq!(p.shows_along(&mut memo, stand_in, voted), shows, "blob {blob}");
+            assert!(p.shows_along(&mut memo, voted, stand_in), "blob {blob}: a Hough line shows");
+            assert_eq!(p.with_stand_in(nearest, true, Some(&profile), &plane, theta), nearest, "hidden");
+        }
+        c.measure.min_local_contrast = 0.0;
+        let p0 = Pipeline::new(&c, 240, 180).unwrap();
+        let plane = band_plane(width, true);
+        let profile = previous_bead::cross_profile(&plane, p0.c0_roi, theta, c.measure.polarity, 15.0);
+        let voted = p0.refine_as(line_at(-width / 2.0, 50), &plane, c.measure.polarity, 0.0);
+        let (_, stand_in) = p0.with_stand_in((Some(voted), None), false, Some(&profile), &plane, theta);
+        let mut memo = ContrastMemo::new(&plane, p0.c0_roi, n, c.measure.local_half_length_px);
+        assert!(p0.shows_along(&mut memo, stand_in.unwrap(), voted), "every stand-in shows without step 9b");
     }
 }

@@ -88,9 +88,9 @@ const MIN_REJECTED_SHARE_CRF_35: f64 = 0.78;
 /// The least share of the valid measurable frames whose error lies within ±2u, with the
 /// codec's term and the readings' scatter on a lossy source (docs/algorithm.md, "Each
 /// reading's uncertainty"). Measured on this recording: 90.9, 97.0 and 91.1 % at CRF 23, 28
-/// and 35 (92.9 % at CRF 35 before step 8c measured two frames more there) (with the codec's term alone 66.7, 67.7 and 78.8 %); the floor is the lowest less
-/// about six frames (docs/accuracy.md, "Compressed video": other recordings read 82.8 to
-/// 97.0 %).
+/// and 35 (92.9 % at CRF 35 before step 8c measured two frames more there; with the codec's
+/// term alone 66.7, 67.7 and 78.8 %); the floor is the lowest less about six frames
+/// (docs/accuracy.md, "Compressed video": other recordings read 83.3 to 97.0 %).
 const MIN_COVERAGE: [(u8, f64); 3] = [(23, 0.85), (28, 0.85), (35, 0.85)];
 
 /// The most of the errors within ±2u, the target's ceiling: an uncertainty far too large would
@@ -177,8 +177,9 @@ fn the_contrast_check_rejects_plume_covered_frames_at_almost_no_cost() {
 /// A dark bead whose right edge keeps 0.3 of its contrast, the bead's brightness ramping
 /// down towards it (90 frames, seed 1, no plume): the thresholded mask's edge lies in the
 /// ramp, 15 to 20 px inside, and before `[subpixel] reach_share` every width read 15 to 21 px
-/// narrow. Measured: the frames median |error| 0.212 px, CRF 28 0.256 px, both 100 % valid
-/// (signed −0.21 px: the ramp inside the faint step moves the gradient maximum inwards).
+/// narrow. Measured: the frames median |error| 0.075 px, CRF 28 0.216 px, both 100 % valid
+/// (signed −0.07 / −0.06 px: the ramp inside the faint step moves the gradient maximum
+/// inwards; 0.212 and 0.256 px, signed −0.21 px, when the test was written).
 #[test]
 fn a_faint_edge_is_found_outside_the_ramp_towards_it() {
     let rec = render(90, 1, SynthLook { dark: true, faint_edge: 0.3, ..SynthLook::default() });
@@ -205,9 +206,13 @@ fn a_faint_edge_is_found_outside_the_ramp_towards_it() {
 /// the edge's Hough line to count as supported (step 8) while the edge itself is there: the
 /// cross profile's step on that side stands in, refined like any edge, where it shows along
 /// its line (step 8c; docs/algorithm.md). Seed 4 (150 frames, `--plume 0.5`, the earlier bead
-/// on the left): without the stand-in frames 131 and 148 were `no_edge_pair`, 96 and 94 of the
-/// 99 measurable frames valid on the frames and at CRF 35 (97.0 and 94.9 %). Measured: 97 and
-/// 96 (98.0 and 97.0 %), 50 and 50 of 51 unmeasurable frames rejected (51 and 50 without).
+/// on the left): without the stand-in, 96 and 94 of the 99 measurable frames were valid on the
+/// frames and at CRF 35 (97.0 and 94.9 %; frame 131 `no_edge_pair` on both, 148 at CRF 35).
+/// Measured: 97 and 96 (98.0 and 97.0 %), median 0.028 and 0.135 px, 50 and 50 of 51
+/// unmeasurable frames rejected (51 and 50 without: on the frames plume-covered frame 71 now
+/// reads +0.52 px). The floors: 0.975 between 96 and 97 of 99 (the frame the stand-in adds),
+/// 0.95 the target (one frame of slack at CRF 35), the rejections the target, the median the
+/// CRF 28 target's 0.5 px (measured well below it).
 #[test]
 fn a_free_edge_beside_a_plume_stands_in_from_the_cross_profile() {
     let rec = render(150, 4, SynthLook { dark: true, plume: 0.5, ..SynthLook::default() });
