@@ -71,6 +71,18 @@ fn measured(crf: u8, extra: &str) -> (AccuracyReport, Vec<beadscope::recording::
     (compare(&rows, &rec.truth), rows)
 }
 
+/// `rec` measured with its own config from its frames and from its video at `crf`: each
+/// input's name and accuracy report.
+fn frames_and_video(rec: &Recording, crf: u8) -> [(String, AccuracyReport); 2] {
+    let config = rec.dir.path().join("config.toml");
+    let inputs = [("frames".to_string(), rec.dir.path().join("frames")), (format!("CRF {crf}"), encode(rec, crf))];
+    inputs.map(|(name, input)| {
+        let out = rec.dir.path().join(format!("out-{}", name.replace(' ', "-")));
+        measure_cmd(&input, &config, &out).arg("-q").assert().success();
+        (name, compare(&read_width(&out.join("width.csv")), &rec.truth))
+    })
+}
+
 fn covered(truth: &[TruthRow]) -> usize {
     truth.iter().filter(|t| t.measurable == 0).count()
 }
@@ -183,13 +195,7 @@ fn the_contrast_check_rejects_plume_covered_frames_at_almost_no_cost() {
 #[test]
 fn a_faint_edge_is_found_outside_the_ramp_towards_it() {
     let rec = render(90, 1, SynthLook { dark: true, faint_edge: 0.3, ..SynthLook::default() });
-    let config = rec.dir.path().join("config.toml");
-    for (k, (name, input)) in
-        [("frames", rec.dir.path().join("frames")), ("CRF 28", encode(&rec, 28))].into_iter().enumerate()
-    {
-        let out = rec.dir.path().join(format!("out-{k}"));
-        measure_cmd(&input, &config, &out).arg("-q").assert().success();
-        let report = compare(&read_width(&out.join("width.csv")), &rec.truth);
+    for (name, report) in frames_and_video(&rec, 28) {
         println!(
             "faint edge, {name}: median {:.3} px, p95 {:.3} px, signed {:+.3} px, valid {:.1} %",
             report.median_abs_error_px,
@@ -216,13 +222,7 @@ fn a_faint_edge_is_found_outside_the_ramp_towards_it() {
 #[test]
 fn a_free_edge_beside_a_plume_stands_in_from_the_cross_profile() {
     let rec = render(150, 4, SynthLook { dark: true, plume: 0.5, ..SynthLook::default() });
-    let config = rec.dir.path().join("config.toml");
-    for (k, (name, input, min_valid)) in
-        [("frames", rec.dir.path().join("frames"), 0.975), ("CRF 35", encode(&rec, 35), 0.95)].into_iter().enumerate()
-    {
-        let out = rec.dir.path().join(format!("out-{k}"));
-        measure_cmd(&input, &config, &out).arg("-q").assert().success();
-        let report = compare(&read_width(&out.join("width.csv")), &rec.truth);
+    for ((name, report), min_valid) in frames_and_video(&rec, 35).into_iter().zip([0.975, 0.95]) {
         println!(
             "plume beside the free edge, {name}: median {:.3} px, valid {:.1} %, rejected {} of {}",
             report.median_abs_error_px,
