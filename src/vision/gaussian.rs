@@ -302,10 +302,7 @@ mod tests {
                     means.push(values.iter().sum::<f64>() / n as f64);
                 }
             }
-            let var = |v: &[f64]| {
-                let m = v.iter().sum::<f64>() / v.len() as f64;
-                v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64
-            };
+            let var = |v: &[f64]| crate::base::stats::mean_std(v).1.expect("two values or more").powi(2);
             let measured = var(&means) * n as f64 / var(&singles);
             let inflation = params.noise_inflation(spacing as f64);
             assert!(

@@ -816,25 +816,20 @@ impl Pipeline {
             (true, Polarity::Dark) => Polarity::Bright,
         };
         let own = self.refine_as(self.profile_line(edge, theta_c_rad), smoothed, polarity, 0.0);
-        // line1 is on the −n side (right), line2 on the +n side (left).
-        let pair = match (edge.side, nearest) {
-            (BeadSide::Left, (Some(line1), _)) => Some((line1, own)),
-            (BeadSide::Right, (_, Some(line2))) => Some((own, line2)),
-            _ => None,
-        };
-        let free = match (edge.side, pair) {
-            (BeadSide::Left, Some((line1, _))) => line1,
-            (BeadSide::Right, Some((_, line2))) => line2,
+        // line1 is on the −n side (right), line2 on the +n side (left); the free edge is the
+        // nearest line on the other side, and that side's own nearest line (if any) on this one.
+        let (line1, line2, free, own_side) = match (edge.side, nearest) {
+            (BeadSide::Left, (Some(line1), own_side)) => (line1, own, line1, own_side),
+            (BeadSide::Right, (own_side, Some(line2))) => (own, line2, line2, own_side),
             _ => return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None },
         };
         // A free edge that stands in for a missing line (step 8c) is measured only where it
         // shows along its line, against the Hough line on the earlier bead's side where there
         // is one (the boundary `own` is weak by nature beside a warm earlier bead).
-        let own_side = if edge.side == BeadSide::Left { nearest.1 } else { nearest.0 };
         let reference = own_side.filter(RefinedEdge::voted).unwrap_or(own);
-        let Some((line1, line2)) = pair.filter(|_| self.shows_along(memo, free, reference)) else {
+        if !self.shows_along(memo, free, reference) {
             return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None };
-        };
+        }
         let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
         // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
         let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };
@@ -1221,9 +1216,10 @@ mod tests {
         let p = Pipeline::new(&c, 240, 180).unwrap();
         let theta = edge_normal_angle_rad(90f64.to_radians());
         let n = PointPx::new(theta.cos(), theta.sin());
-        let line_at = |t: f64, votes: u32| {
-            let at = PointPx::new(p.c0_roi.x + t * n.x, p.c0_roi.y + t * n.y);
-            EdgeLine { rho_px: at.x * n.x + at.y * n.y, theta_rad: theta, votes }
+        // A Hough line (50 votes) across the measuring line `distance_px` out on `side`.
+        let hough_line = |side: BeadSide, distance_px: i64| EdgeLine {
+            votes: 50,
+            ..p.profile_line(ProfileEdge { side, distance_px, rising: false, weak: false }, theta)
         };
         let width = 40.0;
         assert!(n.x > 0.99, "travel 90°: n along +x");
@@ -1231,7 +1227,7 @@ mod tests {
             let plane = band_plane(width, blob);
             let profile = previous_bead::cross_profile(&plane, p.c0_roi, theta, c.measure.polarity, 15.0);
             // The Hough line on the −n side, none on the +n side.
-            let voted = p.refine_as(line_at(-width / 2.0, 50), &plane, c.measure.polarity, 0.0);
+            let voted = p.refine_as(hough_line(BeadSide::Right, 20), &plane, c.measure.polarity, 0.0);
             let nearest = (Some(voted), None);
             let (line1, line2) = p.with_stand_in(nearest, false, Some(&profile), &plane, theta);
             assert_eq!(line1, Some(voted), "blob {blob}: the voted side as it was");
@@ -1250,7 +1246,7 @@ mod tests {
         let p0 = Pipeline::new(&c, 240, 180).unwrap();
         let plane = band_plane(width, true);
         let profile = previous_bead::cross_profile(&plane, p0.c0_roi, theta, c.measure.polarity, 15.0);
-        let voted = p0.refine_as(line_at(-width / 2.0, 50), &plane, c.measure.polarity, 0.0);
+        let voted = p0.refine_as(hough_line(BeadSide::Right, 20), &plane, c.measure.polarity, 0.0);
         let (_, stand_in) = p0.with_stand_in((Some(voted), None), false, Some(&profile), &plane, theta);
         let mut memo = ContrastMemo::new(&plane, p0.c0_roi, n, c.measure.local_half_length_px);
         assert!(p0.shows_along(&mut memo, stand_in.unwrap(), voted), "every stand-in shows without step 9b");
