@@ -16,6 +16,7 @@ pub mod batch;
 pub mod defects;
 mod error;
 pub mod folder;
+mod free_edge;
 pub mod live;
 mod rows;
 mod summary;
@@ -40,6 +41,7 @@ use crate::vision::pipeline::PatternOutcome;
 use crate::vision::previous_bead::BeadSide;
 use crate::vision::scatter::ReadingScatter;
 use crate::vision::{FrameAnalysis, Pipeline, Reason};
+use free_edge::FreeEdgeFallback;
 use summary::SummaryBuilder;
 use tracker::PlacementTracker;
 
@@ -122,6 +124,14 @@ pub struct RunState {
     /// boundary (a state saved before it was kept resumes with none).
     #[serde(default)]
     swap: BoundarySwap,
+    /// The bead's accepted W2 readings, for a rejected one's free edge (a state saved before
+    /// it was kept resumes with none).
+    #[serde(default)]
+    free_edge: FreeEdgeFallback,
+    /// Each held row's free-edge row, written in its place if its verdict stands (parallel to
+    /// `held`; none in a state saved before it was kept).
+    #[serde(default)]
+    held_free_edge: Vec<Option<WidthRow>>,
 }
 
 impl RunState {
@@ -423,6 +433,17 @@ struct FinalRows {
 struct HeldRow {
     row: WidthRow,
     kin: Option<Result<FrameKinematics, JointReason>>,
+    /// A rejected W2 reading's free edge with the filtered width ([`free_edge`]), written in
+    /// the row's place if the filter's verdict on it stands.
+    free_edge: Option<WidthRow>,
+}
+
+/// A final row: a rejected W2 reading's free-edge row where there is one, else the row.
+fn standing(row: WidthRow, free_edge: Option<WidthRow>) -> WidthRow {
+    match free_edge {
+        Some(r) if row.reason == Some(Reason::Outlier) => r,
+        _ => row,
+    }
 }
 
 /// Rows held back at most: an older one is written as it stands.
@@ -452,6 +473,8 @@ struct OrderedStage<'a, 'f> {
     lossy: bool,
     /// Step 8b's other boundaries taken where the filter would reject the rule's.
     swap: BoundarySwap,
+    /// The bead's accepted W2 readings, for a rejected one's free edge.
+    free_edge: FreeEdgeFallback,
 }
 
 impl<'a, 'f> OrderedStage<'a, 'f> {
@@ -477,6 +500,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             scatter: ReadingScatter::default(),
             lossy: false,
             swap: BoundarySwap::default(),
+            free_edge: FreeEdgeFallback::default(),
         }
     }
 
@@ -498,10 +522,15 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             .map(|b| b.iter().map(|p| nalgebra::Point3::new(p[0], p[1], p[2])).collect())
             .collect();
         // The kinematics of a frame are a function of its time: found again as they were.
+        let mut free_edges = state.held_free_edge.into_iter();
         let held = state
             .held
             .into_iter()
-            .map(|row| HeldRow { kin: options.placement.map(|m| m.kinematics(row.time_s)), row })
+            .map(|row| HeldRow {
+                kin: options.placement.map(|m| m.kinematics(row.time_s)),
+                row,
+                free_edge: free_edges.next().flatten(),
+            })
             .collect();
         OrderedStage {
             pipeline,
@@ -516,6 +545,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             scatter: state.scatter,
             lossy: false,
             swap: state.swap,
+            free_edge: state.free_edge,
         }
     }
 
@@ -531,6 +561,8 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             codec: self.codec.clone(),
             scatter: self.scatter.clone(),
             swap: self.swap.clone(),
+            free_edge: self.free_edge.clone(),
+            held_free_edge: self.held.iter().map(|h| h.free_edge.clone()).collect(),
         }
     }
 
@@ -556,6 +588,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             self.filter.reset();
             self.scatter.restart_trend();
             self.swap = BoundarySwap::default();
+            self.free_edge = FreeEdgeFallback::default();
         }
         // W1 or W2: the earlier bead's side, once the bead is known.
         let side = self.splitter.previous_side(analysis.side_vote());
@@ -570,11 +603,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             Err(_) => None,
         };
         let one_edge = match (&analysis.outcome, analysis.one_edge, self.filter.output()) {
-            (Err(Reason::FaintEdge), Some(edge), Some(w_mm)) => {
-                let m = edge.with_width(w_mm, self.pipeline.camera.mm_per_px());
-                let scatter = if lossy { self.scatter.excess_u_px() / std::f64::consts::SQRT_2 } else { 0.0 };
-                Some(m.with_codec_term(self.codec.edge_u_px(), 1).with_width_term(scatter))
-            }
+            (Err(Reason::FaintEdge), Some(edge), Some(w_mm)) => Some(self.laid_from(edge, w_mm, lossy)),
             _ => None,
         };
         let (mut row, verdict) = if let (true, Some(m)) = (bead.arc_on, one_edge) {
@@ -585,23 +614,44 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
             filter_row(frame, &FrameAnalysis::failed(Reason::ArcOff), self.filter)
         };
         row.bead = bead.bead;
+        let free_edge = match (side, &analysis.outcome, verdict) {
+            (Some(side), Ok(m), Some(verdict)) => {
+                let mm_per_px = self.pipeline.camera.mm_per_px();
+                let edge = self.free_edge.judge(side, m, verdict, self.filter, mm_per_px);
+                edge.zip(self.filter.output()).map(|(edge, w_mm)| {
+                    let mut r = one_edge_row(frame, &self.laid_from(edge, w_mm, lossy), self.filter);
+                    r.bead = bead.bead;
+                    r
+                })
+            }
+            _ => None,
+        };
         // A swapped reading was chosen for lying near the filter's median: no evidence of scatter.
         if let (Some(u_px), Ok(m), Some(verdict), false) = (stated_u_px, &analysis.outcome, verdict, swapped) {
             self.feed_scatter(frame.time_s, m.width_px, u_px, verdict);
         }
         if self.held.is_empty() && self.filter.undecided() == 0 {
+            let row = standing(row, free_edge);
             done.push(self.finish_row(row, kin));
         } else {
             if matches!(verdict, Some(Verdict::Started | Verdict::NewNormal)) {
                 self.revise_held(verdict == Some(Verdict::Started));
             }
             let between_beads = row.bead == 0;
-            self.held.push_back(HeldRow { row, kin });
+            self.held.push_back(HeldRow { row, kin, free_edge });
             // Between beads nothing can revise them: the next bead starts the filter again.
             let n = if between_beads { self.held.len() } else { self.settled() };
             self.write_held(n, &mut done);
         }
         (done, analysis)
+    }
+
+    /// A reading laid from `edge` across a bead `w_mm` wide (the filtered width), with step 11's
+    /// terms for its one edge: the codec's, and on a `lossy` source the scatter's share.
+    fn laid_from(&self, edge: crate::vision::contrast::OneEdge, w_mm: f64, lossy: bool) -> crate::vision::Measurement {
+        let m = edge.with_width(w_mm, self.pipeline.camera.mm_per_px());
+        let scatter = if lossy { self.scatter.excess_u_px() / std::f64::consts::SQRT_2 } else { 0.0 };
+        m.with_codec_term(self.codec.edge_u_px(), 1).with_width_term(scatter)
     }
 
     /// Step 11's terms of a reading's uncertainty beyond its frame's fits: a lossy codec's, from
@@ -690,7 +740,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
     fn write_held(&mut self, n: usize, done: &mut Vec<FinalRows>) {
         for _ in 0..n {
             let Some(h) = self.held.pop_front() else { break };
-            done.push(self.finish_row(h.row, h.kin));
+            done.push(self.finish_row(standing(h.row, h.free_edge), h.kin));
         }
     }
 
@@ -827,6 +877,8 @@ mod tests {
             refined: true,
             width_u_px: 0.1,
             bend_u_px: 0.0,
+            edge_u_px: [0.07, 0.07],
+            weak_boundary: false,
             block_jumps: BlockJumps::default(),
         };
         PatternOutcome { outcome: Ok(m), edges: None }

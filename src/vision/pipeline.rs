@@ -297,6 +297,12 @@ pub struct Measurement {
     /// Standard uncertainty of step 9d's move of both edges onto their shared bend, px (0
     /// where it did not move them alike): the centre's alone, the width keeps it out.
     pub bend_u_px: f64,
+    /// Each edge's own standard uncertainty of its place (P1's, P2's), px, before step 11's
+    /// terms: what a reading laid from one of them keeps ([`Measurement::edge`]).
+    pub edge_u_px: [f64; 2],
+    /// Whether this is a W2 reading whose boundary to the earlier bead is a weak step
+    /// (step 8b: an earlier bead about as bright as the new one's toe).
+    pub weak_boundary: bool,
     /// Both edges' jumps at a block codec's boundaries (refined edges only), for the codec's
     /// term step 11 adds ([`Measurement::with_codec_term`]).
     pub block_jumps: BlockJumps,
@@ -322,6 +328,20 @@ impl Measurement {
     /// and so in its centre's.
     pub fn with_width_term(self, u_px: f64) -> Measurement {
         Measurement { width_u_px: self.width_u_px.hypot(u_px), ..self }
+    }
+
+    /// The edge at P1 (`is_p1`) or P2 as a reading's one edge, looking across the bead to the
+    /// other; `None` where the two coincide.
+    pub fn edge(&self, is_p1: bool) -> Option<OneEdge> {
+        let (point, other) = if is_p1 { (self.p1, self.p2) } else { (self.p2, self.p1) };
+        let d = (other.x - point.x).hypot(other.y - point.y);
+        (d > 0.0).then(|| OneEdge {
+            point,
+            inward: PointPx::new((other.x - point.x) / d, (other.y - point.y) / d),
+            is_p1,
+            refined: self.refined,
+            u_px: self.edge_u_px[usize::from(!is_p1)],
+        })
     }
 
     /// Standard uncertainty of `width_mm`, mm: `width_u_px` at this measurement's own scale
@@ -727,6 +747,8 @@ impl Pipeline {
                 .hypot(line2.u_px(unrefined_u_px))
                 .hypot(bend.map_or(0.0, |b| b.width_u_px)),
             bend_u_px: bend.map_or(0.0, |b| b.u_px),
+            edge_u_px: [line1.u_px(unrefined_u_px), line2.u_px(unrefined_u_px)],
+            weak_boundary: false,
             block_jumps: [line1.refinement, line2.refinement]
                 .iter()
                 .flatten()
@@ -831,6 +853,9 @@ impl Pipeline {
             return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None };
         }
         let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
+        if let Ok(m) = &mut p.outcome {
+            m.weak_boundary = edge.weak;
+        }
         // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
         let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };
         if p.outcome.is_ok() && judged.iter().any(|&e| self.edge_covered(memo, e)) {

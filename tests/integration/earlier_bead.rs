@@ -50,11 +50,6 @@ fn measure(dir: &std::path::Path, mode: &str) -> Outcome {
 
 /// Renders the case and checks both modes against the targets.
 fn check(camera: &str, frames: &str, share: &str, side: BeadSide) {
-    check_with_valid(camera, frames, share, side, 0.95);
-}
-
-/// [`check`] with the valid share held at `min_valid` instead of the target.
-fn check_with_valid(camera: &str, frames: &str, share: &str, side: BeadSide, min_valid: f64) {
     let dir = tempfile::tempdir().unwrap();
     synth(
         dir.path(),
@@ -82,7 +77,7 @@ fn check_with_valid(camera: &str, frames: &str, share: &str, side: BeadSide, min
             o.median_abs_px
         );
         eprintln!("{label}");
-        assert!(o.valid_share >= min_valid, "{label} (held at ≥ {:.0} % valid)", 100.0 * min_valid);
+        assert!(o.valid_share >= 0.95, "{label} (target ≥ 95 % valid)");
         assert!(o.median_abs_px <= 0.5, "{label} (target ≤ 0.5 px)");
         assert_eq!(o.side, Some(side), "{label}: the side in beads.csv");
     }
@@ -129,14 +124,14 @@ fn nit_earlier_bead_at_60_percent() {
 /// valley (the dome's fall towards the toe, then a rise of about 1 % of the contrast to the
 /// earlier bead), and where a frame's rule takes the dome's fall or the earlier bead's far
 /// edge instead, the recording takes the profile's other boundary whose reading the filter
-/// keeps. The medians meet the target; the valid share does not (measured 94.7 % on the left
-/// and 89.5 % on the right here, 91.7 to 95.7 % on the 120-frame recordings of
-/// docs/accuracy.md; 92.1 and 81.6 % here without the other boundaries), so it is held at
-/// 85 %.
+/// keeps, and where none is kept, the free edge with the filtered width (`one_edge`: the
+/// boundary is weak by nature on this bead). Measured 97.4 % valid on both sides (one frame
+/// of 38 lost); 94.7 and 89.5 % without the free edge, 92.1 and 81.6 % without the other
+/// boundaries either.
 #[test]
 fn nit_earlier_bead_at_100_percent_both_sides() {
-    check_with_valid("nit", "40", "1.0", BeadSide::Left, 0.85);
-    check_with_valid("nit", "40", "1.0", BeadSide::Right, 0.85);
+    check("nit", "40", "1.0", BeadSide::Left);
+    check("nit", "40", "1.0", BeadSide::Right);
 }
 
 /// A recording with no earlier bead, and the default one whose cool earlier bead reads

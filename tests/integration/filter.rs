@@ -485,3 +485,34 @@ fn rows_held_when_a_bead_ends_are_written_as_they_stand_and_counted_for_their_be
         assert_eq!(run_in_library(&frames, &config, Some(stop_after)), whole, "stopped after {stop_after}");
     }
 }
+
+/// A W2 bead beside an earlier bead as bright as itself (NIT, the boundary a weak valley):
+/// readings the filter rejects are written as their free edge with the filtered width
+/// (`one_edge`, valid), and a run stopped while such rows are held resumes them from its
+/// state to the same rows.
+#[test]
+fn a_weak_boundarys_rejected_readings_keep_their_free_edge_across_a_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args =
+        ["--camera", "nit", "--frames", "120", "--seed", "4", "--earlier-bead", "1.0", "--previous-side", "right"];
+    super::util::synth(tmp.path(), &args);
+    let config = super::util::config_with(
+        &tmp.path().join("config.toml"),
+        "right.toml",
+        "[layer]\nprevious_bead_side = \"right\"\n",
+    );
+    let config = beadscope::config::Config::load(&config).unwrap();
+    let frames = tmp.path().join("frames");
+    let whole = run_in_library(&frames, &config, None);
+    let free_edge: Vec<&WidthRow> =
+        whole.iter().filter(|r| r.reason == Some(beadscope::vision::Reason::OneEdge)).collect();
+    assert!(free_edge.len() >= 3, "{} free-edge rows", free_edge.len());
+    for r in &free_edge {
+        assert_eq!((r.valid, r.width_mm), (1, r.width_filtered_mm), "frame {}", r.frame);
+    }
+    // Stopped just before, at and after the first of them.
+    let first = free_edge[0].frame;
+    for stop_after in [first, first + 1, first + 2, first + 6] {
+        assert_eq!(run_in_library(&frames, &config, Some(stop_after)), whole, "stopped after {stop_after}");
+    }
+}
