@@ -57,8 +57,9 @@ pub struct SubpixelParams {
     /// Fewest points for a fit; with fewer the Hough line is kept.
     pub min_points: usize,
     /// The edge model's term in a refined gradient edge's uncertainty, px, with
-    /// `model_term = "fixed"`, on a sharp and strong edge; a softer or weaker one's grows with
-    /// step 9c's `σ²·L/S` ([`MODEL_U_PER_SENSITIVITY`]); unused where the toe is fitted.
+    /// `model_term = "fixed"`, on a sharp and strong edge of 7 points (`·√(7/n)` on one of `n`:
+    /// what few residuals cannot show of their own noise); a softer or weaker one's grows with
+    /// step 9c's `σ²·L/S` ([`sensitivity_u_px`]); unused where the toe is fitted.
     pub model_u_px: f64,
     /// Standard uncertainty of an edge left unrefined (a Hough line: its ρ bin and the
     /// threshold level's distance from the bead's toe), px.
@@ -103,13 +104,29 @@ pub struct SubpixelParams {
     pub slope_outside_share: f64,
 }
 
-/// The fixed model term per unit of slope sensitivity `σ²·L/S`
-/// ([`edge_model::GradientOffset::slope_sensitivity_px2`]), px per px²: 0.03 px on an edge of
-/// σ 1.4 px whose brighter level is 1.9 times its step. A gradient edge's term is this times
-/// its sensitivity, or `model_u_px` where that is more: an edge blurred by 3 px (σ 3.1 px) has
-/// about 0.15 px, the weak boundary to a bright earlier bead (σ 1.3 px, `L/S` about 14) about
-/// 0.19 px. Chosen on the uncertainty table's recordings (docs/accuracy.md, "Uncertainty").
-pub const MODEL_U_PER_SENSITIVITY: f64 = 0.03 / (1.4 * 1.4 * 1.9);
+/// The fixed model term's slope-sensitivity part at the reference sensitivity
+/// [`SENSITIVITY_REFERENCE_PX2`], px ([`sensitivity_u_px`]).
+pub const SENSITIVITY_U_PX: f64 = 0.01;
+/// The reference slope sensitivity `σ²·L/S`, px²: an edge of σ 1.4 px whose brighter level is
+/// 1.9 times its step (the default recordings' free edges).
+pub const SENSITIVITY_REFERENCE_PX2: f64 = 1.4 * 1.4 * 1.9;
+/// How the sensitivity part grows with `σ²·L/S` (its power).
+pub const SENSITIVITY_U_POWER: f64 = 1.5;
+/// The points of an edge whose fixed model term is `model_u_px` itself (the NIT camera's
+/// beads: a line of 7 points); an edge of `n` points has `model_u_px·√(7/n)`.
+pub const MODEL_U_REFERENCE_POINTS: f64 = 7.0;
+
+/// The fixed model term's part from a gradient edge's slope sensitivity `σ²·L/S`
+/// ([`edge_model::GradientOffset::slope_sensitivity_px2`], px²), px: a slope across the edge
+/// that the levels do not show moves the gradient maximum in proportion to it, and what such
+/// slopes leave grows faster than the sensitivity (a soft edge and a weak step also place
+/// their gradient maximum less sharply): [`SENSITIVITY_U_PX`] at the reference, as its
+/// [`SENSITIVITY_U_POWER`] beyond (an edge blurred by 3 px, σ 3.1 px, about 0.12 px; the weak
+/// boundary to a bright earlier bead, σ 1.3 px and `L/S` about 14, about 0.2 px). Chosen with
+/// the floor's √(7/n) on the recordings of docs/accuracy.md ("Uncertainty").
+pub fn sensitivity_u_px(slope_sensitivity_px2: f64) -> f64 {
+    SENSITIVITY_U_PX * (slope_sensitivity_px2.max(0.0) / SENSITIVITY_REFERENCE_PX2).powf(SENSITIVITY_U_POWER)
+}
 
 /// How much stronger (derivative into the bead) an edge outside the first search must be than
 /// every one within it to be taken instead ([`SubpixelParams::reach_share`]).
@@ -309,6 +326,7 @@ pub fn refine_edge(
         (EdgeModel::Toe, None) => (UNFITTED_MODEL_U_PX, None),
         (EdgeModel::Gradient, None) => (params.model_u_px, None),
     };
+    let fixed_term = params.edge == EdgeModel::Gradient && toe.is_none();
 
     // 4. Fit, trim, fit again.
     let first = fit_line(&points, line.theta_rad)?;
@@ -319,6 +337,10 @@ pub fn refine_edge(
     }
     let fitted = fit_line(&kept, line.theta_rad)?;
     let fitted = EdgeLine { votes: line.votes, ..fitted };
+    // The fixed term's floor: what a few residuals cannot show of their own noise, as a line
+    // term falls with its points.
+    let model_u_px =
+        if fixed_term { model_u_px * (MODEL_U_REFERENCE_POINTS / kept.len() as f64).sqrt() } else { model_u_px };
     Some(SubpixelEdge::of(fitted, &kept, c0, model_u_px, toe_inward_px, grid_origin, noise_inflation))
 }
 
@@ -391,11 +413,11 @@ impl SubpixelEdge {
     /// the statistical part, the model's term, the distance left to a fitted toe and the
     /// move's own, combined in quadrature. `slope_sensitivity_px2` is step 9c's `σ²·L/S` of
     /// the edge (0: not measured): with the fixed term (no toe fitted) the model's term is
-    /// [`MODEL_U_PER_SENSITIVITY`] times it where that is more than `model_u_px`.
+    /// [`sensitivity_u_px`] of it where that is more than `model_u_px`.
     pub fn offset_u_px(&self, moved_out_px: f64, move_u_px: f64, slope_sensitivity_px2: f64) -> f64 {
         let to_toe = self.toe_inward_px.map_or(0.0, |t| t + moved_out_px);
         let model_u_px = match self.toe_inward_px {
-            None => self.model_u_px.max(MODEL_U_PER_SENSITIVITY * slope_sensitivity_px2),
+            None => self.model_u_px.max(sensitivity_u_px(slope_sensitivity_px2)),
             Some(_) => self.model_u_px,
         };
         self.line_u_px.hypot(model_u_px).hypot(to_toe).hypot(move_u_px)
