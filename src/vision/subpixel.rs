@@ -815,6 +815,27 @@ mod tests {
         }
     }
 
+    /// The fixed model term: its floor falls as √(7/n) with the edge's points, and its
+    /// sensitivity part is 0.01 px at the reference and grows as the 1.5 power.
+    #[test]
+    fn the_fixed_model_term_falls_with_the_points_and_grows_with_the_sensitivity() {
+        let tilt = 4f64.to_radians();
+        let plane = gaussian_blur(&analytic_band(120, 100, 40.3, 77.85, tilt), &GaussianParams::default());
+        let c0 = PointPx::new(60.0, 50.0);
+        let rough = EdgeLine { rho_px: 41.0 + 50.0 * tilt.sin(), theta_rad: tilt, votes: 1 };
+        let p = SubpixelParams::default();
+        for (mm_per_px, half_length_px) in [(0.1, 10.0), (0.05, 20.0)] {
+            let e = refine_edge(&plane, &rough, c0, Polarity::Bright, mm_per_px, 0.0, PointPx::new(0.0, 0.0), 1.0, &p)
+                .unwrap();
+            let n = (2.0 * half_length_px / p.sample_step_px()).round() + 1.0;
+            let want = p.model_u_px * (7.0 / n).sqrt();
+            assert!((e.model_u_px - want).abs() < 0.15 * want, "{} points: {} vs {want}", n, e.model_u_px);
+        }
+        assert!((sensitivity_u_px(SENSITIVITY_REFERENCE_PX2) - 0.01).abs() < 1e-12);
+        assert!((sensitivity_u_px(4.0 * SENSITIVITY_REFERENCE_PX2) - 0.08).abs() < 1e-12);
+        assert_eq!(sensitivity_u_px(-1.0), 0.0);
+    }
+
     /// A vertical band `left..right` whose brightness across it is `shape(r)` (`r` from −1 to
     /// 1 over the band, 0 outside it), blurred by σ (a fine midpoint sum), each pixel
     /// `level(blurred shape)`.
