@@ -5,7 +5,9 @@
 //! (`one_edge`, as a faint edge's frame is), where
 //! - the bead's boundary is weak by nature: more than half of its latest `queue_size`
 //!   accepted readings were laid across a weak step, and this one is (a plume's rim or a
-//!   covered bead across a strong boundary's recording is not this case);
+//!   covered bead across a strong boundary's recording is not this case), keeping at most
+//!   [`WEAK_BOUNDARY_MAX_SHARE`] of its contrast along its line at C0 (a boundary side under
+//!   a plume is not);
 //! - the free edge lies within [`FREE_EDGE_TOLERANCE_SHARE`] of `outlier_tolerance_mm` of
 //!   its place in the bead's latest accepted reading (the edge itself is where it was).
 //!
@@ -22,6 +24,14 @@ use std::collections::VecDeque;
 /// of the filter's `outlier_tolerance_mm` (0.25 mm at the default 0.5 mm: 0.56 px on the NIT
 /// camera, 4.5 px on the Xiris).
 pub const FREE_EDGE_TOLERANCE_SHARE: f64 = 0.5;
+
+/// The most of its contrast along its line that a rejected reading's weak boundary may keep at
+/// C0 (step 9b's local share) for the free edge to stand in. Beside an earlier bead as bright
+/// as the new one the boundary's step is the two beads' difference, which grows away from C0
+/// with the new bead's glow: it keeps 0.1 to 0.4 at C0 on the NIT camera at 100 %. A boundary
+/// side under a plume steps as much at C0 as along the line or more (1 to 4.4 measured): the
+/// plume's rim, not the beads'.
+pub const WEAK_BOUNDARY_MAX_SHARE: f64 = 0.7;
 
 /// The bead's accepted W2 readings so far, for [`FreeEdgeFallback::judge`].
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -48,25 +58,38 @@ impl FreeEdgeFallback {
     ) -> Option<OneEdge> {
         // P1 is on the −n side, the traveller's right: an earlier bead on the left leaves it free.
         let free = m.edge(side == BeadSide::Left)?;
-        let params = filter.params();
         match verdict {
             Verdict::Valid | Verdict::Started | Verdict::NewNormal => {
-                self.last_free_px = Some([free.point.x, free.point.y]);
-                self.weak.push_back(m.weak_boundary);
-                while self.weak.len() > params.queue_size {
-                    self.weak.pop_front();
-                }
+                self.remember(&free, m.weak_boundary, filter.params().queue_size);
                 None
             }
             Verdict::Held => None,
-            Verdict::Outlier => {
-                let weak_readings = self.weak.iter().filter(|&&w| w).count();
-                let [x, y] = self.last_free_px?;
-                let moved_mm = (free.point.x - x).hypot(free.point.y - y) * mm_per_px;
-                let weak_by_nature = m.weak_boundary && 2 * weak_readings > params.queue_size;
-                (weak_by_nature && moved_mm <= FREE_EDGE_TOLERANCE_SHARE * params.outlier_tolerance_mm).then_some(free)
-            }
+            Verdict::Outlier => self.stands_in(&free, m, filter, mm_per_px).then_some(free),
         }
+    }
+
+    /// An accepted reading's free edge and whether its boundary was weak, kept for the latest
+    /// `queue_size` readings.
+    fn remember(&mut self, free: &OneEdge, weak_boundary: bool, queue_size: usize) {
+        self.last_free_px = Some([free.point.x, free.point.y]);
+        self.weak.push_back(weak_boundary);
+        while self.weak.len() > queue_size {
+            self.weak.pop_front();
+        }
+    }
+
+    /// Whether the free edge `free` of the rejected reading `m` stands in for it: the
+    /// module's conditions.
+    fn stands_in(&self, free: &OneEdge, m: &Measurement, filter: &MeasurementFilter, mm_per_px: f64) -> bool {
+        let params = filter.params();
+        let weak_readings = self.weak.iter().filter(|&&w| w).count();
+        let weak_by_nature =
+            m.weak_boundary && m.boundary_share <= WEAK_BOUNDARY_MAX_SHARE && 2 * weak_readings > params.queue_size;
+        let in_place = self.last_free_px.is_some_and(|[x, y]| {
+            (free.point.x - x).hypot(free.point.y - y) * mm_per_px
+                <= FREE_EDGE_TOLERANCE_SHARE * params.outlier_tolerance_mm
+        });
+        weak_by_nature && in_place
     }
 }
 
@@ -78,7 +101,7 @@ mod tests {
     use crate::vision::filter::FilterParams;
 
     /// A W2 reading on a horizontal measuring line: P1 (the right edge) at `p1_x`, `width_px`
-    /// wide, 0.1 mm/px.
+    /// wide, 0.1 mm/px, its boundary keeping 0.3 of its contrast at C0.
     fn reading(p1_x: f64, width_px: f64, weak_boundary: bool) -> Measurement {
         Measurement {
             width_px,
@@ -91,6 +114,7 @@ mod tests {
             bend_u_px: 0.0,
             edge_u_px: [0.06, 0.08],
             weak_boundary,
+            boundary_share: 0.3,
             block_jumps: BlockJumps::default(),
         }
     }
@@ -116,7 +140,7 @@ mod tests {
     #[test]
     fn a_rejected_reading_across_a_weak_boundary_keeps_its_free_edge() {
         let mut f = accepted(10, 10);
-        // The boundary read 17 px out (the earlier bead's far edge): the free edge stands.
+        // The boundary read 1.7 mm out: the free edge stands.
         let edge = f.judge(BeadSide::Left, &reading(10.5, 77.0, true), Verdict::Outlier, &filter(), 0.1).unwrap();
         assert_eq!((edge.point, edge.is_p1, edge.u_px), (PointPx::new(10.5, 50.0), true, 0.06));
         assert!((edge.inward.x - 1.0).abs() < 1e-12 && edge.inward.y.abs() < 1e-12);
@@ -133,6 +157,11 @@ mod tests {
             |f: &mut FreeEdgeFallback, m: Measurement| f.judge(BeadSide::Left, &m, Verdict::Outlier, &filter(), 0.1);
         // This reading's boundary strong, or too few of the bead's weak: not this case.
         assert!(outlier(&mut accepted(10, 10), reading(10.0, 77.0, false)).is_none());
+        // A boundary that steps as much at C0 as along its line (a plume's rim): not this case.
+        let rim = Measurement { boundary_share: 1.0, ..reading(10.0, 77.0, true) };
+        assert!(outlier(&mut accepted(10, 10), rim).is_none());
+        let weak = Measurement { boundary_share: WEAK_BOUNDARY_MAX_SHARE, ..reading(10.0, 77.0, true) };
+        assert!(outlier(&mut accepted(10, 10), weak).is_some());
         assert!(outlier(&mut accepted(10, 5), reading(10.0, 77.0, true)).is_none());
         assert!(outlier(&mut accepted(10, 6), reading(10.0, 77.0, true)).is_some());
         // The free edge moved by more than 0.25 mm (2.5 px here): not where it was.

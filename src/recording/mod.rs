@@ -36,11 +36,12 @@ use crate::kinematics::joints::JointReason;
 use crate::kinematics::placement::{FrameKinematics, PlacementModel, PlacementRow, Polyline};
 use crate::layer::beads::{BeadSplitter, LayerParams, WidthPass};
 use crate::vision::codec::CodecNoise;
+use crate::vision::contrast::OneEdge;
 use crate::vision::filter::{self, MeasurementFilter, Verdict};
 use crate::vision::pipeline::PatternOutcome;
 use crate::vision::previous_bead::BeadSide;
 use crate::vision::scatter::ReadingScatter;
-use crate::vision::{FrameAnalysis, Pipeline, Reason};
+use crate::vision::{FrameAnalysis, Measurement, Pipeline, Reason};
 use free_edge::FreeEdgeFallback;
 use summary::SummaryBuilder;
 use tracker::PlacementTracker;
@@ -615,15 +616,7 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         };
         row.bead = bead.bead;
         let free_edge = match (side, &analysis.outcome, verdict) {
-            (Some(side), Ok(m), Some(verdict)) => {
-                let mm_per_px = self.pipeline.camera.mm_per_px();
-                let edge = self.free_edge.judge(side, m, verdict, self.filter, mm_per_px);
-                edge.zip(self.filter.output()).map(|(edge, w_mm)| {
-                    let mut r = one_edge_row(frame, &self.laid_from(edge, w_mm, lossy), self.filter);
-                    r.bead = bead.bead;
-                    r
-                })
-            }
+            (Some(side), Ok(m), Some(verdict)) => self.free_edge_row(frame, side, m, verdict, lossy, bead.bead),
             _ => None,
         };
         // A swapped reading was chosen for lying near the filter's median: no evidence of scatter.
@@ -646,9 +639,28 @@ impl<'a, 'f> OrderedStage<'a, 'f> {
         (done, analysis)
     }
 
+    /// The filter's `verdict` on W2 reading `m` (the earlier bead on `side`) to the free-edge
+    /// fallback ([`free_edge`]), and for a rejected one the row of its free edge with the
+    /// filtered width, of bead `bead`, where the free edge stands in.
+    fn free_edge_row(
+        &mut self,
+        frame: &FrameRef,
+        side: BeadSide,
+        m: &Measurement,
+        verdict: Verdict,
+        lossy: bool,
+        bead: usize,
+    ) -> Option<WidthRow> {
+        let edge = self.free_edge.judge(side, m, verdict, self.filter, self.pipeline.camera.mm_per_px())?;
+        let w_mm = self.filter.output()?;
+        let mut row = one_edge_row(frame, &self.laid_from(edge, w_mm, lossy), self.filter);
+        row.bead = bead;
+        Some(row)
+    }
+
     /// A reading laid from `edge` across a bead `w_mm` wide (the filtered width), with step 11's
     /// terms for its one edge: the codec's, and on a `lossy` source the scatter's share.
-    fn laid_from(&self, edge: crate::vision::contrast::OneEdge, w_mm: f64, lossy: bool) -> crate::vision::Measurement {
+    fn laid_from(&self, edge: OneEdge, w_mm: f64, lossy: bool) -> Measurement {
         let m = edge.with_width(w_mm, self.pipeline.camera.mm_per_px());
         let scatter = if lossy { self.scatter.excess_u_px() / std::f64::consts::SQRT_2 } else { 0.0 };
         m.with_codec_term(self.codec.edge_u_px(), 1).with_width_term(scatter)
@@ -879,6 +891,7 @@ mod tests {
             bend_u_px: 0.0,
             edge_u_px: [0.07, 0.07],
             weak_boundary: false,
+            boundary_share: 1.0,
             block_jumps: BlockJumps::default(),
         };
         PatternOutcome { outcome: Ok(m), edges: None }
@@ -950,6 +963,33 @@ mod tests {
             assert!(swapped, "frame {i}");
             assert_eq!(f.push(width(&a)), Verdict::Valid);
         }
+    }
+
+    /// A held row's free-edge row is written in its place only while the filter's verdict on
+    /// it stands (`outlier`): revised into the queue (`new_normal`, valid) it keeps its reading.
+    #[test]
+    fn a_free_edge_row_stands_only_for_an_outlier() {
+        let row = |reason: Option<Reason>, width_mm: f64| WidthRow {
+            frame: 7,
+            file: "f".into(),
+            time_s: 0.1,
+            valid: u8::from(reason != Some(Reason::Outlier)),
+            width_px: Some(10.0 * width_mm),
+            width_mm: Some(width_mm),
+            center_u: Some(1.0),
+            center_v: Some(2.0),
+            width_filtered_mm: Some(6.5),
+            reason,
+            bead: 1,
+            width_u_mm: Some(0.01),
+            center_u_px: Some(0.1),
+        };
+        let free = row(Some(Reason::OneEdge), 6.5);
+        assert_eq!(standing(row(Some(Reason::Outlier), 7.6), Some(free.clone())), free);
+        for reason in [None, Some(Reason::NewNormal)] {
+            assert_eq!(standing(row(reason.clone(), 7.6), Some(free.clone())), row(reason, 7.6));
+        }
+        assert_eq!(standing(row(Some(Reason::Outlier), 7.6), None), row(Some(Reason::Outlier), 7.6));
     }
 
     /// A run stopped in the middle of a swap's run of rejections goes on from its saved state

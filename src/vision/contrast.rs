@@ -309,6 +309,7 @@ impl OneEdge {
             bend_u_px: 0.0,
             edge_u_px: if self.is_p1 { [self.u_px, ONE_EDGE_WIDTH_U_PX] } else { [ONE_EDGE_WIDTH_U_PX, self.u_px] },
             weak_boundary: false,
+            boundary_share: 1.0,
             block_jumps: crate::vision::codec::BlockJumps::default(),
         }
     }

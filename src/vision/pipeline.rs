@@ -303,6 +303,10 @@ pub struct Measurement {
     /// Whether this is a W2 reading whose boundary to the earlier bead is a weak step
     /// (step 8b: an earlier bead about as bright as the new one's toe).
     pub weak_boundary: bool,
+    /// For a W2 reading, its boundary's contrast at C0 as a share of its contrast along its
+    /// line (step 9b's local share, the smaller of the line as placed and as refined; infinite
+    /// where it has none); 1 for a W1 reading.
+    pub boundary_share: f64,
     /// Both edges' jumps at a block codec's boundaries (refined edges only), for the codec's
     /// term step 11 adds ([`Measurement::with_codec_term`]).
     pub block_jumps: BlockJumps,
@@ -331,7 +335,8 @@ impl Measurement {
     }
 
     /// The edge at P1 (`is_p1`) or P2 as a reading's one edge, looking across the bead to the
-    /// other; `None` where the two coincide.
+    /// other, with its own uncertainty and step 9d's shared move's; `None` where the two
+    /// coincide.
     pub fn edge(&self, is_p1: bool) -> Option<OneEdge> {
         let (point, other) = if is_p1 { (self.p1, self.p2) } else { (self.p2, self.p1) };
         let d = (other.x - point.x).hypot(other.y - point.y);
@@ -340,7 +345,7 @@ impl Measurement {
             inward: PointPx::new((other.x - point.x) / d, (other.y - point.y) / d),
             is_p1,
             refined: self.refined,
-            u_px: self.edge_u_px[usize::from(!is_p1)],
+            u_px: self.edge_u_px[usize::from(!is_p1)].hypot(self.bend_u_px),
         })
     }
 
@@ -749,6 +754,7 @@ impl Pipeline {
             bend_u_px: bend.map_or(0.0, |b| b.u_px),
             edge_u_px: [line1.u_px(unrefined_u_px), line2.u_px(unrefined_u_px)],
             weak_boundary: false,
+            boundary_share: 1.0,
             block_jumps: [line1.refinement, line2.refinement]
                 .iter()
                 .flatten()
@@ -855,6 +861,8 @@ impl Pipeline {
         let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
         if let Ok(m) = &mut p.outcome {
             m.weak_boundary = edge.weak;
+            let mut share = |l: &EdgeLine| memo.contrast(l).map_or(f64::INFINITY, |c| c.local_share());
+            m.boundary_share = share(&own.found).min(share(&own.line));
         }
         // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
         let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };

@@ -122,7 +122,7 @@ pub const MODEL_U_REFERENCE_POINTS: f64 = 7.0;
 /// slopes leave grows faster than the sensitivity (a soft edge and a weak step also place
 /// their gradient maximum less sharply): [`SENSITIVITY_U_PX`] at the reference, as its
 /// [`SENSITIVITY_U_POWER`] beyond (an edge blurred by 3 px, σ 3.1 px, about 0.12 px; the weak
-/// boundary to a bright earlier bead, σ 1.3 px and `L/S` about 14, about 0.2 px). Chosen with
+/// boundary to a bright earlier bead, σ 1.3 px and `L/S` about 14, about 0.16 px). Chosen with
 /// the floor's √(7/n) on the recordings of docs/accuracy.md ("Uncertainty").
 pub fn sensitivity_u_px(slope_sensitivity_px2: f64) -> f64 {
     SENSITIVITY_U_PX * (slope_sensitivity_px2.max(0.0) / SENSITIVITY_REFERENCE_PX2).powf(SENSITIVITY_U_POWER)
@@ -352,7 +352,8 @@ pub struct SubpixelEdge {
     /// The line fit's statistical part of the uncertainty of its place across itself where the
     /// measuring line through C0 crosses it, px.
     pub line_u_px: f64,
-    /// The edge model's term, px: `model_u_px`, or the toe fit's own uncertainty.
+    /// The edge model's term, px: `model_u_px·√(7/n)` of the edge's `n` points, or the toe
+    /// fit's own uncertainty.
     pub model_u_px: f64,
     /// For a gradient edge whose toe was fitted (`model_term = "fit"`): where the toe lies from
     /// the line, px towards the interior (negative: outside it), a term of the uncertainty.
