@@ -60,7 +60,7 @@ impl FreeEdgeFallback {
         let free = m.edge(side == BeadSide::Left)?;
         match verdict {
             Verdict::Valid | Verdict::Started | Verdict::NewNormal => {
-                self.remember(&free, m.weak_boundary, filter.params().queue_size);
+                self.remember(&free, m.weak_boundary_share.is_some(), filter.params().queue_size);
                 None
             }
             Verdict::Held => None,
@@ -83,8 +83,8 @@ impl FreeEdgeFallback {
     fn stands_in(&self, free: &OneEdge, m: &Measurement, filter: &MeasurementFilter, mm_per_px: f64) -> bool {
         let params = filter.params();
         let weak_readings = self.weak.iter().filter(|&&w| w).count();
-        let weak_by_nature =
-            m.weak_boundary && m.boundary_share <= WEAK_BOUNDARY_MAX_SHARE && 2 * weak_readings > params.queue_size;
+        let weak_by_nature = m.weak_boundary_share.is_some_and(|share| share <= WEAK_BOUNDARY_MAX_SHARE)
+            && 2 * weak_readings > params.queue_size;
         let in_place = self.last_free_px.is_some_and(|[x, y]| {
             (free.point.x - x).hypot(free.point.y - y) * mm_per_px
                 <= FREE_EDGE_TOLERANCE_SHARE * params.outlier_tolerance_mm
@@ -113,8 +113,7 @@ mod tests {
             width_u_px: 0.1,
             bend_u_px: 0.0,
             edge_u_px: [0.06, 0.08],
-            weak_boundary,
-            boundary_share: 0.3,
+            weak_boundary_share: weak_boundary.then_some(0.3),
             block_jumps: BlockJumps::default(),
         }
     }
@@ -158,9 +157,9 @@ mod tests {
         // This reading's boundary strong, or too few of the bead's weak: not this case.
         assert!(outlier(&mut accepted(10, 10), reading(10.0, 77.0, false)).is_none());
         // A boundary that steps as much at C0 as along its line (a plume's rim): not this case.
-        let rim = Measurement { boundary_share: 1.0, ..reading(10.0, 77.0, true) };
+        let rim = Measurement { weak_boundary_share: Some(1.0), ..reading(10.0, 77.0, true) };
         assert!(outlier(&mut accepted(10, 10), rim).is_none());
-        let weak = Measurement { boundary_share: WEAK_BOUNDARY_MAX_SHARE, ..reading(10.0, 77.0, true) };
+        let weak = Measurement { weak_boundary_share: Some(WEAK_BOUNDARY_MAX_SHARE), ..reading(10.0, 77.0, true) };
         assert!(outlier(&mut accepted(10, 10), weak).is_some());
         assert!(outlier(&mut accepted(10, 5), reading(10.0, 77.0, true)).is_none());
         assert!(outlier(&mut accepted(10, 6), reading(10.0, 77.0, true)).is_some());

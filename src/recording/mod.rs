@@ -890,8 +890,7 @@ mod tests {
             width_u_px: 0.1,
             bend_u_px: 0.0,
             edge_u_px: [0.07, 0.07],
-            weak_boundary: false,
-            boundary_share: 1.0,
+            weak_boundary_share: None,
             block_jumps: BlockJumps::default(),
         };
         PatternOutcome { outcome: Ok(m), edges: None }

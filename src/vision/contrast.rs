@@ -308,8 +308,7 @@ impl OneEdge {
             width_u_px: self.u_px.hypot(ONE_EDGE_WIDTH_U_PX),
             bend_u_px: 0.0,
             edge_u_px: if self.is_p1 { [self.u_px, ONE_EDGE_WIDTH_U_PX] } else { [ONE_EDGE_WIDTH_U_PX, self.u_px] },
-            weak_boundary: false,
-            boundary_share: 1.0,
+            weak_boundary_share: None,
             block_jumps: crate::vision::codec::BlockJumps::default(),
         }
     }

@@ -300,13 +300,11 @@ pub struct Measurement {
     /// Each edge's own standard uncertainty of its place (P1's, P2's), px, before step 11's
     /// terms: what a reading laid from one of them keeps ([`Measurement::edge`]).
     pub edge_u_px: [f64; 2],
-    /// Whether this is a W2 reading whose boundary to the earlier bead is a weak step
-    /// (step 8b: an earlier bead about as bright as the new one's toe).
-    pub weak_boundary: bool,
-    /// For a W2 reading, its boundary's contrast at C0 as a share of its contrast along its
-    /// line (step 9b's local share, the smaller of the line as placed and as refined; infinite
-    /// where it has none); 1 for a W1 reading.
-    pub boundary_share: f64,
+    /// For a W2 reading whose boundary to the earlier bead is a weak step (step 8b: an earlier
+    /// bead about as bright as the new one's toe), that boundary's contrast at C0 as a share of
+    /// its contrast along its line (step 9b's local share, the smaller of the line as placed
+    /// and as refined; infinite where it has none); `None` for any other reading.
+    pub weak_boundary_share: Option<f64>,
     /// Both edges' jumps at a block codec's boundaries (refined edges only), for the codec's
     /// term step 11 adds ([`Measurement::with_codec_term`]).
     pub block_jumps: BlockJumps,
@@ -753,8 +751,7 @@ impl Pipeline {
                 .hypot(bend.map_or(0.0, |b| b.width_u_px)),
             bend_u_px: bend.map_or(0.0, |b| b.u_px),
             edge_u_px: [line1.u_px(unrefined_u_px), line2.u_px(unrefined_u_px)],
-            weak_boundary: false,
-            boundary_share: 1.0,
+            weak_boundary_share: None,
             block_jumps: [line1.refinement, line2.refinement]
                 .iter()
                 .flatten()
@@ -859,10 +856,9 @@ impl Pipeline {
             return PatternOutcome { outcome: Err(Reason::NoEdgePair), edges: None };
         }
         let mut p = self.pair_outcome(line1, line2, theta_c_rad, smoothed);
-        if let Ok(m) = &mut p.outcome {
-            m.weak_boundary = edge.weak;
+        if let (Ok(m), true) = (&mut p.outcome, edge.weak) {
             let mut share = |l: &EdgeLine| memo.contrast(l).map_or(f64::INFINITY, |c| c.local_share());
-            m.boundary_share = share(&own.found).min(share(&own.line));
+            m.weak_boundary_share = Some(share(&own.found).min(share(&own.line)));
         }
         // Step 9b's cover test (a W2 alternative is not judged for a faint edge).
         let judged: &[RefinedEdge] = if rising_boundary { &[free] } else { &[line1, line2] };
